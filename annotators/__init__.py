@@ -1,0 +1,1 @@
+"""Pluggable sources of group labels for a frame."""

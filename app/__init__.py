@@ -1,0 +1,1 @@
+"""The dante-viewer application: the browser viewer and the `dante` command line."""

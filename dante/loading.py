@@ -1,0 +1,39 @@
+"""One entry point from a name or a path to a Dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import registry
+from .csv_format import load_csv
+from .dante_format import FEATURES, load_dante_folder
+from .frames import Dataset
+from .synthetic import SyntheticConfig, generate, is_synthetic_spec
+
+
+def describe_sources() -> str:
+    return (f"a registered dataset ({', '.join(registry.registered())}), synthetic[:key=value,...], "
+            f"a folder holding {FEATURES}, or a .csv file")
+
+
+def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m",
+                 progress: bool = True) -> Dataset:
+    """The dataset a user names: registered (downloaded if needed), synthetic, or their own files."""
+    text = str(name)
+    if is_synthetic_spec(text):
+        return generate(SyntheticConfig.parse(text), name="synthetic")
+    if text in registry.registered():
+        m = registry.manifest(text)
+        folder = registry.fetch(text, progress=progress)
+        return load_dante_folder(folder, name=text, units=m["units"], angle_names=m["angles"],
+                                 skip_bad_lines=skip_bad_lines, source=m["base_url"])
+    path = Path(text).expanduser()
+    if path.is_file() and path.name == FEATURES:
+        path = path.parent
+    if path.is_dir():
+        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines)
+    if path.is_file() and path.suffix.lower() == ".csv":
+        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines)
+    if path.is_file():
+        raise ValueError(f"{path}: expected {describe_sources()}; this file is neither")
+    raise FileNotFoundError(f"no dataset {text!r}: expected {describe_sources()}")

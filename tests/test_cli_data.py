@@ -1,0 +1,69 @@
+"""`dante fetch` and `dante info` through the installed console script."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+
+from conftest import needs_data
+
+
+def run_dante(*args, env=None):
+    full = dict(os.environ, **(env or {}))
+    return subprocess.run(["dante", *args], capture_output=True, text=True, env=full, timeout=120)
+
+
+@needs_data
+def test_info_cocktail_json():
+    """`dante info cocktail --json` reports the documented facts."""
+    out = run_dante("info", "cocktail", "--json")
+    assert out.returncode == 0, out.stderr
+    info = json.loads(out.stdout)
+    assert {k: info[k] for k in ("name", "frames", "labelled_frames", "min_people", "max_people", "angles")} == {
+        "name": "cocktail", "frames": 320, "labelled_frames": 320, "min_people": 6, "max_people": 6,
+        "angles": ["head"]}
+
+
+@needs_data
+def test_info_salsa_json_and_warnings():
+    """`dante info salsa --json` reports 1145/1143 frames, 18 people, 2 angles; repairs go to stderr."""
+    out = run_dante("info", "salsa", "--json")
+    info = json.loads(out.stdout)
+    assert (info["frames"], info["labelled_frames"], info["min_people"], info["max_people"]) == (1145, 1143, 18, 18)
+    assert info["angles"] == ["head", "body"]
+    assert out.stderr.count("dante: warning:") == 3
+
+
+def test_info_synthetic_needs_no_data(tmp_path):
+    """`dante info synthetic --json` works with no data folder and an empty cache."""
+    env = {"DANTE_DATA_DIR": str(tmp_path / "none"), "DANTE_CACHE_DIR": str(tmp_path / "cache")}
+    out = run_dante("info", "synthetic:people=10,frames=30", "--json", env=env)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["frames"] == 30
+
+
+def test_info_of_a_user_csv(tmp_path):
+    """NAME may be the path of a user's CSV file."""
+    path = tmp_path / "mine.csv"
+    path.write_text("frame,id,x,y,theta,theta_body\n1,a,0,0,0,0\n1,b,1,0,3,3\n")
+    info = json.loads(run_dante("info", str(path), "--json").stdout)
+    assert (info["frames"], info["angles"]) == (1, ["head", "body"])
+
+
+def test_bad_input_is_one_clear_line(tmp_path):
+    """A malformed file gives exit 2 and one error line naming file and line, no traceback."""
+    (tmp_path / "features.txt").write_text("1 ID_1 0 0 0\n2 ID_1 0 0\n")
+    out = run_dante("info", str(tmp_path))
+    assert out.returncode == 2
+    assert "features.txt, line 2: expected 3 numbers" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_fetch_offline_names_where_to_put_files(tmp_path):
+    """Offline, not cached: `dante fetch` explains where the files go."""
+    env = {"DANTE_DATA_DIR": str(tmp_path / "none"), "DANTE_CACHE_DIR": str(tmp_path / "cache"),
+           "HTTPS_PROXY": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9"}
+    out = run_dante("fetch", "cocktail", env=env)
+    assert out.returncode == 2
+    assert str(tmp_path / "cache" / "cocktail") in out.stderr

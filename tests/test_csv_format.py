@@ -1,0 +1,63 @@
+"""The CSV layout for users' own data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dante import DataFormatError, DataWarning, generate, load_csv, load_dataset, write_csv
+from dante.synthetic import SyntheticConfig
+
+
+def test_round_trip_keeps_frames_angles_velocity_and_groups(tmp_path):
+    """write_csv then load_csv gives back exactly the same frames."""
+    ds = generate(SyntheticConfig(people=9, frames=5, seed=2))
+    write_csv(tmp_path / "scene.csv", ds.frames, ds.angle_names)
+    back = load_csv(tmp_path / "scene.csv")
+    assert back.angle_names == ("head", "body")
+    for a, b in zip(ds.frames, back.frames):
+        assert (a.key, a.time, a.ids, a.groups) == (b.key, b.time, b.ids, b.groups)
+        assert np.array_equal(a.positions, b.positions)
+        assert np.array_equal(a.angles, b.angles)
+        assert np.array_equal(a.velocity, b.velocity)
+
+
+def test_minimal_columns_and_unlabelled_frames(tmp_path):
+    """Only frame,id,x,y,theta are required; empty group cells mean an unlabelled frame."""
+    path = tmp_path / "mine.csv"
+    path.write_text("frame,id,x,y,theta,group\nA,p1,0,0,0,\nA,p2,1,0,3,\nB,p1,0,0,0,g\nB,p2,1,0,3,g\n")
+    ds = load_dataset(path)
+    assert [f.labelled for f in ds.frames] == [False, True]
+    assert ds.frames[1].groups == (("p1", "p2"),)
+    assert [f.time for f in ds.frames] == [0.0, 1.0]
+
+
+BAD_CSV = [
+    ("frame,id,x,y\n1,a,0,0\n", 1, "missing theta"),
+    ("frame,id,x,y,theta\n1,a,0,0\n", 2, "expected 5 fields"),
+    ("frame,id,x,y,theta\n1,a,0,zero,0\n", 2, "expected a number in column 'y'"),
+    ("frame,id,x,y,theta\n1,a,0,nan,0\n", 2, "finite"),
+    ("frame,id,x,y,theta\n1,a,0,0,0\n1,a,1,1,1\n", 3, "'a' is already in frame"),
+    ("frame,id,x,y,theta,group\n1,a,0,0,0,g\n1,b,1,1,1,\n", 2, "group value for every person"),
+    ("frame,id,x,y,theta\n", 0, "at least one row"),
+]
+
+
+@pytest.mark.parametrize("text,line,expected", BAD_CSV)
+def test_bad_csv_names_file_line_and_expectation(tmp_path, text, line, expected):
+    """Malformed CSV raises DataFormatError naming file, line and what was expected."""
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(DataFormatError) as info:
+        load_csv(path)
+    assert info.value.line == line and "bad.csv" in str(info.value)
+    assert expected in str(info.value)
+
+
+def test_skip_bad_csv_rows(tmp_path):
+    """skip_bad_lines drops bad rows with one warning."""
+    path = tmp_path / "some_bad.csv"
+    path.write_text("frame,id,x,y,theta\n1,a,0,0,0\n1,b,oops,0,0\n1,c,1,1,1\n")
+    with pytest.warns(DataWarning, match="skipped 1 bad line"):
+        ds = load_csv(path, skip_bad_lines=True)
+    assert ds.frames[0].ids == ("a", "c")

@@ -1,0 +1,93 @@
+"""The synthetic scene generator: realistic F-formations, smooth over time, seeded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dante import SceneSimulator, SyntheticConfig, generate
+from dante.frames import same_group_matrix, wrap_angle
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return generate(SyntheticConfig(people=40, frames=200, seed=5))
+
+
+def test_same_seed_same_scene():
+    """Two runs with one seed give identical frames; another seed does not."""
+    a, b = (generate(SyntheticConfig(people=12, frames=20, seed=1)) for _ in range(2))
+    c = generate(SyntheticConfig(people=12, frames=20, seed=2))
+    assert all(np.array_equal(x.positions, y.positions) and x.groups == y.groups for x, y in zip(a.frames, b.frames))
+    assert not np.array_equal(a.frames[-1].positions, c.frames[-1].positions)
+
+
+def test_every_frame_is_a_labelled_partition_of_everyone(scene):
+    """Crowd size is constant and the truth is a partition of all ids."""
+    for f in scene.frames:
+        assert f.n == 40 and f.labelled
+        assert sorted(p for g in f.groups for p in g) == sorted(f.ids)
+
+
+def test_group_members_stand_close_and_face_the_o_space(scene):
+    """Members are within a ring's diameter of each other and face their group's centre."""
+    errors = []
+    for f in scene.frames[::10]:
+        for g in f.groups:
+            if len(g) < 2:
+                continue
+            idx = [f.ids.index(p) for p in g]
+            pts = f.positions[idx]
+            span = np.linalg.norm(pts[:, None] - pts[None], axis=-1).max()
+            assert span < 2 * (0.75 * 8 / (2 * np.pi)) + 0.6
+            centre = pts.mean(0)
+            towards = np.arctan2(*(centre - pts).T[::-1])
+            errors.extend(np.abs(wrap_angle(f.angles[idx, 1] - towards)))
+    assert np.median(errors) < 0.6
+
+
+def test_nobody_stands_on_anybody(scene):
+    """People standing still (two frames running) keep at least 30 cm apart."""
+    for before, f in zip(scene.frames[::5], scene.frames[1::5]):
+        standing = (np.linalg.norm(f.velocity, axis=1) < 0.05) & (np.linalg.norm(before.velocity, axis=1) < 0.05)
+        pts = f.positions[standing]
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts)) * 9
+        assert d.min() > 0.3
+
+
+def test_motion_is_smooth(scene):
+    """Nobody moves faster than walking speed between frames (plus observation noise)."""
+    for a, b in zip(scene.frames, scene.frames[1:]):
+        step = np.linalg.norm(b.positions - a.positions, axis=1)
+        assert step.max() < 1.1 * (b.time - a.time) + 6 * 0.04
+
+
+def test_groups_form_and_dissolve(scene):
+    """Group membership changes over time, with sizes from 2 up to 8 and people alone or walking."""
+    sizes = {len(g) for f in scene.frames for g in f.groups}
+    assert {1, 2, 3, 4}.issubset(sizes) and max(sizes) <= 8
+    changes = sum(not np.array_equal(same_group_matrix(a.ids, a.groups), same_group_matrix(b.ids, b.groups))
+                  for a, b in zip(scene.frames, scene.frames[1:]))
+    assert changes > 10
+    speeds = np.concatenate([np.linalg.norm(f.velocity, axis=1) for f in scene.frames])
+    assert (speeds > 0.8).any()
+
+
+def test_pair_formations_of_every_kind_occur():
+    """Pairs come vis-a-vis, in an L and side by side."""
+    sim = SceneSimulator(SyntheticConfig(people=60, seed=3))
+    assert {f.kind for f in sim.formations} >= {"vis-a-vis", "L-shape", "side-by-side", "ring"}
+
+
+def test_crowds_of_hundreds_work():
+    """A few hundred people generate quickly and stay labelled."""
+    ds = generate(SyntheticConfig(people=300, frames=3, seed=0))
+    assert ds.frames[-1].n == 300 and ds.frames[-1].labelled
+
+
+def test_spec_parsing_and_errors():
+    """'synthetic:people=7,seed=3' sets fields; unknown keys name the valid ones."""
+    c = SyntheticConfig.parse("synthetic:people=7,seed=3,fps=2.5")
+    assert (c.people, c.seed, c.fps) == (7, 3, 2.5)
+    with pytest.raises(ValueError, match="people"):
+        SyntheticConfig.parse("synthetic:crowd=7")
