@@ -74,6 +74,215 @@ def _info(p):
     p.set_defaults(func=run)
 
 
+class EpochBars:
+    """One tqdm bar per model being trained, on stderr."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+        self.bars: dict = {}
+
+    def __call__(self, label: str, record: dict) -> None:
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        bar = self.bars.get(label)
+        if bar is None:
+            for old in self.bars.values():
+                old.close()
+            self.bars = {label: tqdm(total=record["epochs"], desc=label, unit="epoch", leave=False, file=sys.stderr)}
+            bar = self.bars[label]
+        bar.update(1)
+        bar.set_postfix(loss=f"{record['train_loss']:.3f}", val=f"{record.get('val_loss', float('nan')):.3f}",
+                        best=record["best_epoch"])
+
+    def close(self):
+        for bar in self.bars.values():
+            bar.close()
+
+
+def shipped_family(name: str, no_context: bool = False):
+    from dante.resources import checkpoint_dir
+
+    return checkpoint_dir() / (name + ("-nocontext" if no_context else ""))
+
+
+def model_folder(args) -> "Path":
+    from pathlib import Path
+
+    folder = Path(args.model) if args.model else shipped_family(args.name, getattr(args, "no_context", False))
+    if not folder.is_dir():
+        raise FileNotFoundError(f"no trained models in {folder}: train them with `dante train {args.name} --out DIR` "
+                                f"and pass --model DIR")
+    return folder
+
+
+@command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
+def _train(p):
+    add_dataset_argument(p)
+    p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
+    p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
+    p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
+    p.add_argument("--members", type=int, default=3, help="networks per ensemble")
+    p.add_argument("--search", default="small", help="candidate architectures: small or none")
+    p.add_argument("--rule", default="1se", choices=["1se", "best"], help="clusterer choice on validation")
+    p.add_argument("--epochs", type=int, default=150)
+    p.add_argument("--patience", type=int, default=30)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from pathlib import Path
+
+        import torch
+
+        from dante.crossval import CVConfig, cross_validate
+        from dante.model import DanteConfig
+        from dante.training import TrainConfig
+
+        if args.threads:
+            torch.set_num_threads(args.threads)
+        ds = dataset_from(args)
+        names = args.angles.split(",") if args.angles else list(ds.angle_names)
+        unknown = [n for n in names if n not in ds.angle_names]
+        if unknown:
+            raise ValueError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
+        base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
+        cv = CVConfig(members=args.members, search=args.search, rule=args.rule,
+                      train=TrainConfig(epochs=args.epochs, patience=args.patience, lr=args.lr,
+                                        batch_size=args.batch_size))
+        out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")
+        bars = EpochBars(not args.quiet)
+        log = (lambda m: print(m, file=sys.stderr)) if args.json else print
+        try:
+            results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv))
+        finally:
+            bars.close()
+        emit(args, results, f"checkpoints and results.json written to {out}")
+    p.set_defaults(func=run)
+
+
+def _score_family(ds, family) -> dict:
+    """Test scores of each fold checkpoint on its own test frames, recomputed from the data."""
+    from dante.checkpoint import DanteModel
+    from dante.crossval import summarise
+    from dante.training import evaluate_groups
+
+    folds = [m for name, m in sorted(family.items()) if name.startswith("fold")]
+    if not folds:
+        raise FileNotFoundError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")
+    for m in folds:
+        keys = m.meta["frames"]["test"]
+        frames = [ds.frames[ds.index_of(k)] for k in keys]
+        detections = [m.groups(f) for f in frames]
+        m.meta["scores"]["test"] = evaluate_groups(frames, detections)
+    return summarise(folds)
+
+
+@command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of trained models")
+def _evaluate(p):
+    add_dataset_argument(p)
+    p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
+    p.add_argument("--no-context", action="store_true", help="the shipped DANTE-NoContext models")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from dante.checkpoint import load_family
+
+        ds = dataset_from(args)
+        folder = model_folder(args)
+        family = load_family(folder)
+        check_dataset(ds, family)
+        summary = _score_family(ds, family)
+        report = {"dataset": ds.name, "model": str(folder), **summary}
+        lines = [f"{ds.name} with {folder}",
+                 "fold  clusterer               T=1 F1  P      R      micro  | T=2/3 F1  P      R      micro"]
+        for r in summary["folds"] + [{"fold": "all", "clusterer": "", "threshold": None, **summary["overall"]}]:
+            c = f"{r['clusterer']} @ {r['threshold']:.2f}" if r["threshold"] is not None else "mean of folds"
+            lines.append(f"{str(r['fold']):5} {c:23} " + "  ".join(
+                f"{r[f'T=1 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")) + "  |  " + "  ".join(
+                f"{r[f'T=2/3 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")))
+        emit(args, report, "\n".join(lines))
+    p.set_defaults(func=run)
+
+
+def check_dataset(ds, family) -> None:
+    """Warn when the checkpoints were trained on other data than this."""
+    digests = {m.meta.get("dataset", {}).get("digest") for m in family.values()}
+    if ds.digest() not in digests:
+        warnings.warn(f"these checkpoints were trained on other data than {ds.name} as loaded now "
+                      f"(dataset digest differs); scores may not be comparable", DataWarning)
+
+
+@command("predict", "write predicted groups (and affinities) for the frames of a dataset")
+def _predict(p):
+    add_dataset_argument(p)
+    p.add_argument("--model", help="folder of checkpoints, or one .pt file (default: the shipped models)")
+    p.add_argument("--no-context", action="store_true", help="the shipped DANTE-NoContext models")
+    p.add_argument("--held-out", action="store_true",
+                   help="each labelled frame by the fold model that never saw it (else all.pt for every frame)")
+    p.add_argument("--out", required=True, help="groups in the group_names.txt layout")
+    p.add_argument("--affinities", help="also write the affinity matrices (.npz or .json)")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from pathlib import Path
+
+        from dante.checkpoint import DanteModel, held_out_model, load_family
+        from dante.dante_format import write_group_names
+
+        ds = dataset_from(args)
+        if args.model and Path(args.model).is_file():
+            family = {"all": DanteModel.load(args.model)}
+        else:
+            family = load_family(model_folder(args))
+        check_dataset(ds, family)
+        if args.held_out:
+            frames = ds.labelled_frames
+            pick = lambda f: held_out_model(family, f.key)
+        else:
+            frames = ds.frames
+            if "all" not in family:
+                raise FileNotFoundError("expected all.pt in the model folder (or pass --held-out)")
+            pick = lambda f: family["all"]
+        rows, mats = [], {}
+        for f in frames:
+            model = pick(f)
+            model.check_frame(f)
+            A = model.affinity_matrix(f)
+            rows.append((f.key, model.groups(f, A)))
+            mats[f.key] = (f.ids, A)
+        write_group_names(args.out, rows)
+        if args.affinities:
+            write_affinities(args.affinities, mats)
+        emit(args, {"frames": len(rows), "out": args.out, "affinities": args.affinities},
+             f"{len(rows)} frames of predicted groups written to {args.out}")
+    p.set_defaults(func=run)
+
+
+def write_affinities(path: str, mats: dict) -> None:
+    """Affinity matrices by frame key: .npz (ids and matrix per frame) or JSON."""
+    import io
+
+    import numpy as np
+
+    from dante.fileio import atomic_write_bytes, atomic_write_text
+
+    if path.endswith(".npz"):
+        buffer = io.BytesIO()
+        arrays = {}
+        for k, (key, (ids, A)) in enumerate(mats.items()):
+            arrays[f"f{k}_key"], arrays[f"f{k}_ids"], arrays[f"f{k}_affinity"] = np.array(key), np.array(ids), A
+        np.savez_compressed(buffer, **arrays)
+        atomic_write_bytes(path, buffer.getvalue())
+    else:
+        atomic_write_text(path, json.dumps({key: {"ids": list(ids), "affinity": np.round(A, 5).tolist()}
+                                            for key, (ids, A) in mats.items()}))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dante", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

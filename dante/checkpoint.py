@@ -1,0 +1,153 @@
+"""Self-describing DANTE checkpoints: an ensemble of networks plus the clusterer that turns their
+affinities into groups, and everything needed to tell where the model came from.
+
+A checkpoint file holds only tensors and plain Python values, so it loads with
+``torch.load(path, weights_only=True)`` and the model is rebuilt from the file alone.
+"""
+
+from __future__ import annotations
+
+import io
+import platform
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from .clustering import cluster_groups
+from .fileio import atomic_write_bytes
+from .frames import Frame, Groups
+from .geometry import pair_features, symmetric_affinities
+from .model import Dante, DanteConfig
+
+FORMAT = "dante-checkpoint/1"
+
+
+def machine() -> str:
+    return f"{platform.machine()} {platform.processor() or ''} {torch.get_num_threads()} threads, torch {torch.__version__}".replace("  ", " ")
+
+
+def now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def plain(value):
+    """`value` with numpy scalars and arrays, tuples and Paths turned into plain Python values."""
+    if isinstance(value, dict):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+@dataclass
+class DanteModel:
+    """An ensemble of DANTE networks sharing one config, and its clusterer."""
+
+    config: DanteConfig
+    members: list[Dante]
+    method: str = "log-odds"  # clusterer
+    threshold: float = 0.5
+    meta: dict = field(default_factory=dict)  # dataset, fold, frames, scores, training, parent, ...
+
+    def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> np.ndarray:
+        """(B,) affinities of pairs averaged over the members."""
+        return np.mean([m.pair_probabilities(x, mask) for m in self.members], axis=0)
+
+    def affinity_matrix(self, frame: Frame) -> np.ndarray:
+        """(N, N) symmetric affinities of one frame: one batched pass per member."""
+        if frame.n < 2:
+            return np.zeros((frame.n, frame.n))
+        feats = pair_features(frame.positions, frame.angles[:, list(self.config.angles)],
+                              frame.velocity if self.config.velocity else None)
+        return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))
+
+    def check_frame(self, frame: Frame) -> None:
+        need = max(self.config.angles) + 1
+        if frame.angles.shape[1] < need:
+            raise ValueError(f"this model uses {need} angle(s) per person (trained on "
+                             f"{self.meta.get('dataset', {}).get('name', '?')}); the frame has {frame.angles.shape[1]}")
+        if self.config.velocity and frame.velocity is None:
+            raise ValueError("this model uses velocities; the frame has none")
+
+    def groups(self, frame: Frame, affinities: np.ndarray | None = None) -> Groups:
+        A = self.affinity_matrix(frame) if affinities is None else affinities
+        return cluster_groups(frame.ids, A, self.method, self.threshold)
+
+    # -- files ------------------------------------------------------------------------------------
+
+    def to_state(self, half: bool = True) -> dict:
+        def pack(sd):
+            return {k: (v.half() if half and v.is_floating_point() else v).clone() for k, v in sd.items()}
+        return {"format": FORMAT, "config": self.config.to_dict(),
+                "members": [pack(m.state_dict()) for m in self.members],
+                "clusterer": {"method": self.method, "threshold": float(self.threshold)}, "meta": plain(self.meta)}
+
+    def save(self, path: str | Path) -> None:
+        buffer = io.BytesIO()
+        torch.save(self.to_state(), buffer)
+        atomic_write_bytes(path, buffer.getvalue())
+
+    @classmethod
+    def from_state(cls, state: dict, source: str = "checkpoint") -> "DanteModel":
+        if state.get("format") != FORMAT:
+            raise ValueError(f"{source}: expected a {FORMAT} file, found format {state.get('format')!r}")
+        config = DanteConfig.from_dict(state["config"])
+        members = []
+        for sd in state["members"]:
+            m = Dante(config)
+            m.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in sd.items()})
+            m.eval()
+            members.append(m)
+        c = state["clusterer"]
+        return cls(config, members, c["method"], float(c["threshold"]), state.get("meta", {}))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "DanteModel":
+        path = Path(path)
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as e:  # pickle errors, truncated files, foreign objects
+            raise ValueError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {e})") from None
+        return cls.from_state(state, str(path))
+
+    def round_trip(self) -> "DanteModel":
+        """This model as it will be after save + load (weights stored in half precision)."""
+        return DanteModel.from_state(self.to_state(), "memory")
+
+
+def load_family(folder: str | Path) -> dict[str, DanteModel]:
+    """The checkpoints of one training run: fold0.pt ... and all.pt, by stem."""
+    folder = Path(folder)
+    paths = sorted(folder.glob("*.pt"))
+    if not paths:
+        raise FileNotFoundError(f"{folder}: expected DANTE checkpoints (fold0.pt ... all.pt); found none")
+    return {p.stem: DanteModel.load(p) for p in paths}
+
+
+def held_out_model(family: dict[str, DanteModel], key: str) -> DanteModel:
+    """The fold model whose test fold holds frame `key`, else the model trained on all frames."""
+    for name, model in family.items():
+        if key in set(model.meta.get("frames", {}).get("test", ())):
+            return model
+    if "all" in family:
+        return family["all"]
+    raise KeyError(f"no model of this family held frame {key!r} out, and there is no all.pt")
+
+
+def ensemble_of(models: Sequence[DanteModel]) -> DanteModel:
+    """One model whose members are all the members of `models` (same config)."""
+    first = models[0]
+    return DanteModel(first.config, [m for model in models for m in model.members], first.method, first.threshold,
+                      dict(first.meta))

@@ -1,0 +1,182 @@
+"""Five-fold cross-validated training: a small search, ensembles, the clusterer, checkpoints, results.
+
+For each fold: every candidate architecture trains once (seed 0) and the one with the best
+validation F1 wins; more seeds of it make an ensemble; the clusterer and threshold are chosen on
+validation; the test fold is scored once. A final model trains on all labelled frames with the most
+chosen architecture, the median early-stopping epoch and the most chosen clusterer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import statistics
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .checkpoint import DanteModel, machine, now
+from .clustering import CLUSTERERS
+from .fileio import atomic_write_text
+from .folds import fold_split
+from .frames import Dataset, Frame
+from .metrics import EXACT, score
+from .model import DanteConfig
+from .training import (PairSet, TrainConfig, TrainResult, affinities, choose_clusterer, detect, evaluate_groups,
+                       train_model)
+
+SEARCHES: dict[str, list[dict]] = {
+    "none": [{}],
+    "small": [
+        {"dyad": (16, 32), "context": (32, 64), "combine": (64,), "dropout": 0.2},
+        {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1},
+    ],
+}
+
+
+@dataclass
+class CVConfig:
+    folds: int = 5  # contiguous folds
+    members: int = 3  # networks per ensemble (seeds 0, 1, ...)
+    search: str = "small"  # candidate architectures, a key of SEARCHES
+    rule: str = "1se"  # clusterer choice on validation: "1se" or "best"
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+Progress = Callable[[str, dict], None]  # (label of the model being trained, epoch record)
+
+
+def candidates(base: DanteConfig, search: str) -> list[DanteConfig]:
+    if search not in SEARCHES:
+        raise ValueError(f"unknown search {search!r}; expected one of {', '.join(SEARCHES)}")
+    return [dataclasses.replace(base, **variant) for variant in SEARCHES[search]]
+
+
+def _keys(frames: Sequence[Frame]) -> list[str]:
+    return [f.key for f in frames]
+
+
+def dataset_meta(dataset: Dataset) -> dict:
+    return {"name": dataset.name, "sha256": dict(dataset.sha256), "digest": dataset.digest(),
+            "angle_names": list(dataset.angle_names), "source": dataset.source}
+
+
+def _train(config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainConfig, seed: int, label: str,
+           progress: Progress | None, **kw) -> TrainResult:
+    cfg = dataclasses.replace(cfg, seed=seed)
+    report = (lambda record: progress(label, record)) if progress else None
+    return train_model(config, train, val, cfg, progress=report, **kw)
+
+
+def per_clusterer_test(choice, val_frames, val_mats, test_frames, test_mats) -> dict:
+    """Test T=1 F1 of every clusterer at its own best validation threshold (for the results table)."""
+    out = {}
+    for method, row in choice.table.items():
+        threshold = max(row, key=row.get)
+        f1 = score([f.groups for f in test_frames], detect(test_frames, test_mats, method, threshold), EXACT).f1
+        out[method] = {"threshold": threshold, "val_f1": row[threshold], "test_f1": f1}
+    return out
+
+
+def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, meta: dict,
+               progress: Progress | None = None, log: Callable[[str], None] = print) -> DanteModel:
+    start = time.perf_counter()
+    split = fold_split(len(frames), fold, cv.folds)
+    parts = {name: [frames[i] for i in getattr(split, name)] for name in ("train", "val", "test")}
+    sets = {name: PairSet.build(fs, base) for name, fs in parts.items()}
+    search = []
+    for k, config in enumerate(candidates(base, cv.search)):
+        result = _train(config, sets["train"], sets["val"], cv.train, 0, f"fold {fold} candidate {k}", progress)
+        model = DanteModel(config, [result.model]).round_trip()
+        choice = choose_clusterer(parts["val"], affinities(model, sets["val"]), rule=cv.rule)
+        search.append({"config": config.to_dict(), "val_f1": choice.f1, "best_epoch": result.best_epoch,
+                       "val_loss": result.history[result.best_epoch - 1]["val_loss"], "result": result})
+    winner = max(search, key=lambda row: (row["val_f1"], -row["val_loss"]))
+    config = DanteConfig.from_dict(winner["config"])
+    results = [winner["result"]] + [
+        _train(config, sets["train"], sets["val"], cv.train, seed, f"fold {fold} member {seed}", progress)
+        for seed in range(1, cv.members)]
+    model = DanteModel(config, [r.model for r in results]).round_trip()
+    val_mats, test_mats = affinities(model, sets["val"]), affinities(model, sets["test"])
+    choice = choose_clusterer(parts["val"], val_mats, rule=cv.rule)
+    model.method, model.threshold = choice.method, choice.threshold
+    test = evaluate_groups(parts["test"], detect(parts["test"], test_mats, choice.method, choice.threshold))
+    val = evaluate_groups(parts["val"], detect(parts["val"], val_mats, choice.method, choice.threshold))
+    seconds = time.perf_counter() - start
+    model.meta = {
+        "dataset": meta, "fold": fold, "folds": cv.folds, "created": now(), "parent": None,
+        "frames": {name: _keys(fs) for name, fs in parts.items()},
+        "clusterer": choice.to_dict(),
+        "scores": {"val": val, "test": test,
+                   "test_by_clusterer": per_clusterer_test(choice, parts["val"], val_mats, parts["test"], test_mats)},
+        "training": {"train_config": dataclasses.asdict(cv.train), "members": cv.members, "search": cv.search,
+                     "candidates": [{k: v for k, v in row.items() if k != "result"} for row in search],
+                     "best_epochs": [r.best_epoch for r in results], "seconds": seconds, "machine": machine()},
+    }
+    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f}, T=2/3 {test['T=2/3']['f1']:.3f} "
+        f"({choice.method} @ {choice.threshold:.2f}; val {choice.f1:.3f}) in {seconds:.0f} s")
+    return model
+
+
+def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, meta: dict,
+              progress: Progress | None = None) -> DanteModel:
+    """The model for unseen data: all labelled frames, choices taken from the folds."""
+    start = time.perf_counter()
+    configs = Counter(json.dumps(m.config.to_dict(), sort_keys=True) for m in fold_models)
+    config = DanteConfig.from_dict(json.loads(configs.most_common(1)[0][0]))
+    epochs = int(statistics.median(e for m in fold_models for e in m.meta["training"]["best_epochs"]))
+    method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
+    pairs = PairSet.build(frames, config)
+    fixed = dataclasses.replace(cv.train, epochs=max(epochs, 1))
+    members = [_train(config, pairs, None, fixed, seed, f"all member {seed}", progress).model
+               for seed in range(cv.members)]
+    model = DanteModel(config, members, method, threshold).round_trip()
+    model.meta = {"dataset": meta, "fold": None, "folds": cv.folds, "created": now(), "parent": None,
+                  "frames": {"train": _keys(frames), "val": [], "test": []},
+                  "clusterer": {"method": method, "threshold": threshold, "rule": "most chosen by the folds"},
+                  "scores": {},
+                  "training": {"train_config": dataclasses.asdict(fixed), "members": cv.members,
+                               "epochs": epochs, "seconds": time.perf_counter() - start, "machine": machine()}}
+    return model
+
+
+def summarise(fold_models: Sequence[DanteModel]) -> dict:
+    """Per-fold and overall (mean over folds) test scores."""
+    rows = []
+    for m in fold_models:
+        t = m.meta["scores"]["test"]
+        rows.append({"fold": m.meta["fold"], "clusterer": m.method, "threshold": m.threshold,
+                     **{f"{T} {k}": t[T][k] for T in ("T=1", "T=2/3") for k in ("f1", "precision", "recall", "micro_f1")},
+                     **{f"T=1 f1 {c}": m.meta["scores"]["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}})
+    keys = [k for k in rows[0] if k not in ("fold", "clusterer", "threshold")]
+    overall = {k: float(np.mean([r[k] for r in rows])) for k in keys}
+    return {"folds": rows, "overall": overall}
+
+
+def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path | None = None,
+                   progress: Progress | None = None, log: Callable[[str], None] = print,
+                   command: str = "") -> dict:
+    """Train and score every fold, then the all-frames model; write checkpoints and results.json."""
+    start = time.perf_counter()
+    frames = dataset.labelled_frames
+    meta = dataset_meta(dataset)
+    fold_models = []
+    for fold in range(cv.folds):
+        model = train_fold(frames, fold, base, cv, meta, progress, log)
+        if out is not None:
+            model.save(Path(out) / f"fold{fold}.pt")
+        fold_models.append(model)
+    final = train_all(frames, fold_models, cv, meta, progress)
+    results = {"dataset": meta, "variant": "DANTE" if base.use_context else "DANTE-NoContext",
+               "command": command, "machine": machine(), "created": now(),
+               "seconds": time.perf_counter() - start, **summarise(fold_models)}
+    if out is not None:
+        final.save(Path(out) / "all.pt")
+        atomic_write_text(Path(out) / "results.json", json.dumps(results, indent=2) + "\n")
+    log(f"overall: T=1 F1 {results['overall']['T=1 f1']:.3f}, T=2/3 {results['overall']['T=2/3 f1']:.3f} "
+        f"in {results['seconds'] / 60:.1f} min")
+    return results

@@ -1,0 +1,91 @@
+"""Canonical pair frames: every ordered pair (i, j) of a frame, with everyone seen from the pair.
+
+For the pair (i, j) the origin is the midpoint of i and j and the x axis points from i to j. Each
+person becomes (x, y, cos θ, sin θ) for each angle used, plus optionally their velocity
+(vx, vy), rotated into the pair frame and normalised to unit length (zero when standing).
+The person axis of the result holds i first, j second, then the N - 2 others in frame order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def ordered_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) i and (P,) j indices of the n (n - 1) ordered pairs, i-major."""
+    i, j = np.nonzero(~np.eye(n, dtype=bool))
+    return i, j
+
+
+def _person_order(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(P, n) indices: i, j, then everyone else in frame order."""
+    others = np.broadcast_to(np.arange(n), (len(i), n))
+    keep = (others != i[:, None]) & (others != j[:, None])
+    rest = others[keep].reshape(len(i), n - 2)
+    return np.concatenate([i[:, None], j[:, None], rest], axis=1)
+
+
+def feature_size(n_angles: int, velocity: bool) -> int:
+    return 2 + 2 * n_angles + 2 * velocity
+
+
+def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarray | None = None,
+                  pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(P, N, F) float32 features of everyone in the canonical frame of each ordered pair.
+
+    positions (N, 2) metres, angles (N, A) radians, velocity (N, 2) or None; F = 2 + 2A (+ 2).
+    """
+    n = len(positions)
+    i, j = pairs if pairs is not None else ordered_pairs(n)
+    if n < 2 or len(i) == 0:
+        return np.zeros((0, n, feature_size(angles.shape[1], velocity is not None)), np.float32)
+    order = _person_order(n, i, j)  # (P, N)
+    axis = positions[j] - positions[i]  # (P, 2)
+    phi = np.arctan2(axis[:, 1], axis[:, 0])  # (P,); 0 for coincident people
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]  # (P, 1)
+    rel = positions[order] - ((positions[i] + positions[j]) / 2)[:, None, :]  # (P, N, 2)
+    x = c * rel[..., 0] + s * rel[..., 1]
+    y = -s * rel[..., 0] + c * rel[..., 1]
+    theta = angles[order] - phi[:, None, None]  # (P, N, A)
+    trig = np.stack([np.cos(theta), np.sin(theta)], axis=-1).reshape(*theta.shape[:2], -1)  # (P, N, 2A)
+    parts = [x[..., None], y[..., None], trig]
+    if velocity is not None:
+        v = velocity[order]  # (P, N, 2)
+        vx = c * v[..., 0] + s * v[..., 1]
+        vy = -s * v[..., 0] + c * v[..., 1]
+        speed = np.hypot(vx, vy)
+        scale = np.where(speed > 1e-6, 1.0 / np.maximum(speed, 1e-6), 0.0)
+        parts += [(vx * scale)[..., None], (vy * scale)[..., None]]
+    out = np.concatenate(parts, axis=-1)
+    return out.astype(np.float32)
+
+
+def mirror_signs(n_features: int, n_angles: int) -> np.ndarray:
+    """(F,) +1/-1 that mirror features (y -> -y, θ -> -θ): y, every sin θ and the velocity's y flip."""
+    flip = np.ones(n_features, dtype=np.float32)
+    flip[1] = -1
+    flip[3:2 + 2 * n_angles:2] = -1
+    if n_features > 2 + 2 * n_angles:
+        flip[-1] = -1
+    return flip
+
+
+def mirror(features: np.ndarray, n_angles: int) -> np.ndarray:
+    """The mirrored copy of (..., F) features."""
+    return features * mirror_signs(features.shape[-1], n_angles)
+
+
+def symmetric_affinities(n: int, a: np.ndarray) -> np.ndarray:
+    """(N, N) A_ij = (a_ij + a_ji) / 2 from the (P,) directed affinities of ordered_pairs(n)."""
+    i, j = ordered_pairs(n)
+    directed = np.zeros((n, n))
+    directed[i, j] = a
+    return (directed + directed.T) / 2
+
+
+def same_group_labels(ids, groups, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(P,) 1.0 where i and j share a group of two or more, else 0.0."""
+    from .frames import same_group_matrix
+
+    same = same_group_matrix(ids, groups)
+    return same[pairs[0], pairs[1]].astype(np.float32)

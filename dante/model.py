@@ -1,0 +1,108 @@
+"""The DANTE network: dyad MLP + max-pooled context MLP + combining MLP -> affinity of a pair."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .frames import Frame
+from .geometry import feature_size, mirror_signs, pair_features, symmetric_affinities
+
+
+@dataclass(frozen=True)
+class DanteConfig:
+    angles: tuple[int, ...] = (0,)  # angle columns of a frame to use: 0 = head, 1 = body
+    velocity: bool = False  # add each person's normalised velocity (for data without orientation)
+    use_context: bool = True  # False gives DANTE-NoContext
+    dyad: tuple[int, ...] = (32, 64)  # widths of the per-person dyad MLP (applied to i and to j)
+    context: tuple[int, ...] = (64, 128)  # widths of the per-person context MLP, max-pooled over people
+    combine: tuple[int, ...] = (128, 32)  # widths of the combining MLP before the sigmoid unit
+    dropout: float = 0.1  # after every hidden layer
+    batch_norm: bool = True  # before every ReLU
+    mirror_average: bool = True  # at inference, average a pair's affinity with its mirrored copy
+
+    @property
+    def n_features(self) -> int:
+        return feature_size(len(self.angles), self.velocity)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "DanteConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known})
+
+
+def _mlp(n_in: int, widths: tuple[int, ...], dropout: float, batch_norm: bool) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in widths:
+        layers.append(nn.Linear(n_in, width))
+        if batch_norm:
+            layers.append(nn.BatchNorm1d(width))
+        layers.append(nn.ReLU())
+        if dropout:
+            layers.append(nn.Dropout(dropout))
+        n_in = width
+    return nn.Sequential(*layers)
+
+
+class Dante(nn.Module):
+    def __init__(self, config: DanteConfig):
+        super().__init__()
+        self.config = c = config
+        self.dyad = _mlp(c.n_features, c.dyad, c.dropout, c.batch_norm)
+        self.context = _mlp(c.n_features, c.context, c.dropout, c.batch_norm) if c.use_context else None
+        n_comb = 2 * c.dyad[-1] + (c.context[-1] if c.use_context else 0)
+        self.combine = _mlp(n_comb, c.combine, c.dropout, c.batch_norm)
+        self.out = nn.Linear(c.combine[-1] if c.combine else n_comb, 1)
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Logits (B,) of pairs x (B, N, F): person 0 is i, 1 is j, the rest their context.
+
+        mask (B, N - 2) marks the real context people where frames of different sizes were padded.
+        """
+        b, n, f = x.shape
+        dyad = self.dyad(x[:, :2].reshape(b * 2, f)).reshape(b, -1)  # (B, 2 * d_dyad)
+        parts = [dyad]
+        if self.context is not None:
+            width = self.config.context[-1]
+            others = x[:, 2:]  # (B, N - 2, F)
+            if mask is None:
+                mask = torch.ones(others.shape[:2], dtype=torch.bool, device=x.device)
+            h = x.new_zeros(b, n - 2, width)
+            if mask.any():
+                h[mask] = self.context(others[mask])
+            # ReLU outputs are >= 0, so zeros of absent people never win the max; no context -> zeros
+            parts.append(h.max(dim=1).values if n > 2 else x.new_zeros(b, width))
+        return self.out(self.combine(torch.cat(parts, dim=1))).squeeze(1)
+
+    @torch.no_grad()
+    def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None,
+                           chunk: int = 16384) -> np.ndarray:
+        """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured."""
+        was_training = self.training
+        self.eval()
+        signs = torch.from_numpy(mirror_signs(x.shape[-1], len(self.config.angles)))
+        out = []
+        for start in range(0, len(x), chunk):
+            xb = x[start:start + chunk]
+            mb = None if mask is None else mask[start:start + chunk]
+            p = torch.sigmoid(self(xb, mb))
+            if self.config.mirror_average:
+                p = (p + torch.sigmoid(self(xb * signs, mb))) / 2
+            out.append(p)
+        self.train(was_training)
+        return torch.cat(out).numpy().astype(np.float64) if out else np.zeros(0)
+
+    def affinity_matrix(self, frame: Frame) -> np.ndarray:
+        """(N, N) symmetric affinities A_ij = (a_ij + a_ji) / 2 of one frame, from one batched pass."""
+        if frame.n < 2:
+            return np.zeros((frame.n, frame.n))
+        feats = pair_features(frame.positions, frame.angles[:, list(self.config.angles)],
+                              frame.velocity if self.config.velocity else None)
+        return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))

@@ -1,0 +1,57 @@
+"""Self-describing checkpoints that load with weights_only=True."""
+
+import numpy as np
+import pytest
+import torch
+
+from dante import SyntheticConfig, generate
+from dante.checkpoint import DanteModel, held_out_model
+from dante.model import Dante, DanteConfig
+
+
+@pytest.fixture
+def model():
+    torch.manual_seed(0)
+    config = DanteConfig(angles=(0, 1), dyad=(8,), context=(8,), combine=(8,))
+    return DanteModel(config, [Dante(config).eval(), Dante(config).eval()], "average-linkage", 0.4,
+                      {"dataset": {"name": "synthetic"}, "fold": 2, "frames": {"test": ["1.000", "2.000"]},
+                       "scores": {"val": {"T=1": {"f1": np.float64(0.5)}}}})
+
+
+def test_file_loads_with_weights_only_and_rebuilds_the_model(model, tmp_path):
+    """torch.load(weights_only=True) reads it; the rebuilt ensemble gives the same affinities."""
+    model.save(tmp_path / "m.pt")
+    state = torch.load(tmp_path / "m.pt", weights_only=True)
+    assert state["format"] == "dante-checkpoint/1" and len(state["members"]) == 2
+    back = DanteModel.load(tmp_path / "m.pt")
+    frame = generate(SyntheticConfig(people=7, frames=1)).frames[0]
+    assert np.allclose(back.affinity_matrix(frame), model.round_trip().affinity_matrix(frame))
+    assert (back.method, back.threshold, back.meta["fold"]) == ("average-linkage", 0.4, 2)
+    assert back.meta["scores"]["val"]["T=1"]["f1"] == 0.5
+
+
+def test_not_a_checkpoint_is_a_clear_error(tmp_path):
+    """A file that is not a checkpoint raises ValueError naming it."""
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="bad.pt: not a readable DANTE checkpoint"):
+        DanteModel.load(bad)
+    torch.save({"format": "other"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="expected a dante-checkpoint/1 file"):
+        DanteModel.load(tmp_path / "other.pt")
+
+
+def test_held_out_model_is_the_fold_that_tested_the_frame(model):
+    """A frame in a fold's test set goes to that fold model; others to all.pt."""
+    everything = DanteModel(model.config, model.members, meta={"frames": {"test": []}})
+    family = {"fold2": model, "all": everything}
+    assert held_out_model(family, "2.000") is model
+    assert held_out_model(family, "9.000") is everything
+
+
+def test_frames_with_too_few_angles_are_refused(model):
+    """A two-angle model refuses frames with only a head angle."""
+    frame = generate(SyntheticConfig(people=3, frames=1)).frames[0]
+    one_angle = type(frame)(frame.key, frame.time, frame.ids, frame.positions, frame.angles[:, :1])
+    with pytest.raises(ValueError, match="uses 2 angle"):
+        model.check_frame(one_angle)

@@ -1,0 +1,64 @@
+"""`dante train`, `evaluate` and `predict` through the console script, on a small synthetic scene."""
+
+import json
+import subprocess
+
+import pytest
+
+from conftest import needs_data
+from dante.dante_format import read_group_names
+from dante.resources import checkpoint_dir
+
+SCENE = "synthetic:people=6,frames=60,seed=4"
+
+
+def dante(*args):
+    out = subprocess.run(["dante", *args], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("run")
+    dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2", "--members", "1",
+          "--search", "none", "--quiet", "--threads", "1")
+    return folder
+
+
+def test_train_writes_five_folds_all_and_results(trained):
+    """One checkpoint per fold, all.pt and a results table."""
+    assert sorted(p.name for p in trained.glob("*.pt")) == ["all.pt"] + [f"fold{k}.pt" for k in range(5)]
+    results = json.loads((trained / "results.json").read_text())
+    assert len(results["folds"]) == 5 and 0 <= results["overall"]["T=1 f1"] <= 1
+
+
+def test_evaluate_json_reproduces_the_training_scores(trained):
+    """`dante evaluate --json` recomputes each fold's test scores from the checkpoints."""
+    report = json.loads(dante("evaluate", SCENE, "--model", str(trained), "--json").stdout)
+    results = json.loads((trained / "results.json").read_text())
+    assert [f["T=1 f1"] for f in report["folds"]] == pytest.approx([f["T=1 f1"] for f in results["folds"]])
+    assert set(report["overall"]) >= {"T=1 f1", "T=2/3 f1", "T=1 precision", "T=1 recall", "T=1 micro_f1"}
+
+
+def test_predict_held_out_writes_loadable_groups_and_affinities(trained, tmp_path):
+    """Held-out predictions come in the group_names.txt layout with one line per labelled frame."""
+    out, aff = tmp_path / "groups.txt", tmp_path / "aff.json"
+    dante("predict", SCENE, "--model", str(trained), "--held-out", "--out", str(out), "--affinities", str(aff))
+    labels = read_group_names(out)
+    assert len(labels) == 60
+    matrices = json.loads(aff.read_text())
+    first = next(iter(matrices.values()))
+    assert len(first["affinity"]) == len(first["ids"]) == 6
+
+
+@needs_data
+@pytest.mark.parametrize("name", ["cocktail", "salsa"])
+def test_shipped_checkpoints_reproduce_their_results(name):
+    """The committed models score on their test folds what their results.json says."""
+    folder = checkpoint_dir() / name
+    if not (folder / "results.json").exists():
+        pytest.skip(f"no shipped models for {name}")
+    report = json.loads(dante("evaluate", name, "--json").stdout)
+    results = json.loads((folder / "results.json").read_text())
+    assert report["overall"]["T=1 f1"] == pytest.approx(results["overall"]["T=1 f1"], abs=1e-9)

@@ -1,0 +1,66 @@
+"""The DANTE network."""
+
+import numpy as np
+import pytest
+import torch
+
+from dante import Frame
+from dante.model import Dante, DanteConfig
+
+
+def frame(n, seed=0):
+    rng = np.random.default_rng(seed)
+    ids = tuple(f"p{k}" for k in range(n))
+    return Frame("0", 0.0, ids, rng.uniform(0, 4, (n, 2)), rng.uniform(-3, 3, (n, 2)))
+
+
+@pytest.fixture
+def model():
+    torch.manual_seed(0)
+    m = Dante(DanteConfig(angles=(0, 1)))
+    m.train()  # give batch norm running statistics that are not the identity
+    with torch.no_grad():
+        for _ in range(3):
+            m(torch.randn(64, 6, m.config.n_features))
+    return m.eval()
+
+
+@pytest.mark.parametrize("n", [2, 3, 7, 30])
+def test_any_crowd_size_gives_a_symmetric_matrix(model, n):
+    """N >= 2 people give an (N, N) symmetric matrix of affinities in [0, 1] with a zero diagonal."""
+    A = model.affinity_matrix(frame(n))
+    assert A.shape == (n, n) and np.allclose(A, A.T)
+    assert (A >= 0).all() and (A <= 1).all() and np.all(np.diag(A) == 0)
+
+
+def test_context_is_permutation_invariant(model):
+    """Reordering people changes nothing but the order of the matrix."""
+    f = frame(6, seed=1)
+    perm = np.array([3, 0, 5, 1, 4, 2])
+    g = Frame("0", 0.0, tuple(f.ids[k] for k in perm), f.positions[perm], f.angles[perm])
+    assert np.allclose(model.affinity_matrix(f)[np.ix_(perm, perm)], model.affinity_matrix(g), atol=1e-6)
+
+
+def test_context_changes_the_affinity_and_nocontext_ignores_it(model):
+    """Moving a third person changes a_01 with context, not without."""
+    f = frame(3, seed=2)
+    moved = Frame("0", 0.0, f.ids, f.positions + [[0, 0], [0, 0], [1.5, -1]], f.angles)
+    assert not np.isclose(model.affinity_matrix(f)[0, 1], model.affinity_matrix(moved)[0, 1])
+    plain = Dante(DanteConfig(angles=(0, 1), use_context=False)).eval()
+    assert np.isclose(plain.affinity_matrix(f)[0, 1], plain.affinity_matrix(moved)[0, 1])
+
+
+def test_padding_masks_absent_people(model):
+    """A padded context person that the mask hides does not change the logits."""
+    x = torch.randn(4, 5, model.config.n_features)
+    padded = torch.cat([x, torch.randn(4, 2, model.config.n_features) * 50], dim=1)
+    mask = torch.zeros(4, 5, dtype=torch.bool)
+    mask[:, :3] = True
+    assert torch.allclose(model(x), model(padded, mask), atol=1e-5)
+
+
+def test_config_round_trips_through_a_dict():
+    """DanteConfig rebuilds from its dict (tuples restored from lists)."""
+    c = DanteConfig(angles=(0, 1), dyad=(8,), use_context=False)
+    d = {k: list(v) if isinstance(v, tuple) else v for k, v in c.to_dict().items()}
+    assert DanteConfig.from_dict(d) == c
