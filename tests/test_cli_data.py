@@ -6,12 +6,12 @@ import json
 import os
 import subprocess
 
-from conftest import needs_data
+from conftest import needs_data, script
 
 
 def run_dante(*args, env=None):
     full = dict(os.environ, **(env or {}))
-    return subprocess.run(["dante", *args], capture_output=True, text=True, env=full, timeout=120)
+    return subprocess.run([script("dante"), *args], capture_output=True, text=True, env=full, timeout=120)
 
 
 @needs_data

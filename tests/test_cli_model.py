@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from conftest import needs_data
+from conftest import needs_data, script
 from dante.dante_format import read_group_names
 from dante.resources import checkpoint_dir
 
@@ -13,7 +13,7 @@ SCENE = "synthetic:people=6,frames=60,seed=4"
 
 
 def dante(*args):
-    out = subprocess.run(["dante", *args], capture_output=True, text=True, timeout=600)
+    out = subprocess.run([script("dante"), *args], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     return out
 

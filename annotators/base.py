@@ -1,0 +1,27 @@
+"""The one small interface every source of group labels implements."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from dante.frames import Frame, Groups
+
+
+@dataclass(frozen=True, eq=False)
+class Annotation:
+    groups: Groups  # a partition of the frame's ids
+    affinities: np.ndarray | None = None  # (N, N) in [0, 1], where the annotator has them
+
+
+class Annotator(ABC):
+    """frame -> groups (and affinities where available); None when it has nothing for the frame."""
+
+    name: str = "annotator"  # shown in the page
+    has_affinities: bool = False
+
+    @abstractmethod
+    def annotate(self, frame: Frame) -> Annotation | None:
+        ...

@@ -1,0 +1,147 @@
+"""Helpers for the browser tests: the real `dante-viewer` in a subprocess, Debian chromium via playwright."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import script
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+from app.app import PANEL_SHIFT, TOP_DOWN_FOV
+
+needs_browser = pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+
+
+class Viewer:
+    """`dante-viewer ARGS` running until stopped; `url` once it serves."""
+
+    def __init__(self, *args: str):
+        self.proc = subprocess.Popen([script("dante-viewer"), *args, "--port", "0"], stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.lines: list[str] = []
+        self.url = None
+        ready = threading.Event()
+
+        def read():
+            for line in self.proc.stdout:
+                self.lines.append(line)
+                m = re.search(r"at (http://\S+)$", line.strip())
+                if m:
+                    self.url = m.group(1)
+                    ready.set()
+            ready.set()
+
+        threading.Thread(target=read, daemon=True).start()
+        ready.wait(120)
+        if self.url is None:
+            self.stop()
+            raise RuntimeError("dante-viewer did not start:\n" + "".join(self.lines))
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+
+@contextmanager
+def browser(width: int = 1280, height: int = 800):
+    """Debian chromium with a fresh profile; yields the playwright browser context (tabs share it)."""
+    from playwright.sync_api import sync_playwright
+
+    profile = tempfile.mkdtemp(prefix="dante-chromium-")
+    try:
+        with sync_playwright() as p:
+            context = p.chromium.launch_persistent_context(
+                profile, executable_path=CHROMIUM, headless=True, args=FLAGS,
+                viewport={"width": width, "height": height}, accept_downloads=True)
+            try:
+                yield context
+            finally:
+                context.close()
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def open_page(context, url: str):
+    """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed."""
+    page = context.new_page()
+    page.goto(url + "/?fixedDpr=1")
+    page.wait_for_selector("canvas", timeout=30000)
+    page.get_by_text("Colour by").first.wait_for(timeout=30000)
+    time.sleep(2.0)  # geometry fades in after the connection
+    for button in page.locator(".mantine-Notification-root button").all():
+        try:
+            button.click(timeout=1000)
+        except Exception:
+            pass
+    return page
+
+
+@contextmanager
+def browser_page(url: str, width: int = 1280, height: int = 800):
+    """One tab of a fresh browser on `url`."""
+    with browser(width, height) as context:
+        yield open_page(context, url)
+
+
+def top_down_pixel(page, point, lo, hi):
+    """Screen pixel of a floor point in the viewer's top-down view (the scene's 1st-99th percentile box)."""
+    box = page.locator("canvas").first.bounding_box()
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    size = float(max(np.max(np.asarray(hi) - np.asarray(lo)), 3.0)) + 2.0
+    height = size / (2 * np.tan(TOP_DOWN_FOV / 2))
+    centre = centre + [PANEL_SHIFT * size, 0]
+    half_v = np.tan(TOP_DOWN_FOV / 2)
+    aspect = box["width"] / box["height"]
+    z = height - 0.6  # aim at mid-body
+    u = 0.5 + 0.5 * (point[0] - centre[0]) / (z * half_v * aspect)
+    v = 0.5 - 0.5 * (point[1] - centre[1]) / (z * half_v)
+    return box["x"] + u * box["width"], box["y"] + v * box["height"]
+
+
+def extent(dataset):
+    pts = np.concatenate([f.positions for f in dataset.frames])
+    return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+
+
+def coloured_pixels(png: bytes, colours) -> int:
+    """How many pixels of a screenshot are within a small distance of one of `colours` (RGB)."""
+    import cv2
+
+    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+    near = np.zeros(img.shape[:2], bool)
+    for c in colours:
+        near |= np.abs(img - np.asarray(c)).sum(-1) < 60
+    return int(near.sum())
+
+
+def wait_for(predicate, timeout: float = 10.0, every: float = 0.1):
+    """Poll until predicate() is truthy; returns its value or raises AssertionError."""
+    end = time.time() + timeout
+    while time.time() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError("condition not met in time")

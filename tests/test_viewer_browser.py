@@ -1,0 +1,171 @@
+"""The viewer in a real browser: Debian chromium driven by playwright against `dante-viewer`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from app.scene import ALONE, PALETTE
+from browser_support import Viewer, browser, browser_page, open_page, coloured_pixels, extent, needs_browser, top_down_pixel, wait_for
+from conftest import needs_data, script
+from dante import load_dataset
+from dante.dante_format import read_group_names
+
+pytestmark = [pytest.mark.browser, needs_browser]
+SCENE = "synthetic:people=12,frames=20,seed=1"
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_dataset(SCENE)
+
+
+def grouped_person(frame):
+    """Index of the left-most person who is in a group of two or more."""
+    grouped = [k for k, p in enumerate(frame.ids) if any(p in g and len(g) > 1 for g in frame.groups)]
+    return min(grouped, key=lambda k: frame.positions[k, 0])
+
+
+def corrections(path):
+    return json.loads(path.read_text())["frames"] if path.exists() else {}
+
+
+def click_person(page, scene, k, modifier=None):
+    lo, hi = extent(scene)
+    x, y = top_down_pixel(page, scene.frames[0].positions[k], lo, hi)
+    if modifier:
+        page.keyboard.down(modifier)
+    page.mouse.click(x, y)
+    if modifier:
+        page.keyboard.up(modifier)
+
+
+def button(page, name):
+    page.get_by_role("button", name=name, exact=True).click()
+
+
+@needs_data
+def test_page_renders_the_people_of_cocktail(tmp_path):
+    """`dante-viewer --dataset cocktail` draws coloured people on a non-blank page."""
+    viewer = Viewer("--dataset", "cocktail", "--annotations", str(tmp_path / "c.json"))
+    try:
+        with browser_page(viewer.url) as page:
+            png = page.screenshot()
+            assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
+            img_std = np.frombuffer(png, np.uint8).std()
+            assert img_std > 10
+            assert page.get_by_text("Frame 1 / 320").count() == 1
+    finally:
+        viewer.stop()
+
+
+def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
+    """A click selects a person; 'Make alone' writes the file at once; Undo takes the edit back."""
+    ann = tmp_path / "ann.json"
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            frame = scene.frames[0]
+            k = grouped_person(frame)
+            click_person(page, scene, k)
+            page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
+            button(page, "Make alone")
+            saved = wait_for(lambda: corrections(ann).get(frame.key))
+            assert [frame.ids[k]] in saved["groups"]
+            button(page, "Undo")
+            wait_for(lambda: frame.key not in corrections(ann))
+    finally:
+        viewer.stop()
+
+
+def test_shift_click_and_new_group(tmp_path, scene):
+    """Shift-click selects several people; 'New group' puts exactly them in one group."""
+    ann = tmp_path / "ann.json"
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            frame = scene.frames[0]
+            alone = sorted((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
+                           key=lambda k: frame.positions[k, 0])[:2]
+            click_person(page, scene, alone[0])
+            click_person(page, scene, alone[1], modifier="Shift")
+            page.get_by_text(f"{frame.ids[alone[0]]}, {frame.ids[alone[1]]}").first.wait_for(timeout=5000)
+            button(page, "New group")
+            saved = wait_for(lambda: corrections(ann).get(frame.key))
+            assert sorted([frame.ids[alone[0]], frame.ids[alone[1]]]) in [sorted(g) for g in saved["groups"]]
+    finally:
+        viewer.stop()
+
+
+def test_export_download_and_restart_restore_corrections(tmp_path, scene):
+    """The download holds the corrected labels (loadable); a restart with the same file shows them."""
+    ann = tmp_path / "ann.json"
+    frame = scene.frames[0]
+    k = grouped_person(frame)
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            click_person(page, scene, k)
+            page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
+            button(page, "Make alone")
+            wait_for(lambda: corrections(ann).get(frame.key))
+            with page.expect_download() as download:
+                button(page, "Download corrected labels")
+            path = tmp_path / "group_names.txt"
+            download.value.save_as(path)
+            labels = read_group_names(path)
+            assert len(labels) == len(scene.frames)
+            assert [frame.ids[k]] in labels[frame.key][1]
+    finally:
+        viewer.stop()
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            page.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
+            assert page.get_by_text("corrected", exact=False).count() >= 1
+    finally:
+        viewer.stop()
+
+
+def test_two_tabs_see_each_others_edits(tmp_path, scene):
+    """An edit made in one tab shows in another tab of the same server."""
+    ann = tmp_path / "ann.json"
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
+    try:
+        with browser() as context:
+            first, second = open_page(context, viewer.url), open_page(context, viewer.url)
+            frame = scene.frames[0]
+            k = grouped_person(frame)
+            click_person(first, scene, k)
+            first.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
+            button(first, "Make alone")
+            second.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
+    finally:
+        viewer.stop()
+
+
+def test_a_mistake_in_the_page_is_a_notification_not_a_traceback(tmp_path):
+    """Relabelling with nobody selected tells the user what to do; the server keeps serving."""
+    viewer = Viewer("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json"))
+    try:
+        with browser_page(viewer.url) as page:
+            button(page, "New group")
+            page.get_by_text("Nobody selected").wait_for(timeout=5000)
+            assert "Traceback" not in page.content()
+            button(page, "Next")
+            page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
+        assert viewer.proc.poll() is None
+    finally:
+        viewer.stop()
+
+
+def test_bad_data_stops_with_one_clear_line(tmp_path):
+    """A malformed file names file and line on the command line; nothing is served."""
+    (tmp_path / "features.txt").write_text("1 ID_1 0 0 0\n2 ID_1 0 zero 0\n")
+    out = subprocess.run([script("dante-viewer"), "--dataset", str(tmp_path), "--port", "0"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 2
+    assert "features.txt, line 2: expected 3 numbers" in out.stderr and "Traceback" not in out.stderr
