@@ -304,7 +304,8 @@ class ViewerApp:
                 positions=f.positions, angles=f.angles, ids=f.ids, colours=group_colours(f.ids, groups),
                 mistakes=wrong, selected=np.array([p in self.selected for p in f.ids], bool).reshape(f.n),
                 edges=self.edges(f), show_ids=bool(self.gui_ids.value), show_body=bool(self.gui_body.value)))
-            self.gui_frame_info.content = (f"**Frame {self.index + 1} / {len(self.dataset)}** · t = {f.time:.2f} s · "
+            since = f.time - self.dataset.frames[0].time
+            self.gui_frame_info.content = (f"**Frame {self.index + 1} / {len(self.dataset)}** · t = {since:.1f} s · "
                                            f"{f.n} people" + (" · corrected" if self.store.correction(f.key) else ""))
             self.draw_selection()
             self.draw_metrics()

@@ -283,6 +283,33 @@ def write_affinities(path: str, mats: dict) -> None:
                                             for key, (ids, A) in mats.items()}))
 
 
+@command("export", "write the corrected annotations of every frame: DANTE group_names.txt layout, CSV or JSON")
+def _export(p):
+    add_dataset_argument(p, flag=True)
+    p.add_argument("--annotations", help="corrections file (default: the viewer's default for this dataset)")
+    p.add_argument("--format", default="dante", choices=["dante", "csv", "json"])
+    p.add_argument("--out", required=True)
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from pathlib import Path
+
+        from annotators.corrections import CorrectionStore, default_annotations_path
+        from annotators.export import export_file
+
+        ds = dataset_from(args)
+        path = Path(args.annotations) if args.annotations else default_annotations_path(ds, args.dataset)
+        if args.annotations and not path.exists():
+            raise FileNotFoundError(f"{path}: no such corrections file")
+        store = CorrectionStore(path, ds)
+        export_file(args.out, ds, store, args.format)
+        edited = store.edited_keys()
+        emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
+                    "annotations": str(path)},
+             f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
+    p.set_defaults(func=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dante", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

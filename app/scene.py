@@ -22,10 +22,10 @@ ALONE = (175, 175, 175)
 ROBOT = (40, 40, 40)
 MISTAKE = (230, 30, 30)
 SELECTED = (255, 200, 0)
-PALETTE = np.array([
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-    (227, 119, 194), (23, 190, 207), (188, 189, 34), (57, 59, 121), (99, 121, 57), (140, 109, 49),
-    (132, 60, 57), (123, 65, 115), (82, 84, 163), (0, 128, 128)], dtype=np.uint8)
+PALETTE = np.array([  # group colours; no reds, which mark mistakes
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194),
+    (23, 190, 207), (188, 189, 34), (57, 59, 121), (99, 121, 57), (140, 109, 49), (123, 65, 115),
+    (82, 84, 163), (0, 128, 128), (255, 187, 120), (152, 223, 138)], dtype=np.uint8)
 
 
 def cylinder_mesh(radius: float, height: float, segments: int = 20) -> tuple[np.ndarray, np.ndarray]:
@@ -115,7 +115,7 @@ class SceneView:
                                         intensity=2.2)
 
     def draw_floor(self, lo: np.ndarray, hi: np.ndarray) -> None:
-        centre, size = (lo + hi) / 2, np.maximum(hi - lo + 2.0, 4.0)
+        centre, size = (lo + hi) / 2, np.maximum(hi - lo, 4.0) * 3
         self.grid = self.scene.add_grid("/floor", width=float(np.ceil(size[0])), height=float(np.ceil(size[1])),
                                         cell_size=0.5, section_size=1.0, position=(*centre, 0.0), shadow_opacity=0.0)
 

@@ -8,6 +8,7 @@ A checkpoint file holds only tensors and plain Python values, so it loads with
 from __future__ import annotations
 
 import io
+import os
 import platform
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -27,7 +28,14 @@ FORMAT = "dante-checkpoint/1"
 
 
 def machine() -> str:
-    return f"{platform.machine()} {platform.processor() or ''} {torch.get_num_threads()} threads, torch {torch.__version__}".replace("  ", " ")
+    """The CPU, core count, torch threads and torch version, for results and checkpoints."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {torch.get_num_threads()} torch threads, torch {torch.__version__}"
 
 
 def now() -> str:

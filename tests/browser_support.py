@@ -90,12 +90,17 @@ def open_page(context, url: str):
     page.wait_for_selector("canvas", timeout=30000)
     page.get_by_text("Colour by").first.wait_for(timeout=30000)
     time.sleep(2.0)  # geometry fades in after the connection
+    close_notifications(page)
+    return page
+
+
+def close_notifications(page) -> None:
+    """Close the toasts (the client's 'Software WebGL rendering detected' among them)."""
     for button in page.locator(".mantine-Notification-root button").all():
         try:
             button.click(timeout=1000)
         except Exception:
             pass
-    return page
 
 
 @contextmanager

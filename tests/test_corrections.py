@@ -1,0 +1,114 @@
+"""Human corrections: edits, undo/redo, atomic saving, restoring, and export."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
+from annotators.export import export_text
+from conftest import script
+from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
+
+IDS = ("a", "b", "c", "d", "e")
+GROUPS = (("a", "b", "c"), ("d",), ("e",))
+
+
+def test_new_group_join_and_alone_keep_a_partition():
+    """The three edits move exactly the selected people."""
+    assert new_group(IDS, GROUPS, ["c", "d"]) == (("a", "b"), ("c", "d"), ("e",))
+    assert join_group(IDS, GROUPS, ["d", "e"], "a") == (("a", "b", "c", "d", "e"),)
+    assert make_alone(IDS, GROUPS, ["b"]) == (("a", "c"), ("b",), ("d",), ("e",))
+
+
+@pytest.fixture
+def scene():
+    return generate(SyntheticConfig(people=5, frames=4, seed=3))
+
+
+def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
+    """set() saves before returning; undo removes the correction; redo puts it back."""
+    path = tmp_path / "c.json"
+    store = CorrectionStore(path, scene, user="ann")
+    f = scene.frames[1]
+    everyone_alone = tuple((p,) for p in f.ids)
+    target = everyone_alone if f.groups != everyone_alone else (tuple(f.ids),)
+    assert store.set(f, target, "alone")
+    on_disk = json.loads(path.read_text())
+    assert on_disk["frames"][f.key]["by"] == "ann"
+    assert store.undo() == f.key and f.key not in json.loads(path.read_text())["frames"]
+    assert store.redo() == f.key and f.key in json.loads(path.read_text())["frames"]
+    assert [e["action"] for e in on_disk["log"]] == ["alone"]
+
+
+def test_a_restart_restores_every_correction(tmp_path, scene):
+    """A new store on the same file sees the same reference labels."""
+    path = tmp_path / "c.json"
+    store = CorrectionStore(path, scene)
+    for f in scene.frames[:3]:
+        store.set(f, tuple((p,) for p in f.ids))
+    again = CorrectionStore(path, scene)
+    assert again.edited_keys() == [f.key for f in scene.frames[:3]]
+    assert all(again.reference(f) == tuple((p,) for p in f.ids) for f in scene.frames[:3])
+
+
+def test_editing_back_to_the_original_removes_the_correction(tmp_path, scene):
+    """A frame edited back to its original label no longer counts as changed."""
+    store = CorrectionStore(tmp_path / "c.json", scene)
+    f = scene.frames[0]
+    store.set(f, tuple((p,) for p in f.ids))
+    store.set(f, f.groups)
+    assert store.edited_keys() == []
+
+
+def test_bad_corrections_file_names_the_problem(tmp_path, scene):
+    """A corrections file of another dataset or with a broken partition is refused clearly."""
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"format": "dante-corrections/1", "frames": {"nope": {"groups": []}}}))
+    with pytest.raises(DataFormatError, match="frame 'nope' is not in dataset"):
+        CorrectionStore(path, scene)
+    key = scene.frames[0].key
+    path.write_text(json.dumps({"format": "dante-corrections/1", "frames": {key: {"groups": [["P001"]]}}}))
+    with pytest.raises(DataFormatError, match="expected a partition"):
+        CorrectionStore(path, scene)
+    path.write_text("{not json")
+    with pytest.raises(DataFormatError, match="expected a JSON corrections file"):
+        CorrectionStore(path, scene)
+
+
+def test_exports_load_back_with_the_corrections(tmp_path, scene):
+    """DANTE-layout and CSV exports load through the project's loaders with the corrected groups."""
+    store = CorrectionStore(tmp_path / "c.json", scene)
+    f = scene.frames[2]
+    alone = tuple((p,) for p in f.ids)
+    store.set(f, alone)
+    folder = tmp_path / "export"
+    folder.mkdir()
+    from dante.dante_format import write_features
+
+    write_features(folder / "features.txt", scene.frames)
+    (folder / "group_names.txt").write_text(export_text(scene, store, "dante"))
+    assert load_dante_folder(folder).frames[2].groups == alone
+    (tmp_path / "a.csv").write_text(export_text(scene, store, "csv"))
+    assert load_csv(tmp_path / "a.csv").frames[2].groups == alone
+    provenance = json.loads(export_text(scene, store, "json"))
+    assert provenance["changed_frames"] == [f.key] and provenance["dataset"]["digest"] == scene.digest()
+    assert provenance["frames"][2]["edited"] and provenance["frames"][2]["edited_by"]
+
+
+def test_dante_export_command(tmp_path):
+    """`dante export` writes the corrected labels of every frame."""
+    name = "synthetic:people=5,frames=4,seed=3"
+    scene = generate(SyntheticConfig.parse(name))
+    ann = tmp_path / "c.json"
+    store = CorrectionStore(ann, scene)
+    store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
+    out = tmp_path / "groups.txt"
+    run = subprocess.run([script("dante"), "export", "--dataset", name, "--annotations", str(ann), "--format", "dante",
+                          "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["corrected_frames"] == 1
+    assert out.read_text().splitlines()[0] == scene.frames[0].key + " " + " ".join(
+        f"< {p} >" for p in scene.frames[0].ids)
