@@ -6,7 +6,6 @@ two tabs on one server see the same frame and each other's edits.
 
 from __future__ import annotations
 
-import functools
 import sys
 import threading
 import time
@@ -20,81 +19,29 @@ from annotators.base import Annotation, Annotator
 from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
 from annotators.export import FORMATS, export_text
 from dante.frames import Dataset, Frame, Groups
-from dante.metrics import EXACT, LENIENT, frame_counts, precision_recall, score
+from dante.metrics import EXACT, LENIENT, score
 
-from .scene import Drawing, SceneView, group_colours
-
-CORRECTED = "Corrected labels"
-NO_EDGES = "None"
-VIEWS = ("Top-down", "3D")
-TOP_DOWN_FOV = np.deg2rad(20)
-PANEL_SHIFT = 0.25  # of the data's size: moves the data left, out from under the control panel
+from .page import CORRECTED, Page, f1_line, mistakes
+from .retrain_panel import RetrainPanel
 
 
-def group_of(groups: Groups | None) -> dict[str, frozenset]:
-    return {p: frozenset(g) for g in groups or () for p in g}
-
-
-def mistakes(ids, shown: Groups | None, reference: Groups | None) -> np.ndarray:
-    """(N,) True where a person's group in `shown` is not their group in `reference`."""
-    if shown is None or reference is None:
-        return np.zeros(len(ids), bool)
-    a, b = group_of(shown), group_of(reference)
-    return np.array([a.get(p) != b.get(p) for p in ids])
-
-
-def f1_line(truth: Groups, detected: Groups) -> str:
-    out = []
-    for name, T in (("T=1", EXACT), ("T=2/3", LENIENT)):
-        p, r = precision_recall(*frame_counts(truth, detected, T))
-        out.append(f"{name} F1 {2 * p * r / (p + r) if p * r else 0:.2f}")
-    return " · ".join(out)
-
-
-class ViewerApp:
+class ViewerApp(Page):
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
-                 store: CorrectionStore, title: str = "dante-viewer"):
-        self.server = server
+                 store: CorrectionStore, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
         self.dataset = dataset
-        self.layers = layers  # name -> annotator (the corrected labels come from the store)
         self.store = store
-        self.lock = threading.RLock()
-        self.cache: dict[tuple[str, str], Annotation | None] = {}
+        self.cache: dict[str, dict[str, Annotation | None]] = {name: {} for name in layers}  # layer -> key -> it
         self.index = 0
         self.selected: list[str] = []
         self.pending_join = False
         self.playing = False
-        self.view_mode = VIEWS[0]
         self.dataset_scores: dict[str, tuple[int, str]] = {}  # layer -> (store version, text)
-        self.view = SceneView(server, self.guarded(self.on_person_click))
-        lo, hi = self.extent()
-        self.view.draw_floor(lo, hi)
-        server.gui.configure_theme(control_width="large")
-        server.gui.set_panel_label(title)
+        self.recorded_timing = recorded_timing
+        super().__init__(server, layers, title, robots)
         self._build_gui()
-        server.on_client_connect(self._on_connect)
-        self._set_initial_camera()
+        self.start_camera()
         self.show(0)
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
-
-    # -- errors never reach the page as tracebacks ------------------------------------------------
-
-    def notify(self, client, title: str, body: str, color: str = "blue") -> None:
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            c.add_notification(title, body, auto_close_seconds=6.0, color=color)
-
-    def guarded(self, fn: Callable) -> Callable:
-        """Wrap a callback: any error becomes a notification naming it; the server keeps running."""
-        @functools.wraps(fn)
-        def wrapper(*args, **kwargs):
-            try:
-                return fn(*args, **kwargs)
-            except Exception as e:  # shown to the user, logged in full for the developer
-                traceback.print_exc(file=sys.stderr)
-                event = args[0] if args else None
-                self.notify(getattr(event, "client", None), "That did not work", f"{e.__class__.__name__}: {e}", "red")
-        return wrapper
 
     # -- data -------------------------------------------------------------------------------------
 
@@ -110,10 +57,18 @@ class ViewerApp:
         if layer == CORRECTED:
             groups = self.store.reference(frame)
             return Annotation(groups) if groups is not None else None
-        key = (layer, frame.key)
-        if key not in self.cache:
-            self.cache[key] = self.layers[layer].annotate(frame)
-        return self.cache[key]
+        annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
+        if frame.key not in cache:
+            cache[frame.key] = annotator.annotate(frame)
+        return cache[frame.key]
+
+    def replace_layer(self, name: str, annotator: Annotator) -> None:
+        """Swap the annotator behind a layer (a new model version) and redraw."""
+        with self.lock:
+            self.layers[name], self.cache[name] = annotator, {}
+            self.dataset_scores.pop(name, None)
+            self.draw()
+        threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
 
     def _warm_up(self) -> None:
         """Annotate every frame with every layer in the background, then show dataset scores."""
@@ -130,8 +85,6 @@ class ViewerApp:
     def _build_gui(self) -> None:
         gui = self.server.gui
         n = len(self.dataset)
-        layer_names = list(self.layers) + [CORRECTED]
-        edge_names = [name for name, a in self.layers.items() if a.has_affinities] + [NO_EDGES]
 
         with gui.add_folder("Frame"):
             self.gui_frame_info = gui.add_markdown("")
@@ -148,25 +101,14 @@ class ViewerApp:
             self.gui_next = gui.add_button("Next", icon=viser.Icon.PLAYER_TRACK_NEXT)
             self.gui_next.on_click(self.guarded(lambda e: self.step(1)))
             self.gui_speed = gui.add_slider("Speed (frames/s)", 0.5, 30.0, 0.5, 4.0)
+            self.gui_timing = gui.add_checkbox("Play at recorded speed", self.recorded_timing,
+                                               hint="wait between frames as long as the recording did")
             self.gui_next_mistake = gui.add_button("Next mistake", icon=viser.Icon.ALERT_TRIANGLE,
                                                    hint="next frame where the shown layer disagrees with the labels")
             self.gui_next_mistake.on_click(self.guarded(self.on_next_mistake))
 
-        with gui.add_folder("Layers"):
-            default = "DANTE" if "DANTE" in self.layers else layer_names[0]
-            self.gui_layer = gui.add_dropdown("Colour by", layer_names, initial_value=default)
-            self.gui_layer.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_edges = gui.add_dropdown("Edges from", edge_names,
-                                              initial_value=default if default in edge_names else edge_names[0])
-            self.gui_edges.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_min_affinity = gui.add_slider("Hide edges below", 0.0, 1.0, 0.05, 0.3)
-            self.gui_min_affinity.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_ids = gui.add_checkbox("Show ids", self.dataset.frames[0].n <= 60 if n else True)
-            self.gui_ids.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_body = gui.add_checkbox("Show body orientation", True)
-            self.gui_body.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_view = gui.add_button_group("View", list(VIEWS))
-            self.gui_view.on_click(self.guarded(lambda e: self.set_view(e.target.value)))
+        self.build_layers_gui(with_corrected=True)
+        self.gui_ids.value = self.dataset.frames[0].n <= 60 if n else True
 
         with gui.add_folder("Scores"):
             self.gui_scores = gui.add_markdown("")
@@ -190,6 +132,9 @@ class ViewerApp:
             self.gui_redo.on_click(self.guarded(lambda e: self.on_history(self.store.redo, e)))
             self.gui_saved = gui.add_markdown(self._saved_text())
 
+        if "DANTE" in self.layers:
+            self.retrain_panel = RetrainPanel(self, self.layers["DANTE"])
+
         with gui.add_folder("Export"):
             self.gui_format = gui.add_dropdown("Format", list(FORMATS), initial_value="dante")
             self.gui_download = gui.add_button("Download corrected labels", icon=viser.Icon.DOWNLOAD)
@@ -211,41 +156,6 @@ class ViewerApp:
     def _saved_text(self) -> str:
         count = len(self.store.edited_keys())
         return f"{count} corrected frame(s), saved to `{self.store.path}`"
-
-    # -- camera -----------------------------------------------------------------------------------
-
-    def _camera_pose(self, mode: str):
-        """Position, look-at and vertical field of view that frame the data left of the control panel."""
-        lo, hi = self.extent()
-        centre, size = (lo + hi) / 2, float(max(np.max(hi - lo), 3.0)) + 2.0
-        if mode == "Top-down":
-            fov = TOP_DOWN_FOV
-            height = size / (2 * np.tan(fov / 2))
-            x = centre[0] + PANEL_SHIFT * size
-            return (x, centre[1] - 1e-3, height), (x, centre[1], 0.0), fov
-        return (centre[0] + PANEL_SHIFT * size, centre[1] - 1.1 * size, 0.75 * size), (centre[0] + PANEL_SHIFT * size, centre[1], 0.6), np.deg2rad(50)
-
-    def _set_initial_camera(self) -> None:
-        position, look_at, fov = self._camera_pose(self.view_mode)
-        cam = self.server.initial_camera
-        cam.position, cam.look_at, cam.fov = position, look_at, fov
-        cam.up = (0.0, 0.0, 1.0)
-
-    def _on_connect(self, client: viser.ClientHandle) -> None:
-        self._apply_view(client)
-
-    def _apply_view(self, client: viser.ClientHandle) -> None:
-        position, look_at, fov = self._camera_pose(self.view_mode)
-        with client.atomic():
-            client.camera.fov = fov
-            client.camera.position = position
-            client.camera.look_at = look_at
-
-    def set_view(self, mode: str) -> None:
-        self.view_mode = mode
-        self._set_initial_camera()
-        for client in self.server.get_clients().values():
-            self._apply_view(client)
 
     # -- timeline ---------------------------------------------------------------------------------
 
@@ -273,8 +183,15 @@ class ViewerApp:
     def _play(self) -> None:
         while self.playing:
             started = time.perf_counter()
+            before = self.frame.time
             self.show((self.index + 1) % max(len(self.dataset), 1))
-            time.sleep(max(0.0, 1.0 / float(self.gui_speed.value) - (time.perf_counter() - started)))
+            wait = 1.0 / float(self.gui_speed.value)
+            if self.gui_timing.value and self.frame.time > before:
+                wait = min(self.frame.time - before, 10.0)
+            time.sleep(max(0.0, wait - (time.perf_counter() - started)))
+
+    def stop(self) -> None:
+        self.playing = False
 
     def on_next_mistake(self, event) -> None:
         layer = self.gui_layer.value
@@ -297,31 +214,15 @@ class ViewerApp:
             f = self.frame
             layer = self.gui_layer.value
             shown = self.annotation(layer, f)
-            reference = self.store.reference(f)
-            groups = shown.groups if shown is not None else None
-            wrong = mistakes(f.ids, groups, reference) if layer != CORRECTED else np.zeros(f.n, bool)
-            self.view.draw(Drawing(
-                positions=f.positions, angles=f.angles, ids=f.ids, colours=group_colours(f.ids, groups),
-                mistakes=wrong, selected=np.array([p in self.selected for p in f.ids], bool).reshape(f.n),
-                edges=self.edges(f), show_ids=bool(self.gui_ids.value), show_body=bool(self.gui_body.value)))
+            reference = self.store.reference(f) if layer != CORRECTED else None
+            source = self.gui_edges.value
+            edge_annotation = self.annotation(source, f) if source in self.layers else None
+            self.draw_frame(f, shown.groups if shown is not None else None, reference, edge_annotation, self.selected)
             since = f.time - self.dataset.frames[0].time
             self.gui_frame_info.content = (f"**Frame {self.index + 1} / {len(self.dataset)}** · t = {since:.1f} s · "
                                            f"{f.n} people" + (" · corrected" if self.store.correction(f.key) else ""))
             self.draw_selection()
             self.draw_metrics()
-
-    def edges(self, f: Frame) -> np.ndarray:
-        """(E, 3) pairs i < j with their affinity, those at least the slider's value."""
-        source = self.gui_edges.value
-        if source == NO_EDGES or f.n < 2:
-            return np.zeros((0, 3))
-        a = self.annotation(source, f)
-        if a is None or a.affinities is None:
-            return np.zeros((0, 3))
-        i, j = np.triu_indices(f.n, 1)
-        w = a.affinities[i, j]
-        keep = w >= float(self.gui_min_affinity.value)
-        return np.c_[i[keep], j[keep], w[keep]]
 
     def draw_selection(self) -> None:
         if not self.selected:
@@ -351,13 +252,18 @@ class ViewerApp:
         if cached and cached[0] == version:
             return cached[1]
         frames = [f for f in self.dataset.frames if self.store.reference(f) is not None]
-        if any((layer, f.key) not in self.cache for f in frames):
+        cache = self.cache[layer]
+        if any(f.key not in cache for f in frames):
             return "All frames: computing…"
         truths = [self.store.reference(f) for f in frames]
-        detections = [self.cache[(layer, f.key)].groups for f in frames]
+        detections = [cache[f.key].groups for f in frames]
         s1, s2 = score(truths, detections, EXACT), score(truths, detections, LENIENT)
         text = (f"All {len(frames)} labelled frames: T=1 F1 **{s1.f1:.3f}** (P {s1.precision:.2f}, R {s1.recall:.2f})"
                 f" · T=2/3 F1 **{s2.f1:.3f}**")
+        trained_on = getattr(self.layers.get(layer), "trained_on", None)
+        seen = sum(trained_on(f) for f in frames) if trained_on else 0
+        if seen:
+            text += f"\n\n({seen} of these frames were seen in training: not a held-out score)"
         self.dataset_scores[layer] = (version, text)
         return text
 

@@ -14,9 +14,11 @@ from typing import Callable
 
 from dante import registry
 from dante.errors import DataFormatError, DatasetUnavailableError, DataWarning
+from dante.kinect import KinectUnavailableError
 from dante.loading import describe_sources, load_dataset
 
-EXPECTED_ERRORS = (DataFormatError, DatasetUnavailableError, FileNotFoundError, KeyError, ValueError)
+EXPECTED_ERRORS = (DataFormatError, DatasetUnavailableError, FileNotFoundError, KeyError, ValueError,
+                   KinectUnavailableError)
 
 COMMANDS: dict[str, Callable[[argparse.ArgumentParser], None]] = {}
 
@@ -107,7 +109,7 @@ def shipped_family(name: str, no_context: bool = False):
     return checkpoint_dir() / (name + ("-nocontext" if no_context else ""))
 
 
-def model_folder(args) -> "Path":
+def model_folder(args):
     from pathlib import Path
 
     folder = Path(args.model) if args.model else shipped_family(args.name, getattr(args, "no_context", False))
@@ -121,6 +123,7 @@ def model_folder(args) -> "Path":
 def _train(p):
     add_dataset_argument(p)
     p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
+    p.add_argument("--annotations", help="corrections file whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     p.add_argument("--members", type=int, default=3, help="networks per ensemble")
@@ -146,6 +149,8 @@ def _train(p):
         if args.threads:
             torch.set_num_threads(args.threads)
         ds = dataset_from(args)
+        if args.annotations:
+            ds = corrected_dataset(ds, open_corrections(args.annotations, ds))
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
         unknown = [n for n in names if n not in ds.angle_names]
         if unknown:
@@ -165,9 +170,62 @@ def _train(p):
     p.set_defaults(func=run)
 
 
+def open_corrections(path: str, ds):
+    from pathlib import Path
+
+    from annotators.corrections import CorrectionStore
+
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{path}: no such corrections file")
+    return CorrectionStore(path, ds)
+
+
+def corrected_dataset(ds, store):
+    from annotators.retraining import corrected_dataset as apply
+
+    return apply(ds, store)
+
+
+@command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")
+def _retrain(p):
+    add_dataset_argument(p, flag=True)
+    p.add_argument("--annotations", required=True, help="the corrections file (as the viewer writes it)")
+    p.add_argument("--model", help="the current model: a .pt file or folder (default: the version in use, else shipped)")
+    p.add_argument("--from-scratch", action="store_true", help="train new networks instead of fine-tuning")
+    p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--keep", action="store_true", help="save the new model as the next version and use it")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from annotators.dante_model import dante_annotator
+        from annotators.retraining import Versions, retrain
+
+        ds = dataset_from(args)
+        store = open_corrections(args.annotations, ds)
+        versions = Versions(store.path)
+        model_path = args.model or (versions.path(versions.current()) if versions.current() else None)
+        current = dante_annotator(ds, model_path)
+        bars = EpochBars(not args.quiet)
+        outcome = retrain(ds, store, current.fallback, lambda f: current.annotate(f).groups,
+                          from_scratch=args.from_scratch, epochs=args.epochs,
+                          progress=lambda r: bars(f"member {r['member']}", r), parent=str(model_path or "shipped"))
+        bars.close()
+        kept = versions.add(outcome.model) if args.keep else None
+        if kept:
+            versions.use(kept)
+        report = {"split": outcome.split, "before": outcome.before, "after": outcome.after, "kept": kept,
+                  "versions": str(versions.folder)}
+        h = outcome.split["held_out"]
+        emit(args, report, f"held-out frames: {h['frames']} ({h['corrected']} corrected)\n"
+                           f"before: T=1 F1 {outcome.before['T=1']['f1']:.3f}, T=2/3 {outcome.before['T=2/3']['f1']:.3f}\n"
+                           f"after:  T=1 F1 {outcome.after['T=1']['f1']:.3f}, T=2/3 {outcome.after['T=2/3']['f1']:.3f}\n"
+                           + (f"kept as {kept} in {versions.folder}" if kept else "discarded (pass --keep to keep it)"))
+    p.set_defaults(func=run)
+
+
 def _score_family(ds, family) -> dict:
     """Test scores of each fold checkpoint on its own test frames, recomputed from the data."""
-    from dante.checkpoint import DanteModel
     from dante.crossval import summarise
     from dante.training import evaluate_groups
 
@@ -307,6 +365,68 @@ def _export(p):
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
                     "annotations": str(path)},
              f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
+    p.set_defaults(func=run)
+
+
+@command("record", "record a live stream (or convert Kinect offline_processor JSON) to a replayable .jsonl file")
+def _record(p):
+    from app.viewer import add_source_arguments
+
+    p.add_argument("--source", required=True,
+                   help="synthetic[:people=18,fps=15,...], kinect, or an offline_processor .json file")
+    p.add_argument("--out", required=True, help="the recording (.jsonl)")
+    p.add_argument("--seconds", type=float, help="stop after this long (live sources)")
+    p.add_argument("--frames", type=int, help="stop after this many frames")
+    p.add_argument("--fast", action="store_true", help="synthetic: simulate as fast as possible, not in real time")
+    add_source_arguments(p)
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        import time
+
+        from dante.agents import add_agents
+        from dante.recording import Recorder
+        from dante.sources import KinectLive, SyntheticLive
+        from dante.synthetic import SyntheticConfig
+        from app.viewer import agents_from, floor_from
+
+        agents = agents_from(args)
+        if args.source.endswith(".json"):
+            from dante.kinect import load_offline_json
+
+            ds = load_offline_json(args.source, floor_from(args))
+            recorder = Recorder(args.out, ds.angle_names, source=args.source)
+            for f in ds.frames[: args.frames]:
+                recorder.write(add_agents(f, agents))
+            recorder.close()
+        else:
+            if args.seconds is None and args.frames is None:
+                raise ValueError("a live source needs --seconds or --frames to know when to stop")
+            if args.source == "kinect":
+                source = KinectLive(floor_from(args), agents)
+            else:
+                source = SyntheticLive(SyntheticConfig.parse(args.source), agents, realtime=not args.fast)
+            recorder = Recorder(args.out, source.angle_names, source=args.source)
+            source.start()
+            start, seen = time.perf_counter(), 0
+            try:
+                while source.error is None:
+                    if args.seconds is not None and time.perf_counter() - start >= args.seconds:
+                        break
+                    if args.frames is not None and recorder.frames >= args.frames:
+                        break
+                    if source.count != seen:
+                        seen = source.count
+                        recorder.write(source.latest())
+                    else:
+                        time.sleep(0.001)
+            finally:
+                source.stop()
+                recorder.close()
+            if source.error is not None:
+                raise source.error
+        emit(args, {"out": args.out, "frames": recorder.frames},
+             f"{recorder.frames} frames recorded to {args.out}; replay: dante-viewer --replay {args.out}")
     p.set_defaults(func=run)
 
 

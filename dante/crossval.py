@@ -29,12 +29,13 @@ from .model import DanteConfig
 from .training import (PairSet, TrainConfig, TrainResult, affinities, choose_clusterer, detect, evaluate_groups,
                        train_model)
 
+SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
     "none": [{}],
-    "small": [
-        {"dyad": (16, 32), "context": (32, 64), "combine": (64,), "dropout": 0.2},
-        {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1},
-    ],
+    # two sizes of network
+    "small": [{**SMALL, "dropout": 0.2}, {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1}],
+    # the smaller network with two dropouts: for crowds, where the context transform dominates the cost
+    "light": [{**SMALL, "dropout": 0.2}, {**SMALL, "dropout": 0.1}],
 }
 
 

@@ -8,17 +8,23 @@ from . import registry
 from .csv_format import load_csv
 from .dante_format import FEATURES, load_dante_folder
 from .frames import Dataset
+from .kinect import FloorFrame, load_offline_json
+from .recording import load_recording
 from .synthetic import SyntheticConfig, generate, is_synthetic_spec
 
 
 def describe_sources() -> str:
     return (f"a registered dataset ({', '.join(registry.registered())}), synthetic[:key=value,...], "
-            f"a folder holding {FEATURES}, or a .csv file")
+            f"a folder holding {FEATURES}, a .csv file, a recording (.jsonl) or Kinect offline_processor JSON")
 
 
 def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m",
-                 progress: bool = True) -> Dataset:
-    """The dataset a user names: registered (downloaded if needed), synthetic, or their own files."""
+                 progress: bool = True, floor: FloorFrame | None = None) -> Dataset:
+    """The dataset a user names: registered (downloaded if needed), synthetic, or their own files.
+
+    Own files: a DANTE-layout folder, a CSV file, a recording (.jsonl) or the Kinect SDK's
+    offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet).
+    """
     text = str(name)
     if is_synthetic_spec(text):
         return generate(SyntheticConfig.parse(text), name="synthetic")
@@ -34,6 +40,10 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
         return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines)
     if path.is_file() and path.suffix.lower() == ".csv":
         return load_csv(path, units=units, skip_bad_lines=skip_bad_lines)
+    if path.is_file() and path.suffix.lower() == ".jsonl":
+        return load_recording(path)
+    if path.is_file() and path.suffix.lower() == ".json":
+        return load_offline_json(path, floor)
     if path.is_file():
         raise ValueError(f"{path}: expected {describe_sources()}; this file is neither")
     raise FileNotFoundError(f"no dataset {text!r}: expected {describe_sources()}")

@@ -1,6 +1,5 @@
 """The clusterers: Dominant Sets, average linkage and log-odds correlation clustering."""
 
-import itertools
 
 import numpy as np
 import pytest

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -169,3 +170,97 @@ def test_bad_data_stops_with_one_clear_line(tmp_path):
                          text=True, timeout=120)
     assert out.returncode == 2
     assert "features.txt, line 2: expected 3 numbers" in out.stderr and "Traceback" not in out.stderr
+
+
+RETRAIN_SCENE = "synthetic:people=8,frames=60,seed=2"
+
+
+def open_retrain(page):
+    page.get_by_text("Retrain", exact=True).first.click()
+    page.get_by_role("button", name="Retrain on corrected labels", exact=True).wait_for(timeout=5000)
+
+
+def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_path):
+    """During retraining the timeline still moves; Cancel leaves the previous model in use."""
+    ann = tmp_path / "ann.json"
+    viewer = Viewer("--dataset", RETRAIN_SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            open_retrain(page)
+            page.get_by_label("Epochs").fill("200")
+            button(page, "Retrain on corrected labels")
+            page.get_by_text("Retraining… the page stays usable.").wait_for(timeout=10000)
+            button(page, "Next")
+            page.get_by_text("Frame 2 / 60").wait_for(timeout=5000)
+            button(page, "Cancel retraining")
+            page.get_by_text("Cancelled; the previous model is still in use.").wait_for(timeout=60000)
+        assert not (tmp_path / "ann.models").exists()
+    finally:
+        viewer.stop()
+
+
+def test_retrain_compare_and_keep_from_the_page(tmp_path):
+    """A short retraining shows before/after on held-out frames; Keep saves v1 and makes it current."""
+    ann = tmp_path / "ann.json"
+    viewer = Viewer("--dataset", RETRAIN_SCENE, "--annotations", str(ann))
+    try:
+        with browser_page(viewer.url) as page:
+            open_retrain(page)
+            page.get_by_label("Epochs").fill("2")
+            button(page, "Retrain on corrected labels")
+            page.get_by_text("held-out frames").first.wait_for(timeout=180000)
+            assert page.get_by_text("before: T=1 F1").count() == 1 and page.get_by_text("after: T=1 F1").count() == 1
+            button(page, "Keep the new model")
+            page.get_by_text("Kept as v1").wait_for(timeout=10000)
+        index = json.loads((tmp_path / "ann.models" / "index.json").read_text())
+        assert index["current"] == "v1" and (tmp_path / "ann.models" / "v1.pt").exists()
+    finally:
+        viewer.stop()
+
+
+def test_live_synthetic_page_draws_frames_and_records(tmp_path):
+    """`--live synthetic` shows a moving scene with a rate, and Record writes a replayable file."""
+    viewer = Viewer("--live", "synthetic:people=10,fps=10", "--robot", "3,3,90")
+    try:
+        with browser_page(viewer.url) as page:
+            wait_for(lambda: "frames/s" in page.get_by_text("frames/s").first.inner_text(), timeout=20)
+            assert coloured_pixels(page.screenshot(), PALETTE.tolist() + [ALONE]) > 300
+            button(page, "Record")
+            page.get_by_text("Recording to").wait_for(timeout=5000)
+            time.sleep(2.0)
+            button(page, "Stop recording")
+            text = page.get_by_text("Recorded").first.inner_text()
+    finally:
+        viewer.stop()
+    path = text.split("to `")[1].split("`")[0] if "`" in text else text.split(" to ")[1].split(";")[0]
+    replayed = load_dataset(path.strip())
+    assert len(replayed) >= 5 and "robot" in replayed.frames[0].ids
+
+
+def test_replay_plays_at_recorded_speed(tmp_path):
+    """`--replay FILE` opens a recording frame by frame, with recorded-speed playback on."""
+    from dante.recording import Recorder
+    from dante import SceneSimulator, SyntheticConfig
+
+    sim = SceneSimulator(SyntheticConfig(people=6, fps=5, seed=3))
+    recorder = Recorder(tmp_path / "session.jsonl", ("head", "body"))
+    for _ in range(20):
+        recorder.write(sim.step())
+    recorder.close()
+    viewer = Viewer("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.json"))
+    try:
+        with browser_page(viewer.url) as page:
+            page.get_by_text("Frame 1 / 20").wait_for(timeout=10000)
+            assert page.get_by_role("checkbox", name="Play at recorded speed").is_checked()
+            def shown():
+                text = page.get_by_text(" / 20", exact=False).first.inner_text()
+                return int(text.split("Frame ")[1].split(" /")[0]), time.perf_counter()
+
+            button(page, "Play")
+            time.sleep(0.5)
+            (a, t0), _ = shown(), time.sleep(1.5)
+            b, t1 = shown()
+            rate = ((b - a) % 20) / (t1 - t0)
+            assert 2.5 <= rate <= 8, rate  # recorded 0.2 s apart: 5 frames per second
+    finally:
+        viewer.stop()

@@ -1,0 +1,197 @@
+"""Corrections feed back into DANTE: retrain on the corrected labels, compare honestly, keep or discard.
+
+The labelled frames (corrections override the original labels; frames labelled only by a correction
+count too) are split into contiguous blocks of ten: every fifth block is held out for the before/after
+comparison, every fifth of the others is validation for early stopping and the clusterer; the rest
+trains. Both the current model and the new one are scored on the held-out frames only.
+
+Each new model is a self-describing checkpoint in a versions folder beside the annotations file, with
+an index naming the version in use; shipped checkpoints are never written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+from dante.checkpoint import DanteModel, machine, now
+from dante.fileio import atomic_write_text, sha256_file
+from dante.frames import Dataset, Frame
+from dante.training import PairSet, TrainConfig, affinities, choose_clusterer, evaluate_groups, train_model
+
+from .corrections import CorrectionStore
+
+BLOCK = 10  # frames per contiguous block of the split
+
+
+def corrected_dataset(dataset: Dataset, store: CorrectionStore) -> Dataset:
+    """The dataset with every frame's reference label (corrections override the original labels)."""
+    frames = [f.with_groups(store.reference(f)) for f in dataset.frames]
+    notes = dataset.notes + [f"{len(store.edited_keys())} frame(s) corrected in {store.path}"]
+    sha = dict(dataset.sha256)
+    if store.path.exists():
+        sha[store.path.name] = sha256_file(store.path)
+    return dataclasses.replace(dataset, frames=frames, sha256=sha, notes=notes)
+
+
+@dataclass
+class Split:
+    train: list[Frame]
+    val: list[Frame]
+    held_out: list[Frame]
+    corrected: set[str]
+
+    def counts(self) -> dict:
+        def c(frames):
+            return {"frames": len(frames), "corrected": sum(f.key in self.corrected for f in frames)}
+        return {"train": c(self.train), "val": c(self.val), "held_out": c(self.held_out)}
+
+    def describe(self) -> str:
+        n = self.counts()
+        return (f"trained on {n['train']['frames']} frames ({n['train']['corrected']} corrected), validated on "
+                f"{n['val']['frames']} ({n['val']['corrected']}), scored on {n['held_out']['frames']} held-out "
+                f"frames ({n['held_out']['corrected']} corrected) that the new model never trained on")
+
+
+def split_frames(dataset: Dataset, store: CorrectionStore) -> Split:
+    frames = [f for f in corrected_dataset(dataset, store).frames if f.labelled]
+    if len(frames) < 3 * BLOCK:
+        raise ValueError(f"expected at least {3 * BLOCK} labelled or corrected frames to retrain, found {len(frames)}")
+    blocks = [frames[k:k + BLOCK] for k in range(0, len(frames), BLOCK)]
+    held_out = [f for b in blocks[2::5] for f in b]
+    rest = [b for k, b in enumerate(blocks) if k % 5 != 2]
+    val = [f for b in rest[4::5] for f in b]
+    train = [f for k, b in enumerate(rest) if k % 5 != 4 for f in b]
+    return Split(train, val, held_out, set(store.edited_keys()))
+
+
+@dataclass
+class Outcome:
+    model: DanteModel
+    before: dict  # T=1 / T=2/3 scores of the current model on the held-out frames
+    after: dict
+    split: dict
+    history: list[dict] = field(default_factory=list)
+    path: Path | None = None
+
+
+class Versions:
+    """Retrained checkpoints v1.pt, v2.pt ... beside the annotations, and which one is in use."""
+
+    def __init__(self, annotations: Path):
+        self.folder = annotations.with_name(annotations.stem + ".models")
+        self.index_path = self.folder / "index.json"
+
+    def _index(self) -> dict:
+        if self.index_path.exists():
+            return json.loads(self.index_path.read_text("utf-8"))
+        return {"current": None, "versions": []}
+
+    def names(self) -> list[str]:
+        return [v["name"] for v in self._index()["versions"]]
+
+    def current(self) -> str | None:
+        return self._index()["current"]
+
+    def path(self, name: str) -> Path:
+        if name not in self.names():
+            raise KeyError(f"no model version {name!r}; versions: {', '.join(self.names()) or 'none'}")
+        return self.folder / f"{name}.pt"
+
+    def add(self, model: DanteModel) -> str:
+        index = self._index()
+        name = f"v{len(index['versions']) + 1}"
+        model.meta["version"] = name
+        model.save(self.folder / f"{name}.pt")
+        index["versions"].append({"name": name, "created": model.meta.get("created"),
+                                  "after": model.meta.get("scores", {}).get("held_out_after", {})})
+        atomic_write_text(self.index_path, json.dumps(index, indent=1) + "\n")
+        return name
+
+    def use(self, name: str | None) -> None:
+        """Make `name` the version in use (None: the shipped models)."""
+        if name is not None:
+            self.path(name)
+        index = self._index()
+        index["current"] = name
+        atomic_write_text(self.index_path, json.dumps(index, indent=1) + "\n")
+
+
+def score_on(frames: Sequence[Frame], annotate: Callable[[Frame], tuple]) -> dict:
+    return evaluate_groups(frames, [annotate(f) for f in frames])
+
+
+def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
+            current_groups: Callable[[Frame], tuple], *, from_scratch: bool = False, epochs: int = 10,
+            progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
+            parent: str = "") -> Outcome:
+    """Train a new model on the corrected labels and score it and the current model on held-out frames.
+
+    `current_groups(frame)` gives the groups the current DANTE layer shows (the held-out fold
+    prediction where there is one). Raises InterruptedError when `should_stop` turns true.
+    """
+    start = time.perf_counter()
+    split = split_frames(dataset, store)
+    config = current.config
+    train, val = PairSet.build(split.train, config), PairSet.build(split.val, config)
+    cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=3e-4 if not from_scratch else 1e-3)
+    members, history = [], []
+    for k, member in enumerate(current.members):
+        def report(record, k=k):
+            record = {**record, "member": k, "members": len(current.members)}
+            history.append(record)
+            if progress:
+                progress(record)
+        result = train_model(config, train, val, dataclasses.replace(cfg, seed=k), progress=report,
+                             should_stop=should_stop, init=None if from_scratch else member)
+        members.append(result.model)
+    model = DanteModel(config, members).round_trip()
+    choice = choose_clusterer(split.val, affinities(model, val))
+    model.method, model.threshold = choice.method, choice.threshold
+    before = score_on(split.held_out, current_groups)
+    after = score_on(split.held_out, model.groups)
+    model.meta = {
+        "dataset": {"name": dataset.name, "digest": dataset.digest(), "sha256": dataset.sha256},
+        "parent": parent, "created": now(), "fold": None,
+        "annotations": {"path": str(store.path), "sha256": sha256_file(store.path) if store.path.exists() else None,
+                        "corrected_frames": len(store.edited_keys())},
+        "frames": {"train": [f.key for f in split.train], "val": [f.key for f in split.val],
+                   "held_out": [f.key for f in split.held_out], "test": []},
+        "clusterer": choice.to_dict(),
+        "scores": {"held_out_before": before, "held_out_after": after, "split": split.counts()},
+        "training": {"from_scratch": from_scratch, "train_config": dataclasses.asdict(cfg),
+                     "seconds": time.perf_counter() - start, "machine": machine()},
+    }
+    return Outcome(model, before, after, split.counts(), history)
+
+
+class RetrainJob:
+    """One retraining at a time, in a background thread, cancellable."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.thread: threading.Thread | None = None
+        self.cancel_requested = threading.Event()
+
+    @property
+    def running(self) -> bool:
+        return self.thread is not None and self.thread.is_alive()
+
+    def start(self, work: Callable[[Callable[[], bool]], None]) -> bool:
+        """Run work(should_stop) in the background; False if a retraining is already running."""
+        with self.lock:
+            if self.running:
+                return False
+            self.cancel_requested.clear()
+            self.thread = threading.Thread(target=work, args=(self.cancel_requested.is_set,), daemon=True,
+                                           name="retrain")
+            self.thread.start()
+            return True
+
+    def cancel(self) -> None:
+        self.cancel_requested.set()

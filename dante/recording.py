@@ -1,0 +1,98 @@
+"""Recordings of live streams: one JSON line per frame, replayable and labellable like a dataset.
+
+The first line is a header ``{"format": "dante-recording/1", "angles": [...], "source": ..., "started": ...}``;
+each further line is a frame ``{"key", "t", "ids", "x", "y", "angles", "groups"?}`` (metres, radians,
+seconds). Floats are written with Python's repr, so a replay gives back exactly the recorded numbers.
+Lines are flushed as they are written: a crash loses at most the frame being written, and a torn last
+line is skipped with a warning on load.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataFormatError, DataWarning
+from .fileio import sha256_file
+from .frames import Dataset, Frame
+
+FORMAT = "dante-recording/1"
+
+
+def frame_to_record(frame: Frame) -> dict:
+    record = {"key": frame.key, "t": float(frame.time), "ids": list(frame.ids),
+              "x": frame.positions[:, 0].tolist(), "y": frame.positions[:, 1].tolist(),
+              "angles": frame.angles.tolist()}
+    if frame.groups is not None:
+        record["groups"] = [list(g) for g in frame.groups]
+    return record
+
+
+def record_to_frame(record: dict) -> Frame:
+    n = len(record["ids"])
+    angles = np.asarray(record["angles"], dtype=np.float64).reshape(n, -1) if n else np.zeros((0, 1))
+    return Frame(str(record["key"]), float(record["t"]), tuple(record["ids"]),
+                 np.c_[record["x"], record["y"]].reshape(n, 2), angles, record.get("groups"))
+
+
+class Recorder:
+    """Appends frames to a recording file, thread-safe, one flushed line per frame."""
+
+    def __init__(self, path: str | Path, angle_names=("head",), source: str = ""):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.lock = threading.Lock()
+        self.frames = 0
+        self.file = open(self.path, "w", encoding="utf-8")
+        header = {"format": FORMAT, "angles": list(angle_names), "source": source,
+                  "started": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        self.file.write(json.dumps(header) + "\n")
+        self.file.flush()
+
+    def write(self, frame: Frame) -> None:
+        with self.lock:
+            if self.file.closed:
+                return
+            self.file.write(json.dumps(frame_to_record(frame)) + "\n")
+            self.file.flush()
+            self.frames += 1
+
+    def close(self) -> None:
+        with self.lock:
+            self.file.close()
+
+
+def load_recording(path: str | Path) -> Dataset:
+    path = Path(path)
+    lines = path.read_text("utf-8").splitlines()
+    if not lines:
+        raise DataFormatError(path, 1, f"expected a {FORMAT} header line; the file is empty")
+    try:
+        header = json.loads(lines[0])
+    except json.JSONDecodeError:
+        header = None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise DataFormatError(path, 1, f"expected a header line with format {FORMAT}")
+    frames, torn = [], 0
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        try:
+            frames.append(record_to_frame(json.loads(line)))
+        except json.JSONDecodeError:
+            if number == len(lines):  # a torn last line: the recorder stopped while writing it
+                torn += 1
+                continue
+            raise DataFormatError(path, number, "expected one JSON object per frame") from None
+        except (KeyError, TypeError, ValueError) as e:
+            raise DataFormatError(path, number, f"expected key, t, ids, x, y and angles ({e})") from None
+    notes = [f"{path.name}: skipped a torn last line"] if torn else []
+    for note in notes:
+        warnings.warn(note, DataWarning, stacklevel=2)
+    return Dataset(name=path.stem, frames=frames, angle_names=tuple(header.get("angles", ["head"])), units="m",
+                   source=header.get("source") or str(path), sha256={path.name: sha256_file(path)}, notes=notes)

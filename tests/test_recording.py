@@ -1,0 +1,84 @@
+"""Recordings, agents, and the simulated live stream."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from dante import DataFormatError, DataWarning, SceneSimulator, SyntheticConfig, load_dataset
+from dante.agents import Agent, add_agents, load_agents
+from dante.recording import Recorder, load_recording
+from dante.sources import SyntheticLive
+
+
+def test_record_then_replay_is_exact(tmp_path):
+    """Every number, id, time and group comes back bit for bit."""
+    sim = SceneSimulator(SyntheticConfig(people=9, seed=4, fps=15))
+    frames = [sim.step() for _ in range(40)]
+    recorder = Recorder(tmp_path / "r.jsonl", ("head", "body"), source="test")
+    for f in frames:
+        recorder.write(f)
+    recorder.close()
+    back = load_dataset(tmp_path / "r.jsonl")
+    assert back.angle_names == ("head", "body") and len(back) == 40
+    for a, b in zip(frames, back.frames):
+        assert (a.key, a.time, a.ids, a.groups) == (b.key, b.time, b.ids, b.groups)
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.angles, b.angles)
+
+
+def test_a_torn_last_line_is_skipped_with_a_warning(tmp_path):
+    """A recording cut off mid-line still loads, minus that frame."""
+    sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
+    recorder = Recorder(tmp_path / "r.jsonl")
+    for _ in range(3):
+        recorder.write(sim.step())
+    recorder.close()
+    text = (tmp_path / "r.jsonl").read_text()
+    (tmp_path / "r.jsonl").write_text(text[:-30])
+    with pytest.warns(DataWarning, match="torn last line"):
+        assert len(load_recording(tmp_path / "r.jsonl")) == 2
+    (tmp_path / "bad.jsonl").write_text('{"format": "other"}\n')
+    with pytest.raises(DataFormatError, match="line 1: expected a header"):
+        load_recording(tmp_path / "bad.jsonl")
+
+
+def test_agents_join_every_frame_alone():
+    """A robot given as 'x,y,degrees,id' is appended to each frame, alone in its labels."""
+    robot = Agent.parse("1.5,-2,90,pepper")
+    assert (robot.id, robot.x, robot.y) == ("pepper", 1.5, -2.0) and robot.theta == pytest.approx(np.pi / 2)
+    frame = SceneSimulator(SyntheticConfig(people=4, seed=0)).step()
+    with_robot = add_agents(frame, [robot])
+    assert with_robot.ids[-1] == "pepper" and ("pepper",) in with_robot.groups
+    assert np.allclose(with_robot.angles[-1], np.pi / 2) and with_robot.n == 5
+    with pytest.raises(ValueError, match="x,y,theta_degrees"):
+        Agent.parse("1,2")
+
+
+def test_agent_files_are_checked(tmp_path):
+    """An agents file with a missing field names the file and what was expected."""
+    (tmp_path / "a.json").write_text(json.dumps([{"id": "r", "x": 0, "y": 1, "theta_degrees": 180}]))
+    assert load_agents(tmp_path / "a.json")[0].theta == pytest.approx(np.pi)
+    (tmp_path / "b.json").write_text(json.dumps([{"id": "r", "x": 0}]))
+    with pytest.raises(DataFormatError, match="b.json.*theta_degrees"):
+        load_agents(tmp_path / "b.json")
+
+
+def test_simulated_live_stream_moves_and_regroups():
+    """The synthetic live source runs in the background: people move and groups change over time."""
+    source = SyntheticLive(SyntheticConfig(people=18, fps=15, change_rate=0.2, seed=2), realtime=False).start()
+    try:
+        deadline = time.time() + 20
+        while source.count < 300 and time.time() < deadline:
+            time.sleep(0.01)
+        first = source.latest()
+        while source.count < 600 and time.time() < deadline:
+            time.sleep(0.01)
+        last = source.latest()
+    finally:
+        source.stop()
+    assert last.n == 18 and last.time > first.time
+    assert not np.allclose(first.positions, last.positions)
+    assert first.groups != last.groups

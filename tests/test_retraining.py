@@ -1,0 +1,110 @@
+"""Corrections feed back into retraining: honest splits, measurable gains, cancel, versions."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+
+import pytest
+
+from annotators.corrections import CorrectionStore
+from annotators.retraining import Versions, corrected_dataset, retrain, split_frames
+from conftest import script
+from dante import SyntheticConfig, generate
+from dante.checkpoint import DanteModel
+from dante.frames import Frame
+from dante.model import DanteConfig
+from dante.training import PairSet, TrainConfig, train_model
+
+SCENE = "synthetic:people=8,frames=100,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
+
+
+def corrupt(frame: Frame) -> Frame:
+    """The known corruption: the annotator missed every pair, labelling both people alone."""
+    groups = [g for g in frame.groups if len(g) != 2] + [(p,) for g in frame.groups if len(g) == 2 for p in g]
+    return frame.with_groups(groups)
+
+
+@pytest.fixture(scope="module")
+def setting(tmp_path_factory):
+    truth = generate(SyntheticConfig.parse(SCENE))
+    corrupted = dataclasses.replace(truth, frames=[corrupt(f) for f in truth.frames])
+    config = DanteConfig(angles=(0, 1), dyad=(16, 32), context=(32, 64), combine=(64,), dropout=0.1)
+    pairs = PairSet.build(corrupted.frames[:70], config)
+    val = PairSet.build(corrupted.frames[70:], config)
+    net = train_model(config, pairs, val, TrainConfig(epochs=8, patience=4)).model
+    current = DanteModel(config, [net], "log-odds", 0.5, {"frames": {"train": [f.key for f in corrupted.frames]}})
+    return truth, corrupted, current, tmp_path_factory.mktemp("retrain")
+
+
+def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
+    """Held-out, validation and training frames never overlap and come in blocks of ten."""
+    truth, corrupted, _, _ = setting
+    split = split_frames(corrupted, CorrectionStore(tmp_path / "c.json", corrupted))
+    keys = [set(f.key for f in part) for part in (split.train, split.val, split.held_out)]
+    assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
+    assert sum(map(len, keys)) == 100 and len(keys[2]) == 20
+    assert [f.key for f in split.held_out[:10]] == [f.key for f in corrupted.frames[20:30]]
+
+
+def test_correcting_the_corruption_and_retraining_raises_agreement(setting):
+    """Fixing the missed pairs, then retraining, agrees better with the corrected labels on held-out frames."""
+    truth, corrupted, current, folder = setting
+    store = CorrectionStore(folder / "fixed.json", corrupted)
+    for bad, good in zip(corrupted.frames, truth.frames):
+        store.set(bad, good.groups, "fix pairs")
+    outcome = retrain(corrupted, store, current, current.groups, from_scratch=True, epochs=8)
+    before, after = outcome.before["T=1"]["f1"], outcome.after["T=1"]["f1"]
+    assert outcome.split["held_out"]["corrected"] > 0
+    assert after > before + 0.15, (before, after)
+
+
+def test_cancel_leaves_nothing_behind(setting, tmp_path):
+    """A cancelled retraining raises InterruptedError and saves no version."""
+    truth, corrupted, current, _ = setting
+    store = CorrectionStore(tmp_path / "c.json", corrupted)
+    with pytest.raises(InterruptedError):
+        retrain(corrupted, store, current, current.groups, epochs=5, should_stop=lambda: True)
+    assert Versions(store.path).names() == []
+
+
+def test_versions_are_saved_beside_the_annotations_and_selectable(setting, tmp_path):
+    """Kept models become v1, v2 ... with the one in use recorded; shipped models are not touched."""
+    _, corrupted, current, _ = setting
+    versions = Versions(tmp_path / "c.json")
+    current.meta = {**current.meta, "created": "now", "parent": "shipped"}
+    assert versions.add(current) == "v1" and versions.add(current) == "v2"
+    versions.use("v1")
+    assert Versions(tmp_path / "c.json").current() == "v1"
+    assert DanteModel.load(versions.path("v2")).meta["version"] == "v2"
+    assert versions.folder == tmp_path / "c.models"
+    with pytest.raises(KeyError, match="versions: v1, v2"):
+        versions.use("v9")
+
+
+def test_corrections_override_labels_and_label_new_frames(tmp_path):
+    """corrected_dataset: corrections replace labels; a frame with no label but a correction is labelled."""
+    scene = generate(SyntheticConfig(people=4, frames=3, seed=2))
+    scene.frames[1] = scene.frames[1].with_groups(None)
+    store = CorrectionStore(tmp_path / "c.json", scene)
+    alone = tuple((p,) for p in scene.frames[1].ids)
+    store.set(scene.frames[1], alone)
+    fixed = corrected_dataset(scene, store)
+    assert fixed.frames[1].groups == alone and len(fixed.labelled_frames) == 3
+    assert fixed.digest() != scene.digest()
+
+
+def test_retrain_command_compares_and_keeps(tmp_path):
+    """`dante retrain --annotations FILE --keep --json` reports before/after and records the version."""
+    name = "synthetic:people=8,frames=60,seed=5"
+    scene = generate(SyntheticConfig.parse(name))
+    ann = tmp_path / "c.json"
+    CorrectionStore(ann, scene).set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
+    out = subprocess.run([script("dante"), "retrain", "--dataset", name, "--annotations", str(ann), "--epochs", "2",
+                          "--keep", "--json", "--quiet"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["kept"] == "v1" and report["split"]["held_out"]["frames"] == 20
+    assert set(report["after"]) == {"T=1", "T=2/3"}
+    assert Versions(ann).current() == "v1"
