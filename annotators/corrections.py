@@ -180,21 +180,19 @@ class CorrectionStore:
         """What an edit starts from: the reference, or everyone alone for an unlabelled frame."""
         return self.reference(frame) or alone_groups(frame.ids)
 
-    def undo(self) -> str | None:
-        """Undo the last edit; returns the frame key it touched."""
+    def _replay(self, source: list[Edit], target: list[Edit], undo: bool) -> str | None:
         with self.lock:
-            if not self.undo_stack:
+            if not source:
                 return None
-            edit = self.undo_stack.pop()
-            self._apply(edit.key, edit.before, "undo")
-            self.redo_stack.append(edit)
+            edit = source.pop()
+            self._apply(edit.key, edit.before if undo else edit.after, "undo" if undo else "redo")
+            target.append(edit)
             return edit.key
 
+    def undo(self) -> str | None:
+        """Undo the last edit; returns the frame key it touched (None: nothing to undo)."""
+        return self._replay(self.undo_stack, self.redo_stack, undo=True)
+
     def redo(self) -> str | None:
-        with self.lock:
-            if not self.redo_stack:
-                return None
-            edit = self.redo_stack.pop()
-            self._apply(edit.key, edit.after, "redo")
-            self.undo_stack.append(edit)
-            return edit.key
+        """Redo the last undone edit; returns the frame key it touched (None: nothing to redo)."""
+        return self._replay(self.redo_stack, self.undo_stack, undo=False)

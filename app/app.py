@@ -37,6 +37,8 @@ class ViewerApp(Page):
         self.playing = False
         self.dataset_scores: dict[str, tuple[int, str]] = {}  # layer -> (store version, text)
         self.recorded_timing = recorded_timing
+        self.comparing = False
+        self.panels: list = []  # the two extra views of the side-by-side comparison, made when first asked for
         super().__init__(server, layers, title, robots)
         self._build_gui()
         self.start_camera()
@@ -45,9 +47,19 @@ class ViewerApp(Page):
 
     # -- data -------------------------------------------------------------------------------------
 
-    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+    def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
         return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+
+    def panel_width(self) -> float:
+        lo, hi = self.data_extent()
+        return float(max(hi[0] - lo[0], 3.0)) + 2.0
+
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.data_extent()
+        if self.comparing:
+            hi = hi + [2 * self.panel_width(), 0.0]
+        return lo, hi
 
     @property
     def frame(self) -> Frame:
@@ -109,6 +121,18 @@ class ViewerApp(Page):
 
         self.build_layers_gui(with_corrected=True)
         self.gui_ids.value = self.dataset.frames[0].n <= 60 if n else True
+
+        with gui.add_folder("Compare", expand_by_default=False):
+            names = list(self.layers) + [CORRECTED]
+            self.gui_compare = gui.add_checkbox("Side by side", False,
+                                                hint="the same frame in three views: the one above, then two more")
+            self.gui_compare.on_update(self.guarded(lambda e: self.set_compare(bool(self.gui_compare.value))))
+            self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value="GCFF" if "GCFF" in names else names[0])
+            self.gui_compare_a.on_update(self.guarded(lambda e: self.draw()))
+            self.gui_compare_b = gui.add_dropdown("Right", names, initial_value="DANTE" if "DANTE" in names else names[-1])
+            self.gui_compare_b.on_update(self.guarded(lambda e: self.draw()))
+            self.gui_next_disagreement = gui.add_button("Next frame where they disagree")
+            self.gui_next_disagreement.on_click(self.guarded(self.on_next_disagreement))
 
         with gui.add_folder("Scores"):
             self.gui_scores = gui.add_markdown("")
@@ -218,11 +242,55 @@ class ViewerApp(Page):
             source = self.gui_edges.value
             edge_annotation = self.annotation(source, f) if source in self.layers else None
             self.draw_frame(f, shown.groups if shown is not None else None, reference, edge_annotation, self.selected)
+            if self.comparing:
+                self.draw_panels(f, self.store.reference(f), edge_annotation)
             since = f.time - self.dataset.frames[0].time
             self.gui_frame_info.content = (f"**Frame {self.index + 1} / {len(self.dataset)}** · t = {since:.1f} s · "
                                            f"{f.n} people" + (" · corrected" if self.store.correction(f.key) else ""))
             self.draw_selection()
             self.draw_metrics()
+
+    # -- side by side ----------------------------------------------------------------------------
+
+    def set_compare(self, on: bool) -> None:
+        from .scene import SceneView
+
+        with self.lock:
+            if on and not self.panels:
+                lo, hi = self.data_extent()
+                for k in (1, 2):
+                    panel = SceneView(self.server, self.guarded(self.on_person_click), prefix=f"/compare{k}",
+                                      offset=k * self.panel_width(), title=" ")
+                    panel.draw_floor(lo, hi)
+                    self.panels.append(panel)
+            self.comparing = on
+            if on and self.gui_layer.value != CORRECTED:
+                self.gui_layer.value = CORRECTED  # the paper's figure: labels | one method | another
+            for panel in self.panels:
+                panel.visible = on
+            self.view.title.visible = on
+            self.draw()
+        self.set_view(self.view_mode)
+
+    def draw_panels(self, f: Frame, reference: Groups | None, edge_annotation) -> None:
+        self.view.title.text = self.gui_layer.value
+        for panel, layer in zip(self.panels, (self.gui_compare_a.value, self.gui_compare_b.value)):
+            a = self.annotation(layer, f)
+            panel.title.text = layer
+            panel.title.visible = True
+            self.draw_frame(f, a.groups if a is not None else None, reference if layer != CORRECTED else None,
+                            edge_annotation, self.selected, view=panel)
+
+    def on_next_disagreement(self, event) -> None:
+        a, b = self.gui_compare_a.value, self.gui_compare_b.value
+        n = len(self.dataset)
+        for step in range(1, n + 1):
+            f = self.dataset.frames[(self.index + step) % n]
+            x, y = self.annotation(a, f), self.annotation(b, f)
+            if x is not None and y is not None and set(map(frozenset, x.groups)) != set(map(frozenset, y.groups)):
+                self.show((self.index + step) % n)
+                return
+        self.notify(event.client, "No disagreement", f"{a} and {b} agree on every frame.")
 
     def draw_selection(self) -> None:
         if not self.selected:

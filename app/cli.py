@@ -240,30 +240,101 @@ def _score_family(ds, family) -> dict:
     return summarise(folds)
 
 
-@command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of trained models")
+METHODS = ("dante", "dante-nocontext", "gcff", "ds-heuristic")
+METHOD_TITLES = {"dante": "DANTE", "dante-nocontext": "DANTE-NoContext", "gcff": "GCFF", "ds-heuristic": "DS heuristic"}
+
+
+def method_table(ds, method: str, model: str | None = None, log=lambda m: None) -> dict:
+    """Per-fold and overall test scores of one method on the same five folds."""
+    from pathlib import Path
+
+    from annotators.baselines import BASELINES, cross_validate_baseline
+    from dante.checkpoint import load_family
+
+    if method in BASELINES:
+        return cross_validate_baseline(ds, method, log=log)
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    folder = Path(model) if model else shipped_family(ds.name, method == "dante-nocontext")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"no trained models in {folder}: train them with `dante train {ds.name}"
+                                f"{' --no-context' if method == 'dante-nocontext' else ''} --out DIR` and pass --model DIR")
+    family = load_family(folder)
+    check_dataset(ds, family)
+    return {"model": str(folder), **_score_family(ds, family)}
+
+
+def table_lines(summary: dict) -> list[str]:
+    lines = ["fold  clusterer / params      T=1 F1  P      R      micro  | T=2/3 F1  P      R      micro"]
+    for r in summary["folds"] + [{"fold": "all", **summary["overall"]}]:
+        c = f"{r['clusterer']} @ {r['threshold']:.2f}" if "clusterer" in r else ("mean of folds" if r["fold"] == "all" else "")
+        lines.append(f"{str(r['fold']):5} {c:23} " + "  ".join(
+            f"{r[f'T=1 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")) + "  |  " + "  ".join(
+            f"{r[f'T=2/3 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")))
+    return lines
+
+
+@command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of one method")
 def _evaluate(p):
     add_dataset_argument(p)
+    p.add_argument("--method", default="dante", choices=METHODS,
+                   help="DANTE or DANTE-NoContext from checkpoints; GCFF or the DS heuristic tuned per fold")
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
-    p.add_argument("--no-context", action="store_true", help="the shipped DANTE-NoContext models")
+    p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from dante.checkpoint import load_family
+        ds = dataset_from(args)
+        method = "dante-nocontext" if args.no_context else args.method
+        summary = method_table(ds, method, args.model)
+        report = {"dataset": ds.name, "method": method, **{k: v for k, v in summary.items() if k != "tuned"}}
+        if "tuned" in summary:
+            report["params"] = [row["params"] for row in summary["tuned"]]
+        emit(args, report, "\n".join([f"{ds.name}: {METHOD_TITLES[method]}" + (
+            f" ({summary['model']})" if "model" in summary else " (tuned per fold on train + validation)")]
+            + table_lines(summary)))
+    p.set_defaults(func=run)
+
+
+@command("compare", "one table of every method on the same folds: DANTE, DANTE-NoContext, GCFF, DS heuristic")
+def _compare(p):
+    add_dataset_argument(p)
+    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated, from " + ", ".join(METHODS))
+    p.add_argument("--out", help="also write the table as Markdown to this file")
+    p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        import time
+
+        from annotators.baselines import save_tuned
+        from dante.fileio import atomic_write_text
 
         ds = dataset_from(args)
-        folder = model_folder(args)
-        family = load_family(folder)
-        check_dataset(ds, family)
-        summary = _score_family(ds, family)
-        report = {"dataset": ds.name, "model": str(folder), **summary}
-        lines = [f"{ds.name} with {folder}",
-                 "fold  clusterer               T=1 F1  P      R      micro  | T=2/3 F1  P      R      micro"]
-        for r in summary["folds"] + [{"fold": "all", "clusterer": "", "threshold": None, **summary["overall"]}]:
-            c = f"{r['clusterer']} @ {r['threshold']:.2f}" if r["threshold"] is not None else "mean of folds"
-            lines.append(f"{str(r['fold']):5} {c:23} " + "  ".join(
-                f"{r[f'T=1 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")) + "  |  " + "  ".join(
-                f"{r[f'T=2/3 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")))
-        emit(args, report, "\n".join(lines))
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        results, seconds = {}, {}
+        for method in methods:
+            start = time.perf_counter()
+            results[method] = method_table(ds, method, log=lambda m: print(m, file=sys.stderr))
+            seconds[method] = time.perf_counter() - start
+        if args.tuned_out:
+            save_tuned(args.tuned_out, ds, {m: {k: results[m][k] for k in ("tuned", "all")}
+                                            for m in methods if "tuned" in results[m]})
+        n = len(next(iter(results.values()))["folds"])
+        head = ("| method | " + " | ".join(f"fold {k} T=1" for k in range(n)) +
+                " | **T=1 F1** | T=2/3 F1 | T=1 P | T=1 R | T=1 micro F1 | seconds |")
+        lines = [f"{ds.name}: {len(ds.labelled_frames)} labelled frames, 5 contiguous folds", "", head,
+                 "|" + "---|" * (n + 7)]
+        for m in methods:
+            r, o = results[m], results[m]["overall"]
+            lines.append(f"| {METHOD_TITLES[m]} | " + " | ".join(f"{f['T=1 f1']:.3f}" for f in r["folds"]) +
+                         f" | **{o['T=1 f1']:.3f}** | {o['T=2/3 f1']:.3f} | {o['T=1 precision']:.3f} | "
+                         f"{o['T=1 recall']:.3f} | {o['T=1 micro_f1']:.3f} | {seconds[m]:.0f} |")
+        text = "\n".join(lines)
+        if args.out:
+            atomic_write_text(args.out, text + "\n")
+        emit(args, {"dataset": ds.name, "methods": {m: {k: v for k, v in r.items() if k != "tuned"}
+                                                    for m, r in results.items()}, "seconds": seconds}, text)
     p.set_defaults(func=run)
 
 
@@ -438,9 +509,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+INFERENCE_COMMANDS = {"evaluate", "predict", "compare", "retrain"}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in INFERENCE_COMMANDS:
+        import torch
+
+        torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores
     warnings.simplefilter("always", DataWarning)
     warnings.showwarning = lambda message, *a, **k: print(f"dante: warning: {message}", file=sys.stderr)
     try:

@@ -18,7 +18,7 @@ from annotators.base import Annotation, Annotator
 from dante.frames import Frame, Groups
 from dante.metrics import EXACT, LENIENT, frame_counts, precision_recall
 
-from .scene import Drawing, SceneView, group_colours
+from .scene import Drawing, SceneView, configure_lights, group_colours
 
 CORRECTED = "Corrected labels"
 NO_EDGES = "None"
@@ -60,6 +60,7 @@ class Page:
         self.robots = set(robots)
         self.lock = threading.RLock()
         self.view_mode = VIEWS[0]
+        configure_lights(server)
         self.view = SceneView(server, self.guarded(self.on_person_click))
         lo, hi = self.extent()
         self.view.draw_floor(lo, hi)
@@ -128,9 +129,9 @@ class Page:
         return np.c_[i[keep], j[keep], w[keep]]
 
     def draw_frame(self, frame: Frame, shown: Groups | None, reference: Groups | None,
-                   edge_annotation: Annotation | None, selected: Sequence[str] = ()) -> None:
-        """Redraw the scene for one frame: colours from `shown`, red rings where it differs from `reference`."""
-        self.view.draw(Drawing(
+                   edge_annotation: Annotation | None, selected: Sequence[str] = (), view: SceneView | None = None) -> None:
+        """Redraw a view for one frame: colours from `shown`, red rings where it differs from `reference`."""
+        (view or self.view).draw(Drawing(
             positions=frame.positions, angles=frame.angles, ids=frame.ids, colours=group_colours(frame.ids, shown),
             mistakes=mistakes(frame.ids, shown, reference),
             selected=np.array([p in selected for p in frame.ids], bool).reshape(frame.n),

@@ -94,45 +94,64 @@ class Drawing:
     show_body: bool = True
 
 
-class SceneView:
-    """Owns the scene nodes and redraws them from a Drawing."""
+def configure_lights(server: viser.ViserServer) -> None:
+    server.scene.configure_environment_map(None)  # the HDRI map stalls software-GL browsers for seconds
+    server.scene.add_light_hemisphere("/light", sky_color=(255, 255, 255), ground_color=(120, 120, 120),
+                                      intensity=2.2)
 
-    def __init__(self, server: viser.ViserServer, on_person_click: Callable[[int, str | None], None]):
+
+class SceneView:
+    """Owns the nodes of one view of the scene under `prefix`, shifted by `offset` metres along x, and
+    redraws them from a Drawing. Several views side by side compare methods on one frame."""
+
+    def __init__(self, server: viser.ViserServer, on_person_click: Callable[[int, str | None], None],
+                 prefix: str = "/main", offset: float = 0.0, title: str = ""):
         self.server = server
         self.scene = server.scene
+        self.prefix = prefix
         self.on_person_click = on_person_click
         self.n = -1
         self.n_edges = -1
         self.labels: list = []
         self.bodies = self.marks = self.selection = self.edges = None
-        self.heads = self.scene.add_arrows("/people/heads", np.zeros((0, 2, 3)), (0, 0, 0), shaft_radius=0.025,
-                                           head_radius=0.06, head_length=0.12)
-        self.torsos = self.scene.add_arrows("/people/bodies", np.zeros((0, 2, 3)), (90, 90, 90), shaft_radius=0.02,
-                                            head_radius=0.05, head_length=0.1)
+        self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset, 0.0, 0.0))
+        self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), (0, 0, 0),
+                                           shaft_radius=0.025, head_radius=0.06, head_length=0.12)
+        self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), (90, 90, 90),
+                                            shaft_radius=0.02, head_radius=0.05, head_length=0.1)
+        self.title = self.scene.add_label(f"{prefix}/title", title, anchor="bottom-center", font_screen_scale=1.4,
+                                          visible=bool(title))
         self.grid = None
-        self.scene.configure_environment_map(None)  # the HDRI map stalls software-GL browsers for seconds
-        self.scene.add_light_hemisphere("/light", sky_color=(255, 255, 255), ground_color=(120, 120, 120),
-                                        intensity=2.2)
+
+    @property
+    def visible(self) -> bool:
+        return self.root.visible
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self.root.visible = value
 
     def draw_floor(self, lo: np.ndarray, hi: np.ndarray) -> None:
         centre, size = (lo + hi) / 2, np.maximum(hi - lo, 4.0) * 3
-        self.grid = self.scene.add_grid("/floor", width=float(np.ceil(size[0])), height=float(np.ceil(size[1])),
-                                        cell_size=0.5, section_size=1.0, position=(*centre, 0.0), shadow_opacity=0.0)
+        self.grid = self.scene.add_grid(f"{self.prefix}/floor", width=float(np.ceil(size[0])),
+                                        height=float(np.ceil(size[1])), cell_size=0.5, section_size=1.0,
+                                        position=(*centre, 0.0), shadow_opacity=0.0)
+        self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 
     def _rebuild(self, n: int) -> None:
         """(Re)create the per-person batched meshes for n people (names keep their place in the tree)."""
         zeros, ident = np.zeros((n, 3), np.float32), np.tile([1.0, 0, 0, 0], (n, 1))
         v, f = cylinder_mesh(BODY_RADIUS, BODY_HEIGHT)
-        self.bodies = self.scene.add_batched_meshes_simple("/people/body", v, f, ident, zeros,
+        self.bodies = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/body", v, f, ident, zeros,
                                                            batched_colors=np.zeros((n, 3), np.uint8), lod="off")
         for modifier in (None, "shift"):  # a callback only hears clicks with its own modifier
             self.bodies.on_click(lambda e: self.on_person_click(int(e.instance_index), e.modifier), modifier=modifier)
         v, f = ring_mesh(BODY_RADIUS + 0.05, BODY_RADIUS + 0.13)
-        self.marks = self.scene.add_batched_meshes_simple("/people/mistakes", v, f, ident, zeros,
+        self.marks = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/mistakes", v, f, ident, zeros,
                                                           batched_scales=np.zeros(n), batched_colors=MISTAKE,
                                                           lod="off", cast_shadow=False, receive_shadow=False)
         v, f = ring_mesh(BODY_RADIUS + 0.15, BODY_RADIUS + 0.24)
-        self.selection = self.scene.add_batched_meshes_simple("/people/selected", v, f, ident, zeros,
+        self.selection = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/selected", v, f, ident, zeros,
                                                               batched_scales=np.zeros(n), batched_colors=SELECTED,
                                                               lod="off", cast_shadow=False, receive_shadow=False)
         self.n = n
@@ -169,7 +188,7 @@ class SceneView:
 
     def draw_ids(self, d: Drawing) -> None:
         for k in range(len(self.labels), len(d.ids)):
-            self.labels.append(self.scene.add_label(f"/ids/{k}", "", anchor="bottom-center", font_screen_scale=0.8))
+            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-center", font_screen_scale=0.8))
         for k, label in enumerate(self.labels):
             show = d.show_ids and k < len(d.ids)
             label.visible = show
@@ -185,7 +204,7 @@ class SceneView:
                 self.edges.remove()
             v, f = box_mesh()
             self.edges = self.scene.add_batched_meshes_simple(
-                "/edges", v, f, np.tile([1.0, 0, 0, 0], (e, 1)), np.zeros((e, 3)),
+                f"{self.prefix}/edges", v, f, np.tile([1.0, 0, 0, 0], (e, 1)), np.zeros((e, 3)),
                 batched_colors=(40, 40, 40), batched_opacities=np.ones(e), lod="off", cast_shadow=False,
                 receive_shadow=False)
             self.n_edges = e

@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 
+from annotators.baselines import baseline_annotators
 from annotators.corrections import CorrectionStore, default_annotations_path, user_data_dir
 from annotators.dante_model import dante_annotator
 from annotators.ground_truth import GroundTruth
@@ -75,7 +76,7 @@ def floor_from(args) -> FloorFrame:
 
 
 def build_layers(dataset, model_path):
-    """DANTE, ground truth (where the data has labels; a live stream may carry them) and proximity."""
+    """DANTE, ground truth (where the data has labels; a live stream may carry them), the baselines."""
     layers = {}
     try:
         layers["DANTE"] = dante_annotator(dataset, model_path)
@@ -85,6 +86,7 @@ def build_layers(dataset, model_path):
         warnings.warn(f"no DANTE layer: {e}", DataWarning)
     if dataset is None or dataset.labelled_frames:
         layers["Ground truth"] = GroundTruth()
+    layers.update(baseline_annotators(dataset))
     layers["Proximity"] = Proximity()
     return layers
 

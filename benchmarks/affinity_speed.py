@@ -20,17 +20,16 @@ import torch
 from dante import SyntheticConfig, generate
 from dante.checkpoint import DanteModel
 from dante.clustering import cluster
-from dante.geometry import ordered_pairs, pair_features
+from dante.geometry import ordered_pairs
 from dante.model import Dante, DanteConfig
 from dante.resources import checkpoint_dir
 
 
 def loop_affinities(model: DanteModel, frame) -> np.ndarray:
-    angles = frame.angles[:, list(model.config.angles)]
     n = frame.n
     directed = np.zeros((n, n))
     for i, j in zip(*ordered_pairs(n)):
-        feats = pair_features(frame.positions, angles, None, (np.array([i]), np.array([j])))
+        feats = model.config.pair_features(frame, (np.array([i]), np.array([j])))
         directed[i, j] = model.pair_probabilities(torch.from_numpy(feats))[0]
     return (directed + directed.T) / 2
 

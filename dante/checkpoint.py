@@ -21,7 +21,7 @@ import torch
 from .clustering import cluster_groups
 from .fileio import atomic_write_bytes
 from .frames import Frame, Groups
-from .geometry import pair_features, symmetric_affinities
+from .geometry import symmetric_affinities
 from .model import Dante, DanteConfig
 
 FORMAT = "dante-checkpoint/1"
@@ -75,8 +75,7 @@ class DanteModel:
         """(N, N) symmetric affinities of one frame: one batched pass per member."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
-        feats = pair_features(frame.positions, frame.angles[:, list(self.config.angles)],
-                              frame.velocity if self.config.velocity else None)
+        feats = self.config.pair_features(frame)
         return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))
 
     def check_frame(self, frame: Frame) -> None:

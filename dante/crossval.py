@@ -145,17 +145,25 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
     return model
 
 
+SCORE_KEYS = ("f1", "precision", "recall", "micro_f1")
+
+
+def fold_row(fold: int, scores: dict, **extra) -> dict:
+    """One row of a results table: T=1 and T=2/3 F1, precision, recall and micro F1 of a test fold."""
+    return {"fold": fold, **extra, **{f"{T} {k}": scores[T][k] for T in ("T=1", "T=2/3") for k in SCORE_KEYS}}
+
+
+def table(rows: list[dict]) -> dict:
+    """Rows and their overall: the mean over folds of every score."""
+    keys = [k for k in rows[0] if k.startswith("T=")]
+    return {"folds": rows, "overall": {k: float(np.mean([r[k] for r in rows])) for k in keys}}
+
+
 def summarise(fold_models: Sequence[DanteModel]) -> dict:
-    """Per-fold and overall (mean over folds) test scores."""
-    rows = []
-    for m in fold_models:
-        t = m.meta["scores"]["test"]
-        rows.append({"fold": m.meta["fold"], "clusterer": m.method, "threshold": m.threshold,
-                     **{f"{T} {k}": t[T][k] for T in ("T=1", "T=2/3") for k in ("f1", "precision", "recall", "micro_f1")},
-                     **{f"T=1 f1 {c}": m.meta["scores"]["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}})
-    keys = [k for k in rows[0] if k not in ("fold", "clusterer", "threshold")]
-    overall = {k: float(np.mean([r[k] for r in rows])) for k in keys}
-    return {"folds": rows, "overall": overall}
+    """Per-fold and overall (mean over folds) test scores of fold checkpoints."""
+    return table([fold_row(m.meta["fold"], m.meta["scores"]["test"], clusterer=m.method, threshold=m.threshold,
+                           **{f"T=1 f1 {c}": m.meta["scores"]["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS})
+                  for m in fold_models])
 
 
 def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path | None = None,

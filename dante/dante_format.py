@@ -80,29 +80,43 @@ def _parse_feature_line(tokens: list[str], n_angles: int | None) -> tuple[str, f
     return key, time, ids, values
 
 
-def read_features(path: str | Path, *, skip_bad_lines: bool = False,
-                  bad: BadLines | None = None) -> tuple[list[_FeatureLine], int]:
-    """The frames of a features.txt and the number of angle columns per person."""
-    bad = bad or BadLines(path, skip_bad_lines)
-    frames: list[_FeatureLine] = []
+def _unique_lines(path: str | Path, bad: BadLines, parse):
+    """(line number, key, parsed) of each non-blank line whose key (its first field) is new; a line that
+    parse() rejects with ValueError, or a repeated key, is reported to `bad`."""
     seen: dict[str, int] = {}
-    n_angles: int | None = None
     with open(path, encoding="utf-8") as f:
         for line_no, line in enumerate(f, start=1):
             tokens = line.split()
             if not tokens:
                 continue
             try:
-                key, time, ids, values = _parse_feature_line(tokens, n_angles)
+                parsed = parse(tokens)
             except ValueError as e:
                 bad.report(line_no, str(e))
                 continue
+            key = tokens[0]
             if key in seen:
                 bad.report(line_no, f"expected each time stamp once; {key!r} is also on line {seen[key]}")
                 continue
-            n_angles = len(values[0]) - 2
             seen[key] = line_no
-            frames.append(_FeatureLine(line_no, key, time, ids, np.array(values, dtype=np.float64)))
+            yield line_no, key, parsed
+
+
+def read_features(path: str | Path, *, skip_bad_lines: bool = False,
+                  bad: BadLines | None = None) -> tuple[list[_FeatureLine], int]:
+    """The frames of a features.txt and the number of angle columns per person."""
+    bad = bad or BadLines(path, skip_bad_lines)
+    frames: list[_FeatureLine] = []
+    n_angles: int | None = None  # set by the first good line; later lines must match it
+
+    def parse(tokens):
+        nonlocal n_angles
+        parsed = _parse_feature_line(tokens, n_angles)
+        n_angles = len(parsed[3][0]) - 2
+        return parsed
+
+    for line_no, key, (_, time, ids, values) in _unique_lines(path, bad, parse):
+        frames.append(_FeatureLine(line_no, key, time, ids, np.array(values, dtype=np.float64)))
     if not frames and not bad.skipped:
         raise DataFormatError(path, 0, "expected one frame per line ('<time> ID x y angle ...'), found no frames")
     return frames, (n_angles or 1)
@@ -135,22 +149,8 @@ def read_group_names(path: str | Path, *, skip_bad_lines: bool = False,
                      bad: BadLines | None = None) -> dict[str, tuple[int, list[list[str]]]]:
     """time key -> (line number, groups as written)."""
     bad = bad or BadLines(path, skip_bad_lines)
-    labels: dict[str, tuple[int, list[list[str]]]] = {}
-    with open(path, encoding="utf-8") as f:
-        for line_no, line in enumerate(f, start=1):
-            tokens = line.split()
-            if not tokens:
-                continue
-            try:
-                key, groups = _parse_group_line(tokens)
-            except ValueError as e:
-                bad.report(line_no, str(e))
-                continue
-            if key in labels:
-                bad.report(line_no, f"expected each time stamp once; {key!r} is also on line {labels[key][0]}")
-                continue
-            labels[key] = (line_no, groups)
-    return labels
+    return {key: (line_no, groups) for line_no, key, (_, groups) in
+            _unique_lines(path, bad, _parse_group_line)}
 
 
 @dataclass

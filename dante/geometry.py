@@ -33,7 +33,9 @@ def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarra
                   pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(P, N, F) float32 features of everyone in the canonical frame of each ordered pair.
 
-    positions (N, 2) metres, angles (N, A) radians, velocity (N, 2) or None; F = 2 + 2A (+ 2).
+    positions (N, 2) metres, angles (N, A) radians, velocity (N, 2) or None. Per person:
+    (x, y), (cos θ, sin θ) per angle, and (vx, vy) normalised if velocity is given: F = 2 + 2A (+ 2).
+    Features come in (x-like, y-like) pairs, so mirroring flips every second one.
     """
     n = len(positions)
     i, j = pairs if pairs is not None else ordered_pairs(n)
@@ -56,23 +58,19 @@ def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarra
         speed = np.hypot(vx, vy)
         scale = np.where(speed > 1e-6, 1.0 / np.maximum(speed, 1e-6), 0.0)
         parts += [(vx * scale)[..., None], (vy * scale)[..., None]]
-    out = np.concatenate(parts, axis=-1)
-    return out.astype(np.float32)
+    return np.concatenate(parts, axis=-1).astype(np.float32)
 
 
-def mirror_signs(n_features: int, n_angles: int) -> np.ndarray:
-    """(F,) +1/-1 that mirror features (y -> -y, θ -> -θ): y, every sin θ and the velocity's y flip."""
+def mirror_signs(n_features: int) -> np.ndarray:
+    """(F,) +1/-1 that mirror features (y -> -y, θ -> -θ): the y-like half of every pair flips."""
     flip = np.ones(n_features, dtype=np.float32)
-    flip[1] = -1
-    flip[3:2 + 2 * n_angles:2] = -1
-    if n_features > 2 + 2 * n_angles:
-        flip[-1] = -1
+    flip[1::2] = -1
     return flip
 
 
-def mirror(features: np.ndarray, n_angles: int) -> np.ndarray:
+def mirror(features: np.ndarray) -> np.ndarray:
     """The mirrored copy of (..., F) features."""
-    return features * mirror_signs(features.shape[-1], n_angles)
+    return features * mirror_signs(features.shape[-1])
 
 
 def symmetric_affinities(n: int, a: np.ndarray) -> np.ndarray:

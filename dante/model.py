@@ -29,6 +29,11 @@ class DanteConfig:
     def n_features(self) -> int:
         return feature_size(len(self.angles), self.velocity)
 
+    def pair_features(self, frame: Frame, pairs=None) -> np.ndarray:
+        """(P, N, F) features of a frame's ordered pairs as this model reads them."""
+        return pair_features(frame.positions, frame.angles[:, list(self.angles)],
+                             frame.velocity if self.velocity else None, pairs)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -87,7 +92,7 @@ class Dante(nn.Module):
         """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured."""
         was_training = self.training
         self.eval()
-        signs = torch.from_numpy(mirror_signs(x.shape[-1], len(self.config.angles)))
+        signs = torch.from_numpy(mirror_signs(x.shape[-1]))
         out = []
         for start in range(0, len(x), chunk):
             xb = x[start:start + chunk]
@@ -103,6 +108,5 @@ class Dante(nn.Module):
         """(N, N) symmetric affinities A_ij = (a_ij + a_ji) / 2 of one frame, from one batched pass."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
-        feats = pair_features(frame.positions, frame.angles[:, list(self.config.angles)],
-                              frame.velocity if self.config.velocity else None)
+        feats = self.config.pair_features(frame)
         return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))

@@ -13,7 +13,7 @@ from torch import nn
 
 from .clustering import CLUSTERERS, cluster_groups
 from .frames import Frame, Groups
-from .geometry import mirror_signs, ordered_pairs, pair_features, same_group_labels, symmetric_affinities
+from .geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
 from .metrics import EXACT, LENIENT, frame_precision_recall, macro_f1, score
 from .model import Dante, DanteConfig
 
@@ -52,8 +52,7 @@ class PairSet:
         xs, masks, ys, offsets = [], [], [], [0]
         for f in frames:
             pairs = ordered_pairs(f.n)
-            feats = pair_features(f.positions, f.angles[:, list(config.angles)],
-                                  f.velocity if config.velocity else None, pairs)
+            feats = config.pair_features(f, pairs)
             pad = n_max - f.n
             xs.append(np.pad(feats, ((0, 0), (0, pad), (0, 0))))
             m = np.zeros((len(feats), n_max - 2), bool)
@@ -189,7 +188,7 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
     model = copy.deepcopy(init) if init is not None else Dante(model_config)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = nn.BCEWithLogitsLoss()
-    signs = torch.from_numpy(mirror_signs(train.x.shape[-1], len(model_config.angles)))
+    signs = torch.from_numpy(mirror_signs(train.x.shape[-1]))
     best_key, best_state, best_epoch, history = None, copy.deepcopy(model.state_dict()), 0, []
     epoch = 0
     for epoch in range(1, cfg.epochs + 1):

@@ -63,6 +63,16 @@ class Viewer:
 
 
 @contextmanager
+def running(*args: str):
+    """A `dante-viewer ARGS` for the duration of a with-block."""
+    viewer = Viewer(*args)
+    try:
+        yield viewer
+    finally:
+        viewer.stop()
+
+
+@contextmanager
 def browser(width: int = 1280, height: int = 800):
     """Debian chromium with a fresh profile; yields the playwright browser context (tabs share it)."""
     from playwright.sync_api import sync_playwright

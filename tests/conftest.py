@@ -36,9 +36,12 @@ def _isolated_user_folders(tmp_path_factory, monkeypatch):
 needs_data = pytest.mark.skipif(data_dir() is None, reason="public datasets not found; set DANTE_DATA_DIR")
 
 
-def _load(name):
+def _real(name):
     from dante import load_dataset
 
+    if data_dir() is None:
+        pytest.skip("public datasets not found; set DANTE_DATA_DIR")
+    os.environ.setdefault("DANTE_DATA_DIR", str(data_dir()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return load_dataset(name)
@@ -46,15 +49,9 @@ def _load(name):
 
 @pytest.fixture(scope="session")
 def cocktail():
-    if data_dir() is None:
-        pytest.skip("public datasets not found; set DANTE_DATA_DIR")
-    os.environ.setdefault("DANTE_DATA_DIR", str(data_dir()))
-    return _load("cocktail")
+    return _real("cocktail")
 
 
 @pytest.fixture(scope="session")
 def salsa():
-    if data_dir() is None:
-        pytest.skip("public datasets not found; set DANTE_DATA_DIR")
-    os.environ.setdefault("DANTE_DATA_DIR", str(data_dir()))
-    return _load("salsa")
+    return _real("salsa")

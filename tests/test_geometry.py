@@ -49,8 +49,8 @@ def test_vectorised_matches_one_pair_at_a_time():
 def test_mirror_is_the_reflected_world():
     """mirror(features) equals the features of the world reflected in y (y -> -y, θ -> -θ)."""
     pos, ang, vel = scene(seed=3)
-    flipped = pair_features(pos * [1, -1], -ang, vel * [1, -1])
-    assert np.allclose(mirror(pair_features(pos, ang, vel), 2), flipped, atol=1e-5)
+    assert np.allclose(mirror(pair_features(pos, ang, vel)), pair_features(
+        pos * [1, -1], -ang, vel * [1, -1]), atol=1e-5)
 
 
 def test_small_frames():

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from app.scene import ALONE, PALETTE
-from browser_support import Viewer, browser, browser_page, open_page, coloured_pixels, extent, needs_browser, top_down_pixel, wait_for
+from browser_support import browser, browser_page, open_page, running, coloured_pixels, extent, needs_browser, top_down_pixel, wait_for
 from conftest import needs_data, script
 from dante import load_dataset
 from dante.dante_format import read_group_names
@@ -48,45 +50,44 @@ def button(page, name):
     page.get_by_role("button", name=name, exact=True).click()
 
 
+def make_someone_alone(page, scene, ann):
+    """Click the left-most grouped person of frame 0, press 'Make alone', wait for the saved file;
+    returns (frame, person id, the saved correction)."""
+    frame = scene.frames[0]
+    k = grouped_person(frame)
+    click_person(page, scene, k)
+    page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
+    button(page, "Make alone")
+    return frame, frame.ids[k], wait_for(lambda: corrections(ann).get(frame.key))
+
+
 @needs_data
 def test_page_renders_the_people_of_cocktail(tmp_path):
     """`dante-viewer --dataset cocktail` draws coloured people on a non-blank page."""
-    viewer = Viewer("--dataset", "cocktail", "--annotations", str(tmp_path / "c.json"))
-    try:
+    with running("--dataset", "cocktail", "--annotations", str(tmp_path / "c.json")) as viewer:
         with browser_page(viewer.url) as page:
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
             img_std = np.frombuffer(png, np.uint8).std()
             assert img_std > 10
             assert page.get_by_text("Frame 1 / 320").count() == 1
-    finally:
-        viewer.stop()
 
 
 def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
     """A click selects a person; 'Make alone' writes the file at once; Undo takes the edit back."""
     ann = tmp_path / "ann.json"
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
-            frame = scene.frames[0]
-            k = grouped_person(frame)
-            click_person(page, scene, k)
-            page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
-            button(page, "Make alone")
-            saved = wait_for(lambda: corrections(ann).get(frame.key))
-            assert [frame.ids[k]] in saved["groups"]
+            frame, person, saved = make_someone_alone(page, scene, ann)
+            assert [person] in saved["groups"]
             button(page, "Undo")
             wait_for(lambda: frame.key not in corrections(ann))
-    finally:
-        viewer.stop()
 
 
 def test_shift_click_and_new_group(tmp_path, scene):
     """Shift-click selects several people; 'New group' puts exactly them in one group."""
     ann = tmp_path / "ann.json"
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame = scene.frames[0]
             alone = sorted((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
@@ -97,61 +98,40 @@ def test_shift_click_and_new_group(tmp_path, scene):
             button(page, "New group")
             saved = wait_for(lambda: corrections(ann).get(frame.key))
             assert sorted([frame.ids[alone[0]], frame.ids[alone[1]]]) in [sorted(g) for g in saved["groups"]]
-    finally:
-        viewer.stop()
 
 
 def test_export_download_and_restart_restore_corrections(tmp_path, scene):
     """The download holds the corrected labels (loadable); a restart with the same file shows them."""
     ann = tmp_path / "ann.json"
-    frame = scene.frames[0]
-    k = grouped_person(frame)
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
-            click_person(page, scene, k)
-            page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
-            button(page, "Make alone")
-            wait_for(lambda: corrections(ann).get(frame.key))
+            frame, person, _ = make_someone_alone(page, scene, ann)
             with page.expect_download() as download:
                 button(page, "Download corrected labels")
             path = tmp_path / "group_names.txt"
             download.value.save_as(path)
             labels = read_group_names(path)
             assert len(labels) == len(scene.frames)
-            assert [frame.ids[k]] in labels[frame.key][1]
-    finally:
-        viewer.stop()
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
-    try:
+            assert [person] in labels[frame.key][1]
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             page.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
             assert page.get_by_text("corrected", exact=False).count() >= 1
-    finally:
-        viewer.stop()
 
 
 def test_two_tabs_see_each_others_edits(tmp_path, scene):
     """An edit made in one tab shows in another tab of the same server."""
     ann = tmp_path / "ann.json"
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser() as context:
             first, second = open_page(context, viewer.url), open_page(context, viewer.url)
-            frame = scene.frames[0]
-            k = grouped_person(frame)
-            click_person(first, scene, k)
-            first.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
-            button(first, "Make alone")
+            make_someone_alone(first, scene, ann)
             second.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
-    finally:
-        viewer.stop()
 
 
 def test_a_mistake_in_the_page_is_a_notification_not_a_traceback(tmp_path):
     """Relabelling with nobody selected tells the user what to do; the server keeps serving."""
-    viewer = Viewer("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json"))
-    try:
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json")) as viewer:
         with browser_page(viewer.url) as page:
             button(page, "New group")
             page.get_by_text("Nobody selected").wait_for(timeout=5000)
@@ -159,8 +139,6 @@ def test_a_mistake_in_the_page_is_a_notification_not_a_traceback(tmp_path):
             button(page, "Next")
             page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
         assert viewer.proc.poll() is None
-    finally:
-        viewer.stop()
 
 
 def test_bad_data_stops_with_one_clear_line(tmp_path):
@@ -183,8 +161,7 @@ def open_retrain(page):
 def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_path):
     """During retraining the timeline still moves; Cancel leaves the previous model in use."""
     ann = tmp_path / "ann.json"
-    viewer = Viewer("--dataset", RETRAIN_SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             open_retrain(page)
             page.get_by_label("Epochs").fill("200")
@@ -195,15 +172,12 @@ def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_p
             button(page, "Cancel retraining")
             page.get_by_text("Cancelled; the previous model is still in use.").wait_for(timeout=60000)
         assert not (tmp_path / "ann.models").exists()
-    finally:
-        viewer.stop()
 
 
 def test_retrain_compare_and_keep_from_the_page(tmp_path):
     """A short retraining shows before/after on held-out frames; Keep saves v1 and makes it current."""
     ann = tmp_path / "ann.json"
-    viewer = Viewer("--dataset", RETRAIN_SCENE, "--annotations", str(ann))
-    try:
+    with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             open_retrain(page)
             page.get_by_label("Epochs").fill("2")
@@ -214,14 +188,11 @@ def test_retrain_compare_and_keep_from_the_page(tmp_path):
             page.get_by_text("Kept as v1").wait_for(timeout=10000)
         index = json.loads((tmp_path / "ann.models" / "index.json").read_text())
         assert index["current"] == "v1" and (tmp_path / "ann.models" / "v1.pt").exists()
-    finally:
-        viewer.stop()
 
 
 def test_live_synthetic_page_draws_frames_and_records(tmp_path):
     """`--live synthetic` shows a moving scene with a rate, and Record writes a replayable file."""
-    viewer = Viewer("--live", "synthetic:people=10,fps=10", "--robot", "3,3,90")
-    try:
+    with running("--live", "synthetic:people=10,fps=10", "--robot", "3,3,90") as viewer:
         with browser_page(viewer.url) as page:
             wait_for(lambda: "frames/s" in page.get_by_text("frames/s").first.inner_text(), timeout=20)
             assert coloured_pixels(page.screenshot(), PALETTE.tolist() + [ALONE]) > 300
@@ -229,11 +200,10 @@ def test_live_synthetic_page_draws_frames_and_records(tmp_path):
             page.get_by_text("Recording to").wait_for(timeout=5000)
             time.sleep(2.0)
             button(page, "Stop recording")
-            text = page.get_by_text("Recorded").first.inner_text()
-    finally:
-        viewer.stop()
-    path = text.split("to `")[1].split("`")[0] if "`" in text else text.split(" to ")[1].split(";")[0]
-    replayed = load_dataset(path.strip())
+            page.get_by_text("Recorded").first.wait_for(timeout=5000)
+    recordings = list((Path(os.environ["DANTE_USER_DIR"]) / "recordings").glob("*.jsonl"))
+    assert len(recordings) == 1
+    replayed = load_dataset(recordings[0])
     assert len(replayed) >= 5 and "robot" in replayed.frames[0].ids
 
 
@@ -247,8 +217,7 @@ def test_replay_plays_at_recorded_speed(tmp_path):
     for _ in range(20):
         recorder.write(sim.step())
     recorder.close()
-    viewer = Viewer("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.json"))
-    try:
+    with running("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.json")) as viewer:
         with browser_page(viewer.url) as page:
             page.get_by_text("Frame 1 / 20").wait_for(timeout=10000)
             assert page.get_by_role("checkbox", name="Play at recorded speed").is_checked()
@@ -262,5 +231,3 @@ def test_replay_plays_at_recorded_speed(tmp_path):
             b, t1 = shown()
             rate = ((b - a) % 20) / (t1 - t0)
             assert 2.5 <= rate <= 8, rate  # recorded 0.2 s apart: 5 frames per second
-    finally:
-        viewer.stop()

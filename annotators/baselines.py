@@ -1,0 +1,144 @@
+"""The paper's baselines as annotators, their parameters tuned per fold on training + validation frames.
+
+`tune` runs a coordinate search from the published setting over each parameter's list of values,
+scoring T=1 F1 on the frames given. `cross_validate_baseline` tunes on each fold's training and
+validation frames and scores its test frames once, on the same folds as DANTE.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from dante.crossval import fold_row, table
+from dante.fileio import atomic_write_text
+from dante.folds import fold_split
+from dante.frames import Dataset, Frame
+from dante.metrics import EXACT, score
+from dante.training import evaluate_groups
+
+from .base import Annotation, Annotator
+from .gcff import GCFF, GCFFParams
+from .heuristic import DSHeuristic, HeuristicParams
+
+# method -> (annotator class, params class, values to search per parameter)
+BASELINES: dict[str, tuple[type, type, dict[str, list]]] = {
+    "gcff": (GCFF, GCFFParams, {"stride": [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
+                                "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}),
+    "ds-heuristic": (DSHeuristic, HeuristicParams, {"stride": [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
+                                                    "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
+                                                    "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}),
+}
+TITLES = {"gcff": "GCFF", "ds-heuristic": "DS heuristic"}
+MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbouring frames are alike)
+
+
+def make(method: str, params) -> Annotator:
+    if method not in BASELINES:
+        raise ValueError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
+    return BASELINES[method][0](params)
+
+
+def f1_of(method: str, params, frames: Sequence[Frame]) -> float:
+    annotator = make(method, params)
+    return score([f.groups for f in frames], [annotator.annotate(f).groups for f in frames], EXACT).f1
+
+
+def tune(method: str, frames: Sequence[Frame], n_angles: int = 1, log: Callable[[str], None] | None = None):
+    """(params, T=1 F1) found by coordinate search from the default parameters on these frames."""
+    _, params_class, space = BASELINES[method]
+    space = {**space, "angle": list(range(n_angles))}
+    if len(frames) > MAX_TUNING_FRAMES:
+        step = len(frames) / MAX_TUNING_FRAMES
+        frames = [frames[int(k * step)] for k in range(MAX_TUNING_FRAMES)]
+    best = params_class()
+    cache: dict = {}
+
+    def value(p) -> float:
+        if p not in cache:
+            cache[p] = f1_of(method, p, frames)
+        return cache[p]
+
+    best_f1 = value(best)
+    improved = True
+    while improved:
+        improved = False
+        for name, options in space.items():
+            current = getattr(best, name)
+            k = options.index(current) if current in options else 0
+            for j in {max(k - 1, 0), min(k + 1, len(options) - 1)} | ({0, 1} if name == "angle" else set()):
+                if j >= len(options):
+                    continue
+                candidate = dataclasses.replace(best, **{name: options[j]})
+                if value(candidate) > best_f1 + 1e-12:
+                    best, best_f1, improved = candidate, value(candidate), True
+    if log:
+        log(f"{TITLES[method]}: {best} (T=1 F1 {best_f1:.3f} on {len(frames)} tuning frames, {len(cache)} tried)")
+    return best, best_f1
+
+
+def cross_validate_baseline(dataset: Dataset, method: str, folds: int = 5,
+                            log: Callable[[str], None] = print) -> dict:
+    """Per-fold tuned parameters and test scores, plus parameters tuned on all labelled frames."""
+    start = time.perf_counter()
+    frames = dataset.labelled_frames
+    n_angles = len(dataset.angle_names)
+    rows = []
+    for fold in range(folds):
+        split = fold_split(len(frames), fold, folds)
+        tuning = [frames[i] for i in sorted([*split.train, *split.val])]
+        test = [frames[i] for i in split.test]
+        params, tuned_f1 = tune(method, tuning, n_angles)
+        annotator = make(method, params)
+        scores = evaluate_groups(test, [annotator.annotate(f).groups for f in test])
+        rows.append({"fold": fold, "params": dataclasses.asdict(params), "tuning_f1": tuned_f1,
+                     "test": scores, "test_keys": [f.key for f in test]})
+        log(f"{TITLES[method]} fold {fold}: T=1 F1 {scores['T=1']['f1']:.3f}, T=2/3 {scores['T=2/3']['f1']:.3f} "
+            f"with {params}")
+    everything, _ = tune(method, frames, n_angles)
+    summary = table([fold_row(r["fold"], r["test"]) for r in rows])
+    return {"method": method, "tuned": rows, "all": dataclasses.asdict(everything), **summary,
+            "seconds": time.perf_counter() - start}
+
+
+class HeldOutBaseline(Annotator):
+    """A baseline whose parameters were tuned without the frame: per-fold parameters for each fold's
+    test frames, the all-frames parameters elsewhere."""
+
+    def __init__(self, method: str, tuned: dict):
+        params_class = BASELINES[method][1]
+        self.name = TITLES[method]
+        self.has_affinities = BASELINES[method][0].has_affinities
+        self.fallback = make(method, params_class(**tuned["all"]))
+        self.by_key = {}
+        for row in tuned.get("tuned", []):
+            annotator = make(method, params_class(**row["params"]))
+            self.by_key.update(dict.fromkeys(row.get("test_keys", ()), annotator))
+
+    def annotate(self, frame: Frame) -> Annotation:
+        return self.by_key.get(frame.key, self.fallback).annotate(frame)
+
+
+def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> None:
+    """The baselines' tuned parameters (per fold with its test frames, and on all frames) for the viewer."""
+    data = {"dataset": {"name": dataset.name, "digest": dataset.digest()}, "methods": results}
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def baseline_annotators(dataset: Dataset | None) -> dict[str, Annotator]:
+    """GCFF and the DS heuristic for the viewer: held-out per-fold parameters on the data they were tuned
+    on, the all-frames parameters of that data (the shipped Cocktail Party ones by default) elsewhere."""
+    from dante.resources import checkpoint_dir
+
+    candidates = ([checkpoint_dir() / dataset.name / "baselines.json"] if dataset else []) + [
+        checkpoint_dir() / "cocktail" / "baselines.json"]
+    tuned = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
+    same_data = dataset is not None and tuned.get("dataset", {}).get("digest") == dataset.digest()
+    layers: dict[str, Annotator] = {}
+    for method, (_, params_class, _) in BASELINES.items():
+        entry = tuned["methods"].get(method, {"all": dataclasses.asdict(params_class())})
+        layers[TITLES[method]] = HeldOutBaseline(method, entry if same_data else {"all": entry["all"]})
+    return layers

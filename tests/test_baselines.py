@@ -1,0 +1,94 @@
+"""GCFF and the Dominant Sets heuristic on clear F-formations and on Cocktail Party."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from annotators.baselines import HeldOutBaseline, cross_validate_baseline, tune
+from annotators.gcff import GCFF, GCFFParams, expansion_move, gcff_labels
+from annotators.heuristic import DSHeuristic
+from conftest import needs_data
+from dante import Frame
+
+
+def frame(people):
+    """A frame from (x, y, facing degrees) tuples; ids p0, p1, ..."""
+    ids = tuple(f"p{k}" for k in range(len(people)))
+    xy = np.array([p[:2] for p in people], float)
+    return Frame("0", 0.0, ids, xy, np.radians([[p[2]] for p in people]))
+
+
+def ring(cx, cy, n, r=0.7, start=0.0):
+    return [(cx + r * math.cos(a), cy + r * math.sin(a), math.degrees(a) + 180)
+            for a in start + np.arange(n) * 2 * math.pi / n]
+
+
+def partition(groups):
+    return sorted(sorted(g) for g in groups)
+
+
+SCENES = {
+    "circle of five": (ring(0, 0, 5), [["p0", "p1", "p2", "p3", "p4"]]),
+    "vis-a-vis": ([(0, 0, 0), (1.2, 0, 180)], [["p0", "p1"]]),
+    "L-shape": ([(0, 0, 0), (0.6, -0.6, 90)], [["p0", "p1"]]),
+    "two groups side by side": (ring(0, 0, 3) + ring(3.0, 0, 4), [["p0", "p1", "p2"], ["p3", "p4", "p5", "p6"]]),
+    "back to back": ([(0, 0, 180), (0.6, 0, 0)], [["p0"], ["p1"]]),
+}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_gcff_finds_clear_f_formations(name):
+    """GCFF (stride 0.7 m as published for Cocktail Party, MDL 0.5 m²) groups textbook formations correctly."""
+    people, truth = SCENES[name]
+    found = GCFF(GCFFParams(stride=0.7, mdl=0.5)).annotate(frame(people)).groups
+    expected = partition(truth + [[f"p{k}"] for k in range(len(people)) if not any(f"p{k}" in g for g in truth)])
+    assert partition(found) == expected
+
+
+def test_a_person_in_between_two_others_facing_away_keeps_them_apart():
+    """Two people facing each other through a third, who faces away, are not a group: the third stands
+    in their o-space. Without the visibility penalty GCFF would pair the outer two."""
+    f = frame([(0, 0, 0), (2.4, 0, 180), (1.2, 0, -90)])
+    blocked = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45))
+    open_view = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45, occlusion=0.0))
+    assert len(set(blocked)) == 3
+    assert open_view[0] == open_view[1] != open_view[2]
+
+
+def test_an_expansion_move_pays_label_costs():
+    """Moving everyone onto one centre is chosen only when it saves more MDL than it costs."""
+    U = np.array([[0.0, 0.5], [0.5, 0.0]])
+    assert expansion_move(U, np.array([0, 1]), 0, mdl=2.0).tolist() == [0, 0]
+    assert expansion_move(U, np.array([0, 1]), 0, mdl=0.2).tolist() == [0, 1]
+
+
+@pytest.mark.parametrize("name", ["circle of five", "vis-a-vis", "two groups side by side"])
+def test_ds_heuristic_finds_clear_f_formations(name):
+    """The hand-made affinities with Dominant Sets group the clear formations too."""
+    people, truth = SCENES[name]
+    assert partition(DSHeuristic().annotate(frame(people)).groups) == partition(truth)
+
+
+@needs_data
+@pytest.mark.parametrize("method", ["gcff", "ds-heuristic"])
+def test_baselines_cross_validate_on_cocktail(cocktail, method):
+    """Both baselines tune per fold and score all five folds of Cocktail Party within the test budget."""
+    result = cross_validate_baseline(cocktail, method, log=lambda m: None)
+    assert len(result["folds"]) == 5 and 0.5 < result["overall"]["T=1 f1"] < 1.0
+    held_out = HeldOutBaseline(method, result)
+    first_test = result["tuned"][0]["test_keys"][0]
+    f = cocktail.frames[cocktail.index_of(first_test)]
+    assert held_out.by_key[first_test] is not held_out.fallback and held_out.annotate(f).groups
+
+
+def test_tuning_improves_on_the_default(tmp_path):
+    """The coordinate search never ends worse than the published default on its own frames."""
+    from dante import SyntheticConfig, generate
+    from annotators.baselines import f1_of
+
+    frames = generate(SyntheticConfig(people=10, frames=30, seed=3)).frames
+    params, f1 = tune("gcff", frames, n_angles=2)
+    assert f1 >= f1_of("gcff", GCFFParams(), frames) - 1e-12
