@@ -134,6 +134,8 @@ def _train(p):
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--json", action="store_true")
 
@@ -163,7 +165,8 @@ def _train(p):
         bars = EpochBars(not args.quiet)
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
         try:
-            results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv))
+            results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv),
+                                     resume=args.resume)
         finally:
             bars.close()
         emit(args, results, f"checkpoints and results.json written to {out}")

@@ -32,7 +32,8 @@ class LiveApp(Page):
         self.frame: Frame | None = None
         self.paused = False
         self.recorder: Recorder | None = None
-        self.drawn = deque(maxlen=90)  # times at which frames were drawn
+        self.drawn = deque(maxlen=90)  # times at which the latest frames were drawn
+        self.frames_drawn = 0
         self.recent_f1 = deque(maxlen=100)  # T=1 F1 of recent frames against the stream's own truth
         self.running = True
         super().__init__(server, layers, title, robots)
@@ -96,6 +97,7 @@ class LiveApp(Page):
                 p, r = precision_recall(*frame_counts(frame.groups, groups, EXACT))
                 self.recent_f1.append(2 * p * r / (p + r) if p * r else 0.0)
             self.drawn.append(time.perf_counter())
+            self.frames_drawn += 1
 
     def draw(self) -> None:
         if self.frame is not None:

@@ -166,26 +166,53 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
                   for m in fold_models])
 
 
+def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict) -> DanteModel | None:
+    """The fold checkpoint at `path` if it was trained exactly as this run would train it, else None."""
+    if not path.exists():
+        return None
+    model = DanteModel.load(path)
+    info, training = model.meta, model.meta.get("training", {})
+    same = (info.get("fold") == fold and info.get("folds") == cv.folds
+            and info.get("dataset", {}).get("digest") == meta["digest"]
+            and training.get("train_config") == dataclasses.asdict(cv.train)
+            and training.get("members") == cv.members and training.get("search") == cv.search
+            and info.get("clusterer", {}).get("rule") == cv.rule
+            and model.config.angles == base.angles and model.config.use_context == base.use_context)
+    return model if same else None
+
+
 def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path | None = None,
                    progress: Progress | None = None, log: Callable[[str], None] = print,
-                   command: str = "") -> dict:
-    """Train and score every fold, then the all-frames model; write checkpoints and results.json."""
+                   command: str = "", resume: bool = False) -> dict:
+    """Train and score every fold, then the all-frames model; write checkpoints and results.json.
+
+    With `resume`, fold checkpoints already in `out` that were trained with the same data and settings
+    are kept instead of trained again (an interrupted run goes on where it stopped).
+    """
     start = time.perf_counter()
     frames = dataset.labelled_frames
     meta = dataset_meta(dataset)
-    fold_models = []
+    fold_models, resumed = [], []
     for fold in range(cv.folds):
-        model = train_fold(frames, fold, base, cv, meta, progress, log)
-        if out is not None:
-            model.save(Path(out) / f"fold{fold}.pt")
+        path = Path(out) / f"fold{fold}.pt" if out is not None else None
+        model = reusable(path, fold, base, cv, meta) if resume and path is not None else None
+        if model is not None:
+            resumed.append(fold)
+            log(f"fold {fold}: kept {path} (test T=1 F1 {model.meta['scores']['test']['T=1']['f1']:.3f})")
+        else:
+            model = train_fold(frames, fold, base, cv, meta, progress, log)
+            if path is not None:
+                model.save(path)
         fold_models.append(model)
     final = train_all(frames, fold_models, cv, meta, progress)
+    training_seconds = sum(m.meta["training"]["seconds"] for m in (*fold_models, final))
     results = {"dataset": meta, "variant": "DANTE" if base.use_context else "DANTE-NoContext",
                "command": command, "machine": machine(), "created": now(),
-               "seconds": time.perf_counter() - start, **summarise(fold_models)}
+               "seconds": training_seconds, "wall_seconds": time.perf_counter() - start,
+               "resumed_folds": resumed, **summarise(fold_models)}
     if out is not None:
         final.save(Path(out) / "all.pt")
         atomic_write_text(Path(out) / "results.json", json.dumps(results, indent=2) + "\n")
     log(f"overall: T=1 F1 {results['overall']['T=1 f1']:.3f}, T=2/3 {results['overall']['T=2/3 f1']:.3f} "
-        f"in {results['seconds'] / 60:.1f} min")
+        f"in {results['seconds'] / 60:.1f} min of training")
     return results

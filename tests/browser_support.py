@@ -28,7 +28,8 @@ class Viewer:
     """`dante-viewer ARGS` running until stopped; `url` once it serves."""
 
     def __init__(self, *args: str):
-        self.proc = subprocess.Popen([script("dante-viewer"), *args, "--port", "0"], stdout=subprocess.PIPE,
+        args = args if "--port" in args else (*args, "--port", "0")
+        self.proc = subprocess.Popen([script("dante-viewer"), *args], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1)
         self.lines: list[str] = []
         self.url = None

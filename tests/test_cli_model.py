@@ -1,12 +1,17 @@
 """`dante train`, `evaluate` and `predict` through the console script, on a small synthetic scene."""
 
 import json
+import shutil
 import subprocess
 
 import pytest
 
 from conftest import needs_data, script
+from dante.crossval import CVConfig, dataset_meta, reusable
 from dante.dante_format import read_group_names
+from dante.loading import load_dataset
+from dante.model import DanteConfig
+from dante.training import TrainConfig
 from dante.resources import checkpoint_dir
 
 SCENE = "synthetic:people=6,frames=60,seed=4"
@@ -31,6 +36,30 @@ def test_train_writes_five_folds_all_and_results(trained):
     assert sorted(p.name for p in trained.glob("*.pt")) == ["all.pt"] + [f"fold{k}.pt" for k in range(5)]
     results = json.loads((trained / "results.json").read_text())
     assert len(results["folds"]) == 5 and 0 <= results["overall"]["T=1 f1"] <= 1
+
+
+def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_path):
+    """`dante train --resume` keeps fold checkpoints trained the same way and trains only what is missing."""
+    folder = tmp_path / "run"
+    shutil.copytree(trained, folder)
+    (folder / "fold3.pt").unlink()
+    report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2",
+                              "--members", "1", "--search", "none", "--quiet", "--threads", "1", "--resume",
+                              "--json").stdout)
+    assert report["resumed_folds"] == [0, 1, 2, 4] and (folder / "fold3.pt").exists()
+    previous = json.loads((trained / "results.json").read_text())
+    assert report["folds"][0]["T=1 f1"] == pytest.approx(previous["folds"][0]["T=1 f1"])
+
+
+def test_resume_refuses_folds_trained_with_other_settings(trained):
+    """A fold checkpoint trained with other epochs is not reused."""
+    ds = load_dataset(SCENE)
+    cv = CVConfig(members=1, search="none", train=TrainConfig(epochs=3, patience=2))
+    other = CVConfig(members=1, search="none", train=TrainConfig(epochs=4, patience=2))
+    base = DanteConfig(angles=(0, 1))
+    assert reusable(trained / "fold0.pt", 0, base, cv, dataset_meta(ds)) is not None
+    assert reusable(trained / "fold0.pt", 0, base, other, dataset_meta(ds)) is None
+    assert reusable(trained / "fold0.pt", 1, base, cv, dataset_meta(ds)) is None
 
 
 def test_evaluate_json_reproduces_the_training_scores(trained):

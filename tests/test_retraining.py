@@ -105,6 +105,7 @@ def test_retrain_command_compares_and_keeps(tmp_path):
                           "--keep", "--json", "--quiet"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
-    assert report["kept"] == "v1" and report["split"]["held_out"]["frames"] == 20
+    # 60 frames make six blocks of ten; the third of every five is held out: one block
+    assert report["kept"] == "v1" and report["split"]["held_out"]["frames"] == 10
     assert set(report["after"]) == {"T=1", "T=2/3"}
     assert Versions(ann).current() == "v1"

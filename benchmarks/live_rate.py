@@ -1,0 +1,73 @@
+"""End-to-end rate of the live loop: source -> affinities -> groups -> scene, with 18 people.
+
+    python benchmarks/live_rate.py [--people 18] [--seconds 10]
+
+Runs the live page (a viser server, no browser needed) on the synthetic stream twice: as fast as the
+simulator can produce frames, and paced at 15 Hz as a camera would; prints the frames drawn per second
+and the time per stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import tempfile
+import time
+
+import numpy as np
+import torch
+import viser
+
+from app.live import LiveApp
+from app.viewer import build_layers
+from dante import SceneSimulator, SyntheticConfig
+from dante.sources import SyntheticLive
+
+
+def run(people: int, seconds: float, realtime: bool) -> float:
+    config = SyntheticConfig(people=people, fps=15.0, change_rate=0.03, seed=1)
+    side = np.sqrt(people / config.density)
+    source = SyntheticLive(config, realtime=realtime)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        page = LiveApp(server, source.start(), build_layers(None, None), (np.zeros(2), np.full(2, side)), tmp)
+        try:
+            time.sleep(1.0)  # warm-up
+            start, drawn = time.perf_counter(), page.frames_drawn
+            time.sleep(seconds)
+            return (page.frames_drawn - drawn) / (time.perf_counter() - start)
+        finally:
+            page.stop()
+            server.stop()
+
+
+def stages(people: int, frames: int = 50) -> dict:
+    layers = build_layers(None, None)
+    dante = layers["DANTE"]
+    sim = SceneSimulator(SyntheticConfig(people=people, seed=2))
+    batch = [sim.step() for _ in range(frames)]
+    model = dante.fallback
+    t0 = time.perf_counter()
+    mats = [model.affinity_matrix(f) for f in batch]
+    t1 = time.perf_counter()
+    for f, A in zip(batch, mats):
+        model.groups(f, A)
+    t2 = time.perf_counter()
+    return {"affinities ms": (t1 - t0) / frames * 1000, "groups ms": (t2 - t1) / frames * 1000}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--people", type=int, default=18)
+    p.add_argument("--seconds", type=float, default=10.0)
+    args = p.parse_args()
+    torch.set_num_threads(1)  # as the viewer runs
+    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, torch {torch.__version__}, "
+          f"viser {viser.__version__}; {args.people} people (+ none added)")
+    print("per frame:", ", ".join(f"{k} {v:.1f}" for k, v in stages(args.people).items()))
+    print(f"as fast as the source goes: {run(args.people, args.seconds, realtime=False):.1f} frames/s drawn")
+    print(f"source paced at 15 Hz:      {run(args.people, args.seconds, realtime=True):.1f} frames/s drawn")
+
+
+if __name__ == "__main__":
+    main()
