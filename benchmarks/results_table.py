@@ -13,9 +13,17 @@ PAPER = {("cocktail", "DANTE"): 0.73, ("cocktail", "DANTE-NoContext"): 0.64,
          ("salsa", "DANTE"): 0.65, ("salsa", "DANTE-NoContext"): 0.57}
 
 
+def fold_seconds(folder: Path) -> list[float]:
+    """Training seconds of each fold checkpoint, from the checkpoints themselves."""
+    import torch
+
+    return [torch.load(p, weights_only=True)["meta"]["training"]["seconds"]
+            for p in sorted(folder.glob("fold*.pt"))]
+
+
 def main(folders: list[str]) -> None:
     print("| dataset | variant | T=1 F1 (mean of folds) | paper T=1 | per fold T=1 | clusterer per fold | "
-          "T=2/3 F1 | T=1 micro F1 | T=1 F1 by clusterer (DS / avg-link / log-odds) | wall time |")
+          "T=2/3 F1 | T=1 micro F1 | T=1 F1 by clusterer (DS / avg-link / log-odds) | training time |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     machines = set()
     for folder in folders:
@@ -30,7 +38,10 @@ def main(folders: list[str]) -> None:
     print()
     for folder in folders:
         r = json.loads((Path(folder) / "results.json").read_text())
-        print(f"- `{r['command'].replace(sys.prefix + '/bin/', '')}` -> {folder}")
+        fold_minutes = " / ".join(f"{s / 60:.1f}" for s in fold_seconds(Path(folder)))
+        resumed = f"; folds {r['resumed_folds']} kept from an interrupted run (--resume)" if r.get("resumed_folds") else ""
+        print(f"- `{r['command'].replace(sys.prefix + '/bin/', '')}` -> {folder}: minutes per fold "
+              f"{fold_minutes}{resumed}")
     print(f"- machine: {'; '.join(sorted(machines))}")
 
 

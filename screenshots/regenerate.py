@@ -3,7 +3,8 @@
     python screenshots/regenerate.py            # needs the Cocktail Party data (DANTE_DATA_DIR)
 
 Writes top-down.png (DANTE colours and affinity edges), 3d.png, relabel.png (a selection about to join
-another group) and mistake.png (the next frame where DANTE disagrees with the labels, marked in red).
+another group) and mistake.png (the next frame where DANTE disagrees with the labels, marked in red) and compare.png
+(labels | GCFF | DANTE side by side on the next frame where GCFF and DANTE disagree).
 """
 
 from __future__ import annotations
@@ -48,6 +49,12 @@ def main() -> None:
                 button("3D")
                 time.sleep(1.0)
                 page.screenshot(path=str(HERE / "3d.png"))
+                button("Top-down")
+                page.get_by_text("Compare", exact=True).first.click()
+                page.get_by_text("Side by side", exact=True).first.click()
+                time.sleep(2.0)
+                button("Next frame where they disagree")
+                page.screenshot(path=str(HERE / "compare.png"))
         finally:
             viewer.stop()
     print("wrote", ", ".join(sorted(p.name for p in HERE.glob("*.png"))))

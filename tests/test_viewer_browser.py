@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from app.scene import ALONE, PALETTE
+from app.viewer import build_layers
 from browser_support import browser, browser_page, open_page, running, coloured_pixels, extent, needs_browser, top_down_pixel, wait_for
 from conftest import needs_data, script
 from dante import load_dataset
@@ -153,9 +154,11 @@ def test_bad_data_stops_with_one_clear_line(tmp_path):
 RETRAIN_SCENE = "synthetic:people=8,frames=60,seed=2"
 
 
-def open_retrain(page):
+def start_retraining(page, epochs: int):
     page.get_by_text("Retrain", exact=True).first.click()
     page.get_by_role("button", name="Retrain on corrected labels", exact=True).wait_for(timeout=5000)
+    page.get_by_label("Epochs").fill(str(epochs))
+    button(page, "Retrain on corrected labels")
 
 
 def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_path):
@@ -163,9 +166,7 @@ def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_p
     ann = tmp_path / "ann.json"
     with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
-            open_retrain(page)
-            page.get_by_label("Epochs").fill("200")
-            button(page, "Retrain on corrected labels")
+            start_retraining(page, 200)
             page.get_by_text("Retraining… the page stays usable.").wait_for(timeout=10000)
             button(page, "Next")
             page.get_by_text("Frame 2 / 60").wait_for(timeout=5000)
@@ -179,15 +180,37 @@ def test_retrain_compare_and_keep_from_the_page(tmp_path):
     ann = tmp_path / "ann.json"
     with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
-            open_retrain(page)
-            page.get_by_label("Epochs").fill("2")
-            button(page, "Retrain on corrected labels")
+            start_retraining(page, 2)
             page.get_by_text("held-out frames").first.wait_for(timeout=180000)
             assert page.get_by_text("before: T=1 F1").count() == 1 and page.get_by_text("after: T=1 F1").count() == 1
             button(page, "Keep the new model")
             page.get_by_text("Kept as v1").wait_for(timeout=10000)
         index = json.loads((tmp_path / "ann.models" / "index.json").read_text())
         assert index["current"] == "v1" and (tmp_path / "ann.models" / "v1.pt").exists()
+
+
+def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene):
+    """Side by side shows three views; 'Next frame where they disagree' stops where GCFF and DANTE differ."""
+    layers = build_layers(scene, None)
+    differ = [k for k, f in enumerate(scene.frames)
+              if set(map(frozenset, layers["GCFF"].annotate(f).groups))
+              != set(map(frozenset, layers["DANTE"].annotate(f).groups))]
+    assert differ, "the scene should hold a frame where the two methods disagree"
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json")) as viewer:
+        with browser_page(viewer.url) as page:
+            box = page.locator("canvas").first.bounding_box()
+            third = 0.68 * box["width"] / 3  # the scene's part of the canvas, left of the control panel
+
+            def people_per_third():
+                return [coloured_pixels(page.screenshot(clip={"x": k * third, "y": 0, "width": third,
+                                                              "height": box["height"]}), PALETTE) for k in range(3)]
+
+            page.get_by_text("Compare", exact=True).first.click()
+            page.get_by_text("Side by side", exact=True).first.click()
+            # the same people drawn three times at one scale: about as many coloured pixels in each view
+            wait_for(lambda: (lambda n: min(n) > 100 and min(n) > 0.5 * max(n))(people_per_third()), timeout=15)
+            button(page, "Next frame where they disagree")
+            page.get_by_text(f"Frame {differ[0] + 1} / {len(scene)}").wait_for(timeout=10000)
 
 
 def test_live_synthetic_page_draws_frames_and_records(tmp_path):
