@@ -460,15 +460,18 @@ def _record(p):
 
         from dante.agents import add_agents
         from dante.recording import Recorder
-        from dante.sources import KinectLive, SyntheticLive
+        from dante.sources import SyntheticLive
         from dante.synthetic import SyntheticConfig
-        from app.viewer import agents_from, floor_from
+        from app.viewer import agents_from, camera_up, floor_from, kinect_source
 
         agents = agents_from(args)
         if args.source.endswith(".json"):
             from dante.kinect import load_offline_json
 
-            ds = load_offline_json(args.source, floor_from(args))
+            if args.floor == "imu":
+                raise ValueError(f"{args.source}: offline_processor JSON holds no IMU data; give --camera-height "
+                                 "and --camera-tilt (--floor config)")
+            ds = load_offline_json(args.source, floor_from(args), camera_up(args))
             recorder = Recorder(args.out, ds.angle_names, source=args.source)
             for f in ds.frames[: args.frames]:
                 recorder.write(add_agents(f, agents))
@@ -477,7 +480,7 @@ def _record(p):
             if args.seconds is None and args.frames is None:
                 raise ValueError("a live source needs --seconds or --frames to know when to stop")
             if args.source == "kinect":
-                source = KinectLive(floor_from(args), agents)
+                source = kinect_source(args, agents)
             else:
                 source = SyntheticLive(SyntheticConfig.parse(args.source), agents, realtime=not args.fast)
             recorder = Recorder(args.out, source.angle_names, source=args.source)

@@ -30,10 +30,12 @@ def add_source_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", action="append", default=[], metavar="X,Y,DEG[,ID]",
                    help="a social agent with a known pose, added to every frame (repeatable)")
     p.add_argument("--agents", help='JSON list of agents: [{"id", "x", "y", "theta_degrees"}]')
-    p.add_argument("--camera-height", type=float, default=1.0, help="Kinect: metres from the floor to the camera")
+    p.add_argument("--camera-height", type=float,
+                   help="Kinect: metres from the floor to the camera (offline JSON without it: fitted to the feet)")
     p.add_argument("--camera-tilt", type=float, default=0.0, help="Kinect: degrees the camera looks down")
     p.add_argument("--floor", choices=["config", "imu"], default="config",
-                   help="Kinect live: the floor from --camera-height/--camera-tilt, or 'up' from the IMU")
+                   help="Kinect live: the floor from --camera-height/--camera-tilt, or 'up' from the IMU's "
+                        "gravity at start (the camera at rest) with --camera-height")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,8 +73,28 @@ def agents_from(args) -> list[Agent]:
     return agents + (load_agents(args.agents) if args.agents else [])
 
 
-def floor_from(args) -> FloorFrame:
+def floor_from(args) -> FloorFrame | None:
+    """The floor from --camera-height and --camera-tilt; None without a height (fit it to the feet)."""
+    if args.camera_height is None:
+        return None
     return FloorFrame.from_tilt(args.camera_height, args.camera_tilt)
+
+
+def camera_up(args) -> tuple[float, float, float]:
+    """'Up' in camera coordinates for a camera pitched down by --camera-tilt degrees."""
+    return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
+
+
+def kinect_source(args, agents):
+    """The live Azure Kinect, connected (so a missing SDK or device fails before anything is served)."""
+    from dante.sources import KinectLive
+
+    if args.camera_height is None:
+        raise ValueError("--live kinect: give --camera-height (metres from the floor up to the camera)")
+    floor = floor_from(args) if args.floor == "config" else None  # None: 'up' from the IMU
+    source = KinectLive(floor, agents, height=args.camera_height)
+    source.connect()
+    return source
 
 
 def build_layers(dataset, model_path):
@@ -92,15 +114,11 @@ def build_layers(dataset, model_path):
 
 
 def live_source(args, agents):
-    from dante.sources import KinectLive, SyntheticLive
+    from dante.sources import SyntheticLive
 
     spec = args.live
     if spec == "kinect":
-        if args.floor == "imu":
-            raise ValueError("--floor imu: read the accelerometer with the SDK's viewer and pass the camera "
-                             "height and tilt, or use --floor config")
-        source = KinectLive(floor_from(args), agents)
-        source.open()  # fails early, with what to install, before the page is served
+        source = kinect_source(args, agents)
         bounds = (np.array([-3.0, 0.5]), np.array([3.0, 6.0]))
         return source, bounds
     if spec.startswith("synthetic"):
@@ -134,8 +152,8 @@ def start(args) -> tuple:
     from .app import ViewerApp
 
     name = args.replay or args.dataset
-    dataset = load_dataset(name, skip_bad_lines=args.skip_bad_lines, units=args.units, floor=floor_from(args)
-                           if str(name).endswith(".json") else None)
+    dataset = load_dataset(name, skip_bad_lines=args.skip_bad_lines, units=args.units, floor=floor_from(args),
+                           up=camera_up(args))
     if not dataset.frames:
         raise ValueError(f"{name}: no frames to show")
     if agents:

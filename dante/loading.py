@@ -19,11 +19,13 @@ def describe_sources() -> str:
 
 
 def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m",
-                 progress: bool = True, floor: FloorFrame | None = None) -> Dataset:
+                 progress: bool = True, floor: FloorFrame | None = None,
+                 up: tuple[float, float, float] = (0.0, -1.0, 0.0)) -> Dataset:
     """The dataset a user names: registered (downloaded if needed), synthetic, or their own files.
 
     Own files: a DANTE-layout folder, a CSV file, a recording (.jsonl) or the Kinect SDK's
-    offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet).
+    offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet
+    with `up`, in camera coordinates, as the vertical).
     """
     text = str(name)
     if is_synthetic_spec(text):
@@ -43,7 +45,7 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
     if path.is_file() and path.suffix.lower() == ".jsonl":
         return load_recording(path)
     if path.is_file() and path.suffix.lower() == ".json":
-        return load_offline_json(path, floor)
+        return load_offline_json(path, floor, up)
     if path.is_file():
         raise ValueError(f"{path}: expected {describe_sources()}; this file is neither")
     raise FileNotFoundError(f"no dataset {text!r}: expected {describe_sources()}")

@@ -11,9 +11,11 @@ import time
 from abc import ABC, abstractmethod
 from typing import Callable, Sequence
 
+import numpy as np
+
 from .agents import Agent, add_agents
 from .frames import Frame
-from .kinect import FloorFrame, KinectUnavailableError, SkeletonTracker
+from .kinect import FloorFrame, KinectUnavailableError, SkeletonTracker, up_from_imu
 from .synthetic import SceneSimulator, SyntheticConfig
 
 
@@ -84,6 +86,15 @@ class SyntheticLive(LiveSource):
             yield frame
 
 
+def floor_from_imu(device, height: float, samples: int = 100) -> FloorFrame:
+    """The floor from a resting device's accelerometer (mean of `samples` readings) and a known height."""
+    if not hasattr(device, "update_imu"):
+        raise KinectUnavailableError("this pykinect-azure cannot read the IMU (no Device.update_imu): upgrade it "
+                                     "(pip install -U pykinect-azure) or give the floor with --floor config")
+    readings = np.array([sdk_call(device.update_imu).get_acc() for _ in range(samples)], dtype=np.float64)
+    return FloorFrame.from_up(up_from_imu(readings.mean(axis=0)), height)
+
+
 def sdk_call(fn, *args, **kwargs):
     """Call into pykinect-azure, turning its sys.exit() on failure into KinectUnavailableError."""
     try:
@@ -95,13 +106,26 @@ def sdk_call(fn, *args, **kwargs):
 
 
 class KinectLive(LiveSource):
-    """Azure Kinect body tracking through pykinect-azure (the optional `kinect` extra)."""
+    """Azure Kinect body tracking through pykinect-azure (the optional `kinect` extra).
+
+    The floor comes from configuration (`floor`), or, with `floor=None`, 'up' comes from the IMU's
+    gravity (the mean of `imu_samples` accelerometer readings at start) and the height from `height`.
+    """
 
     name = "kinect"
 
-    def __init__(self, floor: FloorFrame, agents: Sequence[Agent] = ()):
+    def __init__(self, floor: FloorFrame | None, agents: Sequence[Agent] = (), height: float = 1.0,
+                 imu_samples: int = 100):
         super().__init__(agents)
-        self.tracker = SkeletonTracker(floor)
+        self.floor, self.height, self.imu_samples = floor, height, imu_samples
+        self.tracker = SkeletonTracker(floor) if floor is not None else None
+        self.handles = None  # (device, body tracker) once connected
+
+    def connect(self):
+        """Open the device and the body tracker once; fails early with what to install or connect."""
+        if self.handles is None:
+            self.handles = self.open()
+        return self.handles
 
     @staticmethod
     def open():
@@ -122,8 +146,15 @@ class KinectLive(LiveSource):
             raise KinectUnavailableError(f"the Azure Kinect libraries could not be loaded: {e}") from None
         return device, tracker
 
+    def start_tracker(self, device) -> SkeletonTracker:
+        if self.tracker is None:
+            self.floor = floor_from_imu(device, self.height, self.imu_samples)
+            self.tracker = SkeletonTracker(self.floor)
+        return self.tracker
+
     def frames(self, stop):
-        device, body_tracker = self.open()
+        device, body_tracker = self.connect()
+        tracker = self.start_tracker(device)
         start = time.time()
         while not stop():
             sdk_call(device.update)
@@ -133,4 +164,4 @@ class KinectLive(LiveSource):
                 joints = body_frame.get_body(i).numpy()  # (32, 8): x y z (mm), w x y z, confidence
                 bodies.append((int(body_frame.get_body_id(i)), joints[:, :3], joints[:, 7]))
             t = time.time() - start
-            yield self.tracker.frame(f"{t:.3f}", t, bodies)
+            yield tracker.frame(f"{t:.3f}", t, bodies)

@@ -12,7 +12,7 @@ from dante.kinect import (ANKLE_LEFT, ANKLE_RIGHT, EAR_LEFT, EAR_RIGHT, EYE_LEFT
                           HEAD, HIP_LEFT, HIP_RIGHT, N_JOINTS, NECK, NOSE, PELVIS, SHOULDER_LEFT, SHOULDER_RIGHT,
                           SPINE_CHEST, FloorFrame, KinectUnavailableError, SkeletonTracker, body_to_person,
                           floor_from_feet, load_offline_json, up_from_imu)
-from dante.sources import sdk_call
+from dante.sources import floor_from_imu, sdk_call
 
 
 def skeleton_world(x, y, head_yaw, body_yaw) -> np.ndarray:
@@ -86,17 +86,22 @@ def test_floor_from_the_imu_and_from_the_feet():
     assert abs(fitted.height - 1.6) < 0.03  # foot joints sit 2 cm above the floor
 
 
-def test_offline_processor_json_loads(tmp_path):
-    """An offline_processor file (mm, camera frame, frame_id gaps) loads as frames on the floor."""
-    floor = FloorFrame.from_tilt(1.2, 10)
+def write_offline_json(path, floor: FloorFrame):
+    """Three frames (frame_id 0, 1, 3) of the first three PEOPLE seen by a camera placed at `floor`."""
     frames = []
     for k, t in enumerate([0, 33333, 99999]):
         bodies = [{"body_id": n + 1, "joint_positions": to_camera_mm(skeleton_world(*p), floor).tolist(),
                    "joint_orientations": [[1, 0, 0, 0]] * N_JOINTS} for n, p in enumerate(PEOPLE[:3])]
         frames.append({"timestamp_usec": t, "frame_id": [0, 1, 3][k], "num_bodies": 3, "bodies": bodies})
-    path = tmp_path / "session.json"
     path.write_text(json.dumps({"k4abt_sdk_version": "1.1.2", "source_file": "session.mkv",
                                 "joint_names": [f"J{k}" for k in range(N_JOINTS)], "bone_list": [], "frames": frames}))
+    return path
+
+
+def test_offline_processor_json_loads(tmp_path):
+    """An offline_processor file (mm, camera frame, frame_id gaps) loads as frames on the floor."""
+    floor = FloorFrame.from_tilt(1.2, 10)
+    path = write_offline_json(tmp_path / "session.json", floor)
     ds = load_offline_json(path, floor)
     assert len(ds) == 3 and ds.frames[1].time == pytest.approx(0.033333)
     assert ds.frames[0].ids == ("body_1", "body_2", "body_3")
@@ -111,3 +116,30 @@ def test_sdk_exit_becomes_a_clear_error():
         raise SystemExit(1)
     with pytest.raises(KinectUnavailableError, match="libk4abt"):
         sdk_call(exits)
+
+
+class RestingDevice:
+    """Stands in for pykinect-azure's Device: noisy accelerometer readings of a camera at rest."""
+
+    def __init__(self, reading, noise=0.05, seed=0):
+        self.reading, self.noise, self.rng = np.asarray(reading), noise, np.random.default_rng(seed)
+
+    def update_imu(self):
+        sample = self.reading + self.rng.normal(0, self.noise, 3)
+        return type("ImuSample", (), {"get_acc": lambda self: sample})()
+
+
+def test_live_floor_from_a_tilted_cameras_imu():
+    """A camera pitched 10 degrees down reads gravity that way; the floor is the depth camera's 16 degrees."""
+    g, tilt = 9.81, math.radians(10)
+    device = RestingDevice((g * math.sin(tilt), 0.0, -g * math.cos(tilt)))
+    floor = floor_from_imu(device, 1.3, samples=200)
+    assert np.allclose(floor.rotation, FloorFrame.from_tilt(1.3, 16).rotation, atol=2e-3) and floor.height == 1.3
+    person = to_camera_mm(skeleton_world(0.5, 3.0, 0.3, 0.2), FloorFrame.from_tilt(1.3, 16))
+    assert np.allclose(floor.to_world(person[PELVIS])[:2], [0.5, 3.0], atol=0.02)
+
+
+def test_an_old_wrapper_without_imu_reading_is_a_clear_error():
+    """A pykinect-azure Device with no update_imu gives an error that says what to do."""
+    with pytest.raises(KinectUnavailableError, match="--floor config"):
+        floor_from_imu(object(), 1.3)

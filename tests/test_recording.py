@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import time
 
 import numpy as np
 import pytest
 
 from dante import DataFormatError, DataWarning, SceneSimulator, SyntheticConfig, load_dataset
+from conftest import script
 from dante.agents import Agent, add_agents, load_agents
+from dante.kinect import FloorFrame
 from dante.recording import Recorder, load_recording
 from dante.sources import SyntheticLive
 
@@ -82,3 +85,26 @@ def test_simulated_live_stream_moves_and_regroups():
     assert last.n == 18 and last.time > first.time
     assert not np.allclose(first.positions, last.positions)
     assert first.groups != last.groups
+
+
+@pytest.mark.parametrize("placement", [["--camera-height", "1.2", "--camera-tilt", "10"], ["--camera-tilt", "10"]])
+def test_record_converts_offline_json_with_the_floor_given_or_fitted(tmp_path, placement):
+    """`dante record --source offline.json` puts people on the floor: camera placed, or floor fitted to the feet."""
+    from test_kinect import PEOPLE, write_offline_json
+
+    source = write_offline_json(tmp_path / "session.json", FloorFrame.from_tilt(1.2, 10))
+    out = subprocess.run([script("dante"), "record", "--source", str(source), "--out", str(tmp_path / "s.jsonl"),
+                          *placement], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    frames = load_recording(tmp_path / "s.jsonl").frames
+    assert len(frames) == 3 and np.allclose(frames[0].positions, [p[:2] for p in PEOPLE[:3]], atol=0.03)
+
+
+def test_offline_json_has_no_imu(tmp_path):
+    """Asking for the IMU's floor with an offline file says why it cannot be."""
+    from test_kinect import write_offline_json
+
+    source = write_offline_json(tmp_path / "session.json", FloorFrame.from_tilt(1.2, 10))
+    out = subprocess.run([script("dante"), "record", "--source", str(source), "--out", str(tmp_path / "s.jsonl"),
+                          "--floor", "imu"], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "holds no IMU data" in out.stderr and "Traceback" not in out.stderr

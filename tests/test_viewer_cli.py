@@ -1,12 +1,18 @@
-"""`dante-viewer` start-up: loopback by default, a warning for any other host, the next port when busy."""
+"""`dante-viewer` start-up: loopback by default, a warning for any other host, the next port when busy,
+one clear line when a live camera cannot start."""
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import socket
+import subprocess
 import urllib.request
 
+import pytest
+
 from browser_support import running
+from conftest import script
 
 
 def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
@@ -32,3 +38,21 @@ def test_another_host_only_when_asked_and_with_a_warning(tmp_path):
                  "--host", "127.0.0.2") as viewer:
         assert viewer.url.startswith("http://127.0.0.2:")
         assert "warning: serving on 127.0.0.2" in viewer.output
+
+
+def viewer_fails(*args: str) -> str:
+    out = subprocess.run([script("dante-viewer"), *args], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    return out.stderr
+
+
+def test_live_kinect_without_the_sdk_says_what_to_install():
+    """`--live kinect` without pykinect-azure stops with one line naming the extra to install."""
+    if importlib.util.find_spec("pykinect_azure") is not None:
+        pytest.skip("pykinect-azure is installed here")
+    assert "pip install 'dante-viewer[kinect]'" in viewer_fails("--live", "kinect", "--camera-height", "1.2")
+
+
+def test_live_kinect_asks_for_the_camera_height():
+    """The floor of a live camera needs its height; the viewer asks for it."""
+    assert "give --camera-height" in viewer_fails("--live", "kinect", "--floor", "imu")
