@@ -134,6 +134,8 @@ def _train(p):
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    p.add_argument("--refit", action="store_true",
+                   help="after the choices are made on validation, retrain each fold on train + validation")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -158,7 +160,7 @@ def _train(p):
         if unknown:
             raise ValueError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
-        cv = CVConfig(members=args.members, search=args.search, rule=args.rule,
+        cv = CVConfig(members=args.members, search=args.search, rule=args.rule, refit=args.refit,
                       train=TrainConfig(epochs=args.epochs, patience=args.patience, lr=args.lr,
                                         batch_size=args.batch_size))
         out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")

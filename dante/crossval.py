@@ -45,6 +45,7 @@ class CVConfig:
     members: int = 3  # networks per ensemble (seeds 0, 1, ...)
     search: str = "small"  # candidate architectures, a key of SEARCHES
     rule: str = "1se"  # clusterer choice on validation: "1se" or "best"
+    refit: bool = False  # after every choice is made on validation, retrain on train + validation
     train: TrainConfig = field(default_factory=TrainConfig)
 
 
@@ -105,12 +106,17 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
     val_mats, test_mats = affinities(model, sets["val"]), affinities(model, sets["test"])
     choice = choose_clusterer(parts["val"], val_mats, rule=cv.rule)
     model.method, model.threshold = choice.method, choice.threshold
-    test = evaluate_groups(parts["test"], detect(parts["test"], test_mats, choice.method, choice.threshold))
     val = evaluate_groups(parts["val"], detect(parts["val"], val_mats, choice.method, choice.threshold))
+    if cv.refit:
+        model, _ = refit(config, choice.method, choice.threshold, parts["train"] + parts["val"],
+                         [r.best_epoch for r in results], cv, f"fold {fold} refit", progress)
+        test_mats = affinities(model, PairSet.build(parts["test"], config))
+    test = evaluate_groups(parts["test"], detect(parts["test"], test_mats, choice.method, choice.threshold))
     seconds = time.perf_counter() - start
     model.meta = {
         "dataset": meta, "fold": fold, "folds": cv.folds, "created": now(), "parent": None,
         "frames": {name: _keys(fs) for name, fs in parts.items()},
+        "refit": cv.refit,  # True: the weights also trained on the val frames, after every choice was made
         "clusterer": choice.to_dict(),
         "scores": {"val": val, "test": test,
                    "test_by_clusterer": per_clusterer_test(choice, parts["val"], val_mats, parts["test"], test_mats)},
@@ -123,25 +129,31 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
     return model
 
 
+def refit(config: DanteConfig, method: str, threshold: float, frames: Sequence[Frame], best_epochs: Sequence[int],
+          cv: CVConfig, label: str, progress: Progress | None = None) -> tuple[DanteModel, TrainConfig]:
+    """An ensemble of `config` trained on `frames` for the median early-stopping epoch, no validation."""
+    pairs = PairSet.build(frames, config)
+    fixed = dataclasses.replace(cv.train, epochs=max(int(statistics.median(best_epochs)), 1))
+    members = [_train(config, pairs, None, fixed, seed, f"{label} member {seed}", progress).model
+               for seed in range(cv.members)]
+    return DanteModel(config, members, method, threshold).round_trip(), fixed
+
+
 def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, meta: dict,
               progress: Progress | None = None) -> DanteModel:
     """The model for unseen data: all labelled frames, choices taken from the folds."""
     start = time.perf_counter()
     configs = Counter(json.dumps(m.config.to_dict(), sort_keys=True) for m in fold_models)
     config = DanteConfig.from_dict(json.loads(configs.most_common(1)[0][0]))
-    epochs = int(statistics.median(e for m in fold_models for e in m.meta["training"]["best_epochs"]))
+    epochs = [e for m in fold_models for e in m.meta["training"]["best_epochs"]]
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
-    pairs = PairSet.build(frames, config)
-    fixed = dataclasses.replace(cv.train, epochs=max(epochs, 1))
-    members = [_train(config, pairs, None, fixed, seed, f"all member {seed}", progress).model
-               for seed in range(cv.members)]
-    model = DanteModel(config, members, method, threshold).round_trip()
+    model, fixed = refit(config, method, threshold, frames, epochs, cv, "all", progress)
     model.meta = {"dataset": meta, "fold": None, "folds": cv.folds, "created": now(), "parent": None,
                   "frames": {"train": _keys(frames), "val": [], "test": []},
                   "clusterer": {"method": method, "threshold": threshold, "rule": "most chosen by the folds"},
                   "scores": {},
                   "training": {"train_config": dataclasses.asdict(fixed), "members": cv.members,
-                               "epochs": epochs, "seconds": time.perf_counter() - start, "machine": machine()}}
+                               "epochs": fixed.epochs, "seconds": time.perf_counter() - start, "machine": machine()}}
     return model
 
 
@@ -176,7 +188,7 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict)
             and info.get("dataset", {}).get("digest") == meta["digest"]
             and training.get("train_config") == dataclasses.asdict(cv.train)
             and training.get("members") == cv.members and training.get("search") == cv.search
-            and info.get("clusterer", {}).get("rule") == cv.rule
+            and info.get("clusterer", {}).get("rule") == cv.rule and info.get("refit", False) == cv.refit
             and model.config.angles == base.angles and model.config.use_context == base.use_context)
     return model if same else None
 

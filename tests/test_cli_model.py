@@ -4,9 +4,11 @@ import json
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from conftest import needs_data, script
+from dante.checkpoint import DanteModel
 from dante.crossval import CVConfig, dataset_meta, reusable
 from dante.dante_format import read_group_names
 from dante.loading import load_dataset
@@ -49,6 +51,21 @@ def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_pat
     assert report["resumed_folds"] == [0, 1, 2, 4] and (folder / "fold3.pt").exists()
     previous = json.loads((trained / "results.json").read_text())
     assert report["folds"][0]["T=1 f1"] == pytest.approx(previous["folds"][0]["T=1 f1"])
+
+
+def test_refit_folds_say_so_and_evaluate_reproduces_them(trained, tmp_path):
+    """`--refit` retrains each fold on train + validation; the checkpoints say so and still score as saved."""
+    folder = tmp_path / "refit"
+    dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2", "--members", "1",
+          "--search", "none", "--quiet", "--threads", "1", "--refit")
+    fold = DanteModel.load(folder / "fold2.pt")
+    assert fold.meta["refit"] is True and fold.meta["frames"]["val"]
+    frame = load_dataset(SCENE).frames[0]
+    plain = DanteModel.load(trained / "fold2.pt")  # the same settings without --refit
+    assert not np.allclose(fold.affinity_matrix(frame), plain.affinity_matrix(frame))
+    report = json.loads(dante("evaluate", SCENE, "--model", str(folder), "--json").stdout)
+    results = json.loads((folder / "results.json").read_text())
+    assert [f["T=1 f1"] for f in report["folds"]] == pytest.approx([f["T=1 f1"] for f in results["folds"]])
 
 
 def test_resume_refuses_folds_trained_with_other_settings(trained):
