@@ -56,6 +56,25 @@ def _mlp(n_in: int, widths: tuple[int, ...], dropout: float, batch_norm: bool) -
     return nn.Sequential(*layers)
 
 
+def _folded(mlp: nn.Sequential) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(weight, bias) of every Linear of an _mlp with the eval-mode batch norm after it folded in."""
+    layers = []
+    for module in mlp:
+        if isinstance(module, nn.Linear):
+            layers.append((module.weight, module.bias))
+        elif isinstance(module, nn.BatchNorm1d):
+            w, b = layers[-1]
+            scale = module.weight / torch.sqrt(module.running_var + module.eps)
+            layers[-1] = (w * scale[:, None], (b - module.running_mean) * scale + module.bias)
+    return layers
+
+
+def _run(layers: list[tuple[torch.Tensor, torch.Tensor]], h: torch.Tensor) -> torch.Tensor:
+    for w, b in layers:  # every layer of an _mlp ends in a ReLU
+        h = nn.functional.linear(h, w, b).clamp_min_(0)
+    return h
+
+
 class Dante(nn.Module):
     def __init__(self, config: DanteConfig):
         super().__init__()
@@ -87,21 +106,40 @@ class Dante(nn.Module):
         return self.out(self.combine(torch.cat(parts, dim=1))).squeeze(1)
 
     @torch.no_grad()
+    def eval_logits(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """What forward() gives in eval mode, computed faster: batch norm folded into the linear layers,
+        the context people laid out person-major so the max-pool reduces contiguous rows."""
+        b, n, f = x.shape
+        dyad = _run(_folded(self.dyad), x[:, :2].reshape(b * 2, f)).reshape(b, -1)  # (B, 2 * d_dyad)
+        parts = [dyad]
+        if self.context is not None:
+            width = self.config.context[-1]
+            if n > 2:
+                others = x[:, 2:].transpose(0, 1).reshape((n - 2) * b, f)  # (N - 2) blocks of B rows
+                h = _run(_folded(self.context), others).view(n - 2, b, width)
+                if mask is not None:  # ReLU outputs are >= 0: zeroed absent people never win the max
+                    h = h * mask.t().unsqueeze(-1).to(h.dtype)
+                parts.append(h.amax(dim=0))
+            else:
+                parts.append(x.new_zeros(b, width))
+        h = _run(_folded(self.combine), torch.cat(parts, dim=1))
+        return torch.addmm(self.out.bias, h, self.out.weight.t()).squeeze(1)
+
+    @torch.no_grad()
     def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None,
                            chunk: int = 16384) -> np.ndarray:
         """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured."""
-        was_training = self.training
-        self.eval()
         signs = torch.from_numpy(mirror_signs(x.shape[-1]))
         out = []
         for start in range(0, len(x), chunk):
             xb = x[start:start + chunk]
             mb = None if mask is None else mask[start:start + chunk]
-            p = torch.sigmoid(self(xb, mb))
-            if self.config.mirror_average:
-                p = (p + torch.sigmoid(self(xb * signs, mb))) / 2
+            if self.config.mirror_average:  # the pairs and their mirrored copies in one pass
+                mb = None if mb is None else torch.cat([mb, mb])
+                p = torch.sigmoid(self.eval_logits(torch.cat([xb, xb * signs]), mb)).view(2, -1).mean(0)
+            else:
+                p = torch.sigmoid(self.eval_logits(xb, mb))
             out.append(p)
-        self.train(was_training)
         return torch.cat(out).numpy().astype(np.float64) if out else np.zeros(0)
 
     def affinity_matrix(self, frame: Frame) -> np.ndarray:

@@ -64,3 +64,12 @@ def test_config_round_trips_through_a_dict():
     c = DanteConfig(angles=(0, 1), dyad=(8,), use_context=False)
     d = {k: list(v) if isinstance(v, tuple) else v for k, v in c.to_dict().items()}
     assert DanteConfig.from_dict(d) == c
+
+
+@pytest.mark.parametrize("n,masked", [(2, False), (7, False), (7, True)])
+def test_fast_inference_equals_the_module_in_eval_mode(model, n, masked):
+    """eval_logits (batch norm folded, person-major pooling) gives forward()'s logits, masks included."""
+    x = torch.randn(40, n, model.config.n_features)
+    mask = torch.rand(40, n - 2) > 0.3 if masked else None
+    with torch.no_grad():
+        assert torch.allclose(model.eval_logits(x, mask), model(x, mask), atol=1e-5)
