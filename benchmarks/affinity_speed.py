@@ -1,6 +1,6 @@
 """Affinities + clustering per frame: the batched path against a pair-by-pair Python loop.
 
-    python benchmarks/affinity_speed.py [--model models/cocktail/all.pt] [--frames 20]
+    python benchmarks/affinity_speed.py [--model CKPT ...] [--frames 20] [--threads 1]
 
 For synthetic crowds of N = 6, 18, 50, 100 people, prints milliseconds per frame (median) of
 (a) one batched forward pass per ensemble member over all N(N-1) pairs, symmetrised, then clustered, and
@@ -11,6 +11,7 @@ then clustered; and the ratio. The machine is printed with the numbers.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -21,7 +22,6 @@ from dante import SyntheticConfig, generate
 from dante.checkpoint import DanteModel
 from dante.clustering import cluster
 from dante.geometry import ordered_pairs
-from dante.model import Dante, DanteConfig
 from dante.resources import checkpoint_dir
 
 
@@ -44,32 +44,39 @@ def timed(fn, frames, repeat=1):
     return float(np.median(times))
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--model", default=str(checkpoint_dir() / "cocktail" / "all.pt"))
-    p.add_argument("--frames", type=int, default=20)
-    p.add_argument("--threads", type=int, default=0)
-    args = p.parse_args()
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    try:
-        model = DanteModel.load(args.model)
-    except FileNotFoundError:
-        config = DanteConfig()
-        model = DanteModel(config, [Dante(config).eval()])
-    print(f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}, "
-          f"python {platform.python_version()}")
-    print(f"model: {args.model} ({len(model.members)} member(s), clusterer {model.method} @ {model.threshold})")
+def bench(path: str, frames: int, loop: bool) -> None:
+    model = DanteModel.load(path)
+    c = model.config
+    print(f"\nmodel: {path}: {len(model.members)} member(s) x {'2 (mirror average)' if c.mirror_average else '1'} "
+          f"passes, dyad {c.dyad}, context {c.context}, combine {c.combine}, {len(c.angles)} angle(s); "
+          f"clusterer {model.method} @ {model.threshold}")
     print(f"{'N':>4} {'pairs':>6} {'batched ms':>11} {'of which cluster':>17} {'loop ms':>9} {'ratio':>7}")
     for n in (6, 18, 50, 100):
-        frames = generate(SyntheticConfig(people=n, frames=args.frames, seed=1)).frames
-        model.affinity_matrix(frames[0])  # warm-up
-        batched = timed(lambda f: cluster(model.affinity_matrix(f), model.method, model.threshold), frames, 3)
-        mats = [model.affinity_matrix(f) for f in frames]
+        frames_n = generate(SyntheticConfig(people=n, frames=frames, seed=1)).frames
+        model.affinity_matrix(frames_n[0])  # warm-up
+        batched = timed(lambda f: cluster(model.affinity_matrix(f), model.method, model.threshold), frames_n, 3)
+        mats = [model.affinity_matrix(f) for f in frames_n]
         clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3) for A in mats]))
-        loop_frames = frames[: max(1, min(len(frames), 400 // n))]
-        loop = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)
-        print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {loop:>9.1f} {loop / batched:>6.0f}x")
+        if loop:
+            loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]
+            slow = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)
+            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {slow:>9.1f} {slow / batched:>6.0f}x")
+        else:
+            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", action="append", help="checkpoint(s) (default: the shipped all.pt of each dataset)")
+    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (the viewer uses 1)")
+    p.add_argument("--no-loop", action="store_true", help="skip the pair-by-pair reference")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, {os.cpu_count()} cores, "
+          f"{torch.get_num_threads()} torch threads, torch {torch.__version__}, python {platform.python_version()}")
+    for path in args.model or [str(checkpoint_dir() / name / "all.pt") for name in ("cocktail", "salsa")]:
+        bench(path, args.frames, not args.no_loop)
 
 
 if __name__ == "__main__":

@@ -127,9 +127,11 @@ class Dante(nn.Module):
 
     @torch.no_grad()
     def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None,
-                           chunk: int = 16384) -> np.ndarray:
-        """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured."""
+                           rows: int = 2 ** 17) -> np.ndarray:
+        """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured;
+        in chunks of about `rows` people (bounds the memory of large crowds)."""
         signs = torch.from_numpy(mirror_signs(x.shape[-1]))
+        chunk = max(1, rows // x.shape[1])
         out = []
         for start in range(0, len(x), chunk):
             xb = x[start:start + chunk]
