@@ -127,9 +127,9 @@ class Dante(nn.Module):
 
     @torch.no_grad()
     def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None,
-                           rows: int = 2 ** 17) -> np.ndarray:
+                           rows: int = 2 ** 14) -> np.ndarray:
         """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured;
-        in chunks of about `rows` people (bounds the memory of large crowds)."""
+        in chunks of about `rows` context people (cache-sized: twice as fast as one chunk for 50 people)."""
         signs = torch.from_numpy(mirror_signs(x.shape[-1]))
         chunk = max(1, rows // x.shape[1])
         out = []
