@@ -119,8 +119,7 @@ class ViewerApp(Page):
                                                    hint="next frame where the shown layer disagrees with the labels")
             self.gui_next_mistake.on_click(self.guarded(self.on_next_mistake))
 
-        self.build_layers_gui(with_corrected=True)
-        self.gui_ids.value = self.dataset.frames[0].n <= 60 if n else True
+        self.build_layers_gui(with_corrected=True, show_ids=self.dataset.frames[0].n <= 60 if n else True)
 
         with gui.add_folder("Compare", expand_by_default=False):
             names = list(self.layers) + [CORRECTED]

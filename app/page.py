@@ -99,7 +99,7 @@ class Page:
 
     # -- layers -----------------------------------------------------------------------------------
 
-    def build_layers_gui(self, with_corrected: bool) -> None:
+    def build_layers_gui(self, with_corrected: bool, show_ids: bool = True) -> None:
         gui = self.server.gui
         names = list(self.layers) + ([CORRECTED] if with_corrected else [])
         edge_names = [name for name, a in self.layers.items() if a.has_affinities] + [NO_EDGES]
@@ -112,7 +112,7 @@ class Page:
             self.gui_edges.on_update(self.guarded(lambda e: self.draw()))
             self.gui_min_affinity = gui.add_slider("Hide edges below", 0.0, 1.0, 0.05, 0.3)
             self.gui_min_affinity.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_ids = gui.add_checkbox("Show ids", True)
+            self.gui_ids = gui.add_checkbox("Show ids", show_ids)
             self.gui_ids.on_update(self.guarded(lambda e: self.draw()))
             self.gui_body = gui.add_checkbox("Show body orientation", True)
             self.gui_body.on_update(self.guarded(lambda e: self.draw()))

@@ -46,7 +46,8 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
                 start = time.perf_counter()
                 app.show(i)
                 times.append((time.perf_counter() - start) * 1000)
-            return float(np.median(times)), float(np.percentile(times, 95)), len(app.edges(app.frame))
+            drawn = app.edges(app.frame, app.annotation(app.gui_edges.value, app.frame))
+            return float(np.median(times)), float(np.percentile(times, 95)), len(drawn)
         finally:
             server.stop()
 

@@ -25,6 +25,12 @@ from .geometry import symmetric_affinities
 from .model import Dante, DanteConfig
 
 FORMAT = "dante-checkpoint/1"
+# Crowds: all N(N-1) pairs, each with N - 2 context people, cost O(N^3). Above CROWD people only pairs
+# closer than PAIR_RADIUS get an affinity (the others 0: no conversation spans that), still with
+# everyone as context. At or below CROWD (all the datasets here) every pair is computed. Limiting the
+# context to the nearest people as well was tried and lost up to 0.2 T=1 F1 on synthetic crowds.
+CROWD = 30
+PAIR_RADIUS = 3.0  # metres
 
 
 def machine() -> str:
@@ -72,11 +78,22 @@ class DanteModel:
         return np.mean([m.pair_probabilities(x, mask) for m in self.members], axis=0)
 
     def affinity_matrix(self, frame: Frame) -> np.ndarray:
-        """(N, N) symmetric affinities of one frame: one batched pass per member."""
+        """(N, N) symmetric affinities of one frame: one batched pass per member (local in crowds)."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
+        if frame.n > CROWD:
+            return self.crowd_affinities(frame)
         feats = self.config.pair_features(frame)
         return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))
+
+    def crowd_affinities(self, frame: Frame) -> np.ndarray:
+        """(N, N) affinities of the pairs closer than PAIR_RADIUS; 0 for the others."""
+        distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
+        i, j = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
+        directed = np.zeros((frame.n, frame.n))
+        if len(i):
+            directed[i, j] = self.pair_probabilities(torch.from_numpy(self.config.pair_features(frame, (i, j))))
+        return (directed + directed.T) / 2
 
     def check_frame(self, frame: Frame) -> None:
         need = max(self.config.angles) + 1

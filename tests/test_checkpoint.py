@@ -5,7 +5,9 @@ import pytest
 import torch
 
 from dante import SyntheticConfig, generate
+import dante.checkpoint as ck
 from dante.checkpoint import DanteModel, held_out_model
+from dante.geometry import symmetric_affinities
 from dante.model import Dante, DanteConfig
 
 
@@ -55,3 +57,17 @@ def test_frames_with_too_few_angles_are_refused(model):
     one_angle = type(frame)(frame.key, frame.time, frame.ids, frame.positions, frame.angles[:, :1])
     with pytest.raises(ValueError, match="uses 2 angle"):
         model.check_frame(one_angle)
+
+
+def test_crowds_skip_distant_pairs_and_keep_the_near_ones_exact():
+    """Above CROWD people, pairs further than PAIR_RADIUS get 0; near pairs get what the full pass gives."""
+    torch.manual_seed(0)
+    config = DanteConfig()
+    model = DanteModel(config, [Dante(config).eval()])
+    frame = generate(SyntheticConfig(people=ck.CROWD + 10, frames=1, seed=2)).frames[0]
+    crowd = model.affinity_matrix(frame)
+    full = symmetric_affinities(frame.n, model.pair_probabilities(torch.from_numpy(config.pair_features(frame))))
+    near = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1) < ck.PAIR_RADIUS
+    np.fill_diagonal(near, False)
+    assert near.any() and (~near).any()
+    assert np.allclose(crowd[near], full[near], atol=1e-6) and np.all(crowd[~near] == 0)
