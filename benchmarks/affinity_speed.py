@@ -2,10 +2,11 @@
 
     python benchmarks/affinity_speed.py [--model CKPT ...] [--frames 20] [--threads 1]
 
-For synthetic crowds of N = 6, 18, 50, 100 people, prints milliseconds per frame (median) of
+For synthetic crowds of N = 6, 18, 50, 100 (and 200) people, prints milliseconds per frame (median) of
 (a) one batched forward pass per ensemble member over all N(N-1) pairs, symmetrised, then clustered, and
 (b) the same affinities computed pair by pair in a Python loop (one forward pass per ordered pair),
-then clustered; and the ratio. The machine is printed with the numbers.
+then clustered; and the ratio. "crowd" is what the viewer does above CROWD people: only pairs closer
+than PAIR_RADIUS are scored (N = 50, 100, 200). The machine is printed with the numbers.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ import numpy as np
 import torch
 
 from dante import SyntheticConfig, generate
-from dante.checkpoint import DanteModel
+from dante.checkpoint import CROWD, PAIR_RADIUS, DanteModel
 from dante.clustering import cluster
-from dante.geometry import ordered_pairs
+from dante.geometry import ordered_pairs, symmetric_affinities
 from dante.resources import checkpoint_dir
 
 
@@ -44,25 +45,38 @@ def timed(fn, frames, repeat=1):
     return float(np.median(times))
 
 
+def exact_matrix(model: DanteModel, frame) -> np.ndarray:
+    """All N(N-1) pairs, whatever the crowd size (the viewer's crowd shortcut off)."""
+    feats = model.config.pair_features(frame)
+    return symmetric_affinities(frame.n, model.pair_probabilities(torch.from_numpy(feats)))
+
+
 def bench(path: str, frames: int, loop: bool) -> None:
     model = DanteModel.load(path)
     c = model.config
     print(f"\nmodel: {path}: {len(model.members)} member(s) x {'2 (mirror average)' if c.mirror_average else '1'} "
           f"passes, dyad {c.dyad}, context {c.context}, combine {c.combine}, {len(c.angles)} angle(s); "
           f"clusterer {model.method} @ {model.threshold}")
-    print(f"{'N':>4} {'pairs':>6} {'batched ms':>11} {'of which cluster':>17} {'loop ms':>9} {'ratio':>7}")
-    for n in (6, 18, 50, 100):
+    print(f"{'N':>4} {'pairs':>6} {'batched ms':>11} {'of which cluster':>17} {'loop ms':>9} {'ratio':>7} "
+          f"{'crowd ms':>9}")
+    for n in (6, 18, 50, 100, 200):
         frames_n = generate(SyntheticConfig(people=n, frames=frames, seed=1)).frames
-        model.affinity_matrix(frames_n[0])  # warm-up
-        batched = timed(lambda f: cluster(model.affinity_matrix(f), model.method, model.threshold), frames_n, 3)
-        mats = [model.affinity_matrix(f) for f in frames_n]
+        crowd = (f"{timed(lambda f: cluster(model.affinity_matrix(f), model.method, model.threshold), frames_n):>9.1f}"
+                 if n > CROWD else f"{'-':>9}")
+        if n > 100:  # the exact pass and the loop take seconds a frame here
+            print(f"{n:>4} {n * (n - 1):>6} {'-':>11} {'-':>17} {'-':>9} {'-':>7} {crowd}")
+            continue
+        exact_matrix(model, frames_n[0])  # warm-up
+        batched = timed(lambda f: cluster(exact_matrix(model, f), model.method, model.threshold), frames_n, 3)
+        mats = [exact_matrix(model, f) for f in frames_n]
         clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3) for A in mats]))
         if loop:
             loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]
             slow = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)
-            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {slow:>9.1f} {slow / batched:>6.0f}x")
+            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {slow:>9.1f} {slow / batched:>6.0f}x "
+                  f"{crowd}")
         else:
-            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f}")
+            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {'-':>9} {'-':>7} {crowd}")
 
 
 def main() -> None:
@@ -75,6 +89,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, {os.cpu_count()} cores, "
           f"{torch.get_num_threads()} torch threads, torch {torch.__version__}, python {platform.python_version()}")
+    print(f"crowd: above {CROWD} people, pairs closer than {PAIR_RADIUS} m")
     for path in args.model or [str(checkpoint_dir() / name / "all.pt") for name in ("cocktail", "salsa")]:
         bench(path, args.frames, not args.no_loop)
 
