@@ -22,7 +22,7 @@ import torch
 from dante import SyntheticConfig, generate
 from dante.checkpoint import CROWD, PAIR_RADIUS, DanteModel
 from dante.clustering import cluster
-from dante.geometry import ordered_pairs, symmetric_affinities
+from dante.geometry import ordered_pairs
 from dante.resources import checkpoint_dir
 
 
@@ -45,12 +45,6 @@ def timed(fn, frames, repeat=1):
     return float(np.median(times))
 
 
-def exact_matrix(model: DanteModel, frame) -> np.ndarray:
-    """All N(N-1) pairs, whatever the crowd size (the viewer's crowd shortcut off)."""
-    feats = model.config.pair_features(frame)
-    return symmetric_affinities(frame.n, model.pair_probabilities(torch.from_numpy(feats)))
-
-
 def bench(path: str, frames: int, loop: bool) -> None:
     model = DanteModel.load(path)
     c = model.config
@@ -66,9 +60,9 @@ def bench(path: str, frames: int, loop: bool) -> None:
         if n > 100:  # the exact pass and the loop take seconds a frame here
             print(f"{n:>4} {n * (n - 1):>6} {'-':>11} {'-':>17} {'-':>9} {'-':>7} {crowd}")
             continue
-        exact_matrix(model, frames_n[0])  # warm-up
-        batched = timed(lambda f: cluster(exact_matrix(model, f), model.method, model.threshold), frames_n, 3)
-        mats = [exact_matrix(model, f) for f in frames_n]
+        model.affinity_matrix(frames_n[0], crowd=False)  # warm-up
+        batched = timed(lambda f: cluster(model.affinity_matrix(f, crowd=False), model.method, model.threshold), frames_n, 3)
+        mats = [model.affinity_matrix(f, crowd=False) for f in frames_n]
         clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3) for A in mats]))
         if loop:
             loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]

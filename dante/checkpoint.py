@@ -77,11 +77,12 @@ class DanteModel:
         """(B,) affinities of pairs averaged over the members."""
         return np.mean([m.pair_probabilities(x, mask) for m in self.members], axis=0)
 
-    def affinity_matrix(self, frame: Frame) -> np.ndarray:
-        """(N, N) symmetric affinities of one frame: one batched pass per member (local in crowds)."""
+    def affinity_matrix(self, frame: Frame, crowd: bool = True) -> np.ndarray:
+        """(N, N) symmetric affinities of one frame: one batched pass per member; above CROWD people
+        only near pairs, unless `crowd` is False (every pair, whatever the cost)."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
-        if frame.n > CROWD:
+        if crowd and frame.n > CROWD:
             return self.crowd_affinities(frame)
         feats = self.config.pair_features(frame)
         return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))

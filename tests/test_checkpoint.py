@@ -7,7 +7,6 @@ import torch
 from dante import SyntheticConfig, generate
 import dante.checkpoint as ck
 from dante.checkpoint import DanteModel, held_out_model
-from dante.geometry import symmetric_affinities
 from dante.model import Dante, DanteConfig
 
 
@@ -66,7 +65,7 @@ def test_crowds_skip_distant_pairs_and_keep_the_near_ones_exact():
     model = DanteModel(config, [Dante(config).eval()])
     frame = generate(SyntheticConfig(people=ck.CROWD + 10, frames=1, seed=2)).frames[0]
     crowd = model.affinity_matrix(frame)
-    full = symmetric_affinities(frame.n, model.pair_probabilities(torch.from_numpy(config.pair_features(frame))))
+    full = model.affinity_matrix(frame, crowd=False)
     near = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1) < ck.PAIR_RADIUS
     np.fill_diagonal(near, False)
     assert near.any() and (~near).any()
