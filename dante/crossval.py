@@ -103,14 +103,14 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
         _train(config, sets["train"], sets["val"], cv.train, seed, f"fold {fold} member {seed}", progress)
         for seed in range(1, cv.members)]
     model = DanteModel(config, [r.model for r in results]).round_trip()
-    val_mats, test_mats = affinities(model, sets["val"]), affinities(model, sets["test"])
+    val_mats = affinities(model, sets["val"])
     choice = choose_clusterer(parts["val"], val_mats, rule=cv.rule)
     model.method, model.threshold = choice.method, choice.threshold
     val = evaluate_groups(parts["val"], detect(parts["val"], val_mats, choice.method, choice.threshold))
     if cv.refit:
         model, _ = refit(config, choice.method, choice.threshold, parts["train"] + parts["val"],
                          [r.best_epoch for r in results], cv, f"fold {fold} refit", progress)
-        test_mats = affinities(model, PairSet.build(parts["test"], config))
+    test_mats = affinities(model, sets["test"])  # pair features depend on the angles only, as in `base`
     test = evaluate_groups(parts["test"], detect(parts["test"], test_mats, choice.method, choice.threshold))
     seconds = time.perf_counter() - start
     model.meta = {

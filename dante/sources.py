@@ -117,7 +117,7 @@ class KinectLive(LiveSource):
     def __init__(self, floor: FloorFrame | None, agents: Sequence[Agent] = (), height: float = 1.0,
                  imu_samples: int = 100):
         super().__init__(agents)
-        self.floor, self.height, self.imu_samples = floor, height, imu_samples
+        self.height, self.imu_samples = height, imu_samples
         self.tracker = SkeletonTracker(floor) if floor is not None else None
         self.handles = None  # (device, body tracker) once connected
 
@@ -148,8 +148,7 @@ class KinectLive(LiveSource):
 
     def start_tracker(self, device) -> SkeletonTracker:
         if self.tracker is None:
-            self.floor = floor_from_imu(device, self.height, self.imu_samples)
-            self.tracker = SkeletonTracker(self.floor)
+            self.tracker = SkeletonTracker(floor_from_imu(device, self.height, self.imu_samples))
         return self.tracker
 
     def frames(self, stop):
