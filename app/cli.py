@@ -127,8 +127,10 @@ def _train(p):
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     p.add_argument("--members", type=int, default=3, help="networks per ensemble")
-    p.add_argument("--search", default="small", help="candidate architectures: small or none")
+    p.add_argument("--search", default="small", help="candidate architectures: small, light or none")
     p.add_argument("--rule", default="1se", choices=["1se", "best"], help="clusterer choice on validation")
+    p.add_argument("--arch-rule", default="best", choices=["best", "1se"],
+                   help="architecture choice on validation: the best F1, or the cheapest within one standard error")
     p.add_argument("--epochs", type=int, default=150)
     p.add_argument("--patience", type=int, default=30)
     p.add_argument("--lr", type=float, default=1e-3)
@@ -160,7 +162,8 @@ def _train(p):
         if unknown:
             raise ValueError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
-        cv = CVConfig(members=args.members, search=args.search, rule=args.rule, refit=args.refit,
+        cv = CVConfig(members=args.members, search=args.search, rule=args.rule, arch_rule=args.arch_rule,
+                      refit=args.refit,
                       train=TrainConfig(epochs=args.epochs, patience=args.patience, lr=args.lr,
                                         batch_size=args.batch_size))
         out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")

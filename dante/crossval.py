@@ -1,9 +1,10 @@
 """Five-fold cross-validated training: a small search, ensembles, the clusterer, checkpoints, results.
 
 For each fold: every candidate architecture trains once (seed 0) and the one with the best
-validation F1 wins; more seeds of it make an ensemble; the clusterer and threshold are chosen on
-validation; the test fold is scored once. A final model trains on all labelled frames with the most
-chosen architecture, the median early-stopping epoch and the most chosen clusterer.
+validation F1 wins (with arch_rule "1se": the cheapest within one standard error of it); more seeds
+of it make an ensemble; the clusterer and threshold are chosen on validation; the test fold is
+scored once. A final model trains on all labelled frames with the most chosen architecture (ties:
+the cheaper), the median early-stopping epoch and the most chosen clusterer.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ from .folds import fold_split
 from .frames import Dataset, Frame
 from .metrics import EXACT, score
 from .model import DanteConfig
-from .training import (PairSet, TrainConfig, TrainResult, affinities, choose_clusterer, detect, evaluate_groups,
-                       train_model)
+from .training import (PairSet, TrainConfig, TrainResult, affinities, bootstrap_se, choose_clusterer, detect,
+                       evaluate_groups, train_model)
 
 SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
@@ -45,6 +46,7 @@ class CVConfig:
     members: int = 3  # networks per ensemble (seeds 0, 1, ...)
     search: str = "small"  # candidate architectures, a key of SEARCHES
     rule: str = "1se"  # clusterer choice on validation: "1se" or "best"
+    arch_rule: str = "best"  # architecture choice: "best" validation F1, or "1se" (cheapest within one SE)
     refit: bool = False  # after every choice is made on validation, retrain on train + validation
     train: TrainConfig = field(default_factory=TrainConfig)
 
@@ -74,6 +76,28 @@ def _train(config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainC
     return train_model(config, train, val, cfg, progress=report, **kw)
 
 
+def choose_architecture(search: list[dict], rule: str = "best") -> dict:
+    """The winning row of a fold's search (rows: config, val_f1, val_loss, multiply_adds, rows).
+
+    Rule "best": the highest validation F1 (ties: the lower validation loss). Rule "1se": the cheapest
+    candidate whose F1 is within one bootstrap standard error (over validation frames) of the best's;
+    candidates that cost as much as the best compete on F1 alone. A larger network that validation
+    cannot tell apart from a smaller one costs inference time for nothing.
+    """
+    if rule not in ("1se", "best"):
+        raise ValueError(f"unknown architecture rule {rule!r}; expected 1se or best")
+    best = max(search, key=lambda row: (row["val_f1"], -row["val_loss"]))
+    if rule == "best":
+        return best
+    for row in sorted(search, key=lambda r: (r["multiply_adds"], -r["val_f1"])):
+        if row["multiply_adds"] >= best["multiply_adds"]:
+            break
+        row["se_vs_best"] = se = bootstrap_se(best["rows"], row["rows"])
+        if best["val_f1"] - row["val_f1"] <= se:
+            return row
+    return best
+
+
 def per_clusterer_test(choice, val_frames, val_mats, test_frames, test_mats) -> dict:
     """Test T=1 F1 of every clusterer at its own best validation threshold (for the results table)."""
     out = {}
@@ -90,14 +114,16 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
     split = fold_split(len(frames), fold, cv.folds)
     parts = {name: [frames[i] for i in getattr(split, name)] for name in ("train", "val", "test")}
     sets = {name: PairSet.build(fs, base) for name, fs in parts.items()}
+    largest = max(f.n for f in frames)  # candidates' costs are compared at the data's largest frame
     search = []
     for k, config in enumerate(candidates(base, cv.search)):
         result = _train(config, sets["train"], sets["val"], cv.train, 0, f"fold {fold} candidate {k}", progress)
         model = DanteModel(config, [result.model]).round_trip()
         choice = choose_clusterer(parts["val"], affinities(model, sets["val"]), rule=cv.rule)
         search.append({"config": config.to_dict(), "val_f1": choice.f1, "best_epoch": result.best_epoch,
-                       "val_loss": result.history[result.best_epoch - 1]["val_loss"], "result": result})
-    winner = max(search, key=lambda row: (row["val_f1"], -row["val_loss"]))
+                       "val_loss": result.history[result.best_epoch - 1]["val_loss"],
+                       "multiply_adds": config.multiply_adds(largest), "result": result, "rows": choice.rows})
+    winner = choose_architecture(search, cv.arch_rule)
     config = DanteConfig.from_dict(winner["config"])
     results = [winner["result"]] + [
         _train(config, sets["train"], sets["val"], cv.train, seed, f"fold {fold} member {seed}", progress)
@@ -121,7 +147,8 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
         "scores": {"val": val, "test": test,
                    "test_by_clusterer": per_clusterer_test(choice, parts["val"], val_mats, parts["test"], test_mats)},
         "training": {"train_config": dataclasses.asdict(cv.train), "members": cv.members, "search": cv.search,
-                     "candidates": [{k: v for k, v in row.items() if k != "result"} for row in search],
+                     "arch_rule": cv.arch_rule, "winner": search.index(winner),
+                     "candidates": [{k: v for k, v in row.items() if k not in ("result", "rows")} for row in search],
                      "best_epochs": [r.best_epoch for r in results], "seconds": seconds, "machine": machine()},
     }
     log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f}, T=2/3 {test['T=2/3']['f1']:.3f} "
@@ -143,8 +170,10 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
               progress: Progress | None = None) -> DanteModel:
     """The model for unseen data: all labelled frames, choices taken from the folds."""
     start = time.perf_counter()
-    configs = Counter(json.dumps(m.config.to_dict(), sort_keys=True) for m in fold_models)
-    config = DanteConfig.from_dict(json.loads(configs.most_common(1)[0][0]))
+    largest = max(f.n for f in frames)
+    votes = Counter(json.dumps(m.config.to_dict(), sort_keys=True) for m in fold_models)
+    configs = {key: DanteConfig.from_dict(json.loads(key)) for key in votes}
+    config = configs[max(votes, key=lambda key: (votes[key], -configs[key].multiply_adds(largest)))]
     epochs = [e for m in fold_models for e in m.meta["training"]["best_epochs"]]
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
     model, fixed = refit(config, method, threshold, frames, epochs, cv, "all", progress)
@@ -188,6 +217,7 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict)
             and info.get("dataset", {}).get("digest") == meta["digest"]
             and training.get("train_config") == dataclasses.asdict(cv.train)
             and training.get("members") == cv.members and training.get("search") == cv.search
+            and training.get("arch_rule", "best") == cv.arch_rule
             and info.get("clusterer", {}).get("rule") == cv.rule and info.get("refit", False) == cv.refit
             and model.config.angles == base.angles and model.config.use_context == base.use_context)
     return model if same else None

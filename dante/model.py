@@ -29,6 +29,14 @@ class DanteConfig:
     def n_features(self) -> int:
         return feature_size(len(self.angles), self.velocity)
 
+    def multiply_adds(self, n_people: int) -> int:
+        """Multiply-adds of one ordered pair's affinity (one network, one copy) in a frame of n_people."""
+        def mlp(n_in: int, widths: tuple[int, ...]) -> int:
+            return sum(a * b for a, b in zip((n_in, *widths), widths))
+        n_comb = 2 * self.dyad[-1] + (self.context[-1] if self.use_context else 0)
+        context = max(n_people - 2, 0) * mlp(self.n_features, self.context) if self.use_context else 0
+        return 2 * mlp(self.n_features, self.dyad) + context + mlp(n_comb, self.combine) + (self.combine or (n_comb,))[-1]
+
     def pair_features(self, frame: Frame, pairs=None) -> np.ndarray:
         """(P, N, F) features of a frame's ordered pairs as this model reads them."""
         return pair_features(frame.positions, frame.angles[:, list(self.angles)],
@@ -84,6 +92,7 @@ class Dante(nn.Module):
         n_comb = 2 * c.dyad[-1] + (c.context[-1] if c.use_context else 0)
         self.combine = _mlp(n_comb, c.combine, c.dropout, c.batch_norm)
         self.out = nn.Linear(c.combine[-1] if c.combine else n_comb, 1)
+        self._inference: tuple | None = None  # (versions of the weights, their folded layers)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """Logits (B,) of pairs x (B, N, F): person 0 is i, 1 is j, the rest their context.
@@ -105,24 +114,33 @@ class Dante(nn.Module):
             parts.append(h.max(dim=1).values if n > 2 else x.new_zeros(b, width))
         return self.out(self.combine(torch.cat(parts, dim=1))).squeeze(1)
 
+    def _folded_layers(self) -> dict[str, list[tuple[torch.Tensor, torch.Tensor]]]:
+        """The folded layers of every MLP, recomputed only after the weights or statistics change."""
+        versions = tuple(t._version for t in (*self.parameters(), *self.buffers()))
+        if self._inference is None or self._inference[0] != versions:
+            mlps = {"dyad": self.dyad, "context": self.context, "combine": self.combine}
+            self._inference = versions, {k: _folded(m) for k, m in mlps.items() if m is not None}
+        return self._inference[1]
+
     @torch.no_grad()
     def eval_logits(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """What forward() gives in eval mode, computed faster: batch norm folded into the linear layers,
         the context people laid out person-major so the max-pool reduces contiguous rows."""
         b, n, f = x.shape
-        dyad = _run(_folded(self.dyad), x[:, :2].reshape(b * 2, f)).reshape(b, -1)  # (B, 2 * d_dyad)
+        layers = self._folded_layers()
+        dyad = _run(layers["dyad"], x[:, :2].reshape(b * 2, f)).reshape(b, -1)  # (B, 2 * d_dyad)
         parts = [dyad]
         if self.context is not None:
             width = self.config.context[-1]
             if n > 2:
                 others = x[:, 2:].transpose(0, 1).reshape((n - 2) * b, f)  # (N - 2) blocks of B rows
-                h = _run(_folded(self.context), others).view(n - 2, b, width)
+                h = _run(layers["context"], others).view(n - 2, b, width)
                 if mask is not None:  # ReLU outputs are >= 0: zeroed absent people never win the max
                     h = h * mask.t().unsqueeze(-1).to(h.dtype)
                 parts.append(h.amax(dim=0))
             else:
                 parts.append(x.new_zeros(b, width))
-        h = _run(_folded(self.combine), torch.cat(parts, dim=1))
+        h = _run(layers["combine"], torch.cat(parts, dim=1))
         return torch.addmm(self.out.bias, h, self.out.weight.t()).squeeze(1)
 
     @torch.no_grad()

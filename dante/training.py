@@ -94,11 +94,19 @@ class ClustererChoice:
     best: tuple = ()  # (method, threshold, F1) with the highest validation F1
     standard_error: float = 0.0  # bootstrap SE of F1(best) - F1(default) over validation frames
     table: dict = field(default_factory=dict)  # method -> {threshold: validation T=1 F1}
+    rows: np.ndarray | None = field(default=None, repr=False)  # frame_precision_recall rows of this choice
 
     def to_dict(self) -> dict:
         return {"method": self.method, "threshold": self.threshold, "val_f1": self.f1, "rule": self.rule,
                 "best": list(self.best), "standard_error": self.standard_error,
                 "table": {m: {f"{t:.2f}": v for t, v in row.items()} for m, row in self.table.items()}}
+
+
+def bootstrap_se(a: np.ndarray, b: np.ndarray, resamples: int = 300) -> float:
+    """Bootstrap standard error of macro_f1(a) - macro_f1(b), per-frame rows of the same frames."""
+    rng = np.random.default_rng(0)
+    draws = rng.integers(0, len(a), (resamples, len(a)))
+    return float(np.std([macro_f1(a[d]) - macro_f1(b[d]) for d in draws]))
 
 
 def choose_clusterer(frames: Sequence[Frame], matrices: Sequence[np.ndarray],
@@ -122,13 +130,12 @@ def choose_clusterer(frames: Sequence[Frame], matrices: Sequence[np.ndarray],
     best = max(per_frame, key=lambda c: (macro_f1(per_frame[c]), c == DEFAULT_CLUSTERER))
     best_f1 = macro_f1(per_frame[best])
     if rule == "best" or DEFAULT_CLUSTERER not in per_frame:
-        return ClustererChoice(*best, best_f1, "best", (*best, best_f1), 0.0, table)
+        return ClustererChoice(*best, best_f1, "best", (*best, best_f1), 0.0, table, per_frame[best])
     default = per_frame[DEFAULT_CLUSTERER]
-    rng = np.random.default_rng(0)
-    draws = rng.integers(0, len(frames), (resamples, len(frames)))
-    se = float(np.std([macro_f1(per_frame[best][d]) - macro_f1(default[d]) for d in draws]))
+    se = bootstrap_se(per_frame[best], default, resamples)
     chosen = best if best_f1 - macro_f1(default) > se else DEFAULT_CLUSTERER
-    return ClustererChoice(*chosen, macro_f1(per_frame[chosen]), "1se", (*best, best_f1), se, table)
+    return ClustererChoice(*chosen, macro_f1(per_frame[chosen]), "1se", (*best, best_f1), se, table,
+                           per_frame[chosen])
 
 
 def evaluate_groups(frames: Sequence[Frame], detections: Sequence[Groups]) -> dict:

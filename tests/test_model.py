@@ -73,3 +73,16 @@ def test_fast_inference_equals_the_module_in_eval_mode(model, n, masked):
     mask = torch.rand(40, n - 2) > 0.3 if masked else None
     with torch.no_grad():
         assert torch.allclose(model.eval_logits(x, mask), model(x, mask), atol=1e-5)
+
+
+def test_fast_inference_follows_weights_changed_after_it_ran(model):
+    """The folded layers are rebuilt after an optimiser step or a batch-norm update, never stale."""
+    x = torch.randn(40, 5, model.config.n_features)
+    before = model.eval_logits(x)
+    with torch.no_grad():
+        model.context[0].weight.mul_(1.5)  # in place, as an optimiser step changes it
+        model.combine[1].running_mean.add_(0.3)
+    after = model.eval_logits(x)
+    assert not torch.allclose(before, after)
+    with torch.no_grad():
+        assert torch.allclose(after, model(x), atol=1e-5)
