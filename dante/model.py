@@ -29,13 +29,18 @@ class DanteConfig:
     def n_features(self) -> int:
         return feature_size(len(self.angles), self.velocity)
 
+    @property
+    def n_combine(self) -> int:
+        """Inputs of the combining MLP: both dyad encodings and the pooled context."""
+        return 2 * self.dyad[-1] + (self.context[-1] if self.use_context else 0)
+
     def multiply_adds(self, n_people: int) -> int:
         """Multiply-adds of one ordered pair's affinity (one network, one copy) in a frame of n_people."""
         def mlp(n_in: int, widths: tuple[int, ...]) -> int:
             return sum(a * b for a, b in zip((n_in, *widths), widths))
-        n_comb = 2 * self.dyad[-1] + (self.context[-1] if self.use_context else 0)
         context = max(n_people - 2, 0) * mlp(self.n_features, self.context) if self.use_context else 0
-        return 2 * mlp(self.n_features, self.dyad) + context + mlp(n_comb, self.combine) + (self.combine or (n_comb,))[-1]
+        sigmoid_inputs = self.combine[-1] if self.combine else self.n_combine
+        return 2 * mlp(self.n_features, self.dyad) + context + mlp(self.n_combine, self.combine) + sigmoid_inputs
 
     def pair_features(self, frame: Frame, pairs=None) -> np.ndarray:
         """(P, N, F) features of a frame's ordered pairs as this model reads them."""
@@ -89,9 +94,8 @@ class Dante(nn.Module):
         self.config = c = config
         self.dyad = _mlp(c.n_features, c.dyad, c.dropout, c.batch_norm)
         self.context = _mlp(c.n_features, c.context, c.dropout, c.batch_norm) if c.use_context else None
-        n_comb = 2 * c.dyad[-1] + (c.context[-1] if c.use_context else 0)
-        self.combine = _mlp(n_comb, c.combine, c.dropout, c.batch_norm)
-        self.out = nn.Linear(c.combine[-1] if c.combine else n_comb, 1)
+        self.combine = _mlp(c.n_combine, c.combine, c.dropout, c.batch_norm)
+        self.out = nn.Linear(c.combine[-1] if c.combine else c.n_combine, 1)
         self._inference: tuple | None = None  # (versions of the weights, their folded layers)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
