@@ -22,17 +22,14 @@ import torch
 from dante import SyntheticConfig, generate
 from dante.checkpoint import CROWD, PAIR_RADIUS, DanteModel
 from dante.clustering import cluster
-from dante.geometry import ordered_pairs
+from dante.geometry import ordered_pairs, symmetric_affinities
 from dante.resources import checkpoint_dir
 
 
 def loop_affinities(model: DanteModel, frame) -> np.ndarray:
-    n = frame.n
-    directed = np.zeros((n, n))
-    for i, j in zip(*ordered_pairs(n)):
-        feats = model.config.pair_features(frame, (np.array([i]), np.array([j])))
-        directed[i, j] = model.pair_probabilities(torch.from_numpy(feats))[0]
-    return (directed + directed.T) / 2
+    one_pair = lambda i, j: torch.from_numpy(model.config.pair_features(frame, (np.array([i]), np.array([j]))))
+    a = [model.pair_probabilities(one_pair(i, j))[0] for i, j in zip(*ordered_pairs(frame.n))]
+    return symmetric_affinities(frame.n, np.array(a))
 
 
 def timed(fn, frames, repeat=1):

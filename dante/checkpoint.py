@@ -90,11 +90,11 @@ class DanteModel:
     def crowd_affinities(self, frame: Frame) -> np.ndarray:
         """(N, N) affinities of the pairs closer than PAIR_RADIUS; 0 for the others."""
         distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
-        i, j = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
-        directed = np.zeros((frame.n, frame.n))
-        if len(i):
-            directed[i, j] = self.pair_probabilities(torch.from_numpy(self.config.pair_features(frame, (i, j))))
-        return (directed + directed.T) / 2
+        near = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
+        if not len(near[0]):
+            return np.zeros((frame.n, frame.n))
+        a = self.pair_probabilities(torch.from_numpy(self.config.pair_features(frame, near)))
+        return symmetric_affinities(frame.n, a, near)
 
     def check_frame(self, frame: Frame) -> None:
         need = max(self.config.angles) + 1

@@ -73,9 +73,10 @@ def mirror(features: np.ndarray) -> np.ndarray:
     return features * mirror_signs(features.shape[-1])
 
 
-def symmetric_affinities(n: int, a: np.ndarray) -> np.ndarray:
-    """(N, N) A_ij = (a_ij + a_ji) / 2 from the (P,) directed affinities of ordered_pairs(n)."""
-    i, j = ordered_pairs(n)
+def symmetric_affinities(n: int, a: np.ndarray, pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(N, N) A_ij = (a_ij + a_ji) / 2 from the (P,) directed affinities of `pairs` (default: all
+    ordered_pairs(n)); a direction not among the pairs counts as 0."""
+    i, j = pairs if pairs is not None else ordered_pairs(n)
     directed = np.zeros((n, n))
     directed[i, j] = a
     return (directed + directed.T) / 2
