@@ -22,7 +22,9 @@ from typing import Callable, Sequence
 from dante.checkpoint import DanteModel, machine, now
 from dante.fileio import atomic_write_text, sha256_file
 from dante.frames import Dataset, Frame
-from dante.training import PairSet, TrainConfig, affinities, choose_clusterer, evaluate_groups, train_model
+from dante.selection import Evidence, select
+from dante.temporal import NONE
+from dante.training import PairSet, TrainConfig, affinities, evaluate_groups, train_model
 
 from .corrections import CorrectionStore
 
@@ -151,7 +153,7 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
                              should_stop=should_stop, init=None if from_scratch else member)
         members.append(result.model)
     model = DanteModel(config, members).round_trip()
-    choice = choose_clusterer(split.val, affinities(model, val))
+    choice, val_f1 = select(Evidence(split.val, affinities(model, val)), rule="1se", temporal=(NONE,))
     model.method, model.threshold = choice.method, choice.threshold
     before = score_on(split.held_out, current_groups)
     after = score_on(split.held_out, model.groups)
@@ -162,7 +164,7 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
                         "corrected_frames": len(store.edited_keys())},
         "frames": {"train": [f.key for f in split.train], "val": [f.key for f in split.val],
                    "held_out": [f.key for f in split.held_out], "test": []},
-        "clusterer": choice.to_dict(),
+        "clusterer": {**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
         "scores": {"held_out_before": before, "held_out_after": after, "split": split.counts()},
         "training": {"from_scratch": from_scratch, "train_config": dataclasses.asdict(cfg),
                      "seconds": time.perf_counter() - start, "machine": machine()},

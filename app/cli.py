@@ -126,18 +126,24 @@ def _train(p):
     p.add_argument("--annotations", help="corrections file whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
-    p.add_argument("--members", type=int, default=3, help="networks per ensemble")
+    p.add_argument("--members", type=int, default=3,
+                   help="the most networks per ensemble (validation chooses how many of them to use)")
     p.add_argument("--search", default="small", help="candidate architectures: small, light or none")
-    p.add_argument("--rule", default="1se", choices=["1se", "best"], help="clusterer choice on validation")
-    p.add_argument("--arch-rule", default="best", choices=["best", "1se"],
-                   help="architecture choice on validation: the best F1, or the cheapest within one standard error")
+    p.add_argument("--seed", type=int, default=0, help="the run's seed (the shipped models are seed 0)")
+    p.add_argument("--rule", default="auto", choices=["auto", "1se", "best"],
+                   help="clusterer rule; auto: validation chooses by cross-fitting")
+    p.add_argument("--arch-rule", default="auto", choices=["auto", "best", "1se"],
+                   help="architecture rule (the best F1, or the cheapest within one standard error); "
+                        "auto: validation chooses")
+    p.add_argument("--refit", nargs="?", const="yes", default="auto", choices=["auto", "yes", "no"],
+                   help="retrain each fold on train + validation once the choices are made; auto: validation decides")
+    p.add_argument("--temporal", default="auto", choices=["auto", "none"],
+                   help="temporal context from neighbouring frames (auto: validation chooses, none among the options)")
     p.add_argument("--epochs", type=int, default=150)
     p.add_argument("--patience", type=int, default=30)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
-    p.add_argument("--refit", action="store_true",
-                   help="after the choices are made on validation, retrain each fold on train + validation")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -162,8 +168,13 @@ def _train(p):
         if unknown:
             raise ValueError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
-        cv = CVConfig(members=args.members, search=args.search, rule=args.rule, arch_rule=args.arch_rule,
-                      refit=args.refit,
+        auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
+        fixed = {"yes": True, "no": False}
+        cv = CVConfig(members=args.members, search=args.search, seed=args.seed,
+                      rules=auto["rule"] if args.rule == "auto" else (args.rule,),
+                      arch_rules=auto["arch_rule"] if args.arch_rule == "auto" else (args.arch_rule,),
+                      refits=auto["refit"] if args.refit == "auto" else (fixed[args.refit],),
+                      temporal=args.temporal == "auto",
                       train=TrainConfig(epochs=args.epochs, patience=args.patience, lr=args.lr,
                                         batch_size=args.batch_size))
         out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")
@@ -233,7 +244,8 @@ def _retrain(p):
 
 
 def _score_family(ds, family) -> dict:
-    """Test scores of each fold checkpoint on its own test frames, recomputed from the data."""
+    """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
+    frame, and in sequence with the temporal variant the fold's validation chose."""
     from dante.crossval import summarise
     from dante.training import evaluate_groups
 
@@ -241,10 +253,11 @@ def _score_family(ds, family) -> dict:
     if not folds:
         raise FileNotFoundError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")
     for m in folds:
-        keys = m.meta["frames"]["test"]
-        frames = [ds.frames[ds.index_of(k)] for k in keys]
-        detections = [m.groups(f) for f in frames]
-        m.meta["scores"]["test"] = evaluate_groups(frames, detections)
+        order = [ds.index_of(k) for k in m.meta["frames"]["test"]]
+        frames = [ds.frames[i] for i in order]
+        matrices = [m.affinity_matrix(f) for f in frames]
+        m.meta["scores"]["test"] = evaluate_groups(frames, [m.groups(f, A) for f, A in zip(frames, matrices)])
+        m.meta["scores"]["test_sequence"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order))
     return summarise(folds)
 
 
@@ -363,6 +376,8 @@ def _predict(p):
                    help="each labelled frame by the fold model that never saw it (else all.pt for every frame)")
     p.add_argument("--out", required=True, help="groups in the group_names.txt layout")
     p.add_argument("--affinities", help="also write the affinity matrices (.npz or .json)")
+    p.add_argument("--frame-by-frame", action="store_true",
+                   help="each frame on its own, without the temporal context that validation may have chosen")
     p.add_argument("--json", action="store_true")
 
     def run(args):
@@ -385,13 +400,21 @@ def _predict(p):
             if "all" not in family:
                 raise FileNotFoundError("expected all.pt in the model folder (or pass --held-out)")
             pick = lambda f: family["all"]
-        rows, mats = [], {}
+        by_model: dict[int, list] = {}
         for f in frames:
-            model = pick(f)
-            model.check_frame(f)
-            A = model.affinity_matrix(f)
-            rows.append((f.key, model.groups(f, A)))
-            mats[f.key] = (f.ids, A)
+            by_model.setdefault(id(pick(f)), []).append(f)
+        groups, mats = {}, {}
+        for batch in by_model.values():  # each model's frames in sequence, for its temporal variant
+            model = pick(batch[0])
+            for f in batch:
+                model.check_frame(f)
+            matrices = [model.affinity_matrix(f) for f in batch]
+            order = [ds.index_of(f.key) for f in batch]
+            per_frame = [model.groups(f, A) for f, A in zip(batch, matrices)]
+            chosen = per_frame if args.frame_by_frame else model.sequence_groups(batch, matrices, order)
+            for f, A, g in zip(batch, matrices, chosen):
+                groups[f.key], mats[f.key] = g, (f.ids, A)
+        rows = [(f.key, groups[f.key]) for f in frames]
         write_group_names(args.out, rows)
         if args.affinities:
             write_affinities(args.affinities, mats)

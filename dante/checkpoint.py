@@ -19,6 +19,8 @@ import numpy as np
 import torch
 
 from .clustering import cluster_groups
+from .selection import Selection
+from .temporal import sequence_runs, smoothed_groups
 from .fileio import atomic_write_bytes
 from .frames import Frame, Groups
 from .geometry import symmetric_affinities
@@ -69,9 +71,14 @@ class DanteModel:
 
     config: DanteConfig
     members: list[Dante]
-    method: str = "log-odds"  # clusterer
+    method: str = "log-odds"  # clusterer of a frame on its own
     threshold: float = 0.5
     meta: dict = field(default_factory=dict)  # dataset, fold, frames, scores, training, parent, ...
+    sequence: Selection | None = None  # clusterer and temporal variant for frames in sequence (None: as above)
+
+    @property
+    def sequence_selection(self) -> Selection:
+        return self.sequence or Selection(self.method, self.threshold)
 
     def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> np.ndarray:
         """(B,) affinities of pairs averaged over the members."""
@@ -108,6 +115,14 @@ class DanteModel:
         A = self.affinity_matrix(frame) if affinities is None else affinities
         return cluster_groups(frame.ids, A, self.method, self.threshold)
 
+    def sequence_groups(self, frames: Sequence[Frame], matrices: Sequence[np.ndarray] | None = None,
+                        order: Sequence[int] | None = None) -> list[Groups]:
+        """Groups of frames in time order under the sequence selection (its temporal variant reads the
+        neighbouring frames' affinities within each run; `order`: the frames' places in their dataset)."""
+        s = self.sequence_selection
+        matrices = [self.affinity_matrix(f) for f in frames] if matrices is None else matrices
+        return smoothed_groups(frames, matrices, s.temporal, s.method, s.threshold, sequence_runs(frames, order))
+
     # -- files ------------------------------------------------------------------------------------
 
     def to_state(self, half: bool = True) -> dict:
@@ -115,7 +130,9 @@ class DanteModel:
             return {k: (v.half() if half and v.is_floating_point() else v).clone() for k, v in sd.items()}
         return {"format": FORMAT, "config": self.config.to_dict(),
                 "members": [pack(m.state_dict()) for m in self.members],
-                "clusterer": {"method": self.method, "threshold": float(self.threshold)}, "meta": plain(self.meta)}
+                "clusterer": {"method": self.method, "threshold": float(self.threshold),
+                              **({"sequence": self.sequence.to_dict()} if self.sequence else {})},
+                "meta": plain(self.meta)}
 
     def save(self, path: str | Path) -> None:
         buffer = io.BytesIO()
@@ -134,7 +151,8 @@ class DanteModel:
             m.eval()
             members.append(m)
         c = state["clusterer"]
-        return cls(config, members, c["method"], float(c["threshold"]), state.get("meta", {}))
+        sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None
+        return cls(config, members, c["method"], float(c["threshold"]), state.get("meta", {}), sequence)
 
     @classmethod
     def load(cls, path: str | Path) -> "DanteModel":
@@ -169,10 +187,3 @@ def held_out_model(family: dict[str, DanteModel], key: str) -> DanteModel:
     if "all" in family:
         return family["all"]
     raise KeyError(f"no model of this family held frame {key!r} out, and there is no all.pt")
-
-
-def ensemble_of(models: Sequence[DanteModel]) -> DanteModel:
-    """One model whose members are all the members of `models` (same config)."""
-    first = models[0]
-    return DanteModel(first.config, [m for model in models for m in model.members], first.method, first.threshold,
-                      dict(first.meta))

@@ -19,7 +19,7 @@ N = 0, 1, 2.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.cluster.hierarchy import fcluster, linkage
@@ -55,36 +55,53 @@ def replicator(A: np.ndarray, tol: float = 1e-7, max_iter: int = 2000) -> np.nda
     return x
 
 
-def dominant_sets(A: np.ndarray, threshold: float, support: float = 1e-4) -> np.ndarray:
-    n = len(A)
-    labels = np.arange(n)
+def _peels(A: np.ndarray, support: float = 1e-4) -> list[tuple[np.ndarray, float]]:
+    """The sets Dominant Sets peels off A in turn, with their coherence, whatever the threshold: the
+    threshold only decides where peeling stops. Ends where the next set is not dominant or too small."""
     A = np.array(A, dtype=np.float64)
     np.fill_diagonal(A, 0.0)
-    remaining = np.arange(n)
+    remaining, peels = np.arange(len(A)), []
     while len(remaining) >= 2:
         sub = A[np.ix_(remaining, remaining)]
         x = replicator(sub)
         members = x > support * x.max()
         value = x @ sub @ x
-        if members.sum() < 2 or value / max(1.0 - x @ x, 1e-12) < threshold:
-            break
         outside = ~members
         # a dominant set: everyone outside would lower x'Ax by joining ((Ax)_k < x'Ax)
-        if outside.any() and (sub[outside] @ x >= value - 1e-12).any():
+        if members.sum() < 2 or (outside.any() and (sub[outside] @ x >= value - 1e-12).any()):
             break
-        labels[remaining[members]] = remaining[members][0]
+        peels.append((remaining[members], value / max(1.0 - x @ x, 1e-12)))
         remaining = remaining[outside]
+    return peels
+
+
+def _labels_from_peels(n: int, peels: list[tuple[np.ndarray, float]], threshold: float) -> np.ndarray:
+    labels = np.arange(n)
+    for members, coherence in peels:
+        if coherence < threshold:
+            break
+        labels[members] = members[0]
     return _relabel(labels)
 
 
-def average_linkage(A: np.ndarray, threshold: float) -> np.ndarray:
-    n = len(A)
-    if n < 2:
-        return np.arange(n)
+def dominant_sets(A: np.ndarray, threshold: float, support: float = 1e-4) -> np.ndarray:
+    return _labels_from_peels(len(A), _peels(A, support), threshold)
+
+
+def _average_tree(A: np.ndarray) -> np.ndarray | None:
+    if len(A) < 2:
+        return None
     distance = 1.0 - np.clip((A + A.T) / 2, 0.0, 1.0)
     np.fill_diagonal(distance, 0.0)
-    tree = linkage(squareform(distance, checks=False), method="average")
-    return _relabel(fcluster(tree, t=1.0 - threshold, criterion="distance"))
+    return linkage(squareform(distance, checks=False), method="average")
+
+
+def _cut(tree: np.ndarray | None, n: int, threshold: float) -> np.ndarray:
+    return np.arange(n) if tree is None else _relabel(fcluster(tree, t=1.0 - threshold, criterion="distance"))
+
+
+def average_linkage(A: np.ndarray, threshold: float) -> np.ndarray:
+    return _cut(_average_tree(A), len(A), threshold)
 
 
 def _logit(p: np.ndarray | float) -> np.ndarray:
@@ -164,6 +181,19 @@ def cluster(A: np.ndarray, method: str = "log-odds", threshold: float = 0.5) -> 
     if method not in CLUSTERERS:
         raise ValueError(f"unknown clusterer {method!r}; expected one of {', '.join(CLUSTERERS)}")
     return CLUSTERERS[method](np.asarray(A, dtype=np.float64), threshold)
+
+
+def cluster_thresholds(A: np.ndarray, method: str, thresholds: Sequence[float]) -> list[np.ndarray]:
+    """cluster(A, method, t) for every t, sharing the work that does not depend on the threshold (the
+    peeling of Dominant Sets, the tree of average linkage)."""
+    A = np.asarray(A, dtype=np.float64)
+    if method == "dominant-sets":
+        peels = _peels(A)
+        return [_labels_from_peels(len(A), peels, t) for t in thresholds]
+    if method == "average-linkage":
+        tree = _average_tree(A)
+        return [_cut(tree, len(A), t) for t in thresholds]
+    return [cluster(A, method, t) for t in thresholds]
 
 
 def cluster_groups(ids, A: np.ndarray, method: str = "log-odds", threshold: float = 0.5) -> Groups:

@@ -1,10 +1,20 @@
-"""Five-fold cross-validated training: a small search, ensembles, the clusterer, checkpoints, results.
+"""Five-fold cross-validated training under a nested protocol: every choice from validation frames only.
 
-For each fold: every candidate architecture trains once (seed 0) and the one with the best
-validation F1 wins (with arch_rule "1se": the cheapest within one standard error of it); more seeds
-of it make an ensemble; the clusterer and threshold are chosen on validation; the test fold is
-scored once. A final model trains on all labelled frames with the most chosen architecture (ties:
-the cheaper), the median early-stopping epoch and the most chosen clusterer.
+For each fold (its train, validation and test frames as in dante/folds.py):
+
+1. Architecture. Every candidate network trains once (early stopping on the validation loss). The
+   rule that picks among them ("best" validation F1, or "1se": the cheapest within one standard error)
+   and the clusterer rule are meta-choices, made by cross-fitting on the validation frames: choices
+   made on one half are scored on the other half (dante/selection.py).
+2. Ensemble. More seeds of the winner train; how many of them to average (1 to `members`) and the
+   clusterer rule are chosen the same way.
+3. Refit. Whether to retrain on train + validation once every choice is made: cross-fitted too, by
+   training on train + one half of the validation frames and scoring on the other half.
+4. The clusterer, its threshold and the temporal variant (dante/temporal.py) are then chosen on all
+   validation frames under the chosen rule; the test fold is scored once.
+
+Nothing reads a test frame's label before its fold is scored: a test checks that scrambling them
+changes no choice. A final model trains on all labelled frames with the choices most folds made.
 """
 
 from __future__ import annotations
@@ -25,10 +35,11 @@ from .clustering import CLUSTERERS
 from .fileio import atomic_write_text
 from .folds import fold_split
 from .frames import Dataset, Frame
-from .metrics import EXACT, score
+from .metrics import macro_f1
 from .model import DanteConfig
-from .training import (PairSet, TrainConfig, TrainResult, affinities, bootstrap_se, choose_clusterer, detect,
-                       evaluate_groups, train_model)
+from .selection import THRESHOLDS, Evidence, Selection, bootstrap_se, choose_option, cross_fit, halves, select
+from .temporal import NONE, OPTIONS
+from .training import PairSet, TrainConfig, TrainResult, affinities, evaluate_groups, train_model
 
 SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
@@ -38,17 +49,30 @@ SEARCHES: dict[str, list[dict]] = {
     # the smaller network with two dropouts: for crowds, where the context transform dominates the cost
     "light": [{**SMALL, "dropout": 0.2}, {**SMALL, "dropout": 0.1}],
 }
+SEED_STRIDE = 1000  # member k of a run with seed s trains with seed SEED_STRIDE * s + k
 
 
 @dataclass
 class CVConfig:
     folds: int = 5  # contiguous folds
-    members: int = 3  # networks per ensemble (seeds 0, 1, ...)
+    members: int = 3  # the most networks per ensemble; validation chooses how many of them to use
     search: str = "small"  # candidate architectures, a key of SEARCHES
-    rule: str = "1se"  # clusterer choice on validation: "1se" or "best"
-    arch_rule: str = "best"  # architecture choice: "best" validation F1, or "1se" (cheapest within one SE)
-    refit: bool = False  # after every choice is made on validation, retrain on train + validation
+    seed: int = 0  # the run's seed (member seeds follow from it)
+    rules: tuple[str, ...] = ("1se", "best")  # clusterer rules validation chooses from (ties: the first)
+    arch_rules: tuple[str, ...] = ("best", "1se")  # architecture rules validation chooses from
+    refits: tuple[bool, ...] = (False, True)  # retrain on train + validation: validation decides
+    temporal: bool = True  # offer temporal variants (dante/temporal.py) beside frame-by-frame groups
     train: TrainConfig = field(default_factory=TrainConfig)
+
+    @property
+    def temporal_options(self):
+        return OPTIONS if self.temporal else (NONE,)
+
+    def member_seed(self, k: int) -> int:
+        return SEED_STRIDE * self.seed + k
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
 
 Progress = Callable[[str, dict], None]  # (label of the model being trained, epoch record)
@@ -77,7 +101,7 @@ def _train(config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainC
 
 
 def choose_architecture(search: list[dict], rule: str = "best") -> dict:
-    """The winning row of a fold's search (rows: config, val_f1, val_loss, multiply_adds, rows).
+    """The winning row of a fold's search (rows: val_f1, val_loss, multiply_adds, rows).
 
     Rule "best": the highest validation F1 (ties: the lower validation loss). Rule "1se": the cheapest
     candidate whose F1 is within one bootstrap standard error (over validation frames) of the best's;
@@ -98,90 +122,220 @@ def choose_architecture(search: list[dict], rule: str = "best") -> dict:
     return best
 
 
-def per_clusterer_test(choice, val_frames, val_mats, test_frames, test_mats) -> dict:
-    """Test T=1 F1 of every clusterer at its own best validation threshold (for the results table)."""
+@dataclass
+class FoldData:
+    """One fold's frames (with their places in the labelled frames) and pair sets."""
+
+    parts: dict[str, list[Frame]]
+    order: dict[str, np.ndarray]
+    sets: dict[str, PairSet]
+
+    @classmethod
+    def build(cls, frames: Sequence[Frame], fold: int, folds: int, base: DanteConfig) -> "FoldData":
+        split = fold_split(len(frames), fold, folds)
+        order = {name: np.asarray(getattr(split, name)) for name in ("train", "val", "test")}
+        parts = {name: [frames[i] for i in idx] for name, idx in order.items()}
+        return cls(parts, order, {name: PairSet.build(fs, base) for name, fs in parts.items()})
+
+    def evidence(self, model: DanteModel, part: str = "val") -> Evidence:
+        """What the model predicts on a part; validation is split into halves for cross-fitting."""
+        breaks = [len(self.parts[part]) // 2] if part == "val" else []
+        return Evidence(self.parts[part], affinities(model, self.sets[part]), self.order[part], breaks)
+
+
+def _median_epochs(results: Sequence[TrainResult]) -> int:
+    return max(int(statistics.median(r.best_epoch for r in results)), 1)
+
+
+def refit(config: DanteConfig, method: str, threshold: float, frames: Sequence[Frame], epochs: int, members: int,
+          cv: CVConfig, label: str, progress: Progress | None = None) -> tuple[DanteModel, TrainConfig]:
+    """An ensemble of `config` trained on `frames` for `epochs` epochs, no validation."""
+    pairs = PairSet.build(frames, config)
+    fixed = dataclasses.replace(cv.train, epochs=epochs)
+    trained = [_train(config, pairs, None, fixed, cv.member_seed(k), f"{label} member {k}", progress).model
+               for k in range(members)]
+    return DanteModel(config, trained, method, threshold).round_trip(), fixed
+
+
+class FoldTrainer:
+    """The nested protocol of one fold (see the module's docstring), step by step."""
+
+    def __init__(self, frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig,
+                 progress: Progress | None = None):
+        self.fold, self.base, self.cv, self.progress = fold, base, cv, progress
+        self.data = FoldData.build(frames, fold, cv.folds, base)
+        self.n_val = len(self.data.parts["val"])
+        self.largest = max(f.n for f in frames)  # candidates' costs are compared at the data's largest frame
+        self.choices: dict[str, dict] = {}
+
+    def _select(self, evidence: Evidence, rule: str) -> Callable[[np.ndarray], tuple[Evidence, Selection]]:
+        return lambda subset: (evidence, select(evidence, subset, rule, self.cv.temporal_options)[0])
+
+    # -- 1. architecture --------------------------------------------------------------------------
+
+    def search(self) -> list[dict]:
+        d, rows = self.data, []
+        for k, config in enumerate(candidates(self.base, self.cv.search)):
+            result = _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(0),
+                            f"fold {self.fold} candidate {k}", self.progress)
+            model = DanteModel(config, [result.model]).round_trip()
+            rows.append({"config": config, "result": result, "evidence": d.evidence(model),
+                         "val_loss": result.history[result.best_epoch - 1]["val_loss"],
+                         "multiply_adds": config.multiply_adds(self.largest)})
+        return rows
+
+    def architecture(self, search: list[dict]) -> dict:
+        def winner(option, subset) -> dict:
+            arch_rule, rule = option
+            table = []
+            for row in search:
+                selection, f1 = select(row["evidence"], subset, rule, self.cv.temporal_options)
+                table.append({**row, "selection": selection, "val_f1": f1,
+                              "rows": row["evidence"].rows(selection)[subset]})
+            return choose_architecture(table, arch_rule)
+
+        def procedure(option):
+            return lambda subset: (lambda w: (w["evidence"], w["selection"]))(winner(option, subset))
+
+        options = {(a, r): f"architecture rule {a}, clusterer rule {r}" for a in self.cv.arch_rules for r in self.cv.rules}
+        chosen, evidence = choose_option(options, self.n_val, procedure)
+        best = winner(chosen, np.arange(self.n_val))
+        index = next(k for k, row in enumerate(search) if row["config"] == best["config"])
+        self.choices["architecture"] = {"rule": chosen[0], "clusterer_rule": chosen[1], "winner": index,
+                                        "cross_fit_f1": evidence,
+                                        "val_f1": [select(r["evidence"], None, chosen[1], self.cv.temporal_options)[1]
+                                                   for r in search]}
+        return search[index]
+
+    # -- 2. ensemble ------------------------------------------------------------------------------
+
+    def ensemble(self, winner: dict) -> tuple[list[TrainResult], dict[int, Evidence], tuple[int, str]]:
+        config, d = winner["config"], self.data
+        results = [winner["result"]] + [
+            _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(k),
+                   f"fold {self.fold} member {k}", self.progress) for k in range(1, self.cv.members)]
+        evidence = {1: winner["evidence"]}
+        for m in range(2, self.cv.members + 1):
+            evidence[m] = d.evidence(DanteModel(config, [r.model for r in results[:m]]).round_trip())
+        options = {(m, r): f"{m} member(s), clusterer rule {r}" for m in range(self.cv.members, 0, -1)
+                   for r in self.cv.rules}
+        chosen, scores = choose_option(options, self.n_val, lambda o: self._select(evidence[o[0]], o[1]))
+        self.choices["ensemble"] = {"members": chosen[0], "clusterer_rule": chosen[1], "cross_fit_f1": scores}
+        return results, evidence, chosen
+
+    # -- 3. refit ---------------------------------------------------------------------------------
+
+    def refit_choice(self, config: DanteConfig, results: list[TrainResult], evidence: Evidence, rule: str,
+                     members: int) -> bool:
+        if len(self.cv.refits) == 1:
+            self.choices["refit"] = {"refit": self.cv.refits[0], "cross_fit_f1": {}}
+            return self.cv.refits[0]
+        d, epochs = self.data, _median_epochs(results[:members])
+        no_refit, _ = cross_fit(self.n_val, self._select(evidence, rule))
+        pooled = []
+        for k, (choose_on, score_on) in enumerate(zip(halves(self.n_val), halves(self.n_val)[::-1])):
+            selection = select(evidence, choose_on, rule, self.cv.temporal_options)[0]
+            frames = d.parts["train"] + [d.parts["val"][i] for i in choose_on]
+            model, _ = refit(config, selection.method, selection.threshold, frames, epochs, members, self.cv,
+                             f"fold {self.fold} refit check {k}", self.progress)
+            held = [d.parts["val"][i] for i in score_on]
+            pairs = PairSet.build(held, config)
+            scored = Evidence(held, affinities(model, pairs), d.order["val"][score_on])
+            pooled.append(scored.rows(selection))
+        with_refit = macro_f1(np.concatenate(pooled))
+        chosen = with_refit > no_refit
+        self.choices["refit"] = {"refit": chosen, "epochs": epochs,
+                                 "cross_fit_f1": {"no refit": no_refit, "refit on train + validation": with_refit}}
+        return chosen
+
+    # -- the whole fold ---------------------------------------------------------------------------
+
+    def run(self) -> DanteModel:
+        start = time.perf_counter()
+        d = self.data
+        search = self.search()
+        winner = self.architecture(search)
+        config = winner["config"]
+        results, evidence, (members, rule) = self.ensemble(winner)
+        val = evidence[members]
+        sequence, sequence_f1 = select(val, None, rule, self.cv.temporal_options)
+        frame_by_frame, frame_f1 = select(val, None, rule, (NONE,))
+        model = DanteModel(config, [r.model for r in results[:members]], frame_by_frame.method,
+                           frame_by_frame.threshold, sequence=sequence).round_trip()
+        if self.refit_choice(config, results, val, rule, members):
+            refitted, _ = refit(config, frame_by_frame.method, frame_by_frame.threshold, d.parts["train"] + d.parts["val"],
+                                _median_epochs(results[:members]), members, self.cv, f"fold {self.fold} refit",
+                                self.progress)
+            model.members = refitted.members
+        test = d.evidence(model, "test")
+        self.choices["selection"] = {"sequence": sequence.to_dict(), "sequence_val_f1": sequence_f1,
+                                     "frame": frame_by_frame.to_dict(), "frame_val_f1": frame_f1, "rule": rule}
+        model.meta = {
+            "fold": self.fold, "folds": self.cv.folds, "created": now(), "parent": None,
+            "frames": {name: _keys(fs) for name, fs in d.parts.items()},
+            "refit": self.choices["refit"]["refit"],  # True: the weights also trained on the val frames
+            "clusterer": {"method": model.method, "threshold": model.threshold, "rule": rule,
+                          "val_f1": frame_f1, "sequence": sequence.to_dict()},
+            "choices": self.choices,
+            "scores": {"val": evaluate_groups(val.frames, val.groups(frame_by_frame)),
+                       "test": evaluate_groups(test.frames, test.groups(frame_by_frame)),
+                       "test_sequence": evaluate_groups(test.frames, test.groups(sequence)),
+                       "test_by_clusterer": per_clusterer_test(val, test)},
+            "training": {"train_config": dataclasses.asdict(self.cv.train), "cv": self.cv.to_dict(),
+                         "members": members, "search": self.cv.search,
+                         "candidates": [{"config": row["config"].to_dict(), "best_epoch": row["result"].best_epoch,
+                                         "val_loss": row["val_loss"], "multiply_adds": row["multiply_adds"]}
+                                        for row in search],
+                         "best_epochs": [r.best_epoch for r in results[:members]],
+                         "seconds": time.perf_counter() - start, "machine": machine()},
+        }
+        return model
+
+
+def per_clusterer_test(val: Evidence, test: Evidence) -> dict:
+    """Test T=1 F1 of every clusterer at its own best validation threshold, frame by frame (a comparison
+    for the results table, never a choice)."""
     out = {}
-    for method, row in choice.table.items():
-        threshold = max(row, key=row.get)
-        f1 = score([f.groups for f in test_frames], detect(test_frames, test_mats, method, threshold), EXACT).f1
-        out[method] = {"threshold": threshold, "val_f1": row[threshold], "test_f1": f1}
+    for method in CLUSTERERS:
+        f1 = {t: macro_f1(val.rows(Selection(method, t))) for t in THRESHOLDS}
+        threshold = max(f1, key=f1.get)
+        out[method] = {"threshold": threshold, "val_f1": f1[threshold],
+                       "test_f1": macro_f1(test.rows(Selection(method, threshold)))}
     return out
 
 
 def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, meta: dict,
                progress: Progress | None = None, log: Callable[[str], None] = print) -> DanteModel:
-    start = time.perf_counter()
-    split = fold_split(len(frames), fold, cv.folds)
-    parts = {name: [frames[i] for i in getattr(split, name)] for name in ("train", "val", "test")}
-    sets = {name: PairSet.build(fs, base) for name, fs in parts.items()}
-    largest = max(f.n for f in frames)  # candidates' costs are compared at the data's largest frame
-    search = []
-    for k, config in enumerate(candidates(base, cv.search)):
-        result = _train(config, sets["train"], sets["val"], cv.train, 0, f"fold {fold} candidate {k}", progress)
-        model = DanteModel(config, [result.model]).round_trip()
-        choice = choose_clusterer(parts["val"], affinities(model, sets["val"]), rule=cv.rule)
-        search.append({"config": config.to_dict(), "val_f1": choice.f1, "best_epoch": result.best_epoch,
-                       "val_loss": result.history[result.best_epoch - 1]["val_loss"],
-                       "multiply_adds": config.multiply_adds(largest), "result": result, "rows": choice.rows})
-    winner = choose_architecture(search, cv.arch_rule)
-    config = DanteConfig.from_dict(winner["config"])
-    results = [winner["result"]] + [
-        _train(config, sets["train"], sets["val"], cv.train, seed, f"fold {fold} member {seed}", progress)
-        for seed in range(1, cv.members)]
-    model = DanteModel(config, [r.model for r in results]).round_trip()
-    val_mats = affinities(model, sets["val"])
-    choice = choose_clusterer(parts["val"], val_mats, rule=cv.rule)
-    model.method, model.threshold = choice.method, choice.threshold
-    val = evaluate_groups(parts["val"], detect(parts["val"], val_mats, choice.method, choice.threshold))
-    if cv.refit:
-        model, _ = refit(config, choice.method, choice.threshold, parts["train"] + parts["val"],
-                         [r.best_epoch for r in results], cv, f"fold {fold} refit", progress)
-    test_mats = affinities(model, sets["test"])  # pair features depend on the angles only, as in `base`
-    test = evaluate_groups(parts["test"], detect(parts["test"], test_mats, choice.method, choice.threshold))
-    seconds = time.perf_counter() - start
-    model.meta = {
-        "dataset": meta, "fold": fold, "folds": cv.folds, "created": now(), "parent": None,
-        "frames": {name: _keys(fs) for name, fs in parts.items()},
-        "refit": cv.refit,  # True: the weights also trained on the val frames, after every choice was made
-        "clusterer": choice.to_dict(),
-        "scores": {"val": val, "test": test,
-                   "test_by_clusterer": per_clusterer_test(choice, parts["val"], val_mats, parts["test"], test_mats)},
-        "training": {"train_config": dataclasses.asdict(cv.train), "members": cv.members, "search": cv.search,
-                     "arch_rule": cv.arch_rule, "winner": search.index(winner),
-                     "candidates": [{k: v for k, v in row.items() if k not in ("result", "rows")} for row in search],
-                     "best_epochs": [r.best_epoch for r in results], "seconds": seconds, "machine": machine()},
-    }
-    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f}, T=2/3 {test['T=2/3']['f1']:.3f} "
-        f"({choice.method} @ {choice.threshold:.2f}; val {choice.f1:.3f}) in {seconds:.0f} s")
+    model = FoldTrainer(frames, fold, base, cv, progress).run()
+    model.meta = {"dataset": meta, **model.meta}
+    test, sequence = model.meta["scores"]["test"], model.meta["scores"]["test_sequence"]
+    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ {model.threshold:.2f}), "
+        f"{sequence['T=1']['f1']:.3f} with {model.sequence_selection.label} "
+        f"in {model.meta['training']['seconds']:.0f} s")
     return model
-
-
-def refit(config: DanteConfig, method: str, threshold: float, frames: Sequence[Frame], best_epochs: Sequence[int],
-          cv: CVConfig, label: str, progress: Progress | None = None) -> tuple[DanteModel, TrainConfig]:
-    """An ensemble of `config` trained on `frames` for the median early-stopping epoch, no validation."""
-    pairs = PairSet.build(frames, config)
-    fixed = dataclasses.replace(cv.train, epochs=max(int(statistics.median(best_epochs)), 1))
-    members = [_train(config, pairs, None, fixed, seed, f"{label} member {seed}", progress).model
-               for seed in range(cv.members)]
-    return DanteModel(config, members, method, threshold).round_trip(), fixed
 
 
 def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, meta: dict,
               progress: Progress | None = None) -> DanteModel:
-    """The model for unseen data: all labelled frames, choices taken from the folds."""
+    """The model for unseen data: all labelled frames, each choice the one most folds made."""
     start = time.perf_counter()
     largest = max(f.n for f in frames)
     votes = Counter(json.dumps(m.config.to_dict(), sort_keys=True) for m in fold_models)
     configs = {key: DanteConfig.from_dict(json.loads(key)) for key in votes}
     config = configs[max(votes, key=lambda key: (votes[key], -configs[key].multiply_adds(largest)))]
+    members = Counter(len(m.members) for m in fold_models).most_common(1)[0][0]
     epochs = [e for m in fold_models for e in m.meta["training"]["best_epochs"]]
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
-    model, fixed = refit(config, method, threshold, frames, epochs, cv, "all", progress)
+    sequence = Counter(m.sequence_selection for m in fold_models).most_common(1)[0][0]
+    model, fixed = refit(config, method, threshold, frames, max(int(statistics.median(epochs)), 1), members, cv,
+                         "all", progress)
+    model.sequence = sequence
     model.meta = {"dataset": meta, "fold": None, "folds": cv.folds, "created": now(), "parent": None,
                   "frames": {"train": _keys(frames), "val": [], "test": []},
-                  "clusterer": {"method": method, "threshold": threshold, "rule": "most chosen by the folds"},
+                  "clusterer": {"method": method, "threshold": threshold, "rule": "most chosen by the folds",
+                                "sequence": sequence.to_dict()},
                   "scores": {},
-                  "training": {"train_config": dataclasses.asdict(fixed), "members": cv.members,
+                  "training": {"train_config": dataclasses.asdict(fixed), "cv": cv.to_dict(), "members": members,
                                "epochs": fixed.epochs, "seconds": time.perf_counter() - start, "machine": machine()}}
     return model
 
@@ -196,15 +350,22 @@ def fold_row(fold: int, scores: dict, **extra) -> dict:
 
 def table(rows: list[dict]) -> dict:
     """Rows and their overall: the mean over folds of every score."""
-    keys = [k for k in rows[0] if k.startswith("T=")]
+    keys = [k for k in rows[0] if "T=" in k]
     return {"folds": rows, "overall": {k: float(np.mean([r[k] for r in rows])) for k in keys}}
 
 
 def summarise(fold_models: Sequence[DanteModel]) -> dict:
-    """Per-fold and overall (mean over folds) test scores of fold checkpoints."""
-    return table([fold_row(m.meta["fold"], m.meta["scores"]["test"], clusterer=m.method, threshold=m.threshold,
-                           **{f"T=1 f1 {c}": m.meta["scores"]["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS})
-                  for m in fold_models])
+    """Per-fold and overall (mean over folds) test scores of fold checkpoints: frame by frame, and with
+    the temporal variant that validation chose ("sequence")."""
+    rows = []
+    for m in fold_models:
+        scores = m.meta["scores"]
+        sequence = scores.get("test_sequence", scores["test"])
+        rows.append(fold_row(m.meta["fold"], scores["test"], clusterer=m.method, threshold=m.threshold,
+                             temporal=m.sequence_selection.temporal.label,
+                             **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
+                             **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
+    return table(rows)
 
 
 def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict) -> DanteModel | None:
@@ -213,12 +374,8 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict)
         return None
     model = DanteModel.load(path)
     info, training = model.meta, model.meta.get("training", {})
-    same = (info.get("fold") == fold and info.get("folds") == cv.folds
-            and info.get("dataset", {}).get("digest") == meta["digest"]
-            and training.get("train_config") == dataclasses.asdict(cv.train)
-            and training.get("members") == cv.members and training.get("search") == cv.search
-            and training.get("arch_rule", "best") == cv.arch_rule
-            and info.get("clusterer", {}).get("rule") == cv.rule and info.get("refit", False) == cv.refit
+    same = (info.get("fold") == fold and info.get("dataset", {}).get("digest") == meta["digest"]
+            and training.get("cv") == json.loads(json.dumps(cv.to_dict()))
             and model.config.angles == base.angles and model.config.use_context == base.use_context)
     return model if same else None
 
@@ -249,12 +406,14 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
     final = train_all(frames, fold_models, cv, meta, progress)
     training_seconds = sum(m.meta["training"]["seconds"] for m in (*fold_models, final))
     results = {"dataset": meta, "variant": "DANTE" if base.use_context else "DANTE-NoContext",
-               "command": command, "machine": machine(), "created": now(),
+               "command": command, "machine": machine(), "created": now(), "seed": cv.seed,
+               "protocol": "nested: every choice on validation (dante/crossval.py)",
                "seconds": training_seconds, "wall_seconds": time.perf_counter() - start,
                "resumed_folds": resumed, **summarise(fold_models)}
     if out is not None:
         final.save(Path(out) / "all.pt")
         atomic_write_text(Path(out) / "results.json", json.dumps(results, indent=2) + "\n")
-    log(f"overall: T=1 F1 {results['overall']['T=1 f1']:.3f}, T=2/3 {results['overall']['T=2/3 f1']:.3f} "
-        f"in {results['seconds'] / 60:.1f} min of training")
+    o = results["overall"]
+    log(f"overall: T=1 F1 {o['T=1 f1']:.3f} frame by frame, {o['sequence T=1 f1']:.3f} with temporal context "
+        f"(T=2/3 {o['T=2/3 f1']:.3f} / {o['sequence T=2/3 f1']:.3f}) in {results['seconds'] / 60:.1f} min of training")
     return results
