@@ -1,14 +1,19 @@
 """GCFF (Setti et al. 2015): F-formations by graph cuts on proposed o-space centres.
 
 Every person proposes an o-space centre `stride` metres in front of them. A labelling assigns each
-person to a centre; it costs the squared distance from the person's proposal to the assigned centre,
-a large penalty when a third person stands between the person and that centre (visibility), and `mdl`
-per centre in use (minimum description length), so people share a centre only when it pays. The
-labelling is found by alpha-expansion with label costs, each move one s-t minimum cut (PyMaxflow);
-centres are re-estimated as the mean of their members' proposals between rounds. The candidate
-centres are the proposals, the midpoints of nearby pairs of proposals and the current centres (a
-deterministic stand-in for the original's sampling around each proposal). A person alone on a centre
-is alone.
+person to a centre; it costs the squared distance from the person's proposal to the centre, a
+visibility term, and `mdl` per centre in use (minimum description length), so people share a centre
+only when it pays. The labelling is found by alpha-expansion with label costs, each move one s-t
+minimum cut (PyMaxflow); between rounds every centre moves to the mean of its members' proposals and
+unused centres are dropped, until the labelling no longer changes (at most `rounds` rounds).
+
+The "published" variant (the default) follows the released code (gc.m): the candidate centres start
+as the proposals; the visibility term of a centre c is paid by person k when another person j stands
+between k and c in about the same direction (cos > 0.75 between their directions from c, j nearer),
+100^(cos * d_k / d_j) square centimetres, among the people whose distance cost to c is under MDL.
+The "extended" variant, kept as a named option, replaces it by a hard line-of-sight penalty and adds
+candidate centres at the midpoints of nearby pairs of proposals, with each person's own proposal
+always free. A person alone on a centre is alone.
 
 Parameters are in metres; the public settings (centimetres) of Cocktail Party, D = 70 and
 MDL = 30000 cm², are stride 0.7 m and mdl 3.0 m².
@@ -29,14 +34,25 @@ from .base import Annotation, Annotator
 INFINITY = 1e9
 
 
+VARIANTS = ("published", "extended")
+CM2 = 1e-4  # square metres per square centimetre: the released code's visibility term is in cm²
+VISIBLE_COS = 0.75  # directions from a centre this close (cosine) put one person behind the other
+MOST_COST = 1e12  # a cap on the visibility term, which grows without bound when a person stands on a centre
+
+
 @dataclass(frozen=True)
 class GCFFParams:
     stride: float = 0.7  # D: metres in front of a person where they propose the o-space centre
     mdl: float = 3.0  # cost of each centre in use, square metres
-    occlusion: float = 0.25  # metres: a third person this close to the line from a person to a centre hides it
     rounds: int = 10  # alternations of alpha-expansion and centre re-estimation
     angle: int = 0  # the orientation used: 0 head, 1 body (where the data has it)
-    pair_range: float = 2.0  # metres: proposals this close also offer their midpoint as a candidate centre
+    variant: str = "published"  # or "extended" (see the module's docstring)
+    occlusion: float = 0.25  # extended: metres from the line of sight within which a third person hides a centre
+    pair_range: float = 2.0  # extended: proposals this close also offer their midpoint as a candidate centre
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown GCFF variant {self.variant!r}; expected one of {', '.join(VARIANTS)}")
 
 
 def proposals(positions: np.ndarray, heads: np.ndarray, stride: float) -> np.ndarray:
@@ -60,9 +76,29 @@ def hidden(positions: np.ndarray, centres: np.ndarray, radius: float) -> np.ndar
     return between.any(-1)
 
 
+def visibility(positions: np.ndarray, props: np.ndarray, centres: np.ndarray, mdl: float) -> np.ndarray:
+    """(N, L) the released code's visibility term, in square metres (see the module's docstring)."""
+    cost = np.zeros((len(positions), len(centres)))
+    reach = ((props[:, None, :] - centres[None, :, :]) ** 2).sum(-1) < mdl  # (N, L)
+    for c in range(len(centres)):
+        who = np.flatnonzero(reach[:, c])
+        if len(who) < 2:
+            continue
+        disp = positions[who] - centres[c]  # (M, 2)
+        d = np.maximum(np.linalg.norm(disp, axis=1), 1e-9)
+        cos = (disp @ disp.T) / np.outer(d, d)  # (M, M): rows k, columns j
+        behind = (d[:, None] > d[None, :]) & (cos > VISIBLE_COS)  # k is behind j, seen from the centre
+        with np.errstate(over="ignore"):
+            term = np.where(behind, np.power(100.0, cos * d[:, None] / d[None, :]), 0.0)
+        cost[who, c] = np.minimum(term.sum(axis=1) * CM2, MOST_COST)
+    return cost
+
+
 def unary(positions, props, centres, params: GCFFParams) -> np.ndarray:
     """(N, L) cost of assigning each person to each centre."""
     cost = ((props[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    if params.variant == "published":
+        return cost + visibility(positions, props, centres, params.mdl)
     return cost + np.where(hidden(positions, centres, params.occlusion), 10 * params.mdl + 100, 0.0)
 
 
@@ -125,6 +161,20 @@ def gcff_labels(positions: np.ndarray, heads: np.ndarray, params: GCFFParams) ->
     if n < 2:
         return np.arange(n)
     props = proposals(positions, heads, params.stride)
+    if params.variant == "extended":
+        return _extended_labels(positions, props, params)
+    labels, centres = np.arange(n), props
+    for _ in range(params.rounds):
+        new = _relabel(alpha_expansion(unary(positions, props, centres, params), labels, params.mdl))
+        centres = np.array([props[new == u].mean(0) for u in range(new.max() + 1)])
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    return labels
+
+
+def _extended_labels(positions: np.ndarray, props: np.ndarray, params: GCFFParams) -> np.ndarray:
+    n = len(positions)
     labels = np.arange(n)
     near = np.argwhere(np.triu(np.linalg.norm(props[:, None] - props[None], axis=-1) < params.pair_range, 1))
     midpoints = (props[near[:, 0]] + props[near[:, 1]]) / 2  # where two people could share a centre

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from annotators.baselines import HeldOutBaseline, cross_validate_baseline, tune
-from annotators.gcff import GCFF, GCFFParams, expansion_move, gcff_labels
+from annotators.gcff import GCFF, GCFFParams, expansion_move, gcff_labels, visibility
 from annotators.heuristic import DSHeuristic
 from conftest import needs_data
 from dante import Frame
@@ -48,14 +48,24 @@ def test_gcff_finds_clear_f_formations(name):
     assert partition(found) == expected
 
 
-def test_a_person_in_between_two_others_facing_away_keeps_them_apart():
-    """Two people facing each other through a third, who faces away, are not a group: the third stands
-    in their o-space. Without the visibility penalty GCFF would pair the outer two."""
+def test_published_visibility_charges_the_person_behind():
+    """Seen from a centre, k straight behind j at twice j's distance pays 100^(1 * 2) cm² = 1 m²; j pays
+    nothing, nor does anyone whose proposal is too far from the centre to count."""
+    positions = np.array([[0.5, 0.0], [1.0, 0.0], [0.0, 3.0]])
+    props = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 2.0]])
+    cost = visibility(positions, props, np.zeros((1, 2)), mdl=1.0)[:, 0]
+    assert cost == pytest.approx([0.0, 1.0, 0.0])
+
+
+def test_a_person_in_between_two_others_facing_away_keeps_them_apart_only_in_the_extended_variant():
+    """Two people facing each other through a third, who faces away: the extended variant's line of sight
+    keeps them apart; the published term counts only people whose own proposal is near the centre, so
+    the third does not, as in the released code."""
     f = frame([(0, 0, 0), (2.4, 0, 180), (1.2, 0, -90)])
-    blocked = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45))
-    open_view = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45, occlusion=0.0))
-    assert len(set(blocked)) == 3
-    assert open_view[0] == open_view[1] != open_view[2]
+    extended = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45, variant="extended"))
+    published = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45))
+    assert len(set(extended)) == 3
+    assert published[0] == published[1] != published[2]
 
 
 def test_an_expansion_move_pays_label_costs():
