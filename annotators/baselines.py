@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from dante.crossval import fold_row, table
+from dante.errors import InputError
 from dante.fileio import atomic_write_text
 from dante.folds import fold_split
 from dante.frames import Dataset, Frame
@@ -38,7 +39,7 @@ MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbo
 
 def make(method: str, params) -> Annotator:
     if method not in BASELINES:
-        raise ValueError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
+        raise InputError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
     return BASELINES[method][0](params)
 
 

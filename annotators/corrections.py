@@ -7,6 +7,7 @@ The file keeps, per corrected frame, the groups, who edited it and when, and an 
 
 from __future__ import annotations
 
+import dataclasses
 import getpass
 import json
 import os
@@ -15,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from dante.checkpoint import now
 from dante.errors import DataFormatError
-from dante.fileio import atomic_write_text
+from dante.fileio import atomic_write_text, sha256_file
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
+from dante.provenance import DatasetRef, now
 
 FORMAT = "dante-corrections/1"
 USER_DIR_ENV = "DANTE_USER_DIR"
@@ -136,13 +137,21 @@ class CorrectionStore:
         with self.lock:
             return [f.key for f in self.dataset.frames if f.key in self.corrected]
 
+    def corrected_dataset(self) -> Dataset:
+        """The dataset with every frame's reference label; the corrections file counts among its files."""
+        frames = [f.with_groups(self.reference(f)) for f in self.dataset.frames]
+        notes = self.dataset.notes + [f"{len(self.edited_keys())} frame(s) corrected in {self.path}"]
+        sha = dict(self.dataset.sha256)
+        if self.path.exists():
+            sha[self.path.name] = sha256_file(self.path)
+        return dataclasses.replace(self.dataset, frames=frames, sha256=sha, notes=notes)
+
     # -- writing ----------------------------------------------------------------------------------
 
     def to_json(self) -> dict:
         with self.lock:
             return {"format": FORMAT,
-                    "dataset": {"name": self.dataset.name, "digest": self.dataset.digest(),
-                                "sha256": self.dataset.sha256, "source": self.dataset.source},
+                    "dataset": DatasetRef.of(self.dataset).to_dict(),
                     "saved": now(),
                     "frames": {k: {"groups": [list(g) for g in v["groups"]], "by": v["by"], "at": v["at"]}
                                for k, v in self.corrected.items()},

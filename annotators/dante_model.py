@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dante.checkpoint import DanteModel, load_family
+from dante.checkpoint import DanteModel, ModelFamily
 from dante.frames import Dataset, Frame
-from dante.resources import checkpoint_dir
+from dante.resources import shipped_models
 
 from .base import Annotation, Annotator
-
-DEMO_FAMILY = "cocktail"  # the paper's live demo used the model trained on all Cocktail Party frames
 
 
 class DanteAnnotator(Annotator):
@@ -22,36 +20,31 @@ class DanteAnnotator(Annotator):
 
     has_affinities = True
 
-    def __init__(self, models: dict[str, DanteModel], dataset_digest: str | None = None, name: str = "DANTE"):
-        if not models:
-            raise ValueError("expected at least one DANTE checkpoint")
+    def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = "DANTE"):
         self.name = name
-        self.fallback = models.get("all") or next(iter(models.values()))
-        self.by_key: dict[str, DanteModel] = {}
-        self.same_data = bool(dataset_digest) and any(
-            m.meta.get("dataset", {}).get("digest") == dataset_digest for m in models.values())
-        for model in models.values():
-            if dataset_digest and model.meta.get("dataset", {}).get("digest") == dataset_digest:
-                for key in model.meta.get("frames", {}).get("test", ()):
-                    self.by_key[key] = model
-        self._trained: dict[int, set[str]] = {}
+        self.family = family
+        self.same_data = bool(dataset_digest) and family.trained_on(dataset_digest)
+        self._seen: dict[int, set[str]] = {}
+
+    @property
+    def fallback(self) -> DanteModel:
+        return self.family.all
 
     @property
     def held_out(self) -> bool:
-        return bool(self.by_key)
+        return self.same_data and bool(self.family.by_key)
 
     def model_for(self, frame: Frame) -> DanteModel:
-        return self.by_key.get(frame.key, self.fallback)
+        return self.family.model_for(frame.key, held_out=self.same_data)
 
     def trained_on(self, frame: Frame) -> bool:
-        """True when the model that annotates this frame trained or validated on it."""
+        """True when the model that annotates this frame trained or was chosen on it."""
         if not self.same_data:
             return False
         model = self.model_for(frame)
-        if id(model) not in self._trained:
-            frames = model.meta.get("frames", {})
-            self._trained[id(model)] = set(frames.get("train", ())) | set(frames.get("val", ()))
-        return frame.key in self._trained[id(model)]
+        if id(model) not in self._seen:
+            self._seen[id(model)] = model.meta.frames.seen()
+        return frame.key in self._seen[id(model)]
 
     def annotate(self, frame: Frame) -> Annotation:
         model = self.model_for(frame)
@@ -60,16 +53,9 @@ class DanteAnnotator(Annotator):
         return Annotation(model.groups(frame, A), A)
 
 
-def shipped_family_for(dataset_name: str) -> Path:
-    """The shipped checkpoints trained on this dataset, else the demo family (Cocktail Party)."""
-    folder = checkpoint_dir() / dataset_name
-    return folder if (folder / "all.pt").exists() else checkpoint_dir() / DEMO_FAMILY
-
-
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,
                     name: str = "DANTE") -> DanteAnnotator:
     """DANTE for this dataset (None: a live stream): --model (a .pt file or a folder of them), else the
     shipped models trained on this dataset, else the demo models."""
-    path = Path(model_path) if model_path else shipped_family_for(dataset.name if dataset else DEMO_FAMILY)
-    models = {"all": DanteModel.load(path)} if path.is_file() else load_family(path)
-    return DanteAnnotator(models, dataset.digest() if dataset else None, name)
+    path = Path(model_path) if model_path else shipped_models(dataset.name if dataset else None)
+    return DanteAnnotator(ModelFamily.load(path), dataset.digest() if dataset else None, name)

@@ -5,27 +5,23 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dante.checkpoint import now
 from dante.csv_format import dumps_csv
+from dante.errors import InputError
 from dante.dante_format import format_group_line
 from dante.fileio import atomic_write_text
-from dante.frames import Dataset, Frame
+from dante.frames import Dataset
+from dante.provenance import DatasetRef, now
 
 from .corrections import CorrectionStore
 
 FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json"}
 
 
-def corrected_frames(dataset: Dataset, store: CorrectionStore) -> list[Frame]:
-    """Every frame with its reference label (None where it has neither a label nor a correction)."""
-    return [f.with_groups(store.reference(f)) for f in dataset.frames]
-
-
 def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     """The corrected annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
     if fmt not in FORMATS:
-        raise ValueError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
-    frames = corrected_frames(dataset, store)
+        raise InputError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
+    frames = store.corrected_dataset().frames
     if fmt == "dante":
         return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.labelled)
     if fmt == "csv":
@@ -34,8 +30,7 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         edits = dict(store.corrected)
     return json.dumps({
         "format": "dante-annotations/1",
-        "dataset": {"name": dataset.name, "source": dataset.source, "sha256": dataset.sha256,
-                    "digest": dataset.digest()},
+        "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
         "corrections_file": str(store.path),
         "changed_frames": [f.key for f in dataset.frames if f.key in edits],

@@ -19,9 +19,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-from dante.checkpoint import DanteModel, machine, now
+from dante.checkpoint import DanteModel
+from dante.errors import InputError
 from dante.fileio import atomic_write_text, sha256_file
+from dante.folds import block_split
 from dante.frames import Dataset, Frame
+from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 from dante.selection import Evidence, select
 from dante.temporal import NONE
 from dante.training import PairSet, TrainConfig, affinities, evaluate_groups, train_model
@@ -31,45 +34,33 @@ from .corrections import CorrectionStore
 BLOCK = 10  # frames per contiguous block of the split
 
 
-def corrected_dataset(dataset: Dataset, store: CorrectionStore) -> Dataset:
-    """The dataset with every frame's reference label (corrections override the original labels)."""
-    frames = [f.with_groups(store.reference(f)) for f in dataset.frames]
-    notes = dataset.notes + [f"{len(store.edited_keys())} frame(s) corrected in {store.path}"]
-    sha = dict(dataset.sha256)
-    if store.path.exists():
-        sha[store.path.name] = sha256_file(store.path)
-    return dataclasses.replace(dataset, frames=frames, sha256=sha, notes=notes)
+def keys(frames: Sequence[Frame]) -> tuple[str, ...]:
+    return tuple(f.key for f in frames)
 
 
 @dataclass
-class Split:
+class RetrainSplit:
+    """The corrected labelled frames split by dante.folds.block_split."""
+
     train: list[Frame]
     val: list[Frame]
     held_out: list[Frame]
-    corrected: set[str]
+    corrected: set[str]  # keys of the frames with a correction
+
+    @classmethod
+    def of(cls, store: CorrectionStore) -> "RetrainSplit":
+        frames = [f for f in store.corrected_dataset().frames if f.labelled]
+        if len(frames) < 3 * BLOCK:
+            raise InputError(f"expected at least {3 * BLOCK} labelled or corrected frames to retrain, "
+                             f"found {len(frames)}")
+        split = block_split(len(frames), BLOCK)
+        train, val, held_out = ([frames[i] for i in idx] for idx in (split.train, split.val, split.test))
+        return cls(train, val, held_out, set(store.edited_keys()))
 
     def counts(self) -> dict:
         def c(frames):
             return {"frames": len(frames), "corrected": sum(f.key in self.corrected for f in frames)}
         return {"train": c(self.train), "val": c(self.val), "held_out": c(self.held_out)}
-
-    def describe(self) -> str:
-        n = self.counts()
-        return (f"trained on {n['train']['frames']} frames ({n['train']['corrected']} corrected), validated on "
-                f"{n['val']['frames']} ({n['val']['corrected']}), scored on {n['held_out']['frames']} held-out "
-                f"frames ({n['held_out']['corrected']} corrected) that the new model never trained on")
-
-
-def split_frames(dataset: Dataset, store: CorrectionStore) -> Split:
-    frames = [f for f in corrected_dataset(dataset, store).frames if f.labelled]
-    if len(frames) < 3 * BLOCK:
-        raise ValueError(f"expected at least {3 * BLOCK} labelled or corrected frames to retrain, found {len(frames)}")
-    blocks = [frames[k:k + BLOCK] for k in range(0, len(frames), BLOCK)]
-    held_out = [f for b in blocks[2::5] for f in b]
-    rest = [b for k, b in enumerate(blocks) if k % 5 != 2]
-    val = [f for b in rest[4::5] for f in b]
-    train = [f for k, b in enumerate(rest) if k % 5 != 4 for f in b]
-    return Split(train, val, held_out, set(store.edited_keys()))
 
 
 @dataclass
@@ -102,16 +93,16 @@ class Versions:
 
     def path(self, name: str) -> Path:
         if name not in self.names():
-            raise KeyError(f"no model version {name!r}; versions: {', '.join(self.names()) or 'none'}")
+            raise InputError(f"no model version {name!r}; versions: {', '.join(self.names()) or 'none'}")
         return self.folder / f"{name}.pt"
 
     def add(self, model: DanteModel) -> str:
         index = self._index()
         name = f"v{len(index['versions']) + 1}"
-        model.meta["version"] = name
+        model.meta.version = name
         model.save(self.folder / f"{name}.pt")
-        index["versions"].append({"name": name, "created": model.meta.get("created"),
-                                  "after": model.meta.get("scores", {}).get("held_out_after", {})})
+        index["versions"].append({"name": name, "created": model.meta.created,
+                                  "after": model.meta.scores.get("held_out_after", {})})
         atomic_write_text(self.index_path, json.dumps(index, indent=1) + "\n")
         return name
 
@@ -138,11 +129,11 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
     prediction where there is one). Raises InterruptedError when `should_stop` turns true.
     """
     start = time.perf_counter()
-    split = split_frames(dataset, store)
+    split = RetrainSplit.of(store)
     config = current.config
     train, val = PairSet.build(split.train, config), PairSet.build(split.val, config)
     cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=3e-4 if not from_scratch else 1e-3)
-    members, history = [], []
+    members, best_epochs, history = [], [], []
     for k, member in enumerate(current.members):
         def report(record, k=k):
             record = {**record, "member": k, "members": len(current.members)}
@@ -152,23 +143,22 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
         result = train_model(config, train, val, dataclasses.replace(cfg, seed=k), progress=report,
                              should_stop=should_stop, init=None if from_scratch else member)
         members.append(result.model)
+        best_epochs.append(result.best_epoch)
     model = DanteModel(config, members).round_trip()
     choice, val_f1 = select(Evidence(split.val, affinities(model, val)), rule="1se", temporal=(NONE,))
     model.method, model.threshold = choice.method, choice.threshold
     before = score_on(split.held_out, current_groups)
     after = score_on(split.held_out, model.groups)
-    model.meta = {
-        "dataset": {"name": dataset.name, "digest": dataset.digest(), "sha256": dataset.sha256},
-        "parent": parent, "created": now(), "fold": None,
-        "annotations": {"path": str(store.path), "sha256": sha256_file(store.path) if store.path.exists() else None,
-                        "corrected_frames": len(store.edited_keys())},
-        "frames": {"train": [f.key for f in split.train], "val": [f.key for f in split.val],
-                   "held_out": [f.key for f in split.held_out], "test": []},
-        "clusterer": {**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
-        "scores": {"held_out_before": before, "held_out_after": after, "split": split.counts()},
-        "training": {"from_scratch": from_scratch, "train_config": dataclasses.asdict(cfg),
-                     "seconds": time.perf_counter() - start, "machine": machine()},
-    }
+    model.meta = ModelMeta(
+        dataset=DatasetRef.of(dataset), parent=parent, created=now(),
+        annotations={"path": str(store.path), "sha256": sha256_file(store.path) if store.path.exists() else None,
+                     "corrected_frames": len(store.edited_keys())},
+        frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
+        clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
+        scores={"held_out_before": before, "held_out_after": after, "split": split.counts()},
+        training=TrainingRecord(train_config=dataclasses.asdict(cfg), members=len(members),
+                                best_epochs=tuple(best_epochs), seconds=time.perf_counter() - start,
+                                machine=machine(), extra={"from_scratch": from_scratch}))
     return Outcome(model, before, after, split.counts(), history)
 
 

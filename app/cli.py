@@ -2,6 +2,7 @@
 
 Every sub-command prints a readable report, or with ``--json`` one JSON object on stdout (progress and
 warnings go to stderr). Errors in the user's input end with one line ``dante: error: ...`` and exit 2.
+Building the parser loads neither torch nor viser: each command imports what it needs when it runs.
 """
 
 from __future__ import annotations
@@ -9,18 +10,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
+from pathlib import Path
 from typing import Callable
 
 from dante import registry
-from dante.errors import DataFormatError, DatasetUnavailableError, DataWarning
-from dante.kinect import KinectUnavailableError
-from dante.loading import describe_sources, load_dataset
+from dante.errors import InputError, MissingFileError
 
-EXPECTED_ERRORS = (DataFormatError, DatasetUnavailableError, FileNotFoundError, KeyError, ValueError,
-                   KinectUnavailableError)
+from .options import add_dataset_argument, add_source_arguments, agents_from, camera_up, dataset_from, floor_from, run
 
-COMMANDS: dict[str, Callable[[argparse.ArgumentParser], None]] = {}
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
+METHOD_NAMES = ("dante", "dante-nocontext", "gcff", "ds-heuristic")  # annotators.comparison.METHODS
 
 
 def command(name: str, help: str):
@@ -33,18 +32,6 @@ def command(name: str, help: str):
 
 def emit(args, report: dict, text: str) -> None:
     print(json.dumps(report, indent=2) if getattr(args, "json", False) else text)
-
-
-def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False) -> None:
-    names = ("--dataset",) if flag else ("name",)
-    p.add_argument(*names, metavar="NAME", help=describe_sources(), **({"required": True} if flag else {}))
-    p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
-    p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of the user's files")
-
-
-def dataset_from(args, name: str | None = None):
-    return load_dataset(name or getattr(args, "dataset", None) or args.name,
-                        skip_bad_lines=args.skip_bad_lines, units=args.units)
 
 
 @command("fetch", "download a registered dataset into the user cache and check its sha256")
@@ -103,20 +90,12 @@ class EpochBars:
             bar.close()
 
 
-def shipped_family(name: str, no_context: bool = False):
-    from dante.resources import checkpoint_dir
+def open_corrections(path: str, ds):
+    from annotators.corrections import CorrectionStore
 
-    return checkpoint_dir() / (name + ("-nocontext" if no_context else ""))
-
-
-def model_folder(args):
-    from pathlib import Path
-
-    folder = Path(args.model) if args.model else shipped_family(args.name, getattr(args, "no_context", False))
-    if not folder.is_dir():
-        raise FileNotFoundError(f"no trained models in {folder}: train them with `dante train {args.name} --out DIR` "
-                                f"and pass --model DIR")
-    return folder
+    if not Path(path).exists():
+        raise MissingFileError(f"{path}: no such corrections file")
+    return CorrectionStore(path, ds)
 
 
 @command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
@@ -150,8 +129,6 @@ def _train(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from pathlib import Path
-
         import torch
 
         from dante.crossval import CVConfig, cross_validate
@@ -162,11 +139,11 @@ def _train(p):
             torch.set_num_threads(args.threads)
         ds = dataset_from(args)
         if args.annotations:
-            ds = corrected_dataset(ds, open_corrections(args.annotations, ds))
+            ds = open_corrections(args.annotations, ds).corrected_dataset()
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
         unknown = [n for n in names if n not in ds.angle_names]
         if unknown:
-            raise ValueError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
+            raise InputError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
         auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
         fixed = {"yes": True, "no": False}
@@ -187,22 +164,6 @@ def _train(p):
             bars.close()
         emit(args, results, f"checkpoints and results.json written to {out}")
     p.set_defaults(func=run)
-
-
-def open_corrections(path: str, ds):
-    from pathlib import Path
-
-    from annotators.corrections import CorrectionStore
-
-    if not Path(path).exists():
-        raise FileNotFoundError(f"{path}: no such corrections file")
-    return CorrectionStore(path, ds)
-
-
-def corrected_dataset(ds, store):
-    from annotators.retraining import corrected_dataset as apply
-
-    return apply(ds, store)
 
 
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")
@@ -243,84 +204,33 @@ def _retrain(p):
     p.set_defaults(func=run)
 
 
-def _score_family(ds, family) -> dict:
-    """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
-    frame, and in sequence with the temporal variant the fold's validation chose."""
-    from dante.crossval import summarise
-    from dante.training import evaluate_groups
-
-    folds = [m for name, m in sorted(family.items()) if name.startswith("fold")]
-    if not folds:
-        raise FileNotFoundError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")
-    for m in folds:
-        order = [ds.index_of(k) for k in m.meta["frames"]["test"]]
-        frames = [ds.frames[i] for i in order]
-        matrices = [m.affinity_matrix(f) for f in frames]
-        m.meta["scores"]["test"] = evaluate_groups(frames, [m.groups(f, A) for f, A in zip(frames, matrices)])
-        m.meta["scores"]["test_sequence"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order))
-    return summarise(folds)
-
-
-METHODS = ("dante", "dante-nocontext", "gcff", "ds-heuristic")
-METHOD_TITLES = {"dante": "DANTE", "dante-nocontext": "DANTE-NoContext", "gcff": "GCFF", "ds-heuristic": "DS heuristic"}
-
-
-def method_table(ds, method: str, model: str | None = None, log=lambda m: None) -> dict:
-    """Per-fold and overall test scores of one method on the same five folds."""
-    from pathlib import Path
-
-    from annotators.baselines import BASELINES, cross_validate_baseline
-    from dante.checkpoint import load_family
-
-    if method in BASELINES:
-        return cross_validate_baseline(ds, method, log=log)
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
-    folder = Path(model) if model else shipped_family(ds.name, method == "dante-nocontext")
-    if not folder.is_dir():
-        raise FileNotFoundError(f"no trained models in {folder}: train them with `dante train {ds.name}"
-                                f"{' --no-context' if method == 'dante-nocontext' else ''} --out DIR` and pass --model DIR")
-    family = load_family(folder)
-    check_dataset(ds, family)
-    return {"model": str(folder), **_score_family(ds, family)}
-
-
-def table_lines(summary: dict) -> list[str]:
-    lines = ["fold  clusterer / params      T=1 F1  P      R      micro  | T=2/3 F1  P      R      micro"]
-    for r in summary["folds"] + [{"fold": "all", **summary["overall"]}]:
-        c = f"{r['clusterer']} @ {r['threshold']:.2f}" if "clusterer" in r else ("mean of folds" if r["fold"] == "all" else "")
-        lines.append(f"{str(r['fold']):5} {c:23} " + "  ".join(
-            f"{r[f'T=1 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")) + "  |  " + "  ".join(
-            f"{r[f'T=2/3 {k}']:.3f}" for k in ("f1", "precision", "recall", "micro_f1")))
-    return lines
-
-
 @command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of one method")
 def _evaluate(p):
     add_dataset_argument(p)
-    p.add_argument("--method", default="dante", choices=METHODS,
+    p.add_argument("--method", default="dante", choices=METHOD_NAMES,
                    help="DANTE or DANTE-NoContext from checkpoints; GCFF or the DS heuristic tuned per fold")
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
     p.add_argument("--json", action="store_true")
 
     def run(args):
+        from annotators.comparison import TITLES, method_table, text_table
+
         ds = dataset_from(args)
         method = "dante-nocontext" if args.no_context else args.method
         summary = method_table(ds, method, args.model)
         report = {"dataset": ds.name, "method": method, **{k: v for k, v in summary.items() if k != "tuned"}}
         if "tuned" in summary:
             report["params"] = [row["params"] for row in summary["tuned"]]
-        emit(args, report, "\n".join([f"{ds.name}: {METHOD_TITLES[method]}" + (
-            f" ({summary['model']})" if "model" in summary else " (tuned per fold on train + validation)")]
-            + table_lines(summary)))
+        where = f" ({summary['model']})" if "model" in summary else " (tuned per fold on train + validation)"
+        emit(args, report, f"{ds.name}: {TITLES[method]}{where}\n{text_table(summary)}")
     p.set_defaults(func=run)
 
 
 @command("compare", "one table of every method on the same folds: DANTE, DANTE-NoContext, GCFF, DS heuristic")
 def _compare(p):
     add_dataset_argument(p)
-    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated, from " + ", ".join(METHODS))
+    p.add_argument("--methods", default=",".join(METHOD_NAMES), help="comma-separated, from " + ", ".join(METHOD_NAMES))
     p.add_argument("--out", help="also write the table as Markdown to this file")
     p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
     p.add_argument("--json", action="store_true")
@@ -329,10 +239,14 @@ def _compare(p):
         import time
 
         from annotators.baselines import save_tuned
+        from annotators.comparison import comparison_frame, markdown, method_table
         from dante.fileio import atomic_write_text
 
         ds = dataset_from(args)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        unknown = [m for m in methods if m not in METHOD_NAMES]
+        if unknown:
+            raise InputError(f"--methods: unknown {', '.join(unknown)}; expected some of {', '.join(METHOD_NAMES)}")
         results, seconds = {}, {}
         for method in methods:
             start = time.perf_counter()
@@ -341,30 +255,13 @@ def _compare(p):
         if args.tuned_out:
             save_tuned(args.tuned_out, ds, {m: {k: results[m][k] for k in ("tuned", "all")}
                                             for m in methods if "tuned" in results[m]})
-        n = len(next(iter(results.values()))["folds"])
-        head = ("| method | " + " | ".join(f"fold {k} T=1" for k in range(n)) +
-                " | **T=1 F1** | T=2/3 F1 | T=1 P | T=1 R | T=1 micro F1 | seconds |")
-        lines = [f"{ds.name}: {len(ds.labelled_frames)} labelled frames, 5 contiguous folds", "", head,
-                 "|" + "---|" * (n + 7)]
-        for m in methods:
-            r, o = results[m], results[m]["overall"]
-            lines.append(f"| {METHOD_TITLES[m]} | " + " | ".join(f"{f['T=1 f1']:.3f}" for f in r["folds"]) +
-                         f" | **{o['T=1 f1']:.3f}** | {o['T=2/3 f1']:.3f} | {o['T=1 precision']:.3f} | "
-                         f"{o['T=1 recall']:.3f} | {o['T=1 micro_f1']:.3f} | {seconds[m]:.0f} |")
-        text = "\n".join(lines)
+        text = (f"{ds.name}: {len(ds.labelled_frames)} labelled frames, 5 contiguous folds\n\n"
+                + markdown(comparison_frame(results, seconds), bold="T=1 F1"))
         if args.out:
             atomic_write_text(args.out, text + "\n")
         emit(args, {"dataset": ds.name, "methods": {m: {k: v for k, v in r.items() if k != "tuned"}
                                                     for m, r in results.items()}, "seconds": seconds}, text)
     p.set_defaults(func=run)
-
-
-def check_dataset(ds, family) -> None:
-    """Warn when the checkpoints were trained on other data than this."""
-    digests = {m.meta.get("dataset", {}).get("digest") for m in family.values()}
-    if ds.digest() not in digests:
-        warnings.warn(f"these checkpoints were trained on other data than {ds.name} as loaded now "
-                      f"(dataset digest differs); scores may not be comparable", DataWarning)
 
 
 @command("predict", "write predicted groups (and affinities) for the frames of a dataset")
@@ -381,31 +278,30 @@ def _predict(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from pathlib import Path
-
-        from dante.checkpoint import DanteModel, held_out_model, load_family
+        from annotators.comparison import check_dataset
+        from dante.checkpoint import ModelFamily
         from dante.dante_format import write_group_names
+        from dante.resources import shipped_models
 
         ds = dataset_from(args)
-        if args.model and Path(args.model).is_file():
-            family = {"all": DanteModel.load(args.model)}
-        else:
-            family = load_family(model_folder(args))
+        registered = ds.name if args.name in registry.registered() else None  # user data: the demo models
+        folder = Path(args.model) if args.model else shipped_models(registered, args.no_context)
+        if not folder.exists():
+            raise MissingFileError(f"{folder}: no such checkpoint or folder of checkpoints")
+        family = ModelFamily.load(folder)
+        if args.held_out and not family.trained_on(ds.digest()):
+            raise InputError(f"--held-out: the checkpoints in {folder} were trained on other data than {ds.name} "
+                             "(dataset digest differs), so none of them held these frames out; leave out --held-out")
         check_dataset(ds, family)
-        if args.held_out:
-            frames = ds.labelled_frames
-            pick = lambda f: held_out_model(family, f.key)
-        else:
-            frames = ds.frames
-            if "all" not in family:
-                raise FileNotFoundError("expected all.pt in the model folder (or pass --held-out)")
-            pick = lambda f: family["all"]
+        frames = ds.labelled_frames if args.held_out else ds.frames
+        if not args.held_out and "all" not in family.models and len(family.models) > 1:
+            raise MissingFileError(f"{folder}: expected all.pt in the model folder (or pass --held-out)")
         by_model: dict[int, list] = {}
         for f in frames:
-            by_model.setdefault(id(pick(f)), []).append(f)
+            by_model.setdefault(id(family.model_for(f.key, args.held_out)), []).append(f)
         groups, mats = {}, {}
         for batch in by_model.values():  # each model's frames in sequence, for its temporal variant
-            model = pick(batch[0])
+            model = family.model_for(batch[0].key, args.held_out)
             for f in batch:
                 model.check_frame(f)
             matrices = [model.affinity_matrix(f) for f in batch]
@@ -414,12 +310,11 @@ def _predict(p):
             chosen = per_frame if args.frame_by_frame else model.sequence_groups(batch, matrices, order)
             for f, A, g in zip(batch, matrices, chosen):
                 groups[f.key], mats[f.key] = g, (f.ids, A)
-        rows = [(f.key, groups[f.key]) for f in frames]
-        write_group_names(args.out, rows)
+        write_group_names(args.out, [(f.key, groups[f.key]) for f in frames])
         if args.affinities:
             write_affinities(args.affinities, mats)
-        emit(args, {"frames": len(rows), "out": args.out, "affinities": args.affinities},
-             f"{len(rows)} frames of predicted groups written to {args.out}")
+        emit(args, {"frames": len(frames), "out": args.out, "affinities": args.affinities},
+             f"{len(frames)} frames of predicted groups written to {args.out}")
     p.set_defaults(func=run)
 
 
@@ -452,15 +347,13 @@ def _export(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from pathlib import Path
-
         from annotators.corrections import CorrectionStore, default_annotations_path
         from annotators.export import export_file
 
         ds = dataset_from(args)
         path = Path(args.annotations) if args.annotations else default_annotations_path(ds, args.dataset)
         if args.annotations and not path.exists():
-            raise FileNotFoundError(f"{path}: no such corrections file")
+            raise MissingFileError(f"{path}: no such corrections file")
         store = CorrectionStore(path, ds)
         export_file(args.out, ds, store, args.format)
         edited = store.edited_keys()
@@ -472,8 +365,6 @@ def _export(p):
 
 @command("record", "record a live stream (or convert Kinect offline_processor JSON) to a replayable .jsonl file")
 def _record(p):
-    from app.viewer import add_source_arguments
-
     p.add_argument("--source", required=True,
                    help="synthetic[:people=18,fps=15,...], kinect, or an offline_processor .json file")
     p.add_argument("--out", required=True, help="the recording (.jsonl)")
@@ -484,55 +375,56 @@ def _record(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        import time
-
         from dante.agents import add_agents
+        from dante.kinect import load_offline_json
         from dante.recording import Recorder
-        from dante.sources import SyntheticLive
-        from dante.synthetic import SyntheticConfig
-        from app.viewer import agents_from, camera_up, floor_from, kinect_source
 
         agents = agents_from(args)
         if args.source.endswith(".json"):
-            from dante.kinect import load_offline_json
-
             if args.floor == "imu":
-                raise ValueError(f"{args.source}: offline_processor JSON holds no IMU data; give --camera-height "
+                raise InputError(f"{args.source}: offline_processor JSON holds no IMU data; give --camera-height "
                                  "and --camera-tilt (--floor config)")
             ds = load_offline_json(args.source, floor_from(args), camera_up(args))
-            recorder = Recorder(args.out, ds.angle_names, source=args.source)
-            for f in ds.frames[: args.frames]:
-                recorder.write(add_agents(f, agents))
-            recorder.close()
+            with Recorder(args.out, ds.angle_names, source=args.source) as recorder:
+                for f in ds.frames[: args.frames]:
+                    recorder.write(add_agents(f, agents))
         else:
-            if args.seconds is None and args.frames is None:
-                raise ValueError("a live source needs --seconds or --frames to know when to stop")
-            if args.source == "kinect":
-                source = kinect_source(args, agents)
-            else:
-                source = SyntheticLive(SyntheticConfig.parse(args.source), agents, realtime=not args.fast)
-            recorder = Recorder(args.out, source.angle_names, source=args.source)
-            source.start()
-            start, seen = time.perf_counter(), 0
-            try:
-                while source.error is None:
-                    if args.seconds is not None and time.perf_counter() - start >= args.seconds:
-                        break
-                    if args.frames is not None and recorder.frames >= args.frames:
-                        break
-                    if source.count != seen:
-                        seen = source.count
-                        recorder.write(source.latest())
-                    else:
-                        time.sleep(0.001)
-            finally:
-                source.stop()
-                recorder.close()
-            if source.error is not None:
-                raise source.error
+            recorder = record_live(args, agents)
         emit(args, {"out": args.out, "frames": recorder.frames},
              f"{recorder.frames} frames recorded to {args.out}; replay: dante-viewer --replay {args.out}")
     p.set_defaults(func=run)
+
+
+def record_live(args, agents):
+    """Every frame of a live source into a recording, until --seconds or --frames."""
+    import queue
+    import time
+
+    from dante.recording import Recorder
+    from dante.sources import open_source
+
+    if args.seconds is None and args.frames is None:
+        raise InputError("a live source needs --seconds or --frames to know when to stop")
+    source = open_source(args.source, agents, realtime=not args.fast, floor=floor_from(args),
+                         camera_height=args.camera_height)
+    frames = source.subscribe()
+    start = time.perf_counter()
+    with Recorder(args.out, source.angle_names, source=args.source) as recorder:
+        source.start()
+        try:
+            while args.frames is None or recorder.frames < args.frames:
+                if args.seconds is not None and time.perf_counter() - start >= args.seconds:
+                    break
+                try:
+                    recorder.write(frames.get(timeout=0.05))
+                except queue.Empty:
+                    if source.finished.is_set():
+                        break
+        finally:
+            source.stop()
+    if source.error is not None:
+        raise source.error
+    return recorder
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -547,24 +439,16 @@ INFERENCE_COMMANDS = {"evaluate", "predict", "compare", "retrain"}
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command in INFERENCE_COMMANDS:
-        import torch
+    args = build_parser().parse_args(argv)
 
-        torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores
-    warnings.simplefilter("always", DataWarning)
-    warnings.showwarning = lambda message, *a, **k: print(f"dante: warning: {message}", file=sys.stderr)
-    try:
+    def work():
+        if args.command in INFERENCE_COMMANDS:
+            import torch
+
+            torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores
         args.func(args)
-    except EXPECTED_ERRORS as e:
-        message = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"dante: error: {message}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("dante: interrupted", file=sys.stderr)
-        return 130
-    return 0
+
+    return run("dante", work)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import queue
 import sys
 import threading
 import time
@@ -124,24 +125,25 @@ class LiveApp(Page):
                                        f"\n\nLast {len(self.recent_f1)} frames: T=1 F1 {np.mean(self.recent_f1):.2f}")
 
     def _loop(self) -> None:
-        seen, last_status = -1, 0.0
+        """Every frame goes to the recorder; the newest one waiting is drawn."""
+        frames, last_status = self.source.subscribe(), 0.0
         while self.running:
             try:
                 if self.source.error is not None:
                     self.gui_status.content = f"The stream stopped: {self.source.error}"
                     self.notify(None, "The live stream stopped", str(self.source.error), "red")
                     return
-                count = self.source.count
-                if count == seen:
-                    time.sleep(0.002)
+                try:
+                    waiting = [frames.get(timeout=0.05)]
+                except queue.Empty:
                     continue
-                seen, frame = count, self.source.latest()
-                if frame is None:
-                    continue
+                while not frames.empty():
+                    waiting.append(frames.get_nowait())
                 if self.recorder is not None:
-                    self.recorder.write(frame)
+                    for frame in waiting:
+                        self.recorder.write(frame)
                 if not self.paused:
-                    self.process(frame)
+                    self.process(waiting[-1])
                 if time.perf_counter() - last_status > 0.5:
                     self._status()
                     last_status = time.perf_counter()

@@ -12,7 +12,7 @@ import viser.uplot
 
 from annotators.dante_model import DanteAnnotator
 from annotators.retraining import RetrainJob, Versions, retrain
-from dante.checkpoint import DanteModel
+from dante.checkpoint import DanteModel, ModelFamily
 
 SHIPPED = "shipped"
 MODES = ("Fine-tune", "From scratch")
@@ -63,7 +63,7 @@ class RetrainPanel:
             annotator = self.shipped
         else:
             model = DanteModel.load(self.versions.path(name))
-            annotator = DanteAnnotator({"all": model}, self.app.dataset.digest(), name="DANTE")
+            annotator = DanteAnnotator(ModelFamily({"all": model}), self.app.dataset.digest(), name="DANTE")
         self.versions.use(None if name == SHIPPED else name)
         self.app.replace_layer("DANTE", annotator)
 
@@ -109,8 +109,8 @@ class RetrainPanel:
         self.outcome = outcome
         self.gui_progress.value = 100.0
         split = outcome.split
-        seen = set(current.fallback.meta.get("frames", {}).get("train", ()))
-        overlap = sum(k in seen for k in outcome.model.meta["frames"]["held_out"])
+        seen = current.fallback.meta.frames.seen()
+        overlap = sum(k in seen for k in outcome.model.meta.frames.held_out)
         caveat = (f"\n\nThe starting model had trained on {overlap} of the held-out frames (with their original "
                   "labels); start from scratch for a fully unseen comparison." if overlap and not from_scratch else "")
         self.gui_result.content = (

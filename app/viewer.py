@@ -4,53 +4,29 @@ export conversational groups."""
 from __future__ import annotations
 
 import argparse
-import math
 import socket
 import sys
 import warnings
 
-import numpy as np
+from dante.errors import DataWarning, InputError, UserError
+from dante.loading import describe_sources
 
-from annotators.baselines import baseline_annotators
-from annotators.corrections import CorrectionStore, default_annotations_path, user_data_dir
-from annotators.dante_model import dante_annotator
-from annotators.ground_truth import GroundTruth
-from annotators.proximity import Proximity
-from dante.agents import Agent, add_agents, load_agents
-from dante.errors import DataWarning
-from dante.kinect import FloorFrame
-from dante.loading import describe_sources, load_dataset
-from dante.synthetic import SyntheticConfig
+from .options import add_dataset_argument, add_source_arguments, agents_from, dataset_from, floor_from, run
 
 LOOPBACK = "127.0.0.1"
-
-
-def add_source_arguments(p: argparse.ArgumentParser) -> None:
-    """Options shared with `dante record`: agents and the Kinect's floor plane."""
-    p.add_argument("--robot", action="append", default=[], metavar="X,Y,DEG[,ID]",
-                   help="a social agent with a known pose, added to every frame (repeatable)")
-    p.add_argument("--agents", help='JSON list of agents: [{"id", "x", "y", "theta_degrees"}]')
-    p.add_argument("--camera-height", type=float,
-                   help="Kinect: metres from the floor to the camera (offline JSON without it: fitted to the feet)")
-    p.add_argument("--camera-tilt", type=float, default=0.0, help="Kinect: degrees the camera looks down")
-    p.add_argument("--floor", choices=["config", "imu"], default="config",
-                   help="Kinect live: the floor from --camera-height/--camera-tilt, or 'up' from the IMU's "
-                        "gravity at start (the camera at rest) with --camera-height")
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dante-viewer", description=__doc__)
     what = p.add_mutually_exclusive_group()
-    what.add_argument("--dataset", default="cocktail", metavar="NAME", help=describe_sources())
     what.add_argument("--replay", metavar="FILE", help="a recording (.jsonl) to replay at its speed or frame by frame")
     what.add_argument("--live", metavar="SOURCE", help="synthetic[:people=18,fps=15,...] or kinect")
+    add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
     p.add_argument("--annotations", help="corrections file (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK, help="interface to serve on (default: loopback only)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
     p.add_argument("--user", help="name recorded with each correction (default: the login name)")
-    p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of your own files")
-    p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
     add_source_arguments(p)
     return p
 
@@ -64,41 +40,16 @@ def free_port(host: str, port: int, tries: int = 50) -> int:
                 return candidate
             except OSError:
                 continue
-    raise OSError(f"no free port in {port}..{port + tries - 1} on {host}")
-
-
-def agents_from(args) -> list[Agent]:
-    agents = [Agent.parse(text, f"robot{k + 1}" if len(args.robot) > 1 else "robot")
-              for k, text in enumerate(args.robot)]
-    return agents + (load_agents(args.agents) if args.agents else [])
-
-
-def floor_from(args) -> FloorFrame | None:
-    """The floor from --camera-height and --camera-tilt; None without a height (fit it to the feet)."""
-    if args.camera_height is None:
-        return None
-    return FloorFrame.from_tilt(args.camera_height, args.camera_tilt)
-
-
-def camera_up(args) -> tuple[float, float, float]:
-    """'Up' in camera coordinates for a camera pitched down by --camera-tilt degrees."""
-    return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
-
-
-def kinect_source(args, agents):
-    """The live Azure Kinect, connected (so a missing SDK or device fails before anything is served)."""
-    from dante.sources import KinectLive
-
-    if args.camera_height is None:
-        raise ValueError("--live kinect: give --camera-height (metres from the floor up to the camera)")
-    floor = floor_from(args) if args.floor == "config" else None  # None: 'up' from the IMU
-    source = KinectLive(floor, agents, height=args.camera_height)
-    source.connect()
-    return source
+    raise UserError(f"no free port in {port}..{port + tries - 1} on {host}; pass another --port")
 
 
 def build_layers(dataset, model_path):
     """DANTE, ground truth (where the data has labels; a live stream may carry them), the baselines."""
+    from annotators.baselines import baseline_annotators
+    from annotators.dante_model import dante_annotator
+    from annotators.ground_truth import GroundTruth
+    from annotators.proximity import Proximity
+
     layers = {}
     try:
         layers["DANTE"] = dante_annotator(dataset, model_path)
@@ -113,49 +64,34 @@ def build_layers(dataset, model_path):
     return layers
 
 
-def live_source(args, agents):
-    from dante.sources import SyntheticLive
-
-    spec = args.live
-    if spec == "kinect":
-        source = kinect_source(args, agents)
-        bounds = (np.array([-3.0, 0.5]), np.array([3.0, 6.0]))
-        return source, bounds
-    if spec.startswith("synthetic"):
-        config = SyntheticConfig.parse(spec)
-        if ":" not in spec or "fps=" not in spec:
-            config.fps = 15.0
-        if ":" not in spec or "people=" not in spec:
-            config.people = 18
-        config.change_rate = max(config.change_rate, 0.03)
-        side = math.sqrt(max(config.people, 1) / config.density)
-        return SyntheticLive(config, agents), (np.zeros(2), np.full(2, side))
-    raise ValueError(f"--live: expected synthetic[:key=value,...] or kinect, found {spec!r}")
-
-
 def start(args) -> tuple:
-    """Load everything, bind the server; returns (server, page). Errors in the input raise before serving."""
+    """Load everything, bind the server; returns (server, page, what). Errors in the input raise before
+    anything is served."""
     import viser
+
+    from annotators.corrections import CorrectionStore, default_annotations_path, user_data_dir
+    from dante.agents import add_agents
 
     agents = agents_from(args)
     robots = [a.id for a in agents]
     if args.live:
+        from dante.sources import open_source
+
         from .live import LiveApp
 
-        source, bounds = live_source(args, agents)
+        source = open_source(args.live, agents, floor=floor_from(args), camera_height=args.camera_height)
         layers = build_layers(None, args.model)
         server = bind(args, viser)
-        page = LiveApp(server, source.start(), layers, bounds, user_data_dir() / "recordings",
+        page = LiveApp(server, source.start(), layers, source.bounds, user_data_dir() / "recordings",
                        title=f"dante-viewer · live {source.name}", robots=robots)
         return server, page, f"live {source.name}"
 
     from .app import ViewerApp
 
     name = args.replay or args.dataset
-    dataset = load_dataset(name, skip_bad_lines=args.skip_bad_lines, units=args.units, floor=floor_from(args),
-                           up=camera_up(args))
+    dataset = dataset_from(args, name)
     if not dataset.frames:
-        raise ValueError(f"{name}: no frames to show")
+        raise InputError(f"{name}: no frames to show")
     if agents:
         dataset.frames = [add_agents(f, agents) for f in dataset.frames]
     store = CorrectionStore(args.annotations or default_annotations_path(dataset, name), dataset, args.user)
@@ -176,20 +112,11 @@ def bind(args, viser):
     return viser.ViserServer(host=args.host, port=port, verbose=False)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from app.cli import EXPECTED_ERRORS
-
-    args = build_parser().parse_args(argv)
+def serve(args) -> None:
     import torch
 
     torch.set_num_threads(1)  # small batches: one thread is fastest and leaves a core to the page
-    warnings.simplefilter("always", DataWarning)
-    warnings.showwarning = lambda message, *a, **k: print(f"dante-viewer: warning: {message}", file=sys.stderr)
-    try:
-        server, page, what = start(args)
-    except EXPECTED_ERRORS as e:
-        print(f"dante-viewer: error: {e.args[0] if isinstance(e, KeyError) and e.args else e}", file=sys.stderr)
-        return 2
+    server, page, what = start(args)
     host = f"[{args.host}]" if ":" in args.host else args.host
     print(f"dante-viewer: {what} at http://{host}:{server.get_port()}", flush=True)
     store = getattr(page, "store", None)
@@ -198,11 +125,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         server.sleep_forever()
     except KeyboardInterrupt:
-        pass
+        pass  # Ctrl-C is how the viewer is meant to end
     finally:
         page.stop()
         server.stop()
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return run("dante-viewer", lambda: serve(args))
 
 
 if __name__ == "__main__":

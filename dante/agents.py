@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import DataFormatError
+from .errors import DataFormatError, InputError
 from .frames import Frame
 
 
@@ -28,9 +28,9 @@ class Agent:
         try:
             x, y, theta = (float(v) for v in parts[:3])
         except ValueError:
-            raise ValueError(f"expected 'x,y,theta_degrees[,id]' for an agent, found {text!r}") from None
+            raise InputError(f"expected 'x,y,theta_degrees[,id]' for an agent, found {text!r}") from None
         if len(parts) not in (3, 4) or not all(map(math.isfinite, (x, y, theta))):
-            raise ValueError(f"expected 'x,y,theta_degrees[,id]' for an agent, found {text!r}")
+            raise InputError(f"expected 'x,y,theta_degrees[,id]' for an agent, found {text!r}")
         return cls(parts[3] if len(parts) == 4 and parts[3] else default_id, x, y, math.radians(theta))
 
 

@@ -8,10 +8,7 @@ A checkpoint file holds only tensors and plain Python values, so it loads with
 from __future__ import annotations
 
 import io
-import os
-import platform
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Sequence
 
@@ -21,6 +18,8 @@ import torch
 from .clustering import cluster_groups
 from .selection import Selection
 from .temporal import sequence_runs, smoothed_groups
+from .errors import InputError, MissingFileError
+from .provenance import ModelMeta
 from .fileio import atomic_write_bytes
 from .frames import Frame, Groups
 from .geometry import symmetric_affinities
@@ -35,36 +34,6 @@ CROWD = 30
 PAIR_RADIUS = 3.0  # metres
 
 
-def machine() -> str:
-    """The CPU, core count, torch threads and torch version, for results and checkpoints."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {torch.get_num_threads()} torch threads, torch {torch.__version__}"
-
-
-def now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
-def plain(value):
-    """`value` with numpy scalars and arrays, tuples and Paths turned into plain Python values."""
-    if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
 @dataclass
 class DanteModel:
     """An ensemble of DANTE networks sharing one config, and its clusterer."""
@@ -73,7 +42,7 @@ class DanteModel:
     members: list[Dante]
     method: str = "log-odds"  # clusterer of a frame on its own
     threshold: float = 0.5
-    meta: dict = field(default_factory=dict)  # dataset, fold, frames, scores, training, parent, ...
+    meta: ModelMeta = field(default_factory=ModelMeta)  # where it came from (dante/provenance.py)
     sequence: Selection | None = None  # clusterer and temporal variant for frames in sequence (None: as above)
 
     @property
@@ -106,10 +75,10 @@ class DanteModel:
     def check_frame(self, frame: Frame) -> None:
         need = max(self.config.angles) + 1
         if frame.angles.shape[1] < need:
-            raise ValueError(f"this model uses {need} angle(s) per person (trained on "
-                             f"{self.meta.get('dataset', {}).get('name', '?')}); the frame has {frame.angles.shape[1]}")
+            raise InputError(f"this model uses {need} angle(s) per person (trained on "
+                             f"{self.meta.dataset.name or '?'}); the frame has {frame.angles.shape[1]}")
         if self.config.velocity and frame.velocity is None:
-            raise ValueError("this model uses velocities; the frame has none")
+            raise InputError("this model uses velocities; the frame has none")
 
     def groups(self, frame: Frame, affinities: np.ndarray | None = None) -> Groups:
         A = self.affinity_matrix(frame) if affinities is None else affinities
@@ -132,7 +101,7 @@ class DanteModel:
                 "members": [pack(m.state_dict()) for m in self.members],
                 "clusterer": {"method": self.method, "threshold": float(self.threshold),
                               **({"sequence": self.sequence.to_dict()} if self.sequence else {})},
-                "meta": plain(self.meta)}
+                "meta": self.meta.to_dict()}
 
     def save(self, path: str | Path) -> None:
         buffer = io.BytesIO()
@@ -142,7 +111,7 @@ class DanteModel:
     @classmethod
     def from_state(cls, state: dict, source: str = "checkpoint") -> "DanteModel":
         if state.get("format") != FORMAT:
-            raise ValueError(f"{source}: expected a {FORMAT} file, found format {state.get('format')!r}")
+            raise InputError(f"{source}: expected a {FORMAT} file, found format {state.get('format')!r}")
         config = DanteConfig.from_dict(state["config"])
         members = []
         for sd in state["members"]:
@@ -152,7 +121,7 @@ class DanteModel:
             members.append(m)
         c = state["clusterer"]
         sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None
-        return cls(config, members, c["method"], float(c["threshold"]), state.get("meta", {}), sequence)
+        return cls(config, members, c["method"], float(c["threshold"]), ModelMeta.from_dict(state.get("meta")), sequence)
 
     @classmethod
     def load(cls, path: str | Path) -> "DanteModel":
@@ -160,9 +129,9 @@ class DanteModel:
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)
         except FileNotFoundError:
-            raise
+            raise MissingFileError(f"{path}: no such checkpoint") from None
         except Exception as e:  # pickle errors, truncated files, foreign objects
-            raise ValueError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {e})") from None
+            raise InputError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {e})") from None
         return cls.from_state(state, str(path))
 
     def round_trip(self) -> "DanteModel":
@@ -170,20 +139,36 @@ class DanteModel:
         return DanteModel.from_state(self.to_state(), "memory")
 
 
-def load_family(folder: str | Path) -> dict[str, DanteModel]:
-    """The checkpoints of one training run: fold0.pt ... and all.pt, by stem."""
-    folder = Path(folder)
-    paths = sorted(folder.glob("*.pt"))
-    if not paths:
-        raise FileNotFoundError(f"{folder}: expected DANTE checkpoints (fold0.pt ... all.pt); found none")
-    return {p.stem: DanteModel.load(p) for p in paths}
+class ModelFamily:
+    """The checkpoints of one training run (fold0.pt ... and all.pt, by stem): each frame a fold held
+    out goes to that fold's model, every other frame to the model of all frames."""
 
+    def __init__(self, models: dict[str, DanteModel]):
+        if not models:
+            raise InputError("expected at least one DANTE checkpoint")
+        self.models = models
+        self.all = models.get("all") or next(iter(models.values()))
+        self.by_key = {key: model for model in models.values() for key in model.meta.frames.test}
 
-def held_out_model(family: dict[str, DanteModel], key: str) -> DanteModel:
-    """The fold model whose test fold holds frame `key`, else the model trained on all frames."""
-    for name, model in family.items():
-        if key in set(model.meta.get("frames", {}).get("test", ())):
-            return model
-    if "all" in family:
-        return family["all"]
-    raise KeyError(f"no model of this family held frame {key!r} out, and there is no all.pt")
+    @classmethod
+    def load(cls, path: str | Path) -> "ModelFamily":
+        """A folder of checkpoints, or one .pt file (a family of one model for every frame)."""
+        path = Path(path)
+        if path.is_file():
+            return cls({"all": DanteModel.load(path)})
+        paths = sorted(path.glob("*.pt"))
+        if not paths:
+            raise MissingFileError(f"{path}: expected DANTE checkpoints (fold0.pt ... all.pt); found none")
+        return cls({p.stem: DanteModel.load(p) for p in paths})
+
+    @property
+    def folds(self) -> list[DanteModel]:
+        return [m for name, m in sorted(self.models.items()) if name.startswith("fold")]
+
+    def trained_on(self, digest: str) -> bool:
+        """True when some model of the family was trained on data with this digest."""
+        return any(m.meta.dataset.digest == digest for m in self.models.values())
+
+    def model_for(self, key: str, held_out: bool = True) -> DanteModel:
+        """The fold model whose test fold holds frame `key` (held_out), else the model of all frames."""
+        return self.by_key.get(key, self.all) if held_out else self.all

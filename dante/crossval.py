@@ -30,13 +30,15 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .checkpoint import DanteModel, machine, now
+from .checkpoint import DanteModel
 from .clustering import CLUSTERERS
+from .errors import InputError
 from .fileio import atomic_write_text
 from .folds import fold_split
 from .frames import Dataset, Frame
 from .metrics import macro_f1
 from .model import DanteConfig
+from .provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 from .selection import THRESHOLDS, Evidence, Selection, bootstrap_se, choose_option, cross_fit, halves, select
 from .temporal import NONE, OPTIONS
 from .training import PairSet, TrainConfig, TrainResult, affinities, evaluate_groups, train_model
@@ -80,17 +82,12 @@ Progress = Callable[[str, dict], None]  # (label of the model being trained, epo
 
 def candidates(base: DanteConfig, search: str) -> list[DanteConfig]:
     if search not in SEARCHES:
-        raise ValueError(f"unknown search {search!r}; expected one of {', '.join(SEARCHES)}")
+        raise InputError(f"unknown search {search!r}; expected one of {', '.join(SEARCHES)}")
     return [dataclasses.replace(base, **variant) for variant in SEARCHES[search]]
 
 
 def _keys(frames: Sequence[Frame]) -> list[str]:
     return [f.key for f in frames]
-
-
-def dataset_meta(dataset: Dataset) -> dict:
-    return {"name": dataset.name, "sha256": dict(dataset.sha256), "digest": dataset.digest(),
-            "angle_names": list(dataset.angle_names), "source": dataset.source}
 
 
 def _train(config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainConfig, seed: int, label: str,
@@ -270,25 +267,24 @@ class FoldTrainer:
         test = d.evidence(model, "test")
         self.choices["selection"] = {"sequence": sequence.to_dict(), "sequence_val_f1": sequence_f1,
                                      "frame": frame_by_frame.to_dict(), "frame_val_f1": frame_f1, "rule": rule}
-        model.meta = {
-            "fold": self.fold, "folds": self.cv.folds, "created": now(), "parent": None,
-            "frames": {name: _keys(fs) for name, fs in d.parts.items()},
-            "refit": self.choices["refit"]["refit"],  # True: the weights also trained on the val frames
-            "clusterer": {"method": model.method, "threshold": model.threshold, "rule": rule,
-                          "val_f1": frame_f1, "sequence": sequence.to_dict()},
-            "choices": self.choices,
-            "scores": {"val": evaluate_groups(val.frames, val.groups(frame_by_frame)),
-                       "test": evaluate_groups(test.frames, test.groups(frame_by_frame)),
-                       "test_sequence": evaluate_groups(test.frames, test.groups(sequence)),
-                       "test_by_clusterer": per_clusterer_test(val, test)},
-            "training": {"train_config": dataclasses.asdict(self.cv.train), "cv": self.cv.to_dict(),
-                         "members": members, "search": self.cv.search,
-                         "candidates": [{"config": row["config"].to_dict(), "best_epoch": row["result"].best_epoch,
-                                         "val_loss": row["val_loss"], "multiply_adds": row["multiply_adds"]}
-                                        for row in search],
-                         "best_epochs": [r.best_epoch for r in results[:members]],
-                         "seconds": time.perf_counter() - start, "machine": machine()},
-        }
+        model.meta = ModelMeta(
+            fold=self.fold, folds=self.cv.folds, created=now(), refit=self.choices["refit"]["refit"],
+            frames=FrameSplit(*(tuple(_keys(d.parts[name])) for name in ("train", "val", "test"))),
+            clusterer={"method": model.method, "threshold": model.threshold, "rule": rule, "val_f1": frame_f1,
+                       "sequence": sequence.to_dict()},
+            choices=self.choices,
+            scores={"val": evaluate_groups(val.frames, val.groups(frame_by_frame)),
+                    "test": evaluate_groups(test.frames, test.groups(frame_by_frame)),
+                    "test_sequence": evaluate_groups(test.frames, test.groups(sequence)),
+                    "test_by_clusterer": per_clusterer_test(val, test)},
+            training=TrainingRecord(
+                train_config=dataclasses.asdict(self.cv.train), members=members,
+                best_epochs=tuple(r.best_epoch for r in results[:members]), seconds=time.perf_counter() - start,
+                machine=machine(),
+                extra={"cv": self.cv.to_dict(), "search": self.cv.search,
+                       "candidates": [{"config": row["config"].to_dict(), "best_epoch": row["result"].best_epoch,
+                                       "val_loss": row["val_loss"], "multiply_adds": row["multiply_adds"]}
+                                      for row in search]}))
         return model
 
 
@@ -304,18 +300,18 @@ def per_clusterer_test(val: Evidence, test: Evidence) -> dict:
     return out
 
 
-def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, meta: dict,
+def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef,
                progress: Progress | None = None, log: Callable[[str], None] = print) -> DanteModel:
     model = FoldTrainer(frames, fold, base, cv, progress).run()
-    model.meta = {"dataset": meta, **model.meta}
-    test, sequence = model.meta["scores"]["test"], model.meta["scores"]["test_sequence"]
+    model.meta.dataset = dataset
+    test, sequence = model.meta.scores["test"], model.meta.scores["test_sequence"]
     log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ {model.threshold:.2f}), "
         f"{sequence['T=1']['f1']:.3f} with {model.sequence_selection.label} "
-        f"in {model.meta['training']['seconds']:.0f} s")
+        f"in {model.meta.training.seconds:.0f} s")
     return model
 
 
-def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, meta: dict,
+def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, dataset: DatasetRef,
               progress: Progress | None = None) -> DanteModel:
     """The model for unseen data: all labelled frames, each choice the one most folds made."""
     start = time.perf_counter()
@@ -324,19 +320,18 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
     configs = {key: DanteConfig.from_dict(json.loads(key)) for key in votes}
     config = configs[max(votes, key=lambda key: (votes[key], -configs[key].multiply_adds(largest)))]
     members = Counter(len(m.members) for m in fold_models).most_common(1)[0][0]
-    epochs = [e for m in fold_models for e in m.meta["training"]["best_epochs"]]
+    epochs = [e for m in fold_models for e in m.meta.training.best_epochs]
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
     sequence = Counter(m.sequence_selection for m in fold_models).most_common(1)[0][0]
     model, fixed = refit(config, method, threshold, frames, max(int(statistics.median(epochs)), 1), members, cv,
                          "all", progress)
     model.sequence = sequence
-    model.meta = {"dataset": meta, "fold": None, "folds": cv.folds, "created": now(), "parent": None,
-                  "frames": {"train": _keys(frames), "val": [], "test": []},
-                  "clusterer": {"method": method, "threshold": threshold, "rule": "most chosen by the folds",
-                                "sequence": sequence.to_dict()},
-                  "scores": {},
-                  "training": {"train_config": dataclasses.asdict(fixed), "cv": cv.to_dict(), "members": members,
-                               "epochs": fixed.epochs, "seconds": time.perf_counter() - start, "machine": machine()}}
+    model.meta = ModelMeta(
+        dataset=dataset, folds=cv.folds, created=now(), frames=FrameSplit(train=tuple(_keys(frames))),
+        clusterer={"method": method, "threshold": threshold, "rule": "most chosen by the folds",
+                   "sequence": sequence.to_dict()},
+        training=TrainingRecord(train_config=dataclasses.asdict(fixed), members=members, epochs=fixed.epochs,
+                                seconds=time.perf_counter() - start, machine=machine(), extra={"cv": cv.to_dict()}))
     return model
 
 
@@ -359,23 +354,22 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
     the temporal variant that validation chose ("sequence")."""
     rows = []
     for m in fold_models:
-        scores = m.meta["scores"]
+        scores = m.meta.scores
         sequence = scores.get("test_sequence", scores["test"])
-        rows.append(fold_row(m.meta["fold"], scores["test"], clusterer=m.method, threshold=m.threshold,
+        rows.append(fold_row(m.meta.fold, scores["test"], clusterer=m.method, threshold=m.threshold,
                              temporal=m.sequence_selection.temporal.label,
                              **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
                              **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
     return table(rows)
 
 
-def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, meta: dict) -> DanteModel | None:
+def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef) -> DanteModel | None:
     """The fold checkpoint at `path` if it was trained exactly as this run would train it, else None."""
     if not path.exists():
         return None
     model = DanteModel.load(path)
-    info, training = model.meta, model.meta.get("training", {})
-    same = (info.get("fold") == fold and info.get("dataset", {}).get("digest") == meta["digest"]
-            and training.get("cv") == json.loads(json.dumps(cv.to_dict()))
+    same = (model.meta.fold == fold and model.meta.dataset.digest == dataset.digest
+            and model.meta.training.extra.get("cv") == json.loads(json.dumps(cv.to_dict()))
             and model.config.angles == base.angles and model.config.use_context == base.use_context)
     return model if same else None
 
@@ -390,22 +384,22 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
     """
     start = time.perf_counter()
     frames = dataset.labelled_frames
-    meta = dataset_meta(dataset)
+    meta = DatasetRef.of(dataset)
     fold_models, resumed = [], []
     for fold in range(cv.folds):
         path = Path(out) / f"fold{fold}.pt" if out is not None else None
         model = reusable(path, fold, base, cv, meta) if resume and path is not None else None
         if model is not None:
             resumed.append(fold)
-            log(f"fold {fold}: kept {path} (test T=1 F1 {model.meta['scores']['test']['T=1']['f1']:.3f})")
+            log(f"fold {fold}: kept {path} (test T=1 F1 {model.meta.scores['test']['T=1']['f1']:.3f})")
         else:
             model = train_fold(frames, fold, base, cv, meta, progress, log)
             if path is not None:
                 model.save(path)
         fold_models.append(model)
     final = train_all(frames, fold_models, cv, meta, progress)
-    training_seconds = sum(m.meta["training"]["seconds"] for m in (*fold_models, final))
-    results = {"dataset": meta, "variant": "DANTE" if base.use_context else "DANTE-NoContext",
+    training_seconds = sum(m.meta.training.seconds for m in (*fold_models, final))
+    results = {"dataset": meta.to_dict(), "variant": "DANTE" if base.use_context else "DANTE-NoContext",
                "command": command, "machine": machine(), "created": now(), "seed": cv.seed,
                "protocol": "nested: every choice on validation (dante/crossval.py)",
                "seconds": training_seconds, "wall_seconds": time.perf_counter() - start,

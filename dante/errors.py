@@ -1,11 +1,27 @@
-"""The errors and warnings that the data layer raises, each saying what was expected."""
+"""The errors and warnings that reach users, each saying what was expected.
+
+A `UserError` is something the user can fix: a file, an option, a name, a missing device or download.
+The command line shows it as one line. Any other exception is a bug and keeps its traceback.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 
-class DataFormatError(ValueError):
+class UserError(Exception):
+    """Something the user can fix; the message says what was expected, what was found and what to do."""
+
+
+class InputError(UserError, ValueError):
+    """A value, an option or a name that cannot be used as given."""
+
+
+class MissingFileError(UserError, FileNotFoundError):
+    """A file or folder the user named (or that a default points at) is not there."""
+
+
+class DataFormatError(InputError):
     """A data file does not hold what its layout promises.
 
     The message names the file, the line (1-based; 0 when the problem is the whole file) and what
@@ -20,7 +36,7 @@ class DataFormatError(ValueError):
         super().__init__(f"{where}: {message}")
 
 
-class DatasetUnavailableError(RuntimeError):
+class DatasetUnavailableError(UserError, RuntimeError):
     """A registered dataset is neither cached nor downloadable; the message says where to put it."""
 
 

@@ -7,6 +7,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from .errors import InputError
+
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write `data` to `path` through a temporary file in the same folder and an atomic rename."""
@@ -45,5 +47,5 @@ UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 def metres_per(units: str) -> float:
     if units not in UNIT_SCALE:
-        raise ValueError(f"units must be one of {', '.join(UNIT_SCALE)}, not {units!r}")
+        raise InputError(f"units must be one of {', '.join(UNIT_SCALE)}, not {units!r}")
     return UNIT_SCALE[units]

@@ -12,15 +12,17 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import DataFormatError
+from .errors import DataFormatError, InputError, UserError
 from .fileio import sha256_file
 from .frames import Dataset, Frame
+from .sources import LiveSource
 
 PELVIS, SPINE_CHEST, NECK = 0, 2, 3
 SHOULDER_LEFT, SHOULDER_RIGHT = 5, 12
@@ -31,7 +33,7 @@ N_JOINTS = 32
 CONFIDENT = 1  # K4ABT_JOINT_CONFIDENCE_LOW: tracked, maybe occluded; NONE (0) means out of range
 
 
-class KinectUnavailableError(RuntimeError):
+class KinectUnavailableError(UserError, RuntimeError):
     """The Azure Kinect SDK, its Python wrapper or a device is missing; the message says what to install."""
 
 
@@ -49,7 +51,7 @@ class FloorFrame:
         z = z / np.linalg.norm(z)
         x = np.array([1.0, 0.0, 0.0]) - z[0] * z  # the camera's right, along the floor
         if np.linalg.norm(x) < 1e-6:
-            raise ValueError("the camera's x axis points straight up or down; cannot orient the floor")
+            raise InputError("the camera's x axis points straight up or down; cannot orient the floor")
         x /= np.linalg.norm(x)
         y = np.cross(z, x)
         return cls(np.stack([x, y, z]), float(height))
@@ -81,7 +83,7 @@ def up_from_imu(accelerometer: Sequence[float]) -> np.ndarray:
     a, b, c = (float(v) for v in accelerometer)
     v = np.array([-b, c, -a])  # IMU axes -> camera axes (+X right, +Y down, +Z forward)
     if np.linalg.norm(v) < 1e-6:
-        raise ValueError("the accelerometer reads zero; cannot find 'up'")
+        raise InputError("the accelerometer reads zero; cannot find 'up'")
     v /= np.linalg.norm(v)
     t = math.radians(DEPTH_TILT_DEG)
     return np.array([v[0], v[1] * math.cos(t) - v[2] * math.sin(t), v[1] * math.sin(t) + v[2] * math.cos(t)])
@@ -92,7 +94,7 @@ def floor_from_feet(up: Sequence[float], skeletons_mm: Iterable[np.ndarray]) -> 
     frame = FloorFrame.from_up(up, 0.0)
     lows = [frame.to_world(s[[ANKLE_LEFT, FOOT_LEFT, ANKLE_RIGHT, FOOT_RIGHT]])[:, 2].min() for s in skeletons_mm]
     if not lows:
-        raise ValueError("no bodies to find the floor from; give the camera height")
+        raise InputError("no bodies to find the floor from; give the camera height")
     return FloorFrame(frame.rotation, -float(np.median(lows)))
 
 
@@ -190,3 +192,83 @@ def load_offline_json(path: str | Path, floor: FloorFrame | None = None, up=(0.0
     frames = [tracker.frame(f"{t / 1e6:.6f}", t / 1e6, [(bid, j, None) for bid, j in bodies]) for t, _, bodies in raw]
     return Dataset(name=path.stem, frames=[f for f in frames if f.n], angle_names=("head", "body"), units="m",
                    source=str(path), sha256={path.name: sha256_file(path)}, notes=[])
+
+
+def floor_from_imu(device, height: float, samples: int = 100) -> FloorFrame:
+    """The floor from a resting device's accelerometer (mean of `samples` readings) and a known height."""
+    if not hasattr(device, "update_imu"):
+        raise KinectUnavailableError("this pykinect-azure cannot read the IMU (no Device.update_imu): upgrade it "
+                                     "(pip install -U pykinect-azure) or give the floor with --floor config")
+    readings = np.array([sdk_call(device.update_imu).get_acc() for _ in range(samples)], dtype=np.float64)
+    return FloorFrame.from_up(up_from_imu(readings.mean(axis=0)), height)
+
+
+def sdk_call(fn, *args, **kwargs):
+    """Call into pykinect-azure, turning its sys.exit() on failure into KinectUnavailableError."""
+    try:
+        return fn(*args, **kwargs)
+    except SystemExit as e:
+        raise KinectUnavailableError(
+            f"the Azure Kinect SDK failed ({e.code!r}): is a device connected, and are libk4a 1.4 and "
+            "libk4abt 1.1 installed (https://learn.microsoft.com/azure/kinect-dk/body-sdk-setup)?") from None
+
+
+class KinectLive(LiveSource):
+    """Azure Kinect body tracking through pykinect-azure (the optional `kinect` extra).
+
+    The floor comes from configuration (`floor`), or, with `floor=None`, 'up' comes from the IMU's
+    gravity (the mean of `imu_samples` accelerometer readings at start) and the height from `height`.
+    """
+
+    name = "kinect"
+
+    def __init__(self, floor: FloorFrame | None, agents: Sequence[Agent] = (), height: float = 1.0,
+                 imu_samples: int = 100):
+        super().__init__(agents)
+        self.height, self.imu_samples = height, imu_samples
+        self.tracker = SkeletonTracker(floor) if floor is not None else None
+        self.handles = None  # (device, body tracker) once connected
+
+    def connect(self):
+        """Open the device and the body tracker once; fails early with what to install or connect."""
+        if self.handles is None:
+            self.handles = self.open()
+        return self.handles
+
+    @staticmethod
+    def open():
+        """(device, body tracker), or KinectUnavailableError saying what to install or connect."""
+        try:
+            import pykinect_azure as pykinect
+        except ImportError:
+            raise KinectUnavailableError(
+                "live Kinect input needs the Azure Kinect Body Tracking SDK (libk4a 1.4, libk4abt 1.1) and "
+                "its Python wrapper: pip install 'dante-viewer[kinect]'") from None
+        try:
+            sdk_call(pykinect.initialize_libraries, track_body=True)
+            config = pykinect.default_configuration
+            config.depth_mode = pykinect.K4A_DEPTH_MODE_NFOV_UNBINNED
+            device = sdk_call(pykinect.start_device, config=config)
+            tracker = sdk_call(pykinect.start_body_tracker)
+        except OSError as e:
+            raise KinectUnavailableError(f"the Azure Kinect libraries could not be loaded: {e}") from None
+        return device, tracker
+
+    def start_tracker(self, device) -> SkeletonTracker:
+        if self.tracker is None:
+            self.tracker = SkeletonTracker(floor_from_imu(device, self.height, self.imu_samples))
+        return self.tracker
+
+    def frames(self, stop):
+        device, body_tracker = self.connect()
+        tracker = self.start_tracker(device)
+        start = time.time()
+        while not stop():
+            sdk_call(device.update)
+            body_frame = sdk_call(body_tracker.update)
+            bodies = []
+            for i in range(body_frame.get_num_bodies()):
+                joints = body_frame.get_body(i).numpy()  # (32, 8): x y z (mm), w x y z, confidence
+                bodies.append((int(body_frame.get_body_id(i)), joints[:, :3], joints[:, 7]))
+            t = time.time() - start
+            yield tracker.frame(f"{t:.3f}", t, bodies)

@@ -7,6 +7,7 @@ from pathlib import Path
 from . import registry
 from .csv_format import load_csv
 from .dante_format import FEATURES, load_dante_folder
+from .errors import InputError, MissingFileError
 from .frames import Dataset
 from .kinect import FloorFrame, load_offline_json
 from .recording import load_recording
@@ -47,5 +48,5 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
     if path.is_file() and path.suffix.lower() == ".json":
         return load_offline_json(path, floor, up)
     if path.is_file():
-        raise ValueError(f"{path}: expected {describe_sources()}; this file is neither")
-    raise FileNotFoundError(f"no dataset {text!r}: expected {describe_sources()}")
+        raise InputError(f"{path}: expected {describe_sources()}; this file is neither")
+    raise MissingFileError(f"no dataset {text!r}: expected {describe_sources()}")

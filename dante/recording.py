@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import threading
 import warnings
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ import numpy as np
 from .errors import DataFormatError, DataWarning
 from .fileio import sha256_file
 from .frames import Dataset, Frame
+from .provenance import now
 
 FORMAT = "dante-recording/1"
 
@@ -49,8 +49,7 @@ class Recorder:
         self.lock = threading.Lock()
         self.frames = 0
         self.file = open(self.path, "w", encoding="utf-8")
-        header = {"format": FORMAT, "angles": list(angle_names), "source": source,
-                  "started": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        header = {"format": FORMAT, "angles": list(angle_names), "source": source, "started": now()}
         self.file.write(json.dumps(header) + "\n")
         self.file.flush()
 
@@ -65,6 +64,12 @@ class Recorder:
     def close(self) -> None:
         with self.lock:
             self.file.close()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def load_recording(path: str | Path) -> Dataset:

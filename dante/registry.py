@@ -13,7 +13,7 @@ import json
 import os
 from pathlib import Path
 
-from .errors import DatasetUnavailableError
+from .errors import DatasetUnavailableError, InputError
 from .fileio import sha256_file
 from .resources import manifest_dir
 
@@ -31,9 +31,9 @@ def registered() -> list[str]:
 
 
 def manifest(name: str) -> dict:
-    """The manifest of a registered dataset; KeyError listing the names when there is none."""
+    """The manifest of a registered dataset; InputError listing the names when there is none."""
     if name not in registered():
-        raise KeyError(f"no registered dataset {name!r}; registered: {', '.join(registered())}")
+        raise InputError(f"no registered dataset {name!r}; registered: {', '.join(registered())}")
     return json.loads((manifest_dir() / f"{name}.json").read_text("utf-8"))
 
 

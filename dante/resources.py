@@ -27,3 +27,15 @@ def manifest_dir() -> Path:
 def checkpoint_dir() -> Path:
     """The folder of shipped checkpoints (one sub-folder per model family)."""
     return _find("checkpoints", "models", "README.md")
+
+
+DEMO_FAMILY = "cocktail"  # the paper's live demo used the model trained on all Cocktail Party frames
+
+
+def shipped_models(dataset: str | None = None, no_context: bool = False, fallback: bool = True) -> Path:
+    """The folder of shipped checkpoints trained on `dataset` (DANTE-NoContext with `no_context`);
+    with `fallback`, the demo models (Cocktail Party) when there are none for it or no dataset is named."""
+    folder = checkpoint_dir() / f"{dataset or DEMO_FAMILY}{'-nocontext' if no_context else ''}"
+    if (folder / "all.pt").exists() or not fallback:
+        return folder
+    return checkpoint_dir() / f"{DEMO_FAMILY}{'-nocontext' if no_context else ''}"

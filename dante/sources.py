@@ -1,11 +1,15 @@
-"""Where live frames come from: the newest frame of a stream, with its time stamp.
+"""Where live frames come from: a background thread per stream, every frame queued for each reader.
 
 A dataset (or a replayed recording) is indexed and seekable: it is a Dataset. A live source runs in a
-background thread and offers `latest()`, the most recent frame, never blocking the caller.
+background thread; `latest()` gives the most recent frame without blocking, and `subscribe()` a queue
+that receives every frame (a recorder must not miss any). `open_source` builds a source from its
+command-line name with one set of defaults for the viewer and `dante record` alike.
 """
 
 from __future__ import annotations
 
+import math
+import queue
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -14,9 +18,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .agents import Agent, add_agents
+from .errors import InputError
 from .frames import Frame
-from .kinect import FloorFrame, KinectUnavailableError, SkeletonTracker, up_from_imu
 from .synthetic import SceneSimulator, SyntheticConfig
+
+# A simulated room for live viewing: a camera's rate, a crowd like SALSA's, groups changing often enough
+# to watch. Any of them can be given in the source's name (synthetic:people=40,fps=30).
+LIVE_DEFAULTS = {"people": 18, "fps": 15.0, "change_rate": 0.03}
+KINECT_BOUNDS = (np.array([-3.0, 0.5]), np.array([3.0, 6.0]))  # metres: what an Azure Kinect sees (NFOV)
 
 
 class LiveSource(ABC):
@@ -27,9 +36,16 @@ class LiveSource(ABC):
         self.agents = list(agents)
         self._latest: Frame | None = None
         self._count = 0
+        self._subscribers: list[queue.Queue] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: Exception | None = None  # why the stream ended, if it failed
+        self.finished = threading.Event()  # set when the stream has ended, for whatever reason
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The floor area (lower-left, upper-right corner) where people can appear."""
+        return KINECT_BOUNDS
 
     @abstractmethod
     def frames(self, stop: Callable[[], bool]):
@@ -38,12 +54,23 @@ class LiveSource(ABC):
     def _run(self) -> None:
         try:
             for frame in self.frames(self._stop.is_set):
-                self._latest = add_agents(frame, self.agents)
+                frame = add_agents(frame, self.agents)
+                for q in list(self._subscribers):
+                    q.put(frame)
+                self._latest = frame
                 self._count += 1
                 if self._stop.is_set():
                     break
         except Exception as e:  # reported by the viewer, never a crash of it
             self.error = e
+        finally:
+            self.finished.set()
+
+    def subscribe(self) -> queue.Queue:
+        """A queue that receives every frame from now on."""
+        q: queue.Queue = queue.Queue()
+        self._subscribers.append(q)
+        return q
 
     def start(self) -> "LiveSource":
         self._thread = threading.Thread(target=self._run, daemon=True, name=f"{self.name}-source")
@@ -65,7 +92,8 @@ class LiveSource(ABC):
 
 
 class SyntheticLive(LiveSource):
-    """The synthetic scene simulator in real time: people move, groups form and dissolve."""
+    """The synthetic scene simulator in real time (or as fast as it goes): people move, groups form and
+    dissolve."""
 
     name = "synthetic"
 
@@ -73,6 +101,11 @@ class SyntheticLive(LiveSource):
         super().__init__(agents)
         self.config = config
         self.realtime = realtime
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        side = math.sqrt(max(self.config.people, 1) / self.config.density)
+        return np.zeros(2), np.full(2, side)
 
     def frames(self, stop):
         sim = SceneSimulator(self.config)
@@ -86,81 +119,19 @@ class SyntheticLive(LiveSource):
             yield frame
 
 
-def floor_from_imu(device, height: float, samples: int = 100) -> FloorFrame:
-    """The floor from a resting device's accelerometer (mean of `samples` readings) and a known height."""
-    if not hasattr(device, "update_imu"):
-        raise KinectUnavailableError("this pykinect-azure cannot read the IMU (no Device.update_imu): upgrade it "
-                                     "(pip install -U pykinect-azure) or give the floor with --floor config")
-    readings = np.array([sdk_call(device.update_imu).get_acc() for _ in range(samples)], dtype=np.float64)
-    return FloorFrame.from_up(up_from_imu(readings.mean(axis=0)), height)
+def open_source(spec: str, agents: Sequence[Agent] = (), *, realtime: bool = True, floor=None,
+                camera_height: float | None = None) -> LiveSource:
+    """The live source named `spec`: synthetic[:key=value,...] (LIVE_DEFAULTS unless given) or kinect
+    (connected at once, so a missing SDK or device fails before anything starts). For the Kinect, the
+    floor is `floor` (a dante.kinect.FloorFrame) or, without one, 'up' from the IMU and `camera_height`."""
+    if spec == "kinect":
+        from .kinect import KinectLive
 
-
-def sdk_call(fn, *args, **kwargs):
-    """Call into pykinect-azure, turning its sys.exit() on failure into KinectUnavailableError."""
-    try:
-        return fn(*args, **kwargs)
-    except SystemExit as e:
-        raise KinectUnavailableError(
-            f"the Azure Kinect SDK failed ({e.code!r}): is a device connected, and are libk4a 1.4 and "
-            "libk4abt 1.1 installed (https://learn.microsoft.com/azure/kinect-dk/body-sdk-setup)?") from None
-
-
-class KinectLive(LiveSource):
-    """Azure Kinect body tracking through pykinect-azure (the optional `kinect` extra).
-
-    The floor comes from configuration (`floor`), or, with `floor=None`, 'up' comes from the IMU's
-    gravity (the mean of `imu_samples` accelerometer readings at start) and the height from `height`.
-    """
-
-    name = "kinect"
-
-    def __init__(self, floor: FloorFrame | None, agents: Sequence[Agent] = (), height: float = 1.0,
-                 imu_samples: int = 100):
-        super().__init__(agents)
-        self.height, self.imu_samples = height, imu_samples
-        self.tracker = SkeletonTracker(floor) if floor is not None else None
-        self.handles = None  # (device, body tracker) once connected
-
-    def connect(self):
-        """Open the device and the body tracker once; fails early with what to install or connect."""
-        if self.handles is None:
-            self.handles = self.open()
-        return self.handles
-
-    @staticmethod
-    def open():
-        """(device, body tracker), or KinectUnavailableError saying what to install or connect."""
-        try:
-            import pykinect_azure as pykinect
-        except ImportError:
-            raise KinectUnavailableError(
-                "live Kinect input needs the Azure Kinect Body Tracking SDK (libk4a 1.4, libk4abt 1.1) and "
-                "its Python wrapper: pip install 'dante-viewer[kinect]'") from None
-        try:
-            sdk_call(pykinect.initialize_libraries, track_body=True)
-            config = pykinect.default_configuration
-            config.depth_mode = pykinect.K4A_DEPTH_MODE_NFOV_UNBINNED
-            device = sdk_call(pykinect.start_device, config=config)
-            tracker = sdk_call(pykinect.start_body_tracker)
-        except OSError as e:
-            raise KinectUnavailableError(f"the Azure Kinect libraries could not be loaded: {e}") from None
-        return device, tracker
-
-    def start_tracker(self, device) -> SkeletonTracker:
-        if self.tracker is None:
-            self.tracker = SkeletonTracker(floor_from_imu(device, self.height, self.imu_samples))
-        return self.tracker
-
-    def frames(self, stop):
-        device, body_tracker = self.connect()
-        tracker = self.start_tracker(device)
-        start = time.time()
-        while not stop():
-            sdk_call(device.update)
-            body_frame = sdk_call(body_tracker.update)
-            bodies = []
-            for i in range(body_frame.get_num_bodies()):
-                joints = body_frame.get_body(i).numpy()  # (32, 8): x y z (mm), w x y z, confidence
-                bodies.append((int(body_frame.get_body_id(i)), joints[:, :3], joints[:, 7]))
-            t = time.time() - start
-            yield tracker.frame(f"{t:.3f}", t, bodies)
+        if camera_height is None:
+            raise InputError("live Kinect input: give --camera-height (metres from the floor up to the camera)")
+        source = KinectLive(floor, agents, height=camera_height)
+        source.connect()
+        return source
+    if spec.split(":", 1)[0] == "synthetic":
+        return SyntheticLive(SyntheticConfig.parse(spec, LIVE_DEFAULTS), agents, realtime=realtime)
+    raise InputError(f"expected a live source synthetic[:key=value,...] or kinect, found {spec!r}")

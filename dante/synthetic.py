@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import InputError
 from .frames import Dataset, Frame, wrap_angle
 
 PAIR_KINDS = ("vis-a-vis", "L-shape", "side-by-side")
@@ -42,24 +43,25 @@ class SyntheticConfig:
     step_speed: float = 0.6  # metres per second of people taking their place in a group
 
     @classmethod
-    def parse(cls, spec: str) -> "SyntheticConfig":
-        """A config from ``synthetic`` or ``synthetic:people=200,frames=50,seed=3``."""
+    def parse(cls, spec: str, defaults: dict | None = None) -> "SyntheticConfig":
+        """A config from ``synthetic`` or ``synthetic:people=200,frames=50,seed=3``; keys not given take
+        `defaults`, else the defaults above."""
         name, _, options = spec.partition(":")
         if name != "synthetic":
-            raise ValueError(f"expected 'synthetic[:key=value,...]', found {spec!r}")
-        config = cls()
+            raise InputError(f"expected 'synthetic[:key=value,...]', found {spec!r}")
+        config = cls(**(defaults or {}))
         types = {f.name: f.type for f in dataclasses.fields(cls)}
         for item in filter(None, options.split(",")):
             key, _, value = item.partition("=")
             if key not in types or not value:
-                raise ValueError(f"expected key=value with a key among {', '.join(types)}, found {item!r}")
+                raise InputError(f"expected key=value with a key among {', '.join(types)}, found {item!r}")
             cast = int if types[key] in (int, "int") else float
             try:
                 setattr(config, key, cast(value))
             except ValueError:
-                raise ValueError(f"expected a number for {key!r}, found {value!r}") from None
+                raise InputError(f"expected a number for {key!r}, found {value!r}") from None
         if config.people < 0 or config.frames < 1 or config.fps <= 0:
-            raise ValueError("expected people >= 0, frames >= 1 and fps > 0")
+            raise InputError("expected people >= 0, frames >= 1 and fps > 0")
         return config
 
     def describe(self) -> str:

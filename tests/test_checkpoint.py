@@ -6,17 +6,18 @@ import torch
 
 from dante import SyntheticConfig, generate
 import dante.checkpoint as ck
-from dante.checkpoint import DanteModel, held_out_model
+from dante.checkpoint import DanteModel, ModelFamily
 from dante.model import Dante, DanteConfig
+from dante.provenance import ModelMeta
 
 
 @pytest.fixture
 def model():
     torch.manual_seed(0)
     config = DanteConfig(angles=(0, 1), dyad=(8,), context=(8,), combine=(8,))
-    return DanteModel(config, [Dante(config).eval(), Dante(config).eval()], "average-linkage", 0.4,
-                      {"dataset": {"name": "synthetic"}, "fold": 2, "frames": {"test": ["1.000", "2.000"]},
-                       "scores": {"val": {"T=1": {"f1": np.float64(0.5)}}}})
+    meta = ModelMeta.from_dict({"dataset": {"name": "synthetic"}, "fold": 2, "frames": {"test": ["1.000", "2.000"]},
+                                "scores": {"val": {"T=1": {"f1": np.float64(0.5)}}}})
+    return DanteModel(config, [Dante(config).eval(), Dante(config).eval()], "average-linkage", 0.4, meta)
 
 
 def test_file_loads_with_weights_only_and_rebuilds_the_model(model, tmp_path):
@@ -27,8 +28,8 @@ def test_file_loads_with_weights_only_and_rebuilds_the_model(model, tmp_path):
     back = DanteModel.load(tmp_path / "m.pt")
     frame = generate(SyntheticConfig(people=7, frames=1)).frames[0]
     assert np.allclose(back.affinity_matrix(frame), model.round_trip().affinity_matrix(frame))
-    assert (back.method, back.threshold, back.meta["fold"]) == ("average-linkage", 0.4, 2)
-    assert back.meta["scores"]["val"]["T=1"]["f1"] == 0.5
+    assert (back.method, back.threshold, back.meta.fold) == ("average-linkage", 0.4, 2)
+    assert back.meta.scores["val"]["T=1"]["f1"] == 0.5 and back.meta.frames.test == ("1.000", "2.000")
 
 
 def test_not_a_checkpoint_is_a_clear_error(tmp_path):
@@ -43,11 +44,28 @@ def test_not_a_checkpoint_is_a_clear_error(tmp_path):
 
 
 def test_held_out_model_is_the_fold_that_tested_the_frame(model):
-    """A frame in a fold's test set goes to that fold model; others to all.pt."""
-    everything = DanteModel(model.config, model.members, meta={"frames": {"test": []}})
-    family = {"fold2": model, "all": everything}
-    assert held_out_model(family, "2.000") is model
-    assert held_out_model(family, "9.000") is everything
+    """A frame in a fold's test set goes to that fold model; others, and every frame when not held out,
+    to all.pt."""
+    everything = DanteModel(model.config, model.members)
+    family = ModelFamily({"fold2": model, "all": everything})
+    assert family.model_for("2.000") is model
+    assert family.model_for("9.000") is everything
+    assert family.model_for("2.000", held_out=False) is everything
+
+
+def test_old_metadata_loads_and_unknown_fields_survive_a_rewrite(model, tmp_path):
+    """A checkpoint written with plain metadata dicts (and fields this version does not know) loads into
+    the typed record, and saving it again keeps those fields."""
+    state = model.to_state()
+    state["meta"] = {"dataset": {"name": "cocktail", "digest": "abc", "sha256": {}, "future": 1},
+                     "frames": {"train": ["1"], "val": [], "test": ["2"]}, "training": {"seconds": 3.5, "winner": 1},
+                     "fold": 0, "someday": {"x": 1}}
+    torch.save(state, tmp_path / "old.pt")
+    old = DanteModel.load(tmp_path / "old.pt")
+    assert old.meta.dataset.digest == "abc" and old.meta.frames.test == ("2",) and old.meta.training.seconds == 3.5
+    old.save(tmp_path / "again.pt")
+    again = torch.load(tmp_path / "again.pt", weights_only=True)["meta"]
+    assert again["someday"] == {"x": 1} and again["dataset"]["future"] == 1 and again["training"]["winner"] == 1
 
 
 def test_frames_with_too_few_angles_are_refused(model):

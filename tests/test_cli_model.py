@@ -9,10 +9,11 @@ import pytest
 
 from conftest import needs_data, script
 from dante.checkpoint import DanteModel
-from dante.crossval import CVConfig, dataset_meta, reusable
+from dante.crossval import CVConfig, reusable
 from dante.dante_format import read_group_names
 from dante.loading import load_dataset
 from dante.model import DanteConfig
+from dante.provenance import DatasetRef
 from dante.training import TrainConfig
 from dante.resources import checkpoint_dir
 
@@ -59,7 +60,7 @@ def test_refit_folds_say_so_and_evaluate_reproduces_them(trained, tmp_path):
     dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2", "--members", "1",
           "--search", "none", "--quiet", "--threads", "1", "--refit")
     fold = DanteModel.load(folder / "fold2.pt")
-    assert fold.meta["refit"] is True and fold.meta["frames"]["val"]
+    assert fold.meta.refit is True and fold.meta.frames.val
     frame = load_dataset(SCENE).frames[0]
     plain = DanteModel.load(trained / "fold2.pt")  # the same settings without --refit
     assert not np.allclose(fold.affinity_matrix(frame), plain.affinity_matrix(frame))
@@ -74,9 +75,9 @@ def test_resume_refuses_folds_trained_with_other_settings(trained):
     cv = CVConfig(members=1, search="none", train=TrainConfig(epochs=3, patience=2))
     other = CVConfig(members=1, search="none", train=TrainConfig(epochs=4, patience=2))
     base = DanteConfig(angles=(0, 1))
-    assert reusable(trained / "fold0.pt", 0, base, cv, dataset_meta(ds)) is not None
-    assert reusable(trained / "fold0.pt", 0, base, other, dataset_meta(ds)) is None
-    assert reusable(trained / "fold0.pt", 1, base, cv, dataset_meta(ds)) is None
+    assert reusable(trained / "fold0.pt", 0, base, cv, DatasetRef.of(ds)) is not None
+    assert reusable(trained / "fold0.pt", 0, base, other, DatasetRef.of(ds)) is None
+    assert reusable(trained / "fold0.pt", 1, base, cv, DatasetRef.of(ds)) is None
 
 
 def test_evaluate_json_reproduces_the_training_scores(trained):

@@ -11,8 +11,7 @@ import pytest
 from dante.kinect import (ANKLE_LEFT, ANKLE_RIGHT, EAR_LEFT, EAR_RIGHT, EYE_LEFT, EYE_RIGHT, FOOT_LEFT, FOOT_RIGHT,
                           HEAD, HIP_LEFT, HIP_RIGHT, N_JOINTS, NECK, NOSE, PELVIS, SHOULDER_LEFT, SHOULDER_RIGHT,
                           SPINE_CHEST, FloorFrame, KinectUnavailableError, SkeletonTracker, body_to_person,
-                          floor_from_feet, load_offline_json, up_from_imu)
-from dante.sources import floor_from_imu, sdk_call
+                          floor_from_feet, floor_from_imu, load_offline_json, sdk_call, up_from_imu)
 
 
 def skeleton_world(x, y, head_yaw, body_yaw) -> np.ndarray:

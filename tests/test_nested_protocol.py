@@ -41,19 +41,19 @@ def trained(frames):
 def test_scrambled_test_labels_change_no_choice_and_no_weight(frames):
     """Training a fold with its test labels scrambled makes every choice, and every weight, the same."""
     clean, dirty = trained(frames), trained(poisoned(frames, FOLD))
-    assert clean.meta["choices"] == dirty.meta["choices"]
+    assert clean.meta.choices == dirty.meta.choices
     assert (clean.method, clean.threshold, clean.sequence) == (dirty.method, dirty.threshold, dirty.sequence)
     assert len(clean.members) == len(dirty.members)
     for a, b in zip(clean.members, dirty.members):
         for (name, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items()):
             assert torch.equal(x, y), name
-    assert clean.meta["scores"]["test"] != dirty.meta["scores"]["test"]  # the scrambled labels were scored
+    assert clean.meta.scores["test"] != dirty.meta.scores["test"]  # the scrambled labels were scored
 
 
 def test_every_meta_choice_is_recorded_with_its_evidence(frames):
     """The architecture, ensemble and refit choices each carry the cross-fitted F1 of every option."""
     model = trained(frames)
-    choices = model.meta["choices"]
+    choices = model.meta.choices
     assert set(choices) == {"architecture", "ensemble", "refit", "selection"}
     assert len(choices["architecture"]["cross_fit_f1"]) == 4  # 2 architecture rules x 2 clusterer rules
     assert len(choices["ensemble"]["cross_fit_f1"]) == 4  # 1 or 2 members x 2 clusterer rules

@@ -12,6 +12,7 @@ import pytest
 
 from conftest import needs_data, data_dir
 from dante import DatasetUnavailableError, registry
+from dante.errors import InputError
 
 
 @pytest.fixture
@@ -101,5 +102,5 @@ def test_offline_error_says_where_to_put_the_files(monkeypatch):
 
 def test_unknown_name_lists_the_registered_ones():
     """Asking for an unregistered dataset names those that exist."""
-    with pytest.raises(KeyError, match="registered: cocktail, salsa"):
+    with pytest.raises(InputError, match="registered: cocktail, salsa"):
         registry.manifest("nope")

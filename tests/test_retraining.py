@@ -9,12 +9,14 @@ import subprocess
 import pytest
 
 from annotators.corrections import CorrectionStore
-from annotators.retraining import Versions, corrected_dataset, retrain, split_frames
+from annotators.retraining import RetrainSplit, Versions, retrain
 from conftest import script
 from dante import SyntheticConfig, generate
 from dante.checkpoint import DanteModel
+from dante.errors import InputError
 from dante.frames import Frame
 from dante.model import DanteConfig
+from dante.provenance import FrameSplit, ModelMeta
 from dante.training import PairSet, TrainConfig, train_model
 
 SCENE = "synthetic:people=8,frames=100,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
@@ -34,14 +36,15 @@ def setting(tmp_path_factory):
     pairs = PairSet.build(corrupted.frames[:70], config)
     val = PairSet.build(corrupted.frames[70:], config)
     net = train_model(config, pairs, val, TrainConfig(epochs=8, patience=4)).model
-    current = DanteModel(config, [net], "log-odds", 0.5, {"frames": {"train": [f.key for f in corrupted.frames]}})
+    current = DanteModel(config, [net], "log-odds", 0.5,
+                         ModelMeta(frames=FrameSplit(train=tuple(f.key for f in corrupted.frames))))
     return truth, corrupted, current, tmp_path_factory.mktemp("retrain")
 
 
 def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
     """Held-out, validation and training frames never overlap and come in blocks of ten."""
     truth, corrupted, _, _ = setting
-    split = split_frames(corrupted, CorrectionStore(tmp_path / "c.json", corrupted))
+    split = RetrainSplit.of(CorrectionStore(tmp_path / "c.json", corrupted))
     keys = [set(f.key for f in part) for part in (split.train, split.val, split.held_out)]
     assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
     assert sum(map(len, keys)) == 100 and len(keys[2]) == 20
@@ -73,24 +76,24 @@ def test_versions_are_saved_beside_the_annotations_and_selectable(setting, tmp_p
     """Kept models become v1, v2 ... with the one in use recorded; shipped models are not touched."""
     _, corrupted, current, _ = setting
     versions = Versions(tmp_path / "c.json")
-    current.meta = {**current.meta, "created": "now", "parent": "shipped"}
+    current.meta = dataclasses.replace(current.meta, created="now", parent="shipped")
     assert versions.add(current) == "v1" and versions.add(current) == "v2"
     versions.use("v1")
     assert Versions(tmp_path / "c.json").current() == "v1"
-    assert DanteModel.load(versions.path("v2")).meta["version"] == "v2"
+    assert DanteModel.load(versions.path("v2")).meta.version == "v2"
     assert versions.folder == tmp_path / "c.models"
-    with pytest.raises(KeyError, match="versions: v1, v2"):
+    with pytest.raises(InputError, match="versions: v1, v2"):
         versions.use("v9")
 
 
 def test_corrections_override_labels_and_label_new_frames(tmp_path):
-    """corrected_dataset: corrections replace labels; a frame with no label but a correction is labelled."""
+    """The corrected dataset: corrections replace labels; a frame with no label but a correction is labelled."""
     scene = generate(SyntheticConfig(people=4, frames=3, seed=2))
     scene.frames[1] = scene.frames[1].with_groups(None)
     store = CorrectionStore(tmp_path / "c.json", scene)
     alone = tuple((p,) for p in scene.frames[1].ids)
     store.set(scene.frames[1], alone)
-    fixed = corrected_dataset(scene, store)
+    fixed = store.corrected_dataset()
     assert fixed.frames[1].groups == alone and len(fixed.labelled_frames) == 3
     assert fixed.digest() != scene.digest()
 

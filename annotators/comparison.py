@@ -1,0 +1,106 @@
+"""Methods compared on the same five folds: DANTE and DANTE-NoContext from their checkpoints (scores
+recomputed from the data), the baselines tuned per fold on training + validation frames."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import pandas as pd
+
+from dante.checkpoint import ModelFamily
+from dante.errors import DataWarning, InputError, MissingFileError
+from dante.frames import Dataset
+from dante.resources import shipped_models
+
+from .baselines import BASELINES, cross_validate_baseline
+
+METHODS = ("dante", "dante-nocontext", "gcff", "ds-heuristic")
+TITLES = {"dante": "DANTE", "dante-nocontext": "DANTE-NoContext", "gcff": "GCFF", "ds-heuristic": "DS heuristic"}
+SCORES = ("f1", "precision", "recall", "micro_f1")
+
+
+def check_dataset(ds: Dataset, family: ModelFamily) -> None:
+    """Warn when the checkpoints were trained on other data than this."""
+    if not family.trained_on(ds.digest()):
+        warnings.warn(f"these checkpoints were trained on other data than {ds.name} as loaded now "
+                      f"(dataset digest differs); scores may not be comparable", DataWarning)
+
+
+def score_family(ds: Dataset, family: ModelFamily) -> dict:
+    """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
+    frame, and in sequence with the temporal variant the fold's validation chose."""
+    from dante.crossval import summarise
+    from dante.training import evaluate_groups
+
+    if not family.folds:
+        raise MissingFileError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")
+    for m in family.folds:
+        order = [ds.index_of(k) for k in m.meta.frames.test]
+        frames = [ds.frames[i] for i in order]
+        matrices = [m.affinity_matrix(f) for f in frames]
+        m.meta.scores["test"] = evaluate_groups(frames, [m.groups(f, A) for f, A in zip(frames, matrices)])
+        m.meta.scores["test_sequence"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order))
+    return summarise(family.folds)
+
+
+def method_table(ds: Dataset, method: str, model: str | Path | None = None,
+                 log: Callable[[str], None] = lambda m: None) -> dict:
+    """Per-fold and overall test scores of one method on the same five folds."""
+    if method in BASELINES:
+        return cross_validate_baseline(ds, method, log=log)
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    folder = Path(model) if model else shipped_models(ds.name, method == "dante-nocontext", fallback=False)
+    if not folder.is_dir():
+        raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}"
+                               f"{' --no-context' if method == 'dante-nocontext' else ''} --out DIR` and pass --model DIR")
+    family = ModelFamily.load(folder)
+    check_dataset(ds, family)
+    return {"model": str(folder), **score_family(ds, family)}
+
+
+def fold_frame(summary: dict) -> pd.DataFrame:
+    """One row per fold and one for the mean over folds: T=1 and T=2/3 scores, and how it was clustered."""
+    rows = pd.DataFrame(summary["folds"])
+    mean = pd.DataFrame([{"fold": "mean", **summary["overall"]}])
+    return pd.concat([rows, mean], ignore_index=True)
+
+
+def text_table(summary: dict) -> str:
+    """The per-fold table `dante evaluate` prints."""
+    df = fold_frame(summary)
+    if "clusterer" in df:
+        df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else "" for c, t in zip(df["clusterer"], df["threshold"])]
+    columns = ["fold"] + [c for c in ("clusterer", "temporal") if c in df] + [
+        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORES] + [c for c in ("sequence T=1 f1",) if c in df]
+    return df[columns].fillna("").to_string(index=False, float_format=lambda v: f"{v:.3f}")
+
+
+def markdown(df: pd.DataFrame, bold: str | None = None) -> str:
+    """A Markdown table of a data frame, numbers to three decimals (the column `bold` in bold)."""
+    def cell(column, value):
+        text = f"{value:.3f}" if isinstance(value, float) else str(value)
+        return f"**{text}**" if column == bold else text
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(c, v) for c, v in zip(df.columns, row)) + " |" for row in df.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def comparison_frame(results: dict[str, dict], seconds: dict[str, float]) -> pd.DataFrame:
+    """Methods by rows: each fold's T=1 F1, the mean T=1 and T=2/3 scores, and the time it took."""
+    rows = []
+    for method, r in results.items():
+        o = r["overall"]
+        row = {"method": TITLES[method], **{f"fold {f['fold']} T=1": f["T=1 f1"] for f in r["folds"]},
+               "T=1 F1": o["T=1 f1"], "T=2/3 F1": o["T=2/3 f1"], "T=1 P": o["T=1 precision"],
+               "T=1 R": o["T=1 recall"], "T=1 micro F1": o["T=1 micro_f1"], "seconds": f"{seconds[method]:.0f}"}
+        rows.append(row)
+        if "sequence T=1 f1" in o:
+            rows.append({**row, "method": f"{TITLES[method]} + temporal",
+                         **{f"fold {f['fold']} T=1": f["sequence T=1 f1"] for f in r["folds"]},
+                         "T=1 F1": o["sequence T=1 f1"], "T=2/3 F1": o["sequence T=2/3 f1"],
+                         "T=1 P": o["sequence T=1 precision"], "T=1 R": o["sequence T=1 recall"],
+                         "T=1 micro F1": o["sequence T=1 micro_f1"]})
+    return pd.DataFrame(rows)

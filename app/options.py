@@ -1,0 +1,85 @@
+"""What `dante` and `dante-viewer` share: the dataset and live-source options, and how a command ends.
+
+Importing this module loads no torch and no viser, so `--help` and the data commands start at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+import warnings
+from typing import Callable
+
+from dante.agents import Agent, load_agents
+from dante.errors import DataWarning, UserError
+from dante.kinect import FloorFrame
+from dante.loading import describe_sources, load_dataset
+
+
+def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default: str | None = None) -> None:
+    """NAME (or --dataset NAME), and how to read the user's own files."""
+    names = ("--dataset",) if flag else ("name",)
+    extra = {"default": default} if default else ({"required": True} if flag else {})
+    p.add_argument(*names, metavar="NAME", help=describe_sources(), **extra)
+    p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
+    p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of the user's files")
+
+
+def dataset_from(args, name: str | None = None):
+    """The dataset the arguments name, read as they say (a Kinect JSON with the floor they give)."""
+    return load_dataset(name or getattr(args, "dataset", None) or args.name, skip_bad_lines=args.skip_bad_lines,
+                        units=args.units, floor=floor_from(args) if hasattr(args, "camera_height") else None,
+                        up=camera_up(args) if hasattr(args, "camera_tilt") else (0.0, -1.0, 0.0))
+
+
+def add_source_arguments(p: argparse.ArgumentParser) -> None:
+    """Agents with a known pose and the Kinect's floor plane."""
+    p.add_argument("--robot", action="append", default=[], metavar="X,Y,DEG[,ID]",
+                   help="a social agent with a known pose, added to every frame (repeatable)")
+    p.add_argument("--agents", help='JSON list of agents: [{"id", "x", "y", "theta_degrees"}]')
+    p.add_argument("--camera-height", type=float,
+                   help="Kinect: metres from the floor to the camera (offline JSON without it: fitted to the feet)")
+    p.add_argument("--camera-tilt", type=float, default=0.0, help="Kinect: degrees the camera looks down")
+    p.add_argument("--floor", choices=["config", "imu"], default="config",
+                   help="Kinect live: the floor from --camera-height/--camera-tilt, or 'up' from the IMU's "
+                        "gravity at start (the camera at rest) with --camera-height")
+
+
+def agents_from(args) -> list[Agent]:
+    agents = [Agent.parse(text, f"robot{k + 1}" if len(args.robot) > 1 else "robot")
+              for k, text in enumerate(args.robot)]
+    return agents + (load_agents(args.agents) if args.agents else [])
+
+
+def floor_from(args) -> FloorFrame | None:
+    """The floor from --camera-height and --camera-tilt; None without a height (fit it to the feet), or
+    live with --floor imu ('up' from the IMU)."""
+    if args.camera_height is None or getattr(args, "floor", "config") == "imu":
+        return None
+    return FloorFrame.from_tilt(args.camera_height, args.camera_tilt)
+
+
+def camera_up(args) -> tuple[float, float, float]:
+    """'Up' in camera coordinates for a camera pitched down by --camera-tilt degrees."""
+    return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
+
+
+def run(prog: str, work: Callable[[], int | None]) -> int:
+    """Run a command: warnings as one line each, a UserError as one line and exit 2, Ctrl-C as exit 130;
+    anything else is a bug: its traceback, and a line that says so (exit 1)."""
+    warnings.simplefilter("always", DataWarning)
+    warnings.showwarning = lambda message, *a, **k: print(f"{prog}: warning: {message}", file=sys.stderr)
+    try:
+        return work() or 0
+    except UserError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception:
+        traceback.print_exc(file=sys.stderr)
+        print(f"{prog}: internal error: this is a bug in dante-viewer; please report it with the lines above",
+              file=sys.stderr)
+        return 1
