@@ -10,8 +10,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from dante.crossval import fold_row, table
 from dante.errors import InputError

@@ -4,8 +4,8 @@ recomputed from the data), the baselines tuned per fold on training + validation
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pandas as pd
 
@@ -25,7 +25,7 @@ def check_dataset(ds: Dataset, family: ModelFamily) -> None:
     """Warn when the checkpoints were trained on other data than this."""
     if not family.trained_on(ds.digest()):
         warnings.warn(f"these checkpoints were trained on other data than {ds.name} as loaded now "
-                      f"(dataset digest differs); scores may not be comparable", DataWarning)
+                      f"(dataset digest differs); scores may not be comparable", DataWarning, stacklevel=2)
 
 
 def score_family(ds: Dataset, family: ModelFamily) -> dict:
@@ -54,8 +54,9 @@ def method_table(ds: Dataset, method: str, model: str | Path | None = None,
         raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     folder = Path(model) if model else shipped_models(ds.name, method == "dante-nocontext", fallback=False)
     if not folder.is_dir():
-        raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}"
-                               f"{' --no-context' if method == 'dante-nocontext' else ''} --out DIR` and pass --model DIR")
+        flag = " --no-context" if method == "dante-nocontext" else ""
+        raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}{flag} "
+                               "--out DIR` and pass --model DIR")
     family = ModelFamily.load(folder)
     check_dataset(ds, family)
     return {"model": str(folder), **score_family(ds, family)}
@@ -72,7 +73,8 @@ def text_table(summary: dict) -> str:
     """The per-fold table `dante evaluate` prints."""
     df = fold_frame(summary)
     if "clusterer" in df:
-        df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else "" for c, t in zip(df["clusterer"], df["threshold"])]
+        df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else ""
+                           for c, t in zip(df["clusterer"], df["threshold"])]
     columns = ["fold"] + [c for c in ("clusterer", "temporal") if c in df] + [
         f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORES] + [c for c in ("sequence T=1 f1",) if c in df]
     return df[columns].fillna("").to_string(index=False, float_format=lambda v: f"{v:.3f}")
@@ -84,7 +86,8 @@ def markdown(df: pd.DataFrame, bold: str | None = None) -> str:
         text = f"{value:.3f}" if isinstance(value, float) else str(value)
         return f"**{text}**" if column == bold else text
     lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(cell(c, v) for c, v in zip(df.columns, row)) + " |" for row in df.itertuples(index=False)]
+    for row in df.itertuples(index=False):
+        lines.append("| " + " | ".join(cell(c, v) for c, v in zip(df.columns, row)) + " |")
     return "\n".join(lines)
 
 

@@ -12,9 +12,9 @@ import getpass
 import json
 import os
 import threading
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from dante.errors import DataFormatError
 from dante.fileio import atomic_write_text, sha256_file
@@ -108,8 +108,8 @@ class CorrectionStore:
         except json.JSONDecodeError as e:
             raise DataFormatError(self.path, e.lineno, f"expected a JSON corrections file ({e.msg})") from None
         if not isinstance(data, dict) or data.get("format") != FORMAT:
-            raise DataFormatError(self.path, 0, f"expected a {FORMAT} file, found format "
-                                                f"{data.get('format') if isinstance(data, dict) else type(data).__name__!r}")
+            found = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise DataFormatError(self.path, 0, f"expected a {FORMAT} file, found format {found!r}")
         for key, entry in data.get("frames", {}).items():
             try:
                 frame = self.dataset.frames[self.dataset.index_of(key)]

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from dante.csv_format import dumps_csv
-from dante.errors import InputError
 from dante.dante_format import format_group_line
+from dante.errors import InputError
 from dante.fileio import atomic_write_text
 from dante.frames import Dataset
 from dante.provenance import DatasetRef, now

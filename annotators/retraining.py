@@ -15,9 +15,9 @@ import dataclasses
 import json
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
 
 from dante.checkpoint import DanteModel
 from dante.errors import InputError

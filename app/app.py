@@ -10,7 +10,7 @@ import sys
 import threading
 import time
 import traceback
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import viser
@@ -126,9 +126,11 @@ class ViewerApp(Page):
             self.gui_compare = gui.add_checkbox("Side by side", False,
                                                 hint="the same frame in three views: the one above, then two more")
             self.gui_compare.on_update(self.guarded(lambda e: self.set_compare(bool(self.gui_compare.value))))
-            self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value="GCFF" if "GCFF" in names else names[0])
+            self.gui_compare_a = gui.add_dropdown("Middle", names,
+                                                  initial_value="GCFF" if "GCFF" in names else names[0])
             self.gui_compare_a.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_compare_b = gui.add_dropdown("Right", names, initial_value="DANTE" if "DANTE" in names else names[-1])
+            self.gui_compare_b = gui.add_dropdown("Right", names,
+                                                  initial_value="DANTE" if "DANTE" in names else names[-1])
             self.gui_compare_b.on_update(self.guarded(lambda e: self.draw()))
             self.gui_next_disagreement = gui.add_button("Next frame where they disagree")
             self.gui_next_disagreement.on_click(self.guarded(self.on_next_disagreement))

@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from dante import registry
 from dante.errors import InputError, MissingFileError
@@ -170,7 +170,8 @@ def _train(p):
 def _retrain(p):
     add_dataset_argument(p, flag=True)
     p.add_argument("--annotations", required=True, help="the corrections file (as the viewer writes it)")
-    p.add_argument("--model", help="the current model: a .pt file or folder (default: the version in use, else shipped)")
+    p.add_argument("--model",
+                   help="the current model: a .pt file or folder (default: the version in use, else shipped)")
     p.add_argument("--from-scratch", action="store_true", help="train new networks instead of fine-tuning")
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--keep", action="store_true", help="save the new model as the next version and use it")
@@ -197,10 +198,11 @@ def _retrain(p):
         report = {"split": outcome.split, "before": outcome.before, "after": outcome.after, "kept": kept,
                   "versions": str(versions.folder)}
         h = outcome.split["held_out"]
-        emit(args, report, f"held-out frames: {h['frames']} ({h['corrected']} corrected)\n"
-                           f"before: T=1 F1 {outcome.before['T=1']['f1']:.3f}, T=2/3 {outcome.before['T=2/3']['f1']:.3f}\n"
-                           f"after:  T=1 F1 {outcome.after['T=1']['f1']:.3f}, T=2/3 {outcome.after['T=2/3']['f1']:.3f}\n"
-                           + (f"kept as {kept} in {versions.folder}" if kept else "discarded (pass --keep to keep it)"))
+        lines = [f"held-out frames: {h['frames']} ({h['corrected']} corrected)"]
+        for name, s in (("before", outcome.before), ("after ", outcome.after)):
+            lines.append(f"{name}: T=1 F1 {s['T=1']['f1']:.3f}, T=2/3 {s['T=2/3']['f1']:.3f}")
+        lines.append(f"kept as {kept} in {versions.folder}" if kept else "discarded (pass --keep to keep it)")
+        emit(args, report, "\n".join(lines))
     p.set_defaults(func=run)
 
 

@@ -8,15 +8,15 @@ import threading
 import time
 import traceback
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
 from dante.frames import Frame
-from dante.metrics import EXACT, frame_counts, precision_recall
+from dante.metrics import frame_f1
 from dante.recording import Recorder
 from dante.sources import LiveSource
 
@@ -95,8 +95,7 @@ class LiveApp(Page):
             groups = shown.groups if shown is not None else None
             self.draw_frame(frame, groups, frame.groups, edges)
             if frame.groups is not None and groups is not None:
-                p, r = precision_recall(*frame_counts(frame.groups, groups, EXACT))
-                self.recent_f1.append(2 * p * r / (p + r) if p * r else 0.0)
+                self.recent_f1.append(frame_f1(frame.groups, groups))
             self.drawn.append(time.perf_counter())
             self.frames_drawn += 1
 
@@ -121,8 +120,9 @@ class LiveApp(Page):
         if f is not None and f.groups is not None and self.recent_f1:
             layer = self.gui_layer.value
             shown, _ = self.annotations(f)
-            self.gui_scores.content = (f"**{layer} vs the stream's truth**\n\nThis frame: {f1_line(f.groups, shown.groups)}"
-                                       f"\n\nLast {len(self.recent_f1)} frames: T=1 F1 {np.mean(self.recent_f1):.2f}")
+            self.gui_scores.content = (f"**{layer} vs the stream's truth**\n\n"
+                                       f"This frame: {f1_line(f.groups, shown.groups)}\n\n"
+                                       f"Last {len(self.recent_f1)} frames: T=1 F1 {np.mean(self.recent_f1):.2f}")
 
     def _loop(self) -> None:
         """Every frame goes to the recorder; the newest one waiting is drawn."""

@@ -9,7 +9,7 @@ import argparse
 import sys
 import traceback
 import warnings
-from typing import Callable
+from collections.abc import Callable
 
 from dante.agents import Agent, load_agents
 from dante.errors import DataWarning, UserError

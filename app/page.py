@@ -9,14 +9,14 @@ import functools
 import sys
 import threading
 import traceback
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
 from dante.frames import Frame, Groups
-from dante.metrics import EXACT, LENIENT, frame_counts, precision_recall
+from dante.metrics import EXACT, LENIENT, frame_f1
 
 from .scene import Drawing, SceneView, configure_lights, group_colours
 
@@ -40,11 +40,8 @@ def mistakes(ids, shown: Groups | None, reference: Groups | None) -> np.ndarray:
 
 
 def f1_line(truth: Groups, detected: Groups) -> str:
-    out = []
-    for name, T in (("T=1", EXACT), ("T=2/3", LENIENT)):
-        p, r = precision_recall(*frame_counts(truth, detected, T))
-        out.append(f"{name} F1 {2 * p * r / (p + r) if p * r else 0:.2f}")
-    return " · ".join(out)
+    return " · ".join(f"{name} F1 {frame_f1(truth, detected, T):.2f}"
+                      for name, T in (("T=1", EXACT), ("T=2/3", LENIENT)))
 
 
 class Page:
@@ -129,7 +126,8 @@ class Page:
         return np.c_[i[keep], j[keep], w[keep]]
 
     def draw_frame(self, frame: Frame, shown: Groups | None, reference: Groups | None,
-                   edge_annotation: Annotation | None, selected: Sequence[str] = (), view: SceneView | None = None) -> None:
+                   edge_annotation: Annotation | None, selected: Sequence[str] = (),
+                   view: SceneView | None = None) -> None:
         """Redraw a view for one frame: colours from `shown`, red rings where it differs from `reference`."""
         (view or self.view).draw(Drawing(
             positions=frame.positions, angles=frame.angles, ids=frame.ids, colours=group_colours(frame.ids, shown),

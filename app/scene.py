@@ -7,8 +7,8 @@ orientation arrows are one node per kind; ids are a pool of labels.
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import viser
@@ -188,7 +188,8 @@ class SceneView:
 
     def draw_ids(self, d: Drawing) -> None:
         for k in range(len(self.labels), len(d.ids)):
-            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-center", font_screen_scale=0.8))
+            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-center",
+                                                    font_screen_scale=0.8))
         for k, label in enumerate(self.labels):
             show = d.show_ids and k < len(d.ids)
             label.visible = show

@@ -9,7 +9,6 @@ import sys
 import warnings
 
 from dante.errors import DataWarning, InputError, UserError
-from dante.loading import describe_sources
 
 from .options import add_dataset_argument, add_source_arguments, agents_from, dataset_from, floor_from, run
 
@@ -56,7 +55,7 @@ def build_layers(dataset, model_path):
     except FileNotFoundError as e:
         if model_path:
             raise
-        warnings.warn(f"no DANTE layer: {e}", DataWarning)
+        warnings.warn(f"no DANTE layer: {e}", DataWarning, stacklevel=2)
     if dataset is None or dataset.labelled_frames:
         layers["Ground truth"] = GroundTruth()
     layers.update(baseline_annotators(dataset))

@@ -27,7 +27,9 @@ from dante.resources import checkpoint_dir
 
 
 def loop_affinities(model: DanteModel, frame) -> np.ndarray:
-    one_pair = lambda i, j: torch.from_numpy(model.config.pair_features(frame, (np.array([i]), np.array([j]))))
+    def one_pair(i, j):
+        return torch.from_numpy(model.config.pair_features(frame, (np.array([i]), np.array([j]))))
+
     a = [model.pair_probabilities(one_pair(i, j))[0] for i, j in zip(*ordered_pairs(frame.n))]
     return symmetric_affinities(frame.n, np.array(a))
 
@@ -58,9 +60,11 @@ def bench(path: str, frames: int, loop: bool) -> None:
             print(f"{n:>4} {n * (n - 1):>6} {'-':>11} {'-':>17} {'-':>9} {'-':>7} {crowd}")
             continue
         model.affinity_matrix(frames_n[0], crowd=False)  # warm-up
-        batched = timed(lambda f: cluster(model.affinity_matrix(f, crowd=False), model.method, model.threshold), frames_n, 3)
+        batched = timed(lambda f: cluster(model.affinity_matrix(f, crowd=False), model.method, model.threshold),
+                        frames_n, 3)
         mats = [model.affinity_matrix(f, crowd=False) for f in frames_n]
-        clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3) for A in mats]))
+        clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3)
+                                      for A in mats]))
         if loop:
             loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]
             slow = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)

@@ -39,7 +39,8 @@ def main(folders: list[str]) -> None:
     for folder in folders:
         r = json.loads((Path(folder) / "results.json").read_text())
         fold_minutes = " / ".join(f"{s / 60:.1f}" for s in fold_seconds(Path(folder)))
-        resumed = f"; folds {r['resumed_folds']} kept from an interrupted run (--resume)" if r.get("resumed_folds") else ""
+        resumed = (f"; folds {r['resumed_folds']} kept from an interrupted run (--resume)"
+                   if r.get("resumed_folds") else "")
         print(f"- `{r['command'].replace(sys.prefix + '/bin/', '')}` -> {folder}: minutes per fold "
               f"{fold_minutes}{resumed}")
     print(f"- machine: {'; '.join(sorted(machines))}")

@@ -35,7 +35,8 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
-            app = ViewerApp(server, dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.json", dataset))
+            store = CorrectionStore(Path(tmp) / "c.json", dataset)
+            app = ViewerApp(server, dataset, build_layers(dataset, None), store)
             app.gui_min_affinity.value = 0.0  # every pair drawn as an edge
             count = min(frames, len(dataset))
             for layer in app.layers:

@@ -8,22 +8,22 @@ A checkpoint file holds only tensors and plain Python values, so it loads with
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
 
 from .clustering import cluster_groups
-from .selection import Selection
-from .temporal import sequence_runs, smoothed_groups
 from .errors import InputError, MissingFileError
-from .provenance import ModelMeta
 from .fileio import atomic_write_bytes
 from .frames import Frame, Groups
 from .geometry import symmetric_affinities
 from .model import Dante, DanteConfig
+from .provenance import ModelMeta
+from .selection import Selection
+from .temporal import sequence_runs, smoothed_groups
 
 FORMAT = "dante-checkpoint/1"
 # Crowds: all N(N-1) pairs, each with N - 2 context people, cost O(N^3). Above CROWD people only pairs
@@ -121,7 +121,8 @@ class DanteModel:
             members.append(m)
         c = state["clusterer"]
         sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None
-        return cls(config, members, c["method"], float(c["threshold"]), ModelMeta.from_dict(state.get("meta")), sequence)
+        meta = ModelMeta.from_dict(state.get("meta"))
+        return cls(config, members, c["method"], float(c["threshold"]), meta, sequence)
 
     @classmethod
     def load(cls, path: str | Path) -> "DanteModel":

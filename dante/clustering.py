@@ -18,8 +18,8 @@ N = 0, 1, 2.
 
 from __future__ import annotations
 
-from functools import lru_cache
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+from functools import cache
 
 import numpy as np
 from scipy.cluster.hierarchy import fcluster, linkage
@@ -112,7 +112,7 @@ def _logit(p: np.ndarray | float) -> np.ndarray:
 EXACT_UP_TO = 8  # people; Bell(8) = 4140 partitions are scored at once
 
 
-@lru_cache(maxsize=None)
+@cache
 def _all_partitions(n: int) -> np.ndarray:
     """(Bell(n), n) labels of every partition of n people (restricted growth strings)."""
     rows = [[]]

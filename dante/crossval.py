@@ -24,9 +24,9 @@ import json
 import statistics
 import time
 from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -47,7 +47,8 @@ SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
     "none": [{}],
     # two sizes of network
-    "small": [{**SMALL, "dropout": 0.2}, {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1}],
+    "small": [{**SMALL, "dropout": 0.2},
+              {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1}],
     # the smaller network with two dropouts: for crowds, where the context transform dominates the cost
     "light": [{**SMALL, "dropout": 0.2}, {**SMALL, "dropout": 0.1}],
 }
@@ -194,7 +195,8 @@ class FoldTrainer:
         def procedure(option):
             return lambda subset: (lambda w: (w["evidence"], w["selection"]))(winner(option, subset))
 
-        options = {(a, r): f"architecture rule {a}, clusterer rule {r}" for a in self.cv.arch_rules for r in self.cv.rules}
+        options = {(a, r): f"architecture rule {a}, clusterer rule {r}"
+                   for a in self.cv.arch_rules for r in self.cv.rules}
         chosen, evidence = choose_option(options, self.n_val, procedure)
         best = winner(chosen, np.arange(self.n_val))
         index = next(k for k, row in enumerate(search) if row["config"] == best["config"])
@@ -260,9 +262,9 @@ class FoldTrainer:
         model = DanteModel(config, [r.model for r in results[:members]], frame_by_frame.method,
                            frame_by_frame.threshold, sequence=sequence).round_trip()
         if self.refit_choice(config, results, val, rule, members):
-            refitted, _ = refit(config, frame_by_frame.method, frame_by_frame.threshold, d.parts["train"] + d.parts["val"],
-                                _median_epochs(results[:members]), members, self.cv, f"fold {self.fold} refit",
-                                self.progress)
+            refitted, _ = refit(config, frame_by_frame.method, frame_by_frame.threshold,
+                                d.parts["train"] + d.parts["val"], _median_epochs(results[:members]), members,
+                                self.cv, f"fold {self.fold} refit", self.progress)
             model.members = refitted.members
         test = d.evidence(model, "test")
         self.choices["selection"] = {"sequence": sequence.to_dict(), "sequence_val_f1": sequence_f1,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -146,17 +146,13 @@ class Dataset:
 
     def index_of(self, key: str) -> int:
         """Position of the frame with `key`; KeyError naming the dataset when there is none."""
-        index = self._index()
-        if key not in index:
-            raise KeyError(f"dataset {self.name!r} has no frame {key!r}")
-        return index[key]
-
-    def _index(self) -> dict[str, int]:
-        cached = self.__dict__.get("_key_index")
-        if cached is None or len(cached) != len(self.frames):
-            cached = {f.key: k for k, f in enumerate(self.frames)}
-            self.__dict__["_key_index"] = cached
-        return cached
+        k = self.__dict__.get("_key_index", {}).get(key)
+        if k is None or k >= len(self.frames) or self.frames[k].key != key:  # new, moved or replaced frames
+            self.__dict__["_key_index"] = {f.key: i for i, f in enumerate(self.frames)}
+            k = self.__dict__["_key_index"].get(key)
+            if k is None:
+                raise KeyError(f"dataset {self.name!r} has no frame {key!r}")
+        return k
 
     def digest(self) -> str:
         """One sha256 that identifies this data: of its files where loaded from files, else of the frames."""

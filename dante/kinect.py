@@ -13,12 +13,13 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
+from .agents import Agent
 from .errors import DataFormatError, InputError, UserError
 from .fileio import sha256_file
 from .frames import Dataset, Frame

@@ -8,8 +8,8 @@ TP, FP and FN over frames. GDSR is the averaged recall at T = 0.6.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -40,6 +40,11 @@ def precision_recall(tp: int, fp: int, fn: int) -> tuple[float, float]:
 
 def _f1(p: float, r: float) -> float:
     return 2 * p * r / (p + r) if p * r > 0 else 0.0
+
+
+def frame_f1(truth: Iterable[Iterable[str]], detected: Iterable[Iterable[str]], T: float = EXACT) -> float:
+    """F1 of one frame's precision and recall."""
+    return _f1(*precision_recall(*frame_counts(truth, detected, T)))
 
 
 @dataclass
@@ -92,9 +97,3 @@ def score(truths: Sequence[Iterable[Iterable[str]]], detections: Sequence[Iterab
 def gdsr(truths, detections) -> float:
     """Group detection success rate: the averaged recall at T = 0.6."""
     return score(truths, detections, T=0.6).recall
-
-
-def report(truths, detections) -> dict:
-    """T=1 and T=2/3 scores of one set of frames, as plain dicts."""
-    return {"T=1": score(truths, detections, EXACT).to_dict(),
-            "T=2/3": score(truths, detections, LENIENT).to_dict()}

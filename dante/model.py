@@ -96,7 +96,7 @@ class Dante(nn.Module):
         self.context = _mlp(c.n_features, c.context, c.dropout, c.batch_norm) if c.use_context else None
         self.combine = _mlp(c.n_combine, c.combine, c.dropout, c.batch_norm)
         self.out = nn.Linear(c.combine[-1] if c.combine else c.n_combine, 1)
-        self._inference: tuple | None = None  # (versions of the weights, their folded layers)
+        self._inference: dict | None = None  # folded layers for eval mode (see _folded_layers)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """Logits (B,) of pairs x (B, N, F): person 0 is i, 1 is j, the rest their context.
@@ -119,12 +119,27 @@ class Dante(nn.Module):
         return self.out(self.combine(torch.cat(parts, dim=1))).squeeze(1)
 
     def _folded_layers(self) -> dict[str, list[tuple[torch.Tensor, torch.Tensor]]]:
-        """The folded layers of every MLP, recomputed only after the weights or statistics change."""
-        versions = tuple(t._version for t in (*self.parameters(), *self.buffers()))
-        if self._inference is None or self._inference[0] != versions:
+        """The folded layers of every MLP. In eval mode they are kept until the weights can change: a
+        switch to training mode or a state dict loaded. (Weights edited in place in eval mode need
+        invalidate_inference().) In training mode they are folded afresh on every call."""
+        if self._inference is None or self.training:
             mlps = {"dyad": self.dyad, "context": self.context, "combine": self.combine}
-            self._inference = versions, {k: _folded(m) for k, m in mlps.items() if m is not None}
-        return self._inference[1]
+            folded = {k: _folded(m) for k, m in mlps.items() if m is not None}
+            if self.training:
+                return folded
+            self._inference = folded
+        return self._inference
+
+    def invalidate_inference(self) -> None:
+        self._inference = None
+
+    def train(self, mode: bool = True):
+        self.invalidate_inference()
+        return super().train(mode)
+
+    def load_state_dict(self, *args, **kwargs):
+        self.invalidate_inference()
+        return super().load_state_dict(*args, **kwargs)
 
     @torch.no_grad()
     def eval_logits(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:

@@ -16,8 +16,8 @@ protocol (dante/crossval.py) uses it for its meta-choices.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 

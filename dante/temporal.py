@@ -16,8 +16,8 @@ going are handled: a pair counts the frames where both are present.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -38,8 +38,8 @@ class Temporal:
         if self.kind not in KINDS:
             raise ValueError(f"unknown temporal variant {self.kind!r}; expected one of {', '.join(KINDS)}")
         if (self.kind == "none") != (self.window == 0) or self.window < 0:
-            raise ValueError(f"temporal variant {self.kind!r} needs a window of {'0' if self.kind == 'none' else '1 or more'}"
-                             f" frames, not {self.window}")
+            needs = "0" if self.kind == "none" else "1 or more"
+            raise ValueError(f"temporal variant {self.kind!r} needs a window of {needs} frames, not {self.window}")
 
     @property
     def label(self) -> str:

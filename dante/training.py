@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -16,6 +16,7 @@ from .frames import Frame, Groups
 from .geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
 from .metrics import EXACT, LENIENT, score
 from .model import Dante, DanteConfig
+
 
 @dataclass
 class TrainConfig:

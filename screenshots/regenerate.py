@@ -17,8 +17,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-from browser_support import Viewer, browser_page, close_notifications, extent, top_down_pixel  # noqa: E402
 from dante import load_dataset  # noqa: E402
+
+from browser_support import Viewer, browser_page, close_notifications, extent, top_down_pixel  # noqa: E402
 
 
 def main() -> None:

@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.page import PANEL_SHIFT, TOP_DOWN_FOV
+
 from conftest import script
 
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-from app.page import PANEL_SHIFT, TOP_DOWN_FOV
 
 needs_browser = pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
 

@@ -2,28 +2,15 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from annotators.baselines import HeldOutBaseline, cross_validate_baseline, tune
 from annotators.gcff import GCFF, GCFFParams, expansion_move, gcff_labels, visibility
 from annotators.heuristic import DSHeuristic
+
 from conftest import needs_data
-from dante import Frame
-
-
-def frame(people):
-    """A frame from (x, y, facing degrees) tuples; ids p0, p1, ..."""
-    ids = tuple(f"p{k}" for k in range(len(people)))
-    xy = np.array([p[:2] for p in people], float)
-    return Frame("0", 0.0, ids, xy, np.radians([[p[2]] for p in people]))
-
-
-def ring(cx, cy, n, r=0.7, start=0.0):
-    return [(cx + r * math.cos(a), cy + r * math.sin(a), math.degrees(a) + 180)
-            for a in start + np.arange(n) * 2 * math.pi / n]
+from helpers import frame_of, ring, scene
 
 
 def partition(groups):
@@ -43,7 +30,7 @@ SCENES = {
 def test_gcff_finds_clear_f_formations(name):
     """GCFF (stride 0.7 m as published for Cocktail Party, MDL 0.5 m²) groups textbook formations correctly."""
     people, truth = SCENES[name]
-    found = GCFF(GCFFParams(stride=0.7, mdl=0.5)).annotate(frame(people)).groups
+    found = GCFF(GCFFParams(stride=0.7, mdl=0.5)).annotate(frame_of(people)).groups
     expected = partition(truth + [[f"p{k}"] for k in range(len(people)) if not any(f"p{k}" in g for g in truth)])
     assert partition(found) == expected
 
@@ -61,7 +48,7 @@ def test_a_person_in_between_two_others_facing_away_keeps_them_apart_only_in_the
     """Two people facing each other through a third, who faces away: the extended variant's line of sight
     keeps them apart; the published term counts only people whose own proposal is near the centre, so
     the third does not, as in the released code."""
-    f = frame([(0, 0, 0), (2.4, 0, 180), (1.2, 0, -90)])
+    f = frame_of([(0, 0, 0), (2.4, 0, 180), (1.2, 0, -90)])
     extended = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45, variant="extended"))
     published = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45))
     assert len(set(extended)) == 3
@@ -79,10 +66,11 @@ def test_an_expansion_move_pays_label_costs():
 def test_ds_heuristic_finds_clear_f_formations(name):
     """The hand-made affinities with Dominant Sets group the clear formations too."""
     people, truth = SCENES[name]
-    assert partition(DSHeuristic().annotate(frame(people)).groups) == partition(truth)
+    assert partition(DSHeuristic().annotate(frame_of(people)).groups) == partition(truth)
 
 
 @needs_data
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["gcff", "ds-heuristic"])
 def test_baselines_cross_validate_on_cocktail(cocktail, method):
     """Both baselines tune per fold and score all five folds of Cocktail Party within the test budget."""
@@ -96,9 +84,8 @@ def test_baselines_cross_validate_on_cocktail(cocktail, method):
 
 def test_tuning_improves_on_the_default(tmp_path):
     """The coordinate search never ends worse than the published default on its own frames."""
-    from dante import SyntheticConfig, generate
     from annotators.baselines import f1_of
 
-    frames = generate(SyntheticConfig(people=10, frames=30, seed=3)).frames
+    frames = scene(10, 30, seed=3).frames
     params, f1 = tune("gcff", frames, n_angles=2)
     assert f1 >= f1_of("gcff", GCFFParams(), frames) - 1e-12

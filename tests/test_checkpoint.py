@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from dante import SyntheticConfig, generate
 import dante.checkpoint as ck
 from dante.checkpoint import DanteModel, ModelFamily
 from dante.model import Dante, DanteConfig
 from dante.provenance import ModelMeta
+
+from helpers import scene
 
 
 @pytest.fixture
@@ -26,7 +27,7 @@ def test_file_loads_with_weights_only_and_rebuilds_the_model(model, tmp_path):
     state = torch.load(tmp_path / "m.pt", weights_only=True)
     assert state["format"] == "dante-checkpoint/1" and len(state["members"]) == 2
     back = DanteModel.load(tmp_path / "m.pt")
-    frame = generate(SyntheticConfig(people=7, frames=1)).frames[0]
+    frame = scene(7, 1).frames[0]
     assert np.allclose(back.affinity_matrix(frame), model.round_trip().affinity_matrix(frame))
     assert (back.method, back.threshold, back.meta.fold) == ("average-linkage", 0.4, 2)
     assert back.meta.scores["val"]["T=1"]["f1"] == 0.5 and back.meta.frames.test == ("1.000", "2.000")
@@ -70,7 +71,7 @@ def test_old_metadata_loads_and_unknown_fields_survive_a_rewrite(model, tmp_path
 
 def test_frames_with_too_few_angles_are_refused(model):
     """A two-angle model refuses frames with only a head angle."""
-    frame = generate(SyntheticConfig(people=3, frames=1)).frames[0]
+    frame = scene(3, 1).frames[0]
     one_angle = type(frame)(frame.key, frame.time, frame.ids, frame.positions, frame.angles[:, :1])
     with pytest.raises(ValueError, match="uses 2 angle"):
         model.check_frame(one_angle)
@@ -81,7 +82,7 @@ def test_crowds_skip_distant_pairs_and_keep_the_near_ones_exact():
     torch.manual_seed(0)
     config = DanteConfig()
     model = DanteModel(config, [Dante(config).eval()])
-    frame = generate(SyntheticConfig(people=ck.CROWD + 10, frames=1, seed=2)).frames[0]
+    frame = scene(ck.CROWD + 10, 1, seed=2).frames[0]
     crowd = model.affinity_matrix(frame)
     full = model.affinity_matrix(frame, crowd=False)
     near = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1) < ck.PAIR_RADIUS

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 
 from conftest import needs_data, script
 
@@ -67,3 +68,25 @@ def test_fetch_offline_names_where_to_put_files(tmp_path):
     out = run_dante("fetch", "cocktail", env=env)
     assert out.returncode == 2
     assert str(tmp_path / "cache" / "cocktail") in out.stderr
+
+
+def test_help_and_info_start_without_torch():
+    """Building the parsers and `dante info` load neither torch nor viser."""
+    code = ("import sys; from app import cli, viewer; cli.build_parser(); viewer.build_parser(); "
+            "cli.main(['info', 'synthetic:frames=2']); "
+            "assert 'torch' not in sys.modules and 'viser' not in sys.modules, sorted(sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+
+
+def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
+    """A bug is not passed off as the user's input: the traceback stays and a line says what it is."""
+    from app.options import run
+
+    code = ("from app.options import run; import sys; "
+            "sys.exit(run('dante', lambda: {}['frames']))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert "Traceback" in out.stderr and "KeyError: 'frames'" in out.stderr
+    assert "internal error: this is a bug" in out.stderr
+    assert run("dante", lambda: None) == 0

@@ -7,15 +7,18 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import needs_data, script
 from dante.checkpoint import DanteModel
 from dante.crossval import CVConfig, reusable
 from dante.dante_format import read_group_names
 from dante.loading import load_dataset
 from dante.model import DanteConfig
 from dante.provenance import DatasetRef
-from dante.training import TrainConfig
 from dante.resources import checkpoint_dir
+from dante.training import TrainConfig
+
+from conftest import needs_data, script
+
+pytestmark = pytest.mark.slow  # trains networks
 
 SCENE = "synthetic:people=6,frames=60,seed=4"
 

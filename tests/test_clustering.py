@@ -80,7 +80,9 @@ def test_log_odds_reaches_the_exact_optimum_on_small_frames():
         A = (A + A.T) / 2
         W = _logit(A) - _logit(0.5)
         np.fill_diagonal(W, 0)
-        value = lambda labels: (W * (labels[:, None] == labels[None])).sum()
+        def value(labels, W=W):
+            return (W * (labels[:, None] == labels[None])).sum()
+
         best = max(value(np.array([next(k for k, g in enumerate(p) if i in g) for i in range(6)]))
                    for p in partitions(list(range(6))))
         assert value(log_odds(A, 0.5)) >= best - 1e-9

@@ -9,8 +9,9 @@ import pytest
 
 from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
 from annotators.export import export_text
-from conftest import script
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
+
+from conftest import script
 
 IDS = ("a", "b", "c", "d", "e")
 GROUPS = (("a", "b", "c"), ("d",), ("e",))

@@ -7,8 +7,9 @@ import warnings
 import numpy as np
 import pytest
 
-from conftest import data_dir, needs_data
 from dante import DataFormatError, DataWarning, load_dante_folder, write_features, write_group_names
+
+from conftest import data_dir, needs_data
 
 
 def write_folder(tmp_path, features: str, groups: str | None = None):

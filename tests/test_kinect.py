@@ -8,18 +8,43 @@ import math
 import numpy as np
 import pytest
 
-from dante.kinect import (ANKLE_LEFT, ANKLE_RIGHT, EAR_LEFT, EAR_RIGHT, EYE_LEFT, EYE_RIGHT, FOOT_LEFT, FOOT_RIGHT,
-                          HEAD, HIP_LEFT, HIP_RIGHT, N_JOINTS, NECK, NOSE, PELVIS, SHOULDER_LEFT, SHOULDER_RIGHT,
-                          SPINE_CHEST, FloorFrame, KinectUnavailableError, SkeletonTracker, body_to_person,
-                          floor_from_feet, floor_from_imu, load_offline_json, sdk_call, up_from_imu)
+from dante.kinect import (
+    ANKLE_LEFT,
+    ANKLE_RIGHT,
+    EAR_LEFT,
+    EAR_RIGHT,
+    EYE_LEFT,
+    EYE_RIGHT,
+    FOOT_LEFT,
+    FOOT_RIGHT,
+    HEAD,
+    HIP_LEFT,
+    HIP_RIGHT,
+    N_JOINTS,
+    NECK,
+    NOSE,
+    PELVIS,
+    SHOULDER_LEFT,
+    SHOULDER_RIGHT,
+    SPINE_CHEST,
+    FloorFrame,
+    KinectUnavailableError,
+    SkeletonTracker,
+    body_to_person,
+    floor_from_feet,
+    floor_from_imu,
+    load_offline_json,
+    sdk_call,
+    up_from_imu,
+)
 
 
 def skeleton_world(x, y, head_yaw, body_yaw) -> np.ndarray:
     """(32, 3) world metres of a standing person facing body_yaw, head turned to head_yaw."""
     def offset(yaw, forward, left, z):
         f = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        l = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-        return np.array([x, y, z]) + forward * f + left * l
+        side = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        return np.array([x, y, z]) + forward * f + left * side
 
     j = np.tile(offset(body_yaw, 0, 0, 1.1), (N_JOINTS, 1))
     j[PELVIS] = offset(body_yaw, 0, 0, 0.95)
@@ -31,7 +56,8 @@ def skeleton_world(x, y, head_yaw, body_yaw) -> np.ndarray:
     j[EAR_LEFT], j[EAR_RIGHT] = offset(head_yaw, -0.01, 0.08, 1.65), offset(head_yaw, -0.01, -0.08, 1.65)
     j[EYE_LEFT], j[EYE_RIGHT] = offset(head_yaw, 0.08, 0.03, 1.68), offset(head_yaw, 0.08, -0.03, 1.68)
     for k, left in ((ANKLE_LEFT, 0.1), (FOOT_LEFT, 0.1), (ANKLE_RIGHT, -0.1), (FOOT_RIGHT, -0.1)):
-        j[k] = offset(body_yaw, 0.05 if k in (FOOT_LEFT, FOOT_RIGHT) else 0, left, 0.05 if k in (ANKLE_LEFT, ANKLE_RIGHT) else 0.02)
+        forward = 0.05 if k in (FOOT_LEFT, FOOT_RIGHT) else 0
+        j[k] = offset(body_yaw, forward, left, 0.05 if k in (ANKLE_LEFT, ANKLE_RIGHT) else 0.02)
     return j
 
 

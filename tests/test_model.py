@@ -7,11 +7,7 @@ import torch
 from dante import Frame
 from dante.model import Dante, DanteConfig
 
-
-def frame(n, seed=0):
-    rng = np.random.default_rng(seed)
-    ids = tuple(f"p{k}" for k in range(n))
-    return Frame("0", 0.0, ids, rng.uniform(0, 4, (n, 2)), rng.uniform(-3, 3, (n, 2)))
+from helpers import random_frame
 
 
 @pytest.fixture
@@ -28,14 +24,14 @@ def model():
 @pytest.mark.parametrize("n", [2, 3, 7, 30])
 def test_any_crowd_size_gives_a_symmetric_matrix(model, n):
     """N >= 2 people give an (N, N) symmetric matrix of affinities in [0, 1] with a zero diagonal."""
-    A = model.affinity_matrix(frame(n))
+    A = model.affinity_matrix(random_frame(n))
     assert A.shape == (n, n) and np.allclose(A, A.T)
     assert (A >= 0).all() and (A <= 1).all() and np.all(np.diag(A) == 0)
 
 
 def test_context_is_permutation_invariant(model):
     """Reordering people changes nothing but the order of the matrix."""
-    f = frame(6, seed=1)
+    f = random_frame(6, seed=1)
     perm = np.array([3, 0, 5, 1, 4, 2])
     g = Frame("0", 0.0, tuple(f.ids[k] for k in perm), f.positions[perm], f.angles[perm])
     assert np.allclose(model.affinity_matrix(f)[np.ix_(perm, perm)], model.affinity_matrix(g), atol=1e-6)
@@ -43,7 +39,7 @@ def test_context_is_permutation_invariant(model):
 
 def test_context_changes_the_affinity_and_nocontext_ignores_it(model):
     """Moving a third person changes a_01 with context, not without."""
-    f = frame(3, seed=2)
+    f = random_frame(3, seed=2)
     moved = Frame("0", 0.0, f.ids, f.positions + [[0, 0], [0, 0], [1.5, -1]], f.angles)
     assert not np.isclose(model.affinity_matrix(f)[0, 1], model.affinity_matrix(moved)[0, 1])
     plain = Dante(DanteConfig(angles=(0, 1), use_context=False)).eval()
@@ -76,13 +72,19 @@ def test_fast_inference_equals_the_module_in_eval_mode(model, n, masked):
 
 
 def test_fast_inference_follows_weights_changed_after_it_ran(model):
-    """The folded layers are rebuilt after an optimiser step or a batch-norm update, never stale."""
+    """The folded layers are rebuilt after training steps or a loaded state dict, never stale."""
     x = torch.randn(40, 5, model.config.n_features)
     before = model.eval_logits(x)
+    model.train()
+    optimiser = torch.optim.SGD(model.parameters(), lr=0.5)
+    model(x).sum().backward()
+    optimiser.step()  # also updates the batch-norm statistics
+    model.eval()
+    stepped = model.eval_logits(x)
+    assert not torch.allclose(before, stepped)
     with torch.no_grad():
-        model.context[0].weight.mul_(1.5)  # in place, as an optimiser step changes it
-        model.combine[1].running_mean.add_(0.3)
-    after = model.eval_logits(x)
-    assert not torch.allclose(before, after)
+        assert torch.allclose(stepped, model(x), atol=1e-5)
+    other = type(model)(model.config).eval()
+    model.load_state_dict(other.state_dict())
     with torch.no_grad():
-        assert torch.allclose(after, model(x), atol=1e-5)
+        assert torch.allclose(model.eval_logits(x), other(x), atol=1e-5)

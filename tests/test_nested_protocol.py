@@ -1,23 +1,24 @@
 """The nested protocol: every choice from validation frames, none from a test frame's label."""
 
-import dataclasses
 
-import numpy as np
 import pytest
 import torch
 
-from dante import SyntheticConfig, generate
 from dante.crossval import CVConfig, FoldTrainer
 from dante.folds import fold_split
 from dante.model import DanteConfig
 from dante.training import TrainConfig
+
+from helpers import scene
+
+pytestmark = pytest.mark.slow  # trains networks
 
 FOLD = 2
 
 
 @pytest.fixture(scope="module")
 def frames():
-    return generate(SyntheticConfig(people=7, frames=60, seed=5)).labelled_frames
+    return scene(7, 60, seed=5).labelled_frames
 
 
 def poisoned(frames, fold):

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from dante import DataFormatError, DataWarning, SceneSimulator, SyntheticConfig, load_dataset
-from conftest import script
 from dante.agents import Agent, add_agents, load_agents
 from dante.kinect import FloorFrame
 from dante.recording import Recorder, load_recording
 from dante.sources import SyntheticLive
+
+from conftest import script
 
 
 def test_record_then_replay_is_exact(tmp_path):
@@ -108,3 +109,27 @@ def test_offline_json_has_no_imu(tmp_path):
     out = subprocess.run([script("dante"), "record", "--source", str(source), "--out", str(tmp_path / "s.jsonl"),
                           "--floor", "imu"], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "holds no IMU data" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_subscriber_receives_every_frame_of_a_fast_source():
+    """A queue from subscribe() gets every simulated frame in order, however fast the source runs."""
+    source = SyntheticLive(SyntheticConfig(people=6, fps=15, seed=1), realtime=False)
+    frames = source.subscribe()
+    source.start()
+    try:
+        got = [frames.get(timeout=10) for _ in range(200)]
+    finally:
+        source.stop()
+    steps = [round(f.time * 15) for f in got]
+    assert steps == list(range(200))
+
+
+def test_record_fast_writes_every_simulated_frame(tmp_path):
+    """`dante record --fast --frames 44` writes 44 consecutive frames of the simulation, none dropped."""
+    out = tmp_path / "r.jsonl"
+    run = subprocess.run([script("dante"), "record", "--source", "synthetic:people=6", "--fast", "--frames", "44",
+                          "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    frames = load_recording(out).frames
+    assert json.loads(run.stdout)["frames"] == len(frames) == 44
+    assert [round(f.time * 15) for f in frames] == list(range(44))  # the live defaults: 15 frames a second

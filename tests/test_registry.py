@@ -10,9 +10,10 @@ import threading
 
 import pytest
 
-from conftest import needs_data, data_dir
 from dante import DatasetUnavailableError, registry
 from dante.errors import InputError
+
+from conftest import data_dir, needs_data
 
 
 @pytest.fixture

@@ -10,7 +10,6 @@ import pytest
 
 from annotators.corrections import CorrectionStore
 from annotators.retraining import RetrainSplit, Versions, retrain
-from conftest import script
 from dante import SyntheticConfig, generate
 from dante.checkpoint import DanteModel
 from dante.errors import InputError
@@ -18,6 +17,8 @@ from dante.frames import Frame
 from dante.model import DanteConfig
 from dante.provenance import FrameSplit, ModelMeta
 from dante.training import PairSet, TrainConfig, train_model
+
+from conftest import script
 
 SCENE = "synthetic:people=8,frames=100,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
 
@@ -98,6 +99,7 @@ def test_corrections_override_labels_and_label_new_frames(tmp_path):
     assert fixed.digest() != scene.digest()
 
 
+@pytest.mark.slow
 def test_retrain_command_compares_and_keeps(tmp_path):
     """`dante retrain --annotations FILE --keep --json` reports before/after and records the version."""
     name = "synthetic:people=8,frames=60,seed=5"

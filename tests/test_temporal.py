@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from dante import SyntheticConfig, generate
 from dante.clustering import cluster_groups
 from dante.temporal import NONE, CausalSmoother, Temporal, sequence_runs, smoothed_groups, window_mean
+
+from helpers import scene as synthetic
 
 
 @pytest.fixture(scope="module")
 def scene():
-    return generate(SyntheticConfig(people=8, frames=12, seed=3)).frames
+    return synthetic(8, 12, seed=3).frames
 
 
 def noisy_affinities(frames, seed=0):
@@ -31,7 +32,8 @@ def test_runs_break_at_gaps_in_order_and_in_time(scene):
     frames = scene[:6]
     assert list(sequence_runs(frames)) == [0] * 6
     assert list(sequence_runs(frames, order=[0, 1, 2, 7, 8, 9])) == [0, 0, 0, 1, 1, 1]
-    late = [f if k < 4 else type(f)(f.key, f.time + 100, f.ids, f.positions, f.angles, f.groups) for k, f in enumerate(frames)]
+    late = [f if k < 4 else type(f)(f.key, f.time + 100, f.ids, f.positions, f.angles, f.groups)
+            for k, f in enumerate(frames)]
     assert list(sequence_runs(late)) == [0, 0, 0, 0, 1, 1]
 
 

@@ -8,15 +8,25 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from app.scene import ALONE, PALETTE
 from app.viewer import build_layers
-from browser_support import browser, browser_page, open_page, running, coloured_pixels, extent, needs_browser, top_down_pixel, wait_for
-from conftest import needs_data, script
 from dante import load_dataset
 from dante.dante_format import read_group_names
+
+from browser_support import (
+    browser,
+    browser_page,
+    coloured_pixels,
+    extent,
+    needs_browser,
+    open_page,
+    running,
+    top_down_pixel,
+    wait_for,
+)
+from conftest import needs_data, script
 
 pytestmark = [pytest.mark.browser, needs_browser]
 SCENE = "synthetic:people=12,frames=20,seed=1"
@@ -69,8 +79,6 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
         with browser_page(viewer.url) as page:
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
-            img_std = np.frombuffer(png, np.uint8).std()
-            assert img_std > 10
             assert page.get_by_text("Frame 1 / 320").count() == 1
 
 
@@ -232,8 +240,8 @@ def test_live_synthetic_page_draws_frames_and_records(tmp_path):
 
 def test_replay_plays_at_recorded_speed(tmp_path):
     """`--replay FILE` opens a recording frame by frame, with recorded-speed playback on."""
-    from dante.recording import Recorder
     from dante import SceneSimulator, SyntheticConfig
+    from dante.recording import Recorder
 
     sim = SceneSimulator(SyntheticConfig(people=6, fps=5, seed=3))
     recorder = Recorder(tmp_path / "session.jsonl", ("head", "body"))

@@ -14,6 +14,7 @@ import pytest
 from browser_support import running
 from conftest import script
 
+pytestmark = pytest.mark.slow  # starts the viewer in a subprocess
 
 def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
     """A port held by someone else is named; the viewer serves on the next one and says which."""

@@ -1,0 +1,40 @@
+"""Small builders shared by the tests: frames from a few numbers, synthetic scenes by size."""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+
+from dante import Dataset, Frame, SyntheticConfig, generate
+
+
+def frame_of(people, key: str = "0", groups=None) -> Frame:
+    """A frame from (x, y, facing degrees[, body degrees]) tuples; ids p0, p1, ..."""
+    ids = tuple(f"p{k}" for k in range(len(people)))
+    xy = np.array([p[:2] for p in people], float).reshape(len(people), 2)
+    angles = np.radians([list(p[2:]) for p in people]).reshape(len(people), -1)
+    return Frame(key, float(key) if key.replace(".", "").isdigit() else 0.0, ids, xy, angles, groups)
+
+
+def random_frame(n: int, seed: int = 0, angles: int = 2) -> Frame:
+    """n people at random places and orientations on a 4 m square."""
+    rng = np.random.default_rng(seed)
+    return Frame("0", 0.0, tuple(f"p{k}" for k in range(n)), rng.uniform(0, 4, (n, 2)), rng.uniform(-3, 3, (n, angles)))
+
+
+def ring(cx: float, cy: float, n: int, r: float = 0.7, start: float = 0.0) -> list[tuple[float, float, float]]:
+    """n people on a circle of radius r around (cx, cy), each facing the centre: (x, y, degrees)."""
+    return [(cx + r * math.cos(a), cy + r * math.sin(a), math.degrees(a) + 180)
+            for a in start + np.arange(n) * 2 * math.pi / n]
+
+
+@cache
+def _scene(people: int, frames: int, seed: int, extra: tuple) -> Dataset:
+    return generate(SyntheticConfig(people=people, frames=frames, seed=seed, **dict(extra)))
+
+
+def scene(people: int, frames: int, seed: int = 0, **extra) -> Dataset:
+    """A synthetic scene (made once per size and seed; treat it as read-only)."""
+    return _scene(people, frames, seed, tuple(sorted(extra.items())))
