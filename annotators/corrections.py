@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dante.errors import DataFormatError
-from dante.fileio import atomic_write_text, sha256_file
+from dante.fileio import atomic_write_text, read_text, sha256_file
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
 
@@ -104,7 +104,7 @@ class CorrectionStore:
 
     def _load(self) -> None:
         try:
-            data = json.loads(self.path.read_text("utf-8"))
+            data = json.loads(read_text(self.path))
         except json.JSONDecodeError as e:
             raise DataFormatError(self.path, e.lineno, f"expected a JSON corrections file ({e.msg})") from None
         if not isinstance(data, dict) or data.get("format") != FORMAT:

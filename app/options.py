@@ -6,6 +6,7 @@ Importing this module loads no torch and no viser, so `--help` and the data comm
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import traceback
 import warnings
@@ -78,6 +79,9 @@ def run(prog: str, work: Callable[[], int | None]) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`dante info NAME | head`): not an error
+        sys.stdout = open(os.devnull, "w")  # so that the flush at exit does not fail again
+        return 0
     except Exception:
         traceback.print_exc(file=sys.stderr)
         print(f"{prog}: internal error: this is a bug in dante-viewer; please report it with the lines above",

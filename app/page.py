@@ -47,7 +47,6 @@ def f1_line(truth: Groups, detected: Groups) -> str:
 class Page:
     """Base of the dataset and live pages."""
 
-    layer_names: Sequence[str] = ()
     default_layer = "DANTE"
 
     def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,

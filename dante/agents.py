@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataFormatError, InputError
+from .fileio import read_text
 from .frames import Frame
 
 
@@ -38,7 +39,7 @@ def load_agents(path: str | Path) -> list[Agent]:
     """Agents from a JSON list of {"id", "x", "y", "theta_degrees"}."""
     path = Path(path)
     try:
-        items = json.loads(path.read_text("utf-8"))
+        items = json.loads(read_text(path))
         return [Agent(str(a["id"]), float(a["x"]), float(a["y"]), math.radians(float(a["theta_degrees"])))
                 for a in items]
     except json.JSONDecodeError as e:

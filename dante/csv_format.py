@@ -3,6 +3,9 @@
 Columns: ``frame, id, x, y, theta`` (metres, radians), optionally ``theta_body``, ``time`` (seconds),
 ``vx, vy`` and ``group``. People of a frame who share a ``group`` value are a group; a value nobody else
 in the frame has means alone; a frame whose group cells are all empty is unlabelled.
+
+Reading checks every row with the line it came from (the csv module keeps line numbers, which pandas'
+parser does not report), then pandas groups the checked rows into frames; writing goes through pandas.
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 
 from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import atomic_write_text, metres_per, sha256_file
+from .fileio import atomic_write_text, metres_per, read_text, sha256_file
 from .frames import Dataset, Frame, groups_to_labels
 
 REQUIRED = ("frame", "id", "x", "y", "theta")
@@ -39,6 +42,9 @@ def _check_header(path: Path, header: Sequence[str] | None) -> list[str]:
     if not header:
         raise DataFormatError(path, 1, f"expected a header row with {', '.join(REQUIRED)}; the file is empty")
     columns = [c.strip() for c in header]
+    twice = sorted({c for c in columns if columns.count(c) > 1})
+    if twice:
+        raise DataFormatError(path, 1, f"expected each column once; {', '.join(map(repr, twice))} appears twice")
     missing = [c for c in REQUIRED if c not in columns]
     if missing:
         raise DataFormatError(path, 1, f"expected columns {', '.join(REQUIRED)} (optional: "
@@ -46,36 +52,23 @@ def _check_header(path: Path, header: Sequence[str] | None) -> list[str]:
     return columns
 
 
-class _FrameRows:
-    """Rows of one frame as they are read."""
-
-    def __init__(self, key: str, line: int):
-        self.key, self.line = key, line
-        self.ids: list[str] = []
-        self.values: list[list[float]] = []
-        self.groups: list[str] = []
-        self.time: float | None = None
-
-    def to_frame(self, ordinal: int, has_body: bool, has_velocity: bool) -> Frame:
-        values = np.array(self.values, dtype=np.float64).reshape(len(self.ids), -1)
-        n_angles = 2 if has_body else 1
-        labelled = any(self.groups)
-        if labelled and not all(self.groups):
-            raise ValueError("expected a group value for every person of a labelled frame, or none at all")
-        groups = None
-        if labelled:
-            by_label: dict[str, list[str]] = {}
-            for pid, label in zip(self.ids, self.groups):
-                by_label.setdefault(label, []).append(pid)
-            groups = list(by_label.values())
-        time = self.time
-        if time is None:
-            try:
-                time = float(self.key)
-            except ValueError:  # keys that are not times: frames one second apart
-                time = float(ordinal)
-        velocity = values[:, 2 + n_angles:4 + n_angles] if has_velocity else None
-        return Frame(self.key, time, tuple(self.ids), values[:, :2], values[:, 2:2 + n_angles], groups, velocity)
+def _records(path: Path, text: str):
+    """(first line, cells) of each record; a quote left open, which would swallow the lines after it
+    into one field, is reported with the line where it opened."""
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    while True:
+        start = reader.line_num + 1
+        try:
+            cells = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            raise DataFormatError(path, start, f"expected a closing quote (\") for the field opened on this line "
+                                               f"({e})") from None
+        if reader.line_num > start:
+            raise DataFormatError(path, start, f"expected one row per line; a quoted field runs from line {start} "
+                                               f"to {reader.line_num}: is a quote (\") left open?")
+        yield start, cells
 
 
 def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
@@ -84,54 +77,70 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
     path = Path(path)
     bad = BadLines(path, skip_bad_lines)
     scale = metres_per(units)
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        columns = _check_header(path, next(reader, None))
-        has_body = "theta_body" in columns
-        has_velocity = "vx" in columns and "vy" in columns
-        has_time = "time" in columns
-        number_columns = ["x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
-        frames: dict[str, _FrameRows] = {}
-        for cells in reader:
-            line = reader.line_num
-            if not any(c.strip() for c in cells):
-                continue
-            if len(cells) != len(columns):
-                bad.report(line, f"expected {len(columns)} fields ({','.join(columns)}), found {len(cells)}")
-                continue
-            row = dict(zip(columns, cells))
-            key, pid = row["frame"].strip(), row["id"].strip()
-            try:
-                if not key or not pid:
-                    raise ValueError("expected a frame and a person id, found an empty cell")
-                values = [_float(row, c) for c in number_columns]
-                time = _float(row, "time") if has_time else None
-            except ValueError as e:
-                bad.report(line, str(e))
-                continue
-            rows = frames.setdefault(key, _FrameRows(key, line))
-            if pid in rows.ids:
-                bad.report(line, f"expected each person once per frame; {pid!r} is already in frame {key!r}")
-                continue
-            values[0] *= scale
-            values[1] *= scale
-            rows.ids.append(pid)
-            rows.values.append(values)
-            rows.groups.append(row.get("group", "").strip())
-            rows.time = time if rows.time is None else rows.time
-    result = []
-    for ordinal, rows in enumerate(frames.values()):
+    records = _records(path, read_text(path))
+    columns = _check_header(path, next(records, (1, None))[1])
+    has_body, has_time = "theta_body" in columns, "time" in columns
+    has_velocity = "vx" in columns and "vy" in columns
+    numbers = ["x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
+    rows, seen = [], set()
+    for line, cells in records:
+        if not any(c.strip() for c in cells):
+            continue
+        if len(cells) != len(columns):
+            bad.report(line, f"expected {len(columns)} fields ({','.join(columns)}), found {len(cells)}")
+            continue
+        row = dict(zip(columns, cells))
+        key, pid = row["frame"].strip(), row["id"].strip()
         try:
-            result.append(rows.to_frame(ordinal, has_body, has_velocity))
+            if not key or not pid:
+                raise ValueError("expected a frame and a person id, found an empty cell")
+            values = {c: _float(row, c) for c in numbers + ["time"] * has_time}
         except ValueError as e:
-            bad.report(rows.line, f"frame {rows.key!r}: {e}")
-    if not result and not bad.skipped:
+            bad.report(line, str(e))
+            continue
+        if (key, pid) in seen:
+            bad.report(line, f"expected each person once per frame; {pid!r} is already in frame {key!r}")
+            continue
+        seen.add((key, pid))
+        rows.append({"line": line, "frame": key, "id": pid, "group": row.get("group", "").strip(), **values})
+    frames = []
+    table = pd.DataFrame(rows, columns=["line", "frame", "id", "group", *numbers, *["time"] * has_time])
+    for ordinal, (key, people) in enumerate(table.groupby("frame", sort=False)):
+        try:
+            frames.append(_frame(key, ordinal, people, scale, has_body, has_velocity, has_time))
+        except ValueError as e:
+            bad.report(int(people["line"].iloc[0]), f"frame {key!r}: {e}")
+    if not frames and not bad.skipped:
         raise DataFormatError(path, 0, f"expected at least one row of data below the header ({','.join(columns)})")
     notes = [s for s in [bad.summary()] if s]
     for note in notes:
         warnings.warn(note, DataWarning, stacklevel=2)
-    return Dataset(name=name or path.stem, frames=result, angle_names=("head", "body")[:1 + has_body],
+    return Dataset(name=name or path.stem, frames=frames, angle_names=("head", "body")[:1 + has_body],
                    units="m", source=str(path), sha256={path.name: sha256_file(path)}, notes=notes)
+
+
+def _frame(key: str, ordinal: int, people: pd.DataFrame, scale: float, has_body: bool, has_velocity: bool,
+           has_time: bool) -> Frame:
+    groups = None
+    labels = people["group"].tolist()
+    if any(labels):
+        if not all(labels):
+            raise ValueError("expected a group value for every person of a labelled frame, or none at all")
+        groups = [list(g) for _, g in people.groupby("group", sort=False)["id"]]
+    if has_time:
+        times = people["time"].unique()
+        if len(times) > 1:
+            raise ValueError(f"expected one time per frame, found {', '.join(f'{t:g}' for t in times[:3])}")
+        time = float(times[0])
+    else:
+        try:
+            time = float(key)
+        except ValueError:  # keys that are not times: frames one second apart
+            time = float(ordinal)
+    angles = ["theta"] + ["theta_body"] * has_body
+    velocity = people[["vx", "vy"]].to_numpy() if has_velocity else None
+    return Frame(key, time, tuple(people["id"]), people[["x", "y"]].to_numpy() * scale, people[angles].to_numpy(),
+                 groups, velocity)
 
 
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -> str:
@@ -139,20 +148,21 @@ def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -
     frames = list(frames)
     has_body = len(angle_names) > 1 and all(f.angles.shape[1] > 1 for f in frames)
     has_velocity = bool(frames) and all(f.velocity is not None for f in frames)
-    header = ["frame", "time", "id", "x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(header + ["group"])
+    parts = []
     for f in frames:
-        labels = groups_to_labels(f.ids, f.groups) if f.labelled else None
-        for k, pid in enumerate(f.ids):
-            row = [f.key, repr(float(f.time)), pid, repr(float(f.positions[k, 0])), repr(float(f.positions[k, 1])),
-                   repr(float(f.angles[k, 0]))]
-            row += [repr(float(f.angles[k, 1]))] * has_body
-            row += [repr(float(v)) for v in f.velocity[k]] if has_velocity else []
-            row.append("" if labels is None else str(labels[k]))
-            writer.writerow(row)
-    return out.getvalue()
+        part = {"frame": f.key, "time": f.time, "id": list(f.ids), "x": f.positions[:, 0], "y": f.positions[:, 1],
+                "theta": f.angles[:, 0]}
+        if has_body:
+            part["theta_body"] = f.angles[:, 1]
+        if has_velocity:
+            part["vx"], part["vy"] = f.velocity[:, 0], f.velocity[:, 1]
+        part["group"] = [str(g) for g in groups_to_labels(f.ids, f.groups)] if f.labelled else [""] * f.n
+        parts.append(pd.DataFrame(part))
+    columns = ["frame", "time", "id", "x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
+    table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + ["group"])
+    floats = [c for c in columns if c not in ("frame", "id")]
+    table[floats] = table[floats].astype(object).map(lambda v: repr(float(v)))  # every digit, read back exactly
+    return table.to_csv(index=False, lineterminator="\n")
 
 
 def write_csv(path: str | Path, frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -> None:

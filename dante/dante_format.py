@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import atomic_write_text, metres_per, sha256_file
+from .fileio import atomic_write_text, metres_per, read_text, sha256_file
 from .frames import Dataset, Frame, Groups
 
 FEATURES = "features.txt"
@@ -84,22 +84,21 @@ def _unique_lines(path: str | Path, bad: BadLines, parse):
     """(line number, key, parsed) of each non-blank line whose key (its first field) is new; a line that
     parse() rejects with ValueError, or a repeated key, is reported to `bad`."""
     seen: dict[str, int] = {}
-    with open(path, encoding="utf-8") as f:
-        for line_no, line in enumerate(f, start=1):
-            tokens = line.split()
-            if not tokens:
-                continue
-            try:
-                parsed = parse(tokens)
-            except ValueError as e:
-                bad.report(line_no, str(e))
-                continue
-            key = tokens[0]
-            if key in seen:
-                bad.report(line_no, f"expected each time stamp once; {key!r} is also on line {seen[key]}")
-                continue
-            seen[key] = line_no
-            yield line_no, key, parsed
+    for line_no, line in enumerate(read_text(path).split("\n"), start=1):
+        tokens = line.split()
+        if not tokens:
+            continue
+        try:
+            parsed = parse(tokens)
+        except ValueError as e:
+            bad.report(line_no, str(e))
+            continue
+        key = tokens[0]
+        if key in seen:
+            bad.report(line_no, f"expected each time stamp once; {key!r} is also on line {seen[key]}")
+            continue
+        seen[key] = line_no
+        yield line_no, key, parsed
 
 
 def read_features(path: str | Path, *, skip_bad_lines: bool = False,

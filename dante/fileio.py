@@ -49,3 +49,17 @@ def metres_per(units: str) -> float:
     if units not in UNIT_SCALE:
         raise InputError(f"units must be one of {', '.join(UNIT_SCALE)}, not {units!r}")
     return UNIT_SCALE[units]
+
+
+def read_text(path: str | Path) -> str:
+    """The text of a UTF-8 file (a byte-order mark is dropped); DataFormatError naming the line and the
+    byte offset where it is not UTF-8 text (a binary file, or another encoding such as Latin-1)."""
+    from .errors import DataFormatError
+
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        raise DataFormatError(path, line, f"expected UTF-8 text; byte {e.start} (0x{data[e.start]:02x}) is not "
+                                          "UTF-8: save the file as UTF-8, or check it is the file you meant") from None

@@ -21,7 +21,7 @@ import numpy as np
 
 from .agents import Agent
 from .errors import DataFormatError, InputError, UserError
-from .fileio import sha256_file
+from .fileio import read_text, sha256_file
 from .frames import Dataset, Frame
 from .sources import LiveSource
 
@@ -173,7 +173,7 @@ def load_offline_json(path: str | Path, floor: FloorFrame | None = None, up=(0.0
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text("utf-8"))
+        data = json.loads(read_text(path))
     except json.JSONDecodeError as e:
         raise DataFormatError(path, e.lineno, f"expected offline_processor JSON ({e.msg})") from None
     if not isinstance(data, dict) or not isinstance(data.get("frames"), list):

@@ -163,7 +163,3 @@ class ModelMeta(Record):
     def _read(cls, key, value):
         kinds = {"dataset": DatasetRef, "frames": FrameSplit, "training": TrainingRecord}
         return kinds[key].from_dict(value) if key in kinds else value
-
-    def held_out_keys(self) -> tuple[str, ...]:
-        """Frames the model never trained or was chosen on that it was scored on."""
-        return self.frames.test or self.frames.held_out

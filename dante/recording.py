@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataFormatError, DataWarning
-from .fileio import sha256_file
+from .fileio import read_text, sha256_file
 from .frames import Dataset, Frame
 from .provenance import now
 
@@ -74,7 +74,8 @@ class Recorder:
 
 def load_recording(path: str | Path) -> Dataset:
     path = Path(path)
-    lines = path.read_text("utf-8").splitlines()
+    text = read_text(path).rstrip("\n")
+    lines = text.split("\n") if text else []
     if not lines:
         raise DataFormatError(path, 1, f"expected a {FORMAT} header line; the file is empty")
     try:

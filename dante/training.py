@@ -11,7 +11,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from .clustering import cluster_groups
 from .frames import Frame, Groups
 from .geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
 from .metrics import EXACT, LENIENT, score
@@ -69,10 +68,6 @@ class PairSet:
 
 def affinities(model: Dante, pairs: PairSet) -> list[np.ndarray]:
     return pairs.matrices(model.pair_probabilities(pairs.x, pairs.mask))
-
-
-def detect(frames: Sequence[Frame], matrices: Sequence[np.ndarray], method: str, threshold: float) -> list[Groups]:
-    return [cluster_groups(f.ids, A, method, threshold) for f, A in zip(frames, matrices)]
 
 
 def evaluate_groups(frames: Sequence[Frame], detections: Sequence[Groups]) -> dict:

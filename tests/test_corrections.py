@@ -11,7 +11,7 @@ from annotators.corrections import CorrectionStore, join_group, make_alone, new_
 from annotators.export import export_text
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
 
-from conftest import script
+from conftest import needs_data, script
 
 IDS = ("a", "b", "c", "d", "e")
 GROUPS = (("a", "b", "c"), ("d",), ("e",))
@@ -113,3 +113,13 @@ def test_dante_export_command(tmp_path):
     assert json.loads(run.stdout)["corrected_frames"] == 1
     assert out.read_text().splitlines()[0] == scene.frames[0].key + " " + " ".join(
         f"< {p} >" for p in scene.frames[0].ids)
+
+
+@needs_data
+def test_csv_export_of_head_only_data(cocktail, tmp_path):
+    """Cocktail Party has head angles only: its CSV export has no body column and reads back whole."""
+    store = CorrectionStore(tmp_path / "c.json", cocktail)
+    (tmp_path / "out.csv").write_text(export_text(cocktail, store, "csv"))
+    back = load_csv(tmp_path / "out.csv")
+    assert back.angle_names == ("head",) and len(back) == len(cocktail)
+    assert back.frames[5].groups == cocktail.frames[5].groups

@@ -40,6 +40,10 @@ BAD_CSV = [
     ("frame,id,x,y,theta\n1,a,0,0,0\n1,a,1,1,1\n", 3, "'a' is already in frame"),
     ("frame,id,x,y,theta,group\n1,a,0,0,0,g\n1,b,1,1,1,\n", 2, "group value for every person"),
     ("frame,id,x,y,theta\n", 0, "at least one row"),
+    ("frame,id,x,x,y,theta\n1,a,0,0,0,0\n", 1, "'x' appears twice"),
+    ('frame,id,x,y,theta\n1,a,0,0,0\n1,"b,1,0,3\n2,a,0,0,0\n2,b,1,0,3\n', 3, "expected a closing quote"),
+    ('frame,id,x,y,theta\n1,"a\nb",0,0,0\n', 2, "a quoted field runs from line 2 to 3"),
+    ("frame,id,x,y,theta,time\n1,a,0,0,0,5\n1,b,1,1,1,6\n", 2, "expected one time per frame"),
 ]
 
 
@@ -61,3 +65,18 @@ def test_skip_bad_csv_rows(tmp_path):
     with pytest.warns(DataWarning, match="skipped 1 bad line"):
         ds = load_csv(path, skip_bad_lines=True)
     assert ds.frames[0].ids == ("a", "c")
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_column(tmp_path):
+    """A UTF-8 file saved with a BOM (as spreadsheet programs do) reads like one without."""
+    path = tmp_path / "bom.csv"
+    path.write_bytes("\ufeffframe,id,x,y,theta\n1,a,0,0,0\n1,b,1,0,3\n".encode())
+    assert load_csv(path).frames[0].ids == ("a", "b")
+
+
+def test_text_that_is_not_utf8_names_the_line_and_byte(tmp_path):
+    """A Latin-1 é (or a binary file) stops with the line and the byte offset, not a codec message."""
+    path = tmp_path / "latin1.csv"
+    path.write_bytes("frame,id,x,y,theta\n1,a,0,0,0\n1,bé,1,0,3\n".encode("latin-1"))
+    with pytest.raises(DataFormatError, match=r"latin1.csv, line 3: expected UTF-8 text; byte 32 \(0xe9\)"):
+        load_csv(path)
