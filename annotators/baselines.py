@@ -19,6 +19,7 @@ from dante.fileio import atomic_write_text
 from dante.folds import fold_split
 from dante.frames import Dataset, Frame
 from dante.metrics import EXACT, score
+from dante.provenance import DatasetRef
 from dante.training import evaluate_groups
 
 from .base import Annotation, Annotator
@@ -125,7 +126,7 @@ class HeldOutBaseline(Annotator):
 
 def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> None:
     """The baselines' tuned parameters (per fold with its test frames, and on all frames) for the viewer."""
-    data = {"dataset": {"name": dataset.name, "digest": dataset.digest()}, "methods": results}
+    data = {"dataset": DatasetRef.of(dataset).to_dict(), "methods": results}
     atomic_write_text(path, json.dumps(data, indent=1) + "\n")
 
 

@@ -12,7 +12,6 @@ than PAIR_RADIUS are scored (N = 50, 100, 200). The machine is printed with the 
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import time
 
@@ -23,6 +22,7 @@ from dante import SyntheticConfig, generate
 from dante.checkpoint import CROWD, PAIR_RADIUS, DanteModel
 from dante.clustering import cluster
 from dante.geometry import ordered_pairs, symmetric_affinities
+from dante.provenance import machine
 from dante.resources import checkpoint_dir
 
 
@@ -82,8 +82,7 @@ def main() -> None:
     p.add_argument("--no-loop", action="store_true", help="skip the pair-by-pair reference")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, {os.cpu_count()} cores, "
-          f"{torch.get_num_threads()} torch threads, torch {torch.__version__}, python {platform.python_version()}")
+    print(f"machine: {machine()}, python {platform.python_version()}")
     print(f"crowd: above {CROWD} people, pairs closer than {PAIR_RADIUS} m")
     for path in args.model or [str(checkpoint_dir() / name / "all.pt") for name in ("cocktail", "salsa")]:
         bench(path, args.frames, not args.no_loop)

@@ -10,7 +10,6 @@ and the time per stage.
 from __future__ import annotations
 
 import argparse
-import platform
 import tempfile
 import time
 
@@ -21,6 +20,7 @@ import viser
 from app.live import LiveApp
 from app.viewer import build_layers
 from dante import SceneSimulator, SyntheticConfig
+from dante.provenance import machine
 from dante.sources import SyntheticLive
 
 
@@ -62,8 +62,7 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=10.0)
     args = p.parse_args()
     torch.set_num_threads(1)  # as the viewer runs
-    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, torch {torch.__version__}, "
-          f"viser {viser.__version__}; {args.people} people (+ none added)")
+    print(f"machine: {machine()}, viser {viser.__version__}; {args.people} people (+ none added)")
     print("per frame:", ", ".join(f"{k} {v:.1f}" for k, v in stages(args.people).items()))
     print(f"as fast as the source goes: {run(args.people, args.seconds, realtime=False):.1f} frames/s drawn")
     print(f"source paced at 15 Hz:      {run(args.people, args.seconds, realtime=True):.1f} frames/s drawn")

@@ -13,7 +13,6 @@ neither the new model nor the Cocktail Party model trained on.
 from __future__ import annotations
 
 import argparse
-import platform
 import shutil
 import tempfile
 import time
@@ -27,6 +26,7 @@ from annotators.dante_model import dante_annotator
 from annotators.retraining import retrain
 from dante import load_dante_folder, registry
 from dante.errors import DataWarning
+from dante.provenance import machine
 
 
 def main() -> None:
@@ -47,7 +47,7 @@ def main() -> None:
         for f in picked:
             store.set(unlabelled.frames[unlabelled.index_of(f.key)], f.groups, "corrected")
         current = dante_annotator(unlabelled)  # the Cocktail Party demo model: no SALSA frame seen
-        print(f"machine: {platform.machine()}, torch {torch.__version__}; {len(store.edited_keys())} corrected "
+        print(f"machine: {machine()}; {len(store.edited_keys())} corrected "
               f"SALSA frames; current model: shipped Cocktail Party all.pt ({current.fallback.config.angles} angles)")
         for from_scratch in (False, True):
             start = time.perf_counter()

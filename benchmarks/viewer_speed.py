@@ -28,6 +28,7 @@ from app.app import ViewerApp  # noqa: E402
 from app.scene import ALONE, PALETTE  # noqa: E402
 from app.viewer import build_layers  # noqa: E402
 from dante import load_dataset  # noqa: E402
+from dante.provenance import machine  # noqa: E402
 
 
 def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
@@ -72,8 +73,7 @@ def first_frame_seconds(name: str) -> float:
 
 
 def main() -> None:
-    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}, "
-          f"viser {viser.__version__}")
+    print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
     for name in ("salsa", "synthetic:people=200,frames=61"):
         median, p95, edges = switch_times(name)
         print(f"frame switch {name}: median {median:.1f} ms, 95th percentile {p95:.1f} ms ({edges} edges)")
