@@ -1,8 +1,14 @@
-"""Human corrections of group labels, saved atomically to a JSON file at every edit.
+"""Human corrections of group labels, saved at every action, with undo and redo.
 
-The reference label of a frame is its correction where there is one, else its original label.
-Edits are pure operations on a partition (new group, join, alone); undo and redo replay them.
-The file keeps, per corrected frame, the groups, who edited it and when, and an audit log of edits.
+Edits are pure operations on a partition (new group, join, alone); `fewest_edits` plans the fewest of
+them that turn one partition into another. A `CorrectionStore` keeps, per frame, labels that are either
+*reviewed* (the user accepted or edited them) or *carried* (suggested from an earlier reviewed frame by
+annotators/suggestions.py), who set them and by which action. One user action (an edit or an accept,
+with whatever it carried forward) is one entry of an append-only log and one step of undo.
+
+The reference label of a frame is its reviewed label, else the label it came with, else its carried
+label. The file ``NAME.json`` holds the current state (rewritten atomically at every action, so its
+size follows the dataset, not the history) and ``NAME.json.log`` the log, one JSON line per action.
 """
 
 from __future__ import annotations
@@ -17,11 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dante.errors import DataFormatError
-from dante.fileio import atomic_write_text, read_text, sha256_file
+from dante.fileio import append_lines, atomic_write_text, read_text, sha256_file
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
 
-FORMAT = "dante-corrections/1"
+FORMAT = "dante-corrections/2"
+FORMATS_READ = ("dante-corrections/1", FORMAT)
 USER_DIR_ENV = "DANTE_USER_DIR"
 
 
@@ -77,11 +84,105 @@ def alone_groups(ids: Sequence[str]) -> Groups:
     return tuple((p,) for p in ids)
 
 
+EDITS = ("new group", "join", "alone")
+
+
+@dataclass(frozen=True)
+class PlannedEdit:
+    kind: str  # one of EDITS
+    people: tuple[str, ...]  # who is selected
+    target: str | None = None  # join: whose group they join
+
+    @property
+    def clicks(self) -> int:
+        """Clicks to make it: each person selected, the button, and for a join the person joined."""
+        return len(self.people) + 1 + (self.target is not None)
+
+    def apply(self, ids: Sequence[str], groups: Groups) -> Groups:
+        if self.kind == "new group":
+            return new_group(ids, groups, self.people)
+        if self.kind == "join":
+            return join_group(ids, groups, self.people, self.target)
+        return make_alone(ids, groups, self.people)
+
+
+def fewest_edits(ids: Sequence[str], shown: Groups, truth: Groups) -> list[PlannedEdit]:
+    """The fewest edits that turn `shown` into `truth` (ties: the fewest clicks), in an order that works.
+
+    A true group costs nothing when it already stands inside one shown group and keeps it (at most one
+    true group keeps each shown group); otherwise one join (its other members join the part of it that
+    stays) or one new group. One 'alone' edit frees every truly alone person who would otherwise stay
+    with others; without it, a true group may not keep a shown group that holds truly alone people.
+    """
+    shown_of = {p: frozenset(g) for g in shown for p in g}
+    truly_alone = {g[0] for g in truth if len(g) == 1}
+    true_groups = sorted((frozenset(g) for g in truth if len(g) > 1), key=lambda g: (-len(g), sorted(g)))
+    if set(map(frozenset, shown)) == set(map(frozenset, truth)):
+        return []
+    plans = [_plan(ids, shown_of, true_groups, truly_alone, use_alone) for use_alone in (False, True)]
+    return min((p for p in plans if p is not None), key=lambda plan: (len(plan), sum(e.clicks for e in plan)))
+
+
+def _plan(ids, shown_of, true_groups, truly_alone, use_alone: bool) -> list[PlannedEdit] | None:
+    order = {p: k for k, p in enumerate(ids)}
+
+    def may_keep(g: frozenset) -> bool:  # without an 'alone' edit its truly alone people would stay in it
+        return use_alone or not (g & truly_alone)
+
+    kept: dict[frozenset, frozenset] = {}  # shown group -> the part of a true group that stays in it
+    for t in true_groups:  # a true group already whole inside a shown group costs nothing
+        g = shown_of[next(iter(t))]
+        if t <= g and g not in kept and may_keep(g):
+            kept[g] = t
+    whole = set(kept.values())
+    edits: list[PlannedEdit] = []
+    for t in true_groups:
+        if t in whole:
+            continue
+        part = max((shown_of[p] & t for p in t), key=lambda s: (len(s), -min(order[p] for p in s)))
+        home = shown_of[next(iter(part))]
+        if len(part) > 1 and home not in kept and may_keep(home):  # the rest join the part that stays
+            kept[home] = part
+            edits.append(PlannedEdit("join", tuple(sorted(t - part, key=order.__getitem__)),
+                                     min(part, key=order.__getitem__)))
+        else:
+            edits.append(PlannedEdit("new group", tuple(sorted(t, key=order.__getitem__))))
+    lonely = [p for g in set(shown_of.values()) if len(kept.get(g, frozenset()) | (g & truly_alone)) > 1
+              for p in g & truly_alone]
+    if lonely:
+        if not use_alone:
+            return None
+        edits.append(PlannedEdit("alone", tuple(sorted(lonely, key=order.__getitem__))))
+    return edits
+
+
+REVIEWED, CARRIED = "reviewed", "carried"
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A frame's saved labels."""
+
+    groups: Groups
+    state: str  # REVIEWED or CARRIED
+    by: str = ""
+    at: str = ""
+    action: int = 0  # the action that set it
+
+    def to_dict(self) -> dict:
+        return {"groups": [list(g) for g in self.groups], "state": self.state, "by": self.by, "at": self.at,
+                "action": self.action}
+
+
 @dataclass
-class Edit:
-    key: str
-    before: Groups | None  # the correction before (None: there was none)
-    after: Groups | None
+class Action:
+    """One user action: the entries it changed, before and after (None: no entry)."""
+
+    number: int
+    kind: str
+    key: str  # the frame the user acted on
+    before: dict[str, Entry | None]
+    after: dict[str, Entry | None]
 
 
 class CorrectionStore:
@@ -89,14 +190,17 @@ class CorrectionStore:
 
     def __init__(self, path: str | Path, dataset: Dataset, user: str | None = None):
         self.path = Path(path)
+        self.log_path = self.path.with_name(self.path.name + ".log")
         self.dataset = dataset
         self.user = user or getpass.getuser()
         self.lock = threading.RLock()
-        self.corrected: dict[str, dict] = {}  # key -> {"groups": Groups, "by": str, "at": str}
-        self.log: list[dict] = []
-        self.undo_stack: list[Edit] = []
-        self.redo_stack: list[Edit] = []
+        self.entries: dict[str, Entry] = {}
+        self.extra: dict = {}  # fields of the file this version does not know, kept as they were
+        self.actions = 0  # numbered from 1
+        self.undo_stack: list[Action] = []
+        self.redo_stack: list[Action] = []
         self.version = 0  # bumped at every change, so readers can cache
+        self.legacy_log: list[dict] = []  # a version-1 file's log, moved to the log file at the first save
         if self.path.exists():
             self._load()
 
@@ -107,35 +211,78 @@ class CorrectionStore:
             data = json.loads(read_text(self.path))
         except json.JSONDecodeError as e:
             raise DataFormatError(self.path, e.lineno, f"expected a JSON corrections file ({e.msg})") from None
-        if not isinstance(data, dict) or data.get("format") != FORMAT:
+        if not isinstance(data, dict) or data.get("format") not in FORMATS_READ:
             found = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise DataFormatError(self.path, 0, f"expected a {FORMAT} file, found format {found!r}")
-        for key, entry in data.get("frames", {}).items():
-            try:
-                frame = self.dataset.frames[self.dataset.index_of(key)]
-            except KeyError:
-                raise DataFormatError(self.path, 0, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
-                                                    "expected corrections made for this dataset") from None
-            groups = entry.get("groups")
-            problem = partition_problem(frame.ids, groups or [])
-            if problem:
-                raise DataFormatError(self.path, 0, f"frame {key!r}: expected a partition of its people; {problem}")
-            self.corrected[key] = {"groups": canonical_groups(frame.ids, groups), "by": entry.get("by", ""),
-                                   "at": entry.get("at", "")}
-        self.log = list(data.get("log", []))
+        frames = data.get("frames", {})
+        if not isinstance(frames, dict):
+            raise DataFormatError(self.path, 0, f"expected 'frames' to map frame keys to labels, found "
+                                                f"{type(frames).__name__}")
+        for key, entry in frames.items():
+            self.entries[key] = self._entry(key, entry)
+        log = data.get("log", [])
+        if not isinstance(log, list):
+            raise DataFormatError(self.path, 0, f"expected 'log' to be a list of edits, found {type(log).__name__}")
+        self.legacy_log = log
+        self.actions = int(data.get("actions", len(log)))
+        self.extra = {k: v for k, v in data.items() if k not in ("format", "dataset", "saved", "frames", "log",
+                                                                 "actions")}
+
+    def _entry(self, key: str, entry) -> Entry:
+        try:
+            frame = self.dataset.frames[self.dataset.index_of(key)]
+        except KeyError:
+            raise DataFormatError(self.path, 0, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
+                                                "expected corrections made for this dataset") from None
+        if not isinstance(entry, dict) or not isinstance(entry.get("groups"), list):
+            raise DataFormatError(self.path, 0, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
+                                                f"found {json.dumps(entry)[:60]}")
+        groups = entry["groups"]
+        if not all(isinstance(g, list) and all(isinstance(p, str) for p in g) for g in groups):
+            raise DataFormatError(self.path, 0, f"frame {key!r}: expected groups as lists of person ids")
+        problem = partition_problem(frame.ids, groups)
+        if problem:
+            raise DataFormatError(self.path, 0, f"frame {key!r}: expected a partition of its people; {problem}")
+        state = entry.get("state", REVIEWED)
+        if state not in (REVIEWED, CARRIED):
+            raise DataFormatError(self.path, 0, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found "
+                                                f"{state!r}")
+        return Entry(canonical_groups(frame.ids, groups), state, str(entry.get("by", "")), str(entry.get("at", "")),
+                     int(entry.get("action", 0)))
+
+    def entry(self, key: str) -> Entry | None:
+        with self.lock:
+            return self.entries.get(key)
 
     def correction(self, key: str) -> Groups | None:
-        with self.lock:
-            entry = self.corrected.get(key)
-            return entry["groups"] if entry else None
+        """The reviewed labels of a frame (None: not reviewed)."""
+        e = self.entry(key)
+        return e.groups if e is not None and e.state == REVIEWED else None
+
+    def carried(self, key: str) -> Groups | None:
+        e = self.entry(key)
+        return e.groups if e is not None and e.state == CARRIED else None
+
+    def is_reviewed(self, key: str) -> bool:
+        e = self.entry(key)
+        return e is not None and e.state == REVIEWED
 
     def reference(self, frame: Frame) -> Groups | None:
-        """The corrected groups of the frame where there are some, else its original label."""
-        return self.correction(frame.key) or frame.groups
+        """The frame's reviewed labels, else the labels it came with, else its carried labels."""
+        e = self.entry(frame.key)
+        if e is not None and e.state == REVIEWED:
+            return e.groups
+        return frame.groups or (e.groups if e is not None else None)
+
+    def reviewed_keys(self) -> list[str]:
+        with self.lock:
+            return [f.key for f in self.dataset.frames if self.is_reviewed(f.key)]
 
     def edited_keys(self) -> list[str]:
+        """Reviewed frames whose labels differ from those they came with (the corrected frames)."""
         with self.lock:
-            return [f.key for f in self.dataset.frames if f.key in self.corrected]
+            return [f.key for f in self.dataset.frames if self.is_reviewed(f.key)
+                    and self.entries[f.key].groups != f.groups]
 
     def corrected_dataset(self) -> Dataset:
         """The dataset with every frame's reference label; the corrections file counts among its files."""
@@ -150,58 +297,88 @@ class CorrectionStore:
 
     def to_json(self) -> dict:
         with self.lock:
-            return {"format": FORMAT,
-                    "dataset": DatasetRef.of(self.dataset).to_dict(),
-                    "saved": now(),
-                    "frames": {k: {"groups": [list(g) for g in v["groups"]], "by": v["by"], "at": v["at"]}
-                               for k, v in self.corrected.items()},
-                    "log": self.log}
+            return {**self.extra, "format": FORMAT, "dataset": DatasetRef.of(self.dataset).to_dict(), "saved": now(),
+                    "actions": self.actions, "frames": {k: e.to_dict() for k, e in self.entries.items()}}
 
-    def _save(self) -> None:
+    def _save(self, record: dict) -> None:
+        """The log line first (appended and flushed), then the state: after a crash between the two, the
+        log holds an action the state lacks, never the other way round."""
+        lines = [json.dumps(r) for r in self.legacy_log] + [json.dumps(record)]
+        append_lines(self.log_path, lines)
+        self.legacy_log = []
         atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
 
-    def _apply(self, key: str, groups: Groups | None, action: str) -> None:
-        frame = self.dataset.frames[self.dataset.index_of(key)]
-        if groups is not None and groups == frame.groups:
-            groups = None  # back to the original label: no correction
-        if groups is None:
-            self.corrected.pop(key, None)
-        else:
-            self.corrected[key] = {"groups": groups, "by": self.user, "at": now()}
-        self.log.append({"at": now(), "by": self.user, "frame": key, "action": action,
-                         "groups": None if groups is None else [list(g) for g in groups]})
+    def _commit(self, kind: str, key: str, after: dict[str, Entry | None]) -> Action:
+        before = {k: self.entries.get(k) for k in after}
+        for k, e in after.items():
+            if e is None:
+                self.entries.pop(k, None)
+            else:
+                self.entries[k] = e
+        self.actions += 1
         self.version += 1
-        self._save()
+        carried = [k for k, e in after.items() if k != key]
+        record = {"action": self.actions, "at": now(), "by": self.user, "kind": kind, "frame": key,
+                  "groups": None if after.get(key) is None else [list(g) for g in after[key].groups],
+                  "carried": carried}
+        try:
+            self._save(record)
+        except OSError:
+            for k, e in before.items():  # the page stays as the file is
+                if e is None:
+                    self.entries.pop(k, None)
+                else:
+                    self.entries[k] = e
+            self.actions -= 1
+            raise
+        return Action(self.actions, kind, key, before, after)
 
-    def set(self, frame: Frame, groups: Groups, action: str = "edit") -> bool:
-        """Make `groups` the reference of the frame; saved before returning. False if nothing changed."""
+    def act(self, frame: Frame, groups: Groups, kind: str = "edit", carry: Iterable[tuple[str, Groups]] = (),
+            clear: Iterable[str] = ()) -> bool:
+        """One user action: the frame's labels become `groups`, reviewed; the frames of `carry` get carried
+        labels and those of `clear` lose theirs (never touching reviewed frames). Saved before returning;
+        False (nothing saved) when it changes nothing."""
         groups = canonical_groups(frame.ids, groups)
         with self.lock:
-            before = self.correction(frame.key)
-            if groups == (before or frame.groups):
+            stamp, number = now(), self.actions + 1
+            after: dict[str, Entry | None] = {k: None for k in clear if self.carried(k) is not None}
+            for k, g in carry:
+                if not self.is_reviewed(k):
+                    after[k] = Entry(g, CARRIED, self.user, stamp, number)
+            after[frame.key] = Entry(groups, REVIEWED, self.user, stamp, number)
+            if all(self._same(self.entries.get(k), e) for k, e in after.items()):
                 return False
-            self._apply(frame.key, groups, action)
-            self.undo_stack.append(Edit(frame.key, before, self.correction(frame.key)))
+            self.undo_stack.append(self._commit(kind, frame.key, after))
             self.redo_stack.clear()
             return True
+
+    @staticmethod
+    def _same(a: Entry | None, b: Entry | None) -> bool:
+        if a is None or b is None:
+            return a is b
+        return (a.groups, a.state) == (b.groups, b.state)
+
+    def set(self, frame: Frame, groups: Groups, action: str = "edit") -> bool:
+        """Make `groups` the frame's reviewed labels, carrying nothing (see `act`)."""
+        return self.act(frame, groups, action)
 
     def base_groups(self, frame: Frame) -> Groups:
         """What an edit starts from: the reference, or everyone alone for an unlabelled frame."""
         return self.reference(frame) or alone_groups(frame.ids)
 
-    def _replay(self, source: list[Edit], target: list[Edit], undo: bool) -> str | None:
+    def _replay(self, source: list[Action], target: list[Action], undo: bool) -> str | None:
         with self.lock:
             if not source:
                 return None
-            edit = source.pop()
-            self._apply(edit.key, edit.before if undo else edit.after, "undo" if undo else "redo")
-            target.append(edit)
-            return edit.key
+            action = source.pop()
+            done = self._commit("undo" if undo else "redo", action.key, action.before if undo else action.after)
+            target.append(Action(done.number, action.kind, action.key, action.before, action.after))
+            return action.key
 
     def undo(self) -> str | None:
-        """Undo the last edit; returns the frame key it touched (None: nothing to undo)."""
+        """Undo the last action with everything it carried; returns the frame key it was on (None: none)."""
         return self._replay(self.undo_stack, self.redo_stack, undo=True)
 
     def redo(self) -> str | None:
-        """Redo the last undone edit; returns the frame key it touched (None: nothing to redo)."""
+        """Redo the last undone action; returns the frame key it was on (None: nothing to redo)."""
         return self._replay(self.redo_stack, self.undo_stack, undo=False)

@@ -1,4 +1,5 @@
-"""Corrected annotations of every frame (corrected where edited, the original label elsewhere)."""
+"""The annotations of every frame (reviewed where reviewed, the original label elsewhere, else carried),
+with a group id that follows each group over time (dante/group_tracks.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from dante.csv_format import dumps_csv
 from dante.dante_format import format_group_line
 from dante.errors import InputError
 from dante.fileio import atomic_write_text
-from dante.frames import Dataset
+from dante.frames import Dataset, Frame
+from dante.group_tracks import track
 from dante.provenance import DatasetRef, now
 
 from .corrections import CorrectionStore
@@ -17,28 +19,44 @@ from .corrections import CorrectionStore
 FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json"}
 
 
+def label_state(store: CorrectionStore, frame: Frame) -> str | None:
+    """Where a frame's exported label comes from: reviewed, original, carried, or None (no label)."""
+    entry = store.entry(frame.key)
+    if entry is not None and entry.state == "reviewed":
+        return "reviewed"
+    if frame.groups is not None:
+        return "original"
+    return "carried" if entry is not None else None
+
+
 def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
-    """The corrected annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
+    """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
     if fmt not in FORMATS:
         raise InputError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
     frames = store.corrected_dataset().frames
     if fmt == "dante":
         return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.labelled)
+    tracks = track([f.groups for f in frames], palette=1)
     if fmt == "csv":
-        return dumps_csv(frames, dataset.angle_names)
-    with store.lock:
-        edits = dict(store.corrected)
+        return dumps_csv(frames, dataset.angle_names, group_ids=tracks.id_of)
+    edited = set(store.edited_keys())
+    rows = []
+    for k, (f, original) in enumerate(zip(frames, dataset.frames)):
+        entry = store.entry(f.key)
+        row = {"key": f.key, "time": f.time, "groups": [list(g) for g in f.groups] if f.labelled else None,
+               "group_ids": [tracks.ids[k].get(frozenset(g)) for g in f.groups] if f.labelled else None,
+               "state": label_state(store, original), "edited": f.key in edited}
+        if entry is not None:
+            row.update(edited_by=entry.by, edited_at=entry.at)
+        rows.append(row)
     return json.dumps({
-        "format": "dante-annotations/1",
+        "format": "dante-annotations/2",
         "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
         "corrections_file": str(store.path),
-        "changed_frames": [f.key for f in dataset.frames if f.key in edits],
-        "frames": [{"key": f.key, "time": f.time,
-                    "groups": [list(g) for g in f.groups] if f.labelled else None,
-                    "edited": f.key in edits,
-                    **({"edited_by": edits[f.key]["by"], "edited_at": edits[f.key]["at"]} if f.key in edits else {})}
-                   for f in frames],
+        "changed_frames": [f.key for f in dataset.frames if f.key in edited],
+        "reviewed_frames": len(store.reviewed_keys()),
+        "frames": rows,
     }, indent=1) + "\n"
 
 

@@ -1,4 +1,9 @@
-"""The live page: the newest frame of a stream with DANTE's affinities and groups, pause, record, rate."""
+"""The live page: the newest frame of a stream with DANTE's affinities and groups, pause, record, rate.
+
+Every frame of the stream goes to the recorder; each tab draws the newest one with its own layers
+(a tab may pause its view). DANTE's groups use the temporal variant its validation chose, causally:
+the frames before the newest one, never after.
+"""
 
 from __future__ import annotations
 
@@ -19,89 +24,78 @@ from dante.frames import Frame
 from dante.metrics import frame_f1
 from dante.recording import Recorder
 from dante.sources import LiveSource
+from dante.temporal import CausalSmoother
 
-from .page import Page, f1_line
+from .page import App, Tab, f1_line
 
 
-class LiveApp(Page):
+class LiveApp(App):
     def __init__(self, server: viser.ViserServer, source: LiveSource, layers: dict[str, Annotator],
                  bounds: tuple[np.ndarray, np.ndarray], recordings: Path, title: str = "dante-viewer · live",
                  robots: Sequence[str] = ()):
-        self.source = source
-        self.bounds = bounds
-        self.recordings = Path(recordings)
+        self.source, self.bounds, self.recordings = source, bounds, Path(recordings)
         self.frame: Frame | None = None
-        self.paused = False
+        self.annotations: dict[str, Annotation | None] = {}  # layer -> its annotation of the newest frame
         self.recorder: Recorder | None = None
         self.drawn = deque(maxlen=90)  # times at which the latest frames were drawn
         self.frames_drawn = 0
         self.recent_f1 = deque(maxlen=100)  # T=1 F1 of recent frames against the stream's own truth
         self.running = True
         super().__init__(server, layers, title, robots)
-        self._build_gui()
-        self.start_camera()
+        self.smoother = self._smoother()
         threading.Thread(target=self._loop, daemon=True, name="live").start()
 
-    def extent(self):
+    def _smoother(self) -> CausalSmoother | None:
+        """DANTE's temporal variant, run on past frames only (None without a DANTE layer)."""
+        dante = self.layers.get(self.model)
+        model = getattr(dante, "fallback", None)
+        if model is None:
+            return None
+        s = model.sequence_selection
+        return CausalSmoother(s.temporal, s.method, s.threshold)
+
+    def extent(self, tab: Tab | None = None):
         return self.bounds
 
-    def _build_gui(self) -> None:
-        gui = self.server.gui
-        with gui.add_folder("Live"):
-            self.gui_status = gui.add_markdown("Waiting for the first frame…")
-            self.gui_pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
-            self.gui_pause.on_click(self.guarded(lambda e: self.toggle_pause()))
-            self.gui_record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD, color="red")
-            self.gui_record.on_click(self.guarded(lambda e: self.toggle_record(e.client)))
-            self.gui_recording = gui.add_markdown(f"Recordings go to `{self.recordings}`")
-        self.build_layers_gui(with_corrected=False)
-        with gui.add_folder("Scores"):
-            self.gui_scores = gui.add_markdown("")
+    def make_tab(self, client: viser.ClientHandle) -> Tab:
+        return LiveTab(self, client)
 
-    def toggle_pause(self) -> None:
-        self.paused = not self.paused
-        self.gui_pause.label = "Resume" if self.paused else "Pause"
-        self.gui_pause.icon = viser.Icon.PLAYER_PLAY if self.paused else viser.Icon.PLAYER_PAUSE
-
-    def toggle_record(self, client) -> None:
+    def toggle_record(self, tab: LiveTab) -> None:
         if self.recorder is None:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             self.recorder = Recorder(self.recordings / f"{self.source.name}-{stamp}.jsonl",
                                      self.source.angle_names, source=self.source.name)
-            self.gui_record.label = "Stop recording"
-            self.gui_recording.content = f"Recording to `{self.recorder.path}`"
         else:
             recorder, self.recorder = self.recorder, None
             recorder.close()
-            self.gui_record.label = "Record"
-            self.gui_recording.content = (f"Recorded {recorder.frames} frames to `{recorder.path}`; replay them "
-                                          f"with `dante-viewer --replay {recorder.path}`")
-            self.notify(client, "Recording saved", str(recorder.path))
+            tab.notify("Recording saved", f"{recorder.frames} frames in {recorder.path}; replay them with "
+                                          f"`dante-viewer --replay {recorder.path}`")
+        self.each_tab(lambda t: t.draw_recording())
 
-    # -- the loop: source -> affinities -> groups -> scene ----------------------------------------
+    # -- the loop: source -> affinities -> groups -> every tab -------------------------------------
 
-    def annotations(self, frame: Frame) -> tuple[Annotation | None, Annotation | None]:
-        shown_name, edge_name = self.gui_layer.value, self.gui_edges.value
-        shown = self.layers[shown_name].annotate(frame)
-        if edge_name == shown_name:
-            return shown, shown
-        return shown, self.layers[edge_name].annotate(frame) if edge_name in self.layers else None
+    def annotate(self, frame: Frame, layers: set[str]) -> None:
+        """The newest frame's annotation by each layer some tab shows; DANTE's groups smoothed causally."""
+        out = {}
+        for name in layers:
+            a = self.layers[name].annotate(frame) if name in self.layers else None
+            if name == self.model and a is not None and self.smoother is not None and a.affinities is not None:
+                a = Annotation(self.smoother.groups(frame, a.affinities), a.affinities)
+            out[name] = a
+        self.frame, self.annotations = frame, out
 
     def process(self, frame: Frame) -> None:
-        """Annotate and draw one frame (the loop calls this for every new frame)."""
+        """Annotate and draw one frame (the loop calls this for the newest frame)."""
         with self.lock:
-            self.frame = frame
-            shown, edges = self.annotations(frame)
-            groups = shown.groups if shown is not None else None
-            self.draw_frame(frame, groups, frame.groups, edges)
-            if frame.groups is not None and groups is not None:
-                self.recent_f1.append(frame_f1(frame.groups, groups))
-            self.drawn.append(time.perf_counter())
-            self.frames_drawn += 1
-
-    def draw(self) -> None:
-        if self.frame is not None:
-            self.process(self.frame)
+            tabs = list(self.tabs.values())
+        wanted = {self.model} | {t.gui_layer.value for t in tabs} | {t.gui_edges.value for t in tabs}
+        self.annotate(frame, wanted)
+        shown = self.annotations.get(self.model)
+        if frame.groups is not None and shown is not None:
+            self.recent_f1.append(frame_f1(frame.groups, shown.groups))
+        self.each_tab(lambda t: t.draw())
+        self.drawn.append(time.perf_counter())
+        self.frames_drawn += 1
 
     def rate(self) -> float:
         """Frames drawn per second over the last few seconds."""
@@ -109,29 +103,13 @@ class LiveApp(Page):
             return 0.0
         return (len(self.drawn) - 1) / (self.drawn[-1] - self.drawn[0])
 
-    def _status(self) -> None:
-        f = self.frame
-        text = f"**{self.rate():.1f} frames/s** drawn · {f.n if f else 0} people · frame t = {f.time if f else 0:.1f} s"
-        if self.paused:
-            text += " · paused"
-        if self.recorder is not None:
-            text += f" · recording ({self.recorder.frames} frames)"
-        self.gui_status.content = text
-        if f is not None and f.groups is not None and self.recent_f1:
-            layer = self.gui_layer.value
-            shown, _ = self.annotations(f)
-            self.gui_scores.content = (f"**{layer} vs the stream's truth**\n\n"
-                                       f"This frame: {f1_line(f.groups, shown.groups)}\n\n"
-                                       f"Last {len(self.recent_f1)} frames: T=1 F1 {np.mean(self.recent_f1):.2f}")
-
     def _loop(self) -> None:
         """Every frame goes to the recorder; the newest one waiting is drawn."""
         frames, last_status = self.source.subscribe(), 0.0
         while self.running:
             try:
                 if self.source.error is not None:
-                    self.gui_status.content = f"The stream stopped: {self.source.error}"
-                    self.notify(None, "The live stream stopped", str(self.source.error), "red")
+                    self.each_tab(lambda t: t.stream_stopped(self.source.error))
                     return
                 try:
                     waiting = [frames.get(timeout=0.05)]
@@ -142,10 +120,9 @@ class LiveApp(Page):
                 if self.recorder is not None:
                     for frame in waiting:
                         self.recorder.write(frame)
-                if not self.paused:
-                    self.process(waiting[-1])
+                self.process(waiting[-1])
                 if time.perf_counter() - last_status > 0.5:
-                    self._status()
+                    self.each_tab(lambda t: t.draw_status())
                     last_status = time.perf_counter()
             except Exception:
                 traceback.print_exc(file=sys.stderr)
@@ -156,3 +133,66 @@ class LiveApp(Page):
         self.source.stop()
         if self.recorder is not None:
             self.recorder.close()
+
+
+class LiveTab(Tab):
+    def __init__(self, app: LiveApp, client: viser.ClientHandle):
+        self.paused = False
+        super().__init__(app, client)
+        gui = self.gui
+        self.gui_status = gui.add_markdown("Waiting for the first frame…")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Live", viser.Icon.PLAYER_RECORD):
+            self.gui_pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="freeze this tab's view")
+            self.gui_pause.on_click(self.guarded(lambda e: self.toggle_pause()))
+            self.gui_record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD, color="red")
+            self.gui_record.on_click(self.guarded(lambda e: app.toggle_record(self)))
+            self.gui_recording = gui.add_markdown("")
+            self.gui_scores = gui.add_markdown("")
+        with tabs.add_tab("Layers", viser.Icon.STACK):
+            names = list(app.layers)
+            self.build_layers_gui(names, app.model if app.model in names else names[0])
+        self.draw_recording()
+
+    def toggle_pause(self) -> None:
+        self.paused = not self.paused
+        self.gui_pause.label = "Resume" if self.paused else "Pause"
+        self.gui_pause.icon = viser.Icon.PLAYER_PLAY if self.paused else viser.Icon.PLAYER_PAUSE
+        self.draw_status()
+
+    def draw(self) -> None:
+        app, frame = self.app, self.app.frame
+        if frame is None or self.paused:
+            return
+        shown = app.annotations.get(self.gui_layer.value)
+        groups = shown.groups if shown is not None else None
+        wrong = np.zeros(frame.n, bool)
+        if frame.groups is not None and groups is not None:
+            truth = {p: frozenset(g) for g in frame.groups for p in g}
+            found = {p: frozenset(g) for g in groups for p in g}
+            wrong = np.array([truth[p] != found[p] for p in frame.ids], bool).reshape(frame.n)
+        self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
+
+    def draw_status(self) -> None:
+        app, f = self.app, self.app.frame
+        text = f"**{app.rate():.1f} frames/s** drawn · {f.n if f else 0} people · frame t = {f.time if f else 0:.1f} s"
+        if self.paused:
+            text += " · paused"
+        if app.recorder is not None:
+            text += f" · recording ({app.recorder.frames} frames)"
+        self.gui_status.content = text
+        shown = app.annotations.get(self.gui_layer.value)
+        if f is not None and f.groups is not None and shown is not None and app.recent_f1:
+            self.gui_scores.content = (f"**{self.gui_layer.value} vs the stream's truth**\n\n"
+                                       f"This frame: {f1_line(f.groups, shown.groups)}\n\n"
+                                       f"Last {len(app.recent_f1)} frames (DANTE): T=1 F1 {np.mean(app.recent_f1):.2f}")
+
+    def draw_recording(self) -> None:
+        app = self.app
+        self.gui_record.label = "Stop recording" if app.recorder is not None else "Record"
+        self.gui_recording.content = (f"Recording to `{app.recorder.path}`" if app.recorder is not None
+                                      else f"Recordings go to `{app.recordings}`")
+
+    def stream_stopped(self, error: Exception) -> None:
+        self.gui_status.content = f"The stream stopped: {error}"
+        self.notify("The live stream stopped", str(error), "red")

@@ -1,6 +1,9 @@
-"""What every viewer page shares: the scene, the layers, the camera, and errors as notifications.
+"""What every viewer page shares: one Tab per browser tab (its own controls, scene and camera), errors
+as notifications, the layers folder, the views and the camera.
 
-GUI handles are server-wide, so every open tab shows the same state.
+The server-wide App keeps what tabs share and makes a Tab for each client that connects, so each tab
+has its own frame, selection and layers (viser's client.gui and client.scene), while changes to the
+shared data reach every tab.
 """
 
 from __future__ import annotations
@@ -20,23 +23,15 @@ from dante.metrics import EXACT, LENIENT, frame_f1
 
 from .scene import Drawing, SceneView, configure_lights, group_colours
 
-CORRECTED = "Corrected labels"
 NO_EDGES = "None"
 VIEWS = ("Top-down", "3D")
-TOP_DOWN_FOV = np.deg2rad(20)
-PANEL_SHIFT = 0.25  # of the data's size: moves the data left, out from under the control panel
-
-
-def group_of(groups: Groups | None) -> dict[str, frozenset]:
-    return {p: frozenset(g) for g in groups or () for p in g}
-
-
-def mistakes(ids, shown: Groups | None, reference: Groups | None) -> np.ndarray:
-    """(N,) True where a person's group in `shown` is not their group in `reference`."""
-    if shown is None or reference is None:
-        return np.zeros(len(ids), bool)
-    a, b = group_of(shown), group_of(reference)
-    return np.array([a.get(p) != b.get(p) for p in ids], bool).reshape(len(ids))
+TOP_DOWN_FOV = np.deg2rad(6)  # a far camera with a narrow field: nearly orthographic
+STRIP_ROOM = 1.8  # metres below the people kept in view for the timeline strip
+TOP_DOWN_MARGIN = 1.2  # metres around the people in the top-down view
+PANEL_SHIFT = 0.22  # of the framed width: moves the people left, out from under the control panel
+KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · G new group · J join the group of the "
+             "next click · X alone · Esc clear selection · Z undo · Y redo · M next mistake "
+             "(Shift+M previous) · R next unreviewed · U next uncertain · Space play · Home reset view")
 
 
 def f1_line(truth: Groups, detected: Groups) -> str:
@@ -44,31 +39,37 @@ def f1_line(truth: Groups, detected: Groups) -> str:
                       for name, T in (("T=1", EXACT), ("T=2/3", LENIENT)))
 
 
-class Page:
-    """Base of the dataset and live pages."""
+def camera_pose(lo: np.ndarray, hi: np.ndarray, mode: str):
+    """Position, look-at and vertical field of view that frame the box lo..hi left of the control panel.
+    Top-down: from far above with a narrow field, so people away from the centre stay upright discs."""
+    lo = np.array([lo[0], lo[1] - STRIP_ROOM])
+    centre = (lo + hi) / 2
+    width, depth = float(hi[0] - lo[0]) + 2 * TOP_DOWN_MARGIN, float(hi[1] - lo[1]) + 2 * TOP_DOWN_MARGIN
+    size = max(width / 1.3, depth, 3.0)  # the canvas is wider than tall, and the panel covers part of it
+    x = centre[0] + PANEL_SHIFT * width
+    if mode == "Top-down":
+        height = size / (2 * np.tan(TOP_DOWN_FOV / 2))
+        return (x, centre[1] - 1e-3, height), (x, centre[1], 0.0), TOP_DOWN_FOV
+    return (x, centre[1] - 0.95 * size, 0.7 * size), (x, centre[1] + 0.1 * size, 0.4), np.deg2rad(45)
 
-    default_layer = "DANTE"
 
-    def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
-                 robots: Sequence[str] = ()):
-        self.server = server
-        self.layers = layers
-        self.robots = set(robots)
+class Tab:
+    """One browser tab: its controls (client.gui), its scene (client.scene) and its camera."""
+
+    def __init__(self, app: App, client: viser.ClientHandle):
+        self.app, self.client, self.gui = app, client, client.gui
         self.lock = threading.RLock()
         self.view_mode = VIEWS[0]
-        configure_lights(server)
-        self.view = SceneView(server, self.guarded(self.on_person_click))
-        lo, hi = self.extent()
+        self.view = SceneView(client, self.guarded(self.on_person_click))
+        lo, hi = app.extent()
         self.view.draw_floor(lo, hi)
-        server.gui.configure_theme(control_width="large")
-        server.gui.set_panel_label(title)
+        self.gui.configure_theme(control_width="large")
+        self.gui.set_panel_label(app.title)
 
     # -- errors never reach the page as tracebacks ------------------------------------------------
 
-    def notify(self, client, title: str, body: str, color: str = "blue") -> None:
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            c.add_notification(title, body, auto_close_seconds=6.0, color=color)
+    def notify(self, title: str, body: str, color: str = "blue") -> None:
+        self.client.add_notification(title, body, auto_close_seconds=6.0, color=color)
 
     def guarded(self, fn: Callable) -> Callable:
         """Wrap a callback: any error becomes a notification naming it; the server keeps running."""
@@ -78,14 +79,10 @@ class Page:
                 return fn(*args, **kwargs)
             except Exception as e:  # shown to the user, logged in full for the developer
                 traceback.print_exc(file=sys.stderr)
-                event = args[0] if args else None
-                self.notify(getattr(event, "client", None), "That did not work", f"{e.__class__.__name__}: {e}", "red")
+                self.notify("That did not work", f"{e.__class__.__name__}: {e}", "red")
         return wrapper
 
     # -- to be provided ---------------------------------------------------------------------------
-
-    def extent(self) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError
 
     def draw(self) -> None:
         raise NotImplementedError
@@ -95,25 +92,28 @@ class Page:
 
     # -- layers -----------------------------------------------------------------------------------
 
-    def build_layers_gui(self, with_corrected: bool, show_ids: bool = True) -> None:
-        gui = self.server.gui
-        names = list(self.layers) + ([CORRECTED] if with_corrected else [])
-        edge_names = [name for name, a in self.layers.items() if a.has_affinities] + [NO_EDGES]
-        default = self.default_layer if self.default_layer in names else names[0]
-        with gui.add_folder("Layers"):
-            self.gui_layer = gui.add_dropdown("Colour by", names, initial_value=default)
-            self.gui_layer.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_edges = gui.add_dropdown("Edges from", edge_names,
-                                              initial_value=default if default in edge_names else edge_names[0])
-            self.gui_edges.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_min_affinity = gui.add_slider("Hide edges below", 0.0, 1.0, 0.05, 0.3)
-            self.gui_min_affinity.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_ids = gui.add_checkbox("Show ids", show_ids)
-            self.gui_ids.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_body = gui.add_checkbox("Show body orientation", True)
-            self.gui_body.on_update(self.guarded(lambda e: self.draw()))
-            self.gui_view = gui.add_button_group("View", list(VIEWS))
-            self.gui_view.on_click(self.guarded(lambda e: self.set_view(e.target.value)))
+    def build_layers_gui(self, names: Sequence[str], default: str, show_ids: bool = True) -> None:
+        gui = self.gui
+        edge_names = [name for name, a in self.app.layers.items() if a.has_affinities] + [NO_EDGES]
+        self.gui_layer = gui.add_dropdown("Colour by", list(names), initial_value=default)
+        self.gui_layer.on_update(self.guarded(lambda e: self.on_layer()))
+        default_edges = self.app.model if self.app.model in edge_names else edge_names[0]
+        self.gui_edges = gui.add_dropdown("Edges from", edge_names, initial_value=default_edges)
+        self.gui_edges.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_min_affinity = gui.add_slider("Hide edges below", 0.0, 1.0, 0.05, 0.3)
+        self.gui_min_affinity.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_ids = gui.add_checkbox("Show ids", show_ids)
+        self.gui_ids.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_body = gui.add_checkbox("Show body orientation", True)
+        self.gui_body.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_view = gui.add_button_group("View", list(VIEWS))
+        self.gui_view.on_click(self.guarded(lambda e: self.set_view(e.target.value)))
+        self.gui_reset = gui.add_button("Reset view", icon=viser.Icon.FOCUS_CENTERED,
+                                        hint="frame the people again, top-down or 3D as chosen (Home)")
+        self.gui_reset.on_click(self.guarded(lambda e: self.set_view(self.view_mode)))
+
+    def on_layer(self) -> None:
+        self.draw()
 
     def edges(self, frame: Frame, annotation: Annotation | None) -> np.ndarray:
         """(E, 3) pairs i < j with their affinity, those at least the slider's value."""
@@ -124,49 +124,75 @@ class Page:
         keep = w >= float(self.gui_min_affinity.value)
         return np.c_[i[keep], j[keep], w[keep]]
 
-    def draw_frame(self, frame: Frame, shown: Groups | None, reference: Groups | None,
-                   edge_annotation: Annotation | None, selected: Sequence[str] = (),
-                   view: SceneView | None = None) -> None:
-        """Redraw a view for one frame: colours from `shown`, red rings where it differs from `reference`."""
+    def draw_frame(self, frame: Frame, shown: Groups | None, wrong: np.ndarray, edge_annotation: Annotation | None,
+                   selected: Sequence[str] = (), view: SceneView | None = None,
+                   palette: dict[frozenset, int] | None = None) -> None:
+        """Redraw a view for one frame: colours from `shown`, marks on the people who must move."""
         (view or self.view).draw(Drawing(
-            positions=frame.positions, angles=frame.angles, ids=frame.ids, colours=group_colours(frame.ids, shown),
-            mistakes=mistakes(frame.ids, shown, reference),
+            positions=frame.positions, angles=frame.angles, ids=frame.ids,
+            colours=group_colours(frame.ids, shown, palette), mistakes=wrong,
             selected=np.array([p in selected for p in frame.ids], bool).reshape(frame.n),
             edges=self.edges(frame, edge_annotation),
-            robots=np.array([p in self.robots for p in frame.ids], bool).reshape(frame.n),
+            robots=np.array([p in self.app.robots for p in frame.ids], bool).reshape(frame.n),
             show_ids=bool(self.gui_ids.value), show_body=bool(self.gui_body.value)))
 
     # -- camera -----------------------------------------------------------------------------------
 
-    def camera_pose(self, mode: str):
-        """Position, look-at and vertical field of view that frame the data left of the control panel."""
-        lo, hi = self.extent()
-        centre, size = (lo + hi) / 2, float(max(np.max(hi - lo), 3.0)) + 2.0
-        x = centre[0] + PANEL_SHIFT * size
-        if mode == "Top-down":
-            height = size / (2 * np.tan(TOP_DOWN_FOV / 2))
-            return (x, centre[1] - 1e-3, height), (x, centre[1], 0.0), TOP_DOWN_FOV
-        return (x, centre[1] - 1.1 * size, 0.75 * size), (x, centre[1], 0.6), np.deg2rad(50)
+    def set_view(self, mode: str) -> None:
+        self.view_mode = mode
+        position, look_at, fov = camera_pose(*self.app.extent(self), mode)
+        with self.client.atomic():
+            self.client.camera.fov = fov
+            self.client.camera.position = position
+            self.client.camera.look_at = look_at
 
-    def start_camera(self) -> None:
-        self._set_initial_camera()
-        self.server.on_client_connect(self._apply_view)
 
-    def _set_initial_camera(self) -> None:
-        position, look_at, fov = self.camera_pose(self.view_mode)
+class App:
+    """What all tabs of one server share; makes a Tab for each client that connects."""
+
+    def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
+                 robots: Sequence[str] = (), model: str = "DANTE"):
+        self.server, self.layers, self.title = server, layers, title
+        self.robots, self.model = set(robots), model
+        self.tabs: dict[int, Tab] = {}
+        self.lock = threading.RLock()
+        configure_lights(server)
+        self._initial_camera()
+        server.on_client_connect(self._connect)
+        server.on_client_disconnect(lambda client: self.tabs.pop(client.client_id, None))
+
+    def extent(self, tab: Tab | None = None) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def make_tab(self, client: viser.ClientHandle) -> Tab:
+        raise NotImplementedError
+
+    def _initial_camera(self) -> None:
+        position, look_at, fov = camera_pose(*self.extent(), VIEWS[0])
         cam = self.server.initial_camera
         cam.position, cam.look_at, cam.fov = position, look_at, fov
         cam.up = (0.0, 0.0, 1.0)
 
-    def _apply_view(self, client: viser.ClientHandle) -> None:
-        position, look_at, fov = self.camera_pose(self.view_mode)
-        with client.atomic():
-            client.camera.fov = fov
-            client.camera.position = position
-            client.camera.look_at = look_at
+    def _connect(self, client: viser.ClientHandle) -> None:
+        try:
+            tab = self.make_tab(client)
+        except Exception:
+            traceback.print_exc(file=sys.stderr)
+            client.add_notification("The page could not be built", "See the viewer's log.", color="red")
+            return
+        with self.lock:
+            self.tabs[client.client_id] = tab
+        tab.set_view(tab.view_mode)
 
-    def set_view(self, mode: str) -> None:
-        self.view_mode = mode
-        self._set_initial_camera()
-        for client in self.server.get_clients().values():
-            self._apply_view(client)
+    def each_tab(self, fn: Callable[[Tab], None]) -> None:
+        """fn(tab) for every open tab; one tab's failure (it may just have closed) spares the others."""
+        with self.lock:
+            tabs = list(self.tabs.values())
+        for tab in tabs:
+            try:
+                fn(tab)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
+
+    def stop(self) -> None:
+        pass

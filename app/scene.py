@@ -1,12 +1,13 @@
-"""The 3D scene of the viewer: floor, people, orientation arrows, ids, marks and affinity edges.
+"""The 3D scene of the viewer: floor, people, orientation arrows, ids, marks, affinity edges and the
+timeline strip.
 
-People, marks and edges are batched meshes (one draw call each, flat Python cost with crowd size);
-orientation arrows are one node per kind; ids are a pool of labels.
+A SceneView draws into one scene (a tab's own, or the server's shared one for every tab); people,
+marks and edges are batched meshes (one draw call each, flat Python cost with crowd size), arrows are
+one node per kind, ids a pool of labels.
 """
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -18,14 +19,18 @@ BODY_HEIGHT = 1.2
 HEAD_Z = 1.45  # where the head arrow starts
 BODY_Z = 0.85  # where the body arrow starts
 EDGE_Z = 1.0
-ALONE = (175, 175, 175)
+# Group colours: the Okabe-Ito palette (distinct under the common colour-vision deficiencies) without
+# black and vermillion, then three of Paul Tol's muted colours; none is grey, none is red.
+PALETTE = np.array([(230, 159, 0), (86, 180, 233), (0, 158, 115), (240, 228, 66), (0, 114, 178),
+                    (204, 121, 167), (136, 34, 85), (153, 153, 51), (51, 34, 136), (68, 170, 153)], np.uint8)
+ALONE = (160, 160, 160)  # a neutral grey no group colour resembles
 ROBOT = (40, 40, 40)
-MISTAKE = (230, 30, 30)
-SELECTED = (255, 200, 0)
-PALETTE = np.array([  # group colours; no reds, which mark mistakes
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194),
-    (23, 190, 207), (188, 189, 34), (57, 59, 121), (99, 121, 57), (140, 109, 49), (123, 65, 115),
-    (82, 84, 163), (0, 128, 128), (255, 187, 120), (152, 223, 138)], dtype=np.uint8)
+HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group colour
+BODY = (110, 110, 110)  # body arrows: lighter and lower than the head's
+MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must move
+SELECTED = (20, 20, 20)
+STRIP = {"unreviewed": (215, 215, 215), "carried": (150, 200, 175), "reviewed": (0, 120, 80),
+         "disagrees": MISTAKE, "current": (20, 20, 20)}
 
 
 def cylinder_mesh(radius: float, height: float, segments: int = 20) -> tuple[np.ndarray, np.ndarray]:
@@ -66,15 +71,15 @@ def yaw_quaternions(yaw: np.ndarray) -> np.ndarray:
     return np.c_[np.cos(yaw / 2), np.zeros((len(yaw), 2)), np.sin(yaw / 2)]
 
 
-def group_colours(ids: Sequence[str], groups) -> np.ndarray:
-    """(N, 3) colours: grey for people alone, else a colour that follows the group's first member id."""
+def group_colours(ids: Sequence[str], groups, palette_index: dict[frozenset, int] | None = None) -> np.ndarray:
+    """(N, 3) colours: grey for people alone, else the palette colour of their group (given by
+    `palette_index`, else in the order of the groups)."""
     colours = np.tile(np.array(ALONE, np.uint8), (len(ids), 1))
-    if groups is None:
-        return colours
     index = {pid: k for k, pid in enumerate(ids)}
-    for g in groups:
-        if len(g) > 1:
-            colours[[index[p] for p in g]] = PALETTE[zlib.crc32(min(g).encode()) % len(PALETTE)]
+    real = [g for g in groups or () if len(g) > 1]
+    for k, g in enumerate(real):
+        c = palette_index.get(frozenset(g), k) if palette_index is not None else k
+        colours[[index[p] for p in g]] = PALETTE[c % len(PALETTE)]
     return colours
 
 
@@ -101,13 +106,14 @@ def configure_lights(server: viser.ViserServer) -> None:
 
 
 class SceneView:
-    """Owns the nodes of one view of the scene under `prefix`, shifted by `offset` metres along x, and
-    redraws them from a Drawing. Several views side by side compare methods on one frame."""
+    """Owns the nodes of one view under `prefix` in the scene of `target` (a client, or the server for
+    all clients), shifted by `offset` metres along x, and redraws them from a Drawing. Several views side
+    by side compare methods on one frame."""
 
-    def __init__(self, server: viser.ViserServer, on_person_click: Callable[[int, str | None], None],
-                 prefix: str = "/main", offset: float = 0.0, title: str = ""):
-        self.server = server
-        self.scene = server.scene
+    def __init__(self, target, on_person_click: Callable[[int, str | None], None], prefix: str = "/main",
+                 offset: float = 0.0, title: str = ""):
+        self.target = target
+        self.scene = target.scene
         self.prefix = prefix
         self.on_person_click = on_person_click
         self.n = -1
@@ -115,11 +121,11 @@ class SceneView:
         self.labels: list = []
         self.bodies = self.marks = self.selection = self.edges = None
         self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset, 0.0, 0.0))
-        self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), (0, 0, 0),
-                                           shaft_radius=0.025, head_radius=0.06, head_length=0.12)
-        self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), (90, 90, 90),
+        self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), HEAD,
+                                           shaft_radius=0.03, head_radius=0.075, head_length=0.14)
+        self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), BODY,
                                             shaft_radius=0.02, head_radius=0.05, head_length=0.1)
-        self.title = self.scene.add_label(f"{prefix}/title", title, anchor="bottom-center", font_screen_scale=1.4,
+        self.title = self.scene.add_label(f"{prefix}/title", title, anchor="bottom-center", font_screen_scale=1.6,
                                           visible=bool(title))
         self.grid = None
 
@@ -135,6 +141,7 @@ class SceneView:
         centre, size = (lo + hi) / 2, np.maximum(hi - lo, 4.0) * 3
         self.grid = self.scene.add_grid(f"{self.prefix}/floor", width=float(np.ceil(size[0])),
                                         height=float(np.ceil(size[1])), cell_size=0.5, section_size=1.0,
+                                        cell_color=(225, 225, 225), section_color=(195, 195, 195),
                                         position=(*centre, 0.0), shadow_opacity=0.0)
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 
@@ -146,11 +153,11 @@ class SceneView:
                                                            batched_colors=np.zeros((n, 3), np.uint8), lod="off")
         for modifier in (None, "shift"):  # a callback only hears clicks with its own modifier
             self.bodies.on_click(lambda e: self.on_person_click(int(e.instance_index), e.modifier), modifier=modifier)
-        v, f = ring_mesh(BODY_RADIUS + 0.05, BODY_RADIUS + 0.13)
+        v, f = ring_mesh(BODY_RADIUS + 0.05, BODY_RADIUS + 0.15)
         self.marks = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/mistakes", v, f, ident, zeros,
                                                           batched_scales=np.zeros(n), batched_colors=MISTAKE,
                                                           lod="off", cast_shadow=False, receive_shadow=False)
-        v, f = ring_mesh(BODY_RADIUS + 0.15, BODY_RADIUS + 0.24)
+        v, f = ring_mesh(BODY_RADIUS + 0.17, BODY_RADIUS + 0.25)
         self.selection = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/selected", v, f, ident, zeros,
                                                               batched_scales=np.zeros(n), batched_colors=SELECTED,
                                                               lod="off", cast_shadow=False, receive_shadow=False)
@@ -180,7 +187,6 @@ class SceneView:
             return np.stack([start, end], axis=1).astype(np.float32)
 
         self.heads.points = arrows(d.angles[:, 0], HEAD_Z, 0.55)
-        self.heads.colors = (d.colours * 0.55).astype(np.uint8)
         has_body = d.show_body and d.angles.shape[1] > 1
         self.torsos.visible = has_body
         if has_body:
@@ -188,14 +194,15 @@ class SceneView:
 
     def draw_ids(self, d: Drawing) -> None:
         for k in range(len(self.labels), len(d.ids)):
-            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-center",
-                                                    font_screen_scale=0.8))
+            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-left",
+                                                    font_screen_scale=0.7))
         for k, label in enumerate(self.labels):
             show = d.show_ids and k < len(d.ids)
             label.visible = show
-            if show:
+            if show:  # beside the body, up and to the right, clear of the head arrow's tip
                 label.text = d.ids[k]
-                label.position = (float(d.positions[k, 0]), float(d.positions[k, 1]), BODY_HEIGHT + 0.35)
+                label.position = (float(d.positions[k, 0]) + BODY_RADIUS, float(d.positions[k, 1]) + BODY_RADIUS,
+                                  BODY_HEIGHT + 0.3)
 
     def draw_edges(self, edges: np.ndarray, positions: np.ndarray) -> None:
         """Edges (E, 3) of (i, j, affinity) as bars whose width and opacity follow the affinity."""
@@ -221,6 +228,47 @@ class SceneView:
         self.edges.batched_opacities = np.clip(0.15 + 0.85 * a, 0, 1).astype(np.float32)
 
     def draw(self, d: Drawing) -> None:
-        with self.server.atomic():
+        with self.target.atomic():
             self.draw_people(d)
             self.draw_edges(d.edges, d.positions)
+
+
+class TimelineStrip:
+    """One bar per frame (or per bin of frames) under the floor: grey unreviewed, light green carried,
+    dark green reviewed, vermillion where the shown layer disagrees with the labels; the current frame
+    is marked above it. A click on a bar goes to its frame."""
+
+    MOST_BARS = 600
+
+    def __init__(self, target, lo: np.ndarray, hi: np.ndarray, n_frames: int, on_frame: Callable[[int], None],
+                 prefix: str = "/timeline"):
+        self.scene, self.n = target.scene, n_frames
+        self.bars = min(n_frames, self.MOST_BARS)
+        self.per_bar = n_frames / max(self.bars, 1)
+        width = float(max(hi[0] - lo[0], 3.0))
+        self.x0, self.step, self.y = float(lo[0]), width / max(self.bars, 1), float(lo[1]) - 1.2
+        v, f = box_mesh()
+        centres = self.x0 + (np.arange(self.bars) + 0.5) * self.step
+        positions = np.c_[centres, np.full(self.bars, self.y), np.zeros(self.bars)].astype(np.float32)
+        self.mesh = self.scene.add_batched_meshes_simple(
+            f"{prefix}/bars", v, f, np.tile([1.0, 0, 0, 0], (self.bars, 1)), positions,
+            batched_scales=np.tile([self.step * 0.9, 0.45, 0.04], (self.bars, 1)).astype(np.float32),
+            batched_colors=np.tile(np.array(STRIP["unreviewed"], np.uint8), (self.bars, 1)), lod="off",
+            cast_shadow=False, receive_shadow=False)
+        self.mesh.on_click(lambda e: on_frame(min(int(e.instance_index * self.per_bar), self.n - 1)))
+        self.marker = self.scene.add_box(f"{prefix}/current", color=STRIP["current"],
+                                         dimensions=(max(self.step, 0.06), 0.12, 0.05),
+                                         position=(centres[0] if self.bars else 0.0, self.y + 0.32, 0.0))
+        self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
+                                          position=(self.x0 - 0.15, self.y, 0.0))
+
+    def draw(self, states: Sequence[str], current: int) -> None:
+        """`states` per frame, one of STRIP's keys; a bin shows its most urgent state."""
+        rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
+        colours = np.zeros((self.bars, 3), np.uint8)
+        for b in range(self.bars):
+            chunk = states[int(b * self.per_bar):max(int((b + 1) * self.per_bar), int(b * self.per_bar) + 1)]
+            colours[b] = STRIP[max(chunk, key=rank.__getitem__)]
+        self.mesh.batched_colors = colours
+        bar = min(int(current / self.per_bar), self.bars - 1)
+        self.marker.position = (self.x0 + (bar + 0.5) * self.step, self.y + 0.32, 0.0)

@@ -14,7 +14,7 @@ import csv
 import io
 import math
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -143,13 +143,15 @@ def _frame(key: str, ordinal: int, people: pd.DataFrame, scale: float, has_body:
                  groups, velocity)
 
 
-def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -> str:
-    """The CSV text of frames; groups as small integers per frame, empty for unlabelled frames."""
+def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
+              group_ids: Callable[[int, str], int | None] | None = None) -> str:
+    """The CSV text of frames; groups as small integers per frame, empty for unlabelled frames; with
+    `group_ids(frame index, person)`, a group_id column that follows groups over time (empty: alone)."""
     frames = list(frames)
     has_body = len(angle_names) > 1 and all(f.angles.shape[1] > 1 for f in frames)
     has_velocity = bool(frames) and all(f.velocity is not None for f in frames)
     parts = []
-    for f in frames:
+    for k, f in enumerate(frames):
         part = {"frame": f.key, "time": f.time, "id": list(f.ids), "x": f.positions[:, 0], "y": f.positions[:, 1],
                 "theta": f.angles[:, 0]}
         if has_body:
@@ -157,12 +159,19 @@ def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -
         if has_velocity:
             part["vx"], part["vy"] = f.velocity[:, 0], f.velocity[:, 1]
         part["group"] = [str(g) for g in groups_to_labels(f.ids, f.groups)] if f.labelled else [""] * f.n
+        if group_ids is not None:
+            part["group_id"] = [_text(group_ids(k, p)) for p in f.ids]
         parts.append(pd.DataFrame(part))
     columns = ["frame", "time", "id", "x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
-    table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + ["group"])
+    labels = ["group"] + ["group_id"] * (group_ids is not None)
+    table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + labels)
     floats = [c for c in columns if c not in ("frame", "id")]
     table[floats] = table[floats].astype(object).map(lambda v: repr(float(v)))  # every digit, read back exactly
     return table.to_csv(index=False, lineterminator="\n")
+
+
+def _text(value) -> str:
+    return "" if value is None else str(value)
 
 
 def write_csv(path: str | Path, frames: Iterable[Frame], angle_names: Sequence[str] = ("head",)) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.page import PANEL_SHIFT, TOP_DOWN_FOV
+from app.page import camera_pose
 
 from conftest import script
 
@@ -98,7 +98,7 @@ def open_page(context, url: str):
     page = context.new_page()
     page.goto(url + "/?fixedDpr=1")
     page.wait_for_selector("canvas", timeout=30000)
-    page.get_by_text("Colour by").first.wait_for(timeout=30000)
+    page.get_by_role("tab").first.wait_for(timeout=30000)  # the control panel's tabs are built
     time.sleep(2.0)  # geometry fades in after the connection
     close_notifications(page)
     return page
@@ -120,19 +120,22 @@ def browser_page(url: str, width: int = 1280, height: int = 800):
         yield open_page(context, url)
 
 
-def top_down_pixel(page, point, lo, hi):
-    """Screen pixel of a floor point in the viewer's top-down view (the scene's 1st-99th percentile box)."""
+def top_down_pixel(page, point, lo, hi, z: float = 0.6):
+    """Screen pixel of a point `z` metres above the floor in the viewer's top-down view of the box lo..hi
+    (the scene's 1st-99th percentile box)."""
     box = page.locator("canvas").first.bounding_box()
-    centre = (np.asarray(lo) + np.asarray(hi)) / 2
-    size = float(max(np.max(np.asarray(hi) - np.asarray(lo)), 3.0)) + 2.0
-    height = size / (2 * np.tan(TOP_DOWN_FOV / 2))
-    centre = centre + [PANEL_SHIFT * size, 0]
-    half_v = np.tan(TOP_DOWN_FOV / 2)
+    position, look_at, fov = camera_pose(np.asarray(lo), np.asarray(hi), "Top-down")
+    half_v = np.tan(fov / 2)
     aspect = box["width"] / box["height"]
-    z = height - 0.6  # aim at mid-body
-    u = 0.5 + 0.5 * (point[0] - centre[0]) / (z * half_v * aspect)
-    v = 0.5 - 0.5 * (point[1] - centre[1]) / (z * half_v)
+    distance = position[2] - z
+    u = 0.5 + 0.5 * (point[0] - look_at[0]) / (distance * half_v * aspect)
+    v = 0.5 - 0.5 * (point[1] - look_at[1]) / (distance * half_v)
     return box["x"] + u * box["width"], box["y"] + v * box["height"]
+
+
+def panel_tab(page, name: str) -> None:
+    """Open one tab of the control panel (Review, Relabel, Layers, ...)."""
+    page.get_by_role("tab", name=name).first.click()
 
 
 def extent(dataset):

@@ -41,7 +41,8 @@ def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
     assert on_disk["frames"][f.key]["by"] == "ann"
     assert store.undo() == f.key and f.key not in json.loads(path.read_text())["frames"]
     assert store.redo() == f.key and f.key in json.loads(path.read_text())["frames"]
-    assert [e["action"] for e in on_disk["log"]] == ["alone"]
+    log = [json.loads(line) for line in (tmp_path / "c.json.log").read_text().splitlines()]
+    assert [(e["action"], e["kind"]) for e in log] == [(1, "alone"), (2, "undo"), (3, "redo")]
 
 
 def test_a_restart_restores_every_correction(tmp_path, scene):

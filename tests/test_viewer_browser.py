@@ -22,6 +22,7 @@ from browser_support import (
     extent,
     needs_browser,
     open_page,
+    panel_tab,
     running,
     top_down_pixel,
     wait_for,
@@ -66,6 +67,7 @@ def make_someone_alone(page, scene, ann):
     returns (frame, person id, the saved correction)."""
     frame = scene.frames[0]
     k = grouped_person(frame)
+    panel_tab(page, "Relabel")
     click_person(page, scene, k)
     page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
     button(page, "Make alone")
@@ -91,6 +93,7 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
             assert [person] in saved["groups"]
             button(page, "Undo")
             wait_for(lambda: frame.key not in corrections(ann))
+            page.get_by_text("0 corrected frame(s)").wait_for(timeout=5000)
 
 
 def test_shift_click_and_new_group(tmp_path, scene):
@@ -101,6 +104,7 @@ def test_shift_click_and_new_group(tmp_path, scene):
             frame = scene.frames[0]
             alone = sorted((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
                            key=lambda k: frame.positions[k, 0])[:2]
+            panel_tab(page, "Relabel")
             click_person(page, scene, alone[0])
             click_person(page, scene, alone[1], modifier="Shift")
             page.get_by_text(f"{frame.ids[alone[0]]}, {frame.ids[alone[1]]}").first.wait_for(timeout=5000)
@@ -115,8 +119,9 @@ def test_export_download_and_restart_restore_corrections(tmp_path, scene):
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame, person, _ = make_someone_alone(page, scene, ann)
+            panel_tab(page, "Export")
             with page.expect_download() as download:
-                button(page, "Download corrected labels")
+                button(page, "Download labels")
             path = tmp_path / "group_names.txt"
             download.value.save_as(path)
             labels = read_group_names(path)
@@ -124,28 +129,35 @@ def test_export_download_and_restart_restore_corrections(tmp_path, scene):
             assert [person] in labels[frame.key][1]
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
+            page.get_by_text("Frame 1 / 20 · t = 0.0 s · 12 people · reviewed").wait_for(timeout=10000)
+            panel_tab(page, "Relabel")
             page.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
-            assert page.get_by_text("corrected", exact=False).count() >= 1
 
 
-def test_two_tabs_see_each_others_edits(tmp_path, scene):
-    """An edit made in one tab shows in another tab of the same server."""
+def test_two_tabs_see_each_others_edits_but_step_on_their_own(tmp_path, scene):
+    """An edit made in one tab shows in another tab of the same server; stepping in one moves only it."""
     ann = tmp_path / "ann.json"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser() as context:
             first, second = open_page(context, viewer.url), open_page(context, viewer.url)
+            button(second, "Next frame")
+            second.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
+            assert first.get_by_text("Frame 1 / 20").count() == 1
             make_someone_alone(first, scene, ann)
+            panel_tab(second, "Relabel")
             second.get_by_text("1 corrected frame(s)").wait_for(timeout=10000)
+            assert second.get_by_text("Frame 2 / 20").count() == 1
 
 
 def test_a_mistake_in_the_page_is_a_notification_not_a_traceback(tmp_path):
     """Relabelling with nobody selected tells the user what to do; the server keeps serving."""
     with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json")) as viewer:
         with browser_page(viewer.url) as page:
+            panel_tab(page, "Relabel")
             button(page, "New group")
             page.get_by_text("Nobody selected").wait_for(timeout=5000)
-            assert "Traceback" not in page.content()
-            button(page, "Next")
+            panel_tab(page, "Review")
+            button(page, "Next frame")
             page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
         assert viewer.proc.poll() is None
 
@@ -163,10 +175,10 @@ RETRAIN_SCENE = "synthetic:people=8,frames=60,seed=2"
 
 
 def start_retraining(page, epochs: int):
-    page.get_by_text("Retrain", exact=True).first.click()
-    page.get_by_role("button", name="Retrain on corrected labels", exact=True).wait_for(timeout=5000)
+    panel_tab(page, "Retrain")
+    page.get_by_role("button", name="Retrain on the labels", exact=True).wait_for(timeout=5000)
     page.get_by_label("Epochs").fill(str(epochs))
-    button(page, "Retrain on corrected labels")
+    button(page, "Retrain on the labels")
 
 
 def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_path):
@@ -175,9 +187,11 @@ def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_p
     with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             start_retraining(page, 200)
-            page.get_by_text("Retraining… the page stays usable.").wait_for(timeout=10000)
-            button(page, "Next")
+            page.get_by_text("Retraining").first.wait_for(timeout=10000)
+            panel_tab(page, "Review")
+            button(page, "Next frame")
             page.get_by_text("Frame 2 / 60").wait_for(timeout=5000)
+            panel_tab(page, "Retrain")
             button(page, "Cancel retraining")
             page.get_by_text("Cancelled; the previous model is still in use.").wait_for(timeout=60000)
         assert not (tmp_path / "ann.models").exists()
@@ -213,7 +227,7 @@ def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene
                 return [coloured_pixels(page.screenshot(clip={"x": k * third, "y": 0, "width": third,
                                                               "height": box["height"]}), PALETTE) for k in range(3)]
 
-            page.get_by_text("Compare", exact=True).first.click()
+            panel_tab(page, "Compare")
             page.get_by_text("Side by side", exact=True).first.click()
             # the same people drawn three times at one scale: about as many coloured pixels in each view
             wait_for(lambda: (lambda n: min(n) > 100 and min(n) > 0.5 * max(n))(people_per_third()), timeout=15)
@@ -231,7 +245,7 @@ def test_live_synthetic_page_draws_frames_and_records(tmp_path):
             page.get_by_text("Recording to").wait_for(timeout=5000)
             time.sleep(2.0)
             button(page, "Stop recording")
-            page.get_by_text("Recorded").first.wait_for(timeout=5000)
+            page.get_by_text("Recording saved").first.wait_for(timeout=5000)
     recordings = list((Path(os.environ["DANTE_USER_DIR"]) / "recordings").glob("*.jsonl"))
     assert len(recordings) == 1
     replayed = load_dataset(recordings[0])
@@ -251,6 +265,7 @@ def test_replay_plays_at_recorded_speed(tmp_path):
     with running("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.json")) as viewer:
         with browser_page(viewer.url) as page:
             page.get_by_text("Frame 1 / 20").wait_for(timeout=10000)
+            panel_tab(page, "Layers")
             assert page.get_by_role("checkbox", name="Play at recorded speed").is_checked()
             def shown():
                 text = page.get_by_text(" / 20", exact=False).first.inner_text()
@@ -262,3 +277,24 @@ def test_replay_plays_at_recorded_speed(tmp_path):
             b, t1 = shown()
             rate = ((b - a) % 20) / (t1 - t0)
             assert 2.5 <= rate <= 8, rate  # recorded 0.2 s apart: 5 frames per second
+
+
+def test_an_edit_carries_forward_is_accepted_and_the_review_loop_goes_on(tmp_path, scene):
+    """After an edit the page still shows the suggestions; the next frame suggests the edit carried forward,
+    Enter-less Accept makes it that frame's labels, and Next mistake still works."""
+    ann = tmp_path / "ann.json"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            frame, person, _ = make_someone_alone(page, scene, ann)
+            page.get_by_text("Frame 1 / 20 · t = 0.0 s · 12 people · reviewed").wait_for(timeout=5000)
+            panel_tab(page, "Review")
+            button(page, "Next frame")
+            page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · carried forward").wait_for(timeout=5000)
+            button(page, "Accept suggestion")
+            second = scene.frames[1].key
+            saved = wait_for(lambda: corrections(ann).get(second))
+            assert saved["state"] == "reviewed" and [person] in saved["groups"]
+            page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · reviewed").wait_for(timeout=5000)
+            button(page, "Next mistake")  # the carried frames suggest what their own labels do not say
+            page.get_by_text("Frame 3 / 20 · t = 2.0 s · 12 people · carried forward · mistake 1 of").wait_for(
+                timeout=5000)

@@ -1,0 +1,215 @@
+"""Suggested labels: what an annotator starts from on each frame.
+
+A frame's suggestion is its reviewed labels; else the labels carried forward to it from the last frame
+reviewed before it; else the model's prediction. Three rules can carry labels from one frame to the
+next:
+
+- ``carry``: the same groups (people who left dropped, newcomers alone);
+- ``model``: the model's prediction, nothing carried;
+- ``combiner``: for each pair of people, the chance they are together given whether they were together
+  in the previous frame, the model's affinity and groups now and then (and whether the model was right
+  then), and how far they and their distance moved: a logistic regression refit from the user's own
+  reviewed frames. It carries the labels where the scene holds still and follows the model where it
+  changes, as far as the model has earned it.
+
+Which rule carries is learnt from the user as they go: after each review, every rule's suggestion for
+that frame (from the frame before it, when that was reviewed too) is scored by the fewest edits it
+would have needed; the rule with the fewest edits over the last `window` such frames carries (ties in
+the order above). A reviewed frame's labels are carried forward up to `MAX_CARRY` frames, until the
+next reviewed frame or a break in the sequence. Only the model's output and the user's reviewed labels
+are read, never a frame's own labels.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from dante.clustering import cluster_groups
+from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_matrix
+from dante.temporal import sequence_runs
+
+from .base import Annotation
+from .corrections import CorrectionStore, fewest_edits
+
+RULES = ("carry", "model", "combiner")
+WINDOW = 20  # reviewed frames over which the rules are compared
+MAX_CARRY = 60  # frames a review carries forward at most
+REFIT_EVERY = 10  # reviewed frames between two fits of the combiner
+PRIOR_CARRY = 6.0  # the combiner's weight on "together before" until the user's frames say otherwise
+L2 = 10.0  # its pull towards that prior
+
+
+def carried(previous: Frame, labels: Groups, frame: Frame) -> Groups:
+    """The same groups in the next frame: people who left dropped, newcomers alone."""
+    here = set(frame.ids)
+    kept = [[p for p in g if p in here] for g in labels]
+    known = {p for g in labels for p in g}
+    return canonical_groups(frame.ids, [g for g in kept if g] + [[p] for p in frame.ids if p not in known])
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    p = np.clip(p, 1e-4, 1 - 1e-4)
+    return np.log(p) - np.log1p(-p)
+
+
+def pair_features(previous: Frame, labels: Groups, before: Annotation, frame: Frame,
+                  now: Annotation) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
+    """(P, 12) features of the pairs present in both frames, and their indices in `frame`."""
+    place = {p: k for k, p in enumerate(previous.ids)}
+    pairs = [(i, j, place[p], place[q]) for i, p in enumerate(frame.ids) for j, q in enumerate(frame.ids)
+             if i < j and p in place and q in place]
+    if not pairs:
+        return None
+    i, j, a, b = map(np.array, zip(*pairs))
+    together = same_group_matrix(previous.ids, labels)[a, b] * 2.0 - 1
+    model_now = same_group_matrix(frame.ids, now.groups)[i, j] * 2.0 - 1
+    model_then = same_group_matrix(previous.ids, before.groups)[a, b] * 2.0 - 1
+    affinity = now.affinities[i, j] if now.affinities is not None else (model_now + 1) / 2
+    right = (model_then == together).astype(float)
+    changed = (model_now != model_then) * model_now
+    distance_now = np.linalg.norm(frame.positions[i] - frame.positions[j], axis=1)
+    distance_then = np.linalg.norm(previous.positions[a] - previous.positions[b], axis=1)
+    moved = np.maximum(np.linalg.norm(frame.positions[i] - previous.positions[a], axis=1),
+                       np.linalg.norm(frame.positions[j] - previous.positions[b], axis=1))
+    spread = distance_now - distance_then
+    X = np.c_[np.ones(len(i)), together, _logit(affinity), model_now, model_now * right, changed, changed * right,
+              spread, together * spread, moved, together * moved, np.minimum(distance_now, 4.0)]
+    return X, (i, j)
+
+
+class Combiner:
+    """Logistic regression of "together now" on pair_features, with a prior that carries the labels."""
+
+    def __init__(self):
+        self.prior = np.zeros(12)
+        self.prior[1] = PRIOR_CARRY
+        self.weights = self.prior.copy()
+
+    def groups(self, previous: Frame, labels: Groups, before: Annotation, frame: Frame, now: Annotation) -> Groups:
+        found = pair_features(previous, labels, before, frame, now)
+        A = now.affinities.copy() if now.affinities is not None else np.full((frame.n, frame.n), 0.5)
+        if found is not None:
+            X, (i, j) = found
+            A[i, j] = A[j, i] = 1 / (1 + np.exp(-np.clip(X @ self.weights, -30, 30)))
+        return cluster_groups(frame.ids, A, "log-odds", 0.5)
+
+    def _loss(self, X, y, w) -> float:
+        z = X @ w
+        return float(np.sum(np.logaddexp(0, z) - y * z) + 0.5 * L2 * np.sum((w - self.prior) ** 2))
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> None:
+        """Damped Newton steps on the penalised log-likelihood."""
+        w = self.weights.copy()
+        loss = self._loss(X, y, w)
+        for _ in range(30):
+            p = 1 / (1 + np.exp(-np.clip(X @ w, -30, 30)))
+            gradient = X.T @ (p - y) + L2 * (w - self.prior)
+            hessian = (X * (p * (1 - p))[:, None]).T @ X + L2 * np.eye(len(w))
+            step, t = np.linalg.solve(hessian, gradient), 1.0
+            while t > 1e-4 and self._loss(X, y, w - t * step) > loss:
+                t /= 2
+            new = self._loss(X, y, w - t * step)
+            w = w - t * step
+            if loss - new < 1e-6:
+                break
+            loss = new
+        self.weights = w
+
+
+class Suggester:
+    """Suggestions for the frames of a dataset from a model (frame -> Annotation) and the user's labels."""
+
+    def __init__(self, dataset: Dataset, store: CorrectionStore, model: Callable[[Frame], Annotation | None],
+                 window: int = WINDOW):
+        self.dataset, self.store, self.model, self.window = dataset, store, model, window
+        self.runs = sequence_runs(dataset.frames)
+        self.combiner = Combiner()
+        self.lock = threading.RLock()
+        self.evidence: dict[str, tuple[int, dict[str, int]]] = {}  # frame key -> (action, edits of each rule)
+        self.examples: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # frame key -> the combiner's (X, y)
+        self._fitted = 0
+
+    # -- what is shown ----------------------------------------------------------------------------
+
+    def suggestion(self, frame: Frame) -> Groups | None:
+        entry = self.store.entry(frame.key)
+        if entry is not None:
+            return entry.groups
+        predicted = self.model(frame)
+        return predicted.groups if predicted is not None else None
+
+    def rule(self) -> str:
+        """The rule with the fewest edits over the last `window` reviewed frames that had a reviewed
+        frame before them."""
+        with self.lock:
+            recent = sorted(self.evidence.values(), key=lambda e: e[0])[-self.window:]
+        return min(RULES, key=lambda r: (sum(e[1][r] for e in recent), RULES.index(r)))
+
+    def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame) -> Groups | None:
+        """The labels `rule` carries from `labels` at the frame before to `frame`."""
+        now = self.model(frame)
+        if rule == "carry" or now is None:
+            return carried(previous, labels, frame)
+        if rule == "model":
+            return now.groups
+        before = self.model(previous)
+        return self.combiner.groups(previous, labels, before, frame, now) if before is not None else now.groups
+
+    # -- learning from reviews --------------------------------------------------------------------
+
+    def _follows(self, index: int) -> bool:
+        """True when frame `index` directly follows a frame of the same run."""
+        return index > 0 and self.runs[index] == self.runs[index - 1]
+
+    def learn(self, index: int) -> None:
+        """Score the rules on the transitions into and out of frame `index` where both ends are reviewed
+        (or forget them where one no longer is)."""
+        for k in (index, index + 1):
+            if 0 <= k < len(self.dataset) and self._follows(k):
+                self._transition(k)
+        with self.lock:
+            if len(self.examples) - self._fitted >= REFIT_EVERY:
+                X = np.concatenate([x for x, _ in self.examples.values()])
+                y = np.concatenate([y for _, y in self.examples.values()])
+                self.combiner.fit(X, y)
+                self._fitted = len(self.examples)
+
+    def _transition(self, k: int) -> None:
+        previous, frame = self.dataset.frames[k - 1], self.dataset.frames[k]
+        before, after = self.store.correction(previous.key), self.store.correction(frame.key)
+        with self.lock:
+            self.evidence.pop(frame.key, None)
+            self.examples.pop(frame.key, None)
+        if before is None or after is None:
+            return
+        edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in RULES}
+        then, now = self.model(previous), self.model(frame)
+        found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None
+        with self.lock:
+            self.evidence[frame.key] = (self.store.entry(frame.key).action, edits)
+            if found is not None:
+                X, (i, j) = found
+                self.examples[frame.key] = (X, same_group_matrix(frame.ids, after)[i, j].astype(float))
+
+    # -- carrying forward -------------------------------------------------------------------------
+
+    def carried_from(self, index: int, groups: Groups) -> tuple[list[tuple[str, Groups]], list[str]]:
+        """What labels `groups`, reviewed at frame `index`, carry to the frames after it: (key, labels)
+        of each frame reached, and the keys of the frames after those, up to the next reviewed one,
+        whose carried labels (from earlier actions) no longer hold."""
+        frames, rule = self.dataset.frames, self.rule()
+        labels, carry, stale = groups, [], []
+        for k in range(index + 1, len(frames)):
+            if self.runs[k] != self.runs[index] or self.store.is_reviewed(frames[k].key):
+                break
+            if rule != "model" and len(carry) < MAX_CARRY and labels is not None:
+                labels = self.propose(rule, frames[k - 1], labels, frames[k])
+                if labels is not None:
+                    carry.append((frames[k].key, labels))
+                    continue
+            labels = None
+            stale.append(frames[k].key)
+        return carry, stale

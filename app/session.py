@@ -1,0 +1,325 @@
+"""What a viewer page knows and does, without viser: the data and labels every tab shares (Workspace)
+and one tab's frame, selection, shown layer and actions (Session).
+
+The viser page (app/app.py) builds controls that call a Session's actions and draws what it reports;
+the tests and benchmarks/correction_effort.py drive Sessions directly. Every user action (an edit, an
+accept, an undo) goes through the CorrectionStore as one saved action; every tab sees it at once.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from annotators.base import Annotation, Annotator
+from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
+from annotators.suggestions import Suggester
+from dante.clustering import cluster_groups
+from dante.frames import Dataset, Frame, Groups
+from dante.group_tracks import GroupTracks, layer_colours, track
+
+SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
+LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
+MODEL = "DANTE"
+PALETTE_SIZE = 10  # group colours the page can tell apart (app/scene.py)
+ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0.6), ("log-odds", 0.3),
+                ("log-odds", 0.7))  # other clusterings of a frame's affinities, for its uncertainty
+
+
+def same(a: Groups | None, b: Groups | None) -> bool:
+    """Two labellings of a frame are the same partition."""
+    return a is not None and b is not None and set(map(frozenset, a)) == set(map(frozenset, b))
+
+
+def wrong_people(ids: Sequence[str], shown: Groups | None, reference: Groups | None) -> np.ndarray:
+    """(N,) True where a person's group in `shown` is not their group in `reference`."""
+    if shown is None or reference is None:
+        return np.zeros(len(ids), bool)
+    a = {p: frozenset(g) for g in shown for p in g}
+    b = {p: frozenset(g) for g in reference for p in g}
+    return np.array([a.get(p) != b.get(p) for p in ids], bool).reshape(len(ids))
+
+
+class Workspace:
+    """One dataset, its layers, its corrections and suggestions: shared by every tab of a server."""
+
+    def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: CorrectionStore,
+                 model: str = MODEL, carry: bool = True):
+        self.dataset, self.layers, self.store = dataset, dict(layers), store
+        self.carry = carry  # carry each action's labels forward (annotators/suggestions.py)
+        self.model = model if model in layers else None
+        self.lock = threading.RLock()
+        self.cache: dict[str, dict[str, Annotation | None]] = {name: {} for name in layers}
+        self.suggester = Suggester(dataset, store, self.model_annotation)
+        self.listeners: list[Callable[[set[str]], None]] = []
+        self._tracks: tuple[int, GroupTracks] | None = None
+        self._uncertainty: dict[str, tuple] = {}
+
+    # -- labels of frames -------------------------------------------------------------------------
+
+    def layer_names(self) -> list[str]:
+        return [SUGGESTED, LABELS] + list(self.layers)
+
+    def annotation(self, layer: str, frame: Frame) -> Annotation | None:
+        """A method layer's annotation of a frame (computed once)."""
+        with self.lock:
+            annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
+        if frame.key not in cache:
+            cache[frame.key] = annotator.annotate(frame)
+        return cache[frame.key]
+
+    def model_annotation(self, frame: Frame) -> Annotation | None:
+        return self.annotation(self.model, frame) if self.model else None
+
+    def suggestion(self, frame: Frame) -> Groups | None:
+        entry = self.store.entry(frame.key)
+        if entry is not None:
+            return entry.groups
+        if frame.groups is not None:
+            return frame.groups
+        return self.suggester.suggestion(frame)
+
+    def groups(self, layer: str, frame: Frame) -> Groups | None:
+        """The groups a layer shows on a frame."""
+        if layer == SUGGESTED:
+            return self.suggestion(frame)
+        if layer == LABELS:
+            return self.store.reference(frame)
+        a = self.annotation(layer, frame)
+        return a.groups if a is not None else None
+
+    def replace_layer(self, name: str, annotator: Annotator) -> None:
+        """Swap the annotator behind a layer (a new model version)."""
+        with self.lock:
+            self.layers[name], self.cache[name] = annotator, {}
+            self._uncertainty.clear()
+        self.changed(set())
+
+    # -- group identity ---------------------------------------------------------------------------
+
+    def tracks(self) -> GroupTracks:
+        """Ids and colours of the reference groups over time (recomputed after each change)."""
+        with self.lock:
+            if self._tracks is None or self._tracks[0] != self.store.version:
+                refs = [self.store.reference(f) for f in self.dataset.frames]
+                self._tracks = (self.store.version, track(refs, PALETTE_SIZE))
+            return self._tracks[1]
+
+    def colours(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
+        """Palette index of each group of a labelling of frame `index`: the reference group's colour
+        where it continues one (a group keeps its colour over frames, layers and edits)."""
+        return layer_colours(self.tracks(), index, groups, PALETTE_SIZE)
+
+    # -- the model's uncertainty ------------------------------------------------------------------
+
+    def uncertainty(self, frame: Frame) -> tuple[int, float]:
+        """(how many other clusterings of its affinities disagree with the model's groups, summed pair
+        uncertainty 4a(1-a)): frames ranked by it hold more of the model's mistakes."""
+        a = self.model_annotation(frame)
+        if a is None or a.affinities is None or frame.n < 2:
+            return (0, 0.0)
+        with self.lock:
+            if frame.key not in self._uncertainty:
+                base = set(map(frozenset, a.groups))
+                others = sum(set(map(frozenset, cluster_groups(frame.ids, a.affinities, m, t))) != base
+                             for m, t in ALTERNATIVES)
+                pairs = a.affinities[np.triu_indices(frame.n, 1)]
+                self._uncertainty[frame.key] = (others, float(np.sum(4 * pairs * (1 - pairs))))
+            return self._uncertainty[frame.key]
+
+    # -- acting -----------------------------------------------------------------------------------
+
+    def act(self, index: int, groups: Groups, kind: str) -> bool:
+        """One user action on frame `index`: its labels become `groups` (reviewed) and are carried
+        forward; saved before returning. False when nothing changed."""
+        frame = self.dataset.frames[index]
+        carry, stale = self.suggester.carried_from(index, groups) if self.carry else ([], [])
+        done = self.store.act(frame, groups, kind, carry, stale)
+        if done:
+            self.suggester.learn(index)
+            self.changed({frame.key, *(k for k, _ in carry), *stale})
+        return done
+
+    def replay(self, undo: bool) -> str | None:
+        key = self.store.undo() if undo else self.store.redo()
+        if key is not None:
+            self.suggester.learn(self.dataset.index_of(key))
+            self.changed({key})
+        return key
+
+    def changed(self, keys: set[str]) -> None:
+        for listener in list(self.listeners):
+            listener(keys)
+
+
+@dataclass
+class Session:
+    """One tab: its frame, selection and shown layer, and the actions its buttons and keys call."""
+
+    ws: Workspace
+    layer: str = SUGGESTED
+    index: int = 0
+    selected: list[str] = field(default_factory=list)
+    pending_join: bool = False
+
+    def __post_init__(self):
+        self.lock = threading.RLock()
+
+    @property
+    def frame(self) -> Frame:
+        return self.ws.dataset.frames[self.index]
+
+    def __len__(self) -> int:
+        return len(self.ws.dataset)
+
+    # -- what is shown ----------------------------------------------------------------------------
+
+    def shown(self, index: int | None = None) -> Groups | None:
+        f = self.ws.dataset.frames[self.index if index is None else index]
+        return self.ws.groups(self.layer, f)
+
+    def reference(self, index: int | None = None) -> Groups | None:
+        return self.ws.store.reference(self.ws.dataset.frames[self.index if index is None else index])
+
+    def wrong(self) -> np.ndarray:
+        """(N,) who the shown layer puts in another group than the reference labels (none on the labels)."""
+        if self.layer == LABELS:
+            return np.zeros(self.frame.n, bool)
+        return wrong_people(self.frame.ids, self.shown(), self.reference())
+
+    def disagrees(self, index: int) -> bool:
+        shown, ref = self.shown(index), self.reference(index)
+        return shown is not None and ref is not None and not same(shown, ref)
+
+    def mistakes(self) -> list[int]:
+        """Frames where the shown layer disagrees with the reference labels."""
+        if self.layer == LABELS:
+            return []
+        return [k for k in range(len(self)) if self.disagrees(k)]
+
+    def reviewed(self, index: int | None = None) -> bool:
+        return self.ws.store.is_reviewed(self.ws.dataset.frames[self.index if index is None else index].key)
+
+    # -- navigation -------------------------------------------------------------------------------
+
+    def go(self, index: int) -> None:
+        with self.lock:
+            index = int(np.clip(index, 0, max(len(self) - 1, 0)))
+            if index != self.index:
+                self.selected, self.pending_join = [], False
+            self.index = index
+
+    def step(self, delta: int) -> None:
+        self.go(self.index + delta)
+
+    def seek_where(self, wanted: Callable[[int], bool], direction: int = 1) -> int | None:
+        """The nearest frame after (or before) this one, wrapping around, for which `wanted` holds."""
+        n = len(self)
+        for step in range(1, n + 1):
+            k = (self.index + direction * step) % n
+            if wanted(k):
+                self.go(k)
+                return k
+        return None
+
+    def next_mistake(self, direction: int = 1) -> int | None:
+        if self.layer == LABELS:
+            return None
+        return self.seek_where(self.disagrees, direction)
+
+    def mistake_position(self) -> tuple[int, int]:
+        """(k, n): this frame is the k-th of n frames with a mistake (k = 0 when it has none)."""
+        found = self.mistakes()
+        return (found.index(self.index) + 1 if self.index in found else 0), len(found)
+
+    def next_unreviewed(self) -> int | None:
+        return self.seek_where(lambda k: not self.reviewed(k))
+
+    def uncertain_order(self) -> list[int]:
+        """Unreviewed frames, the most uncertain first (ties: in time order)."""
+        frames = self.ws.dataset.frames
+        keys = [(self.ws.uncertainty(frames[k]), k) for k in range(len(self)) if not self.reviewed(k)]
+        return [k for _, k in sorted(keys, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
+
+    def next_uncertain(self) -> int | None:
+        order = [k for k in self.uncertain_order() if k != self.index]
+        if not order:
+            return None
+        self.go(order[0])
+        return order[0]
+
+    # -- selection --------------------------------------------------------------------------------
+
+    def click(self, pid: str, shift: bool = False) -> str:
+        """A click on a person: completes a pending join, else selects (shift: adds or removes)."""
+        with self.lock:
+            if pid not in self.frame.ids:
+                return "not in this frame"
+            if self.pending_join and self.selected and pid not in self.selected:
+                self.join(pid)
+                return "joined"
+            if shift and pid in self.selected:
+                self.selected = [p for p in self.selected if p != pid]
+            elif shift:
+                self.selected = self.selected + [pid]
+            else:
+                self.selected = [] if self.selected == [pid] else [pid]
+            self.pending_join = False
+            return "selected"
+
+    def select(self, ids: Sequence[str]) -> None:
+        with self.lock:
+            self.selected = [p for p in self.frame.ids if p in set(ids)]
+            self.pending_join = False
+
+    def arm_join(self) -> bool:
+        """The next person clicked is whose group the selection joins."""
+        with self.lock:
+            self.pending_join = bool(self.selected)
+            return self.pending_join
+
+    # -- actions: each one is one saved user action ------------------------------------------------
+
+    def _edit(self, change: Callable[[Sequence[str], Groups], Groups], kind: str) -> bool:
+        with self.lock:
+            f = self.frame
+            base = self.ws.suggestion(f) or tuple((p,) for p in f.ids)
+            done = self.ws.act(self.index, change(f.ids, base), kind)
+            self.selected, self.pending_join = [], False
+            return done
+
+    def new_group(self) -> bool:
+        people = list(self.selected)
+        return bool(people) and self._edit(lambda ids, g: new_group(ids, g, people), "new group")
+
+    def join(self, target: str) -> bool:
+        people = list(self.selected)
+        return bool(people) and self._edit(lambda ids, g: join_group(ids, g, people, target), "join")
+
+    def alone(self) -> bool:
+        people = list(self.selected)
+        return bool(people) and self._edit(lambda ids, g: make_alone(ids, g, people), "alone")
+
+    def accept(self) -> bool:
+        """The suggestion becomes the frame's reviewed labels."""
+        with self.lock:
+            suggestion = self.ws.suggestion(self.frame)
+            if suggestion is None:
+                suggestion = tuple((p,) for p in self.frame.ids)
+            self.selected, self.pending_join = [], False
+            return self.ws.act(self.index, suggestion, "accept")
+
+    def undo(self) -> str | None:
+        key = self.ws.replay(undo=True)
+        if key is not None:
+            self.go(self.ws.dataset.index_of(key))
+        return key
+
+    def redo(self) -> str | None:
+        key = self.ws.replay(undo=False)
+        if key is not None:
+            self.go(self.ws.dataset.index_of(key))
+        return key
