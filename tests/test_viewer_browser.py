@@ -298,3 +298,19 @@ def test_an_edit_carries_forward_is_accepted_and_the_review_loop_goes_on(tmp_pat
             button(page, "Next mistake")  # the carried frames suggest what their own labels do not say
             page.get_by_text("Frame 3 / 20 · t = 2.0 s · 12 people · carried forward · mistake 1 of").wait_for(
                 timeout=5000)
+
+
+def test_keys_step_accept_and_undo(tmp_path, scene):
+    """N steps to the next frame, Enter accepts its suggestion, Z undoes it, B steps back."""
+    ann = tmp_path / "ann.json"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            page.mouse.click(20, 400)  # the canvas has the keyboard; nobody stands there
+            page.keyboard.press("n")
+            page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
+            page.keyboard.press("Enter")
+            wait_for(lambda: corrections(ann).get(scene.frames[1].key))
+            page.keyboard.press("z")
+            wait_for(lambda: scene.frames[1].key not in corrections(ann))
+            page.keyboard.press("b")
+            page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)

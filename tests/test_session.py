@@ -1,0 +1,217 @@
+"""The page's state without a browser: suggestions carried forward, review navigation, undo, colours."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import random
+
+import numpy as np
+
+from annotators.base import Annotation, Annotator
+from annotators.corrections import CorrectionStore, fewest_edits, join_group, make_alone, new_group
+from annotators.suggestions import MAX_CARRY
+from app.session import LABELS, SUGGESTED, Session, Workspace, same
+from dante.frames import Frame, canonical_groups
+from dante.group_tracks import track
+
+IDS = ("a", "b", "c", "d", "e", "f")
+TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
+
+
+class Fixed(Annotator):
+    """A model that predicts the same groups, with confident affinities, on every frame."""
+
+    name, has_affinities = "DANTE", True
+
+    def __init__(self, groups):
+        self.groups = groups
+
+    def annotate(self, frame: Frame) -> Annotation:
+        together = np.array([[any(p in g and q in g for g in self.groups) for q in frame.ids] for p in frame.ids])
+        A = np.where(together, 0.8, 0.2)
+        np.fill_diagonal(A, 0)
+        return Annotation(canonical_groups(frame.ids, self.groups), A)
+
+
+def still_scene(n_frames: int = 30, groups=None) -> list[Frame]:
+    """People standing still in two circles, one frame a second, unlabelled."""
+    xy = np.array([[0, 0], [0.8, 0], [0.4, 0.7], [4, 0], [4.8, 0], [8, 8]], float)
+    return [Frame(f"{t:.1f}", float(t), IDS, xy, np.zeros((6, 1)), groups) for t in range(n_frames)]
+
+
+def workspace(tmp_path, frames, model_groups=TRUTH, carry=True):
+    from dante import Dataset
+
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    store = CorrectionStore(tmp_path / "c.json", ds, user="tester")
+    return Workspace(ds, {"DANTE": Fixed(model_groups)}, store, carry=carry)
+
+
+def test_an_edit_carries_forward_and_accept_takes_it(tmp_path):
+    """An edit at frame 0 is suggested on the frames after it (marked carried) up to MAX_CARRY frames
+    on; Accept makes it a frame's labels."""
+    ws = workspace(tmp_path, still_scene(MAX_CARRY + 10))
+    s = Session(ws)
+    s.select(["f"])
+    s.arm_join()
+    s.click("d")  # f joins d and e
+    wanted = (("a", "b", "c"), ("d", "e", "f"))
+    assert same(s.shown(), wanted) and s.reviewed()
+    s.step(1)
+    assert ws.store.carried(s.frame.key) is not None and same(s.shown(), wanted)
+    assert s.accept() and s.reviewed() and same(ws.store.correction(s.frame.key), wanted)
+    frames = ws.dataset.frames
+    assert ws.store.carried(frames[1 + MAX_CARRY].key) is not None and ws.store.entry(frames[2 + MAX_CARRY].key) is None
+    assert same(ws.groups(SUGGESTED, frames[2 + MAX_CARRY]), TRUTH)  # beyond it: the model
+
+
+def test_carrying_stops_at_a_newer_correction_and_a_gap_in_time(tmp_path):
+    """A correction carries up to the next reviewed frame, and never across a pause in the recording."""
+    frames = still_scene(20)
+    frames = frames[:12] + [dataclasses.replace(f, time=f.time + 100) for f in frames[12:]]
+    ws = workspace(tmp_path, frames)
+    s = Session(ws)
+    s.go(6)
+    s.accept()  # frame 6 keeps the model's groups
+    s.go(0)
+    s.select(["a", "b", "c"])
+    s.alone()
+    carried = [k for k in range(20) if ws.store.carried(frames[k].key) is not None]
+    assert carried == [1, 2, 3, 4, 5] + [7, 8, 9, 10, 11]  # frame 6's own review carries it to the pause
+    assert same(ws.store.entry(frames[3].key).groups, (("a",), ("b",), ("c",), ("d", "e"), ("f",)))
+    assert same(ws.store.entry(frames[8].key).groups, TRUTH)
+
+
+def test_one_undo_reverts_an_action_with_everything_it_carried(tmp_path):
+    """Undo takes back the edit and the labels it carried to later frames; redo brings both back."""
+    frames = still_scene(10)
+    ws = workspace(tmp_path, frames)
+    s = Session(ws)
+    s.select(["a"])
+    s.alone()
+    assert all(ws.store.entry(f.key) is not None for f in frames)
+    s.step(3)
+    assert s.undo() == frames[0].key and s.index == 0
+    assert all(ws.store.entry(f.key) is None for f in frames)
+    s.redo()
+    assert all(ws.store.entry(f.key) is not None for f in frames)
+    log = [json.loads(line) for line in (tmp_path / "c.json.log").read_text().splitlines()]
+    assert [e["kind"] for e in log] == ["alone", "undo", "redo"]
+    assert log[0]["carried"] == [f.key for f in frames[1:]]
+
+
+def test_the_reviewed_state_survives_a_restart(tmp_path):
+    """Reviewed and carried frames come back as they were from the corrections file."""
+    frames = still_scene(5)
+    ws = workspace(tmp_path, frames)
+    s = Session(ws)
+    s.go(2)
+    s.accept()
+    again = CorrectionStore(tmp_path / "c.json", ws.dataset)
+    assert again.reviewed_keys() == [frames[2].key]
+    assert [again.entry(f.key).state if again.entry(f.key) else None for f in frames] == [
+        None, None, "reviewed", "carried", "carried"]
+
+
+def test_frame_mode_carries_nothing(tmp_path):
+    """With carrying off, an edit changes its own frame only."""
+    ws = workspace(tmp_path, still_scene(5), carry=False)
+    s = Session(ws)
+    s.select(["a"])
+    s.alone()
+    assert [ws.store.entry(f.key) is not None for f in ws.dataset.frames] == [True, False, False, False, False]
+
+
+def test_review_navigation_counts_mistakes_and_walks_unreviewed_frames(tmp_path):
+    """Next mistake and 'k of n' follow the shown layer against the labels; Next unreviewed skips reviewed."""
+    frames = still_scene(6, groups=TRUTH)
+    frames[2] = frames[2].with_groups((("a", "b"), ("c",), ("d", "e"), ("f",)))
+    frames[4] = frames[4].with_groups((("a", "b", "c", "d", "e"), ("f",)))
+    ws = workspace(tmp_path, frames)
+    s = Session(ws, layer="DANTE")
+    assert s.mistakes() == [2, 4] and s.mistake_position() == (0, 2)
+    assert s.next_mistake() == 2 and s.mistake_position() == (1, 2)
+    assert s.next_mistake() == 4 and s.next_mistake(-1) == 2
+    s.layer = LABELS
+    assert s.next_mistake() is None
+    s.go(0)
+    s.accept()
+    s.go(1)
+    s.accept()
+    s.go(0)
+    assert s.next_unreviewed() == 2
+
+
+def test_colours_follow_groups_over_frames_and_layers():
+    """A group keeps its colour when someone joins or leaves; another layer's matching group takes it."""
+    frames = [(("a", "b", "c"), ("d", "e"), ("f",)), (("a", "b", "c", "f"), ("d", "e")),
+              (("a", "b"), ("c", "f"), ("d", "e"))]
+    tracks = track(frames, palette=10)
+    abc = tracks.colour_of(0, frozenset("abc"))
+    assert tracks.colour_of(1, frozenset("abcf")) == abc  # f joined: still the same group
+    assert tracks.ids[1][frozenset("abcf")] == tracks.ids[0][frozenset("abc")]
+    assert tracks.ids[2][frozenset("ab")] not in tracks.ids[1].values()  # it split in halves: new groups
+    assert tracks.colour_of(2, frozenset("de")) == tracks.colour_of(0, frozenset("de")) != abc
+    from dante.group_tracks import layer_colours
+
+    other = layer_colours(tracks, 0, (("a", "b", "c", "d"), ("e", "f")), palette=10)
+    assert other[frozenset("abcd")] == abc and other[frozenset("ef")] not in (abc, tracks.colour_of(0, frozenset("de")))
+
+
+def partitions(items):
+    if not items:
+        yield []
+        return
+    first, rest = items[0], items[1:]
+    for p in partitions(rest):
+        yield [[first]] + p
+        for k in range(len(p)):
+            yield p[:k] + [[first] + p[k]] + p[k + 1:]
+
+
+def breadth_first(ids, start, goal) -> int:
+    """The fewest new group / join / alone edits from start to goal, by search."""
+    start, goal = canonical_groups(ids, start), canonical_groups(ids, goal)
+    frontier, seen, d = {start}, {start}, 0
+    while goal not in frontier:
+        d += 1
+        nxt = set()
+        for g in frontier:
+            for r in range(1, len(ids) + 1):
+                for people in itertools.combinations(ids, r):
+                    nxt |= {new_group(ids, g, people), make_alone(ids, g, people)}
+                    nxt |= {join_group(ids, g, people, t) for t in ids if t not in people}
+        frontier = nxt - seen
+        seen |= frontier
+    return d
+
+
+def test_the_edit_plan_is_the_fewest_and_works():
+    """Applied in order the plan gives the truth, and no shorter sequence of edits does (by search)."""
+    ids = IDS[:5]
+    every = [canonical_groups(ids, p) for p in partitions(list(ids))]
+    rng = random.Random(1)
+    for _ in range(60):
+        shown, truth = rng.choice(every), rng.choice(every)
+        plan = fewest_edits(ids, shown, truth)
+        g = shown
+        for edit in plan:
+            g = edit.apply(ids, g)
+        assert same(g, truth)
+        assert len(plan) == breadth_first(ids, shown, truth)
+
+
+def test_uncertain_frames_come_first(tmp_path):
+    """Frames whose affinities sit near one half are ranked before confident ones."""
+    frames = still_scene(4)
+
+    class Wavering(Fixed):
+        def annotate(self, frame):
+            a = super().annotate(frame)
+            return Annotation(a.groups, np.full_like(a.affinities, 0.5) if frame.key == "2.0" else a.affinities)
+
+    ws = workspace(tmp_path, frames)
+    ws.replace_layer("DANTE", Wavering(TRUTH))
+    assert Session(ws).uncertain_order()[0] == 2
