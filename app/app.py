@@ -391,7 +391,8 @@ class ViewerTab(Tab):
                                    f"**{self.ws.suggester.rule()}** rule (learnt from your reviews)")
         self.draw_scores()
         self.draw_selection()
-        self.strip.draw([self.frame_state(i) for i in range(n)], s.index)
+        doubt = s.doubt() if self.ws.model in self.app.warmed else None
+        self.strip.draw([self.frame_state(i) for i in range(n)], s.index, doubt)
         if self.app.retrainer is not None:
             self.retrain_panel.draw()
 

@@ -429,6 +429,59 @@ def record_live(args, agents):
     return recorder
 
 
+@command("render", "draw the viewer's top-down picture of frames to a PNG (one frame or a grid) or an MP4")
+def _render(p):
+    add_dataset_argument(p, flag=True)
+    p.add_argument("--frames", required=True, help="frame numbers as the page shows them: N, A:B or N,M,...")
+    p.add_argument("--layer", default="DANTE", help="the layer to draw (default DANTE; also Labels, Suggested, "
+                                                   "Ground truth, GCFF, DS heuristic, Proximity)")
+    p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
+    p.add_argument("--out", required=True, help="FILE.png (a frame, or a grid of frames) or FILE.mp4")
+    p.add_argument("--fps", type=float, help="MP4 frames per second (default: the recorded speed)")
+    p.add_argument("--annotations", help="corrections file whose labels are the reference (default: the viewer's)")
+    p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models)")
+    p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
+    p.add_argument("--no-ids", action="store_true", help="leave out the person ids")
+    p.add_argument("--no-legend", action="store_true")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from annotators.corrections import CorrectionStore, default_annotations_path
+        from dante.fileio import atomic_write_bytes
+
+        from .render import Renderer, Style, frame_range
+        from .session import Workspace
+        from .viewer import build_layers
+
+        ds = dataset_from(args)
+        out = Path(args.out)
+        if out.suffix.lower() not in (".png", ".mp4"):
+            raise InputError(f"--out: expected a .png or .mp4 file, found {out.name!r}")
+        try:
+            width, height = (int(v) for v in args.size.lower().split("x"))
+        except ValueError:
+            raise InputError(f"--size: expected WIDTHxHEIGHT in pixels, found {args.size!r}") from None
+        store = CorrectionStore(args.annotations or default_annotations_path(ds, args.dataset), ds)
+        ws = Workspace(ds, build_layers(ds, args.model), store)
+        layers = [v.strip() for v in args.compare.split(",")] if args.compare else [args.layer]
+        unknown = [name for name in layers if name not in ws.layer_names()]
+        if unknown:
+            raise InputError(f"unknown layer {', '.join(unknown)}; expected one of {', '.join(ws.layer_names())}")
+        indices = frame_range(args.frames, len(ds))
+        renderer = Renderer(ws, Style(panel=(width, height), ids=not args.no_ids, legend=not args.no_legend))
+        fps = None
+        if out.suffix.lower() == ".mp4":
+            out.parent.mkdir(parents=True, exist_ok=True)
+            fps = renderer.video(out, indices, layers, args.fps)
+        else:
+            ok, png = renderer.cv2.imencode(".png", renderer.grid(indices, layers))
+            atomic_write_bytes(out, png.tobytes())
+        rate = f" at {fps:g} frames/s" if fps else ""
+        emit(args, {"out": str(out), "frames": len(indices), "layers": layers, "fps": fps},
+             f"{len(indices)} frame(s) of {', '.join(layers)} drawn to {out}{rate}")
+    p.set_defaults(func=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dante", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -437,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-INFERENCE_COMMANDS = {"evaluate", "predict", "compare", "retrain"}
+INFERENCE_COMMANDS = {"evaluate", "predict", "compare", "retrain", "render"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -234,9 +234,9 @@ class SceneView:
 
 
 class TimelineStrip:
-    """One bar per frame (or per bin of frames) under the floor: grey unreviewed, light green carried,
-    dark green reviewed, vermillion where the shown layer disagrees with the labels; the current frame
-    is marked above it. A click on a bar goes to its frame."""
+    """One bar per frame (or per bin of frames) under the floor: grey unreviewed (darker where the model
+    is less sure), light green carried, dark green reviewed, vermillion where the shown layer disagrees
+    with the labels; the current frame is marked above it. A click on a bar goes to its frame."""
 
     MOST_BARS = 600
 
@@ -262,13 +262,18 @@ class TimelineStrip:
         self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
                                           position=(self.x0 - 0.15, self.y, 0.0))
 
-    def draw(self, states: Sequence[str], current: int) -> None:
-        """`states` per frame, one of STRIP's keys; a bin shows its most urgent state."""
+    def draw(self, states: Sequence[str], current: int, doubt: Sequence[float] | None = None) -> None:
+        """`states` per frame, one of STRIP's keys (a bin shows its most urgent one); `doubt` in [0, 1]
+        per frame darkens unreviewed bars."""
         rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
         colours = np.zeros((self.bars, 3), np.uint8)
         for b in range(self.bars):
-            chunk = states[int(b * self.per_bar):max(int((b + 1) * self.per_bar), int(b * self.per_bar) + 1)]
-            colours[b] = STRIP[max(chunk, key=rank.__getitem__)]
+            lo, hi = int(b * self.per_bar), max(int((b + 1) * self.per_bar), int(b * self.per_bar) + 1)
+            state = max(states[lo:hi], key=rank.__getitem__)
+            colour = np.array(STRIP[state], float)
+            if state == "unreviewed" and doubt is not None:
+                colour *= 1.0 - 0.45 * max(doubt[lo:hi])
+            colours[b] = colour.astype(np.uint8)
         self.mesh.batched_colors = colours
         bar = min(int(current / self.per_bar), self.bars - 1)
         self.marker.position = (self.x0 + (bar + 0.5) * self.step, self.y + 0.32, 0.0)

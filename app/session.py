@@ -244,6 +244,16 @@ class Session:
         keys = [(self.ws.uncertainty(frames[k]), k) for k in range(len(self)) if not self.reviewed(k)]
         return [k for _, k in sorted(keys, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
 
+    def doubt(self) -> list[float]:
+        """Per frame, how unsure the model is, in [0, 1] (its rank among the frames)."""
+        frames = self.ws.dataset.frames
+        scores = [self.ws.uncertainty(f) for f in frames]
+        order = sorted(range(len(frames)), key=lambda k: scores[k])
+        out = [0.0] * len(frames)
+        for rank, k in enumerate(order):
+            out[k] = rank / max(len(frames) - 1, 1)
+        return out
+
     def next_uncertain(self) -> int | None:
         order = [k for k in self.uncertain_order() if k != self.index]
         if not order:

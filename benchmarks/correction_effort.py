@@ -96,6 +96,24 @@ def annotate(name: str, path: Path, mode: str, model: str | None = None, log=pri
             "rule": ws.suggester.rule() if mode == "assisted" else None}
 
 
+def ranking(name: str, model: str | None = None) -> dict:
+    """What share of the model's mistakes (the edits its prediction needs) the 10% of frames that Next
+    uncertain visits first hold, against 10% for a random order."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        truth = load_dataset(name)
+    blind = dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
+    ws = Workspace(blind, {MODEL: dante_annotator(blind, model)}, CorrectionStore(Path("/nonexistent.json"), blind))
+    labelled = [k for k, f in enumerate(truth.frames) if f.labelled]
+    edits = {k: len(fewest_edits(truth.frames[k].ids, ws.groups(MODEL, blind.frames[k]), truth.frames[k].groups))
+             for k in labelled}
+    first = [k for k in Session(ws).uncertain_order() if k in edits][: max(1, len(labelled) // 10)]
+    wrong = [k for k in labelled if edits[k]]
+    return {"dataset": name, "frames": len(labelled), "edits": sum(edits.values()), "frames_wrong": len(wrong),
+            "top10_share_of_edits": sum(edits[k] for k in first) / max(sum(edits.values()), 1),
+            "top10_share_of_wrong_frames": sum(1 for k in first if edits[k]) / max(len(wrong), 1)}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("name", help="a labelled dataset: cocktail, salsa, a folder, a CSV file ...")
@@ -107,18 +125,21 @@ def main() -> None:
     torch.set_num_threads(1)
     path = Path(args.annotations)
     modes = ["frame", "assisted"] if args.mode == "both" else [args.mode]
-    results = []
+    results, ranked = [], ranking(args.name, args.model)
     for mode in modes:
         target = path if len(modes) == 1 else path.with_name(f"{path.stem}-{mode}{path.suffix}")
         results.append(annotate(args.name, target, mode, args.model, log=lambda m: print(m, file=sys.stderr)))
     if args.json:
-        print(json.dumps({"machine": machine(), "results": results}, indent=2))
+        print(json.dumps({"machine": machine(), "results": results, "ranking": ranked}, indent=2))
         return
     print(f"machine: {machine()}")
     for r in results:
         print(f"{r['dataset']} {r['mode']:8s}: {r['edits']} edits, {r['clicks']} clicks, {r['accepts']} accepts "
               f"over {r['frames']} labelled frames ({r['carried_right']} accepted as carried; rule at the end: "
               f"{r['rule']}) in {r['seconds']:.0f} s")
+    print(f"{ranked['dataset']} ranking: the 10% most uncertain frames hold {ranked['top10_share_of_edits']:.1%} of "
+          f"the model's {ranked['edits']} edits and {ranked['top10_share_of_wrong_frames']:.1%} of its "
+          f"{ranked['frames_wrong']} wrong frames (a random order: 10%)")
 
 
 if __name__ == "__main__":

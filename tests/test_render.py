@@ -1,0 +1,88 @@
+"""`dante render`: the viewer's picture without a browser, checked pixel by pixel."""
+
+from __future__ import annotations
+
+import subprocess
+
+import cv2
+import numpy as np
+import pytest
+
+from annotators.corrections import CorrectionStore
+from app.render import Renderer, Style, frame_range
+from app.scene import ALONE, MISTAKE, PALETTE
+from app.session import LABELS, Workspace
+from dante.errors import InputError
+
+from conftest import script
+from helpers import scene
+
+
+def workspace(tmp_path, ds, model_groups=None):
+    from test_session import Fixed
+
+    layers = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
+    return Workspace(ds, layers, CorrectionStore(tmp_path / "c.json", ds))
+
+
+def bgr_at(img, floor, xy) -> tuple[int, int, int]:
+    x, y = floor.point(xy)
+    return tuple(int(v) for v in img[y, x])
+
+
+def test_people_are_drawn_in_their_group_colour_and_alone_in_grey(tmp_path):
+    """At each person's centre the panel shows the palette colour of their group, grey when alone."""
+    ds = scene(9, 3, seed=4)
+    ws = workspace(tmp_path, ds)
+    r = Renderer(ws, Style(ids=False))
+    r.frame_to([0])
+    img = r.panel(0, LABELS)
+    f = ds.frames[0]
+    colours = ws.colours(0, f.groups)
+    for g in f.groups:
+        want = ALONE if len(g) == 1 else PALETTE[colours[frozenset(g)]]
+        for pid in g:
+            k = f.ids.index(pid)
+            away = -np.c_[np.cos(f.angles[k]), np.sin(f.angles[k])].sum(axis=0)  # away from both arrows
+            away = away / np.linalg.norm(away) if np.linalg.norm(away) > 0.2 else np.array([-away[1], away[0]])
+            got = bgr_at(img, r.floor, f.positions[k] + 0.1 * away / max(np.linalg.norm(away), 1e-9))
+            assert got == tuple(int(v) for v in want[::-1]), (pid, got, want)
+
+
+def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
+    """The legend's swatches are the frame's group colours, then alone and the must-move ring."""
+    ds = scene(9, 3, seed=4)
+    ws = workspace(tmp_path, ds, model_groups=[[p] for p in ds.frames[0].ids])  # DANTE: everyone alone
+    r = Renderer(ws, Style(ids=False))
+    img = r.panel(0, "DANTE")
+    rows = r.legend_rows(ws.groups("DANTE", ds.frames[0]), ws.colours(0, ws.groups("DANTE", ds.frames[0])))
+    assert [text for _, text, _ in rows][:2] == ["alone", "must move"]
+    x0, y0 = img.shape[1] - 150 + 14, 60
+    assert tuple(int(v) for v in img[y0 - 4, x0 + 6]) == tuple(ALONE[::-1])
+    assert tuple(int(v) for v in img[y0 + 18 - 4, x0 + 6 + 5]) == tuple(MISTAKE[::-1])  # on the ring
+    grouped = [p for g in ds.frames[0].groups if len(g) > 1 for p in g]
+    ring = r.floor.point(ds.frames[0].positions[ds.frames[0].ids.index(grouped[0])])
+    radius = int(round(0.18 * r.floor.scale))
+    assert tuple(int(v) for v in img[ring[1], ring[0] + radius + max(3, radius // 2)]) == tuple(MISTAKE[::-1])
+
+
+def test_render_writes_a_png_grid_and_an_mp4(tmp_path):
+    """The command draws one panel per frame in a grid, and a video with one picture per frame."""
+    name = "synthetic:people=6,frames=12,seed=2"
+    png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
+    for out, frames in ((png, "1:4"), (mp4, "2:9")):
+        run = subprocess.run([script("dante"), "render", "--dataset", name, "--frames", frames, "--layer", "Labels",
+                              "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.json")],
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+    assert cv2.imread(str(png)).shape == (480, 640, 3)  # 2 x 2 panels
+    clip = cv2.VideoCapture(str(mp4))
+    assert int(clip.get(cv2.CAP_PROP_FRAME_COUNT)) == 8 and clip.get(cv2.CAP_PROP_FRAME_WIDTH) == 320
+
+
+def test_frame_ranges_count_from_one_as_the_page_does():
+    """'3:5' is the page's frames 3 to 5; numbers outside the data are refused."""
+    assert frame_range("3:5", 10) == [2, 3, 4] and frame_range("1,10", 10) == [0, 9]
+    with pytest.raises(InputError, match="from 1 to 10"):
+        frame_range("0:4", 10)
+    assert np.array_equal(frame_range("7", 10), [6])
