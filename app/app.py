@@ -14,16 +14,17 @@ import traceback
 
 import numpy as np
 import viser
+import viser.uplot
 
 from annotators.base import Annotator
 from annotators.corrections import CorrectionStore, fewest_edits
 from annotators.export import FORMATS, export_text
 from dante.frames import Dataset, Frame, Groups
-from dante.metrics import EXACT, LENIENT, score
+from dante.metrics import EXACT, LENIENT, frame_f1, score
 
 from .page import KEYS_HELP, App, Tab, f1_line
 from .retrain_panel import Retrainer, RetrainPanel
-from .scene import SceneView, TimelineStrip
+from .scene import SceneView, TimelineStrip, add_scale_bar, legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
 
 DEFAULT_LAYER = SUGGESTED
@@ -53,6 +54,7 @@ class ViewerApp(App):
         self.recorded_timing = recorded_timing
         self.dataset_scores: dict[str, tuple[int, str]] = {}  # layer -> (store version, text)
         self.warmed: set[str] = set()  # layers annotated on every frame
+        self._curves: dict[str, tuple] = {}  # layer -> ((layer, store version), per-frame F1)
         super().__init__(server, self.ws.layers, title, robots)
         self.retrainer = Retrainer(self) if "DANTE" in self.ws.layers else None
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
@@ -97,6 +99,20 @@ class ViewerApp(App):
         except Exception:
             traceback.print_exc(file=sys.stderr)
 
+    def f1_curve(self, layer: str) -> np.ndarray | None:
+        """Per frame, the T=1 F1 of a layer against the labels (NaN without labels); None until the
+        layer is computed on every frame."""
+        if layer in self.ws.layers and layer not in self.warmed:
+            return None
+        key = (layer, self.store.version)
+        if self._curves.get(layer, (None,))[0] != key:
+            values = []
+            for f in self.dataset.frames:
+                ref, shown = self.store.reference(f), self.ws.groups(layer, f)
+                values.append(frame_f1(ref, shown) if ref is not None and shown is not None else np.nan)
+            self._curves[layer] = (key, np.array(values))
+        return self._curves[layer][1]
+
     def dataset_score(self, layer: str) -> str:
         version = self.store.version
         cached = self.dataset_scores.get(layer)
@@ -123,12 +139,14 @@ class ViewerApp(App):
 class ViewerTab(Tab):
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
         self.session = Session(app.ws, layer=DEFAULT_LAYER)
+        self._curve = None  # the per-frame F1 drawn last
         self.playing = False
         self.comparing = False
         self.panels: list[SceneView] = []
         super().__init__(app, client)
         lo, hi = app.data_extent()
         self.strip = TimelineStrip(client, lo, hi, len(app.dataset), self.guarded(self.show))
+        add_scale_bar(client, lo)
         self._build_gui()
         self.show(0)
 
@@ -141,6 +159,7 @@ class ViewerTab(Tab):
     def _build_gui(self) -> None:
         gui, n = self.gui, len(self.app.dataset)
         self.gui_frame_info = gui.add_markdown("")
+        self.gui_legend = gui.add_html("")
         self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2)
 
         @self.gui_frame.on_update
@@ -168,6 +187,11 @@ class ViewerTab(Tab):
             self.gui_prev_mistake.on_click(self.guarded(lambda e: self.mistake(-1)))
             self.gui_review = gui.add_markdown("")
             self.gui_scores = gui.add_markdown("")
+            self.gui_f1 = gui.add_uplot(
+                (np.arange(1, n + 1, dtype=float), np.full(n, np.nan)),
+                (viser.uplot.Series(label="frame"), viser.uplot.Series(label="T=1 F1", stroke="#0072b2", width=1.5)),
+                scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
+                title="T=1 F1 of the shown layer, frame by frame", aspect=2.4)
             gui.add_markdown(KEYS_HELP)
         with tabs.add_tab("Relabel", viser.Icon.PENCIL):
             self.gui_selection = gui.add_markdown("Click a person to select; shift-click adds more.")
@@ -391,6 +415,11 @@ class ViewerTab(Tab):
                                    f"**{self.ws.suggester.rule()}** rule (learnt from your reviews)")
         self.draw_scores()
         self.draw_selection()
+        self.gui_legend.content = legend_html(s.shown(), self.ws.colours(s.index, s.shown()), f.angles.shape[1] > 1)
+        curve = self.app.f1_curve(s.layer)
+        if curve is not None and curve is not self._curve:
+            self._curve = curve
+            self.gui_f1.data = (np.arange(1, n + 1, dtype=float), curve)
         doubt = s.doubt() if self.ws.model in self.app.warmed else None
         self.strip.draw([self.frame_state(i) for i in range(n)], s.index, doubt)
         if self.app.retrainer is not None:

@@ -20,9 +20,10 @@ HEAD_Z = 1.45  # where the head arrow starts
 BODY_Z = 0.85  # where the body arrow starts
 EDGE_Z = 1.0
 # Group colours: the Okabe-Ito palette (distinct under the common colour-vision deficiencies) without
-# black and vermillion, then three of Paul Tol's muted colours; none is grey, none is red.
-PALETTE = np.array([(230, 159, 0), (86, 180, 233), (0, 158, 115), (240, 228, 66), (0, 114, 178),
-                    (204, 121, 167), (136, 34, 85), (153, 153, 51), (51, 34, 136), (68, 170, 153)], np.uint8)
+# black and vermillion, and three of Paul Tol's muted colours; none is grey, none is red. The strongest
+# come first, since a frame's first groups take them; the light sky blue and yellow come last.
+PALETTE = np.array([(230, 159, 0), (0, 114, 178), (0, 158, 115), (204, 121, 167), (136, 34, 85),
+                    (153, 153, 51), (51, 34, 136), (68, 170, 153), (86, 180, 233), (240, 228, 66)], np.uint8)
 ALONE = (160, 160, 160)  # a neutral grey no group colour resembles
 ROBOT = (40, 40, 40)
 HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group colour
@@ -101,8 +102,8 @@ class Drawing:
 
 def configure_lights(server: viser.ViserServer) -> None:
     server.scene.configure_environment_map(None)  # the HDRI map stalls software-GL browsers for seconds
-    server.scene.add_light_hemisphere("/light", sky_color=(255, 255, 255), ground_color=(120, 120, 120),
-                                      intensity=2.2)
+    server.scene.add_light_hemisphere("/light", sky_color=(200, 200, 200), ground_color=(90, 90, 90),
+                                      intensity=0.9)
 
 
 class SceneView:
@@ -231,6 +232,42 @@ class SceneView:
         with self.target.atomic():
             self.draw_people(d)
             self.draw_edges(d.edges, d.positions)
+
+
+def legend_html(groups, palette_index: dict[frozenset, int], has_body: bool) -> str:
+    """A compact legend of the page: the groups shown (their colours), alone, the must-move mark, the
+    arrows and the edges."""
+    def dot(rgb, ring=False):
+        fill = "transparent" if ring else f"rgb{tuple(int(v) for v in rgb)}"
+        edge = f"rgb{tuple(int(v) for v in rgb)}" if ring else "#333"
+        return (f'<span style="display:inline-block;width:11px;height:11px;border-radius:6px;background:{fill};'
+                f'border:{3 if ring else 1}px solid {edge};vertical-align:-1px"></span>')
+
+    def bar(rgb, height):
+        return (f'<span style="display:inline-block;width:16px;height:{height}px;background:rgb{tuple(rgb)};'
+                'vertical-align:middle"></span>')
+
+    items = []
+    for g in sorted((g for g in groups or () if len(g) > 1), key=lambda g: palette_index.get(frozenset(g), 0)):
+        c = palette_index.get(frozenset(g))
+        if c is not None:
+            items.append(f"{dot(PALETTE[c % len(PALETTE)])} {len(g)}")
+    items += [f"{dot(ALONE)} alone", f"{dot(MISTAKE, ring=True)} must move", f"{bar(HEAD, 3)}&#9656; head"]
+    if has_body:
+        items.append(f"{bar(BODY, 2)}&#9656; body")
+    items.append(f"{bar((200, 200, 200), 2)}{bar((70, 70, 70), 5)} affinity low / high")
+    return '<div style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
+
+
+def add_scale_bar(target, lo: np.ndarray, prefix: str = "/scale") -> None:
+    """A 1 m bar on the floor below the people's lower-left corner, labelled."""
+    x, y = float(lo[0]), float(lo[1]) - 0.6
+    target.scene.add_box(f"{prefix}/bar", color=(30, 30, 30), dimensions=(1.0, 0.05, 0.02), position=(x + 0.5, y, 0.01))
+    for end in (x, x + 1.0):
+        target.scene.add_box(f"{prefix}/tick{end:.1f}", color=(30, 30, 30), dimensions=(0.03, 0.16, 0.02),
+                             position=(end, y, 0.01))
+    target.scene.add_label(f"{prefix}/label", "1 m", anchor="bottom-center", font_screen_scale=0.8,
+                           position=(x + 0.5, y + 0.08, 0.0))
 
 
 class TimelineStrip:
