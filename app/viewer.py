@@ -102,13 +102,22 @@ def start(args) -> tuple:
 
 
 def bind(args, viser):
+    """The viser server on --host and a free port from --port, guarded by a launch token and an Origin
+    check (app/guard.py); its address, token included, is `server.page_url`."""
+    from .guard import Guard, guarded_serve
+
     if args.host != LOOPBACK:
-        print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine can open the "
-              "page and edit the annotations", file=sys.stderr)
+        print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine and has the "
+              "printed address can open the page and edit the annotations", file=sys.stderr)
     port = free_port(args.host, args.port)
     if port != args.port:
         print(f"dante-viewer: port {args.port} is busy; using {port}", file=sys.stderr)
-    return viser.ViserServer(host=args.host, port=port, verbose=False)
+    guard = Guard(args.host, port)
+    with guarded_serve(guard):
+        server = viser.ViserServer(host=args.host, port=port, verbose=False)
+    guard.port = server.get_port()  # the one bound (viser moves on if the port was taken meanwhile)
+    server.page_url = guard.url(args.host)
+    return server
 
 
 def serve(args) -> None:
@@ -116,8 +125,7 @@ def serve(args) -> None:
 
     torch.set_num_threads(1)  # small batches: one thread is fastest and leaves a core to the page
     server, page, what = start(args)
-    host = f"[{args.host}]" if ":" in args.host else args.host
-    print(f"dante-viewer: {what} at http://{host}:{server.get_port()}", flush=True)
+    print(f"dante-viewer: {what} at {server.page_url}", flush=True)
     store = getattr(page, "store", None)
     if store is not None:
         print(f"dante-viewer: corrections are saved to {store.path}", flush=True)

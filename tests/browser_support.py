@@ -96,7 +96,7 @@ def browser(width: int = 1280, height: int = 800):
 def open_page(context, url: str):
     """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed."""
     page = context.new_page()
-    page.goto(url + "/?fixedDpr=1")
+    page.goto(url + ("&" if "?" in url else "/?") + "fixedDpr=1")
     page.wait_for_selector("canvas", timeout=30000)
     page.get_by_role("tab").first.wait_for(timeout=30000)  # the control panel's tabs are built
     time.sleep(2.0)  # geometry fades in after the connection

@@ -1,0 +1,105 @@
+"""Only the viewer's own page may talk to it: a per-launch token and an Origin check.
+
+viser 1.1.1 serves its page and websocket with websockets' `serve` and checks neither the Origin nor
+any secret, so any web page the user has open could connect to ws://127.0.0.1:PORT, read the scene
+and make edits. While the server starts, `guarded_serve` wraps that `serve` so that every request
+first passes `Guard.check`:
+
+- the page (and its files) only with the launch token, given once in the printed URL (?token=...) and
+  then carried by a cookie that browsers send only to this origin (SameSite=Strict);
+- the websocket only with that cookie and an Origin that is this server itself (or none, as
+  non-browser clients send).
+
+A foreign page can neither read the token nor make the browser send the cookie, and its requests
+carry its own Origin; both are refused with 403.
+"""
+
+from __future__ import annotations
+
+import http
+import secrets
+from contextlib import contextmanager
+from http.cookies import SimpleCookie
+from urllib.parse import parse_qs, urlsplit
+
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+
+
+class Guard:
+    def __init__(self, host: str, port: int, token: str | None = None):
+        self.token = token or secrets.token_urlsafe(18)
+        self.host, self.port = host, port
+
+    @property
+    def origins(self) -> set[str]:
+        names = set(LOOPBACK_NAMES) | {f"[{self.host}]" if ":" in self.host else self.host}
+        return {f"http://{name}:{self.port}" for name in names}
+
+    @property
+    def cookie(self) -> str:
+        return f"dante_viewer_{self.port}"
+
+    def url(self, host: str) -> str:
+        shown = f"[{host}]" if ":" in host else host
+        return f"http://{shown}:{self.port}/?token={self.token}"
+
+    def _cookie_ok(self, request) -> bool:
+        jar = SimpleCookie()
+        try:
+            jar.load(request.headers.get("Cookie", ""))
+        except Exception:
+            return False
+        morsel = jar.get(self.cookie)
+        return morsel is not None and secrets.compare_digest(morsel.value, self.token)
+
+    def _token_ok(self, request) -> bool:
+        given = parse_qs(urlsplit(request.path).query).get("token", [""])[0]
+        return bool(given) and secrets.compare_digest(given, self.token)
+
+    def refusal(self, request) -> str | None:
+        """Why a request is refused; None lets it through."""
+        origin = request.headers.get("Origin")
+        if request.headers.get("Upgrade", "").lower() == "websocket":
+            if origin is not None and origin not in self.origins:
+                return f"websocket from another origin ({origin})"
+            if not self._cookie_ok(request):
+                return "websocket without this viewer's token"
+            return None
+        if self._token_ok(request) or self._cookie_ok(request):
+            return None
+        return "this viewer needs its address with the token, as printed where dante-viewer started"
+
+    def check(self, connection, request, serve_files):
+        """websockets' process_request: a 403 for what is refused, else what viser's own handler answers
+        (a page opened with the token sets the cookie)."""
+        from websockets.datastructures import Headers
+        from websockets.http11 import Response
+
+        why = self.refusal(request)
+        if why is not None:
+            body = f"403 Forbidden: {why}\n".encode()
+            return Response(http.HTTPStatus.FORBIDDEN, "Forbidden",
+                            Headers({"Content-Type": "text/plain; charset=utf-8", "Content-Length": str(len(body))}),
+                            body)
+        response = serve_files(connection, request) if serve_files is not None else None
+        if response is not None and self._token_ok(request):
+            response.headers["Set-Cookie"] = f"{self.cookie}={self.token}; Path=/; HttpOnly; SameSite=Strict"
+        return response
+
+
+@contextmanager
+def guarded_serve(guard: Guard):
+    """While a viser server starts inside this block, its websockets server checks every request with
+    `guard` before viser's own handler sees it."""
+    import websockets.asyncio.server as server
+
+    original = server.serve
+
+    def serve(handler, *args, process_request=None, **kwargs):
+        return original(handler, *args, process_request=lambda c, r: guard.check(c, r, process_request), **kwargs)
+
+    server.serve = serve
+    try:
+        yield
+    finally:
+        server.serve = original
