@@ -26,7 +26,7 @@ def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
         with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.json"),
                      "--port", str(busy)) as viewer:
             assert f"port {busy} is busy; using" in viewer.output
-            port = int(re.search(r":(\d+)$", viewer.url).group(1))
+            port = int(re.search(r":(\d+)/", viewer.url).group(1))
             assert port != busy and viewer.url.startswith("http://127.0.0.1:")
             assert urllib.request.urlopen(viewer.url, timeout=10).status == 200
     finally:
