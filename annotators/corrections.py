@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from dante.errors import DataFormatError
+from dante.errors import DataFormatError, InputError, UserError
 from dante.fileio import append_lines, atomic_write_text, read_text, sha256_file
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
@@ -188,9 +188,18 @@ class Action:
 class CorrectionStore:
     """Corrections of one dataset, shared by every page of the viewer (thread-safe)."""
 
-    def __init__(self, path: str | Path, dataset: Dataset, user: str | None = None):
-        self.path = Path(path)
+    def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False):
+        """`path` None: no file, the dataset's own labels only (nothing can be saved)."""
+        path = Path(path) if path is not None else Path(os.devnull).with_name(".dante-no-corrections.json")
+        self.in_memory = path.name == ".dante-no-corrections.json"
+        self.path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
+        if self.path.is_dir():
+            raise InputError(f"{path} is a folder; expected a corrections file (e.g. {path / 'corrections.json'})")
         self.log_path = self.path.with_name(self.path.name + ".log")
+        self.lock_path = self.path.with_name(self.path.name + ".lock")
+        self.retarget = retarget  # accept a file made for other data (its frames must still match)
+        self._lock_fd: int | None = None
+        self._seen: tuple[int, int] | None = None  # (mtime, size) of the file as last read or written
         self.dataset = dataset
         self.user = user or getpass.getuser()
         self.lock = threading.RLock()
@@ -203,6 +212,59 @@ class CorrectionStore:
         self.legacy_log: list[dict] = []  # a version-1 file's log, moved to the log file at the first save
         if self.path.exists():
             self._load()
+            self._seen = self._stamp()
+
+    # -- one writer at a time ---------------------------------------------------------------------
+
+    def _stamp(self) -> tuple[int, int] | None:
+        try:
+            st = self.path.stat()
+        except FileNotFoundError:
+            return None
+        return st.st_mtime_ns, st.st_size
+
+    def claim(self) -> None:
+        """Become the one writer of the file (before the first save, or at once from the viewer to fail
+        early): its folder and the file must be writable, no other process may hold it (the lock goes
+        with the process, however it ends), and temporary files a crash left behind are removed."""
+        if self._lock_fd is not None:
+            return
+        if self.in_memory:
+            raise UserError("these labels have no corrections file to save to; pass --annotations FILE")
+        import fcntl
+        import socket
+        import time
+
+        folder = self.path.parent
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise UserError(f"cannot create {folder} for the corrections ({e.strerror}); pass --annotations "
+                            "with a writable place") from None
+        if not os.access(folder, os.W_OK):
+            raise UserError(f"{folder} is not writable, so corrections could not be saved; pass --annotations "
+                            "with a writable place")
+        if self.path.exists() and not os.access(self.path, os.W_OK):
+            raise UserError(f"{self.path} is read-only; make it writable or pass --annotations with another file")
+        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 500).decode("utf-8", "replace").strip() or "another process"
+            os.close(fd)
+            raise UserError(f"{self.path} is open for writing by {holder}; close that viewer (or wait for it) "
+                            "before changing the same corrections here") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"process {os.getpid()} of {self.user} on {socket.gethostname()}, since "
+                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}".encode())
+        self._lock_fd = fd
+        for stale in folder.glob(f".{self.path.name}.*.tmp"):  # only a crashed writer leaves these
+            stale.unlink(missing_ok=True)
+
+    def release(self) -> None:
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     # -- reading ----------------------------------------------------------------------------------
 
@@ -214,6 +276,12 @@ class CorrectionStore:
         if not isinstance(data, dict) or data.get("format") not in FORMATS_READ:
             found = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise DataFormatError(self.path, 0, f"expected a {FORMAT} file, found format {found!r}")
+        made_for = data.get("dataset", {}) if isinstance(data.get("dataset"), dict) else {}
+        if made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
+            raise DataFormatError(self.path, 0, f"expected corrections of {self.dataset.name} as loaded now, but it "
+                                                f"was made for other data ({made_for.get('name', '?')}, digest "
+                                                f"{str(made_for.get('digest'))[:12]}...); pass --retarget-annotations "
+                                                "to use it for this data anyway")
         frames = data.get("frames", {})
         if not isinstance(frames, dict):
             raise DataFormatError(self.path, 0, f"expected 'frames' to map frame keys to labels, found "
@@ -302,11 +370,25 @@ class CorrectionStore:
 
     def _save(self, record: dict) -> None:
         """The log line first (appended and flushed), then the state: after a crash between the two, the
-        log holds an action the state lacks, never the other way round."""
+        log holds an action the state lacks, never the other way round. A file changed by anyone else
+        since it was read is never overwritten."""
+        self.claim()
+        if self._stamp() != self._seen:
+            raise UserError(f"{self.path} was changed outside this viewer since it was read, so it is not "
+                            "overwritten; this action was not saved. Restart the viewer to load the file as it is now")
         lines = [json.dumps(r) for r in self.legacy_log] + [json.dumps(record)]
         append_lines(self.log_path, lines)
         self.legacy_log = []
-        atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
+        try:
+            atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
+        except OSError as e:
+            try:  # the log says that action never happened
+                append_lines(self.log_path, [json.dumps({"action": record["action"], "kind": "not saved",
+                                                         "at": now(), "reason": str(e)})])
+            except OSError:
+                pass
+            raise
+        self._seen = self._stamp()
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None]) -> Action:
         before = {k: self.entries.get(k) for k in after}
@@ -323,7 +405,7 @@ class CorrectionStore:
                   "carried": carried}
         try:
             self._save(record)
-        except OSError:
+        except (OSError, UserError):
             for k, e in before.items():  # the page stays as the file is
                 if e is None:
                     self.entries.pop(k, None)
@@ -370,8 +452,9 @@ class CorrectionStore:
         with self.lock:
             if not source:
                 return None
-            action = source.pop()
+            action = source[-1]
             done = self._commit("undo" if undo else "redo", action.key, action.before if undo else action.after)
+            source.pop()  # only once it is saved: a failed save leaves it to be undone (or redone) again
             target.append(Action(done.number, action.kind, action.key, action.before, action.after))
             return action.key
 

@@ -53,7 +53,7 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         "format": "dante-annotations/2",
         "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
-        "corrections_file": str(store.path),
+        "corrections_file": None if store.in_memory else str(store.path),
         "changed_frames": [f.key for f in dataset.frames if f.key in edited],
         "reviewed_frames": len(store.reviewed_keys()),
         "frames": rows,

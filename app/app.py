@@ -19,6 +19,7 @@ import viser.uplot
 from annotators.base import Annotator
 from annotators.corrections import CorrectionStore, fewest_edits
 from annotators.export import FORMATS, export_text
+from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups
 from dante.metrics import EXACT, LENIENT, frame_f1, score
 
@@ -358,14 +359,19 @@ class ViewerTab(Tab):
     def _act(self, action) -> None:
         try:
             done = action()
-        except OSError as e:  # the store left everything as it was on disk
-            self.notify("Not saved", f"The corrections file could not be written ({e}); nothing changed.", "red")
+        except (OSError, UserError) as e:  # the store left everything as it was on disk
+            self.notify("Not saved", f"{e} — nothing changed.", "red")
+            self.draw()
             return
         if not done:
             self.draw()  # nothing changed (e.g. accepting what is already the labels)
 
     def history(self, undo: bool) -> None:
-        key = self.session.undo() if undo else self.session.redo()
+        try:
+            key = self.session.undo() if undo else self.session.redo()
+        except (OSError, UserError) as e:
+            self.notify("Not saved", f"{e} — nothing changed.", "red")
+            return
         if key is None:
             self.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
             return

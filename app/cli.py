@@ -16,7 +16,16 @@ from pathlib import Path
 from dante import registry
 from dante.errors import InputError, MissingFileError
 
-from .options import add_dataset_argument, add_source_arguments, agents_from, camera_up, dataset_from, floor_from, run
+from .options import (
+    add_annotations_argument,
+    add_dataset_argument,
+    add_source_arguments,
+    agents_from,
+    camera_up,
+    dataset_from,
+    floor_from,
+    run,
+)
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
 METHOD_NAMES = ("dante", "dante-nocontext", "gcff", "ds-heuristic")  # annotators.comparison.METHODS
@@ -90,19 +99,19 @@ class EpochBars:
             bar.close()
 
 
-def open_corrections(path: str, ds):
+def open_corrections(args, ds):
     from annotators.corrections import CorrectionStore
 
-    if not Path(path).exists():
-        raise MissingFileError(f"{path}: no such corrections file")
-    return CorrectionStore(path, ds)
+    if not Path(args.annotations).exists():
+        raise MissingFileError(f"{args.annotations}: no such corrections file")
+    return CorrectionStore(args.annotations, ds, retarget=args.retarget_annotations)
 
 
 @command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
 def _train(p):
     add_dataset_argument(p)
     p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
-    p.add_argument("--annotations", help="corrections file whose labels override the dataset's, frame by frame")
+    add_annotations_argument(p, "corrections file whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     p.add_argument("--members", type=int, default=3,
@@ -139,7 +148,7 @@ def _train(p):
             torch.set_num_threads(args.threads)
         ds = dataset_from(args)
         if args.annotations:
-            ds = open_corrections(args.annotations, ds).corrected_dataset()
+            ds = open_corrections(args, ds).corrected_dataset()
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
         unknown = [n for n in names if n not in ds.angle_names]
         if unknown:
@@ -169,7 +178,7 @@ def _train(p):
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")
 def _retrain(p):
     add_dataset_argument(p, flag=True)
-    p.add_argument("--annotations", required=True, help="the corrections file (as the viewer writes it)")
+    add_annotations_argument(p, "the corrections file (as the viewer writes it)", required=True)
     p.add_argument("--model",
                    help="the current model: a .pt file or folder (default: the version in use, else shipped)")
     p.add_argument("--from-scratch", action="store_true", help="train new networks instead of fine-tuning")
@@ -183,7 +192,7 @@ def _retrain(p):
         from annotators.retraining import Versions, retrain
 
         ds = dataset_from(args)
-        store = open_corrections(args.annotations, ds)
+        store = open_corrections(args, ds)
         versions = Versions(store.path)
         model_path = args.model or (versions.path(versions.current()) if versions.current() else None)
         current = dante_annotator(ds, model_path)
@@ -343,24 +352,21 @@ def write_affinities(path: str, mats: dict) -> None:
 @command("export", "write the corrected annotations of every frame: DANTE group_names.txt layout, CSV or JSON")
 def _export(p):
     add_dataset_argument(p, flag=True)
-    p.add_argument("--annotations", help="corrections file (default: the viewer's default for this dataset)")
+    add_annotations_argument(p, "corrections file (default: none, the dataset's own labels: a format conversion)")
     p.add_argument("--format", default="dante", choices=["dante", "csv", "json"])
     p.add_argument("--out", required=True)
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from annotators.corrections import CorrectionStore, default_annotations_path
+        from annotators.corrections import CorrectionStore
         from annotators.export import export_file
 
         ds = dataset_from(args)
-        path = Path(args.annotations) if args.annotations else default_annotations_path(ds, args.dataset)
-        if args.annotations and not path.exists():
-            raise MissingFileError(f"{path}: no such corrections file")
-        store = CorrectionStore(path, ds)
+        store = open_corrections(args, ds) if args.annotations else CorrectionStore(None, ds)
         export_file(args.out, ds, store, args.format)
         edited = store.edited_keys()
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
-                    "annotations": str(path)},
+                    "annotations": args.annotations},
              f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
 
@@ -438,7 +444,7 @@ def _render(p):
     p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
     p.add_argument("--out", required=True, help="FILE.png (a frame, or a grid of frames) or FILE.mp4")
     p.add_argument("--fps", type=float, help="MP4 frames per second (default: the recorded speed)")
-    p.add_argument("--annotations", help="corrections file whose labels are the reference (default: the viewer's)")
+    add_annotations_argument(p, "corrections file whose labels are the reference (default: the viewer's)")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models)")
     p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
     p.add_argument("--no-ids", action="store_true", help="leave out the person ids")
@@ -461,7 +467,8 @@ def _render(p):
             width, height = (int(v) for v in args.size.lower().split("x"))
         except ValueError:
             raise InputError(f"--size: expected WIDTHxHEIGHT in pixels, found {args.size!r}") from None
-        store = CorrectionStore(args.annotations or default_annotations_path(ds, args.dataset), ds)
+        store = CorrectionStore(args.annotations or default_annotations_path(ds, args.dataset), ds,
+                                retarget=args.retarget_annotations)
         ws = Workspace(ds, build_layers(ds, args.model), store)
         layers = [v.strip() for v in args.compare.split(",")] if args.compare else [args.layer]
         unknown = [name for name in layers if name not in ws.layer_names()]

@@ -34,6 +34,13 @@ def dataset_from(args, name: str | None = None):
                         up=camera_up(args) if hasattr(args, "camera_tilt") else (0.0, -1.0, 0.0))
 
 
+def add_annotations_argument(p: argparse.ArgumentParser, help: str, required: bool = False) -> None:
+    """--annotations FILE (a corrections file) and --retarget-annotations."""
+    p.add_argument("--annotations", required=required, help=help)
+    p.add_argument("--retarget-annotations", action="store_true",
+                   help="use a corrections file made for other data (another digest) with this data")
+
+
 def add_source_arguments(p: argparse.ArgumentParser) -> None:
     """Agents with a known pose and the Kinect's floor plane."""
     p.add_argument("--robot", action="append", default=[], metavar="X,Y,DEG[,ID]",

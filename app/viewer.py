@@ -10,7 +10,15 @@ import warnings
 
 from dante.errors import DataWarning, InputError, UserError
 
-from .options import add_dataset_argument, add_source_arguments, agents_from, dataset_from, floor_from, run
+from .options import (
+    add_annotations_argument,
+    add_dataset_argument,
+    add_source_arguments,
+    agents_from,
+    dataset_from,
+    floor_from,
+    run,
+)
 
 LOOPBACK = "127.0.0.1"
 
@@ -22,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument("--live", metavar="SOURCE", help="synthetic[:people=18,fps=15,...] or kinect")
     add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
-    p.add_argument("--annotations", help="corrections file (default: next to your data, or in the user data folder)")
+    add_annotations_argument(p, "corrections file (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK, help="interface to serve on (default: loopback only)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
     p.add_argument("--user", help="name recorded with each correction (default: the login name)")
@@ -93,7 +101,9 @@ def start(args) -> tuple:
         raise InputError(f"{name}: no frames to show")
     if agents:
         dataset.frames = [add_agents(f, agents) for f in dataset.frames]
-    store = CorrectionStore(args.annotations or default_annotations_path(dataset, name), dataset, args.user)
+    store = CorrectionStore(args.annotations or default_annotations_path(dataset, name), dataset, args.user,
+                            retarget=args.retarget_annotations)
+    store.claim()  # one viewer writes a corrections file at a time: a second one stops here, saying who
     layers = build_layers(dataset, args.model)
     server = bind(args, viser)
     page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}", robots=robots,

@@ -292,8 +292,8 @@ def test_an_edit_carries_forward_is_accepted_and_the_review_loop_goes_on(tmp_pat
             page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · carried forward").wait_for(timeout=5000)
             button(page, "Accept suggestion")
             second = scene.frames[1].key
-            saved = wait_for(lambda: corrections(ann).get(second))
-            assert saved["state"] == "reviewed" and [person] in saved["groups"]
+            wait_for(lambda: corrections(ann).get(second, {}).get("state") == "reviewed")
+            assert [person] in corrections(ann)[second]["groups"]
             page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · reviewed").wait_for(timeout=5000)
             button(page, "Next mistake")  # the carried frames suggest what their own labels do not say
             page.get_by_text("Frame 3 / 20 · t = 2.0 s · 12 people · carried forward · mistake 1 of").wait_for(
@@ -309,7 +309,7 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             page.keyboard.press("n")
             page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
             page.keyboard.press("Enter")
-            wait_for(lambda: corrections(ann).get(scene.frames[1].key))
+            wait_for(lambda: corrections(ann).get(scene.frames[1].key, {}).get("state") == "reviewed")
             page.keyboard.press("z")
             wait_for(lambda: scene.frames[1].key not in corrections(ann))
             page.keyboard.press("b")
