@@ -413,7 +413,7 @@ def record_live(args, agents):
 
     if args.seconds is None and args.frames is None:
         raise InputError("a live source needs --seconds or --frames to know when to stop")
-    source = open_source(args.source, agents, realtime=not args.fast, floor=floor_from(args),
+    source = open_source(args.source, agents, realtime=not args.fast, floor=floor_from(args, live=True),
                          camera_height=args.camera_height)
     frames = source.subscribe()
     start = time.perf_counter()

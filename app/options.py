@@ -25,13 +25,17 @@ def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default
     p.add_argument(*names, metavar="NAME", help=describe_sources(), **extra)
     p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
     p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of the user's files")
+    p.add_argument("--angle-units", default="rad", choices=["rad", "deg"], help="angle unit of the user's files")
+    p.add_argument("--no-checks", action="store_true",
+                   help="load data that looks like other units or out of time order as it is (with a warning)")
 
 
 def dataset_from(args, name: str | None = None):
     """The dataset the arguments name, read as they say (a Kinect JSON with the floor they give)."""
     return load_dataset(name or getattr(args, "dataset", None) or args.name, skip_bad_lines=args.skip_bad_lines,
-                        units=args.units, floor=floor_from(args) if hasattr(args, "camera_height") else None,
-                        up=camera_up(args) if hasattr(args, "camera_tilt") else (0.0, -1.0, 0.0))
+                        units=args.units, angle_units=args.angle_units, checks=not args.no_checks,
+                        floor=floor_from(args) if hasattr(args, "camera_height") else None,
+                        up=camera_up(args) if hasattr(args, "camera_tilt") else None)
 
 
 def add_annotations_argument(p: argparse.ArgumentParser, help: str, required: bool = False) -> None:
@@ -48,7 +52,9 @@ def add_source_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", help='JSON list of agents: [{"id", "x", "y", "theta_degrees"}]')
     p.add_argument("--camera-height", type=float,
                    help="Kinect: metres from the floor to the camera (offline JSON without it: fitted to the feet)")
-    p.add_argument("--camera-tilt", type=float, default=0.0, help="Kinect: degrees the camera looks down")
+    p.add_argument("--camera-tilt", type=float,
+                   help="Kinect: degrees the camera looks down (offline JSON without it: the floor plane is fitted "
+                        "to the feet; live: 0)")
     p.add_argument("--floor", choices=["config", "imu"], default="config",
                    help="Kinect live: the floor from --camera-height/--camera-tilt, or 'up' from the IMU's "
                         "gravity at start (the camera at rest) with --camera-height")
@@ -60,16 +66,21 @@ def agents_from(args) -> list[Agent]:
     return agents + (load_agents(args.agents) if args.agents else [])
 
 
-def floor_from(args) -> FloorFrame | None:
-    """The floor from --camera-height and --camera-tilt; None without a height (fit it to the feet), or
-    live with --floor imu ('up' from the IMU)."""
+def floor_from(args, live: bool = False) -> FloorFrame | None:
+    """The floor from --camera-height and --camera-tilt (live: a tilt of 0 when none is given); None
+    where it is to be fitted to the feet (offline JSON lacking either) or live with --floor imu."""
     if args.camera_height is None or getattr(args, "floor", "config") == "imu":
         return None
-    return FloorFrame.from_tilt(args.camera_height, args.camera_tilt)
+    if args.camera_tilt is None and not live:
+        return None
+    return FloorFrame.from_tilt(args.camera_height, args.camera_tilt or 0.0)
 
 
-def camera_up(args) -> tuple[float, float, float]:
-    """'Up' in camera coordinates for a camera pitched down by --camera-tilt degrees."""
+def camera_up(args) -> tuple[float, float, float] | None:
+    """'Up' in camera coordinates for a camera pitched down by --camera-tilt degrees; None without a tilt
+    (the floor plane is then fitted to the feet, tilt and all)."""
+    if args.camera_tilt is None:
+        return None
     return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
 
 

@@ -86,7 +86,8 @@ def start(args) -> tuple:
 
         from .live import LiveApp
 
-        source = open_source(args.live, agents, floor=floor_from(args), camera_height=args.camera_height)
+        source = open_source(args.live, agents, floor=floor_from(args, live=True),
+                             camera_height=args.camera_height)
         layers = build_layers(None, args.model)
         server = bind(args, viser)
         page = LiveApp(server, source.start(), layers, source.bounds, user_data_dir() / "recordings",

@@ -20,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import atomic_write_text, metres_per, read_text, sha256_file
+from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 from .frames import Dataset, Frame, groups_to_labels
 
 REQUIRED = ("frame", "id", "x", "y", "theta")
@@ -29,10 +29,9 @@ OPTIONAL = ("theta_body", "time", "vx", "vy", "group")
 
 def _float(row: dict, column: str) -> float:
     text = row[column].strip()
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"expected a number in column {column!r}, found {text!r}") from None
+    value = parse_number(text)
+    if value is None:
+        raise ValueError(f"expected a number in column {column!r}, found {text!r}")
     if not math.isfinite(value):
         raise ValueError(f"expected a finite number in column {column!r}, found {text!r}")
     return value
@@ -72,11 +71,11 @@ def _records(path: Path, text: str):
 
 
 def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
-             skip_bad_lines: bool = False) -> Dataset:
+             skip_bad_lines: bool = False, angle_units: str = "rad") -> Dataset:
     """A Dataset from a CSV file in the layout above."""
     path = Path(path)
     bad = BadLines(path, skip_bad_lines)
-    scale = metres_per(units)
+    scale, turn = metres_per(units), radians_per(angle_units)
     records = _records(path, read_text(path))
     columns = _check_header(path, next(records, (1, None))[1])
     has_body, has_time = "theta_body" in columns, "time" in columns
@@ -105,6 +104,9 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
         rows.append({"line": line, "frame": key, "id": pid, "group": row.get("group", "").strip(), **values})
     frames = []
     table = pd.DataFrame(rows, columns=["line", "frame", "id", "group", *numbers, *["time"] * has_time])
+    angle_columns = ["theta"] + ["theta_body"] * has_body
+    table[angle_columns] = table[angle_columns] * turn
+    raw_angles = angle_spread(table[angle_columns].to_numpy().ravel())  # in radians, before wrapping
     for ordinal, (key, people) in enumerate(table.groupby("frame", sort=False)):
         try:
             frames.append(_frame(key, ordinal, people, scale, has_body, has_velocity, has_time))
@@ -116,7 +118,8 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
     for note in notes:
         warnings.warn(note, DataWarning, stacklevel=2)
     return Dataset(name=name or path.stem, frames=frames, angle_names=("head", "body")[:1 + has_body],
-                   units="m", source=str(path), sha256={path.name: sha256_file(path)}, notes=notes)
+                   units="m", source=str(path), sha256={path.name: sha256_file(path)}, notes=notes,
+                   raw_angles=raw_angles)
 
 
 def _frame(key: str, ordinal: int, people: pd.DataFrame, scale: float, has_body: bool, has_velocity: bool,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import atomic_write_text, metres_per, read_text, sha256_file
+from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 from .frames import Dataset, Frame, Groups
 
 FEATURES = "features.txt"
@@ -25,10 +25,7 @@ PADDING = "fake"
 
 
 def _number(token: str) -> float | None:
-    try:
-        return float(token)
-    except ValueError:
-        return None
+    return parse_number(token)
 
 
 @dataclass
@@ -69,7 +66,9 @@ def _parse_feature_line(tokens: list[str], n_angles: int | None) -> tuple[str, f
         if len(fields) != expected:
             raise ValueError(f"expected {expected} numbers after {pid!r} (x y and "
                              f"{expected - 2} angle(s)), found {len(fields)}: {' '.join(fields) or 'none'}")
-        numbers = [float(t) for t in fields]
+        numbers = [_number(t) for t in fields]
+        if any(v is None for v in numbers):
+            raise ValueError(f"expected plain numbers after {pid!r}, found {' '.join(fields)}")
         if not all(math.isfinite(v) for v in numbers):
             raise ValueError(f"expected finite numbers after {pid!r}, found {' '.join(fields)}")
         if pid in ids:
@@ -202,7 +201,7 @@ def _repair_groups(ids: Sequence[str], written: list[list[str]], repairs: _Repai
 
 def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str = "m",
                       angle_names: Sequence[str] | None = None, skip_bad_lines: bool = False,
-                      source: str = "") -> Dataset:
+                      source: str = "", angle_units: str = "rad") -> Dataset:
     """A Dataset from a folder holding features.txt and, optionally, group_names.txt."""
     folder = Path(folder)
     features_path, labels_path = folder / FEATURES, folder / GROUP_NAMES
@@ -216,9 +215,10 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
     for key, (line_no, _) in labels.items():
         if key not in by_key:
             bad_labels.report(line_no, f"expected a time stamp of {FEATURES}; {key!r} is not one")
-    scale = metres_per(units)
+    scale, turn = metres_per(units), radians_per(angle_units)
     repairs = _Repairs()
     frames = []
+    raw_angles = angle_spread(np.concatenate([fl.values[:, 2:].ravel() for fl in lines] or [np.zeros(0)]) * turn)
     for fl in lines:
         groups = None
         if fl.key in labels:
@@ -227,9 +227,11 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
                 groups = _repair_groups(fl.ids, written, repairs)
             except ValueError as e:
                 bad_labels.report(line_no, str(e))
-        frames.append(Frame(fl.key, fl.time, tuple(fl.ids), fl.values[:, :2] * scale, fl.values[:, 2:], groups))
+        frames.append(Frame(fl.key, fl.time, tuple(fl.ids), fl.values[:, :2] * scale, fl.values[:, 2:] * turn, groups))
     notes = [s for s in (bad_features.summary(), bad_labels.summary()) if s]
     notes += repairs.notes(labels_path)
+    if labels_path.is_file() and not labels and not bad_labels.skipped:
+        notes.append(f"{labels_path} holds no labels (it is empty): every frame is unlabelled")
     unlabelled = sum(not f.labelled for f in frames)
     if labels and unlabelled:
         notes.append(f"{unlabelled} frame(s) of {FEATURES} have no line in {GROUP_NAMES}; they are unlabelled")
@@ -239,7 +241,8 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
     if angle_names is None:
         angle_names = ("head", "body")[:n_angles] if n_angles <= 2 else tuple(f"angle{k}" for k in range(n_angles))
     return Dataset(name=name or folder.name, frames=frames, angle_names=tuple(angle_names), units="m",
-                   source=source or str(folder), sha256={p.name: sha256_file(p) for p in files}, notes=notes)
+                   source=source or str(folder), sha256={p.name: sha256_file(p) for p in files}, notes=notes,
+                   raw_angles=raw_angles)
 
 
 def format_group_line(key: str, groups: Groups) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -79,6 +80,24 @@ UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 """Metres per unit of the lengths a file may be written in."""
 
 
+ANGLE_SCALE = {"rad": 1.0, "deg": 3.141592653589793 / 180}
+"""Radians per unit of the angles a file may be written in."""
+
+
+def radians_per(units: str) -> float:
+    if units not in ANGLE_SCALE:
+        raise InputError(f"angle units must be one of {', '.join(ANGLE_SCALE)}, not {units!r}")
+    return ANGLE_SCALE[units]
+
+
+def angle_spread(values) -> tuple[float, float] | None:
+    """(share of |angle| above 2 pi, largest |angle|) of angles as a file wrote them (None: no angles)."""
+    import numpy as np
+
+    a = np.abs(np.asarray(values, dtype=np.float64))
+    return (float((a > 2 * 3.141592653589793).mean()), float(a.max())) if a.size else None
+
+
 def metres_per(units: str) -> float:
     if units not in UNIT_SCALE:
         raise InputError(f"units must be one of {', '.join(UNIT_SCALE)}, not {units!r}")
@@ -97,3 +116,13 @@ def read_text(path: str | Path) -> str:
         line = data.count(b"\n", 0, e.start) + 1
         raise DataFormatError(path, line, f"expected UTF-8 text; byte {e.start} (0x{data[e.start]:02x}) is not "
                                           "UTF-8: save the file as UTF-8, or check it is the file you meant") from None
+
+
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE)
+
+
+def parse_number(text: str) -> float | None:
+    """A plain decimal number (123, -1.5, 2e-3), or None: unlike float(), no digit separators ('1_000')
+    and no spaces. 'nan' and 'inf' parse, for the caller to refuse as not finite."""
+    text = text.strip()
+    return float(text) if _NUMBER.fullmatch(text) else None

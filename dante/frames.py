@@ -136,6 +136,7 @@ class Dataset:
     source: str = ""  # a URL, a path or a generator description
     sha256: dict[str, str] = field(default_factory=dict)  # file name -> sha256 of the loaded files
     notes: list[str] = field(default_factory=list)  # repairs and skipped lines, one line per kind
+    raw_angles: tuple[float, float] | None = None  # files' angles before wrapping: (share above 2 pi, max |angle|)
 
     def __len__(self) -> int:
         return len(self.frames)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .agents import Agent
-from .errors import DataFormatError, InputError, UserError
+from .errors import DataFormatError, DataWarning, InputError, UserError
 from .fileio import read_text, sha256_file
 from .frames import Dataset, Frame
 from .sources import LiveSource
@@ -88,6 +89,32 @@ def up_from_imu(accelerometer: Sequence[float]) -> np.ndarray:
     v /= np.linalg.norm(v)
     t = math.radians(DEPTH_TILT_DEG)
     return np.array([v[0], v[1] * math.cos(t) - v[2] * math.sin(t), v[1] * math.sin(t) + v[2] * math.cos(t)])
+
+
+FEET = [ANKLE_LEFT, FOOT_LEFT, ANKLE_RIGHT, FOOT_RIGHT]
+POOR_FIT_MM = 50.0  # feet further than this from their fitted plane (RMS): the floor is not flat, or joints are off
+
+
+def floor_plane_from_feet(skeletons_mm: Sequence[np.ndarray]) -> FloorFrame:
+    """The floor plane, tilt and height both, fitted to the lowest foot joint of each body in each frame
+    (least squares), for a camera whose tilt nobody gave. Warns when the feet fit no plane well or lie
+    too close to one line to show a tilt (then the camera is taken as level)."""
+    lows = [s[FEET][np.argmax(s[FEET][:, 1])] for s in skeletons_mm]  # camera +Y points down: the lowest
+    if len(lows) < 3:
+        raise InputError("too few bodies to find the floor from; give --camera-height and --camera-tilt")
+    points = np.array(lows, dtype=np.float64)
+    centre = points.mean(axis=0)
+    _, spread, axes = np.linalg.svd(points - centre, full_matrices=False)
+    if spread[1] < 0.15 * spread[0] or spread[1] / np.sqrt(len(points)) < 100:  # along one line, or a spot
+        warnings.warn("the feet cover too little of the floor to show the camera's tilt; it is taken as level "
+                      "(give --camera-tilt)", DataWarning, stacklevel=2)
+        return floor_from_feet((0.0, -1.0, 0.0), skeletons_mm)
+    up = axes[2] if axes[2][1] < 0 else -axes[2]  # the normal that points away from the floor, towards -Y
+    rms = float(np.sqrt(np.mean(((points - centre) @ up) ** 2)))
+    if rms > POOR_FIT_MM:
+        warnings.warn(f"the feet lie {rms / 10:.0f} cm (RMS) off the floor plane fitted to them; give "
+                      "--camera-height and --camera-tilt for a reliable floor", DataWarning, stacklevel=2)
+    return FloorFrame.from_up(up, -float(centre @ up) / 1000.0)
 
 
 def floor_from_feet(up: Sequence[float], skeletons_mm: Iterable[np.ndarray]) -> FloorFrame:
@@ -166,10 +193,11 @@ class SkeletonTracker:
         return Frame(key, time, tuple(ids), np.array(positions).reshape(-1, 2), np.array(angles).reshape(-1, 2))
 
 
-def load_offline_json(path: str | Path, floor: FloorFrame | None = None, up=(0.0, -1.0, 0.0)) -> Dataset:
+def load_offline_json(path: str | Path, floor: FloorFrame | None = None, up=None) -> Dataset:
     """A Dataset from the SDK's offline_processor JSON (positions in mm, no confidences).
 
-    Without `floor`, the floor is fitted to the feet with `up` (camera coordinates) as the vertical.
+    Without `floor`, the floor is fitted to the feet: its height with `up` (camera coordinates) as the
+    vertical, or without `up` the whole plane, tilt included.
     """
     path = Path(path)
     try:
@@ -188,7 +216,8 @@ def load_offline_json(path: str | Path, floor: FloorFrame | None = None, up=(0.0
             raise DataFormatError(path, 0, f"frame {k}: expected timestamp_usec and bodies with body_id and "
                                            f"32 joint_positions ({e.__class__.__name__}: {e})") from None
     if floor is None:
-        floor = floor_from_feet(up, [j for _, _, bodies in raw for _, j in bodies])
+        skeletons = [j for _, _, bodies in raw for _, j in bodies]
+        floor = floor_plane_from_feet(skeletons) if up is None else floor_from_feet(up, skeletons)
     tracker = SkeletonTracker(floor)
     frames = [tracker.frame(f"{t / 1e6:.6f}", t / 1e6, [(bid, j, None) for bid, j in bodies]) for t, _, bodies in raw]
     return Dataset(name=path.stem, frames=[f for f in frames if f.n], angle_names=("head", "body"), units="m",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import registry
+from . import plausibility, registry
 from .csv_format import load_csv
 from .dante_format import FEATURES, load_dante_folder
 from .errors import InputError, MissingFileError
@@ -19,14 +19,15 @@ def describe_sources() -> str:
             f"a folder holding {FEATURES}, a .csv file, a recording (.jsonl) or Kinect offline_processor JSON")
 
 
-def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m",
-                 progress: bool = True, floor: FloorFrame | None = None,
-                 up: tuple[float, float, float] = (0.0, -1.0, 0.0)) -> Dataset:
+def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m", angle_units: str = "rad",
+                 progress: bool = True, floor: FloorFrame | None = None, up: tuple[float, float, float] | None = None,
+                 checks: bool = True) -> Dataset:
     """The dataset a user names: registered (downloaded if needed), synthetic, or their own files.
 
     Own files: a DANTE-layout folder, a CSV file, a recording (.jsonl) or the Kinect SDK's
-    offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet
-    with `up`, in camera coordinates, as the vertical).
+    offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet:
+    with `up`, in camera coordinates, as the vertical, or without it the whole floor plane). Loaded
+    data must look like metres and radians (dante/plausibility.py); `checks` False only warns.
     """
     text = str(name)
     if is_synthetic_spec(text):
@@ -34,15 +35,22 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
     if text in registry.registered():
         m = registry.manifest(text)
         folder = registry.fetch(text, progress=progress)
-        return load_dante_folder(folder, name=text, units=m["units"], angle_names=m["angles"],
-                                 skip_bad_lines=skip_bad_lines, source=m["base_url"])
+        dataset = load_dante_folder(folder, name=text, units=m["units"], angle_names=m["angles"],
+                                    skip_bad_lines=skip_bad_lines, source=m["base_url"])
+    else:
+        dataset = _load_file(text, skip_bad_lines, units, angle_units, floor, up)
+    plausibility.check(dataset, enforce=checks)
+    return dataset
+
+
+def _load_file(text: str, skip_bad_lines: bool, units: str, angle_units: str, floor, up) -> Dataset:
     path = Path(text).expanduser()
     if path.is_file() and path.name == FEATURES:
         path = path.parent
     if path.is_dir():
-        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines)
+        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units)
     if path.is_file() and path.suffix.lower() == ".csv":
-        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines)
+        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units)
     if path.is_file() and path.suffix.lower() == ".jsonl":
         return load_recording(path)
     if path.is_file() and path.suffix.lower() == ".json":

@@ -1,0 +1,127 @@
+"""Input that is well formed but wrong is refused, naming what it looks like and the option to pass:
+lengths in centimetres, angles in degrees, absurd values, times out of order; and a tilted Kinect's
+floor is found without being told the tilt."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from dante import DataWarning, load_dataset
+from dante.errors import DataFormatError, InputError
+from dante.kinect import N_JOINTS, FloorFrame, load_offline_json
+
+from helpers import scene
+
+DATA = scene(8, 20, seed=6)
+
+
+def csv_of(tmp_path, frames, scale=1.0, turn=1.0, name="mine.csv"):
+    """The frames as CSV, lengths times `scale`, angles times `turn` (written as they are, not wrapped)."""
+    rows = ["frame,time,id,x,y,theta,theta_body"]
+    for f in frames:
+        rows += [f"{f.key},{f.time!r},{p},{float(x * scale)!r},{float(y * scale)!r},{float(a * turn)!r},"
+                 f"{float(b * turn)!r}" for p, (x, y), (a, b) in zip(f.ids, f.positions, f.angles)]
+    (tmp_path / name).write_text("\n".join(rows) + "\n")
+    return tmp_path / name
+
+
+def test_centimetres_are_refused_unless_said(tmp_path):
+    """Positions written in cm stop with a message naming --units cm; with it they load as metres."""
+    path = csv_of(tmp_path, DATA.frames, scale=100)
+    with pytest.raises(InputError, match=r"look like centimetres \(--units cm\)"):
+        load_dataset(path)
+    back = load_dataset(path, units="cm")
+    assert np.allclose(back.frames[3].positions, DATA.frames[3].positions)
+
+
+def test_degrees_are_refused_unless_said(tmp_path):
+    """Angles written in degrees stop with a message naming --angle-units deg; with it they load."""
+    path = csv_of(tmp_path, DATA.frames, turn=180 / math.pi)
+    with pytest.raises(InputError, match="look like degrees.*--angle-units deg"):
+        load_dataset(path)
+    back = load_dataset(path, angle_units="deg")
+    assert np.allclose(back.frames[3].angles, DATA.frames[3].angles)
+
+
+def test_absurd_coordinates_and_digit_separators_are_refused(tmp_path):
+    """1e300 metres is refused as absurd; '1_000' is not a plain number."""
+    (tmp_path / "far.csv").write_text("frame,id,x,y,theta\n1,a,1e300,0,0\n1,b,1,0,3\n")
+    with pytest.raises(InputError, match="from the origin"):
+        load_dataset(tmp_path / "far.csv")
+    (tmp_path / "sep.csv").write_text("frame,id,x,y,theta\n1,a,1_000,0,0\n")
+    with pytest.raises(DataFormatError, match="line 2: expected a number in column 'x', found '1_000'"):
+        load_dataset(tmp_path / "sep.csv")
+
+
+def test_times_out_of_order_are_refused_and_no_checks_overrides(tmp_path):
+    """Shuffled frames stop the load; --no-checks loads them with a warning instead."""
+    frames = list(DATA.frames)
+    rng = np.random.default_rng(0)
+    path = csv_of(tmp_path, [frames[k] for k in rng.permutation(len(frames))])
+    with pytest.raises(InputError, match="time goes back"):
+        load_dataset(path)
+    with pytest.warns(DataWarning, match="time goes back"):
+        assert len(load_dataset(path, checks=False)) == len(frames)
+
+
+def test_frames_at_the_same_time_are_refused(tmp_path):
+    (tmp_path / "same.csv").write_text("frame,id,x,y,theta,time\n1,a,0,0,0,5\n1,b,1,0,3,5\n2,a,0,0,0,5\n2,b,1,0,3,5\n")
+    with pytest.raises(InputError, match="the same time"):
+        load_dataset(tmp_path / "same.csv")
+
+
+def test_an_empty_label_file_is_said_loudly(tmp_path):
+    """A 0-byte group_names.txt: every frame is unlabelled, and the warning says the file is empty."""
+    (tmp_path / "features.txt").write_text("1 ID_1 0 0 0 ID_2 1 0 3\n2 ID_1 0 0 0 ID_2 1 0 3\n")
+    (tmp_path / "group_names.txt").write_text("")
+    with pytest.warns(DataWarning, match="holds no labels"):
+        ds = load_dataset(tmp_path)
+    assert not ds.labelled_frames
+
+
+def test_the_public_datasets_pass_the_checks(cocktail, salsa):
+    """Cocktail Party and SALSA, unwrapped angles and SALSA's two sessions included, are not refused."""
+    assert len(cocktail) == 320 and len(salsa) == 1145
+
+
+def camera_view(points_world: np.ndarray, floor: FloorFrame) -> np.ndarray:
+    """World metres (z up) to camera millimetres."""
+    p = np.array(points_world, float)
+    p[..., 2] -= floor.height
+    return (p @ floor.rotation) * 1000.0
+
+
+def test_a_tilted_kinect_is_found_from_the_feet(tmp_path):
+    """A 30 degree camera given neither tilt nor height: the floor plane fitted to the feet puts pair
+    distances within 3 cm of the truth (a level camera assumed would be off by decimetres)."""
+    from test_kinect import skeleton_world
+
+    camera = FloorFrame.from_tilt(1.5, 30)
+    rng = np.random.default_rng(3)
+    people = np.c_[rng.uniform(-2, 2, 8), rng.uniform(1.5, 5, 8)]
+    frames = []
+    for t in range(6):
+        at = people + rng.normal(0, 0.3, people.shape) * t / 5
+        bodies = [{"body_id": k + 1, "joint_positions": camera_view(skeleton_world(x, y, 0.3, 0.2), camera).tolist()}
+                  for k, (x, y) in enumerate(at)]
+        frames.append({"timestamp_usec": 100000 * t, "bodies": bodies})
+    path = tmp_path / "tilted.json"
+    path.write_text(json.dumps({"frames": frames}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)  # a good fit: no warning
+        fitted = load_offline_json(path)
+    level = load_offline_json(path, up=(0.0, -1.0, 0.0))
+
+    def pair_distances(frame):
+        d = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
+        return d[np.triu_indices(frame.n, 1)]
+
+    truth = np.linalg.norm(people[:, None] - people[None], axis=-1)[np.triu_indices(8, 1)]
+    assert np.abs(pair_distances(fitted.frames[0]) - truth).max() < 0.03
+    assert np.abs(pair_distances(level.frames[0]) - truth).max() > 0.2
+    assert N_JOINTS == 32
