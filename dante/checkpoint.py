@@ -110,19 +110,29 @@ class DanteModel:
 
     @classmethod
     def from_state(cls, state: dict, source: str = "checkpoint") -> "DanteModel":
-        if state.get("format") != FORMAT:
-            raise InputError(f"{source}: expected a {FORMAT} file, found format {state.get('format')!r}")
-        config = DanteConfig.from_dict(state["config"])
-        members = []
-        for sd in state["members"]:
-            m = Dante(config)
-            m.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in sd.items()})
-            m.eval()
-            members.append(m)
-        c = state["clusterer"]
-        sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None
+        if not isinstance(state, dict) or state.get("format") != FORMAT:
+            found = state.get("format") if isinstance(state, dict) else type(state).__name__
+            raise InputError(f"{source}: expected a {FORMAT} file, found format {found!r}")
+        missing = [k for k in ("config", "members", "clusterer") if k not in state]
+        if missing:
+            raise InputError(f"{source}: a {FORMAT} file holds config, members and clusterer; this one lacks "
+                             f"{', '.join(missing)}")
+        try:
+            config = DanteConfig.from_dict(state["config"])
+            members = []
+            for sd in state["members"]:
+                m = Dante(config)
+                m.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in sd.items()})
+                m.eval()
+                members.append(m)
+            c = state["clusterer"]
+            method, threshold = c["method"], float(c["threshold"])
+            sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as e:
+            raise InputError(f"{source}: the networks or clusterer do not match its config "
+                             f"({e.__class__.__name__}: {str(e)[:200]})") from None
         meta = ModelMeta.from_dict(state.get("meta"))
-        return cls(config, members, c["method"], float(c["threshold"]), meta, sequence)
+        return cls(config, members, method, threshold, meta, sequence)
 
     @classmethod
     def load(cls, path: str | Path) -> "DanteModel":

@@ -42,6 +42,9 @@ def test_not_a_checkpoint_is_a_clear_error(tmp_path):
     torch.save({"format": "other"}, tmp_path / "other.pt")
     with pytest.raises(ValueError, match="expected a dante-checkpoint/1 file"):
         DanteModel.load(tmp_path / "other.pt")
+    torch.save({"format": "dante-checkpoint/1", "members": []}, tmp_path / "short.pt")
+    with pytest.raises(ValueError, match="lacks config, clusterer"):
+        DanteModel.load(tmp_path / "short.pt")
 
 
 def test_held_out_model_is_the_fold_that_tested_the_frame(model):

@@ -239,7 +239,11 @@ def test_live_synthetic_page_draws_frames_and_records(tmp_path):
     """`--live synthetic` shows a moving scene with a rate, and Record writes a replayable file."""
     with running("--live", "synthetic:people=10,fps=10", "--robot", "3,3,90") as viewer:
         with browser_page(viewer.url) as page:
-            wait_for(lambda: "frames/s" in page.get_by_text("frames/s").first.inner_text(), timeout=20)
+            def rate():
+                text = page.get_by_text("frames/s").first.inner_text()
+                return float(text.split(" frames/s")[0].split()[-1].strip("*"))
+
+            wait_for(lambda: rate() > 5, timeout=30)  # a 10 Hz source, drawn at most of its rate
             assert coloured_pixels(page.screenshot(), PALETTE.tolist() + [ALONE]) > 300
             button(page, "Record")
             page.get_by_text("Recording to").wait_for(timeout=5000)
