@@ -1,12 +1,14 @@
-"""Affinities + clustering per frame: the batched path against a pair-by-pair Python loop.
+"""Affinities + clustering per frame: the batched path against a pair-by-pair Python loop, and crowds.
 
     python benchmarks/affinity_speed.py [--model CKPT ...] [--frames 20] [--threads 1]
 
-For synthetic crowds of N = 6, 18, 50, 100 (and 200) people, prints milliseconds per frame (median) of
-(a) one batched forward pass per ensemble member over all N(N-1) pairs, symmetrised, then clustered, and
-(b) the same affinities computed pair by pair in a Python loop (one forward pass per ordered pair),
-then clustered; and the ratio. "crowd" is what the viewer does above CROWD people: only pairs closer
-than PAIR_RADIUS are scored (N = 50, 100, 200). The machine is printed with the numbers.
+For synthetic crowds of N = 6 to 1000 people, prints milliseconds per frame (median) of (a) "exact":
+one batched forward pass per ensemble member over all N(N-1) pairs with everyone as context,
+symmetrised, then clustered (N <= 200); (b) "loop": the same affinities pair by pair in a Python loop
+(N <= 100); (c) "used": what the viewer and `dante predict` do (above CONTEXT + 2 people each pair's
+CONTEXT nearest others as context, above CROWD people only pairs closer than PAIR_RADIUS); and the T=1
+F1 of the groups of (a) and (c) against the scenes' truth, with how many frames' groups differ between
+them. The machine is printed with the numbers.
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ import numpy as np
 import torch
 
 from dante import SyntheticConfig, generate
-from dante.checkpoint import CROWD, PAIR_RADIUS, DanteModel
-from dante.clustering import cluster
+from dante.checkpoint import CONTEXT, CROWD, PAIR_RADIUS, DanteModel
+from dante.clustering import cluster, cluster_groups
 from dante.geometry import ordered_pairs, symmetric_affinities
+from dante.metrics import score
 from dante.provenance import machine
 from dante.resources import checkpoint_dir
 
@@ -50,28 +53,40 @@ def bench(path: str, frames: int, loop: bool) -> None:
     print(f"\nmodel: {path}: {len(model.members)} member(s) x {'2 (mirror average)' if c.mirror_average else '1'} "
           f"passes, dyad {c.dyad}, context {c.context}, combine {c.combine}, {len(c.angles)} angle(s); "
           f"clusterer {model.method} @ {model.threshold}")
-    print(f"{'N':>4} {'pairs':>6} {'batched ms':>11} {'of which cluster':>17} {'loop ms':>9} {'ratio':>7} "
-          f"{'crowd ms':>9}")
-    for n in (6, 18, 50, 100, 200):
-        frames_n = generate(SyntheticConfig(people=n, frames=frames, seed=1)).frames
-        crowd = (f"{timed(lambda f: cluster(model.affinity_matrix(f), model.method, model.threshold), frames_n):>9.1f}"
-                 if n > CROWD else f"{'-':>9}")
-        if n > 100:  # the exact pass and the loop take seconds a frame here
-            print(f"{n:>4} {n * (n - 1):>6} {'-':>11} {'-':>17} {'-':>9} {'-':>7} {crowd}")
-            continue
-        model.affinity_matrix(frames_n[0], crowd=False)  # warm-up
-        batched = timed(lambda f: cluster(model.affinity_matrix(f, crowd=False), model.method, model.threshold),
-                        frames_n, 3)
-        mats = [model.affinity_matrix(f, crowd=False) for f in frames_n]
-        clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3)
-                                      for A in mats]))
-        if loop:
-            loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]
-            slow = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)
-            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {slow:>9.1f} {slow / batched:>6.0f}x "
-                  f"{crowd}")
+    print(f"{'N':>5} {'exact ms':>9} {'of which cluster':>17} {'loop ms':>9} {'loop/exact':>10} {'used ms':>9} "
+          f"{'exact/used':>10} {'F1 exact':>9} {'F1 used':>8} {'frames differ':>14}")
+    for n in (6, 18, 50, 100, 200, 500, 1000):
+        count = frames if n <= 200 else max(3, frames // 4)
+        frames_n = generate(SyntheticConfig(people=n, frames=count, seed=1)).frames
+        truths = [f.groups for f in frames_n]
+
+        def groups(f, crowd=True):
+            return cluster_groups(f.ids, model.affinity_matrix(f, crowd=crowd), model.method, model.threshold)
+
+        model.affinity_matrix(frames_n[0])  # warm-up
+        used = timed(groups, frames_n, 3 if n <= 100 else 1)
+        used_groups = [groups(f) for f in frames_n]
+        row = [f"{n:>5}"]
+        if n <= 200:  # the exact pass costs seconds a frame beyond
+            exact = timed(lambda f: groups(f, crowd=False), frames_n, 3 if n <= 50 else 1)
+            mats = [model.affinity_matrix(f, crowd=False) for f in frames_n]
+            clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3)
+                                          for A in mats]))
+            exact_groups = [cluster_groups(f.ids, A, model.method, model.threshold) for f, A in zip(frames_n, mats)]
+            differ = sum(set(map(frozenset, a)) != set(map(frozenset, b)) for a, b in zip(exact_groups, used_groups))
+            row += [f"{exact:>9.2f}", f"{clustering:>17.2f}"]
+            if loop and n <= 100:
+                loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]
+                slow = timed(lambda f: cluster(loop_affinities(model, f), model.method, model.threshold), loop_frames)
+                row += [f"{slow:>9.1f}", f"{slow / exact:>9.0f}x"]
+            else:
+                row += [f"{'-':>9}", f"{'-':>10}"]
+            row += [f"{used:>9.2f}", f"{exact / used:>9.1f}x", f"{score(truths, exact_groups).f1:>9.3f}",
+                    f"{score(truths, used_groups).f1:>8.3f}", f"{differ:>7} of {len(frames_n):<4}"]
         else:
-            print(f"{n:>4} {n * (n - 1):>6} {batched:>11.2f} {clustering:>17.2f} {'-':>9} {'-':>7} {crowd}")
+            row += [f"{'-':>9}", f"{'-':>17}", f"{'-':>9}", f"{'-':>10}", f"{used:>9.2f}", f"{'-':>10}", f"{'-':>9}",
+                    f"{score(truths, used_groups).f1:>8.3f}", f"{'-':>14}"]
+        print(" ".join(row), flush=True)
 
 
 def main() -> None:
@@ -83,7 +98,8 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     print(f"machine: {machine()}, python {platform.python_version()}")
-    print(f"crowd: above {CROWD} people, pairs closer than {PAIR_RADIUS} m")
+    print(f"used: above {CONTEXT + 2} people each pair's {CONTEXT} nearest others as context; above {CROWD} people "
+          f"only pairs closer than {PAIR_RADIUS} m")
     for path in args.model or [str(checkpoint_dir() / name / "all.pt") for name in ("cocktail", "salsa")]:
         bench(path, args.frames, not args.no_loop)
 

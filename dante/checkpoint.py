@@ -19,17 +19,21 @@ from .clustering import cluster_groups
 from .errors import InputError, MissingFileError
 from .fileio import atomic_write_bytes
 from .frames import Frame, Groups
-from .geometry import symmetric_affinities
+from .geometry import features_seen_by_pairs, nearest_context, ordered_pairs, symmetric_affinities
 from .model import Dante, DanteConfig
 from .provenance import ModelMeta
 from .selection import Selection
 from .temporal import sequence_runs, smoothed_groups
 
 FORMAT = "dante-checkpoint/1"
-# Crowds: all N(N-1) pairs, each with N - 2 context people, cost O(N^3). Above CROWD people only pairs
-# closer than PAIR_RADIUS get an affinity (the others 0: no conversation spans that), still with
-# everyone as context. At or below CROWD (all the datasets here) every pair is computed. Limiting the
-# context to the nearest people as well was tried and lost up to 0.2 T=1 F1 on synthetic crowds.
+# Crowds. Every pair of a frame has everyone else as context, cost O(N^3). The networks learnt from frames
+# of 6 to 18 people; in a crowd each pair's context is its CONTEXT nearest others (nearest to the pair's
+# midpoint), which holds at most 18 people as in training, and only pairs closer than PAIR_RADIUS are
+# scored above CROWD people (the others 0: no conversation spans that). Up to CONTEXT + 2 people this is
+# the exact pass (everyone is in every pair's context), so Cocktail Party and SALSA are unchanged. On
+# synthetic crowds of 100 and 200 it is 3 to 5 times faster than everyone as context and closer to the
+# truth (T=1 F1 0.87 against 0.62 with the Cocktail model; benchmarks/affinity_speed.py).
+CONTEXT = 16
 CROWD = 30
 PAIR_RADIUS = 3.0  # metres
 
@@ -54,23 +58,31 @@ class DanteModel:
         return np.mean([m.pair_probabilities(x, mask) for m in self.members], axis=0)
 
     def affinity_matrix(self, frame: Frame, crowd: bool = True) -> np.ndarray:
-        """(N, N) symmetric affinities of one frame: one batched pass per member; above CROWD people
-        only near pairs, unless `crowd` is False (every pair, whatever the cost)."""
+        """(N, N) symmetric affinities of one frame: one batched pass per member; above CONTEXT + 2 people
+        each pair sees its CONTEXT nearest others, and above CROWD people only near pairs are scored,
+        unless `crowd` is False (every pair with everyone as context, whatever the cost)."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
-        if crowd and frame.n > CROWD:
+        if crowd and frame.n > CONTEXT + 2:
             return self.crowd_affinities(frame)
         feats = self.config.pair_features(frame)
         return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))
 
     def crowd_affinities(self, frame: Frame) -> np.ndarray:
-        """(N, N) affinities of the pairs closer than PAIR_RADIUS; 0 for the others."""
-        distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
-        near = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
-        if not len(near[0]):
+        """(N, N) affinities with each pair's CONTEXT nearest others as its context, of every pair (up to
+        CROWD people) or of the pairs closer than PAIR_RADIUS (0 for the others)."""
+        if frame.n > CROWD:
+            distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
+            pairs = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
+        else:
+            pairs = ordered_pairs(frame.n)
+        if not len(pairs[0]):
             return np.zeros((frame.n, frame.n))
-        a = self.pair_probabilities(torch.from_numpy(self.config.pair_features(frame, near)))
-        return symmetric_affinities(frame.n, a, near)
+        order = nearest_context(frame.positions, pairs, CONTEXT)
+        angles = frame.angles[:, list(self.config.angles)]
+        x = features_seen_by_pairs(frame.positions, angles, frame.velocity if self.config.velocity else None, order)
+        mask = torch.from_numpy(order[:, 2:] >= 0)
+        return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(x), mask), pairs)
 
     def check_frame(self, frame: Frame) -> None:
         need = max(self.config.angles) + 1

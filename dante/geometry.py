@@ -41,24 +41,50 @@ def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarra
     i, j = pairs if pairs is not None else ordered_pairs(n)
     if n < 2 or len(i) == 0:
         return np.zeros((0, n, feature_size(angles.shape[1], velocity is not None)), np.float32)
-    order = _person_order(n, i, j)  # (P, N)
+    return features_seen_by_pairs(positions, angles, velocity, _person_order(n, i, j))
+
+
+def nearest_context(positions: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], k: int) -> np.ndarray:
+    """(P, 2 + k) people of each pair: i, j, then the k others nearest to the pair's midpoint (-1 where
+    the frame has fewer), nearest first."""
+    i, j = pairs
+    n = len(positions)
+    mid = (positions[i] + positions[j]) / 2  # (P, 2)
+    d = np.linalg.norm(mid[:, None] - positions[None], axis=-1)  # (P, N)
+    d[np.arange(len(i)), i] = d[np.arange(len(i)), j] = np.inf
+    k_eff = min(k, n - 2)
+    near = np.argpartition(d, k_eff - 1, axis=1)[:, :k_eff] if k_eff > 0 else np.zeros((len(i), 0), np.int64)
+    near = np.take_along_axis(near, np.argsort(np.take_along_axis(d, near, axis=1), axis=1), axis=1)
+    pad = np.full((len(i), k - k_eff), -1, np.int64)
+    return np.concatenate([i[:, None], j[:, None], near, pad], axis=1)
+
+
+def features_seen_by_pairs(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarray | None,
+                           order: np.ndarray) -> np.ndarray:
+    """(P, M, F) float32 features of the people order[p] (i, j first; -1: nobody, all zeros) in the
+    canonical frame of each pair p = (order[p, 0], order[p, 1])."""
+    i, j = order[:, 0], order[:, 1]
+    absent = order < 0
+    order = np.where(absent, 0, order)
     axis = positions[j] - positions[i]  # (P, 2)
     phi = np.arctan2(axis[:, 1], axis[:, 0])  # (P,); 0 for coincident people
     c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]  # (P, 1)
-    rel = positions[order] - ((positions[i] + positions[j]) / 2)[:, None, :]  # (P, N, 2)
+    rel = positions[order] - ((positions[i] + positions[j]) / 2)[:, None, :]  # (P, M, 2)
     x = c * rel[..., 0] + s * rel[..., 1]
     y = -s * rel[..., 0] + c * rel[..., 1]
-    theta = angles[order] - phi[:, None, None]  # (P, N, A)
-    trig = np.stack([np.cos(theta), np.sin(theta)], axis=-1).reshape(*theta.shape[:2], -1)  # (P, N, 2A)
+    theta = angles[order] - phi[:, None, None]  # (P, M, A)
+    trig = np.stack([np.cos(theta), np.sin(theta)], axis=-1).reshape(*theta.shape[:2], -1)  # (P, M, 2A)
     parts = [x[..., None], y[..., None], trig]
     if velocity is not None:
-        v = velocity[order]  # (P, N, 2)
+        v = velocity[order]  # (P, M, 2)
         vx = c * v[..., 0] + s * v[..., 1]
         vy = -s * v[..., 0] + c * v[..., 1]
         speed = np.hypot(vx, vy)
         scale = np.where(speed > 1e-6, 1.0 / np.maximum(speed, 1e-6), 0.0)
         parts += [(vx * scale)[..., None], (vy * scale)[..., None]]
-    return np.concatenate(parts, axis=-1).astype(np.float32)
+    out = np.concatenate(parts, axis=-1).astype(np.float32)
+    out[absent] = 0.0
+    return out
 
 
 def mirror_signs(n_features: int) -> np.ndarray:

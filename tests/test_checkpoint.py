@@ -80,15 +80,32 @@ def test_frames_with_too_few_angles_are_refused(model):
         model.check_frame(one_angle)
 
 
-def test_crowds_skip_distant_pairs_and_keep_the_near_ones_exact():
-    """Above CROWD people, pairs further than PAIR_RADIUS get 0; near pairs get what the full pass gives."""
+def test_up_to_eighteen_people_the_nearest_context_is_everyone():
+    """The crowd path (each pair's 16 nearest others as context) equals the exact pass when a frame has at
+    most 18 people, as Cocktail Party and SALSA do: so their predictions are unchanged."""
+    torch.manual_seed(0)
+    config = DanteConfig(angles=(0, 1))
+    model = DanteModel(config, [Dante(config).eval()])
+    frame = scene(ck.CONTEXT + 2, 1, seed=2).frames[0]
+    assert np.allclose(model.crowd_affinities(frame), model.affinity_matrix(frame, crowd=False), atol=1e-6)
+
+
+def test_crowds_score_near_pairs_with_their_nearest_context():
+    """Above CROWD people, pairs further than PAIR_RADIUS get 0; a near pair's affinity is what the
+    network gives it with the CONTEXT people nearest its midpoint as context."""
     torch.manual_seed(0)
     config = DanteConfig()
     model = DanteModel(config, [Dante(config).eval()])
     frame = scene(ck.CROWD + 10, 1, seed=2).frames[0]
     crowd = model.affinity_matrix(frame)
-    full = model.affinity_matrix(frame, crowd=False)
-    near = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1) < ck.PAIR_RADIUS
+    d = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
+    near = d < ck.PAIR_RADIUS
     np.fill_diagonal(near, False)
-    assert near.any() and (~near).any()
-    assert np.allclose(crowd[near], full[near], atol=1e-6) and np.all(crowd[~near] == 0)
+    assert near.any() and (~near).any() and np.all(crowd[~near] == 0)
+    i, j = map(int, np.argwhere(near)[0])
+    mid = (frame.positions[i] + frame.positions[j]) / 2
+    others = [k for k in np.argsort(np.linalg.norm(frame.positions - mid, axis=1)) if k not in (i, j)][:ck.CONTEXT]
+    sub = frame.subset([i, j, *others])
+    one_way = model.pair_probabilities(torch.from_numpy(config.pair_features(sub, (np.array([0]), np.array([1])))))
+    other_way = model.pair_probabilities(torch.from_numpy(config.pair_features(sub, (np.array([1]), np.array([0])))))
+    assert crowd[i, j] == pytest.approx((one_way[0] + other_way[0]) / 2, abs=1e-6)
