@@ -43,7 +43,8 @@ class LiveApp(App):
         self.running = True
         super().__init__(server, layers, title, robots)
         self.smoother = self._smoother()
-        threading.Thread(target=self._loop, daemon=True, name="live").start()
+        self.loop = threading.Thread(target=self._loop, daemon=True, name="live")
+        self.loop.start()
 
     def _smoother(self) -> CausalSmoother | None:
         """DANTE's temporal variant, run on past frames only (None without a DANTE layer)."""
@@ -130,6 +131,7 @@ class LiveApp(App):
 
     def stop(self) -> None:
         self.running = False
+        self.loop.join(timeout=5)  # its last frame drawn before the server goes
         self.source.stop()
         if self.recorder is not None:
             self.recorder.close()

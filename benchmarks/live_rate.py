@@ -1,10 +1,12 @@
-"""End-to-end rate of the live loop: source -> affinities -> groups -> scene, with 18 people.
+"""End-to-end rate of the live loop: source -> affinities -> groups (causal temporal variant) -> scene,
+with 18 people.
 
     python benchmarks/live_rate.py [--people 18] [--seconds 10]
 
-Runs the live page (a viser server, no browser needed) on the synthetic stream twice: as fast as the
-simulator can produce frames, and paced at 15 Hz as a camera would; prints the frames drawn per second
-and the time per stage.
+Runs the live page (a viser server; one tab drawing into the server's shared scene stands in for a
+browser) on the synthetic stream: as fast as the simulator can produce frames (it runs in a process of
+its own), and paced at 15 and 30 Hz as a camera would; prints the frames drawn per second and the time
+per stage.
 """
 
 from __future__ import annotations
@@ -17,20 +19,22 @@ import numpy as np
 import torch
 import viser
 
-from app.live import LiveApp
+from app.live import LiveApp, LiveTab
 from app.viewer import build_layers
 from dante import SceneSimulator, SyntheticConfig
 from dante.provenance import machine
 from dante.sources import SyntheticLive
 
 
-def run(people: int, seconds: float, realtime: bool) -> float:
-    config = SyntheticConfig(people=people, fps=15.0, change_rate=0.03, seed=1)
+def run(people: int, seconds: float, fps: float | None) -> float:
+    """Frames drawn per second with the source paced at `fps` (None: as fast as it goes)."""
+    config = SyntheticConfig(people=people, fps=fps or 30.0, change_rate=0.03, seed=1)
     side = np.sqrt(people / config.density)
-    source = SyntheticLive(config, realtime=realtime)
+    source = SyntheticLive(config, realtime=fps is not None)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     with tempfile.TemporaryDirectory() as tmp:
         page = LiveApp(server, source.start(), build_layers(None, None), (np.zeros(2), np.full(2, side)), tmp)
+        page.tabs[0] = LiveTab(page, server)  # draws as a browser tab would, into the shared scene
         try:
             time.sleep(1.0)  # warm-up
             start, drawn = time.perf_counter(), page.frames_drawn
@@ -42,18 +46,21 @@ def run(people: int, seconds: float, realtime: bool) -> float:
 
 
 def stages(people: int, frames: int = 50) -> dict:
-    layers = build_layers(None, None)
-    dante = layers["DANTE"]
+    from dante.temporal import CausalSmoother
+
+    model = build_layers(None, None)["DANTE"].fallback
     sim = SceneSimulator(SyntheticConfig(people=people, seed=2))
     batch = [sim.step() for _ in range(frames)]
-    model = dante.fallback
+    s = model.sequence_selection
+    smoother = CausalSmoother(s.temporal, s.method, s.threshold)
     t0 = time.perf_counter()
     mats = [model.affinity_matrix(f) for f in batch]
     t1 = time.perf_counter()
     for f, A in zip(batch, mats):
-        model.groups(f, A)
+        smoother.groups(f, A)
     t2 = time.perf_counter()
-    return {"affinities ms": (t1 - t0) / frames * 1000, "groups ms": (t2 - t1) / frames * 1000}
+    return {"affinities ms": (t1 - t0) / frames * 1000,
+            f"groups ({s.temporal.label} temporal, causal) ms": (t2 - t1) / frames * 1000}
 
 
 def main() -> None:
@@ -64,8 +71,9 @@ def main() -> None:
     torch.set_num_threads(1)  # as the viewer runs
     print(f"machine: {machine()}, viser {viser.__version__}; {args.people} people (+ none added)")
     print("per frame:", ", ".join(f"{k} {v:.1f}" for k, v in stages(args.people).items()))
-    print(f"as fast as the source goes: {run(args.people, args.seconds, realtime=False):.1f} frames/s drawn")
-    print(f"source paced at 15 Hz:      {run(args.people, args.seconds, realtime=True):.1f} frames/s drawn")
+    print(f"as fast as the source goes: {run(args.people, args.seconds, None):.1f} frames/s drawn")
+    for fps in (15, 30):
+        print(f"source paced at {fps} Hz:      {run(args.people, args.seconds, fps):.1f} frames/s drawn")
 
 
 if __name__ == "__main__":

@@ -91,11 +91,20 @@ class LiveSource(ABC):
             self._thread.join(timeout=5)
 
 
+def _simulate(config: SyntheticConfig, frames) -> None:
+    """A child process: simulate frame after frame into a bounded queue (which paces it to its reader)."""
+    sim = SceneSimulator(config)
+    while True:
+        frames.put(sim.step())
+
+
 class SyntheticLive(LiveSource):
     """The synthetic scene simulator in real time (or as fast as it goes): people move, groups form and
-    dissolve."""
+    dissolve. As fast as it goes, it simulates in a process of its own, a bounded queue ahead of the
+    reader, so that it never competes with drawing for the interpreter."""
 
     name = "synthetic"
+    AHEAD = 64  # frames simulated ahead of the reader
 
     def __init__(self, config: SyntheticConfig, agents: Sequence[Agent] = (), realtime: bool = True):
         super().__init__(agents)
@@ -108,15 +117,35 @@ class SyntheticLive(LiveSource):
         return np.zeros(2), np.full(2, side)
 
     def frames(self, stop):
+        if not self.realtime:
+            yield from self._from_process(stop)
+            return
         sim = SceneSimulator(self.config)
         start = time.perf_counter()
         while not stop():
             frame = sim.step()
-            if self.realtime:
-                delay = start + frame.time - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
+            delay = start + frame.time - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
             yield frame
+
+    def _from_process(self, stop):
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")  # not fork: the parent runs threads (a server)
+        frames = context.Queue(maxsize=self.AHEAD)
+        child = context.Process(target=_simulate, args=(self.config, frames), daemon=True, name="simulator")
+        child.start()
+        try:
+            while not stop():
+                try:
+                    yield frames.get(timeout=0.2)
+                except queue.Empty:
+                    if not child.is_alive():
+                        raise RuntimeError(f"the simulator process ended (exit code {child.exitcode})") from None
+        finally:
+            child.terminate()
+            child.join(timeout=5)
 
 
 def open_source(spec: str, agents: Sequence[Agent] = (), *, realtime: bool = True, floor=None,
