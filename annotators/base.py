@@ -25,3 +25,8 @@ class Annotator(ABC):
     @abstractmethod
     def annotate(self, frame: Frame) -> Annotation | None:
         ...
+
+    def digest(self) -> str | None:
+        """What its annotations depend on besides the frame, as a hash, for caching them on disk (None:
+        not worth caching)."""
+        return None

@@ -123,6 +123,14 @@ class HeldOutBaseline(Annotator):
     def annotate(self, frame: Frame) -> Annotation:
         return self.by_key.get(frame.key, self.fallback).annotate(frame)
 
+    def digest(self) -> str:
+        import hashlib
+
+        chosen = {key: dataclasses.asdict(a.params) for key, a in sorted(self.by_key.items())}
+        text = json.dumps({"method": self.name, "all": dataclasses.asdict(self.fallback.params), "by_key": chosen},
+                          sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
 
 def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> None:
     """The baselines' tuned parameters (per fold with its test frames, and on all frames) for the viewer."""

@@ -46,6 +46,9 @@ class DanteAnnotator(Annotator):
             self._seen[id(model)] = model.meta.frames.seen()
         return frame.key in self._seen[id(model)]
 
+    def digest(self) -> str:
+        return f"{self.family.digest()}-{'held-out' if self.same_data else 'all'}"
+
     def annotate(self, frame: Frame) -> Annotation:
         model = self.model_for(frame)
         model.check_frame(frame)

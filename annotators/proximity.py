@@ -19,6 +19,9 @@ class Proximity(Annotator):
     def __init__(self, scale: float = 1.6):
         self.scale = scale  # metres at which the affinity is 1/e
 
+    def digest(self) -> str:
+        return f"proximity-{self.scale!r}"
+
     def annotate(self, frame: Frame) -> Annotation:
         d = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
         A = np.exp(-(d / self.scale) ** 2)

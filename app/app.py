@@ -17,6 +17,7 @@ import viser
 import viser.uplot
 
 from annotators.base import Annotator
+from annotators.cache import AnnotationCache
 from annotators.corrections import CorrectionStore, fewest_edits
 from annotators.export import FORMATS, export_text
 from dante.errors import UserError
@@ -51,7 +52,7 @@ class ViewerApp(App):
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
                  store: CorrectionStore, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
         self.dataset, self.store = dataset, store
-        self.ws = Workspace(dataset, layers, store)
+        self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())
         self.recorded_timing = recorded_timing
         self.dataset_scores: dict[str, tuple[int, str]] = {}  # layer -> (store version, text)
         self.warmed: set[str] = set()  # layers annotated on every frame
@@ -90,15 +91,25 @@ class ViewerApp(App):
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
 
     def _warm_up(self) -> None:
-        """Annotate every frame with every layer in the background, then show dataset scores."""
+        """Annotate every frame with every layer in the background (read back from the disk cache where
+        it can be), then show dataset scores; the model layer first."""
+        done = threading.Event()
+
+        def tick():  # the count of frames annotated so far, once a second
+            while not done.wait(1.0):
+                self.each_tab(lambda tab: tab.draw_scores())
+
+        threading.Thread(target=tick, daemon=True, name="warm-up progress").start()
         try:
-            for name in list(self.ws.layers):
-                for f in self.dataset.frames:
-                    self.ws.annotation(name, f)
+            names = sorted(self.ws.layers, key=lambda name: name != self.ws.model)
+            for name in names:
+                self.ws.warm(name)
                 self.warmed.add(name)
-            self.each_tab(lambda tab: tab.draw_panel())
+                self.each_tab(lambda tab: tab.draw_panel())
         except Exception:
             traceback.print_exc(file=sys.stderr)
+        finally:
+            done.set()
 
     def f1_curve(self, layer: str) -> np.ndarray | None:
         """Per frame, the T=1 F1 of a layer against the labels (NaN without labels); None until the
@@ -120,7 +131,8 @@ class ViewerApp(App):
         if cached and cached[0] == version:
             return cached[1]
         if layer in self.ws.layers and layer not in self.warmed:
-            return "All frames: computing…"
+            done, total = self.ws.progress.get(layer, (0, len(self.dataset)))
+            return f"All frames: computing… {done} of {total} frames"
         frames = [f for f in self.dataset.frames if self.store.reference(f) is not None]
         if not frames:
             return "All frames: no labels yet"
@@ -400,12 +412,6 @@ class ViewerTab(Tab):
                 self.draw_panels(f, reference, edge_annotation)
             self.draw_panel()
 
-    def frame_state(self, index: int) -> str:
-        if self.session.disagrees(index):
-            return "disagrees"
-        entry = self.app.store.entry(self.app.dataset.frames[index].key)
-        return "unreviewed" if entry is None else entry.state
-
     def draw_panel(self) -> None:
         s, f = self.session, self.session.frame
         n = len(self.app.dataset)
@@ -427,7 +433,7 @@ class ViewerTab(Tab):
             self._curve = curve
             self.gui_f1.data = (np.arange(1, n + 1, dtype=float), curve)
         doubt = s.doubt() if self.ws.model in self.app.warmed else None
-        self.strip.draw([self.frame_state(i) for i in range(n)], s.index, doubt)
+        self.strip.draw(s.states(), s.index, doubt)
         if self.app.retrainer is not None:
             self.retrain_panel.draw()
 

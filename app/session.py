@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from annotators.base import Annotation, Annotator
+from annotators.cache import AnnotationCache
 from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
 from annotators.suggestions import Suggester
 from dante.clustering import cluster_groups
@@ -47,12 +48,15 @@ class Workspace:
     """One dataset, its layers, its corrections and suggestions: shared by every tab of a server."""
 
     def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: CorrectionStore,
-                 model: str = MODEL, carry: bool = True):
+                 model: str = MODEL, carry: bool = True, disk: AnnotationCache | None = None):
         self.dataset, self.layers, self.store = dataset, dict(layers), store
+        self.disk = disk  # annotations of whole layers kept between launches (annotators/cache.py)
+        self.progress: dict[str, tuple[int, int]] = {}  # layer -> (frames annotated, frames) while warming
         self.carry = carry  # carry each action's labels forward (annotators/suggestions.py)
         self.model = model if model in layers else None
         self.lock = threading.RLock()
-        self.cache: dict[str, dict[str, Annotation | None]] = {name: {} for name in layers}
+        self._by_digest: dict[str, dict[str, Annotation | None]] = {}  # annotations of every version seen
+        self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
         self._tracks: tuple[int, GroupTracks] | None = None
@@ -92,11 +96,33 @@ class Workspace:
         return a.groups if a is not None else None
 
     def replace_layer(self, name: str, annotator: Annotator) -> None:
-        """Swap the annotator behind a layer (a new model version)."""
+        """Swap the annotator behind a layer (a new model version); a version seen before comes back with
+        its annotations."""
         with self.lock:
-            self.layers[name], self.cache[name] = annotator, {}
+            self.layers[name], self.cache[name] = annotator, self._cache_for(annotator)
             self._uncertainty.clear()
         self.changed(set())
+
+    def _cache_for(self, annotator: Annotator) -> dict[str, Annotation | None]:
+        digest = annotator.digest()
+        return self._by_digest.setdefault(digest, {}) if digest else {}
+
+    def warm(self, layer: str) -> None:
+        """Annotate every frame with a layer: read back from disk where it was saved before, else
+        computed (counting in `progress`) and saved."""
+        annotator, cache = self.layers[layer], self.cache[layer]
+        frames = self.dataset.frames
+        if all(f.key in cache for f in frames):
+            return
+        saved = self.disk.load(annotator, self.dataset) if self.disk is not None else None
+        if saved is not None:
+            cache.update(saved)
+            return
+        for k, f in enumerate(frames):
+            self.annotation(layer, f)
+            self.progress[layer] = (k + 1, len(frames))
+        if self.disk is not None:
+            self.disk.save(annotator, self.dataset, {f.key: cache[f.key] for f in frames})
 
     # -- group identity ---------------------------------------------------------------------------
 
@@ -194,11 +220,33 @@ class Session:
         shown, ref = self.shown(index), self.reference(index)
         return shown is not None and ref is not None and not same(shown, ref)
 
+    def _version(self, layer: str) -> tuple:
+        """What a layer's labels over all frames depend on: the corrections, and for a method layer its
+        annotator and how many frames it has annotated so far (cached results stay valid until it moves)."""
+        ws = self.ws
+        return (layer, ws.store.version, id(ws.layers.get(layer)), len(ws.cache.get(layer, ())))
+
     def mistakes(self) -> list[int]:
         """Frames where the shown layer disagrees with the reference labels."""
         if self.layer == LABELS:
             return []
-        return [k for k in range(len(self)) if self.disagrees(k)]
+        key = self._version(self.layer)
+        if getattr(self, "_mistakes", (None,))[0] != key:
+            self._mistakes = (key, [k for k in range(len(self)) if self.disagrees(k)])
+        return self._mistakes[1]
+
+    def states(self) -> list[str]:
+        """Per frame: 'disagrees' (the shown layer and the labels), else 'reviewed', 'carried' or
+        'unreviewed'."""
+        key = self._version(self.layer)
+        if getattr(self, "_states", (None,))[0] != key:
+            wrong, frames = set(self.mistakes()), self.ws.dataset.frames
+            out = []
+            for k, f in enumerate(frames):
+                entry = self.ws.store.entry(f.key)
+                out.append("disagrees" if k in wrong else ("unreviewed" if entry is None else entry.state))
+            self._states = (key, out)
+        return self._states[1]
 
     def reviewed(self, index: int | None = None) -> bool:
         return self.ws.store.is_reviewed(self.ws.dataset.frames[self.index if index is None else index].key)
@@ -246,6 +294,12 @@ class Session:
 
     def doubt(self) -> list[float]:
         """Per frame, how unsure the model is, in [0, 1] (its rank among the frames)."""
+        key = self._version(self.ws.model)[2:] if self.ws.model else None
+        if getattr(self, "_doubt", (None,))[0] != key or key is None:
+            self._doubt = (key, self._ranks())
+        return self._doubt[1]
+
+    def _ranks(self) -> list[float]:
         frames = self.ws.dataset.frames
         scores = [self.ws.uncertainty(f) for f in frames]
         order = sorted(range(len(frames)), key=lambda k: scores[k])

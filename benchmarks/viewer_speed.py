@@ -24,7 +24,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 import viser  # noqa: E402
 
 from annotators.corrections import CorrectionStore  # noqa: E402
-from app.app import ViewerApp  # noqa: E402
+from app.app import ViewerApp, ViewerTab  # noqa: E402
 from app.scene import ALONE, PALETTE  # noqa: E402
 from app.viewer import build_layers  # noqa: E402
 from dante import load_dataset  # noqa: E402
@@ -32,26 +32,63 @@ from dante.provenance import machine  # noqa: E402
 
 
 def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
+    """Server-side milliseconds of a frame switch in one tab (drawing into the shared scene, as a browser
+    tab would into its own), every layer's annotations of those frames already computed."""
     dataset = load_dataset(name)
     with tempfile.TemporaryDirectory() as tmp:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
             store = CorrectionStore(Path(tmp) / "c.json", dataset)
             app = ViewerApp(server, dataset, build_layers(dataset, None), store)
-            app.gui_min_affinity.value = 0.0  # every pair drawn as an edge
+            tab = ViewerTab(app, server)
+            tab.gui_min_affinity.value = 0.0  # every pair drawn as an edge
+            tab.gui_layer.value = "DANTE"
             count = min(frames, len(dataset))
-            for layer in app.layers:
+            for layer in app.ws.layers:
                 for f in dataset.frames[:count + 1]:
-                    app.annotation(layer, f)
+                    app.ws.annotation(layer, f)
             times = []
             for i in range(1, count):
                 start = time.perf_counter()
-                app.show(i)
+                tab.show(i)
                 times.append((time.perf_counter() - start) * 1000)
-            drawn = app.edges(app.frame, app.annotation(app.gui_edges.value, app.frame))
+            f = tab.session.frame
+            drawn = tab.edges(f, app.ws.annotation(tab.gui_edges.value, f))
             return float(np.median(times)), float(np.percentile(times, 95)), len(drawn)
         finally:
             server.stop()
+
+
+def warm_up_seconds(name: str) -> dict:
+    """Seconds to annotate every frame with every layer: computed (an empty disk cache), read back from
+    the disk cache at a second launch, and switching the DANTE layer to another model version and back."""
+    from annotators.cache import AnnotationCache
+    from annotators.dante_model import DanteAnnotator
+    from app.session import Workspace
+    from dante.checkpoint import ModelFamily
+
+    dataset = load_dataset(name)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        def workspace():
+            return Workspace(dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.json", dataset),
+                             disk=AnnotationCache(Path(tmp) / "cache"))
+
+        for run in ("cold", "cached"):
+            ws, start = workspace(), time.perf_counter()
+            for layer in ws.layers:
+                ws.warm(layer)
+            out[run] = time.perf_counter() - start
+        other = DanteAnnotator(ModelFamily.load(HERE.parent / "models" / "cocktail-nocontext" / "all.pt"),
+                               dataset.digest())
+        shipped = ws.layers["DANTE"]
+        for run, annotator in (("switch to a new version", other), ("switch back", shipped),
+                               ("switch to it again", other)):
+            start = time.perf_counter()
+            ws.replace_layer("DANTE", annotator)
+            ws.warm("DANTE")
+            out[run] = time.perf_counter() - start
+    return out
 
 
 def first_frame_seconds(name: str) -> float:
@@ -62,7 +99,7 @@ def first_frame_seconds(name: str) -> float:
         viewer = Viewer("--dataset", name, "--annotations", str(Path(tmp) / "c.json"))
         try:
             page = context.new_page()
-            page.goto(viewer.url + "/?fixedDpr=1")
+            page.goto(viewer.url + "&fixedDpr=1")
             while coloured_pixels(page.screenshot(), PALETTE.tolist() + [ALONE]) < 500:
                 if time.perf_counter() - start > 120:
                     raise TimeoutError("no people drawn after 120 s")
@@ -77,6 +114,8 @@ def main() -> None:
     for name in ("salsa", "synthetic:people=200,frames=61"):
         median, p95, edges = switch_times(name)
         print(f"frame switch {name}: median {median:.1f} ms, 95th percentile {p95:.1f} ms ({edges} edges)")
+    for name, seconds in warm_up_seconds("salsa").items():
+        print(f"every layer on every SALSA frame, {name}: {seconds:.2f} s")
     for name in ("cocktail", "salsa"):
         print(f"launch to first drawn frame, {name}: {first_frame_seconds(name):.1f} s")
 

@@ -8,6 +8,7 @@ A checkpoint file holds only tensors and plain Python values, so it loads with
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -157,6 +158,20 @@ class DanteModel:
             raise InputError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {e})") from None
         return cls.from_state(state, str(path))
 
+    def digest(self) -> str:
+        """A hash of everything its predictions depend on: config, weights, clusterers."""
+        import hashlib
+
+        h = hashlib.sha256(json.dumps({"config": self.config.to_dict(), "method": self.method,
+                                       "threshold": self.threshold,
+                                       "sequence": self.sequence.to_dict() if self.sequence else None},
+                                      sort_keys=True).encode())
+        for member in self.members:
+            for name, tensor in member.state_dict().items():
+                h.update(name.encode())
+                h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        return h.hexdigest()
+
     def round_trip(self) -> "DanteModel":
         """This model as it will be after save + load (weights stored in half precision)."""
         return DanteModel.from_state(self.to_state(), "memory")
@@ -183,6 +198,12 @@ class ModelFamily:
         if not paths:
             raise MissingFileError(f"{path}: expected DANTE checkpoints (fold0.pt ... all.pt); found none")
         return cls({p.stem: DanteModel.load(p) for p in paths})
+
+    def digest(self) -> str:
+        import hashlib
+
+        return hashlib.sha256("".join(f"{name}:{m.digest()}" for name, m in sorted(self.models.items())).encode()
+                              ).hexdigest()
 
     @property
     def folds(self) -> list[DanteModel]:

@@ -1,0 +1,75 @@
+"""Annotations of whole datasets kept on disk: a layer computed once for a model and a dataset is read
+back at the next launch, or when the user switches back to that model version.
+
+A file holds one layer's annotations of every frame, named by the digests of the annotator (its weights
+and settings) and of the dataset, so a change to either makes another file and nothing stale is read.
+Files are written atomically in the user cache folder ($DANTE_CACHE_DIR or the platform's).
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from dante.fileio import atomic_write_bytes
+from dante.frames import Dataset, groups_to_labels, labels_to_groups
+from dante.registry import cache_dir
+
+from .base import Annotation, Annotator
+
+FORMAT = 1
+
+
+class AnnotationCache:
+    def __init__(self, folder: str | Path | None = None):
+        self.folder = Path(folder) if folder is not None else cache_dir() / "annotations"
+
+    def path(self, annotator: Annotator, dataset: Dataset) -> Path | None:
+        digest = annotator.digest()
+        return None if digest is None else self.folder / f"v{FORMAT}-{digest[:24]}-{dataset.digest()[:24]}.npz"
+
+    def load(self, annotator: Annotator, dataset: Dataset) -> dict[str, Annotation | None] | None:
+        """Every frame's annotation, or None when they were never saved (or the file is unreadable)."""
+        path = self.path(annotator, dataset)
+        if path is None or not path.exists():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                keys, has, sizes = list(data["keys"]), data["has"], data["sizes"]
+                labels, affinities, has_affinities = data["labels"], data["affinities"], bool(data["has_affinities"])
+        except (OSError, ValueError, KeyError):
+            return None
+        if keys != [f.key for f in dataset.frames]:
+            return None
+        out, at, at_a = {}, 0, 0
+        for f, present, n in zip(dataset.frames, has, sizes):
+            if not present:
+                out[f.key] = None
+                continue
+            groups = labels_to_groups(f.ids, labels[at:at + n])
+            A = affinities[at_a:at_a + n * n].reshape(n, n) if has_affinities else None
+            out[f.key] = Annotation(groups, A)
+            at += n
+            at_a += n * n if has_affinities else 0
+        return out
+
+    def save(self, annotator: Annotator, dataset: Dataset, annotations: dict[str, Annotation | None]) -> None:
+        path = self.path(annotator, dataset)
+        if path is None:
+            return
+        frames = dataset.frames
+        present = [annotations.get(f.key) is not None for f in frames]
+        got = [annotations[f.key] for f, p in zip(frames, present) if p]
+        with_affinities = bool(got) and all(a.affinities is not None for a in got)
+        buffer = io.BytesIO()
+        np.savez_compressed(
+            buffer, keys=np.array([f.key for f in frames]), has=np.array(present),
+            sizes=np.array([f.n for f in frames]), has_affinities=np.array(with_affinities),
+            labels=np.concatenate([groups_to_labels(f.ids, annotations[f.key].groups)
+                                   for f, p in zip(frames, present) if p] or [np.zeros(0, np.int64)]),
+            affinities=np.concatenate([annotations[f.key].affinities.ravel().astype(np.float64)
+                                       for f, p in zip(frames, present) if p] or [np.zeros(0, np.float64)])
+            if with_affinities else np.zeros(0, np.float64))
+        atomic_write_bytes(path, buffer.getvalue())
