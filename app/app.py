@@ -332,10 +332,8 @@ class ViewerTab(Tab):
         f = self.session.frame
         if not 0 <= index < f.n:
             return
-        before = self.app.store.version
         self.session.click(f.ids[index], shift=bool(modifier and "shift" in modifier))
-        if self.app.store.version == before:  # a join redraws through the change it made
-            self.draw()
+        self.draw()
 
     def on_pick(self, event) -> None:
         pid = self.gui_pick.value
@@ -370,13 +368,10 @@ class ViewerTab(Tab):
 
     def _act(self, action) -> None:
         try:
-            done = action()
+            action()
         except (OSError, UserError) as e:  # the store left everything as it was on disk
             self.notify("Not saved", f"{e} — nothing changed.", "red")
-            self.draw()
-            return
-        if not done:
-            self.draw()  # nothing changed (e.g. accepting what is already the labels)
+        self.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
         try:

@@ -45,7 +45,7 @@ def camera_pose(lo: np.ndarray, hi: np.ndarray, mode: str):
     lo = np.array([lo[0], lo[1] - STRIP_ROOM])
     centre = (lo + hi) / 2
     width, depth = float(hi[0] - lo[0]) + 2 * TOP_DOWN_MARGIN, float(hi[1] - lo[1]) + 2 * TOP_DOWN_MARGIN
-    size = max(width / 1.3, depth, 3.0)  # the canvas is wider than tall, and the panel covers part of it
+    size = max(width * (1 + 2 * PANEL_SHIFT) / 1.5, depth, 3.0)  # a canvas about 1.5 times wider than tall
     x = centre[0] + PANEL_SHIFT * width
     if mode == "Top-down":
         height = size / (2 * np.tan(TOP_DOWN_FOV / 2))

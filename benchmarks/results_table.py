@@ -1,6 +1,10 @@
-"""Print the Markdown results table of the trained model folders (their results.json files).
+"""The Markdown results tables of training runs (their results.json files): mean and spread over seeds.
 
-    python benchmarks/results_table.py models/cocktail models/cocktail-nocontext models/salsa models/salsa-nocontext
+    python benchmarks/results_table.py runs/cocktail-s0 runs/cocktail-s1 runs/cocktail-s2 runs/salsa-s0 ...
+
+Runs of one dataset and variant are the seeds of one row: the T=1 F1 (mean over the five test folds)
+of each seed, their mean, standard deviation and range; frame by frame, and with the temporal context
+that each fold's validation chose. A second table gives the per-fold scores and choices of each run.
 """
 
 from __future__ import annotations
@@ -9,41 +13,67 @@ import json
 import sys
 from pathlib import Path
 
+import pandas as pd
+
 PAPER = {("cocktail", "DANTE"): 0.73, ("cocktail", "DANTE-NoContext"): 0.64,
          ("salsa", "DANTE"): 0.65, ("salsa", "DANTE-NoContext"): 0.57}
 
 
-def fold_seconds(folder: Path) -> list[float]:
-    """Training seconds of each fold checkpoint, from the checkpoints themselves."""
-    import torch
+def runs(folders: list[str]) -> pd.DataFrame:
+    rows = []
+    for folder in folders:
+        r = json.loads((Path(folder) / "results.json").read_text())
+        o = r["overall"]
+        rows.append({"dataset": r["dataset"]["name"], "variant": r["variant"], "seed": r.get("seed", 0),
+                     "folder": folder, "T=1": o["T=1 f1"], "T=1 temporal": o.get("sequence T=1 f1", o["T=1 f1"]),
+                     "T=2/3": o["T=2/3 f1"], "T=2/3 temporal": o.get("sequence T=2/3 f1", o["T=2/3 f1"]),
+                     "minutes": r["seconds"] / 60, "folds": r["folds"], "command": r["command"],
+                     "machine": r["machine"]})
+    return pd.DataFrame(rows)
 
-    return [torch.load(p, weights_only=True)["meta"]["training"]["seconds"]
-            for p in sorted(folder.glob("fold*.pt"))]
+
+def spread(values: pd.Series) -> str:
+    if len(values) == 1:
+        return f"{values.iloc[0]:.3f} (one seed)"
+    return f"{values.mean():.3f} ± {values.std(ddof=1):.3f} ({values.min():.3f}–{values.max():.3f})"
+
+
+def seeds_table(df: pd.DataFrame) -> str:
+    lines = ["| dataset | variant | seeds | T=1 F1 frame by frame | T=1 F1 with temporal context | T=2/3 F1 | "
+             "T=2/3 with temporal | paper T=1 | minutes per run |", "|---|---|---|---|---|---|---|---|---|"]
+    for (dataset, variant), g in df.groupby(["dataset", "variant"], sort=False):
+        lines.append(f"| {dataset} | {variant} | {', '.join(map(str, sorted(g['seed'])))} | **{spread(g['T=1'])}** | "
+                     f"{spread(g['T=1 temporal'])} | {g['T=2/3'].mean():.3f} | {g['T=2/3 temporal'].mean():.3f} | "
+                     f"{PAPER.get((dataset, variant), '-')} | {g['minutes'].mean():.1f} |")
+    return "\n".join(lines)
+
+
+def folds_table(df: pd.DataFrame) -> str:
+    lines = ["| run | per fold T=1 (frame by frame) | per fold T=1 (temporal) | clusterer per fold | "
+             "temporal per fold |", "|---|---|---|---|---|"]
+
+    def joined(values) -> str:
+        return " / ".join(values)
+
+    for _, r in df.iterrows():
+        folds = r["folds"]
+        plain = joined(f"{f['T=1 f1']:.2f}" for f in folds)
+        temporal = joined(f"{f.get('sequence T=1 f1', f['T=1 f1']):.2f}" for f in folds)
+        clusterers = joined(f"{f['clusterer'].split('-')[0]}@{f['threshold']:.2f}" for f in folds)
+        windows = joined(f.get("temporal", "none") for f in folds)
+        lines.append(f"| {r['folder']} | {plain} | {temporal} | {clusterers} | {windows} |")
+    return "\n".join(lines)
 
 
 def main(folders: list[str]) -> None:
-    print("| dataset | variant | T=1 F1 (mean of folds) | paper T=1 | per fold T=1 | clusterer per fold | "
-          "T=2/3 F1 | T=1 micro F1 | T=1 F1 by clusterer (DS / avg-link / log-odds) | training time |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    machines = set()
-    for folder in folders:
-        r = json.loads((Path(folder) / "results.json").read_text())
-        o, name, variant = r["overall"], r["dataset"]["name"], r["variant"]
-        folds = " / ".join(f"{f['T=1 f1']:.2f}" for f in r["folds"])
-        clusterers = " / ".join(f"{f['clusterer'].split('-')[0]}@{f['threshold']:.2f}" for f in r["folds"])
-        by = " / ".join(f"{o[f'T=1 f1 {c}']:.3f}" for c in ("dominant-sets", "average-linkage", "log-odds"))
-        print(f"| {name} | {variant} | **{o['T=1 f1']:.3f}** | {PAPER.get((name, variant), '-')} | {folds} | "
-              f"{clusterers} | {o['T=2/3 f1']:.3f} | {o['T=1 micro_f1']:.3f} | {by} | {r['seconds'] / 60:.1f} min |")
-        machines.add(r["machine"])
+    df = runs(folders)
+    print(seeds_table(df))
     print()
-    for folder in folders:
-        r = json.loads((Path(folder) / "results.json").read_text())
-        fold_minutes = " / ".join(f"{s / 60:.1f}" for s in fold_seconds(Path(folder)))
-        resumed = (f"; folds {r['resumed_folds']} kept from an interrupted run (--resume)"
-                   if r.get("resumed_folds") else "")
-        print(f"- `{r['command'].replace(sys.prefix + '/bin/', '')}` -> {folder}: minutes per fold "
-              f"{fold_minutes}{resumed}")
-    print(f"- machine: {'; '.join(sorted(machines))}")
+    print(folds_table(df))
+    print()
+    for command in dict.fromkeys(df["command"]):
+        print(f"- `{command.replace(sys.prefix + '/bin/', '').split('/python -m app.cli ')[-1]}`")
+    print(f"- machine: {'; '.join(sorted(set(df['machine'])))}")
 
 
 if __name__ == "__main__":
