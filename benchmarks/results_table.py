@@ -4,13 +4,16 @@
 
 Runs of one dataset and variant are the seeds of one row: the T=1 F1 (mean over the five test folds)
 of each seed, their mean, standard deviation and range; frame by frame, and with the temporal context
-that each fold's validation chose. A second table gives the per-fold scores and choices of each run.
+that each fold's validation chose. A second table gives the per-fold scores and clusterer choices of
+each run, a third the other choices each fold's validation made (network, ensemble members, refit),
+as recorded in results.json.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -65,16 +68,42 @@ def folds_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def main(folders: list[str]) -> None:
-    df = runs(folders)
+def fold_choices(fold: dict) -> str:
+    """The network, members and refit that a fold's validation chose, e.g. `16,32/32,64 p0.2 x1 refit 3`."""
+    net = fold["network"]
+    sizes = f"{','.join(map(str, net['dyad']))}/{','.join(map(str, net['context']))}" if net["use_context"] \
+        else ",".join(map(str, net["dyad"]))
+    refit = f" refit {fold['choices']['refit']['epochs']}" if fold["refit"] else ""
+    return f"{sizes} p{net['dropout']:g} x{fold['members']}{refit}"
+
+
+def choices_table(df: pd.DataFrame) -> str:
+    lines = ["| run | network (dyad/context), dropout, members, refit epochs, per fold |", "|---|---|"]
+    for _, r in df.iterrows():
+        lines.append(f"| {r['folder']} | {' / '.join(fold_choices(f) for f in r['folds'])} |")
+    return "\n".join(lines)
+
+
+def shown_command(command: str) -> str:
+    """The command as a user types it: `dante train ...`, paths relative to the working folder."""
+    command = re.sub(r"^\S*(app/cli\.py|/dante)\s", "dante ", command)
+    return command.replace(str(Path.cwd()) + "/", "")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", help="training output folders holding results.json")
+    df = runs(parser.parse_args().folders)
     print(seeds_table(df))
     print()
     print(folds_table(df))
     print()
+    print(choices_table(df))
+    print()
     for command in dict.fromkeys(df["command"]):
-        print(f"- `{command.replace(sys.prefix + '/bin/', '').split('/python -m app.cli ')[-1]}`")
+        print(f"- `{shown_command(command)}`")
     print(f"- machine: {'; '.join(sorted(set(df['machine'])))}")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -38,7 +38,7 @@ from .folds import fold_split
 from .frames import Dataset, Frame
 from .metrics import macro_f1
 from .model import DanteConfig
-from .provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
+from .provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now, plain
 from .selection import THRESHOLDS, Evidence, Selection, bootstrap_se, choose_option, cross_fit, halves, select
 from .temporal import NONE, OPTIONS
 from .training import PairSet, TrainConfig, TrainResult, affinities, evaluate_groups, train_model
@@ -353,13 +353,15 @@ def table(rows: list[dict]) -> dict:
 
 def summarise(fold_models: Sequence[DanteModel]) -> dict:
     """Per-fold and overall (mean over folds) test scores of fold checkpoints: frame by frame, and with
-    the temporal variant that validation chose ("sequence")."""
+    the temporal variant that validation chose ("sequence"); with each fold's choices and their evidence."""
     rows = []
     for m in fold_models:
         scores = m.meta.scores
         sequence = scores.get("test_sequence", scores["test"])
         rows.append(fold_row(m.meta.fold, scores["test"], clusterer=m.method, threshold=m.threshold,
                              temporal=m.sequence_selection.temporal.label,
+                             network=m.config.to_dict(), members=len(m.members), refit=bool(m.meta.refit),
+                             choices=plain(m.meta.choices),
                              **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
                              **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
     return table(rows)

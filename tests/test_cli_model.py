@@ -44,6 +44,14 @@ def test_train_writes_five_folds_all_and_results(trained):
     assert len(results["folds"]) == 5 and 0 <= results["overall"]["T=1 f1"] <= 1
 
 
+def test_results_record_every_choice_with_its_evidence(trained):
+    """Each fold of results.json names its network, members, refit and selections, with their scores."""
+    fold = json.loads((trained / "results.json").read_text())["folds"][0]
+    assert set(fold["choices"]) == {"architecture", "ensemble", "refit", "selection"}
+    assert fold["members"] == 1 and fold["network"]["use_context"] is True
+    assert fold["choices"]["selection"]["frame_val_f1"] >= 0
+
+
 def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_path):
     """`dante train --resume` keeps fold checkpoints trained the same way and trains only what is missing."""
     folder = tmp_path / "run"
