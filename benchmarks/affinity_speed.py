@@ -63,7 +63,8 @@ def bench(path: str, frames: int, loop: bool) -> None:
         def groups(f, crowd=True):
             return cluster_groups(f.ids, model.affinity_matrix(f, crowd=crowd), model.method, model.threshold)
 
-        model.affinity_matrix(frames_n[0])  # warm-up
+        for f in frames_n[:3]:  # warm-up of both paths (allocations, folded layers)
+            groups(f), groups(f, crowd=False)
         used = timed(groups, frames_n, 3 if n <= 100 else 1)
         used_groups = [groups(f) for f in frames_n]
         row = [f"{n:>5}"]

@@ -38,3 +38,15 @@ def _scene(people: int, frames: int, seed: int, extra: tuple) -> Dataset:
 def scene(people: int, frames: int, seed: int = 0, **extra) -> Dataset:
     """A synthetic scene (made once per size and seed; treat it as read-only)."""
     return _scene(people, frames, seed, tuple(sorted(extra.items())))
+
+
+def partitions(items):
+    """Every partition of `items` (lists of lists), for brute-force checks on a handful of people."""
+    if not items:
+        yield []
+        return
+    first, rest = items[0], items[1:]
+    for p in partitions(rest):
+        yield [[first]] + p
+        for k in range(len(p)):
+            yield p[:k] + [[first] + p[k]] + p[k + 1:]

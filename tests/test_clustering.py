@@ -6,6 +6,8 @@ import pytest
 
 from dante.clustering import CLUSTERERS, _logit, cluster, cluster_groups, dominant_sets, log_odds, replicator
 
+from helpers import partitions
+
 
 def blocks(sizes, inside=0.9, outside=0.1, noise=0.05, seed=0):
     rng = np.random.default_rng(seed)
@@ -64,16 +66,6 @@ def test_dominant_sets_threshold_stops_peeling():
 
 def test_log_odds_reaches_the_exact_optimum_on_small_frames():
     """Log-odds clustering equals brute force over all partitions of 6 people."""
-    def partitions(items):
-        if not items:
-            yield []
-            return
-        first, rest = items[0], items[1:]
-        for p in partitions(rest):
-            yield [[first]] + p
-            for k in range(len(p)):
-                yield p[:k] + [[first] + p[k]] + p[k + 1:]
-
     rng = np.random.default_rng(7)
     for _ in range(20):
         A = rng.uniform(0, 1, (6, 6))

@@ -16,6 +16,8 @@ from app.session import LABELS, SUGGESTED, Session, Workspace, same
 from dante.frames import Frame, canonical_groups
 from dante.group_tracks import track
 
+from helpers import partitions
+
 IDS = ("a", "b", "c", "d", "e", "f")
 TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
 
@@ -158,17 +160,6 @@ def test_colours_follow_groups_over_frames_and_layers():
 
     other = layer_colours(tracks, 0, (("a", "b", "c", "d"), ("e", "f")), palette=10)
     assert other[frozenset("abcd")] == abc and other[frozenset("ef")] not in (abc, tracks.colour_of(0, frozenset("de")))
-
-
-def partitions(items):
-    if not items:
-        yield []
-        return
-    first, rest = items[0], items[1:]
-    for p in partitions(rest):
-        yield [[first]] + p
-        for k in range(len(p)):
-            yield p[:k] + [[first] + p[k]] + p[k + 1:]
 
 
 def breadth_first(ids, start, goal) -> int:
