@@ -132,7 +132,9 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
     split = RetrainSplit.of(store)
     config = current.config
     train, val = PairSet.build(split.train, config), PairSet.build(split.val, config)
-    cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=3e-4 if not from_scratch else 1e-3)
+    # one learning rate for both: a fine-tune at 3e-4 was still improving on validation after 20 epochs
+    # (100 corrected SALSA frames: validation loss 0.117, against 0.105 at 1e-3)
+    cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=1e-3)
     members, best_epochs, history = [], [], []
     for k, member in enumerate(current.members):
         def report(record, k=k):
