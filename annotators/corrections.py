@@ -7,17 +7,24 @@ annotators/suggestions.py), who set them and by which action. One user action (a
 with whatever it carried forward) is one entry of an append-only log and one step of undo.
 
 The reference label of a frame is its reviewed label, else the label it came with, else its carried
-label. The file ``NAME.json`` holds the current state (rewritten atomically at every action, so its
-size follows the dataset, not the history) and ``NAME.json.log`` the log, one JSON line per action.
+label. ``NAME.json.log`` is the log, one JSON line per action with every entry it changed, appended and
+made durable before the action counts: saving costs the same after ten actions or ten thousand.
+``NAME.json`` is a snapshot of every frame's labels up to the action it names, rewritten atomically
+every SNAPSHOT_ACTIONS actions, at the first action SNAPSHOT_SECONDS after the last rewrite, and when
+the writer exits; reading replays the log's later actions onto it, so a kill at any moment loses no
+acknowledged action.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import dataclasses
 import getpass
 import json
 import os
 import threading
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,8 +34,10 @@ from dante.fileio import append_lines, atomic_write_text, read_text, sha256_file
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
 
-FORMAT = "dante-corrections/2"
-FORMATS_READ = ("dante-corrections/1", FORMAT)
+FORMAT = "dante-corrections/3"  # 3: the snapshot may lag the log, whose actions carry their entries
+FORMATS_READ = ("dante-corrections/1", "dante-corrections/2", FORMAT)
+SNAPSHOT_ACTIONS = 100  # the snapshot is rewritten once the log holds this many actions beyond it
+SNAPSHOT_SECONDS = 30.0  # ... or at the first action this long after the last rewrite
 USER_DIR_ENV = "DANTE_USER_DIR"
 
 
@@ -185,6 +194,39 @@ class Action:
     after: dict[str, Entry | None]
 
 
+def later_actions(log_path: Path, after: int) -> Iterable[tuple[int, dict]]:
+    """(line number, record) of each logged action numbered above `after` that carries its entries."""
+    lines = read_text(log_path).splitlines() if log_path.exists() else []
+    for number, line in enumerate(lines, 1):
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            if number == len(lines):
+                return  # cut short by a crash while being written: that action never counted
+            raise DataFormatError(log_path, number, "expected one JSON action per line") from None
+        if not isinstance(record, dict) or not isinstance(record.get("action"), int):
+            raise DataFormatError(log_path, number, "expected a JSON object with an action number")
+        if record["action"] > after and isinstance(record.get("entries"), dict):
+            yield number, record  # (version-2 logs never lag their snapshot and carry no entries)
+
+
+def saved_frames(path: str | Path) -> dict[str, dict]:
+    """Every frame's saved entry in a corrections file, as plain JSON, with the log replayed: what a
+    script reading the file should use, since the snapshot may lag the log."""
+    path = Path(path)
+    if not path.exists():
+        return {}
+    data = json.loads(read_text(path))
+    frames = dict(data.get("frames", {}))
+    for _, record in later_actions(path.with_name(path.name + ".log"), int(data.get("actions", 0))):
+        for key, entry in record["entries"].items():
+            if entry is None:
+                frames.pop(key, None)
+            else:
+                frames[key] = entry
+    return frames
+
+
 class CorrectionStore:
     """Corrections of one dataset, shared by every page of the viewer (thread-safe)."""
 
@@ -210,18 +252,24 @@ class CorrectionStore:
         self.redo_stack: list[Action] = []
         self.version = 0  # bumped at every change, so readers can cache
         self.legacy_log: list[dict] = []  # a version-1 file's log, moved to the log file at the first save
+        self.snapshot_actions = 0  # the last action the snapshot file holds
+        self._snapshot_at = time.monotonic()
         if self.path.exists():
             self._load()
-            self._seen = self._stamp()
+            self._replay_log()
+        self._seen = self._stamp()
 
     # -- one writer at a time ---------------------------------------------------------------------
 
-    def _stamp(self) -> tuple[int, int] | None:
-        try:
-            st = self.path.stat()
-        except FileNotFoundError:
-            return None
-        return st.st_mtime_ns, st.st_size
+    def _stamp(self) -> tuple:
+        """What tells whether anyone else wrote the snapshot or the log: their times and sizes."""
+        def of(path: Path):
+            try:
+                st = path.stat()
+            except FileNotFoundError:
+                return None
+            return st.st_mtime_ns, st.st_size
+        return of(self.path), of(self.log_path)
 
     def claim(self) -> None:
         """Become the one writer of the file (before the first save, or at once from the viewer to fail
@@ -260,9 +308,16 @@ class CorrectionStore:
         self._lock_fd = fd
         for stale in folder.glob(f".{self.path.name}.*.tmp"):  # only a crashed writer leaves these
             stale.unlink(missing_ok=True)
+        untouched = self._stamp() == self._seen
+        self._trim_log()
+        if untouched:  # else a hand edit since reading stays noticed
+            self._seen = self._stamp()
+        atexit.register(self.release)
 
     def release(self) -> None:
+        """Write the snapshot and let go of the file (also at exit; a kill leaves it to the log)."""
         if self._lock_fd is not None:
+            self.snapshot()
             os.close(self._lock_fd)
             self._lock_fd = None
 
@@ -296,24 +351,44 @@ class CorrectionStore:
         self.extra = {k: v for k, v in data.items() if k not in ("format", "dataset", "saved", "frames", "log",
                                                                  "actions")}
 
-    def _entry(self, key: str, entry) -> Entry:
+    def _replay_log(self) -> None:
+        """Apply the log's actions beyond the snapshot (a writer that was killed had not rewritten it)."""
+        self.snapshot_actions = self.actions
+        for line, record in later_actions(self.log_path, self.actions):
+            for key, entry in record["entries"].items():
+                if entry is None:
+                    self.entries.pop(key, None)
+                else:
+                    self.entries[key] = self._entry(key, entry, self.log_path, line)
+            self.actions = record["action"]
+
+    def _trim_log(self) -> None:
+        """Drop a last line that a crash cut short, so the next action starts a line of its own."""
+        if not self.log_path.exists():
+            return
+        data = self.log_path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            os.truncate(self.log_path, data.rfind(b"\n") + 1)
+
+    def _entry(self, key: str, entry, source: Path | None = None, line: int = 0) -> Entry:
+        where = source or self.path
         try:
             frame = self.dataset.frames[self.dataset.index_of(key)]
         except KeyError:
-            raise DataFormatError(self.path, 0, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
+            raise DataFormatError(where, line, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
                                                 "expected corrections made for this dataset") from None
         if not isinstance(entry, dict) or not isinstance(entry.get("groups"), list):
-            raise DataFormatError(self.path, 0, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
+            raise DataFormatError(where, line, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
                                                 f"found {json.dumps(entry)[:60]}")
         groups = entry["groups"]
         if not all(isinstance(g, list) and all(isinstance(p, str) for p in g) for g in groups):
-            raise DataFormatError(self.path, 0, f"frame {key!r}: expected groups as lists of person ids")
+            raise DataFormatError(where, line, f"frame {key!r}: expected groups as lists of person ids")
         problem = partition_problem(frame.ids, groups)
         if problem:
-            raise DataFormatError(self.path, 0, f"frame {key!r}: expected a partition of its people; {problem}")
+            raise DataFormatError(where, line, f"frame {key!r}: expected a partition of its people; {problem}")
         state = entry.get("state", REVIEWED)
         if state not in (REVIEWED, CARRIED):
-            raise DataFormatError(self.path, 0, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found "
+            raise DataFormatError(where, line, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found "
                                                 f"{state!r}")
         return Entry(canonical_groups(frame.ids, groups), state, str(entry.get("by", "")), str(entry.get("at", "")),
                      int(entry.get("action", 0)))
@@ -356,9 +431,7 @@ class CorrectionStore:
         """The dataset with every frame's reference label; the corrections file counts among its files."""
         frames = [f.with_groups(self.reference(f)) for f in self.dataset.frames]
         notes = self.dataset.notes + [f"{len(self.edited_keys())} frame(s) corrected in {self.path}"]
-        sha = dict(self.dataset.sha256)
-        if self.path.exists():
-            sha[self.path.name] = sha256_file(self.path)
+        sha = {**self.dataset.sha256, **self.file_digests()}
         return dataclasses.replace(self.dataset, frames=frames, sha256=sha, notes=notes)
 
     # -- writing ----------------------------------------------------------------------------------
@@ -369,26 +442,45 @@ class CorrectionStore:
                     "actions": self.actions, "frames": {k: e.to_dict() for k, e in self.entries.items()}}
 
     def _save(self, record: dict) -> None:
-        """The log line first (appended and flushed), then the state: after a crash between the two, the
-        log holds an action the state lacks, never the other way round. A file changed by anyone else
-        since it was read is never overwritten."""
+        """The action is saved once its log line is durable; the snapshot follows now and then. Files
+        changed by anyone else since they were read are never written."""
         self.claim()
         if self._stamp() != self._seen:
             raise UserError(f"{self.path} was changed outside this viewer since it was read, so it is not "
                             "overwritten; this action was not saved. Restart the viewer to load the file as it is now")
-        lines = [json.dumps(r) for r in self.legacy_log] + [json.dumps(record)]
-        append_lines(self.log_path, lines)
-        self.legacy_log = []
+        size = self.log_path.stat().st_size if self.log_path.exists() else 0
         try:
-            atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
-        except OSError as e:
-            try:  # the log says that action never happened
-                append_lines(self.log_path, [json.dumps({"action": record["action"], "kind": "not saved",
-                                                         "at": now(), "reason": str(e)})])
-            except OSError:
-                pass
+            append_lines(self.log_path, [json.dumps(r) for r in self.legacy_log] + [json.dumps(record)])
+        except OSError:
+            with contextlib.suppress(OSError):  # a line half written would hide the next one
+                os.truncate(self.log_path, size)
+            self._seen = self._stamp()  # as it was, but for the time stamp of our own truncation
             raise
+        self.legacy_log = []
         self._seen = self._stamp()
+        if (not self.path.exists() or self.actions - self.snapshot_actions >= SNAPSHOT_ACTIONS
+                or time.monotonic() - self._snapshot_at >= SNAPSHOT_SECONDS):
+            self.snapshot()
+
+    def snapshot(self) -> None:
+        """Rewrite the snapshot with every action so far (the log already holds them all). A failure is
+        no loss: the next action tries again."""
+        with self.lock:
+            if self._lock_fd is None or self.snapshot_actions == self.actions:
+                return
+            if self._stamp() != self._seen:
+                return  # changed by hand: never overwritten (the next action says so)
+            try:
+                atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
+            except OSError:
+                return
+            self.snapshot_actions, self._snapshot_at = self.actions, time.monotonic()
+            self._seen = self._stamp()
+
+    def file_digests(self) -> dict[str, str]:
+        """sha256 of the files that hold these corrections, up to date (the snapshot written first)."""
+        self.snapshot()
+        return {p.name: sha256_file(p) for p in (self.path, self.log_path) if not self.in_memory and p.exists()}
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None]) -> Action:
         before = {k: self.entries.get(k) for k in after}
@@ -402,7 +494,7 @@ class CorrectionStore:
         carried = [k for k, e in after.items() if k != key]
         record = {"action": self.actions, "at": now(), "by": self.user, "kind": kind, "frame": key,
                   "groups": None if after.get(key) is None else [list(g) for g in after[key].groups],
-                  "carried": carried}
+                  "carried": carried, "entries": {k: None if e is None else e.to_dict() for k, e in after.items()}}
         try:
             self._save(record)
         except (OSError, UserError):

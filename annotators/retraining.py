@@ -21,7 +21,7 @@ from pathlib import Path
 
 from dante.checkpoint import DanteModel
 from dante.errors import InputError
-from dante.fileio import atomic_write_text, sha256_file
+from dante.fileio import atomic_write_text
 from dante.folds import block_split
 from dante.frames import Dataset, Frame
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
@@ -153,7 +153,7 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
     after = score_on(split.held_out, model.groups)
     model.meta = ModelMeta(
         dataset=DatasetRef.of(dataset), parent=parent, created=now(),
-        annotations={"path": str(store.path), "sha256": sha256_file(store.path) if store.path.exists() else None,
+        annotations={"path": str(store.path), "sha256": store.file_digests(),
                      "corrected_frames": len(store.edited_keys())},
         frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
         clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},

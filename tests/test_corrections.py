@@ -36,13 +36,45 @@ def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
     f = scene.frames[1]
     everyone_alone = tuple((p,) for p in f.ids)
     target = everyone_alone if f.groups != everyone_alone else (tuple(f.ids),)
+    def on_disk():  # what a reader starting now finds
+        return CorrectionStore(path, scene).entries
+
     assert store.set(f, target, "alone")
-    on_disk = json.loads(path.read_text())
-    assert on_disk["frames"][f.key]["by"] == "ann"
-    assert store.undo() == f.key and f.key not in json.loads(path.read_text())["frames"]
-    assert store.redo() == f.key and f.key in json.loads(path.read_text())["frames"]
+    assert on_disk()[f.key].by == "ann" and json.loads(path.read_text())["frames"][f.key]["by"] == "ann"
+    assert store.undo() == f.key and f.key not in on_disk()
+    assert store.redo() == f.key and f.key in on_disk()
     log = [json.loads(line) for line in (tmp_path / "c.json.log").read_text().splitlines()]
     assert [(e["action"], e["kind"]) for e in log] == [(1, "alone"), (2, "undo"), (3, "redo")]
+
+
+def test_saving_appends_to_the_log_and_snapshots_now_and_then(tmp_path, scene):
+    """Between snapshots only the log grows; a reader replays it; the writer's exit writes the snapshot."""
+    path = tmp_path / "c.json"
+    store = CorrectionStore(path, scene, user="ann")
+    frames = scene.frames[:3]
+    store.set(frames[0], tuple((p,) for p in frames[0].ids))  # the first action writes the snapshot
+    snapshot = path.read_bytes()
+    store.set(frames[1], tuple((p,) for p in frames[1].ids))
+    store.set(frames[2], (tuple(frames[2].ids),))
+    assert path.read_bytes() == snapshot and json.loads(snapshot)["actions"] == 1
+    reader = CorrectionStore(path, scene)
+    assert reader.actions == 3 and reader.correction(frames[2].key) == (tuple(frames[2].ids),)
+    store.release()
+    assert json.loads(path.read_text())["actions"] == 3
+
+
+def test_a_line_cut_short_by_a_crash_is_dropped_and_the_next_action_follows(tmp_path, scene):
+    """A half-written last log line never counts, and the next action starts a line of its own."""
+    path = tmp_path / "c.json"
+    store = CorrectionStore(path, scene, user="ann")
+    store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
+    store.release()
+    with open(tmp_path / "c.json.log", "a") as log:
+        log.write('{"action": 2, "kind": "edit", "entr')
+    again = CorrectionStore(path, scene, user="ann")
+    assert again.actions == 1
+    assert again.set(scene.frames[1], (tuple(scene.frames[1].ids),))
+    assert CorrectionStore(path, scene).correction(scene.frames[1].key) == (tuple(scene.frames[1].ids),)
 
 
 def test_a_restart_restores_every_correction(tmp_path, scene):

@@ -87,7 +87,7 @@ def test_a_failed_save_changes_nothing(tmp_path, data, monkeypatch):
     def full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(corrections, "atomic_write_text", full)
+    monkeypatch.setattr(corrections, "append_lines", full)
     with pytest.raises(OSError, match="No space"):
         store.set(data.frames[1], alone(data.frames[1]))
     assert store.entry(data.frames[1].key) is None and store.actions == 1
@@ -96,6 +96,22 @@ def test_a_failed_save_changes_nothing(tmp_path, data, monkeypatch):
     assert store.correction(data.frames[0].key) is not None and len(store.undo_stack) == 1
     monkeypatch.undo()
     assert store.undo() == data.frames[0].key and store.correction(data.frames[0].key) is None
+
+
+def test_a_failed_snapshot_loses_nothing(tmp_path, data, monkeypatch):
+    """When only the snapshot cannot be written, the action still counts: the log holds it."""
+    import annotators.corrections as corrections
+
+    store = CorrectionStore(tmp_path / "c.json", data)
+    store.set(data.frames[0], alone(data.frames[0]))
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(corrections, "atomic_write_text", full)
+    monkeypatch.setattr(corrections, "SNAPSHOT_ACTIONS", 1)
+    assert store.set(data.frames[1], alone(data.frames[1]))
+    assert CorrectionStore(tmp_path / "c.json", data).correction(data.frames[1].key) == alone(data.frames[1])
 
 
 def test_a_read_only_folder_fails_the_save_and_changes_nothing(tmp_path, data):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from annotators.corrections import saved_frames
 from app.scene import ALONE, PALETTE
 from app.viewer import build_layers
 from dante import load_dataset
@@ -44,10 +45,6 @@ def grouped_person(frame):
     return min(grouped, key=lambda k: frame.positions[k, 0])
 
 
-def corrections(path):
-    return json.loads(path.read_text())["frames"] if path.exists() else {}
-
-
 def click_person(page, scene, k, modifier=None):
     lo, hi = extent(scene)
     x, y = top_down_pixel(page, scene.frames[0].positions[k], lo, hi)
@@ -71,7 +68,7 @@ def make_someone_alone(page, scene, ann):
     click_person(page, scene, k)
     page.get_by_text(f"Selected: {frame.ids[k]}").wait_for(timeout=5000)
     button(page, "Make alone")
-    return frame, frame.ids[k], wait_for(lambda: corrections(ann).get(frame.key))
+    return frame, frame.ids[k], wait_for(lambda: saved_frames(ann).get(frame.key))
 
 
 @needs_data
@@ -92,7 +89,7 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
             frame, person, saved = make_someone_alone(page, scene, ann)
             assert [person] in saved["groups"]
             button(page, "Undo")
-            wait_for(lambda: frame.key not in corrections(ann))
+            wait_for(lambda: frame.key not in saved_frames(ann))
             page.get_by_text("0 corrected frame(s)").wait_for(timeout=5000)
 
 
@@ -109,7 +106,7 @@ def test_shift_click_and_new_group(tmp_path, scene):
             click_person(page, scene, alone[1], modifier="Shift")
             page.get_by_text(f"{frame.ids[alone[0]]}, {frame.ids[alone[1]]}").first.wait_for(timeout=5000)
             button(page, "New group")
-            saved = wait_for(lambda: corrections(ann).get(frame.key))
+            saved = wait_for(lambda: saved_frames(ann).get(frame.key))
             assert sorted([frame.ids[alone[0]], frame.ids[alone[1]]]) in [sorted(g) for g in saved["groups"]]
 
 
@@ -296,8 +293,8 @@ def test_an_edit_carries_forward_is_accepted_and_the_review_loop_goes_on(tmp_pat
             page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · carried forward").wait_for(timeout=5000)
             button(page, "Accept suggestion")
             second = scene.frames[1].key
-            wait_for(lambda: corrections(ann).get(second, {}).get("state") == "reviewed")
-            assert [person] in corrections(ann)[second]["groups"]
+            wait_for(lambda: saved_frames(ann).get(second, {}).get("state") == "reviewed")
+            assert [person] in saved_frames(ann)[second]["groups"]
             page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · reviewed").wait_for(timeout=5000)
             button(page, "Next mistake")  # the carried frames suggest what their own labels do not say
             page.get_by_text("Frame 3 / 20 · t = 2.0 s · 12 people · carried forward · mistake 1 of").wait_for(
@@ -313,8 +310,8 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             page.keyboard.press("n")
             page.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
             page.keyboard.press("Enter")
-            wait_for(lambda: corrections(ann).get(scene.frames[1].key, {}).get("state") == "reviewed")
+            wait_for(lambda: saved_frames(ann).get(scene.frames[1].key, {}).get("state") == "reviewed")
             page.keyboard.press("z")
-            wait_for(lambda: scene.frames[1].key not in corrections(ann))
+            wait_for(lambda: scene.frames[1].key not in saved_frames(ann))
             page.keyboard.press("b")
             page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)

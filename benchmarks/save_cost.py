@@ -1,0 +1,58 @@
+"""What saving a correction costs, early and after thousands of actions.
+
+    python benchmarks/save_cost.py [--dataset salsa] [--actions 3200]
+
+One CorrectionStore on a fresh file in a temporary folder; every action changes one frame's labels
+(everyone alone, then back to the published labels, cycling through the labelled frames, so after one
+pass every frame has an entry). Prints the median, mean and largest milliseconds per action over the
+first and the last 100 actions (the largest is a snapshot rewrite), and the sizes of the files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from annotators.corrections import SNAPSHOT_ACTIONS, CorrectionStore  # noqa: E402
+from dante import load_dataset  # noqa: E402
+from dante.provenance import machine  # noqa: E402
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--dataset", default="salsa")
+    p.add_argument("--actions", type=int, default=3200)
+    args = p.parse_args()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = load_dataset(args.dataset)
+    frames = [f for f in ds.frames if f.labelled]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "corrections.json"
+        store = CorrectionStore(path, ds, user="benchmark")
+        ms = []
+        for k in range(args.actions):
+            f = frames[k % len(frames)]
+            groups = tuple((p,) for p in f.ids) if (k // len(frames)) % 2 == 0 else f.groups
+            start = time.perf_counter()
+            store.set(f, groups, "edit")
+            ms.append((time.perf_counter() - start) * 1000)
+        log = Path(tmp) / "corrections.json.log"
+        sizes = f"snapshot {path.stat().st_size // 1024} KB, log {log.stat().st_size // 1024} KB"
+    print(f"machine: {machine()}")
+    print(f"{args.dataset}: {args.actions} actions over {len(frames)} frames; snapshot every {SNAPSHOT_ACTIONS} "
+          f"actions; {sizes}")
+    for name, part in (("first 100", ms[:100]), (f"last 100 (after {args.actions - 100})", ms[-100:])):
+        print(f"{name:>24}: median {statistics.median(part):.2f} ms, mean {statistics.mean(part):.2f} ms, "
+              f"largest {max(part):.1f} ms")
+
+
+if __name__ == "__main__":
+    main()
