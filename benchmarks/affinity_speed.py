@@ -38,13 +38,20 @@ def loop_affinities(model: DanteModel, frame) -> np.ndarray:
 
 
 def timed(fn, frames, repeat=1):
-    times = []
+    return timed_together([fn], frames, repeat)[0]
+
+
+def timed_together(fns, frames, repeat=1) -> list[float]:
+    """Median milliseconds per frame of each function, taking turns frame by frame so that both see the
+    same state of the machine (caches, clock, a neighbour's load)."""
+    times = [[] for _ in fns]
     for f in frames:
-        start = time.perf_counter()
-        for _ in range(repeat):
-            fn(f)
-        times.append((time.perf_counter() - start) / repeat * 1000)
-    return float(np.median(times))
+        for fn, out in zip(fns, times):
+            start = time.perf_counter()
+            for _ in range(repeat):
+                fn(f)
+            out.append((time.perf_counter() - start) / repeat * 1000)
+    return [float(np.median(t)) for t in times]
 
 
 def bench(path: str, frames: int, loop: bool) -> None:
@@ -64,12 +71,17 @@ def bench(path: str, frames: int, loop: bool) -> None:
             return cluster_groups(f.ids, model.affinity_matrix(f, crowd=crowd), model.method, model.threshold)
 
         for f in frames_n[:3]:  # warm-up of both paths (allocations, folded layers)
-            groups(f), groups(f, crowd=False)
-        used = timed(groups, frames_n, 3 if n <= 100 else 1)
-        used_groups = [groups(f) for f in frames_n]
+            groups(f)
+            if n <= 200:  # beyond, the exact pass needs more memory than the machine has (N=1000: over 24 GB)
+                groups(f, crowd=False)
         row = [f"{n:>5}"]
         if n <= 200:  # the exact pass costs seconds a frame beyond
-            exact = timed(lambda f: groups(f, crowd=False), frames_n, 3 if n <= 50 else 1)
+            used, exact = timed_together([groups, lambda f: groups(f, crowd=False)], frames_n,
+                                         3 if n <= 50 else 1)
+        else:
+            used = timed(groups, frames_n)
+        used_groups = [groups(f) for f in frames_n]
+        if n <= 200:
             mats = [model.affinity_matrix(f, crowd=False) for f in frames_n]
             clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3)
                                           for A in mats]))
