@@ -110,6 +110,28 @@ def test_predict_held_out_writes_loadable_groups_and_affinities(trained, tmp_pat
     assert len(first["affinity"]) == len(first["ids"]) == 6
 
 
+def test_predict_held_out_refuses_data_the_models_were_not_trained_on(trained, tmp_path):
+    """Other data with the same frame keys: no fold model held these frames out, so --held-out stops."""
+    out = subprocess.run([script("dante"), "predict", "synthetic:people=6,frames=60,seed=5", "--model", str(trained),
+                          "--held-out", "--out", str(tmp_path / "g.txt")], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 2
+    assert "trained on other data" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "g.txt").exists()
+
+
+def test_predict_without_model_uses_the_shipped_all_frames_model(tmp_path):
+    """User data and no --model: the shipped all.pt predicts, not checkpoints looked for in the data folder."""
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    frame = "ID_1 0 0 0 ID_2 1 0 3.14159 ID_3 5 5 0"
+    (folder / "features.txt").write_text(f"1.0 {frame}\n2.0 {frame}\n")
+    out = tmp_path / "groups.txt"
+    dante("predict", str(folder), "--out", str(out), "--frame-by-frame")
+    labels = read_group_names(out)
+    assert len(labels) == 2
+    assert all(["ID_1", "ID_2"] in [sorted(g) for g in groups] for _, groups in labels.values())
+
+
 @needs_data
 @pytest.mark.parametrize("name", ["cocktail", "salsa"])
 def test_shipped_checkpoints_reproduce_their_results(name):
