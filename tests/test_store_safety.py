@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+import annotators.corrections as corrections
 from annotators.corrections import CorrectionStore
 from dante.errors import DataFormatError, InputError, UserError
 
@@ -77,17 +78,15 @@ def test_a_hand_edit_while_open_is_never_overwritten(tmp_path, data):
     assert store.entry(data.frames[1].key) is None and (tmp_path / "c.json").read_text() == text + " "
 
 
+def disk_full(*args, **kwargs):
+    raise OSError(28, "No space left on device")
+
+
 def test_a_failed_save_changes_nothing(tmp_path, data, monkeypatch):
     """A full disk at the moment of saving: the action raises, the store is as it was, and undo still works."""
-    import annotators.corrections as corrections
-
     store = CorrectionStore(tmp_path / "c.json", data)
     store.set(data.frames[0], alone(data.frames[0]))
-
-    def full(*args, **kwargs):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(corrections, "append_lines", full)
+    monkeypatch.setattr(corrections, "append_lines", disk_full)
     with pytest.raises(OSError, match="No space"):
         store.set(data.frames[1], alone(data.frames[1]))
     assert store.entry(data.frames[1].key) is None and store.actions == 1
@@ -100,15 +99,9 @@ def test_a_failed_save_changes_nothing(tmp_path, data, monkeypatch):
 
 def test_a_failed_snapshot_loses_nothing(tmp_path, data, monkeypatch):
     """When only the snapshot cannot be written, the action still counts: the log holds it."""
-    import annotators.corrections as corrections
-
     store = CorrectionStore(tmp_path / "c.json", data)
     store.set(data.frames[0], alone(data.frames[0]))
-
-    def full(*args, **kwargs):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(corrections, "atomic_write_text", full)
+    monkeypatch.setattr(corrections, "atomic_write_text", disk_full)
     monkeypatch.setattr(corrections, "SNAPSHOT_ACTIONS", 1)
     assert store.set(data.frames[1], alone(data.frames[1]))
     assert CorrectionStore(tmp_path / "c.json", data).correction(data.frames[1].key) == alone(data.frames[1])
