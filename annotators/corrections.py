@@ -536,10 +536,6 @@ class CorrectionStore:
         """Make `groups` the frame's reviewed labels, carrying nothing (see `act`)."""
         return self.act(frame, groups, action)
 
-    def base_groups(self, frame: Frame) -> Groups:
-        """What an edit starts from: the reference, or everyone alone for an unlabelled frame."""
-        return self.reference(frame) or alone_groups(frame.ids)
-
     def _replay(self, source: list[Action], target: list[Action], undo: bool) -> str | None:
         with self.lock:
             if not source:

@@ -62,10 +62,6 @@ class ViewerApp(App):
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
 
-    @property
-    def store_version(self) -> int:
-        return self.store.version
-
     def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
         return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
