@@ -206,3 +206,27 @@ def test_uncertain_frames_come_first(tmp_path):
     ws = workspace(tmp_path, frames)
     ws.replace_layer("DANTE", Wavering(TRUTH))
     assert Session(ws).uncertain_order()[0] == 2
+
+
+def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
+    """Loaded as the viewer loads them, a recording and a CSV file carry an edit forward and accept it."""
+    from dante import load_dataset
+    from dante.csv_format import write_csv
+    from dante.recording import Recorder
+
+    frames = still_scene(5)
+    with Recorder(tmp_path / "session.jsonl") as recorder:
+        for f in frames:
+            recorder.write(f)
+    write_csv(tmp_path / "mine.csv", frames)
+    for path in (tmp_path / "session.jsonl", tmp_path / "mine.csv"):
+        ds = load_dataset(path)
+        store = CorrectionStore(tmp_path / f"{path.stem}.json", ds, user="tester")
+        s = Session(Workspace(ds, {"DANTE": Fixed(TRUTH)}, store))
+        s.select(["f"])
+        s.arm_join()
+        s.click("d")
+        wanted = (("a", "b", "c"), ("d", "e", "f"))
+        s.step(1)
+        assert store.carried(s.frame.key) is not None and same(s.shown(), wanted), path.name
+        assert s.accept() and same(store.correction(s.frame.key), wanted)
