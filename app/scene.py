@@ -30,8 +30,20 @@ HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group c
 BODY = (110, 110, 110)  # body arrows: lighter and lower than the head's
 MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must move
 SELECTED = (20, 20, 20)
+EDGE = (70, 70, 70)  # an edge of affinity 1; weaker ones are thinner and more transparent
+SCALE_BAR = (30, 30, 30)
 STRIP = {"unreviewed": (215, 215, 215), "carried": (150, 200, 175), "reviewed": (0, 120, 80),
          "disagrees": MISTAKE, "current": (20, 20, 20)}
+
+
+def scene_rgb(rgb) -> np.ndarray:
+    """uint8 values to hand viser for the sRGB colours `rgb` (..., 3). three.js takes a scene colour as
+    linear light and encodes it to sRGB on screen, so an sRGB value handed over as it is comes out lighter
+    and shifted in hue (vermillion turned gold, beside the palette's orange); the legend and `dante
+    render` use the sRGB values themselves."""
+    v = np.asarray(rgb, float) / 255
+    linear = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    return np.round(linear * 255).astype(np.uint8)
 
 
 def cylinder_mesh(radius: float, height: float, segments: int = 20) -> tuple[np.ndarray, np.ndarray]:
@@ -122,9 +134,9 @@ class SceneView:
         self.labels: list = []
         self.bodies = self.marks = self.selection = self.edges = None
         self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset, 0.0, 0.0))
-        self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), HEAD,
+        self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), scene_rgb(HEAD),
                                            shaft_radius=0.03, head_radius=0.075, head_length=0.14)
-        self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), BODY,
+        self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), scene_rgb(BODY),
                                             shaft_radius=0.02, head_radius=0.05, head_length=0.1)
         self.title = self.scene.add_label(f"{prefix}/title", title, anchor="bottom-center", font_screen_scale=1.6,
                                           visible=bool(title))
@@ -156,12 +168,12 @@ class SceneView:
             self.bodies.on_click(lambda e: self.on_person_click(int(e.instance_index), e.modifier), modifier=modifier)
         v, f = ring_mesh(BODY_RADIUS + 0.05, BODY_RADIUS + 0.15)
         self.marks = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/mistakes", v, f, ident, zeros,
-                                                          batched_scales=np.zeros(n), batched_colors=MISTAKE,
+                                                          batched_scales=np.zeros(n), batched_colors=scene_rgb(MISTAKE),
                                                           lod="off", cast_shadow=False, receive_shadow=False)
         v, f = ring_mesh(BODY_RADIUS + 0.17, BODY_RADIUS + 0.25)
-        self.selection = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/selected", v, f, ident, zeros,
-                                                              batched_scales=np.zeros(n), batched_colors=SELECTED,
-                                                              lod="off", cast_shadow=False, receive_shadow=False)
+        self.selection = self.scene.add_batched_meshes_simple(
+            f"{self.prefix}/people/selected", v, f, ident, zeros, batched_scales=np.zeros(n),
+            batched_colors=scene_rgb(SELECTED), lod="off", cast_shadow=False, receive_shadow=False)
         self.n = n
 
     def draw_people(self, d: Drawing) -> None:
@@ -173,7 +185,7 @@ class SceneView:
         colours = d.colours.copy()
         if d.robots is not None:
             colours[d.robots] = ROBOT
-        self.bodies.batched_colors = colours
+        self.bodies.batched_colors = scene_rgb(colours)
         self.marks.batched_positions = np.c_[d.positions, z + 0.01].astype(np.float32)
         self.marks.batched_scales = d.mistakes.astype(np.float32)
         self.selection.batched_positions = np.c_[d.positions, z + 0.02].astype(np.float32)
@@ -214,7 +226,7 @@ class SceneView:
             v, f = box_mesh()
             self.edges = self.scene.add_batched_meshes_simple(
                 f"{self.prefix}/edges", v, f, np.tile([1.0, 0, 0, 0], (e, 1)), np.zeros((e, 3)),
-                batched_colors=(40, 40, 40), batched_opacities=np.ones(e), lod="off", cast_shadow=False,
+                batched_colors=scene_rgb(EDGE), batched_opacities=np.ones(e), lod="off", cast_shadow=False,
                 receive_shadow=False)
             self.n_edges = e
         if e == 0:
@@ -255,16 +267,17 @@ def legend_html(groups, palette_index: dict[frozenset, int], has_body: bool) -> 
     items += [f"{dot(ALONE)} alone", f"{dot(MISTAKE, ring=True)} must move", f"{bar(HEAD, 3)}&#9656; head"]
     if has_body:
         items.append(f"{bar(BODY, 2)}&#9656; body")
-    items.append(f"{bar((200, 200, 200), 2)}{bar((70, 70, 70), 5)} affinity low / high")
+    items.append(f"{bar((200, 200, 200), 2)}{bar(EDGE, 5)} affinity low / high")
     return '<div style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
 
 
 def add_scale_bar(target, lo: np.ndarray, prefix: str = "/scale") -> None:
     """A 1 m bar on the floor below the people's lower-left corner, labelled."""
     x, y = float(lo[0]), float(lo[1]) - 0.6
-    target.scene.add_box(f"{prefix}/bar", color=(30, 30, 30), dimensions=(1.0, 0.05, 0.02), position=(x + 0.5, y, 0.01))
+    colour = tuple(scene_rgb(SCALE_BAR).tolist())
+    target.scene.add_box(f"{prefix}/bar", color=colour, dimensions=(1.0, 0.05, 0.02), position=(x + 0.5, y, 0.01))
     for end in (x, x + 1.0):
-        target.scene.add_box(f"{prefix}/tick{end:.1f}", color=(30, 30, 30), dimensions=(0.03, 0.16, 0.02),
+        target.scene.add_box(f"{prefix}/tick{end:.1f}", color=colour, dimensions=(0.03, 0.16, 0.02),
                              position=(end, y, 0.01))
     target.scene.add_label(f"{prefix}/label", "1 m", anchor="bottom-center", font_screen_scale=0.8,
                            position=(x + 0.5, y + 0.08, 0.0))
@@ -290,10 +303,10 @@ class TimelineStrip:
         self.mesh = self.scene.add_batched_meshes_simple(
             f"{prefix}/bars", v, f, np.tile([1.0, 0, 0, 0], (self.bars, 1)), positions,
             batched_scales=np.tile([self.step * 0.9, 0.45, 0.04], (self.bars, 1)).astype(np.float32),
-            batched_colors=np.tile(np.array(STRIP["unreviewed"], np.uint8), (self.bars, 1)), lod="off",
+            batched_colors=np.tile(scene_rgb(STRIP["unreviewed"]), (self.bars, 1)), lod="off",
             cast_shadow=False, receive_shadow=False)
         self.mesh.on_click(lambda e: on_frame(min(int(e.instance_index * self.per_bar), self.n - 1)))
-        self.marker = self.scene.add_box(f"{prefix}/current", color=STRIP["current"],
+        self.marker = self.scene.add_box(f"{prefix}/current", color=tuple(scene_rgb(STRIP["current"]).tolist()),
                                          dimensions=(max(self.step, 0.06), 0.12, 0.05),
                                          position=(centres[0] if self.bars else 0.0, self.y + 0.32, 0.0))
         self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
@@ -311,6 +324,6 @@ class TimelineStrip:
             if state == "unreviewed" and doubt is not None:
                 colour *= 1.0 - 0.45 * max(doubt[lo:hi])
             colours[b] = colour.astype(np.uint8)
-        self.mesh.batched_colors = colours
+        self.mesh.batched_colors = scene_rgb(colours)
         bar = min(int(current / self.per_bar), self.bars - 1)
         self.marker.position = (self.x0 + (bar + 0.5) * self.step, self.y + 0.32, 0.0)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import colorsys
 import json
 import os
+import re
 import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from annotators.corrections import saved_frames
@@ -71,14 +74,38 @@ def make_someone_alone(page, scene, ann):
     return frame, frame.ids[k], wait_for(lambda: saved_frames(ann).get(frame.key))
 
 
+def hue_degrees(a, b) -> float:
+    """How far apart the hues of two RGB colours are, in degrees."""
+    ha, hb = (colorsys.rgb_to_hsv(*(np.asarray(c, float) / 255))[0] * 360 for c in (a, b))
+    return abs((ha - hb + 180) % 360 - 180)
+
+
 @needs_data
 def test_page_renders_the_people_of_cocktail(tmp_path):
-    """`dante-viewer --dataset cocktail` draws coloured people on a non-blank page."""
+    """`dante-viewer --dataset cocktail` draws every person of the first frame in the colours the legend
+    shows, not the lighter, hue-shifted ones of an sRGB value taken as linear light (10 to 12 degrees off)."""
+    import cv2
+
+    dataset = load_dataset("cocktail")
+    lo, hi = extent(dataset)
+    frame = dataset.frames[0]
     with running("--dataset", "cocktail", "--annotations", str(tmp_path / "c.json")) as viewer:
         with browser_page(viewer.url) as page:
+            assert page.get_by_text("Frame 1 / 320").count() == 1
+            time.sleep(1.0)
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
-            assert page.get_by_text("Frame 1 / 320").count() == 1
+            img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+            swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> (\d+)", page.content())
+            legend = {int(size): tuple(map(int, rgb)) for *rgb, size in swatches}  # group size -> colour
+            assert set(legend) == {len(g) for g in frame.groups}
+            for g in frame.groups:
+                for pid in g:
+                    k = frame.ids.index(pid)
+                    away = -np.array([np.cos(frame.angles[k, 0]), np.sin(frame.angles[k, 0])])  # off the arrow
+                    x, y = top_down_pixel(page, frame.positions[k] + 0.1 * away, lo, hi)
+                    got = img[int(round(y)), int(round(x))]
+                    assert hue_degrees(got, legend[len(g)]) < 5, (pid, got.tolist(), legend[len(g)])
 
 
 def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
