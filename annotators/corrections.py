@@ -89,10 +89,6 @@ def make_alone(ids: Sequence[str], groups: Groups, members: Iterable[str]) -> Gr
     return canonical_groups(ids, _without(groups, members) + [[p] for p in ids if p in members])
 
 
-def alone_groups(ids: Sequence[str]) -> Groups:
-    return tuple((p,) for p in ids)
-
-
 EDITS = ("new group", "join", "alone")
 
 
