@@ -143,11 +143,16 @@ def extent(dataset):
     return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
 
 
-def coloured_pixels(png: bytes, colours) -> int:
-    """How many pixels of a screenshot are within a small distance of one of `colours` (RGB)."""
+def screenshot_rgb(png: bytes) -> np.ndarray:
+    """(H, W, 3) int RGB pixels of a screenshot."""
     import cv2
 
-    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+
+
+def coloured_pixels(png: bytes, colours) -> int:
+    """How many pixels of a screenshot are within a small distance of one of `colours` (RGB)."""
+    img = screenshot_rgb(png)
     near = np.zeros(img.shape[:2], bool)
     for c in colours:
         near |= np.abs(img - np.asarray(c)).sum(-1) < 60

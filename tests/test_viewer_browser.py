@@ -28,6 +28,7 @@ from browser_support import (
     open_page,
     panel_tab,
     running,
+    screenshot_rgb,
     top_down_pixel,
     wait_for,
 )
@@ -84,8 +85,6 @@ def hue_degrees(a, b) -> float:
 def test_page_renders_the_people_of_cocktail(tmp_path):
     """`dante-viewer --dataset cocktail` draws every person of the first frame in the colours the legend
     shows, not the lighter, hue-shifted ones of an sRGB value taken as linear light (10 to 12 degrees off)."""
-    import cv2
-
     dataset = load_dataset("cocktail")
     lo, hi = extent(dataset)
     frame = dataset.frames[0]
@@ -95,7 +94,7 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
             time.sleep(1.0)
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
-            img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+            img = screenshot_rgb(png)
             swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> (\d+)", page.content())
             legend = {int(size): tuple(map(int, rgb)) for *rgb, size in swatches}  # group size -> colour
             assert set(legend) == {len(g) for g in frame.groups}
