@@ -13,18 +13,15 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from dante.crossval import fold_row, table
+from annotators.base import Annotation, Annotator
+from annotators.gcff import GCFF, GCFFParams
+from annotators.heuristic import DSHeuristic, HeuristicParams
+from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
-from dante.fileio import atomic_write_text
-from dante.folds import fold_split
 from dante.frames import Dataset, Frame
-from dante.metrics import EXACT, score
+from dante.learn.folds import fold_split
+from dante.metrics import EXACT, evaluate_groups, fold_row, fold_table, score
 from dante.provenance import DatasetRef
-from dante.training import evaluate_groups
-
-from .base import Annotation, Annotator
-from .gcff import GCFF, GCFFParams
-from .heuristic import DSHeuristic, HeuristicParams
 
 # method -> (annotator class, params class, values to search per parameter)
 BASELINES: dict[str, tuple[type, type, dict[str, list]]] = {
@@ -101,7 +98,7 @@ def cross_validate_baseline(dataset: Dataset, method: str, folds: int = 5,
         log(f"{TITLES[method]} fold {fold}: T=1 F1 {scores['T=1']['f1']:.3f}, T=2/3 {scores['T=2/3']['f1']:.3f} "
             f"with {params}")
     everything, _ = tune(method, frames, n_angles)
-    summary = table([fold_row(r["fold"], r["test"]) for r in rows])
+    summary = fold_table([fold_row(r["fold"], r["test"]) for r in rows])
     return {"method": method, "tuned": rows, "all": dataclasses.asdict(everything), **summary,
             "seconds": time.perf_counter() - start}
 

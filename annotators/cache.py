@@ -13,11 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dante.fileio import atomic_write_bytes
+from annotators.base import Annotation, Annotator
+from dante.data.fileio import atomic_write_bytes
+from dante.data.registry import cache_dir
 from dante.frames import Dataset, groups_to_labels, labels_to_groups
-from dante.registry import cache_dir
-
-from .base import Annotation, Annotator
 
 FORMAT = 1
 

@@ -9,12 +9,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from dante.checkpoint import ModelFamily
+from annotators.baselines import BASELINES, cross_validate_baseline
 from dante.errors import DataWarning, InputError, MissingFileError
 from dante.frames import Dataset
+from dante.learn.checkpoint import ModelFamily
 from dante.resources import shipped_models
-
-from .baselines import BASELINES, cross_validate_baseline
 
 METHODS = ("dante", "dante-nocontext", "gcff", "ds-heuristic")
 TITLES = {"dante": "DANTE", "dante-nocontext": "DANTE-NoContext", "gcff": "GCFF", "ds-heuristic": "DS heuristic"}
@@ -31,8 +30,8 @@ def check_dataset(ds: Dataset, family: ModelFamily) -> None:
 def score_family(ds: Dataset, family: ModelFamily) -> dict:
     """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
     frame, and in sequence with the temporal variant the fold's validation chose."""
-    from dante.crossval import summarise
-    from dante.training import evaluate_groups
+    from dante.learn.crossval import summarise
+    from dante.metrics import evaluate_groups
 
     if not family.folds:
         raise MissingFileError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")

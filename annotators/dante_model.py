@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dante.checkpoint import DanteModel, ModelFamily
+from annotators.base import Annotation, Annotator
 from dante.frames import Dataset, Frame
+from dante.learn.checkpoint import DanteModel, ModelFamily
 from dante.resources import shipped_models
-
-from .base import Annotation, Annotator
 
 
 class DanteAnnotator(Annotator):

@@ -26,10 +26,9 @@ from dataclasses import dataclass
 import maxflow
 import numpy as np
 
-from dante.clustering import _relabel
+from annotators.base import Annotation, Annotator
 from dante.frames import Frame, labels_to_groups
-
-from .base import Annotation, Annotator
+from dante.learn.clustering import _relabel
 
 INFINITY = 1e9
 

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+from annotators.base import Annotation, Annotator
 from dante.frames import Frame
-
-from .base import Annotation, Annotator
 
 
 class GroundTruth(Annotator):

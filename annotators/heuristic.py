@@ -7,10 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dante.clustering import dominant_sets
+from annotators.base import Annotation, Annotator
 from dante.frames import Frame, labels_to_groups
-
-from .base import Annotation, Annotator
+from dante.learn.clustering import dominant_sets
 
 
 @dataclass(frozen=True)

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from dante.clustering import cluster_groups
+from annotators.base import Annotation, Annotator
 from dante.frames import Frame
-
-from .base import Annotation, Annotator
+from dante.learn.clustering import cluster_groups
 
 
 class Proximity(Annotator):

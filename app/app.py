@@ -18,8 +18,9 @@ import viser.uplot
 
 from annotators.base import Annotator
 from annotators.cache import AnnotationCache
-from annotators.corrections import CorrectionStore, fewest_edits
-from annotators.export import FORMATS, export_text
+from annotators.human.edits import fewest_edits
+from annotators.human.export import FORMATS, export_text
+from annotators.human.store import CorrectionStore
 from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups
 from dante.metrics import EXACT, LENIENT, frame_f1, score

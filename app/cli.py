@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from dante import registry
+from dante.data import registry
 from dante.errors import InputError, MissingFileError
 
 from .options import (
@@ -100,7 +100,7 @@ class EpochBars:
 
 
 def open_corrections(args, ds):
-    from annotators.corrections import CorrectionStore
+    from annotators.human.store import CorrectionStore
 
     if not Path(args.annotations).exists():
         raise MissingFileError(f"{args.annotations}: no such corrections file")
@@ -140,9 +140,9 @@ def _train(p):
     def run(args):
         import torch
 
-        from dante.crossval import CVConfig, cross_validate
-        from dante.model import DanteConfig
-        from dante.training import TrainConfig
+        from dante.learn.crossval import CVConfig, cross_validate
+        from dante.learn.model import DanteConfig
+        from dante.learn.training import TrainConfig
 
         if args.threads:
             torch.set_num_threads(args.threads)
@@ -189,7 +189,7 @@ def _retrain(p):
 
     def run(args):
         from annotators.dante_model import dante_annotator
-        from annotators.retraining import Versions, retrain
+        from annotators.human.retraining import Versions, retrain
 
         ds = dataset_from(args)
         store = open_corrections(args, ds)
@@ -251,7 +251,7 @@ def _compare(p):
 
         from annotators.baselines import save_tuned
         from annotators.comparison import comparison_frame, markdown, method_table
-        from dante.fileio import atomic_write_text
+        from dante.data.fileio import atomic_write_text
 
         ds = dataset_from(args)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -290,8 +290,8 @@ def _predict(p):
 
     def run(args):
         from annotators.comparison import check_dataset
-        from dante.checkpoint import ModelFamily
-        from dante.dante_format import write_group_names
+        from dante.data.dante_format import write_group_names
+        from dante.learn.checkpoint import ModelFamily
         from dante.resources import shipped_models
 
         ds = dataset_from(args)
@@ -335,7 +335,7 @@ def write_affinities(path: str, mats: dict) -> None:
 
     import numpy as np
 
-    from dante.fileio import atomic_write_bytes, atomic_write_text
+    from dante.data.fileio import atomic_write_bytes, atomic_write_text
 
     if path.endswith(".npz"):
         buffer = io.BytesIO()
@@ -358,8 +358,8 @@ def _export(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from annotators.corrections import CorrectionStore
-        from annotators.export import export_file
+        from annotators.human.export import export_file
+        from annotators.human.store import CorrectionStore
 
         ds = dataset_from(args)
         store = open_corrections(args, ds) if args.annotations else CorrectionStore(None, ds)
@@ -383,9 +383,9 @@ def _record(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from dante.agents import add_agents
-        from dante.kinect import load_offline_json
-        from dante.recording import Recorder
+        from dante.data.kinect_body import load_offline_json
+        from dante.data.recording import Recorder
+        from dante.live.agents import add_agents
 
         agents = agents_from(args)
         if args.source.endswith(".json"):
@@ -408,8 +408,8 @@ def record_live(args, agents):
     import queue
     import time
 
-    from dante.recording import Recorder
-    from dante.sources import open_source
+    from dante.data.recording import Recorder
+    from dante.live.sources import open_source
 
     if args.seconds is None and args.frames is None:
         raise InputError("a live source needs --seconds or --frames to know when to stop")
@@ -452,8 +452,8 @@ def _render(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from annotators.corrections import CorrectionStore, default_annotations_path
-        from dante.fileio import atomic_write_bytes
+        from annotators.human.store import CorrectionStore, default_annotations_path
+        from dante.data.fileio import atomic_write_bytes
 
         from .render import Renderer, Style, frame_range
         from .session import Workspace

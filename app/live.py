@@ -20,11 +20,11 @@ import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
+from dante.data.recording import Recorder
 from dante.frames import Frame
+from dante.learn.temporal import CausalSmoother
+from dante.live.sources import LiveSource
 from dante.metrics import frame_f1
-from dante.recording import Recorder
-from dante.sources import LiveSource
-from dante.temporal import CausalSmoother
 
 from .page import App, Tab, f1_line
 

@@ -12,10 +12,10 @@ import traceback
 import warnings
 from collections.abc import Callable
 
-from dante.agents import Agent, load_agents
+from dante.data.kinect_body import FloorFrame
+from dante.data.loading import describe_sources, load_dataset
 from dante.errors import DataWarning, UserError
-from dante.kinect import FloorFrame
-from dante.loading import describe_sources, load_dataset
+from dante.live.agents import Agent, load_agents
 
 
 def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default: str | None = None) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from annotators.corrections import fewest_edits
+from annotators.human.edits import fewest_edits
 from dante.errors import InputError
 from dante.frames import Frame, Groups
 

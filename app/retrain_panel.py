@@ -17,8 +17,8 @@ import viser
 import viser.uplot
 
 from annotators.dante_model import DanteAnnotator
-from annotators.retraining import RetrainJob, Versions, retrain
-from dante.checkpoint import DanteModel, ModelFamily
+from annotators.human.retraining import RetrainJob, Versions, retrain
+from dante.learn.checkpoint import DanteModel, ModelFamily
 
 SHIPPED = "shipped"
 MODES = ("Fine-tune", "From scratch")

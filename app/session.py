@@ -16,11 +16,12 @@ import numpy as np
 
 from annotators.base import Annotation, Annotator
 from annotators.cache import AnnotationCache
-from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
-from annotators.suggestions import Suggester
-from dante.clustering import cluster_groups
+from annotators.human.edits import join_group, make_alone, new_group
+from annotators.human.store import CorrectionStore
+from annotators.human.suggestions import Suggester
+from annotators.human.tracks import GroupTracks, layer_colours, track
 from dante.frames import Dataset, Frame, Groups
-from dante.group_tracks import GroupTracks, layer_colours, track
+from dante.learn.clustering import cluster_groups
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against

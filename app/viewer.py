@@ -76,13 +76,14 @@ def start(args) -> tuple:
     anything is served."""
     import viser
 
-    from annotators.corrections import CorrectionStore, default_annotations_path, user_data_dir
-    from dante.agents import add_agents
+    from annotators.human.store import CorrectionStore, default_annotations_path
+    from dante.live.agents import add_agents
+    from dante.resources import user_data_dir
 
     agents = agents_from(args)
     robots = [a.id for a in agents]
     if args.live:
-        from dante.sources import open_source
+        from dante.live.sources import open_source
 
         from .live import LiveApp
 

@@ -21,9 +21,9 @@ import numpy as np
 import torch
 
 from dante import SyntheticConfig, generate
-from dante.checkpoint import CONTEXT, CROWD, PAIR_RADIUS, DanteModel
-from dante.clustering import cluster, cluster_groups
-from dante.geometry import ordered_pairs, symmetric_affinities
+from dante.learn.checkpoint import CONTEXT, CROWD, PAIR_RADIUS, DanteModel
+from dante.learn.clustering import cluster, cluster_groups
+from dante.learn.geometry import ordered_pairs, symmetric_affinities
 from dante.metrics import score
 from dante.provenance import machine
 from dante.resources import checkpoint_dir

@@ -28,8 +28,9 @@ sys.path.insert(0, str(HERE.parent))
 
 import torch  # noqa: E402
 
-from annotators.corrections import CorrectionStore, fewest_edits  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
+from annotators.human.edits import fewest_edits  # noqa: E402
+from annotators.human.store import CorrectionStore  # noqa: E402
 from app.session import MODEL, SUGGESTED, Session, Workspace, same  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402

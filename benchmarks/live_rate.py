@@ -22,8 +22,8 @@ import viser
 from app.live import LiveApp, LiveTab
 from app.viewer import build_layers
 from dante import SceneSimulator, SyntheticConfig
+from dante.live.sources import SyntheticLive
 from dante.provenance import machine
-from dante.sources import SyntheticLive
 
 
 def run(people: int, seconds: float, fps: float | None, model_path: str | None) -> float:
@@ -46,7 +46,7 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
 
 
 def stages(people: int, model_path: str | None, frames: int = 50) -> dict:
-    from dante.temporal import CausalSmoother
+    from dante.learn.temporal import CausalSmoother
 
     model = build_layers(None, model_path)["DANTE"].fallback
     sim = SceneSimulator(SyntheticConfig(people=people, seed=2))

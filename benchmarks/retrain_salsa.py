@@ -21,10 +21,11 @@ from pathlib import Path
 
 import torch
 
-from annotators.corrections import CorrectionStore
 from annotators.dante_model import dante_annotator
-from annotators.retraining import retrain
-from dante import load_dante_folder, registry
+from annotators.human.retraining import retrain
+from annotators.human.store import CorrectionStore
+from dante import load_dante_folder
+from dante.data import registry
 from dante.errors import DataWarning
 from dante.provenance import machine
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from annotators.corrections import SNAPSHOT_ACTIONS, CorrectionStore  # noqa: E402
+from annotators.human.store import SNAPSHOT_ACTIONS, CorrectionStore  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 

@@ -23,7 +23,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 import viser  # noqa: E402
 
-from annotators.corrections import CorrectionStore  # noqa: E402
+from annotators.human.store import CorrectionStore  # noqa: E402
 from app.app import ViewerApp, ViewerTab  # noqa: E402
 from app.scene import ALONE, PALETTE  # noqa: E402
 from app.viewer import build_layers  # noqa: E402
@@ -65,7 +65,7 @@ def warm_up_seconds(name: str) -> dict:
     from annotators.cache import AnnotationCache
     from annotators.dante_model import DanteAnnotator
     from app.session import Workspace
-    from dante.checkpoint import ModelFamily
+    from dante.learn.checkpoint import ModelFamily
 
     dataset = load_dataset(name)
     out = {}

@@ -1,14 +1,19 @@
-"""DANTE: deep affinity network for clustering conversational interactants (no UI code here)."""
+"""DANTE: deep affinity network for clustering conversational interactants (no UI code here).
 
-from .csv_format import load_csv, write_csv
-from .dante_format import load_dante_folder, write_features, write_group_names
-from .errors import DataFormatError, DatasetUnavailableError, DataWarning
-from .frames import Dataset, Frame, Groups
-from .loading import load_dataset
-from .synthetic import SceneSimulator, SyntheticConfig, generate
+Core types here (frames, errors, provenance, metrics, resources); data formats in `dante.data`, the
+network and its learning in `dante.learn`, live sources in `dante.live`.
+"""
 
-__all__ = [
-    "DataFormatError", "DataWarning", "Dataset", "DatasetUnavailableError", "Frame", "Groups",
-    "SceneSimulator", "SyntheticConfig", "generate", "load_csv", "load_dante_folder", "load_dataset",
-    "write_csv", "write_features", "write_group_names",
-]
+from dante.lazy import lazy_exports
+
+_WHERE = {
+    "Dataset": "frames", "Frame": "frames", "Groups": "frames",
+    "DataFormatError": "errors", "DatasetUnavailableError": "errors", "DataWarning": "errors",
+    "score": "metrics",
+    "load_dataset": "data.loading", "load_csv": "data.csv_format", "write_csv": "data.csv_format",
+    "load_dante_folder": "data.dante_format", "write_features": "data.dante_format",
+    "write_group_names": "data.dante_format",
+    "SceneSimulator": "data.synthetic", "SyntheticConfig": "data.synthetic", "generate": "data.synthetic",
+}
+__getattr__ = lazy_exports(__name__, _WHERE)
+__all__ = sorted(_WHERE)

@@ -97,3 +97,23 @@ def score(truths: Sequence[Iterable[Iterable[str]]], detections: Sequence[Iterab
 def gdsr(truths, detections) -> float:
     """Group detection success rate: the averaged recall at T = 0.6."""
     return score(truths, detections, T=0.6).recall
+
+
+def evaluate_groups(frames: Sequence, detections: Sequence[Iterable[Iterable[str]]]) -> dict:
+    """T=1 and T=2/3 scores (as dicts) of detections against the frames' own groups."""
+    truths = [f.groups for f in frames]
+    return {"T=1": score(truths, detections, EXACT).to_dict(), "T=2/3": score(truths, detections, LENIENT).to_dict()}
+
+
+SCORE_KEYS = ("f1", "precision", "recall", "micro_f1")
+
+
+def fold_row(fold: int, scores: dict, **extra) -> dict:
+    """One row of a results table: T=1 and T=2/3 F1, precision, recall and micro F1 of a test fold."""
+    return {"fold": fold, **extra, **{f"{T} {k}": scores[T][k] for T in ("T=1", "T=2/3") for k in SCORE_KEYS}}
+
+
+def fold_table(rows: list[dict]) -> dict:
+    """Rows and their overall: the mean over folds of every score."""
+    keys = [k for k in rows[0] if "T=" in k]
+    return {"folds": rows, "overall": {k: float(np.mean([r[k] for r in rows])) for k in keys}}

@@ -127,7 +127,7 @@ class FrameSplit(Record):
 class TrainingRecord(Record):
     """How a model was trained."""
 
-    train_config: dict[str, Any] = field(default_factory=dict)  # dante.training.TrainConfig as a dict
+    train_config: dict[str, Any] = field(default_factory=dict)  # dante.learn.training.TrainConfig as a dict
     members: int = 0  # networks in the ensemble
     best_epochs: tuple[int, ...] = ()  # early-stopping epoch of each member (trained with validation)
     epochs: int | None = None  # fixed epochs (trained without validation)

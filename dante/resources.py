@@ -6,6 +6,7 @@ repository; a wheel carries them inside this package as ``manifests/`` and ``che
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
@@ -39,3 +40,15 @@ def shipped_models(dataset: str | None = None, no_context: bool = False, fallbac
     if (folder / "all.pt").exists() or not fallback:
         return folder
     return checkpoint_dir() / f"{DEMO_FAMILY}{'-nocontext' if no_context else ''}"
+
+
+USER_DIR_ENV = "DANTE_USER_DIR"
+
+
+def user_data_dir() -> Path:
+    """Where per-dataset annotations go by default: $DANTE_USER_DIR or the platform's user data folder."""
+    if os.environ.get(USER_DIR_ENV):
+        return Path(os.environ[USER_DIR_ENV]).expanduser()
+    import platformdirs
+
+    return Path(platformdirs.user_data_dir("dante-viewer"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from annotators.cache import AnnotationCache
-from annotators.corrections import CorrectionStore
+from annotators.human.store import CorrectionStore
 from annotators.proximity import Proximity
 from app.session import Workspace
 

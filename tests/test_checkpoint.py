@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-import dante.checkpoint as ck
-from dante.checkpoint import DanteModel, ModelFamily
-from dante.model import Dante, DanteConfig
+import dante.learn.checkpoint as ck
+from dante.learn.checkpoint import DanteModel, ModelFamily
+from dante.learn.model import Dante, DanteConfig
 from dante.provenance import ModelMeta
 
 from helpers import scene

@@ -7,14 +7,14 @@ import subprocess
 import numpy as np
 import pytest
 
-from dante.checkpoint import DanteModel
-from dante.crossval import CVConfig, reusable
-from dante.dante_format import read_group_names
-from dante.loading import load_dataset
-from dante.model import DanteConfig
+from dante.data.dante_format import read_group_names
+from dante.data.loading import load_dataset
+from dante.learn.checkpoint import DanteModel
+from dante.learn.crossval import CVConfig, reusable
+from dante.learn.model import DanteConfig
+from dante.learn.training import TrainConfig
 from dante.provenance import DatasetRef
 from dante.resources import checkpoint_dir
-from dante.training import TrainConfig
 
 from conftest import needs_data, script
 

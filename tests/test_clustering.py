@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from dante.clustering import CLUSTERERS, _logit, cluster, cluster_groups, dominant_sets, log_odds, replicator
+from dante.learn.clustering import CLUSTERERS, _logit, cluster, cluster_groups, dominant_sets, log_odds, replicator
 
 from helpers import partitions
 

@@ -7,8 +7,9 @@ import subprocess
 
 import pytest
 
-from annotators.corrections import CorrectionStore, join_group, make_alone, new_group
-from annotators.export import export_text
+from annotators.human.edits import join_group, make_alone, new_group
+from annotators.human.export import export_text
+from annotators.human.store import CorrectionStore
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
 
 from conftest import needs_data, script
@@ -120,7 +121,7 @@ def test_exports_load_back_with_the_corrections(tmp_path, scene):
     store.set(f, alone)
     folder = tmp_path / "export"
     folder.mkdir()
-    from dante.dante_format import write_features
+    from dante.data.dante_format import write_features
 
     write_features(folder / "features.txt", scene.frames)
     (folder / "group_names.txt").write_text(export_text(scene, store, "dante"))

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from dante.crossval import SMALL, choose_architecture
+from dante.learn.crossval import SMALL, choose_architecture
+from dante.learn.model import DanteConfig
 from dante.metrics import macro_f1
-from dante.model import DanteConfig
 
 
 def rows(hits: list[bool]) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dante import DataFormatError, DataWarning, generate, load_csv, load_dataset, write_csv
-from dante.synthetic import SyntheticConfig
+from dante.data.synthetic import SyntheticConfig
 
 
 def test_round_trip_keeps_frames_angles_velocity_and_groups(tmp_path):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dante.folds import contiguous_folds, fold_split
+from dante.learn.folds import contiguous_folds, fold_split
 
 
 def test_folds_are_contiguous_and_cover_everything():

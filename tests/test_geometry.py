@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from dante.geometry import mirror, ordered_pairs, pair_features
+from dante.learn.geometry import mirror, ordered_pairs, pair_features
 
 
 def rotate(points, angle):

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dante import DataWarning, load_dataset
+from dante.data.kinect_body import N_JOINTS, FloorFrame, load_offline_json
 from dante.errors import DataFormatError, InputError
-from dante.kinect import N_JOINTS, FloorFrame, load_offline_json
 
 from helpers import scene
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from dante.kinect import (
+from dante.data.kinect_body import (
     ANKLE_LEFT,
     ANKLE_RIGHT,
     EAR_LEFT,
@@ -28,15 +28,13 @@ from dante.kinect import (
     SHOULDER_RIGHT,
     SPINE_CHEST,
     FloorFrame,
-    KinectUnavailableError,
     SkeletonTracker,
     body_to_person,
     floor_from_feet,
-    floor_from_imu,
     load_offline_json,
-    sdk_call,
     up_from_imu,
 )
+from dante.live.kinect import KinectUnavailableError, floor_from_imu, sdk_call
 
 
 def skeleton_world(x, y, head_yaw, body_yaw) -> np.ndarray:

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from dante import Frame
-from dante.model import Dante, DanteConfig
+from dante.learn.model import Dante, DanteConfig
 
 from helpers import random_frame
 

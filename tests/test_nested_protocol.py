@@ -4,10 +4,10 @@
 import pytest
 import torch
 
-from dante.crossval import CVConfig, FoldTrainer
-from dante.folds import fold_split
-from dante.model import DanteConfig
-from dante.training import TrainConfig
+from dante.learn.crossval import CVConfig, FoldTrainer
+from dante.learn.folds import fold_split
+from dante.learn.model import DanteConfig
+from dante.learn.training import TrainConfig
 
 from helpers import scene
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from dante import DataFormatError, DataWarning, SceneSimulator, SyntheticConfig, load_dataset
-from dante.agents import Agent, add_agents, load_agents
-from dante.kinect import FloorFrame
-from dante.recording import Recorder, load_recording
-from dante.sources import SyntheticLive
+from dante.data.kinect_body import FloorFrame
+from dante.data.recording import Recorder, load_recording
+from dante.live.agents import Agent, add_agents, load_agents
+from dante.live.sources import SyntheticLive
 
 from conftest import script
 

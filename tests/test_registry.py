@@ -10,7 +10,8 @@ import threading
 
 import pytest
 
-from dante import DatasetUnavailableError, registry
+from dante import DatasetUnavailableError
+from dante.data import registry
 from dante.errors import InputError
 
 from conftest import data_dir, needs_data

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from annotators.corrections import CorrectionStore
+from annotators.human.store import CorrectionStore
 from app.render import Renderer, Style, frame_range
 from app.scene import ALONE, MISTAKE, PALETTE
 from app.session import LABELS, Workspace

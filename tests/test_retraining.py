@@ -8,15 +8,15 @@ import subprocess
 
 import pytest
 
-from annotators.corrections import CorrectionStore
-from annotators.retraining import RetrainSplit, Versions, retrain
+from annotators.human.retraining import RetrainSplit, Versions, retrain
+from annotators.human.store import CorrectionStore
 from dante import SyntheticConfig, generate
-from dante.checkpoint import DanteModel
 from dante.errors import InputError
 from dante.frames import Frame
-from dante.model import DanteConfig
+from dante.learn.checkpoint import DanteModel
+from dante.learn.model import DanteConfig
+from dante.learn.training import PairSet, TrainConfig, train_model
 from dante.provenance import FrameSplit, ModelMeta
-from dante.training import PairSet, TrainConfig, train_model
 
 from conftest import script
 

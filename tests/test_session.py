@@ -10,11 +10,12 @@ import random
 import numpy as np
 
 from annotators.base import Annotation, Annotator
-from annotators.corrections import CorrectionStore, fewest_edits, join_group, make_alone, new_group
-from annotators.suggestions import MAX_CARRY
+from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
+from annotators.human.store import CorrectionStore
+from annotators.human.suggestions import MAX_CARRY
+from annotators.human.tracks import track
 from app.session import LABELS, SUGGESTED, Session, Workspace, same
 from dante.frames import Frame, canonical_groups
-from dante.group_tracks import track
 
 from helpers import partitions
 
@@ -156,7 +157,7 @@ def test_colours_follow_groups_over_frames_and_layers():
     assert tracks.ids[1][frozenset("abcf")] == tracks.ids[0][frozenset("abc")]
     assert tracks.ids[2][frozenset("ab")] not in tracks.ids[1].values()  # it split in halves: new groups
     assert tracks.colour_of(2, frozenset("de")) == tracks.colour_of(0, frozenset("de")) != abc
-    from dante.group_tracks import layer_colours
+    from annotators.human.tracks import layer_colours
 
     other = layer_colours(tracks, 0, (("a", "b", "c", "d"), ("e", "f")), palette=10)
     assert other[frozenset("abcd")] == abc and other[frozenset("ef")] not in (abc, tracks.colour_of(0, frozenset("de")))
@@ -211,8 +212,8 @@ def test_uncertain_frames_come_first(tmp_path):
 def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
     """Loaded as the viewer loads them, a recording and a CSV file carry an edit forward and accept it."""
     from dante import load_dataset
-    from dante.csv_format import write_csv
-    from dante.recording import Recorder
+    from dante.data.csv_format import write_csv
+    from dante.data.recording import Recorder
 
     frames = still_scene(5)
     with Recorder(tmp_path / "session.jsonl") as recorder:

@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-import annotators.corrections as corrections
-from annotators.corrections import CorrectionStore
+import annotators.human.store as corrections
+from annotators.human.store import CorrectionStore
 from dante.errors import DataFormatError, InputError, UserError
 
 from helpers import scene
@@ -58,7 +58,7 @@ def test_a_second_writing_process_is_refused_and_a_killed_one_releases(tmp_path,
 HOLD = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.corrections import CorrectionStore
+from annotators.human.store import CorrectionStore
 from helpers import scene
 CorrectionStore({path!r}, scene(5, 30, seed=3)).claim()
 print("holding", flush=True)
@@ -212,7 +212,7 @@ def test_saving_costs_the_same_late_in_the_history(tmp_path, data):
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.corrections import CorrectionStore
+from annotators.human.store import CorrectionStore
 from helpers import scene
 data = scene(5, 30, seed=3)
 store = CorrectionStore({path!r}, data)

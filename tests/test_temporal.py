@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dante.clustering import cluster_groups
-from dante.temporal import NONE, CausalSmoother, Temporal, sequence_runs, smoothed_groups, window_mean
+from dante.learn.clustering import cluster_groups
+from dante.learn.temporal import NONE, CausalSmoother, Temporal, sequence_runs, smoothed_groups, window_mean
 
 from helpers import scene as synthetic
 

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from annotators.corrections import saved_frames
+from annotators.human.store import saved_frames
 from app.scene import ALONE, PALETTE
 from app.viewer import build_layers
 from dante import load_dataset
-from dante.dante_format import read_group_names
+from dante.data.dante_format import read_group_names
 
 from browser_support import (
     browser,
@@ -282,7 +282,7 @@ def test_live_synthetic_page_draws_frames_and_records(tmp_path):
 def test_replay_plays_at_recorded_speed(tmp_path):
     """`--replay FILE` opens a recording frame by frame, with recorded-speed playback on."""
     from dante import SceneSimulator, SyntheticConfig
-    from dante.recording import Recorder
+    from dante.data.recording import Recorder
 
     sim = SceneSimulator(SyntheticConfig(people=6, fps=5, seed=3))
     recorder = Recorder(tmp_path / "session.jsonl", ("head", "body"))

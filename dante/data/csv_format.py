@@ -19,9 +19,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
-from .frames import Dataset, Frame, groups_to_labels
+from dante.data.fileio import (
+    angle_spread,
+    atomic_write_text,
+    metres_per,
+    parse_number,
+    radians_per,
+    read_text,
+    sha256_file,
+)
+from dante.errors import BadLines, DataFormatError, DataWarning
+from dante.frames import Dataset, Frame, groups_to_labels
 
 REQUIRED = ("frame", "id", "x", "y", "theta")
 OPTIONAL = ("theta_body", "time", "vx", "vy", "group")

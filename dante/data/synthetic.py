@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
-from .frames import Dataset, Frame, wrap_angle
+from dante.errors import InputError
+from dante.frames import Dataset, Frame, wrap_angle
 
 PAIR_KINDS = ("vis-a-vis", "L-shape", "side-by-side")
 MEMBER, ALONE, WALKER, TRANSIT = range(4)

@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .clustering import cluster_groups
-from .errors import InputError, MissingFileError
-from .fileio import atomic_write_bytes
-from .frames import Frame, Groups
-from .geometry import features_seen_by_pairs, nearest_context, ordered_pairs, symmetric_affinities
-from .model import Dante, DanteConfig
-from .provenance import ModelMeta
-from .selection import Selection
-from .temporal import sequence_runs, smoothed_groups
+from dante.data.fileio import atomic_write_bytes
+from dante.errors import InputError, MissingFileError
+from dante.frames import Frame, Groups
+from dante.learn.clustering import cluster_groups
+from dante.learn.geometry import features_seen_by_pairs, nearest_context, ordered_pairs, symmetric_affinities
+from dante.learn.model import Dante, DanteConfig
+from dante.learn.selection import Selection
+from dante.learn.temporal import sequence_runs, smoothed_groups
+from dante.provenance import ModelMeta
 
 FORMAT = "dante-checkpoint/1"
 # Crowds. Every pair of a frame has everyone else as context, cost O(N^3). The networks learnt from frames

@@ -27,12 +27,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from dante.clustering import cluster_groups
+from annotators.base import Annotation
+from annotators.human.edits import fewest_edits
+from annotators.human.store import CorrectionStore
 from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_matrix
-from dante.temporal import sequence_runs
-
-from .base import Annotation
-from .corrections import CorrectionStore, fewest_edits
+from dante.learn.clustering import cluster_groups
+from dante.learn.temporal import sequence_runs
 
 RULES = ("carry", "model", "combiner")
 WINDOW = 20  # reviewed frames over which the rules are compared

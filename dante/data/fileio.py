@@ -8,7 +8,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from .errors import InputError
+from dante.errors import InputError
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -107,7 +107,7 @@ def metres_per(units: str) -> float:
 def read_text(path: str | Path) -> str:
     """The text of a UTF-8 file (a byte-order mark is dropped); DataFormatError naming the line and the
     byte offset where it is not UTF-8 text (a binary file, or another encoding such as Latin-1)."""
-    from .errors import DataFormatError
+    from dante.errors import DataFormatError
 
     data = Path(path).read_bytes()
     try:

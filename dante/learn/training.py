@@ -11,10 +11,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from .frames import Frame, Groups
-from .geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
-from .metrics import EXACT, LENIENT, score
-from .model import Dante, DanteConfig
+from dante.frames import Frame
+from dante.learn.geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
+from dante.learn.model import Dante, DanteConfig
 
 
 @dataclass
@@ -68,11 +67,6 @@ class PairSet:
 
 def affinities(model: Dante, pairs: PairSet) -> list[np.ndarray]:
     return pairs.matrices(model.pair_probabilities(pairs.x, pairs.mask))
-
-
-def evaluate_groups(frames: Sequence[Frame], detections: Sequence[Groups]) -> dict:
-    truths = [f.groups for f in frames]
-    return {"T=1": score(truths, detections, EXACT).to_dict(), "T=2/3": score(truths, detections, LENIENT).to_dict()}
 
 
 @dataclass

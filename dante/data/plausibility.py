@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DataWarning, InputError
-from .frames import Dataset
+from dante.errors import DataWarning, InputError
+from dante.frames import Dataset
 
 FARTHEST = 1e4  # metres: no floor of people is this large
 # The typical distance from a person to the nearest other person, in metres, is 0.5 to 2; the same data

@@ -110,7 +110,7 @@ def symmetric_affinities(n: int, a: np.ndarray, pairs: tuple[np.ndarray, np.ndar
 
 def same_group_labels(ids, groups, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """(P,) 1.0 where i and j share a group of two or more, else 0.0."""
-    from .frames import same_group_matrix
+    from dante.frames import same_group_matrix
 
     same = same_group_matrix(ids, groups)
     return same[pairs[0], pairs[1]].astype(np.float32)

@@ -9,8 +9,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from .frames import Frame
-from .geometry import feature_size, mirror_signs, pair_features, symmetric_affinities
+from dante.frames import Frame
+from dante.learn.geometry import feature_size, mirror_signs, pair_features, symmetric_affinities
 
 
 @dataclass(frozen=True)

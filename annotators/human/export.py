@@ -6,15 +6,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dante.csv_format import dumps_csv
-from dante.dante_format import format_group_line
+from annotators.human.store import CorrectionStore
+from annotators.human.tracks import track
+from dante.data.csv_format import dumps_csv
+from dante.data.dante_format import format_group_line
+from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
-from dante.fileio import atomic_write_text
 from dante.frames import Dataset, Frame
-from dante.group_tracks import track
 from dante.provenance import DatasetRef, now
-
-from .corrections import CorrectionStore
 
 FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json"}
 

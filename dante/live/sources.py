@@ -17,10 +17,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .agents import Agent, add_agents
-from .errors import InputError
-from .frames import Frame
-from .synthetic import SceneSimulator, SyntheticConfig
+from dante.data.synthetic import SceneSimulator, SyntheticConfig
+from dante.errors import InputError
+from dante.frames import Frame
+from dante.live.agents import Agent, add_agents
 
 # A simulated room for live viewing: a camera's rate, a crowd like SALSA's, groups changing often enough
 # to watch. Any of them can be given in the source's name (synthetic:people=40,fps=30).
@@ -152,9 +152,9 @@ def open_source(spec: str, agents: Sequence[Agent] = (), *, realtime: bool = Tru
                 camera_height: float | None = None) -> LiveSource:
     """The live source named `spec`: synthetic[:key=value,...] (LIVE_DEFAULTS unless given) or kinect
     (connected at once, so a missing SDK or device fails before anything starts). For the Kinect, the
-    floor is `floor` (a dante.kinect.FloorFrame) or, without one, 'up' from the IMU and `camera_height`."""
+    floor is `floor` (a dante.data.kinect_body.FloorFrame) or, without one, 'up' from the IMU and `camera_height`."""
     if spec == "kinect":
-        from .kinect import KinectLive
+        from dante.live.kinect import KinectLive
 
         if camera_height is None:
             raise InputError("live Kinect input: give --camera-height (metres from the floor up to the camera)")

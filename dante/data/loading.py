@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import plausibility, registry
-from .csv_format import load_csv
-from .dante_format import FEATURES, load_dante_folder
-from .errors import InputError, MissingFileError
-from .frames import Dataset
-from .kinect import FloorFrame, load_offline_json
-from .recording import load_recording
-from .synthetic import SyntheticConfig, generate, is_synthetic_spec
+from dante.data import plausibility, registry
+from dante.data.csv_format import load_csv
+from dante.data.dante_format import FEATURES, load_dante_folder
+from dante.data.kinect_body import FloorFrame, load_offline_json
+from dante.data.recording import load_recording
+from dante.data.synthetic import SyntheticConfig, generate, is_synthetic_spec
+from dante.errors import InputError, MissingFileError
+from dante.frames import Dataset
 
 
 def describe_sources() -> str:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from dante.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clustering import cluster_groups
-from .frames import Frame, Groups, same_group_matrix
+from dante.frames import Frame, Groups, same_group_matrix
+from dante.learn.clustering import cluster_groups
 
 KINDS = ("none", "mean", "vote")
 WINDOWS = (1, 2, 3, 5)  # frames on either side, the options offered to validation

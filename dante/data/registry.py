@@ -13,9 +13,9 @@ import json
 import os
 from pathlib import Path
 
-from .errors import DatasetUnavailableError, InputError
-from .fileio import sha256_file
-from .resources import manifest_dir
+from dante.data.fileio import sha256_file
+from dante.errors import DatasetUnavailableError, InputError
+from dante.resources import manifest_dir
 
 DATA_DIR_ENV = "DANTE_DATA_DIR"
 CACHE_DIR_ENV = "DANTE_CACHE_DIR"

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DataFormatError, DataWarning
-from .fileio import read_text, sha256_file
-from .frames import Dataset, Frame
-from .provenance import now
+from dante.data.fileio import read_text, sha256_file
+from dante.errors import DataFormatError, DataWarning
+from dante.frames import Dataset, Frame
+from dante.provenance import now
 
 FORMAT = "dante-recording/1"
 

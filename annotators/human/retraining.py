@@ -19,17 +19,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dante.checkpoint import DanteModel
+from annotators.human.store import CorrectionStore
+from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
-from dante.fileio import atomic_write_text
-from dante.folds import block_split
 from dante.frames import Dataset, Frame
+from dante.learn.checkpoint import DanteModel
+from dante.learn.folds import block_split
+from dante.learn.selection import Evidence, select
+from dante.learn.temporal import NONE
+from dante.learn.training import PairSet, TrainConfig, affinities, train_model
+from dante.metrics import evaluate_groups
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
-from dante.selection import Evidence, select
-from dante.temporal import NONE
-from dante.training import PairSet, TrainConfig, affinities, evaluate_groups, train_model
-
-from .corrections import CorrectionStore
 
 BLOCK = 10  # frames per contiguous block of the split
 
@@ -40,7 +40,7 @@ def keys(frames: Sequence[Frame]) -> tuple[str, ...]:
 
 @dataclass
 class RetrainSplit:
-    """The corrected labelled frames split by dante.folds.block_split."""
+    """The corrected labelled frames split by dante.learn.folds.block_split."""
 
     train: list[Frame]
     val: list[Frame]

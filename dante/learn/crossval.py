@@ -30,18 +30,27 @@ from pathlib import Path
 
 import numpy as np
 
-from .checkpoint import DanteModel
-from .clustering import CLUSTERERS
-from .errors import InputError
-from .fileio import atomic_write_text
-from .folds import fold_split
-from .frames import Dataset, Frame
-from .metrics import macro_f1
-from .model import DanteConfig
-from .provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now, plain
-from .selection import THRESHOLDS, Evidence, Selection, bootstrap_se, choose_option, cross_fit, halves, select
-from .temporal import NONE, OPTIONS
-from .training import PairSet, TrainConfig, TrainResult, affinities, evaluate_groups, train_model
+from dante.data.fileio import atomic_write_text
+from dante.errors import InputError
+from dante.frames import Dataset, Frame
+from dante.learn.checkpoint import DanteModel
+from dante.learn.clustering import CLUSTERERS
+from dante.learn.folds import fold_split
+from dante.learn.model import DanteConfig
+from dante.learn.selection import (
+    THRESHOLDS,
+    Evidence,
+    Selection,
+    bootstrap_se,
+    choose_option,
+    cross_fit,
+    halves,
+    select,
+)
+from dante.learn.temporal import NONE, OPTIONS
+from dante.learn.training import PairSet, TrainConfig, TrainResult, affinities, train_model
+from dante.metrics import evaluate_groups, fold_row, fold_table, macro_f1
+from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now, plain
 
 SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
@@ -337,20 +346,6 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
     return model
 
 
-SCORE_KEYS = ("f1", "precision", "recall", "micro_f1")
-
-
-def fold_row(fold: int, scores: dict, **extra) -> dict:
-    """One row of a results table: T=1 and T=2/3 F1, precision, recall and micro F1 of a test fold."""
-    return {"fold": fold, **extra, **{f"{T} {k}": scores[T][k] for T in ("T=1", "T=2/3") for k in SCORE_KEYS}}
-
-
-def table(rows: list[dict]) -> dict:
-    """Rows and their overall: the mean over folds of every score."""
-    keys = [k for k in rows[0] if "T=" in k]
-    return {"folds": rows, "overall": {k: float(np.mean([r[k] for r in rows])) for k in keys}}
-
-
 def summarise(fold_models: Sequence[DanteModel]) -> dict:
     """Per-fold and overall (mean over folds) test scores of fold checkpoints: frame by frame, and with
     the temporal variant that validation chose ("sequence"); with each fold's choices and their evidence."""
@@ -364,7 +359,7 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
                              choices=plain(m.meta.choices),
                              **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
                              **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
-    return table(rows)
+    return fold_table(rows)
 
 
 def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef) -> DanteModel | None:

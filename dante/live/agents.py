@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DataFormatError, InputError
-from .fileio import read_text
-from .frames import Frame
+from dante.data.fileio import read_text
+from dante.errors import DataFormatError, InputError
+from dante.frames import Frame
 
 
 @dataclass(frozen=True)

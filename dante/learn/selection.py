@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clustering import CLUSTERERS, cluster_thresholds
-from .frames import Frame, Groups, labels_to_groups, same_group_matrix
-from .metrics import frame_precision_recall, macro_f1
-from .temporal import NONE, OPTIONS, Temporal, sequence_runs, vote, window_mean
+from dante.frames import Frame, Groups, labels_to_groups, same_group_matrix
+from dante.learn.clustering import CLUSTERERS, cluster_thresholds
+from dante.learn.temporal import NONE, OPTIONS, Temporal, sequence_runs, vote, window_mean
+from dante.metrics import frame_precision_recall, macro_f1
 
 THRESHOLDS = tuple(float(t) for t in np.round(np.arange(0.05, 0.96, 0.05), 2))
 DEFAULT_CLUSTERER = ("log-odds", 0.5)

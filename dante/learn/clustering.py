@@ -25,7 +25,7 @@ import numpy as np
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import squareform
 
-from .frames import Groups, labels_to_groups
+from dante.frames import Groups, labels_to_groups
 
 
 def _relabel(labels: np.ndarray) -> np.ndarray:

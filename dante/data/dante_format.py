@@ -15,9 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BadLines, DataFormatError, DataWarning
-from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
-from .frames import Dataset, Frame, Groups
+from dante.data.fileio import (
+    angle_spread,
+    atomic_write_text,
+    metres_per,
+    parse_number,
+    radians_per,
+    read_text,
+    sha256_file,
+)
+from dante.errors import BadLines, DataFormatError, DataWarning
+from dante.frames import Dataset, Frame, Groups
 
 FEATURES = "features.txt"
 GROUP_NAMES = "group_names.txt"

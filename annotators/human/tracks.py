@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from .frames import Groups
+from dante.frames import Groups
 
 
 def _real(groups: Groups | None) -> list[frozenset]:
