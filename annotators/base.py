@@ -26,6 +26,11 @@ class Annotator(ABC):
     def annotate(self, frame: Frame) -> Annotation | None:
         ...
 
+    def trained_on(self, frame: Frame) -> bool:
+        """True when this annotator learnt or was tuned on the frame's labels (its score there is not
+        held out)."""
+        return False
+
     def digest(self) -> str | None:
         """What its annotations depend on besides the frame, as a hash, for caching them on disk (None:
         not worth caching)."""

@@ -16,6 +16,7 @@ from pathlib import Path
 from annotators.base import Annotation, Annotator
 from annotators.gcff import GCFF, GCFFParams
 from annotators.heuristic import DSHeuristic, HeuristicParams
+from annotators.names import TITLES
 from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -31,7 +32,6 @@ BASELINES: dict[str, tuple[type, type, dict[str, list]]] = {
                                                     "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
                                                     "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}),
 }
-TITLES = {"gcff": "GCFF", "ds-heuristic": "DS heuristic"}
 MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbouring frames are alike)
 
 

@@ -10,14 +10,12 @@ from pathlib import Path
 import pandas as pd
 
 from annotators.baselines import BASELINES, cross_validate_baseline
+from annotators.names import METHODS, TITLES
 from dante.errors import DataWarning, InputError, MissingFileError
 from dante.frames import Dataset
 from dante.learn.checkpoint import ModelFamily
+from dante.metrics import SCORE_KEYS
 from dante.resources import shipped_models
-
-METHODS = ("dante", "dante-nocontext", "gcff", "ds-heuristic")
-TITLES = {"dante": "DANTE", "dante-nocontext": "DANTE-NoContext", "gcff": "GCFF", "ds-heuristic": "DS heuristic"}
-SCORES = ("f1", "precision", "recall", "micro_f1")
 
 
 def check_dataset(ds: Dataset, family: ModelFamily) -> None:
@@ -75,7 +73,7 @@ def text_table(summary: dict) -> str:
         df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else ""
                            for c, t in zip(df["clusterer"], df["threshold"])]
     columns = ["fold"] + [c for c in ("clusterer", "temporal") if c in df] + [
-        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORES] + [c for c in ("sequence T=1 f1",) if c in df]
+        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORE_KEYS] + [c for c in ("sequence T=1 f1",) if c in df]
     return df[columns].fillna("").to_string(index=False, float_format=lambda v: f"{v:.3f}")
 
 

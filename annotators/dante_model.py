@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from annotators.base import Annotation, Annotator
+from annotators.names import MODEL
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel, ModelFamily
 from dante.resources import shipped_models
@@ -19,7 +20,7 @@ class DanteAnnotator(Annotator):
 
     has_affinities = True
 
-    def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = "DANTE"):
+    def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = MODEL):
         self.name = name
         self.family = family
         self.same_data = bool(dataset_digest) and family.trained_on(dataset_digest)
@@ -56,7 +57,7 @@ class DanteAnnotator(Annotator):
 
 
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,
-                    name: str = "DANTE") -> DanteAnnotator:
+                    name: str = MODEL) -> DanteAnnotator:
     """DANTE for this dataset (None: a live stream): --model (a .pt file or a folder of them), else the
     shipped models trained on this dataset, else the demo models."""
     path = Path(model_path) if model_path else shipped_models(dataset.name if dataset else None)

@@ -27,6 +27,7 @@ import maxflow
 import numpy as np
 
 from annotators.base import Annotation, Annotator
+from annotators.names import TITLES
 from dante.frames import Frame, labels_to_groups
 from dante.learn.clustering import _relabel
 
@@ -192,7 +193,7 @@ def _extended_labels(positions: np.ndarray, props: np.ndarray, params: GCFFParam
 
 
 class GCFF(Annotator):
-    name = "GCFF"
+    name = TITLES["gcff"]
 
     def __init__(self, params: GCFFParams = GCFFParams()):
         self.params = params

@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from annotators.names import METHODS, MODEL, TITLES
 from dante.data import registry
 from dante.errors import InputError, MissingFileError
 
@@ -28,7 +29,6 @@ from .options import (
 )
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
-METHOD_NAMES = ("dante", "dante-nocontext", "gcff", "ds-heuristic")  # annotators.comparison.METHODS
 
 
 def command(name: str, help: str):
@@ -218,14 +218,14 @@ def _retrain(p):
 @command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of one method")
 def _evaluate(p):
     add_dataset_argument(p)
-    p.add_argument("--method", default="dante", choices=METHOD_NAMES,
+    p.add_argument("--method", default="dante", choices=METHODS,
                    help="DANTE or DANTE-NoContext from checkpoints; GCFF or the DS heuristic tuned per fold")
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from annotators.comparison import TITLES, method_table, text_table
+        from annotators.comparison import method_table, text_table
 
         ds = dataset_from(args)
         method = "dante-nocontext" if args.no_context else args.method
@@ -241,7 +241,7 @@ def _evaluate(p):
 @command("compare", "one table of every method on the same folds: DANTE, DANTE-NoContext, GCFF, DS heuristic")
 def _compare(p):
     add_dataset_argument(p)
-    p.add_argument("--methods", default=",".join(METHOD_NAMES), help="comma-separated, from " + ", ".join(METHOD_NAMES))
+    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated, from " + ", ".join(METHODS))
     p.add_argument("--out", help="also write the table as Markdown to this file")
     p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
     p.add_argument("--json", action="store_true")
@@ -255,9 +255,9 @@ def _compare(p):
 
         ds = dataset_from(args)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-        unknown = [m for m in methods if m not in METHOD_NAMES]
+        unknown = [m for m in methods if m not in METHODS]
         if unknown:
-            raise InputError(f"--methods: unknown {', '.join(unknown)}; expected some of {', '.join(METHOD_NAMES)}")
+            raise InputError(f"--methods: unknown {', '.join(unknown)}; expected some of {', '.join(METHODS)}")
         results, seconds = {}, {}
         for method in methods:
             start = time.perf_counter()
@@ -439,7 +439,7 @@ def record_live(args, agents):
 def _render(p):
     add_dataset_argument(p, flag=True)
     p.add_argument("--frames", required=True, help="frame numbers as the page shows them: N, A:B or N,M,...")
-    p.add_argument("--layer", default="DANTE", help="the layer to draw (default DANTE; also Labels, Suggested, "
+    p.add_argument("--layer", default=MODEL, help=f"the layer to draw (default {MODEL}; also Labels, Suggested, "
                                                    "Ground truth, GCFF, DS heuristic, Proximity)")
     p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
     p.add_argument("--out", required=True, help="FILE.png (a frame, or a grid of frames) or FILE.mp4")

@@ -26,7 +26,8 @@ from dante.learn.temporal import CausalSmoother
 from dante.live.sources import LiveSource
 from dante.metrics import frame_f1
 
-from .page import App, Tab, f1_line
+from .page import App, Tab
+from .review import f1_line, must_move
 
 
 class LiveApp(App):
@@ -168,11 +169,8 @@ class LiveTab(Tab):
             return
         shown = app.annotations.get(self.gui_layer.value)
         groups = shown.groups if shown is not None else None
-        wrong = np.zeros(frame.n, bool)
-        if frame.groups is not None and groups is not None:
-            truth = {p: frozenset(g) for g in frame.groups for p in g}
-            found = {p: frozenset(g) for g in groups for p in g}
-            wrong = np.array([truth[p] != found[p] for p in frame.ids], bool).reshape(frame.n)
+        movers = must_move(frame.ids, groups, frame.groups)
+        wrong = np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
         self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
 
     def draw_status(self) -> None:

@@ -18,10 +18,11 @@ import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
+from annotators.names import MODEL
 from dante.frames import Frame, Groups
-from dante.metrics import EXACT, LENIENT, frame_f1
 
-from .scene import Drawing, SceneView, configure_lights, group_colours
+from .palette import group_colours
+from .scene import Drawing, SceneView, configure_lights
 
 NO_EDGES = "None"
 VIEWS = ("Top-down", "3D")
@@ -29,16 +30,6 @@ TOP_DOWN_FOV = np.deg2rad(6)  # a far camera with a narrow field: nearly orthogr
 STRIP_ROOM = 1.8  # metres below the people kept in view for the timeline strip
 TOP_DOWN_MARGIN = 1.2  # metres around the people in the top-down view
 PANEL_SHIFT = 0.22  # of the framed width: moves the people left, out from under the control panel
-KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · G new group · J join the group of the "
-             "next click · X alone · Esc clear selection · Z undo · Y redo · M next mistake "
-             "(Shift+M previous) · R next unreviewed · U next uncertain · Space play · Home reset view")
-
-
-def f1_line(truth: Groups, detected: Groups) -> str:
-    return " · ".join(f"{name} F1 {frame_f1(truth, detected, T):.2f}"
-                      for name, T in (("T=1", EXACT), ("T=2/3", LENIENT)))
-
-
 def camera_pose(lo: np.ndarray, hi: np.ndarray, mode: str):
     """Position, look-at and vertical field of view that frame the box lo..hi left of the control panel.
     Top-down: from far above with a narrow field, so people away from the centre stay upright discs."""
@@ -151,7 +142,7 @@ class App:
     """What all tabs of one server share; makes a Tab for each client that connects."""
 
     def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
-                 robots: Sequence[str] = (), model: str = "DANTE"):
+                 robots: Sequence[str] = (), model: str = MODEL):
         self.server, self.layers, self.title = server, layers, title
         self.robots, self.model = set(robots), model
         self.tabs: dict[int, Tab] = {}

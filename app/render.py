@@ -4,7 +4,8 @@ Each panel shows one layer of one frame as the page does: people as discs colour
 colours over frames and layers, app/session.py), alone in grey, a dark head arrow and a lighter body
 arrow, affinity edges whose width and darkness follow the affinity, a vermillion ring on each person
 who must move to reach the labels, the ids, a 1 m scale bar and a legend. Several panels make a grid
-(frames by rows, layers by columns); a range of frames makes an MP4 at the recorded speed.
+(frames by rows, layers by columns); a range of frames makes an MP4 at the recorded speed. The colours,
+the legend's rows and who must move are the page's own (app/palette.py, app/review.py).
 """
 
 from __future__ import annotations
@@ -16,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from annotators.human.edits import fewest_edits
 from dante.errors import InputError
-from dante.frames import Frame, Groups
+from dante.frames import Groups, group_of
 
-from .scene import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE
+from .palette import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE, legend_rows
+from .review import must_move
 from .session import LABELS, Workspace
 
 WHITE = (255, 255, 255)
@@ -66,13 +67,6 @@ class Floor:
         return int(round(p[0])), int(round(p[1]))
 
 
-def movers(frame: Frame, shown: Groups | None, reference: Groups | None) -> set[str]:
-    """The people the fewest edits from `shown` to `reference` select: who must move."""
-    if shown is None or reference is None:
-        return set()
-    return {p for edit in fewest_edits(frame.ids, shown, reference) for p in edit.people}
-
-
 class Renderer:
     """Panels of a workspace's frames and layers."""
 
@@ -99,9 +93,9 @@ class Renderer:
         self._grid(img)
         shown = self.ws.groups(layer, f)
         reference = self.ws.store.reference(f)
-        must_move = set() if layer == LABELS else movers(f, shown, reference)
+        movers = set() if layer == LABELS else must_move(f.ids, shown, reference)
         colours = self.ws.colours(index, shown)
-        group = {p: frozenset(g) for g in shown or () for p in g}
+        group = group_of(shown)
         xy = fl.px(f.positions)
         r = max(3, int(round(BODY_RADIUS * fl.scale)))
         source = edges_layer or self.ws.model
@@ -112,7 +106,7 @@ class Renderer:
             g = group.get(pid)
             fill = PALETTE[colours[g] % len(PALETTE)] if g is not None and len(g) > 1 and g in colours else ALONE
             centre = (int(round(xy[k, 0])), int(round(xy[k, 1])))
-            if pid in must_move:
+            if pid in movers:
                 cv2.circle(img, centre, r + max(3, r // 2), bgr(MISTAKE), max(2, r // 3), cv2.LINE_AA)
             cv2.circle(img, centre, r, bgr(fill), -1, cv2.LINE_AA)
             cv2.circle(img, centre, r, bgr(INK), 1, cv2.LINE_AA)
@@ -167,25 +161,15 @@ class Renderer:
             self.cv2.line(img, (x, y - 5), (x, y + 3), bgr(INK), 2)
         self._text(img, "1 m", (x0 + 4, y - 8), 0.45)
 
-    def legend_rows(self, shown: Groups | None, colours: dict[frozenset, int]) -> list[tuple[str, str, tuple]]:
-        """(kind, text, colour) rows of the legend: the frame's groups, then the marks."""
-        rows = []
-        for g in sorted((g for g in shown or () if len(g) > 1), key=lambda g: colours.get(frozenset(g), 0)):
-            c = colours.get(frozenset(g))
-            if c is not None:
-                rows.append(("swatch", f"group of {len(g)}", tuple(int(v) for v in PALETTE[c % len(PALETTE)])))
-        rows += [("swatch", "alone", ALONE), ("ring", "must move", MISTAKE), ("arrow", "head", HEAD)]
-        rows += [("arrow", "body", BODY), ("line", "affinity 0.3 / 0.9", (120, 120, 120))]
-        return rows
-
     def _legend(self, img: np.ndarray, shown: Groups | None, colours: dict[frozenset, int]) -> None:
         cv2 = self.cv2
-        rows = self.legend_rows(shown, colours)
+        rows = legend_rows(shown, colours, self.ws.dataset.angle_names[1:] != ())
         width = img.shape[1]
         x0, y0, line = width - LEGEND_WIDTH + 14, 60, 18
         cv2.rectangle(img, (x0 - 8, y0 - 14), (width - 6, y0 + line * len(rows) - 6), bgr((250, 250, 250)), -1)
         cv2.rectangle(img, (x0 - 8, y0 - 14), (width - 6, y0 + line * len(rows) - 6), bgr(GRID_MAJOR), 1)
-        for k, (kind, text, colour) in enumerate(rows):
+        for k, row in enumerate(rows):
+            kind, text, colour = row.kind, row.text, row.rgb
             y = y0 + k * line
             if kind == "swatch":
                 cv2.circle(img, (x0 + 6, y - 4), 6, bgr(colour), -1, cv2.LINE_AA)

@@ -18,6 +18,7 @@ import viser.uplot
 
 from annotators.dante_model import DanteAnnotator
 from annotators.human.retraining import RetrainJob, Versions, retrain
+from annotators.names import MODEL
 from dante.learn.checkpoint import DanteModel, ModelFamily
 
 SHIPPED = "shipped"
@@ -33,7 +34,7 @@ class Retrainer:
 
     def __init__(self, app):
         self.app = app
-        self.shipped = app.ws.layers["DANTE"]
+        self.shipped = app.ws.layers[MODEL]
         self.versions = Versions(app.store.path)
         self.job = RetrainJob()
         self.outcome = None
@@ -53,12 +54,12 @@ class Retrainer:
             annotator = self.shipped
         else:
             model = DanteModel.load(self.versions.path(name))
-            annotator = DanteAnnotator(ModelFamily({"all": model}), self.app.dataset.digest(), name="DANTE")
+            annotator = DanteAnnotator(ModelFamily({"all": model}), self.app.dataset.digest(), name=MODEL)
         self.versions.use(None if name == SHIPPED else name)
-        self.app.replace_layer("DANTE", annotator)
+        self.app.replace_layer(MODEL, annotator)
 
     def start(self, from_scratch: bool, epochs: int, client) -> bool:
-        current = self.app.ws.layers["DANTE"]
+        current = self.app.ws.layers[MODEL]
         started = self.job.start(lambda stop: self._work(current, from_scratch, epochs, stop, client))
         if started:
             self.outcome, self.curve, self.progress, self.started = None, [], 0.0, time.perf_counter()
@@ -80,7 +81,7 @@ class Retrainer:
     def _work(self, current: DanteAnnotator, from_scratch: bool, epochs: int, should_stop, client) -> None:
         try:
             outcome = retrain(self.app.dataset, self.app.store, current.fallback,
-                              lambda f: self.app.ws.groups("DANTE", f), from_scratch=from_scratch,
+                              lambda f: self.app.ws.groups(MODEL, f), from_scratch=from_scratch,
                               epochs=epochs, progress=self._progress, should_stop=should_stop,
                               parent=self.versions.current() or SHIPPED)
         except InterruptedError:

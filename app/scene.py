@@ -14,28 +14,24 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-BODY_RADIUS = 0.18  # metres
+from .palette import (
+    BODY,
+    BODY_RADIUS,
+    EDGE,
+    EDGE_LOW,
+    HEAD,
+    MISTAKE,
+    ROBOT,
+    SCALE_BAR,
+    SELECTED,
+    STRIP,
+    LegendRow,
+)
+
 BODY_HEIGHT = 1.2
 HEAD_Z = 1.45  # where the head arrow starts
 BODY_Z = 0.85  # where the body arrow starts
 EDGE_Z = 1.0
-# Group colours: the Okabe-Ito palette (distinct under the common colour-vision deficiencies) without
-# black and vermillion, and three of Paul Tol's muted colours; none is grey, none is red. The strongest
-# come first, since a frame's first groups take them; the light sky blue and yellow come last.
-PALETTE = np.array([(230, 159, 0), (0, 114, 178), (0, 158, 115), (204, 121, 167), (136, 34, 85),
-                    (153, 153, 51), (51, 34, 136), (68, 170, 153), (86, 180, 233), (240, 228, 66)], np.uint8)
-ALONE = (160, 160, 160)  # a neutral grey no group colour resembles
-ROBOT = (40, 40, 40)
-HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group colour
-BODY = (110, 110, 110)  # body arrows: lighter and lower than the head's
-MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must move
-SELECTED = (20, 20, 20)
-EDGE = (70, 70, 70)  # an edge of affinity 1; weaker ones are thinner and more transparent
-SCALE_BAR = (30, 30, 30)
-STRIP = {"unreviewed": (215, 215, 215), "carried": (150, 200, 175), "reviewed": (0, 120, 80),
-         "disagrees": MISTAKE, "current": (20, 20, 20)}
-
-
 def scene_rgb(rgb) -> np.ndarray:
     """uint8 values to hand viser for the sRGB colours `rgb` (..., 3). three.js takes a scene colour as
     linear light and encodes it to sRGB on screen, so an sRGB value handed over as it is comes out lighter
@@ -82,18 +78,6 @@ def box_mesh() -> tuple[np.ndarray, np.ndarray]:
 def yaw_quaternions(yaw: np.ndarray) -> np.ndarray:
     """(N, 4) wxyz rotations about +z."""
     return np.c_[np.cos(yaw / 2), np.zeros((len(yaw), 2)), np.sin(yaw / 2)]
-
-
-def group_colours(ids: Sequence[str], groups, palette_index: dict[frozenset, int] | None = None) -> np.ndarray:
-    """(N, 3) colours: grey for people alone, else the palette colour of their group (given by
-    `palette_index`, else in the order of the groups)."""
-    colours = np.tile(np.array(ALONE, np.uint8), (len(ids), 1))
-    index = {pid: k for k, pid in enumerate(ids)}
-    real = [g for g in groups or () if len(g) > 1]
-    for k, g in enumerate(real):
-        c = palette_index.get(frozenset(g), k) if palette_index is not None else k
-        colours[[index[p] for p in g]] = PALETTE[c % len(PALETTE)]
-    return colours
 
 
 @dataclass
@@ -246,9 +230,8 @@ class SceneView:
             self.draw_edges(d.edges, d.positions)
 
 
-def legend_html(groups, palette_index: dict[frozenset, int], has_body: bool) -> str:
-    """A compact legend of the page: the groups shown (their colours), alone, the must-move mark, the
-    arrows and the edges."""
+def legend_html(rows: Sequence[LegendRow]) -> str:
+    """The legend's rows (app/palette.py) as compact HTML for the panel."""
     def dot(rgb, ring=False):
         fill = "transparent" if ring else f"rgb{tuple(int(v) for v in rgb)}"
         edge = f"rgb{tuple(int(v) for v in rgb)}" if ring else "#333"
@@ -259,15 +242,10 @@ def legend_html(groups, palette_index: dict[frozenset, int], has_body: bool) -> 
         return (f'<span style="display:inline-block;width:16px;height:{height}px;background:rgb{tuple(rgb)};'
                 'vertical-align:middle"></span>')
 
-    items = []
-    for g in sorted((g for g in groups or () if len(g) > 1), key=lambda g: palette_index.get(frozenset(g), 0)):
-        c = palette_index.get(frozenset(g))
-        if c is not None:
-            items.append(f"{dot(PALETTE[c % len(PALETTE)])} {len(g)}")
-    items += [f"{dot(ALONE)} alone", f"{dot(MISTAKE, ring=True)} must move", f"{bar(HEAD, 3)}&#9656; head"]
-    if has_body:
-        items.append(f"{bar(BODY, 2)}&#9656; body")
-    items.append(f"{bar((200, 200, 200), 2)}{bar(EDGE, 5)} affinity low / high")
+    marks = {"swatch": lambda r: dot(r.rgb), "ring": lambda r: dot(r.rgb, ring=True),
+             "arrow": lambda r: f"{bar(r.rgb, 3 if r.rgb == HEAD else 2)}&#9656;",
+             "edges": lambda r: f"{bar(EDGE_LOW, 2)}{bar(r.rgb, 5)}"}
+    items = [f"{marks[r.kind](r)} {r.text}" for r in rows]
     return '<div style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
 
 

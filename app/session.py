@@ -20,29 +20,15 @@ from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import Suggester
 from annotators.human.tracks import GroupTracks, layer_colours, track
-from dante.frames import Dataset, Frame, Groups
+from annotators.names import MODEL
+from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
-MODEL = "DANTE"
 PALETTE_SIZE = 10  # group colours the page can tell apart (app/scene.py)
 ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0.6), ("log-odds", 0.3),
                 ("log-odds", 0.7))  # other clusterings of a frame's affinities, for its uncertainty
-
-
-def same(a: Groups | None, b: Groups | None) -> bool:
-    """Two labellings of a frame are the same partition."""
-    return a is not None and b is not None and set(map(frozenset, a)) == set(map(frozenset, b))
-
-
-def wrong_people(ids: Sequence[str], shown: Groups | None, reference: Groups | None) -> np.ndarray:
-    """(N,) True where a person's group in `shown` is not their group in `reference`."""
-    if shown is None or reference is None:
-        return np.zeros(len(ids), bool)
-    a = {p: frozenset(g) for g in shown for p in g}
-    b = {p: frozenset(g) for g in reference for p in g}
-    return np.array([a.get(p) != b.get(p) for p in ids], bool).reshape(len(ids))
 
 
 class Workspace:
@@ -150,8 +136,7 @@ class Workspace:
             return (0, 0.0)
         with self.lock:
             if frame.key not in self._uncertainty:
-                base = set(map(frozenset, a.groups))
-                others = sum(set(map(frozenset, cluster_groups(frame.ids, a.affinities, m, t))) != base
+                others = sum(not same_partition(cluster_groups(frame.ids, a.affinities, m, t), a.groups)
                              for m, t in ALTERNATIVES)
                 pairs = a.affinities[np.triu_indices(frame.n, 1)]
                 self._uncertainty[frame.key] = (others, float(np.sum(4 * pairs * (1 - pairs))))
@@ -211,15 +196,9 @@ class Session:
     def reference(self, index: int | None = None) -> Groups | None:
         return self.ws.store.reference(self.ws.dataset.frames[self.index if index is None else index])
 
-    def wrong(self) -> np.ndarray:
-        """(N,) who the shown layer puts in another group than the reference labels (none on the labels)."""
-        if self.layer == LABELS:
-            return np.zeros(self.frame.n, bool)
-        return wrong_people(self.frame.ids, self.shown(), self.reference())
-
     def disagrees(self, index: int) -> bool:
         shown, ref = self.shown(index), self.reference(index)
-        return shown is not None and ref is not None and not same(shown, ref)
+        return shown is not None and ref is not None and not same_partition(shown, ref)
 
     def _version(self, layer: str) -> tuple:
         """What a layer's labels over all frames depend on: the corrections, and for a method layer its
@@ -351,7 +330,7 @@ class Session:
     def _edit(self, change: Callable[[Sequence[str], Groups], Groups], kind: str) -> bool:
         with self.lock:
             f = self.frame
-            base = self.ws.suggestion(f) or tuple((p,) for p in f.ids)
+            base = self.ws.suggestion(f) or singletons(f.ids)
             done = self.ws.act(self.index, change(f.ids, base), kind)
             self.selected, self.pending_join = [], False
             return done
@@ -373,7 +352,7 @@ class Session:
         with self.lock:
             suggestion = self.ws.suggestion(self.frame)
             if suggestion is None:
-                suggestion = tuple((p,) for p in self.frame.ids)
+                suggestion = singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, suggestion, "accept")
 

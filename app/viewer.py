@@ -55,19 +55,20 @@ def build_layers(dataset, model_path):
     from annotators.baselines import baseline_annotators
     from annotators.dante_model import dante_annotator
     from annotators.ground_truth import GroundTruth
+    from annotators.names import GROUND_TRUTH, MODEL, PROXIMITY
     from annotators.proximity import Proximity
 
     layers = {}
     try:
-        layers["DANTE"] = dante_annotator(dataset, model_path)
+        layers[MODEL] = dante_annotator(dataset, model_path)
     except FileNotFoundError as e:
         if model_path:
             raise
         warnings.warn(f"no DANTE layer: {e}", DataWarning, stacklevel=2)
     if dataset is None or dataset.labelled_frames:
-        layers["Ground truth"] = GroundTruth()
+        layers[GROUND_TRUTH] = GroundTruth()
     layers.update(baseline_annotators(dataset))
-    layers["Proximity"] = Proximity()
+    layers[PROXIMITY] = Proximity()
     return layers
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from dante import SyntheticConfig, generate
+from dante.frames import same_partition
 from dante.learn.checkpoint import CONTEXT, CROWD, PAIR_RADIUS, DanteModel
 from dante.learn.clustering import cluster, cluster_groups
 from dante.learn.geometry import ordered_pairs, symmetric_affinities
@@ -86,7 +87,7 @@ def bench(path: str, frames: int, loop: bool) -> None:
             clustering = float(np.median([timed(lambda A: cluster(A, model.method, model.threshold), [A], 3)
                                           for A in mats]))
             exact_groups = [cluster_groups(f.ids, A, model.method, model.threshold) for f, A in zip(frames_n, mats)]
-            differ = sum(set(map(frozenset, a)) != set(map(frozenset, b)) for a, b in zip(exact_groups, used_groups))
+            differ = sum(not same_partition(a, b) for a, b in zip(exact_groups, used_groups))
             row += [f"{exact:>9.2f}", f"{clustering:>17.2f}"]
             if loop and n <= 100:
                 loop_frames = frames_n[: max(1, min(len(frames_n), 200 // n))]

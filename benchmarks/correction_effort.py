@@ -31,8 +31,10 @@ import torch  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.edits import fewest_edits  # noqa: E402
 from annotators.human.store import CorrectionStore  # noqa: E402
-from app.session import MODEL, SUGGESTED, Session, Workspace, same  # noqa: E402
+from annotators.names import MODEL  # noqa: E402
+from app.session import SUGGESTED, Session, Workspace  # noqa: E402
 from dante import load_dataset  # noqa: E402
+from dante.frames import same_partition  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
 
@@ -60,12 +62,12 @@ def annotate(name: str, path: Path, mode: str, model: str | None = None, log=pri
         true = truth.frames[k].groups
         if truth.frames[k].labelled:
             was_carried = store.carried(session.frame.key) is not None
-            if same(session.shown(), true):
+            if same_partition(session.shown(), true):
                 session.accept()
                 counts["accepts"] += 1
                 counts["clicks"] += 1
                 counts["carried_right"] += was_carried
-            while not same(session.shown(), true):
+            while not same_partition(session.shown(), true):
                 edit = fewest_edits(session.frame.ids, session.shown(), true)[0]
                 counts["edits"] += 1
                 counts["clicks"] += edit.clicks
@@ -86,7 +88,7 @@ def annotate(name: str, path: Path, mode: str, model: str | None = None, log=pri
             break
     seconds = time.perf_counter() - start
     saved = CorrectionStore(path, blind)
-    wrong = [truth.frames[k].key for k in labelled if not same(saved.correction(truth.frames[k].key),
+    wrong = [truth.frames[k].key for k in labelled if not same_partition(saved.correction(truth.frames[k].key),
                                                                   truth.frames[k].groups)]
     entries = len(path.with_name(path.name + ".log").read_text().splitlines())
     actions = counts["edits"] + counts["accepts"]

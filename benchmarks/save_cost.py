@@ -21,7 +21,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from annotators.human.store import SNAPSHOT_ACTIONS, CorrectionStore  # noqa: E402
-from dante import load_dataset  # noqa: E402
+from dante import load_dataset
+from dante.frames import singletons  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
 
@@ -40,7 +41,7 @@ def main() -> None:
         ms = []
         for k in range(args.actions):
             f = frames[k % len(frames)]
-            groups = tuple((p,) for p in f.ids) if (k // len(frames)) % 2 == 0 else f.groups
+            groups = singletons(f.ids) if (k // len(frames)) % 2 == 0 else f.groups
             start = time.perf_counter()
             store.set(f, groups, "edit")
             ms.append((time.perf_counter() - start) * 1000)

@@ -25,7 +25,7 @@ import viser  # noqa: E402
 
 from annotators.human.store import CorrectionStore  # noqa: E402
 from app.app import ViewerApp, ViewerTab  # noqa: E402
-from app.scene import ALONE, PALETTE  # noqa: E402
+from app.palette import ALONE, PALETTE  # noqa: E402
 from app.viewer import build_layers  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402

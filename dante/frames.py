@@ -68,6 +68,26 @@ def same_group_matrix(ids: Sequence[str], groups: Groups) -> np.ndarray:
     return same
 
 
+def same_partition(a: Groups | None, b: Groups | None) -> bool:
+    """Two labellings of a frame are the same partition (False when either is missing)."""
+    return a is not None and b is not None and set(map(frozenset, a)) == set(map(frozenset, b))
+
+
+def singletons(ids: Iterable[str]) -> Groups:
+    """Everyone alone."""
+    return tuple((p,) for p in ids)
+
+
+def group_of(groups: Groups | None) -> dict[str, frozenset]:
+    """Person id -> the group they are in (people alone map to a group of one)."""
+    return {p: frozenset(g) for g in groups or () for p in g}
+
+
+def real_groups(groups: Groups | None) -> list[tuple[str, ...]]:
+    """The groups of two or more people (None: no labels, no groups)."""
+    return [tuple(g) for g in groups or () if len(g) > 1]
+
+
 @dataclass(frozen=True, eq=False)
 class Frame:
     """People on the floor plane at one instant."""

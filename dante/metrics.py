@@ -13,12 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dante.frames import real_groups
+
 EXACT = 1.0
 LENIENT = 2 / 3
 
 
 def _real_groups(groups: Iterable[Iterable[str]]) -> list[frozenset]:
-    return [frozenset(g) for g in groups if len(frozenset(g)) > 1]
+    return [frozenset(g) for g in real_groups(tuple(map(tuple, groups)))]
 
 
 def frame_counts(truth: Iterable[Iterable[str]], detected: Iterable[Iterable[str]],

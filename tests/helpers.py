@@ -7,7 +7,9 @@ from functools import cache
 
 import numpy as np
 
+from annotators.base import Annotation, Annotator
 from dante import Dataset, Frame, SyntheticConfig, generate
+from dante.frames import canonical_groups
 
 
 def frame_of(people, key: str = "0", groups=None) -> Frame:
@@ -50,3 +52,18 @@ def partitions(items):
         yield [[first]] + p
         for k in range(len(p)):
             yield p[:k] + [[first] + p[k]] + p[k + 1:]
+
+
+class Fixed(Annotator):
+    """A model that predicts the same groups, with confident affinities, on every frame."""
+
+    name, has_affinities = "DANTE", True
+
+    def __init__(self, groups):
+        self.groups = groups
+
+    def annotate(self, frame: Frame) -> Annotation:
+        together = np.array([[any(p in g and q in g for g in self.groups) for q in frame.ids] for p in frame.ids])
+        A = np.where(together, 0.8, 0.2)
+        np.fill_diagonal(A, 0)
+        return Annotation(canonical_groups(frame.ids, self.groups), A)

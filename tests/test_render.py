@@ -9,18 +9,16 @@ import numpy as np
 import pytest
 
 from annotators.human.store import CorrectionStore
+from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.render import Renderer, Style, frame_range
-from app.scene import ALONE, MISTAKE, PALETTE
 from app.session import LABELS, Workspace
 from dante.errors import InputError
 
 from conftest import script
-from helpers import scene
+from helpers import Fixed, scene
 
 
 def workspace(tmp_path, ds, model_groups=None):
-    from test_session import Fixed
-
     layers = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
     return Workspace(ds, layers, CorrectionStore(tmp_path / "c.json", ds))
 
@@ -55,8 +53,8 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
     ws = workspace(tmp_path, ds, model_groups=[[p] for p in ds.frames[0].ids])  # DANTE: everyone alone
     r = Renderer(ws, Style(ids=False))
     img = r.panel(0, "DANTE")
-    rows = r.legend_rows(ws.groups("DANTE", ds.frames[0]), ws.colours(0, ws.groups("DANTE", ds.frames[0])))
-    assert [text for _, text, _ in rows][:2] == ["alone", "must move"]
+    rows = legend_rows(ws.groups("DANTE", ds.frames[0]), ws.colours(0, ws.groups("DANTE", ds.frames[0])), False)
+    assert [row.text for row in rows][:2] == ["alone", "must move"]
     x0, y0 = img.shape[1] - 150 + 14, 60
     assert tuple(int(v) for v in img[y0 - 4, x0 + 6]) == tuple(ALONE[::-1])
     assert tuple(int(v) for v in img[y0 + 18 - 4, x0 + 6 + 5]) == tuple(MISTAKE[::-1])  # on the ring

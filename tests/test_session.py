@@ -9,33 +9,18 @@ import random
 
 import numpy as np
 
-from annotators.base import Annotation, Annotator
+from annotators.base import Annotation
 from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import MAX_CARRY
 from annotators.human.tracks import track
-from app.session import LABELS, SUGGESTED, Session, Workspace, same
-from dante.frames import Frame, canonical_groups
+from app.session import LABELS, SUGGESTED, Session, Workspace
+from dante.frames import Frame, canonical_groups, same_partition
 
-from helpers import partitions
+from helpers import Fixed, partitions
 
 IDS = ("a", "b", "c", "d", "e", "f")
 TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
-
-
-class Fixed(Annotator):
-    """A model that predicts the same groups, with confident affinities, on every frame."""
-
-    name, has_affinities = "DANTE", True
-
-    def __init__(self, groups):
-        self.groups = groups
-
-    def annotate(self, frame: Frame) -> Annotation:
-        together = np.array([[any(p in g and q in g for g in self.groups) for q in frame.ids] for p in frame.ids])
-        A = np.where(together, 0.8, 0.2)
-        np.fill_diagonal(A, 0)
-        return Annotation(canonical_groups(frame.ids, self.groups), A)
 
 
 def still_scene(n_frames: int = 30, groups=None) -> list[Frame]:
@@ -61,13 +46,13 @@ def test_an_edit_carries_forward_and_accept_takes_it(tmp_path):
     s.arm_join()
     s.click("d")  # f joins d and e
     wanted = (("a", "b", "c"), ("d", "e", "f"))
-    assert same(s.shown(), wanted) and s.reviewed()
+    assert same_partition(s.shown(), wanted) and s.reviewed()
     s.step(1)
-    assert ws.store.carried(s.frame.key) is not None and same(s.shown(), wanted)
-    assert s.accept() and s.reviewed() and same(ws.store.correction(s.frame.key), wanted)
+    assert ws.store.carried(s.frame.key) is not None and same_partition(s.shown(), wanted)
+    assert s.accept() and s.reviewed() and same_partition(ws.store.correction(s.frame.key), wanted)
     frames = ws.dataset.frames
     assert ws.store.carried(frames[1 + MAX_CARRY].key) is not None and ws.store.entry(frames[2 + MAX_CARRY].key) is None
-    assert same(ws.groups(SUGGESTED, frames[2 + MAX_CARRY]), TRUTH)  # beyond it: the model
+    assert same_partition(ws.groups(SUGGESTED, frames[2 + MAX_CARRY]), TRUTH)  # beyond it: the model
 
 
 def test_carrying_stops_at_a_newer_correction_and_a_gap_in_time(tmp_path):
@@ -83,8 +68,8 @@ def test_carrying_stops_at_a_newer_correction_and_a_gap_in_time(tmp_path):
     s.alone()
     carried = [k for k in range(20) if ws.store.carried(frames[k].key) is not None]
     assert carried == [1, 2, 3, 4, 5] + [7, 8, 9, 10, 11]  # frame 6's own review carries it to the pause
-    assert same(ws.store.entry(frames[3].key).groups, (("a",), ("b",), ("c",), ("d", "e"), ("f",)))
-    assert same(ws.store.entry(frames[8].key).groups, TRUTH)
+    assert same_partition(ws.store.entry(frames[3].key).groups, (("a",), ("b",), ("c",), ("d", "e"), ("f",)))
+    assert same_partition(ws.store.entry(frames[8].key).groups, TRUTH)
 
 
 def test_one_undo_reverts_an_action_with_everything_it_carried(tmp_path):
@@ -147,20 +132,25 @@ def test_review_navigation_counts_mistakes_and_walks_unreviewed_frames(tmp_path)
     assert s.next_unreviewed() == 2
 
 
+def colour_of(tracks, frame: int, group: frozenset) -> int:
+    return tracks.colours[tracks.ids[frame][group]]
+
+
 def test_colours_follow_groups_over_frames_and_layers():
     """A group keeps its colour when someone joins or leaves; another layer's matching group takes it."""
     frames = [(("a", "b", "c"), ("d", "e"), ("f",)), (("a", "b", "c", "f"), ("d", "e")),
               (("a", "b"), ("c", "f"), ("d", "e"))]
     tracks = track(frames, palette=10)
-    abc = tracks.colour_of(0, frozenset("abc"))
-    assert tracks.colour_of(1, frozenset("abcf")) == abc  # f joined: still the same group
+    abc = colour_of(tracks, 0, frozenset("abc"))
+    assert colour_of(tracks, 1, frozenset("abcf")) == abc  # f joined: still the same group
     assert tracks.ids[1][frozenset("abcf")] == tracks.ids[0][frozenset("abc")]
     assert tracks.ids[2][frozenset("ab")] not in tracks.ids[1].values()  # it split in halves: new groups
-    assert tracks.colour_of(2, frozenset("de")) == tracks.colour_of(0, frozenset("de")) != abc
+    assert colour_of(tracks, 2, frozenset("de")) == colour_of(tracks, 0, frozenset("de")) != abc
     from annotators.human.tracks import layer_colours
 
     other = layer_colours(tracks, 0, (("a", "b", "c", "d"), ("e", "f")), palette=10)
-    assert other[frozenset("abcd")] == abc and other[frozenset("ef")] not in (abc, tracks.colour_of(0, frozenset("de")))
+    de = colour_of(tracks, 0, frozenset("de"))
+    assert other[frozenset("abcd")] == abc and other[frozenset("ef")] not in (abc, de)
 
 
 def breadth_first(ids, start, goal) -> int:
@@ -191,7 +181,7 @@ def test_the_edit_plan_is_the_fewest_and_works():
         g = shown
         for edit in plan:
             g = edit.apply(ids, g)
-        assert same(g, truth)
+        assert same_partition(g, truth)
         assert len(plan) == breadth_first(ids, shown, truth)
 
 
@@ -229,5 +219,5 @@ def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
         s.click("d")
         wanted = (("a", "b", "c"), ("d", "e", "f"))
         s.step(1)
-        assert store.carried(s.frame.key) is not None and same(s.shown(), wanted), path.name
-        assert s.accept() and same(store.correction(s.frame.key), wanted)
+        assert store.carried(s.frame.key) is not None and same_partition(s.shown(), wanted), path.name
+        assert s.accept() and same_partition(store.correction(s.frame.key), wanted)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from annotators.human.store import saved_frames
-from app.scene import ALONE, PALETTE
+from app.palette import ALONE, PALETTE
 from app.viewer import build_layers
 from dante import load_dataset
 from dante.data.dante_format import read_group_names

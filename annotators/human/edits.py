@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from dante.frames import Groups, canonical_groups
+from dante.frames import Groups, canonical_groups, group_of, same_partition
 
 
 def _without(groups: Groups, members: set[str]) -> list[list[str]]:
@@ -65,10 +65,10 @@ def fewest_edits(ids: Sequence[str], shown: Groups, truth: Groups) -> list[Plann
     stays) or one new group. One 'alone' edit frees every truly alone person who would otherwise stay
     with others; without it, a true group may not keep a shown group that holds truly alone people.
     """
-    shown_of = {p: frozenset(g) for g in shown for p in g}
+    shown_of = group_of(shown)
     truly_alone = {g[0] for g in truth if len(g) == 1}
     true_groups = sorted((frozenset(g) for g in truth if len(g) > 1), key=lambda g: (-len(g), sorted(g)))
-    if set(map(frozenset, shown)) == set(map(frozenset, truth)):
+    if same_partition(shown, truth):
         return []
     plans = [_plan(ids, shown_of, true_groups, truly_alone, use_alone) for use_alone in (False, True)]
     return min((p for p in plans if p is not None), key=lambda plan: (len(plan), sum(e.clicks for e in plan)))

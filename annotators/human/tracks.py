@@ -13,11 +13,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from dante.frames import Groups
+from dante.frames import Groups, real_groups
 
 
 def _real(groups: Groups | None) -> list[frozenset]:
-    return [frozenset(g) for g in groups or () if len(g) > 1]
+    return [frozenset(g) for g in real_groups(groups)]
 
 
 def same_group(a: frozenset, b: frozenset) -> bool:
@@ -46,10 +46,6 @@ class GroupTracks:
 
     ids: list[dict[frozenset, int]] = field(default_factory=list)
     colours: dict[int, int] = field(default_factory=dict)
-
-    def colour_of(self, frame: int, group: frozenset) -> int | None:
-        track = self.ids[frame].get(group)
-        return None if track is None else self.colours[track]
 
     def id_of(self, frame: int, person: str) -> int | None:
         """The id of the group a person is in at a frame (None: alone or unlabelled)."""

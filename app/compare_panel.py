@@ -1,0 +1,69 @@
+"""The Compare tab: the same frame side by side in three views, like the paper's figure (the layer
+above | one method | another), and the next frame where the two methods disagree."""
+
+from __future__ import annotations
+
+from annotators.names import MODEL, TITLES
+from dante.frames import same_partition
+
+from .review import must_move
+from .scene import SceneView
+from .session import LABELS
+
+
+class ComparePanel:
+    def __init__(self, tab):
+        self.tab, self.on = tab, False
+        self.views: list[SceneView] = []
+        gui, guarded = tab.gui, tab.guarded
+        names = tab.ws.layer_names()
+        self.gui_compare = gui.add_checkbox("Side by side", False,
+                                            hint="the same frame in three views: the one above, then two more")
+        self.gui_compare.on_update(guarded(lambda e: self.set(bool(self.gui_compare.value))))
+        middle = TITLES["gcff"] if TITLES["gcff"] in names else names[0]
+        self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value=middle)
+        self.gui_compare_a.on_update(guarded(lambda e: tab.draw()))
+        self.gui_compare_b = gui.add_dropdown("Right", names, initial_value=MODEL if MODEL in names else names[-1])
+        self.gui_compare_b.on_update(guarded(lambda e: tab.draw()))
+        self.gui_next_disagreement = gui.add_button("Next frame where they disagree")
+        self.gui_next_disagreement.on_click(guarded(lambda e: self.next_disagreement()))
+
+    def set(self, on: bool) -> None:
+        tab = self.tab
+        with tab.lock:
+            if on and not self.views:
+                lo, hi = tab.app.data_extent()
+                for k in (1, 2):
+                    view = SceneView(tab.client, tab.guarded(tab.on_person_click), prefix=f"/compare{k}",
+                                     offset=k * tab.app.panel_width(), title=" ")
+                    view.draw_floor(lo, hi)
+                    self.views.append(view)
+            self.on = on
+            if on and tab.gui_layer.value != LABELS:
+                tab.gui_layer.value = LABELS  # the paper's figure: labels | one method | another
+            for view in self.views:
+                view.visible = on
+            tab.view.title.visible = on
+            tab.draw()
+        tab.set_view(tab.view_mode)
+
+    def draw(self, f, reference, edge_annotation) -> None:
+        tab = self.tab
+        tab.view.title.text = tab.gui_layer.value
+        for view, layer in zip(self.views, (self.gui_compare_a.value, self.gui_compare_b.value)):
+            groups = tab.ws.groups(layer, f)
+            view.title.text = layer
+            view.title.visible = True
+            movers = set() if layer == LABELS else must_move(f.ids, groups, reference)
+            tab.draw_frame(f, groups, tab.marks(f, movers), edge_annotation, tab.session.selected, view=view,
+                           palette=tab.ws.colours(tab.session.index, groups))
+
+    def next_disagreement(self) -> None:
+        a, b = self.gui_compare_a.value, self.gui_compare_b.value
+        ws, frames = self.tab.ws, self.tab.app.dataset.frames
+
+        def differ(k: int) -> bool:
+            x, y = ws.groups(a, frames[k]), ws.groups(b, frames[k])
+            return x is not None and y is not None and not same_partition(x, y)
+
+        self.tab.seek(lambda: self.tab.session.seek_where(differ), f"{a} and {b} agree on every frame.")

@@ -1,0 +1,71 @@
+"""How people look in the page: their colours, their size and the legend as data, shared by the viser
+scene (app/scene.py) and `dante render` (app/render.py); importing this loads neither viser nor OpenCV."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dante.frames import Groups, real_groups
+
+BODY_RADIUS = 0.18  # metres: a person's disc, in the page and in `dante render`
+
+# Group colours: six of the Okabe-Ito palette (distinct under the common colour-vision deficiencies:
+# all but its black and vermillion) and four of Paul Tol's muted ones (wine, olive, indigo, teal); none is
+# grey (alone) or vermillion (the must-move mark). The strongest come first, since a frame's first groups
+# take them; the light sky blue and yellow come last. All are sRGB: app/scene.py converts them for three.js.
+PALETTE = np.array([(230, 159, 0), (0, 114, 178), (0, 158, 115), (204, 121, 167), (136, 34, 85),
+                    (153, 153, 51), (51, 34, 136), (68, 170, 153), (86, 180, 233), (240, 228, 66)], np.uint8)
+ALONE = (160, 160, 160)  # a neutral grey no group colour resembles
+ROBOT = (40, 40, 40)
+HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group colour
+BODY = (110, 110, 110)  # body arrows: lighter and lower than the head's
+MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must move
+SELECTED = (20, 20, 20)
+EDGE = (70, 70, 70)  # an edge of affinity 1; weaker ones are thinner and more transparent
+SCALE_BAR = (30, 30, 30)
+STRIP = {"unreviewed": (215, 215, 215), "carried": (150, 200, 175), "reviewed": (0, 120, 80),
+         "disagrees": MISTAKE, "current": (20, 20, 20)}
+EDGE_LOW = (200, 200, 200)  # how a weak edge looks in the legend
+
+
+def group_colours(ids: Sequence[str], groups, palette_index: dict[frozenset, int] | None = None) -> np.ndarray:
+    """(N, 3) colours: grey for people alone, else the palette colour of their group (given by
+    `palette_index`, else in the order of the groups)."""
+    colours = np.tile(np.array(ALONE, np.uint8), (len(ids), 1))
+    index = {pid: k for k, pid in enumerate(ids)}
+    real = real_groups(groups)
+    for k, g in enumerate(real):
+        c = palette_index.get(frozenset(g), k) if palette_index is not None else k
+        colours[[index[p] for p in g]] = PALETTE[c % len(PALETTE)]
+    return colours
+
+
+@dataclass(frozen=True)
+class LegendRow:
+    kind: str  # "swatch" (a group colour), "ring" (a mark), "arrow" or "edges"
+    text: str
+    rgb: tuple[int, int, int]  # sRGB
+
+
+def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_body: bool) -> list[LegendRow]:
+    """The legend of a frame's picture: its groups (their colours and sizes), alone, the must-move
+    mark, the arrows (the body's only where the data has body angles) and the edges."""
+    rows = []
+    for g in sorted(real_groups(groups), key=lambda g: palette_index.get(frozenset(g), 0)):
+        c = palette_index.get(frozenset(g))
+        if c is not None:
+            rows.append(LegendRow("swatch", f"group of {len(g)}", rgb(PALETTE[c % len(PALETTE)])))
+    rows += [LegendRow("swatch", "alone", ALONE), LegendRow("ring", "must move", MISTAKE),
+             LegendRow("arrow", "head", HEAD)]
+    if has_body:
+        rows.append(LegendRow("arrow", "body", BODY))
+    rows.append(LegendRow("edges", "affinity low / high", EDGE))
+    return rows
+
+
+def rgb(values: Sequence[int]) -> tuple[int, int, int]:
+    r, g, b = (int(v) for v in values)
+    return (r, g, b)

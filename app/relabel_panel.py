@@ -1,0 +1,109 @@
+"""The Relabel tab: select people (a click, shift-click, or by id), then new group, join the group of
+the next click, or alone; clear the selection; undo and redo. Each action is saved before it shows."""
+
+from __future__ import annotations
+
+import viser
+
+from dante.errors import UserError
+
+
+class RelabelPanel:
+    def __init__(self, tab):
+        self.tab, self.session = tab, tab.session
+        gui, guarded, s = tab.gui, tab.guarded, tab.session
+        self.gui_selection = gui.add_markdown("Click a person to select; shift-click adds more.")
+        self.gui_pick = gui.add_dropdown("Select by id", ["-"] + self._all_ids(), initial_value="-")
+        self.gui_pick.on_update(guarded(self.on_pick))
+        self.gui_new_group = gui.add_button("New group", hint="the selected people form a new group (G)")
+        self.gui_new_group.on_click(guarded(lambda e: self.edit(s.new_group)))
+        self.gui_join = gui.add_button("Join group of next click",
+                                       hint="the selected people join the group of the next person you click (J)")
+        self.gui_join.on_click(guarded(lambda e: self.arm_join()))
+        self.gui_alone = gui.add_button("Make alone", hint="the selected people stand alone (X)")
+        self.gui_alone.on_click(guarded(lambda e: self.edit(s.alone)))
+        self.gui_clear = gui.add_button("Clear selection")
+        self.gui_clear.on_click(guarded(lambda e: self.select([])))
+        self.gui_undo = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, hint="Z")
+        self.gui_undo.on_click(guarded(lambda e: self.history(undo=True)))
+        self.gui_redo = gui.add_button("Redo", icon=viser.Icon.ARROW_FORWARD_UP, hint="Y")
+        self.gui_redo.on_click(guarded(lambda e: self.history(undo=False)))
+        self.gui_saved = gui.add_markdown("")
+
+    def _all_ids(self) -> list[str]:
+        seen: dict[str, None] = {}
+        for f in self.tab.app.dataset.frames:
+            seen.update(dict.fromkeys(f.ids))
+        return list(seen)
+
+    # -- selection --------------------------------------------------------------------------------
+
+    def on_person_click(self, index: int, modifier: str | None) -> None:
+        f = self.session.frame
+        if not 0 <= index < f.n:
+            return
+        self.session.click(f.ids[index], shift=bool(modifier and "shift" in modifier))
+        self.tab.draw()
+
+    def on_pick(self, event) -> None:
+        pid = self.gui_pick.value
+        if pid == "-":
+            return
+        self.gui_pick.value = "-"
+        if pid not in self.session.frame.ids:
+            self.tab.notify("Not in this frame", f"{pid} is not in frame {self.session.index + 1}.")
+            return
+        if self.session.pending_join and self.session.selected:
+            self.session.click(pid)
+        else:
+            self.select(self.session.selected + [pid])
+
+    def select(self, ids) -> None:
+        self.session.select(ids)
+        self.tab.draw()
+
+    def arm_join(self) -> None:
+        if not self.session.arm_join():
+            self.tab.notify("Nobody selected", "Click a person first (shift-click for several).")
+        self.draw()
+
+    # -- actions ----------------------------------------------------------------------------------
+
+    def edit(self, action) -> None:
+        if not self.session.selected:
+            self.tab.notify("Nobody selected", "Click a person first (shift-click for several).")
+            return
+        self.act(action)
+
+    def act(self, action) -> None:
+        """Run one saving action; a failed save says why and leaves everything as it was."""
+        try:
+            action()
+        except (OSError, UserError) as e:  # the store left everything as it was on disk
+            self.tab.notify("Not saved", f"{e} — nothing changed.", "red")
+        self.tab.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
+
+    def history(self, undo: bool) -> None:
+        try:
+            key = self.session.undo() if undo else self.session.redo()
+        except (OSError, UserError) as e:
+            self.tab.notify("Not saved", f"{e} — nothing changed.", "red")
+            return
+        if key is None:
+            self.tab.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
+            return
+        self.tab.show(self.session.index)
+
+    # -- drawing ----------------------------------------------------------------------------------
+
+    def draw(self) -> None:
+        s, store = self.session, self.tab.app.store
+        if not s.selected:
+            text = "Click a person to select; shift-click adds more."
+        else:
+            text = f"Selected: **{', '.join(s.selected)}**"
+            if s.pending_join:
+                text += " — now click a person whose group they join."
+        self.gui_selection.content = text
+        self.gui_saved.content = (f"{len(store.edited_keys())} corrected frame(s), "
+                                  f"{len(store.reviewed_keys())} reviewed, saved to `{store.path}`")

@@ -1,0 +1,125 @@
+"""The Review tab: accept the suggestion, step and seek (unreviewed, uncertain, mistakes), the scores of
+the shown layer against the labels and its F1 frame by frame; and the playback controls of the Layers
+tab."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import viser
+import viser.uplot
+
+from .review import f1_line
+from .session import LABELS
+
+KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · G new group · J join the group of the "
+             "next click · X alone · Esc clear selection · Z undo · Y redo · M next mistake "
+             "(Shift+M previous) · R next unreviewed · U next uncertain · Space play · Home reset view")
+
+
+class ReviewPanel:
+    def __init__(self, tab):
+        self.tab, self.session = tab, tab.session
+        gui, guarded, n = tab.gui, tab.guarded, len(tab.app.dataset)
+        self._curve = None  # the per-frame F1 drawn last
+        self.gui_accept = gui.add_button("Accept suggestion", icon=viser.Icon.CHECK, color="green",
+                                         hint="the suggested labels become this frame's labels (Enter)")
+        self.gui_accept.on_click(guarded(lambda e: self.accept()))
+        self.gui_prev = gui.add_button("Previous frame", icon=viser.Icon.PLAYER_TRACK_PREV)
+        self.gui_prev.on_click(guarded(lambda e: tab.step(-1)))
+        self.gui_next = gui.add_button("Next frame", icon=viser.Icon.PLAYER_TRACK_NEXT)
+        self.gui_next.on_click(guarded(lambda e: tab.step(1)))
+        self.gui_next_unreviewed = gui.add_button("Next unreviewed", icon=viser.Icon.ARROW_RIGHT)
+        self.gui_next_unreviewed.on_click(guarded(lambda e: self.next_unreviewed()))
+        self.gui_next_uncertain = gui.add_button("Next uncertain", icon=viser.Icon.QUESTION_MARK,
+                                                 hint="the unreviewed frame the model is least sure of")
+        self.gui_next_uncertain.on_click(guarded(lambda e: self.next_uncertain()))
+        self.gui_next_mistake = gui.add_button("Next mistake", icon=viser.Icon.ALERT_TRIANGLE,
+                                               hint="next frame where the shown layer disagrees with the labels")
+        self.gui_next_mistake.on_click(guarded(lambda e: self.mistake(1)))
+        self.gui_prev_mistake = gui.add_button("Previous mistake")
+        self.gui_prev_mistake.on_click(guarded(lambda e: self.mistake(-1)))
+        self.gui_review = gui.add_markdown("")
+        self.gui_scores = gui.add_markdown("")
+        self.gui_f1 = gui.add_uplot(
+            (np.arange(1, n + 1, dtype=float), np.full(n, np.nan)),
+            (viser.uplot.Series(label="frame"), viser.uplot.Series(label="T=1 F1", stroke="#0072b2", width=1.5)),
+            scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
+            title="T=1 F1 of the shown layer, frame by frame", aspect=2.4)
+        gui.add_markdown(KEYS_HELP)
+
+    # -- actions ----------------------------------------------------------------------------------
+
+    def accept(self) -> None:
+        self.tab.relabel.act(self.session.accept)
+
+    def next_unreviewed(self) -> None:
+        self.tab.seek(self.session.next_unreviewed, "Every frame is reviewed.")
+
+    def next_uncertain(self) -> None:
+        self.tab.seek(self.session.next_uncertain, "Every frame is reviewed.")
+
+    def mistake(self, direction: int) -> None:
+        if self.session.layer == LABELS:
+            self.tab.notify("Pick a layer", "Colour by the suggestions or a method (e.g. DANTE) to find its mistakes.")
+            return
+        self.tab.seek(lambda: self.session.next_mistake(direction),
+                      f"{self.session.layer} agrees with the labels on every frame.")
+
+    # -- drawing ----------------------------------------------------------------------------------
+
+    def draw(self) -> None:
+        app, s = self.tab.app, self.session
+        reviewed = len(app.store.reviewed_keys())
+        self.gui_review.content = (f"{reviewed} of {len(app.dataset)} frames reviewed · suggestions carried by the "
+                                   f"**{app.ws.suggester.rule()}** rule (learnt from your reviews)")
+        self.draw_scores()
+        curve = app.f1_curve(s.layer)
+        if curve is not None and curve is not self._curve:
+            self._curve = curve
+            self.gui_f1.data = (np.arange(1, len(app.dataset) + 1, dtype=float), curve)
+
+    def draw_scores(self) -> None:
+        s = self.session
+        if s.layer == LABELS:
+            self.gui_scores.content = "Showing the labels themselves; pick another layer to score it against them."
+            return
+        shown, ref = s.shown(), s.reference()
+        this = f1_line(ref, shown) if shown is not None and ref is not None else "no label for this frame"
+        where = self.tab.where + "\n\n" if self.tab.where else ""
+        self.gui_scores.content = (f"**{s.layer} vs the labels**\n\nThis frame: {this}\n\n"
+                                   f"{where}{self.tab.app.dataset_score(s.layer)}")
+
+
+class PlaybackControls:
+    """Play the frames at a chosen rate, or at the recorded speed."""
+
+    def __init__(self, tab):
+        self.tab, self.playing = tab, False
+        gui = tab.gui
+        self.gui_play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+        self.gui_play.on_click(tab.guarded(lambda e: self.toggle()))
+        self.gui_speed = gui.add_slider("Speed (frames/s)", 0.5, 30.0, 0.5, 4.0)
+        self.gui_timing = gui.add_checkbox("Play at recorded speed", tab.app.recorded_timing,
+                                           hint="wait between frames as long as the recording did")
+
+    def toggle(self) -> None:
+        self.playing = not self.playing
+        self.gui_play.label = "Pause" if self.playing else "Play"
+        self.gui_play.icon = viser.Icon.PLAYER_PAUSE if self.playing else viser.Icon.PLAYER_PLAY
+        if self.playing:
+            threading.Thread(target=self._play, daemon=True, name="playback").start()
+
+    def _play(self) -> None:
+        tab, frames = self.tab, self.tab.app.dataset.frames
+        while self.playing and tab.client.client_id in tab.app.tabs:
+            started, before = time.perf_counter(), tab.session.frame.time
+            tab.show((tab.session.index + 1) % max(len(frames), 1))
+            wait = 1.0 / float(self.gui_speed.value)
+            if self.gui_timing.value and tab.session.frame.time > before:
+                wait = min(tab.session.frame.time - before, 10.0)
+            time.sleep(max(0.0, wait - (time.perf_counter() - started)))
+
+
