@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from dante.frames import Frame, Groups
+from dante.frames import Dataset, Frame, Groups
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,6 +26,16 @@ class Annotator(ABC):
     @abstractmethod
     def annotate(self, frame: Frame) -> Annotation | None:
         ...
+
+    def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],
+                        progress: Callable[[int], None] = lambda done: None) -> dict[str, Annotation | None]:
+        """Frame key -> annotation for these frames of `dataset` (a method may batch them); `progress`
+        hears the count done."""
+        out = {}
+        for k, f in enumerate(frames):
+            out[f.key] = self.annotate(f)
+            progress(k + 1)
+        return out
 
     def trained_on(self, frame: Frame) -> bool:
         """True when this annotator learnt or was tuned on the frame's labels (its score there is not

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from annotators.base import Annotation, Annotator
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel, ModelFamily
+from dante.learn.predict import predict_frames
 from dante.resources import shipped_models
 
 
@@ -54,6 +56,13 @@ class DanteAnnotator(Annotator):
         model.check_frame(frame)
         A = model.affinity_matrix(frame)
         return Annotation(model.groups(frame, A), A)
+
+    def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],
+                        progress: Callable[[int], None] = lambda done: None) -> dict[str, Annotation | None]:
+        """Every frame frame by frame, through the one prediction path (dante/learn/predict.py)."""
+        predicted = predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=False,
+                                   progress=progress)
+        return {key: Annotation(groups, A) for key, (groups, A) in predicted.items()}
 
 
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,

@@ -25,7 +25,7 @@ from .options import (
     camera_up,
     dataset_from,
     floor_from,
-    run,
+    run_command,
 )
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
@@ -292,6 +292,7 @@ def _predict(p):
         from annotators.comparison import check_dataset
         from dante.data.dante_format import write_group_names
         from dante.learn.checkpoint import ModelFamily
+        from dante.learn.predict import predict_frames
         from dante.resources import shipped_models
 
         ds = dataset_from(args)
@@ -307,23 +308,10 @@ def _predict(p):
         frames = ds.labelled_frames if args.held_out else ds.frames
         if not args.held_out and "all" not in family.models and len(family.models) > 1:
             raise MissingFileError(f"{folder}: expected all.pt in the model folder (or pass --held-out)")
-        by_model: dict[int, list] = {}
-        for f in frames:
-            by_model.setdefault(id(family.model_for(f.key, args.held_out)), []).append(f)
-        groups, mats = {}, {}
-        for batch in by_model.values():  # each model's frames in sequence, for its temporal variant
-            model = family.model_for(batch[0].key, args.held_out)
-            for f in batch:
-                model.check_frame(f)
-            matrices = [model.affinity_matrix(f) for f in batch]
-            order = [ds.index_of(f.key) for f in batch]
-            per_frame = [model.groups(f, A) for f, A in zip(batch, matrices)]
-            chosen = per_frame if args.frame_by_frame else model.sequence_groups(batch, matrices, order)
-            for f, A, g in zip(batch, matrices, chosen):
-                groups[f.key], mats[f.key] = g, (f.ids, A)
-        write_group_names(args.out, [(f.key, groups[f.key]) for f in frames])
+        predicted = predict_frames(ds, frames, family, args.held_out, temporal=not args.frame_by_frame)
+        write_group_names(args.out, [(f.key, predicted[f.key][0]) for f in frames])
         if args.affinities:
-            write_affinities(args.affinities, mats)
+            write_affinities(args.affinities, {f.key: (f.ids, predicted[f.key][1]) for f in frames})
         emit(args, {"frames": len(frames), "out": args.out, "affinities": args.affinities},
              f"{len(frames)} frames of predicted groups written to {args.out}")
     p.set_defaults(func=run)
@@ -510,7 +498,7 @@ def main(argv: list[str] | None = None) -> int:
             torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores
         args.func(args)
 
-    return run("dante", work)
+    return run_command("dante", work)
 
 
 if __name__ == "__main__":

@@ -84,7 +84,7 @@ def camera_up(args) -> tuple[float, float, float] | None:
     return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
 
 
-def run(prog: str, work: Callable[[], int | None]) -> int:
+def run_command(prog: str, work: Callable[[], int | None]) -> int:
     """Run a command: warnings as one line each, a UserError as one line and exit 2, Ctrl-C as exit 130;
     anything else is a bug: its traceback, and a line that says so (exit 1)."""
     warnings.simplefilter("always", DataWarning)

@@ -105,9 +105,10 @@ class Workspace:
         if saved is not None:
             cache.update(saved)
             return
-        for k, f in enumerate(frames):
-            self.annotation(layer, f)
-            self.progress[layer] = (k + 1, len(frames))
+        missing = [f for f in frames if f.key not in cache]
+        already = len(frames) - len(missing)
+        cache.update(annotator.annotate_frames(
+            self.dataset, missing, lambda done: self.progress.__setitem__(layer, (already + done, len(frames)))))
         if self.disk is not None:
             self.disk.save(annotator, self.dataset, {f.key: cache[f.key] for f in frames})
 
@@ -176,6 +177,10 @@ class Session:
     index: int = 0
     selected: list[str] = field(default_factory=list)
     pending_join: bool = False
+    # per-frame answers kept until what they depend on changes: (that version, the answer)
+    _mistakes: tuple[tuple, list[int]] | None = field(default=None, init=False, repr=False)
+    _states: tuple[tuple, list[str]] | None = field(default=None, init=False, repr=False)
+    _doubt: tuple[tuple | None, list[float]] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         self.lock = threading.RLock()
@@ -211,7 +216,7 @@ class Session:
         if self.layer == LABELS:
             return []
         key = self._version(self.layer)
-        if getattr(self, "_mistakes", (None,))[0] != key:
+        if self._mistakes is None or self._mistakes[0] != key:
             self._mistakes = (key, [k for k in range(len(self)) if self.disagrees(k)])
         return self._mistakes[1]
 
@@ -219,7 +224,7 @@ class Session:
         """Per frame: 'disagrees' (the shown layer and the labels), else 'reviewed', 'carried' or
         'unreviewed'."""
         key = self._version(self.layer)
-        if getattr(self, "_states", (None,))[0] != key:
+        if self._states is None or self._states[0] != key:
             wrong, frames = set(self.mistakes()), self.ws.dataset.frames
             out = []
             for k, f in enumerate(frames):
@@ -275,7 +280,7 @@ class Session:
     def doubt(self) -> list[float]:
         """Per frame, how unsure the model is, in [0, 1] (its rank among the frames)."""
         key = self._version(self.ws.model)[2:] if self.ws.model else None
-        if getattr(self, "_doubt", (None,))[0] != key or key is None:
+        if self._doubt is None or self._doubt[0] != key or key is None:
             self._doubt = (key, self._ranks())
         return self._doubt[1]
 

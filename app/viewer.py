@@ -17,7 +17,7 @@ from .options import (
     agents_from,
     dataset_from,
     floor_from,
-    run,
+    run_command,
 )
 
 LOOPBACK = "127.0.0.1"
@@ -153,7 +153,7 @@ def serve(args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return run("dante-viewer", lambda: serve(args))
+    return run_command("dante-viewer", lambda: serve(args))
 
 
 if __name__ == "__main__":

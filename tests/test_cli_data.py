@@ -81,12 +81,12 @@ def test_help_and_info_start_without_torch():
 
 def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
     """A bug is not passed off as the user's input: the traceback stays and a line says what it is."""
-    from app.options import run
+    from app.options import run_command
 
-    code = ("from app.options import run; import sys; "
-            "sys.exit(run('dante', lambda: {}['frames']))")
+    code = ("from app.options import run_command; import sys; "
+            "sys.exit(run_command('dante', lambda: {}['frames']))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
     assert "Traceback" in out.stderr and "KeyError: 'frames'" in out.stderr
     assert "internal error: this is a bug" in out.stderr
-    assert run("dante", lambda: None) == 0
+    assert run_command("dante", lambda: None) == 0

@@ -1,0 +1,38 @@
+"""The one prediction path: the groups and affinities of a dataset's frames from a family of
+checkpoints, each frame by the model that annotates it (the fold model that never saw it, where asked),
+each model's frames in time order so that its temporal context reads their neighbours. `dante predict`
+and the viewer's model layer both call it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from dante.frames import Dataset, Frame, Groups
+from dante.learn.checkpoint import ModelFamily
+
+
+def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamily, held_out: bool,
+                   temporal: bool = True, progress: Callable[[int], None] = lambda done: None,
+                   ) -> dict[str, tuple[Groups, np.ndarray]]:
+    """Frame key -> (groups, (N, N) affinities) for `frames` of `dataset`; with `temporal`, the groups
+    use the temporal context each model's validation chose (frame by frame without it). `progress`
+    hears the count of frames done. A frame the model cannot read raises InputError before any work."""
+    by_model: dict[int, list[Frame]] = {}
+    for f in frames:
+        model = family.model_for(f.key, held_out)
+        model.check_frame(f)
+        by_model.setdefault(id(model), []).append(f)
+    out: dict[str, tuple[Groups, np.ndarray]] = {}
+    for batch in by_model.values():
+        model = family.model_for(batch[0].key, held_out)
+        matrices = []
+        for f in batch:
+            matrices.append(model.affinity_matrix(f))
+            progress(len(out) + len(matrices))
+        order = [dataset.index_of(f.key) for f in batch]
+        chosen = (model.sequence_groups(batch, matrices, order) if temporal
+                  else [model.groups(f, A) for f, A in zip(batch, matrices)])
+        out.update({f.key: (g, A) for f, A, g in zip(batch, matrices, chosen)})
+    return out
