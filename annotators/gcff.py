@@ -7,13 +7,11 @@ only when it pays. The labelling is found by alpha-expansion with label costs, e
 minimum cut (PyMaxflow); between rounds every centre moves to the mean of its members' proposals and
 unused centres are dropped, until the labelling no longer changes (at most `rounds` rounds).
 
-The "published" variant (the default) follows the released code (gc.m): the candidate centres start
-as the proposals; the visibility term of a centre c is paid by person k when another person j stands
-between k and c in about the same direction (cos > 0.75 between their directions from c, j nearer),
-100^(cos * d_k / d_j) square centimetres, among the people whose distance cost to c is under MDL.
-The "extended" variant, kept as a named option, replaces it by a hard line-of-sight penalty and adds
-candidate centres at the midpoints of nearby pairs of proposals, with each person's own proposal
-always free. A person alone on a centre is alone.
+It follows the released code (gc.m): the candidate centres start as the proposals; the visibility
+term of a centre c is paid by person k when another person j stands between k and c in about the same
+direction (cos > 0.75 between their directions from c, j nearer), 100^(cos * d_k / d_j) square
+centimetres, among the people whose distance cost to c is under MDL. A person alone on a centre is
+alone.
 
 Parameters are in metres; the public settings (centimetres) of Cocktail Party, D = 70 and
 MDL = 30000 cm², are stride 0.7 m and mdl 3.0 m².
@@ -34,7 +32,6 @@ from dante.learn.clustering import _relabel
 INFINITY = 1e9
 
 
-VARIANTS = ("published", "extended")
 CM2 = 1e-4  # square metres per square centimetre: the released code's visibility term is in cm²
 VISIBLE_COS = 0.75  # directions from a centre this close (cosine) put one person behind the other
 MOST_COST = 1e12  # a cap on the visibility term, which grows without bound when a person stands on a centre
@@ -46,34 +43,11 @@ class GCFFParams:
     mdl: float = 3.0  # cost of each centre in use, square metres
     rounds: int = 10  # alternations of alpha-expansion and centre re-estimation
     angle: int = 0  # the orientation used: 0 head, 1 body (where the data has it)
-    variant: str = "published"  # or "extended" (see the module's docstring)
-    occlusion: float = 0.25  # extended: metres from the line of sight within which a third person hides a centre
-    pair_range: float = 2.0  # extended: proposals this close also offer their midpoint as a candidate centre
-
-    def __post_init__(self):
-        if self.variant not in VARIANTS:
-            raise ValueError(f"unknown GCFF variant {self.variant!r}; expected one of {', '.join(VARIANTS)}")
 
 
 def proposals(positions: np.ndarray, heads: np.ndarray, stride: float) -> np.ndarray:
     """(N, 2) o-space centres the people propose."""
     return positions + stride * np.c_[np.cos(heads), np.sin(heads)]
-
-
-def hidden(positions: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
-    """(N, L) True where another person stands within `radius` of the segment from person i to centre l
-    (the o-space centre itself included: an F-formation's o-space is empty)."""
-    p = positions[:, None, None, :]  # i
-    c = centres[None, :, None, :]  # l
-    k = positions[None, None, :, :]  # blocker
-    seg = c - p
-    length2 = np.maximum((seg ** 2).sum(-1), 1e-12)
-    t = ((k - p) * seg).sum(-1) / length2  # (N, L, N) where along the segment the blocker projects
-    distance = np.linalg.norm(p + np.clip(t, 0, 1)[..., None] * seg - k, axis=-1)
-    between = (t > 0.05) & (distance < radius)  # on the way to the centre, or standing in the o-space
-    n = len(positions)
-    between[np.arange(n), :, np.arange(n)] = False  # nobody hides a centre from themselves
-    return between.any(-1)
 
 
 def visibility(positions: np.ndarray, props: np.ndarray, centres: np.ndarray, mdl: float) -> np.ndarray:
@@ -97,9 +71,7 @@ def visibility(positions: np.ndarray, props: np.ndarray, centres: np.ndarray, md
 def unary(positions, props, centres, params: GCFFParams) -> np.ndarray:
     """(N, L) cost of assigning each person to each centre."""
     cost = ((props[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
-    if params.variant == "published":
-        return cost + visibility(positions, props, centres, params.mdl)
-    return cost + np.where(hidden(positions, centres, params.occlusion), 10 * params.mdl + 100, 0.0)
+    return cost + visibility(positions, props, centres, params.mdl)
 
 
 def energy(U: np.ndarray, labels: np.ndarray, mdl: float) -> float:
@@ -161,8 +133,6 @@ def gcff_labels(positions: np.ndarray, heads: np.ndarray, params: GCFFParams) ->
     if n < 2:
         return np.arange(n)
     props = proposals(positions, heads, params.stride)
-    if params.variant == "extended":
-        return _extended_labels(positions, props, params)
     labels, centres = np.arange(n), props
     for _ in range(params.rounds):
         new = _relabel(alpha_expansion(unary(positions, props, centres, params), labels, params.mdl))
@@ -171,25 +141,6 @@ def gcff_labels(positions: np.ndarray, heads: np.ndarray, params: GCFFParams) ->
             break
         labels = new
     return labels
-
-
-def _extended_labels(positions: np.ndarray, props: np.ndarray, params: GCFFParams) -> np.ndarray:
-    n = len(positions)
-    labels = np.arange(n)
-    near = np.argwhere(np.triu(np.linalg.norm(props[:, None] - props[None], axis=-1) < params.pair_range, 1))
-    midpoints = (props[near[:, 0]] + props[near[:, 1]]) / 2  # where two people could share a centre
-    for _ in range(params.rounds):
-        used = np.unique(labels)
-        candidates = np.r_[np.array([props[labels == u].mean(0) for u in used]), props, midpoints]
-        start = np.searchsorted(used, labels)  # everyone starts on their group's re-estimated centre
-        U = unary(positions, props, candidates, params)
-        own = len(used) + np.arange(n)
-        U[np.arange(n), own] = 0.0  # standing alone on one's own proposal is always possible
-        new = _relabel(alpha_expansion(U, start, params.mdl))
-        if np.array_equal(new, _relabel(labels)):
-            break  # the same groups: their centres are already the means of their proposals
-        labels = new
-    return _relabel(labels)
 
 
 class GCFF(Annotator):

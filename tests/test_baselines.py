@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from annotators.baselines import HeldOutBaseline, cross_validate_baseline, tune
-from annotators.gcff import GCFF, GCFFParams, expansion_move, gcff_labels, visibility
+from annotators.gcff import GCFF, GCFFParams, expansion_move, visibility
 from annotators.heuristic import DSHeuristic
 
 from conftest import needs_data
@@ -42,17 +42,6 @@ def test_published_visibility_charges_the_person_behind():
     props = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 2.0]])
     cost = visibility(positions, props, np.zeros((1, 2)), mdl=1.0)[:, 0]
     assert cost == pytest.approx([0.0, 1.0, 0.0])
-
-
-def test_a_person_in_between_two_others_facing_away_keeps_them_apart_only_in_the_extended_variant():
-    """Two people facing each other through a third, who faces away: the extended variant's line of sight
-    keeps them apart; the published term counts only people whose own proposal is near the centre, so
-    the third does not, as in the released code."""
-    f = frame_of([(0, 0, 0), (2.4, 0, 180), (1.2, 0, -90)])
-    extended = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45, variant="extended"))
-    published = gcff_labels(f.positions, f.angles[:, 0], GCFFParams(stride=1.2, mdl=0.45))
-    assert len(set(extended)) == 3
-    assert published[0] == published[1] != published[2]
 
 
 def test_an_expansion_move_pays_label_costs():

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from dante.learn.geometry import mirror, ordered_pairs, pair_features
+from dante.learn.geometry import mirror_signs, ordered_pairs, pair_features
 
 
 def rotate(points, angle):
@@ -46,10 +46,11 @@ def test_vectorised_matches_one_pair_at_a_time():
         assert np.allclose(f[p], np.c_[rel, np.cos(th), np.sin(th)], atol=1e-5)
 
 
-def test_mirror_is_the_reflected_world():
-    """mirror(features) equals the features of the world reflected in y (y -> -y, θ -> -θ)."""
+def test_mirror_signs_give_the_reflected_world():
+    """Features times mirror_signs equal the features of the world reflected in y (y -> -y, θ -> -θ)."""
     pos, ang, vel = scene(seed=3)
-    assert np.allclose(mirror(pair_features(pos, ang, vel)), pair_features(
+    features = pair_features(pos, ang, vel)
+    assert np.allclose(features * mirror_signs(features.shape[-1]), pair_features(
         pos * [1, -1], -ang, vel * [1, -1]), atol=1e-5)
 
 

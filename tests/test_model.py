@@ -5,9 +5,15 @@ import pytest
 import torch
 
 from dante import Frame
+from dante.learn.checkpoint import DanteModel
 from dante.learn.model import Dante, DanteConfig
 
 from helpers import random_frame
+
+
+def affinities(net: Dante, frame: Frame):
+    """(N, N) affinities of one network as the checkpoint computes them, every pair with all as context."""
+    return DanteModel(net.config, [net]).affinity_matrix(frame, crowd=False)
 
 
 @pytest.fixture
@@ -24,7 +30,7 @@ def model():
 @pytest.mark.parametrize("n", [2, 3, 7, 30])
 def test_any_crowd_size_gives_a_symmetric_matrix(model, n):
     """N >= 2 people give an (N, N) symmetric matrix of affinities in [0, 1] with a zero diagonal."""
-    A = model.affinity_matrix(random_frame(n))
+    A = affinities(model, random_frame(n))
     assert A.shape == (n, n) and np.allclose(A, A.T)
     assert (A >= 0).all() and (A <= 1).all() and np.all(np.diag(A) == 0)
 
@@ -34,16 +40,16 @@ def test_context_is_permutation_invariant(model):
     f = random_frame(6, seed=1)
     perm = np.array([3, 0, 5, 1, 4, 2])
     g = Frame("0", 0.0, tuple(f.ids[k] for k in perm), f.positions[perm], f.angles[perm])
-    assert np.allclose(model.affinity_matrix(f)[np.ix_(perm, perm)], model.affinity_matrix(g), atol=1e-6)
+    assert np.allclose(affinities(model, f)[np.ix_(perm, perm)], affinities(model, g), atol=1e-6)
 
 
 def test_context_changes_the_affinity_and_nocontext_ignores_it(model):
     """Moving a third person changes a_01 with context, not without."""
     f = random_frame(3, seed=2)
     moved = Frame("0", 0.0, f.ids, f.positions + [[0, 0], [0, 0], [1.5, -1]], f.angles)
-    assert not np.isclose(model.affinity_matrix(f)[0, 1], model.affinity_matrix(moved)[0, 1])
+    assert not np.isclose(affinities(model, f)[0, 1], affinities(model, moved)[0, 1])
     plain = Dante(DanteConfig(angles=(0, 1), use_context=False)).eval()
-    assert np.isclose(plain.affinity_matrix(f)[0, 1], plain.affinity_matrix(moved)[0, 1])
+    assert np.isclose(affinities(plain, f)[0, 1], affinities(plain, moved)[0, 1])
 
 
 def test_padding_masks_absent_people(model):

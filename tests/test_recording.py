@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -72,17 +71,14 @@ def test_agent_files_are_checked(tmp_path):
 
 def test_simulated_live_stream_moves_and_regroups():
     """The synthetic live source runs in the background: people move and groups change over time."""
-    source = SyntheticLive(SyntheticConfig(people=18, fps=15, change_rate=0.2, seed=2), realtime=False).start()
+    source = SyntheticLive(SyntheticConfig(people=18, fps=15, change_rate=0.2, seed=2), realtime=False)
+    frames = source.subscribe()
+    source.start()
     try:
-        deadline = time.time() + 20
-        while source.count < 300 and time.time() < deadline:
-            time.sleep(0.01)
-        first = source.latest()
-        while source.count < 600 and time.time() < deadline:
-            time.sleep(0.01)
-        last = source.latest()
+        seen = [frames.get(timeout=20) for _ in range(600)]
     finally:
         source.stop()
+    first, last = seen[299], seen[-1]
     assert last.n == 18 and last.time > first.time
     assert not np.allclose(first.positions, last.positions)
     assert first.groups != last.groups

@@ -50,7 +50,7 @@ def test_manifests_pin_an_immutable_commit():
 def test_data_dir_is_used_and_verified():
     """$DANTE_DATA_DIR/<folder> is found without any download."""
     assert registry.fetch("cocktail") == data_dir() / "cocktail_party"
-    assert registry.locate("salsa") == data_dir() / "salsa"
+    assert registry.fetch("salsa", progress=False) == data_dir() / "salsa"
 
 
 @needs_data

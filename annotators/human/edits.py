@@ -35,12 +35,9 @@ def make_alone(ids: Sequence[str], groups: Groups, members: Iterable[str]) -> Gr
     return canonical_groups(ids, _without(groups, members) + [[p] for p in ids if p in members])
 
 
-EDITS = ("new group", "join", "alone")
-
-
 @dataclass(frozen=True)
 class PlannedEdit:
-    kind: str  # one of EDITS
+    kind: str  # "new group", "join" or "alone"
     people: tuple[str, ...]  # who is selected
     target: str | None = None  # join: whose group they join
 
@@ -48,13 +45,6 @@ class PlannedEdit:
     def clicks(self) -> int:
         """Clicks to make it: each person selected, the button, and for a join the person joined."""
         return len(self.people) + 1 + (self.target is not None)
-
-    def apply(self, ids: Sequence[str], groups: Groups) -> Groups:
-        if self.kind == "new group":
-            return new_group(ids, groups, self.people)
-        if self.kind == "join":
-            return join_group(ids, groups, self.people, self.target)
-        return make_alone(ids, groups, self.people)
 
 
 def fewest_edits(ids: Sequence[str], shown: Groups, truth: Groups) -> list[PlannedEdit]:

@@ -70,15 +70,6 @@ def _candidates(m: dict) -> list[Path]:
     return folders + [cache_dir() / m["name"]]
 
 
-def locate(name: str) -> Path | None:
-    """The folder that holds the verified files of `name`, without downloading; None if there is none."""
-    m = manifest(name)
-    for folder in _candidates(m):
-        if _complete(folder, m["files"]):
-            return folder
-    return None
-
-
 def fetch(name: str, *, progress: bool = True, m: dict | None = None) -> Path:
     """The folder holding the verified files of `name`, downloading them into the cache if needed."""
     m = m or manifest(name)

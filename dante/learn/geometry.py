@@ -94,11 +94,6 @@ def mirror_signs(n_features: int) -> np.ndarray:
     return flip
 
 
-def mirror(features: np.ndarray) -> np.ndarray:
-    """The mirrored copy of (..., F) features."""
-    return features * mirror_signs(features.shape[-1])
-
-
 def symmetric_affinities(n: int, a: np.ndarray, pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(N, N) A_ij = (a_ij + a_ji) / 2 from the (P,) directed affinities of `pairs` (default: all
     ordered_pairs(n)); a direction not among the pairs counts as 0."""

@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from dante.frames import Frame
-from dante.learn.geometry import feature_size, mirror_signs, pair_features, symmetric_affinities
+from dante.learn.geometry import feature_size, mirror_signs, pair_features
 
 
 @dataclass(frozen=True)
@@ -180,10 +180,3 @@ class Dante(nn.Module):
                 p = torch.sigmoid(self.eval_logits(xb, mb))
             out.append(p)
         return torch.cat(out).numpy().astype(np.float64) if out else np.zeros(0)
-
-    def affinity_matrix(self, frame: Frame) -> np.ndarray:
-        """(N, N) symmetric affinities A_ij = (a_ij + a_ji) / 2 of one frame, from one batched pass."""
-        if frame.n < 2:
-            return np.zeros((frame.n, frame.n))
-        feats = self.config.pair_features(frame)
-        return symmetric_affinities(frame.n, self.pair_probabilities(torch.from_numpy(feats)))

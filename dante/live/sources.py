@@ -19,7 +19,6 @@ import numpy as np
 
 from dante.data.synthetic import SceneSimulator, SyntheticConfig
 from dante.errors import InputError
-from dante.frames import Frame
 from dante.live.agents import Agent, add_agents
 
 # A simulated room for live viewing: a camera's rate, a crowd like SALSA's, groups changing often enough
@@ -34,8 +33,6 @@ class LiveSource(ABC):
 
     def __init__(self, agents: Sequence[Agent] = ()):
         self.agents = list(agents)
-        self._latest: Frame | None = None
-        self._count = 0
         self._subscribers: list[queue.Queue] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -57,8 +54,6 @@ class LiveSource(ABC):
                 frame = add_agents(frame, self.agents)
                 for q in list(self._subscribers):
                     q.put(frame)
-                self._latest = frame
-                self._count += 1
                 if self._stop.is_set():
                     break
         except Exception as e:  # reported by the viewer, never a crash of it
@@ -76,14 +71,6 @@ class LiveSource(ABC):
         self._thread = threading.Thread(target=self._run, daemon=True, name=f"{self.name}-source")
         self._thread.start()
         return self
-
-    def latest(self) -> Frame | None:
-        return self._latest
-
-    @property
-    def count(self) -> int:
-        """Frames produced so far."""
-        return self._count
 
     def stop(self) -> None:
         self._stop.set()
