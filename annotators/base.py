@@ -27,7 +27,7 @@ class Annotator(ABC):
     def annotate(self, frame: Frame) -> Annotation | None:
         ...
 
-    def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],
+    def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],  # noqa: ARG002 (the interface)
                         progress: Callable[[int], None] = lambda done: None) -> dict[str, Annotation | None]:
         """Frame key -> annotation for these frames of `dataset` (a method may batch them); `progress`
         hears the count done."""
@@ -37,7 +37,7 @@ class Annotator(ABC):
             progress(k + 1)
         return out
 
-    def trained_on(self, frame: Frame) -> bool:
+    def trained_on(self, frame: Frame) -> bool:  # noqa: ARG002 (the interface; most learn nothing)
         """True when this annotator learnt or was tuned on the frame's labels (its score there is not
         held out)."""
         return False

@@ -202,7 +202,7 @@ class ViewerTab(Tab):
     def on_person_click(self, index: int, modifier: str | None) -> None:
         self.relabel.on_person_click(index, modifier)
 
-    def on_data_changed(self, keys: set[str]) -> None:
+    def on_data_changed(self, _keys: set[str]) -> None:
         """Another tab, or this one, changed labels: redraw."""
         self.draw()
 

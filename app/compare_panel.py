@@ -19,14 +19,14 @@ class ComparePanel:
         names = tab.ws.layer_names()
         self.gui_compare = gui.add_checkbox("Side by side", False,
                                             hint="the same frame in three views: the one above, then two more")
-        self.gui_compare.on_update(guarded(lambda e: self.set(bool(self.gui_compare.value))))
+        self.gui_compare.on_update(guarded(lambda _: self.set(bool(self.gui_compare.value))))
         middle = TITLES["gcff"] if TITLES["gcff"] in names else names[0]
         self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value=middle)
-        self.gui_compare_a.on_update(guarded(lambda e: tab.draw()))
+        self.gui_compare_a.on_update(guarded(lambda _: tab.draw()))
         self.gui_compare_b = gui.add_dropdown("Right", names, initial_value=MODEL if MODEL in names else names[-1])
-        self.gui_compare_b.on_update(guarded(lambda e: tab.draw()))
+        self.gui_compare_b.on_update(guarded(lambda _: tab.draw()))
         self.gui_next_disagreement = gui.add_button("Next frame where they disagree")
-        self.gui_next_disagreement.on_click(guarded(lambda e: self.next_disagreement()))
+        self.gui_next_disagreement.on_click(guarded(lambda _: self.next_disagreement()))
 
     def set(self, on: bool) -> None:
         tab = self.tab

@@ -15,7 +15,7 @@ class ExportPanel:
         self.gui_download = tab.gui.add_button("Download labels", icon=viser.Icon.DOWNLOAD)
         self.gui_download.on_click(tab.guarded(self.on_download))
 
-    def on_download(self, event) -> None:
+    def on_download(self, _event) -> None:
         app, fmt = self.tab.app, self.gui_format.value
         text = export_text(app.dataset, app.store, fmt)
         self.tab.client.send_file_download(f"{app.dataset.name}-{FORMATS[fmt]}", text.encode("utf-8"),

@@ -56,7 +56,7 @@ class LiveApp(App):
         s = model.sequence_selection
         return CausalSmoother(s.temporal, s.method, s.threshold)
 
-    def extent(self, tab: Tab | None = None):
+    def extent(self, tab: Tab | None = None):  # noqa: ARG002 (one extent for every tab)
         return self.bounds
 
     def make_tab(self, client: viser.ClientHandle) -> Tab:
@@ -147,9 +147,9 @@ class LiveTab(Tab):
         tabs = gui.add_tab_group()
         with tabs.add_tab("Live", viser.Icon.PLAYER_RECORD):
             self.gui_pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="freeze this tab's view")
-            self.gui_pause.on_click(self.guarded(lambda e: self.toggle_pause()))
+            self.gui_pause.on_click(self.guarded(lambda _: self.toggle_pause()))
             self.gui_record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD, color="red")
-            self.gui_record.on_click(self.guarded(lambda e: app.toggle_record(self)))
+            self.gui_record.on_click(self.guarded(lambda _: app.toggle_record(self)))
             self.gui_recording = gui.add_markdown("")
             self.gui_scores = gui.add_markdown("")
         with tabs.add_tab("Layers", viser.Icon.STACK):

@@ -87,21 +87,21 @@ class Tab:
         gui = self.gui
         edge_names = [name for name, a in self.app.layers.items() if a.has_affinities] + [NO_EDGES]
         self.gui_layer = gui.add_dropdown("Colour by", list(names), initial_value=default)
-        self.gui_layer.on_update(self.guarded(lambda e: self.on_layer()))
+        self.gui_layer.on_update(self.guarded(lambda _: self.on_layer()))
         default_edges = self.app.model if self.app.model in edge_names else edge_names[0]
         self.gui_edges = gui.add_dropdown("Edges from", edge_names, initial_value=default_edges)
-        self.gui_edges.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_edges.on_update(self.guarded(lambda _: self.draw()))
         self.gui_min_affinity = gui.add_slider("Hide edges below", 0.0, 1.0, 0.05, 0.3)
-        self.gui_min_affinity.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_min_affinity.on_update(self.guarded(lambda _: self.draw()))
         self.gui_ids = gui.add_checkbox("Show ids", show_ids)
-        self.gui_ids.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_ids.on_update(self.guarded(lambda _: self.draw()))
         self.gui_body = gui.add_checkbox("Show body orientation", True)
-        self.gui_body.on_update(self.guarded(lambda e: self.draw()))
+        self.gui_body.on_update(self.guarded(lambda _: self.draw()))
         self.gui_view = gui.add_button_group("View", list(VIEWS))
         self.gui_view.on_click(self.guarded(lambda e: self.set_view(e.target.value)))
         self.gui_reset = gui.add_button("Reset view", icon=viser.Icon.FOCUS_CENTERED,
                                         hint="frame the people again, top-down or 3D as chosen (Home)")
-        self.gui_reset.on_click(self.guarded(lambda e: self.set_view(self.view_mode)))
+        self.gui_reset.on_click(self.guarded(lambda _: self.set_view(self.view_mode)))
 
     def on_layer(self) -> None:
         self.draw()

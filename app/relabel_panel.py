@@ -16,18 +16,18 @@ class RelabelPanel:
         self.gui_pick = gui.add_dropdown("Select by id", ["-"] + self._all_ids(), initial_value="-")
         self.gui_pick.on_update(guarded(self.on_pick))
         self.gui_new_group = gui.add_button("New group", hint="the selected people form a new group (G)")
-        self.gui_new_group.on_click(guarded(lambda e: self.edit(s.new_group)))
+        self.gui_new_group.on_click(guarded(lambda _: self.edit(s.new_group)))
         self.gui_join = gui.add_button("Join group of next click",
                                        hint="the selected people join the group of the next person you click (J)")
-        self.gui_join.on_click(guarded(lambda e: self.arm_join()))
+        self.gui_join.on_click(guarded(lambda _: self.arm_join()))
         self.gui_alone = gui.add_button("Make alone", hint="the selected people stand alone (X)")
-        self.gui_alone.on_click(guarded(lambda e: self.edit(s.alone)))
+        self.gui_alone.on_click(guarded(lambda _: self.edit(s.alone)))
         self.gui_clear = gui.add_button("Clear selection")
-        self.gui_clear.on_click(guarded(lambda e: self.select([])))
+        self.gui_clear.on_click(guarded(lambda _: self.select([])))
         self.gui_undo = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, hint="Z")
-        self.gui_undo.on_click(guarded(lambda e: self.history(undo=True)))
+        self.gui_undo.on_click(guarded(lambda _: self.history(undo=True)))
         self.gui_redo = gui.add_button("Redo", icon=viser.Icon.ARROW_FORWARD_UP, hint="Y")
-        self.gui_redo.on_click(guarded(lambda e: self.history(undo=False)))
+        self.gui_redo.on_click(guarded(lambda _: self.history(undo=False)))
         self.gui_saved = gui.add_markdown("")
 
     def _all_ids(self) -> list[str]:
@@ -45,7 +45,7 @@ class RelabelPanel:
         self.session.click(f.ids[index], shift=bool(modifier and "shift" in modifier))
         self.tab.draw()
 
-    def on_pick(self, event) -> None:
+    def on_pick(self, _event) -> None:
         pid = self.gui_pick.value
         if pid == "-":
             return

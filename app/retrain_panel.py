@@ -136,7 +136,7 @@ class RetrainPanel:
         self.gui_start = gui.add_button("Retrain on the labels", icon=viser.Icon.PLAYER_PLAY)
         self.gui_start.on_click(guarded(self.on_start))
         self.gui_cancel = gui.add_button("Cancel retraining", disabled=True, color="red")
-        self.gui_cancel.on_click(guarded(lambda e: self.r.job.cancel()))
+        self.gui_cancel.on_click(guarded(lambda _: self.r.job.cancel()))
         self.gui_progress = gui.add_progress_bar(0.0, animated=False)
         self.gui_loss = gui.add_uplot(
             (np.zeros(1), np.full(1, np.nan), np.full(1, np.nan)),
@@ -146,19 +146,19 @@ class RetrainPanel:
             title="Loss per epoch", aspect=1.6)
         self.gui_result = gui.add_markdown(self.r.status)
         self.gui_keep = gui.add_button("Keep the new model", visible=False, color="green")
-        self.gui_keep.on_click(guarded(lambda e: self.r.keep()))
+        self.gui_keep.on_click(guarded(lambda _: self.r.keep()))
         self.gui_discard = gui.add_button("Discard it", visible=False)
-        self.gui_discard.on_click(guarded(lambda e: self.r.discard()))
+        self.gui_discard.on_click(guarded(lambda _: self.r.discard()))
         self.gui_version = gui.add_dropdown("Model version", [SHIPPED] + self.r.versions.names(),
                                             initial_value=self.r.versions.current() or SHIPPED)
         self.gui_version.on_update(guarded(self.on_version))
 
-    def on_start(self, event) -> None:
+    def on_start(self, _event) -> None:
         from_scratch = self.gui_mode.value == MODES[1]
         if not self.r.start(from_scratch, int(self.gui_epochs.value), self.tab.client):
             self.tab.notify("Already retraining", "One retraining runs at a time; cancel it first.")
 
-    def on_version(self, event) -> None:
+    def on_version(self, _event) -> None:
         wanted = self.gui_version.value
         if wanted != (self.r.versions.current() or SHIPPED):
             self.r.use_version(wanted)

@@ -26,21 +26,21 @@ class ReviewPanel:
         self._curve = None  # the per-frame F1 drawn last
         self.gui_accept = gui.add_button("Accept suggestion", icon=viser.Icon.CHECK, color="green",
                                          hint="the suggested labels become this frame's labels (Enter)")
-        self.gui_accept.on_click(guarded(lambda e: self.accept()))
+        self.gui_accept.on_click(guarded(lambda _: self.accept()))
         self.gui_prev = gui.add_button("Previous frame", icon=viser.Icon.PLAYER_TRACK_PREV)
-        self.gui_prev.on_click(guarded(lambda e: tab.step(-1)))
+        self.gui_prev.on_click(guarded(lambda _: tab.step(-1)))
         self.gui_next = gui.add_button("Next frame", icon=viser.Icon.PLAYER_TRACK_NEXT)
-        self.gui_next.on_click(guarded(lambda e: tab.step(1)))
+        self.gui_next.on_click(guarded(lambda _: tab.step(1)))
         self.gui_next_unreviewed = gui.add_button("Next unreviewed", icon=viser.Icon.ARROW_RIGHT)
-        self.gui_next_unreviewed.on_click(guarded(lambda e: self.next_unreviewed()))
+        self.gui_next_unreviewed.on_click(guarded(lambda _: self.next_unreviewed()))
         self.gui_next_uncertain = gui.add_button("Next uncertain", icon=viser.Icon.QUESTION_MARK,
                                                  hint="the unreviewed frame the model is least sure of")
-        self.gui_next_uncertain.on_click(guarded(lambda e: self.next_uncertain()))
+        self.gui_next_uncertain.on_click(guarded(lambda _: self.next_uncertain()))
         self.gui_next_mistake = gui.add_button("Next mistake", icon=viser.Icon.ALERT_TRIANGLE,
                                                hint="next frame where the shown layer disagrees with the labels")
-        self.gui_next_mistake.on_click(guarded(lambda e: self.mistake(1)))
+        self.gui_next_mistake.on_click(guarded(lambda _: self.mistake(1)))
         self.gui_prev_mistake = gui.add_button("Previous mistake")
-        self.gui_prev_mistake.on_click(guarded(lambda e: self.mistake(-1)))
+        self.gui_prev_mistake.on_click(guarded(lambda _: self.mistake(-1)))
         self.gui_review = gui.add_markdown("")
         self.gui_scores = gui.add_markdown("")
         self.gui_f1 = gui.add_uplot(
@@ -100,7 +100,7 @@ class PlaybackControls:
         self.tab, self.playing = tab, False
         gui = tab.gui
         self.gui_play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
-        self.gui_play.on_click(tab.guarded(lambda e: self.toggle()))
+        self.gui_play.on_click(tab.guarded(lambda _: self.toggle()))
         self.gui_speed = gui.add_slider("Speed (frames/s)", 0.5, 30.0, 0.5, 4.0)
         self.gui_timing = gui.add_checkbox("Play at recorded speed", tab.app.recorded_timing,
                                            hint="wait between frames as long as the recording did")

@@ -38,6 +38,24 @@ from dante.frames import same_partition  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
 
+def correct(session: Session, true, counts: dict) -> None:
+    """Edit the shown frame until it shows the truth, one planned edit at a time, counting them."""
+    while not same_partition(session.shown(), true):
+        edit = fewest_edits(session.frame.ids, session.shown(), true)[0]
+        counts["edits"] += 1
+        counts["clicks"] += edit.clicks
+        session.select([])
+        for n, person in enumerate(edit.people):
+            session.click(person, shift=n > 0)
+        if edit.kind == "new group":
+            session.new_group()
+        elif edit.kind == "alone":
+            session.alone()
+        else:
+            session.arm_join()
+            session.click(edit.target)
+
+
 def annotate(name: str, path: Path, mode: str, model: str | None = None, log=print) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -67,20 +85,7 @@ def annotate(name: str, path: Path, mode: str, model: str | None = None, log=pri
                 counts["accepts"] += 1
                 counts["clicks"] += 1
                 counts["carried_right"] += was_carried
-            while not same_partition(session.shown(), true):
-                edit = fewest_edits(session.frame.ids, session.shown(), true)[0]
-                counts["edits"] += 1
-                counts["clicks"] += edit.clicks
-                session.select([])
-                for n, person in enumerate(edit.people):
-                    session.click(person, shift=n > 0)
-                if edit.kind == "new group":
-                    session.new_group()
-                elif edit.kind == "alone":
-                    session.alone()
-                else:
-                    session.arm_join()
-                    session.click(edit.target)
+            correct(session, true, counts)
             visited += 1
             if visited % 100 == 0:
                 log(f"  {mode}: {visited} of {len(labelled)} frames, {counts['edits']} edits so far")

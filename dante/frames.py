@@ -18,6 +18,11 @@ def wrap_angle(theta: np.ndarray | float) -> np.ndarray:
     return (np.asarray(theta, dtype=np.float64) + np.pi) % (2 * np.pi) - np.pi
 
 
+def as_groups(groups: Iterable[Iterable[str]] | None) -> Groups | None:
+    """Groups given as any iterables of ids, as Groups (None stays None: unlabelled)."""
+    return None if groups is None else tuple(tuple(g) for g in groups)
+
+
 def partition_problem(ids: Sequence[str], groups: Iterable[Iterable[str]]) -> str | None:
     """Why `groups` is not a partition of `ids` (a sentence), or None when it is one."""
     known = set(ids)
@@ -52,7 +57,7 @@ def groups_to_labels(ids: Sequence[str], groups: Groups) -> np.ndarray:
     return np.array([index[pid] for pid in ids], dtype=np.int64)
 
 
-def labels_to_groups(ids: Sequence[str], labels: Sequence[int]) -> Groups:
+def labels_to_groups(ids: Sequence[str], labels: Sequence[int] | np.ndarray) -> Groups:
     """The partition of `ids` in which people with the same label share a group."""
     by_label: dict[int, list[str]] = {}
     for pid, label in zip(ids, labels):
@@ -131,7 +136,7 @@ class Frame:
 
     def with_groups(self, groups: Iterable[Iterable[str]] | None) -> "Frame":
         """This frame with other ground truth groups (None: unlabelled)."""
-        return dataclasses.replace(self, groups=None if groups is None else tuple(map(tuple, groups)))
+        return dataclasses.replace(self, groups=as_groups(groups))
 
     def subset(self, keep: Sequence[int]) -> "Frame":
         """The frame restricted to the people at indices `keep` (groups restricted likewise)."""
@@ -195,7 +200,7 @@ class Dataset:
         counts = [f.n for f in self.frames]
         sizes: dict[str, int] = {}
         for f in self.labelled_frames:
-            for g in f.groups:
+            for g in f.groups or ():
                 sizes[str(len(g))] = sizes.get(str(len(g)), 0) + 1
         return {
             "name": self.name,

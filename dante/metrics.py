@@ -110,7 +110,7 @@ def evaluate_groups(frames: Sequence, detections: Sequence[Iterable[Iterable[str
 SCORE_KEYS = ("f1", "precision", "recall", "micro_f1")
 
 
-def fold_row(fold: int, scores: dict, **extra) -> dict:
+def fold_row(fold: int | None, scores: dict, **extra) -> dict:
     """One row of a results table: T=1 and T=2/3 F1, precision, recall and micro F1 of a test fold."""
     return {"fold": fold, **extra, **{f"{T} {k}": scores[T][k] for T in ("T=1", "T=2/3") for k in SCORE_KEYS}}
 

@@ -13,7 +13,7 @@ import platform
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -60,6 +60,8 @@ def plain(value):
 class Record:
     """A dataclass that reads itself from a dict tolerantly and writes plain JSON values."""
 
+    __dataclass_fields__: ClassVar[dict[str, Any]]  # every subclass is a dataclass
+
     @classmethod
     def from_dict(cls, d: dict | None):
         d = dict(d or {})
@@ -75,7 +77,7 @@ class Record:
         return cls(**kwargs)
 
     @classmethod
-    def _read(cls, key: str, value):
+    def _read(cls, key: str, value):  # noqa: ARG003 (a hook: subclasses read some keys their own way)
         return value
 
     def to_dict(self) -> dict:
@@ -115,7 +117,7 @@ class FrameSplit(Record):
     extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def _read(cls, key, value):
+    def _read(cls, key, value):  # noqa: ARG003 (every field of a split is a tuple of keys)
         return tuple(value)
 
     def seen(self) -> set[str]:

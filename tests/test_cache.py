@@ -25,7 +25,7 @@ def test_a_second_workspace_reads_the_layer_back_exactly(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 1
 
     class Refuses(Proximity):
-        def annotate(self, frame):
+        def annotate(self, _frame):
             raise AssertionError("computed instead of read back")
 
     second = workspace(tmp_path, Refuses(), data)

@@ -65,7 +65,7 @@ def test_damaged_file_in_data_dir_is_refused(tmp_path, monkeypatch):
         registry.fetch("cocktail")
 
 
-def test_download_goes_to_the_cache_and_is_reused(http_folder, tmp_path, monkeypatch):
+def test_download_goes_to_the_cache_and_is_reused(http_folder, monkeypatch):
     """pooch downloads into $DANTE_CACHE_DIR/<name>; a second fetch needs no server."""
     folder, url = http_folder
     files = {"features.txt": b"1 A 0 0 0\n", "group_names.txt": b"1 < A >\n"}

@@ -78,7 +78,7 @@ def test_a_hand_edit_while_open_is_never_overwritten(tmp_path, data):
     assert store.entry(data.frames[1].key) is None and (tmp_path / "c.json").read_text() == text + " "
 
 
-def disk_full(*args, **kwargs):
+def disk_full(*_args, **_kwargs):
     raise OSError(28, "No space left on device")
 
 

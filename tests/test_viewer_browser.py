@@ -258,7 +258,7 @@ def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene
             page.get_by_text(f"Frame {differ[0] + 1} / {len(scene)}").wait_for(timeout=10000)
 
 
-def test_live_synthetic_page_draws_frames_and_records(tmp_path):
+def test_live_synthetic_page_draws_frames_and_records():
     """`--live synthetic` shows a moving scene with a rate, and Record writes a replayable file."""
     with running("--live", "synthetic:people=10,fps=10", "--robot", "3,3,90") as viewer:
         with browser_page(viewer.url) as page:

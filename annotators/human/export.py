@@ -34,7 +34,7 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         raise InputError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
     frames = store.corrected_dataset().frames
     if fmt == "dante":
-        return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.labelled)
+        return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.groups is not None)
     tracks = track([f.groups for f in frames], palette=1)
     if fmt == "csv":
         return dumps_csv(frames, dataset.angle_names, group_ids=tracks.id_of)
@@ -42,8 +42,9 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     rows = []
     for k, (f, original) in enumerate(zip(frames, dataset.frames)):
         entry = store.entry(f.key)
-        row = {"key": f.key, "time": f.time, "groups": [list(g) for g in f.groups] if f.labelled else None,
-               "group_ids": [tracks.ids[k].get(frozenset(g)) for g in f.groups] if f.labelled else None,
+        groups = f.groups
+        row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
+               "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
                "state": label_state(store, original), "edited": f.key in edited}
         if entry is not None:
             row.update(edited_by=entry.by, edited_at=entry.at)

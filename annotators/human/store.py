@@ -282,6 +282,11 @@ class CorrectionStore:
         with self.lock:
             return self.entries.get(key)
 
+    def action_of(self, key: str) -> int:
+        """The number of the action that set a frame's labels (0: none)."""
+        e = self.entry(key)
+        return 0 if e is None else e.action
+
     def correction(self, key: str) -> Groups | None:
         """The reviewed labels of a frame (None: not reviewed)."""
         e = self.entry(key)
@@ -378,7 +383,7 @@ class CorrectionStore:
         self.version += 1
         carried = [k for k, e in after.items() if k != key]
         record = {"action": self.actions, "at": now(), "by": self.user, "kind": kind, "frame": key,
-                  "groups": None if after.get(key) is None else [list(g) for g in after[key].groups],
+                  "groups": None if (done := after.get(key)) is None else [list(g) for g in done.groups],
                   "carried": carried, "entries": {k: None if e is None else e.to_dict() for k, e in after.items()}}
         try:
             self._save(record)

@@ -1,7 +1,8 @@
 """Suggested labels: what an annotator starts from on each frame.
 
 A frame's suggestion is its reviewed labels; else the labels carried forward to it from the last frame
-reviewed before it; else the model's prediction. Three rules can carry labels from one frame to the
+reviewed before it; else the model's prediction (the page puts a frame's own labels before the
+model's: app/session.py). Three rules can carry labels from one frame to the
 next:
 
 - ``carry``: the same groups (people who left dropped, newcomers alone);
@@ -16,8 +17,8 @@ Which rule carries is learnt from the user as they go: after each review, every 
 that frame (from the frame before it, when that was reviewed too) is scored by the fewest edits it
 would have needed; the rule with the fewest edits over the last `window` such frames carries (ties in
 the order above). A reviewed frame's labels are carried forward up to `MAX_CARRY` frames, until the
-next reviewed frame or a break in the sequence. Only the model's output and the user's reviewed labels
-are read, never a frame's own labels.
+next reviewed frame or a break in the sequence. The rules read only the model's output and the user's
+reviewed labels, never a frame's own labels.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ PRIOR_CARRY = 6.0  # the combiner's weight on "together before" until the user's
 L2 = 10.0  # its pull towards that prior
 
 
-def carried(previous: Frame, labels: Groups, frame: Frame) -> Groups:
+def carried(labels: Groups, frame: Frame) -> Groups:
     """The same groups in the next frame: people who left dropped, newcomers alone."""
     here = set(frame.ids)
     kept = [[p for p in g if p in here] for g in labels]
@@ -148,11 +149,11 @@ class Suggester:
             recent = sorted(self.evidence.values(), key=lambda e: e[0])[-self.window:]
         return min(RULES, key=lambda r: (sum(e[1][r] for e in recent), RULES.index(r)))
 
-    def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame) -> Groups | None:
+    def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame) -> Groups:
         """The labels `rule` carries from `labels` at the frame before to `frame`."""
         now = self.model(frame)
         if rule == "carry" or now is None:
-            return carried(previous, labels, frame)
+            return carried(labels, frame)
         if rule == "model":
             return now.groups
         before = self.model(previous)
@@ -189,7 +190,7 @@ class Suggester:
         then, now = self.model(previous), self.model(frame)
         found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None
         with self.lock:
-            self.evidence[frame.key] = (self.store.entry(frame.key).action, edits)
+            self.evidence[frame.key] = (self.store.action_of(frame.key), edits)
             if found is not None:
                 X, (i, j) = found
                 self.examples[frame.key] = (X, same_group_matrix(frame.ids, after)[i, j].astype(float))
@@ -201,15 +202,15 @@ class Suggester:
         of each frame reached, and the keys of the frames after those, up to the next reviewed one,
         whose carried labels (from earlier actions) no longer hold."""
         frames, rule = self.dataset.frames, self.rule()
-        labels, carry, stale = groups, [], []
+        labels = groups
+        carry: list[tuple[str, Groups]] = []
+        stale: list[str] = []
         for k in range(index + 1, len(frames)):
             if self.runs[k] != self.runs[index] or self.store.is_reviewed(frames[k].key):
                 break
-            if rule != "model" and len(carry) < MAX_CARRY and labels is not None:
+            if rule != "model" and len(carry) < MAX_CARRY and not stale:
                 labels = self.propose(rule, frames[k - 1], labels, frames[k])
-                if labels is not None:
-                    carry.append((frames[k].key, labels))
-                    continue
-            labels = None
-            stale.append(frames[k].key)
+                carry.append((frames[k].key, labels))
+            else:
+                stale.append(frames[k].key)
         return carry, stale

@@ -55,7 +55,8 @@ class GroupTracks:
 def track(partitions: Sequence[Groups | None], palette: int) -> GroupTracks:
     """Ids and colours for the groups of consecutive frames (None: an unlabelled frame, which breaks
     no track: the groups after it continue those before it)."""
-    out, last, next_id = GroupTracks(), {}, 0
+    out, next_id = GroupTracks(), 0
+    last: dict[frozenset, int] = {}
     for groups in partitions:
         ids = match(last, groups) if groups is not None else {}
         for g in _real(groups):

@@ -29,7 +29,7 @@ from dante.data.fileio import (
     sha256_file,
 )
 from dante.errors import BadLines, DataFormatError, DataWarning
-from dante.frames import Dataset, Frame, groups_to_labels
+from dante.frames import Dataset, Frame, as_groups, groups_to_labels
 
 REQUIRED = ("frame", "id", "x", "y", "theta")
 OPTIONAL = ("theta_body", "time", "vx", "vy", "group")
@@ -151,7 +151,7 @@ def _frame(key: str, ordinal: int, people: pd.DataFrame, scale: float, has_body:
     angles = ["theta"] + ["theta_body"] * has_body
     velocity = people[["vx", "vy"]].to_numpy() if has_velocity else None
     return Frame(key, time, tuple(people["id"]), people[["x", "y"]].to_numpy() * scale, people[angles].to_numpy(),
-                 groups, velocity)
+                 as_groups(groups), velocity)
 
 
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
@@ -167,9 +167,9 @@ def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
                 "theta": f.angles[:, 0]}
         if has_body:
             part["theta_body"] = f.angles[:, 1]
-        if has_velocity:
+        if has_velocity and f.velocity is not None:
             part["vx"], part["vy"] = f.velocity[:, 0], f.velocity[:, 1]
-        part["group"] = [str(g) for g in groups_to_labels(f.ids, f.groups)] if f.labelled else [""] * f.n
+        part["group"] = [str(g) for g in groups_to_labels(f.ids, f.groups)] if f.groups is not None else [""] * f.n
         if group_ids is not None:
             part["group_id"] = [_text(group_ids(k, p)) for p in f.ids]
         parts.append(pd.DataFrame(part))

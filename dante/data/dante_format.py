@@ -25,7 +25,7 @@ from dante.data.fileio import (
     sha256_file,
 )
 from dante.errors import BadLines, DataFormatError, DataWarning
-from dante.frames import Dataset, Frame, Groups
+from dante.frames import Dataset, Frame, Groups, as_groups
 
 FEATURES = "features.txt"
 GROUP_NAMES = "group_names.txt"
@@ -74,8 +74,9 @@ def _parse_feature_line(tokens: list[str], n_angles: int | None) -> tuple[str, f
         if len(fields) != expected:
             raise ValueError(f"expected {expected} numbers after {pid!r} (x y and "
                              f"{expected - 2} angle(s)), found {len(fields)}: {' '.join(fields) or 'none'}")
-        numbers = [_number(t) for t in fields]
-        if any(v is None for v in numbers):
+        parsed = [_number(t) for t in fields]
+        numbers = [v for v in parsed if v is not None]
+        if len(numbers) < len(parsed):
             raise ValueError(f"expected plain numbers after {pid!r}, found {' '.join(fields)}")
         if not all(math.isfinite(v) for v in numbers):
             raise ValueError(f"expected finite numbers after {pid!r}, found {' '.join(fields)}")
@@ -129,7 +130,9 @@ def read_features(path: str | Path, *, skip_bad_lines: bool = False,
 
 
 def _parse_group_line(tokens: list[str]) -> tuple[str, list[list[str]]]:
-    key, groups, current = tokens[0], [], None
+    key = tokens[0]
+    groups: list[list[str]] = []
+    current: list[str] | None = None
     if _number(key) is None:
         raise ValueError(f"expected a time stamp as the first field, found {key!r}")
     for token in tokens[1:]:
@@ -235,7 +238,8 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
                 groups = _repair_groups(fl.ids, written, repairs)
             except ValueError as e:
                 bad_labels.report(line_no, str(e))
-        frames.append(Frame(fl.key, fl.time, tuple(fl.ids), fl.values[:, :2] * scale, fl.values[:, 2:] * turn, groups))
+        frames.append(Frame(fl.key, fl.time, tuple(fl.ids), fl.values[:, :2] * scale, fl.values[:, 2:] * turn,
+                            as_groups(groups)))
     notes = [s for s in (bad_features.summary(), bad_labels.summary()) if s]
     notes += repairs.notes(labels_path)
     if labels_path.is_file() and not labels and not bad_labels.skipped:

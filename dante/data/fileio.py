@@ -1,4 +1,6 @@
-"""Writing files so that a crash or a full disk never leaves half a file behind."""
+"""Files as the data formats read and write them: atomic writes and appends (a crash or a full disk
+never leaves half a file behind), sha256 of a file, text read with a clear error for bytes that are not
+UTF-8, numbers parsed strictly, and the unit factors and angle checks of the user's files."""
 
 from __future__ import annotations
 

@@ -40,7 +40,7 @@ class FloorFrame:
     height: float  # metres from the floor up to the camera
 
     @classmethod
-    def from_up(cls, up: Sequence[float], height: float) -> "FloorFrame":
+    def from_up(cls, up: Sequence[float] | np.ndarray, height: float) -> "FloorFrame":
         """From the 'up' direction in camera coordinates (e.g. the IMU's gravity reaction)."""
         z = np.asarray(up, dtype=np.float64)
         z = z / np.linalg.norm(z)

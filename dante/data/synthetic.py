@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dante.errors import InputError
-from dante.frames import Dataset, Frame, wrap_angle
+from dante.frames import Dataset, Frame, as_groups, wrap_angle
 
 PAIR_KINDS = ("vis-a-vis", "L-shape", "side-by-side")
 MEMBER, ALONE, WALKER, TRANSIT = range(4)
@@ -189,18 +189,19 @@ class SceneSimulator:
 
     def _free_spot(self, radius: float) -> np.ndarray:
         """A point of the room at least a metre clear of every formation and alone person."""
-        best, best_gap = None, -np.inf
+        best: np.ndarray | None = None
+        best_gap = -np.inf
         others = [(f.centre, f.radius + 0.6) for f in self.formations]
         others += [(self.spot[p], 0.4) for p in np.flatnonzero(self.role == ALONE)]
         margin = min(radius + 0.3, self.side / 2)
         for _ in range(60):
             point = self.rng.uniform(margin, self.side - margin, 2)
-            gap = min((np.linalg.norm(point - q) - r - radius for q, r in others), default=np.inf)
+            gap = float(min((np.linalg.norm(point - q) - r - radius for q, r in others), default=np.inf))
             if gap > 1.0:
                 return point
             if gap > best_gap:
                 best, best_gap = point, gap
-        return best
+        return point if best is None else best
 
     def _facing(self, p: int, f: Formation) -> float:
         d = f.centre - self.pos[p]
@@ -348,7 +349,7 @@ class SceneSimulator:
         positions = self.pos + self.rng.normal(0, c.position_noise, (n, 2))
         head = self.head + self.rng.normal(0, c.head_noise, n)
         body = self.body + self.rng.normal(0, c.body_noise, n)
-        return Frame(f"{t:.3f}", t, self.ids, positions, np.stack([head, body], axis=1), self.truth(),
+        return Frame(f"{t:.3f}", t, self.ids, positions, np.stack([head, body], axis=1), as_groups(self.truth()),
                      self.vel.copy())
 
     def step(self) -> Frame:

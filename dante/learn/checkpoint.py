@@ -74,7 +74,8 @@ class DanteModel:
         CROWD people) or of the pairs closer than PAIR_RADIUS (0 for the others)."""
         if frame.n > CROWD:
             distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
-            pairs = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
+            i, j = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
+            pairs = (i, j)
         else:
             pairs = ordered_pairs(frame.n)
         if not len(pairs[0]):

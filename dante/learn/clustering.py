@@ -115,7 +115,7 @@ EXACT_UP_TO = 8  # people; Bell(8) = 4140 partitions are scored at once
 @cache
 def _all_partitions(n: int) -> np.ndarray:
     """(Bell(n), n) labels of every partition of n people (restricted growth strings)."""
-    rows = [[]]
+    rows: list[list[int]] = [[]]
     for _ in range(n):
         rows = [r + [k] for r in rows for k in range(max(r, default=-1) + 2)]
     return np.array(rows, dtype=np.int64).reshape(len(rows), n)

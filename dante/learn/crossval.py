@@ -280,7 +280,8 @@ class FoldTrainer:
                                      "frame": frame_by_frame.to_dict(), "frame_val_f1": frame_f1, "rule": rule}
         model.meta = ModelMeta(
             fold=self.fold, folds=self.cv.folds, created=now(), refit=self.choices["refit"]["refit"],
-            frames=FrameSplit(*(tuple(_keys(d.parts[name])) for name in ("train", "val", "test"))),
+            frames=FrameSplit(train=tuple(_keys(d.parts["train"])), val=tuple(_keys(d.parts["val"])),
+                              test=tuple(_keys(d.parts["test"]))),
             clusterer={"method": model.method, "threshold": model.threshold, "rule": rule, "val_f1": frame_f1,
                        "sequence": sequence.to_dict()},
             choices=self.choices,
@@ -305,7 +306,7 @@ def per_clusterer_test(val: Evidence, test: Evidence) -> dict:
     out = {}
     for method in CLUSTERERS:
         f1 = {t: macro_f1(val.rows(Selection(method, t))) for t in THRESHOLDS}
-        threshold = max(f1, key=f1.get)
+        threshold = max(f1, key=f1.__getitem__)
         out[method] = {"threshold": threshold, "val_f1": f1[threshold],
                        "test_f1": macro_f1(test.rows(Selection(method, threshold)))}
     return out

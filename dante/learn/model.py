@@ -53,7 +53,8 @@ class DanteConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "DanteConfig":
         known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known})
+        kwargs: dict = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known}
+        return cls(**kwargs)
 
 
 def _mlp(n_in: int, widths: tuple[int, ...], dropout: float, batch_norm: bool) -> nn.Sequential:
@@ -71,11 +72,12 @@ def _mlp(n_in: int, widths: tuple[int, ...], dropout: float, batch_norm: bool) -
 
 def _folded(mlp: nn.Sequential) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """(weight, bias) of every Linear of an _mlp with the eval-mode batch norm after it folded in."""
-    layers = []
+    layers: list[tuple[torch.Tensor, torch.Tensor]] = []
     for module in mlp:
         if isinstance(module, nn.Linear):
             layers.append((module.weight, module.bias))
         elif isinstance(module, nn.BatchNorm1d):
+            assert module.running_var is not None and module.running_mean is not None  # tracked: eval mode
             w, b = layers[-1]
             scale = module.weight / torch.sqrt(module.running_var + module.eps)
             layers[-1] = (w * scale[:, None], (b - module.running_mean) * scale + module.bias)

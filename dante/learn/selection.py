@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -25,6 +26,8 @@ from dante.frames import Frame, Groups, labels_to_groups, same_group_matrix
 from dante.learn.clustering import CLUSTERERS, cluster_thresholds
 from dante.learn.temporal import NONE, OPTIONS, Temporal, sequence_runs, vote, window_mean
 from dante.metrics import frame_precision_recall, macro_f1
+
+Option = TypeVar("Option")  # what choose_option chooses among: any hashable key
 
 THRESHOLDS = tuple(float(t) for t in np.round(np.arange(0.05, 0.96, 0.05), 2))
 DEFAULT_CLUSTERER = ("log-odds", 0.5)
@@ -66,7 +69,8 @@ class Evidence:
     (e.g. the second half of the validation frames), so temporal windows never cross them.
     """
 
-    def __init__(self, frames: Sequence[Frame], matrices: Sequence[np.ndarray], order: Sequence[int] | None = None,
+    def __init__(self, frames: Sequence[Frame], matrices: Sequence[np.ndarray],
+                 order: Sequence[int] | np.ndarray | None = None,
                  breaks: Sequence[int] = ()):
         self.frames, self.matrices = list(frames), list(matrices)
         runs = sequence_runs(self.frames, order)
@@ -76,7 +80,7 @@ class Evidence:
         self.truths = [f.groups for f in self.frames]
         self._smoothed: dict[int, list[np.ndarray]] = {0: self.matrices}
         self._groups: dict[tuple, list[Groups]] = {}
-        self._rows: dict[tuple, np.ndarray] = {}
+        self._rows: dict[Selection, np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -106,7 +110,7 @@ class Evidence:
     def rows(self, s: Selection) -> np.ndarray:
         """(F, 5) frame_precision_recall rows of the selection's groups."""
         if s not in self._rows:
-            self._rows[s] = frame_precision_recall(self.truths, self.groups(s))
+            self._rows[s] = frame_precision_recall([t or () for t in self.truths], self.groups(s))
         return self._rows[s]
 
 
@@ -170,7 +174,7 @@ def cross_fit(n: int, procedure: Procedure) -> tuple[float, np.ndarray]:
     return macro_f1(rows), rows
 
 
-def choose_option(options: dict, n: int, procedures: Callable[[object], Procedure]) -> tuple[object, dict]:
+def choose_option(options: dict[Option, str], n: int, procedures: Callable[[Option], Procedure]) -> tuple[Option, dict]:
     """The option whose procedure cross-fits best (ties: the earlier option), and every option's score."""
     scores = {option: cross_fit(n, procedures(option))[0] for option in options}
     best = max(options, key=lambda o: (scores[o], -list(options).index(o)))

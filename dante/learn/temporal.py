@@ -57,15 +57,15 @@ NONE = Temporal()
 OPTIONS = (NONE, *(Temporal(kind, w) for kind in ("mean", "vote") for w in WINDOWS))
 
 
-def sequence_runs(frames: Sequence[Frame], order: Sequence[int] | None = None) -> np.ndarray:
+def sequence_runs(frames: Sequence[Frame], order: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
     """(F,) run number of each frame: a new run starts where `order` (the frames' places in their
     dataset; default consecutive) jumps, or where the time step exceeds GAP_FACTOR median steps."""
     n = len(frames)
     if n == 0:
         return np.zeros(0, np.int64)
-    order = np.arange(n) if order is None else np.asarray(order)
+    places = np.arange(n) if order is None else np.asarray(order)
     steps = np.diff([f.time for f in frames])
-    adjacent = np.diff(order) == 1
+    adjacent = np.diff(places) == 1
     usual = np.median(steps[adjacent & (steps > 0)]) if (adjacent & (steps > 0)).any() else np.inf
     breaks = ~adjacent | (steps > GAP_FACTOR * usual) | (steps < 0)
     return np.r_[0, np.cumsum(breaks)]

@@ -1,4 +1,6 @@
-"""Training DANTE on labelled frames: pairs, early stopping, clusterer choice, cross-validation."""
+"""Training one DANTE network on the ordered pairs of labelled frames: mirrored pairs as augmentation,
+binary cross-entropy, Adam, early stopping on the validation loss. The choices around it (networks,
+clusterers, temporal context, refits) are made in dante/learn/crossval.py."""
 
 from __future__ import annotations
 
@@ -6,6 +8,7 @@ import copy
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -65,7 +68,13 @@ class PairSet:
                 for f, a, b in zip(self.frames, self.offsets[:-1], self.offsets[1:])]
 
 
-def affinities(model: Dante, pairs: PairSet) -> list[np.ndarray]:
+class PairScorer(Protocol):
+    """One network or an ensemble of them: anything that scores batches of pair features."""
+
+    def pair_probabilities(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> np.ndarray: ...
+
+
+def affinities(model: PairScorer, pairs: PairSet) -> list[np.ndarray]:
     return pairs.matrices(model.pair_probabilities(pairs.x, pairs.mask))
 
 
@@ -129,7 +138,7 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
             if should_stop is not None and should_stop():
                 raise InterruptedError("training cancelled")
         record = {"epoch": epoch, "train_loss": total / max(seen, 1)}
-        key = (epoch,)
+        key: tuple[float, ...] = (epoch,)
         if val is not None:
             record["val_loss"], _ = _bce(model, val)
             key = (-record["val_loss"],)
