@@ -44,9 +44,12 @@ def test_tiny_frames(method, n):
 
 @pytest.mark.parametrize("method", list(CLUSTERERS))
 def test_deterministic_and_threshold_monotone(method):
-    """Same input, same output; a threshold above every affinity leaves everyone alone."""
+    """Same input, same output; a higher threshold never joins people a lower one kept apart, and one
+    above every affinity leaves everyone alone."""
     A, _ = blocks([3, 3], noise=0.2, seed=3)
     assert np.array_equal(cluster(A, method, 0.5), cluster(A.copy(), method, 0.5))
+    groups = [len(set(cluster(A, method, t))) for t in np.linspace(0.05, 0.95, 19)]
+    assert groups == sorted(groups) and groups[0] < groups[-1]
     assert len(set(cluster(A, method, 0.99))) == 6
 
 

@@ -128,14 +128,19 @@ def test_a_read_only_folder_fails_the_save_and_changes_nothing(tmp_path, data):
     assert store.undo() == data.frames[0].key
 
 
-def test_read_only_files_are_refused_and_links_followed(tmp_path, data):
-    """A read-only corrections file is refused up front; a symbolic link keeps pointing at the saved file."""
+def test_read_only_files_are_refused(tmp_path, data):
+    """A read-only corrections file is refused up front."""
     ro = tmp_path / "ro.json"
     CorrectionStore(ro, data).set(data.frames[0], alone(data.frames[0]))
     os.chmod(ro, 0o444)
-    if not os.access(ro, os.W_OK):
-        with pytest.raises(UserError, match="read-only"):
-            CorrectionStore(ro, data).claim()
+    if os.access(ro, os.W_OK):
+        pytest.skip("running as a user who may write a read-only file")
+    with pytest.raises(UserError, match="read-only"):
+        CorrectionStore(ro, data).claim()
+
+
+def test_links_are_followed(tmp_path, data):
+    """A symbolic link keeps pointing at the saved file."""
     target = tmp_path / "real.json"
     link = tmp_path / "link.json"
     link.symlink_to(target)

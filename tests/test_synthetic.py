@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -22,11 +24,11 @@ def test_same_seed_same_scene():
     assert not np.array_equal(a.frames[-1].positions, c.frames[-1].positions)
 
 
-def test_every_frame_is_a_labelled_partition_of_everyone(scene):
-    """Crowd size is constant and the truth is a partition of all ids."""
-    for f in scene.frames:
-        assert f.n == 40 and f.labelled
-        assert sorted(p for g in f.groups for p in g) == sorted(f.ids)
+def test_every_frame_is_labelled_and_keeps_everyone(scene):
+    """Every frame has its truth and the same 40 people, in the same order, from first to last."""
+    ids = scene.frames[0].ids
+    assert len(set(ids)) == 40
+    assert all(f.labelled and f.ids == ids for f in scene.frames)
 
 
 def test_group_members_stand_close_and_face_the_o_space(scene):
@@ -80,9 +82,15 @@ def test_pair_formations_of_every_kind_occur():
 
 
 def test_crowds_of_hundreds_work():
-    """A few hundred people generate quickly and stay labelled."""
-    ds = generate(SyntheticConfig(people=300, frames=3, seed=0))
-    assert ds.frames[-1].n == 300 and ds.frames[-1].labelled
+    """Three hundred people generate in seconds, most of them in groups, nobody standing still on another."""
+    start = time.perf_counter()
+    f = generate(SyntheticConfig(people=300, frames=3, seed=0)).frames[-1]
+    assert time.perf_counter() - start < 10
+    grouped = sum(len(g) for g in f.groups if len(g) > 1)
+    assert f.n == 300 and grouped > 150
+    still = f.positions[np.linalg.norm(f.velocity, axis=1) < 0.05]
+    d = np.linalg.norm(still[:, None] - still[None], axis=-1) + np.eye(len(still)) * 9
+    assert len(still) > 100 and d.min() > 0.3
 
 
 def test_spec_parsing_and_errors():

@@ -1,0 +1,87 @@
+"""What the page reports, without viser: who must move, where they belong, the legend, layer scores."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
+from app.review import LayerScores, must_move, where_each_belongs
+from dante import Dataset, Frame
+
+IDS = ("A", "B", "C", "D")
+TRUTH = (("A", "B", "C"), ("D",))
+SHOWN = (("A", "B"), ("C",), ("D",))
+
+
+def test_must_move_is_who_the_fewest_edits_select():
+    """Truth {A,B,C},{D} shown as {A,B},{C},{D}: only C must move (to join A and B)."""
+    assert must_move(IDS, SHOWN, TRUTH) == {"C"}
+    assert must_move(IDS, TRUTH, TRUTH) == set()
+    assert must_move(IDS, None, TRUTH) == set() and must_move(IDS, SHOWN, None) == set()
+
+
+def test_where_each_belongs_names_the_group_to_join():
+    """The line names each mover's true mates in frame order, or says alone."""
+    assert where_each_belongs(IDS, {"C"}, TRUTH) == "Must move: C → with A, B"
+    assert where_each_belongs(IDS, {"D", "A"}, (("B", "A"), ("C",), ("D",))) == "Must move: A → with B; D → alone"
+    assert where_each_belongs(IDS, set(), TRUTH) == ""
+
+
+def test_the_legend_lists_groups_in_palette_order_then_the_marks():
+    """Rows: each group by its palette colour and size, then alone, must move, head (body only with body
+    angles), edges."""
+    palette = {frozenset("DE"): 0, frozenset("ABC"): 3}
+    rows = legend_rows((("A", "B", "C"), ("D", "E"), ("F",)), palette, has_body=False)
+    assert [r.text for r in rows] == ["group of 2", "group of 3", "alone", "must move", "head", "affinity low / high"]
+    assert rows[0].rgb == tuple(PALETTE[0]) and rows[1].rgb == tuple(PALETTE[3])
+    assert rows[2].rgb == ALONE and rows[3].rgb == MISTAKE
+    assert "body" in [r.text for r in legend_rows(None, {}, has_body=True)]
+
+
+def scores_of(layer_groups: dict[str, list], references: list, calls: list):
+    frames = [Frame(str(k), float(k), IDS, np.arange(8.0).reshape(4, 2), np.zeros(4)) for k in range(len(references))]
+    version = [0]
+
+    def groups(layer, frame):
+        calls.append((layer, frame.key))
+        return layer_groups[layer][int(frame.key)]
+
+    scores = LayerScores(Dataset("t", frames), lambda f: references[int(f.key)], groups, lambda: version[0])
+    return scores, version
+
+
+def test_layer_scores_are_computed_once_until_the_labels_change():
+    """Scores and the per-frame curve are cached by the labels' version; a new version recomputes."""
+    calls: list = []
+    references = [TRUTH, TRUTH, None]
+    scores, version = scores_of({"m": [TRUTH, SHOWN, SHOWN]}, references, calls)
+    curve = scores.curve("m")
+    assert curve[0] == 1.0 and curve[1] == 0.0 and np.isnan(curve[2])
+    assert "All 2 labelled frames: T=1 F1 **0.500** (P 0.50, R 0.50)" in scores.text("m")
+    before = len(calls)
+    scores.curve("m")
+    scores.text("m")
+    assert len(calls) == before
+    references[1] = SHOWN
+    version[0] += 1
+    assert scores.curve("m")[1] == 1.0 and "T=1 F1 **1.000**" in scores.text("m")
+
+
+def test_layer_scores_say_when_frames_were_seen_in_training():
+    """A layer that trained on some scored frames says so beside its score."""
+    frames = [Frame(str(k), float(k), IDS, np.arange(8.0).reshape(4, 2), np.zeros(4)) for k in range(3)]
+    scores = LayerScores(Dataset("t", frames), lambda f: TRUTH, lambda layer, f: TRUTH, lambda: 0,
+                         trained_on=lambda layer, f: f.key != "0")
+    assert "(2 of these frames were seen in training" in scores.text("m")
+
+
+@pytest.mark.parametrize("module", ["app.render", "app.review", "app.palette", "annotators.baselines"])
+def test_importing_the_renderer_or_a_baseline_loads_neither_torch_nor_viser(module):
+    """The figure code, the page's logic and the baselines start without the network or the page."""
+    code = f"import sys, {module}; assert not {{'torch', 'viser'}} & set(sys.modules), sorted(sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
