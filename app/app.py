@@ -27,7 +27,8 @@ from .export_panel import ExportPanel
 from .page import App, Tab
 from .palette import legend_rows
 from .relabel_panel import RelabelPanel
-from .retrain_panel import Retrainer, RetrainPanel
+from .retrain_panel import RetrainPanel
+from .retrainer import Retrainer
 from .review import LayerScores, must_move, where_each_belongs
 from .review_panel import PlaybackControls, ReviewPanel
 from .scene import TimelineStrip, add_scale_bar, legend_html

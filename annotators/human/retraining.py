@@ -171,21 +171,33 @@ class RetrainJob:
         self.lock = threading.Lock()
         self.thread: threading.Thread | None = None
         self.cancel_requested = threading.Event()
+        self._running = False
 
     @property
     def running(self) -> bool:
-        return self.thread is not None and self.thread.is_alive()
+        """True from start until the work has returned (before `ended` is called)."""
+        return self._running
 
-    def start(self, work: Callable[[Callable[[], bool]], None]) -> bool:
-        """Run work(should_stop) in the background; False if a retraining is already running."""
+    def start(self, work: Callable[[Callable[[], bool]], None], ended: Callable[[], None] = lambda: None) -> bool:
+        """Run work(should_stop) in the background, then ended() once it no longer counts as running
+        (however it finished); False if a retraining is already running."""
         with self.lock:
-            if self.running:
+            if self._running:
                 return False
+            self._running = True
             self.cancel_requested.clear()
-            self.thread = threading.Thread(target=work, args=(self.cancel_requested.is_set,), daemon=True,
-                                           name="retrain")
-            self.thread.start()
-            return True
+
+        def run():
+            try:
+                work(self.cancel_requested.is_set)
+            finally:
+                with self.lock:
+                    self._running = False
+                ended()
+
+        self.thread = threading.Thread(target=run, daemon=True, name="retrain")
+        self.thread.start()
+        return True
 
     def cancel(self) -> None:
         self.cancel_requested.set()

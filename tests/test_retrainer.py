@@ -1,0 +1,81 @@
+"""The page's retraining without a browser: start, follow, cancel, keep, and what the tabs are shown."""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import pytest
+
+from annotators.dante_model import dante_annotator
+from annotators.human.store import CorrectionStore
+from annotators.names import MODEL
+from app.retrainer import SHIPPED, Retrainer
+from dante import load_dataset
+
+SCENE = "synthetic:people=8,frames=60,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
+
+
+class Page:
+    """What a Retrainer needs of the page: the layers, the store, the dataset, and its tabs (each one
+    remembering whether a retraining was running when it was last drawn)."""
+
+    def __init__(self, tmp_path):
+        self.dataset = load_dataset(SCENE)
+        self.store = CorrectionStore(tmp_path / "c.json", self.dataset)
+        self.ws = SimpleNamespace(layers={MODEL: dante_annotator(self.dataset)},
+                                  groups=lambda layer, f: self.ws.layers[layer].annotate(f).groups)
+        self.drawn: list[bool] = []
+        self.replaced: list[str] = []
+        self.retrainer: Retrainer | None = None
+
+    def replace_layer(self, name, annotator):
+        self.ws.layers[name] = annotator
+        self.replaced.append(name)
+
+    def each_tab(self, fn):
+        fn(SimpleNamespace(retrain_panel=SimpleNamespace(draw=lambda: self.drawn.append(self.retrainer.job.running))))
+
+
+@pytest.fixture
+def page(tmp_path):
+    p = Page(tmp_path)
+    p.retrainer = Retrainer(p)
+    return p
+
+
+def wait_until_ended(retrainer: Retrainer, seconds: float = 120) -> None:
+    deadline = time.time() + seconds
+    while retrainer.job.running and time.time() < deadline:
+        time.sleep(0.05)
+    assert not retrainer.job.running
+
+
+class Client:
+    def add_notification(self, *args, **kwargs):
+        raise AssertionError(f"a notification: {args} {kwargs}")
+
+
+def test_a_finished_retraining_is_drawn_as_ended_and_can_be_kept(page):
+    """After the run the tabs are drawn with nothing running; Keep saves v1 and makes it the model layer."""
+    r = page.retrainer
+    assert r.start(False, 1, Client()) and not r.start(False, 1, Client())  # one at a time
+    wait_until_ended(r)
+    time.sleep(0.1)
+    assert page.drawn[-1] is False and r.outcome is not None and "held-out frames" in r.status
+    assert r.keep() == "v1" and page.replaced == [MODEL] and r.versions.current() == "v1"
+    r.use_version(SHIPPED)
+    assert page.ws.layers[MODEL] is r.shipped and r.versions.current() is None
+
+
+def test_a_cancelled_retraining_is_drawn_as_ended(page):
+    """Cancel: the last drawing of every tab shows nothing running, so Retrain is enabled again."""
+    r = page.retrainer
+    assert r.start(True, 5, Client())
+    r.job.cancel()
+    wait_until_ended(r)
+    time.sleep(0.1)
+    assert page.drawn[-1] is False and r.status.startswith("Cancelled") and r.outcome is None
+    assert r.start(True, 1, Client())  # and it starts again
+    r.job.cancel()
+    wait_until_ended(r)
