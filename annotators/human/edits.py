@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from dante.frames import Groups, canonical_groups, group_of, same_partition
+from dante.frames import Groups, canonical_groups, group_of, real_groups, same_partition
 
 
 def _without(groups: Groups, members: set[str]) -> list[list[str]]:
@@ -57,7 +57,7 @@ def fewest_edits(ids: Sequence[str], shown: Groups, truth: Groups) -> list[Plann
     """
     shown_of = group_of(shown)
     truly_alone = {g[0] for g in truth if len(g) == 1}
-    true_groups = sorted((frozenset(g) for g in truth if len(g) > 1), key=lambda g: (-len(g), sorted(g)))
+    true_groups = sorted(map(frozenset, real_groups(truth)), key=lambda g: (-len(g), sorted(g)))
     if same_partition(shown, truth):
         return []
     plans = [_plan(ids, shown_of, true_groups, truly_alone, use_alone) for use_alone in (False, True)]
