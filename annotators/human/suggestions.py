@@ -32,7 +32,7 @@ from annotators.base import Annotation
 from annotators.human.edits import fewest_edits
 from annotators.human.store import CorrectionStore
 from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_matrix
-from dante.learn.clustering import cluster_groups
+from dante.learn.clustering import cluster_groups, logit
 from dante.learn.temporal import sequence_runs
 
 RULES = ("carry", "model", "combiner")
@@ -49,11 +49,6 @@ def carried(labels: Groups, frame: Frame) -> Groups:
     kept = [[p for p in g if p in here] for g in labels]
     known = {p for g in labels for p in g}
     return canonical_groups(frame.ids, [g for g in kept if g] + [[p] for p in frame.ids if p not in known])
-
-
-def _logit(p: np.ndarray) -> np.ndarray:
-    p = np.clip(p, 1e-4, 1 - 1e-4)
-    return np.log(p) - np.log1p(-p)
 
 
 def pair_features(previous: Frame, labels: Groups, before: Annotation, frame: Frame,
@@ -76,7 +71,8 @@ def pair_features(previous: Frame, labels: Groups, before: Annotation, frame: Fr
     moved = np.maximum(np.linalg.norm(frame.positions[i] - previous.positions[a], axis=1),
                        np.linalg.norm(frame.positions[j] - previous.positions[b], axis=1))
     spread = distance_now - distance_then
-    X = np.c_[np.ones(len(i)), together, _logit(affinity), model_now, model_now * right, changed, changed * right,
+    confidence = logit(affinity, clip=1e-4)  # the combiner's prior weights were set at this clipping
+    X = np.c_[np.ones(len(i)), together, confidence, model_now, model_now * right, changed, changed * right,
               spread, together * spread, moved, together * moved, np.minimum(distance_now, 4.0)]
     return X, (i, j)
 

@@ -104,8 +104,9 @@ def average_linkage(A: np.ndarray, threshold: float) -> np.ndarray:
     return _cut(_average_tree(A), len(A), threshold)
 
 
-def _logit(p: np.ndarray | float) -> np.ndarray:
-    p = np.clip(p, 1e-6, 1 - 1e-6)
+def logit(p: np.ndarray | float, clip: float = 1e-6) -> np.ndarray:
+    """log(p / (1 - p)), with p kept `clip` away from 0 and 1."""
+    p = np.clip(p, clip, 1 - clip)
     return np.log(p) - np.log1p(-p)
 
 
@@ -145,7 +146,7 @@ def log_odds(A: np.ndarray, threshold: float, max_rounds: int = 50) -> np.ndarra
     n = len(A)
     if n < 2:
         return np.arange(n)
-    W = _logit((A + A.T) / 2) - _logit(threshold)
+    W = logit((A + A.T) / 2) - logit(threshold)
     np.fill_diagonal(W, 0.0)
     if n <= EXACT_UP_TO:  # small frames: the exact optimum
         parts = _all_partitions(n)
