@@ -95,7 +95,7 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
             img = screenshot_rgb(png)
-            swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> (\d+)", page.content())
+            swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> group of (\d+)", page.content())
             legend = {int(size): tuple(map(int, rgb)) for *rgb, size in swatches}  # group size -> colour
             assert set(legend) == {len(g) for g in frame.groups}
             for g in frame.groups:
