@@ -81,7 +81,7 @@ class ViewerApp(App):
 
         def tick():  # the count of frames annotated so far, once a second
             while not done.wait(1.0):
-                self.each_tab(lambda tab: tab.review.draw_scores())
+                self.each_tab(lambda tab: tab.draw_scores())
 
         threading.Thread(target=tick, daemon=True, name="warm-up progress").start()
         try:
@@ -229,27 +229,34 @@ class ViewerTab(Tab):
                 self.compare.draw(f, reference, edges)
             self.draw_panel()
 
+    def draw_scores(self) -> None:
+        with self.lock:
+            self.review.draw_scores()
+
     @staticmethod
     def marks(frame, movers: set[str]) -> np.ndarray:
         """(N,) True for each person of the frame who must move."""
         return np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
 
     def draw_panel(self) -> None:
-        s, f = self.session, self.session.frame
-        n = len(self.app.dataset)
-        entry = self.app.store.entry(f.key)
-        state = "reviewed" if s.reviewed() else ("carried forward" if entry is not None else "not reviewed")
-        k, total = s.mistake_position()
-        mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
-        since = f.time - self.app.dataset.frames[0].time
-        self.gui_frame_info.content = (f"**Frame {s.index + 1} / {n}** · t = {since:.1f} s · {f.n} people · "
-                                       f"{state} · {mistake}")
-        shown = s.shown()
-        rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1)
-        self.gui_legend.content = legend_html(rows)
-        self.review.draw()
-        self.relabel.draw()
-        doubt = s.doubt() if self.ws.model in self.app.warmed else None
-        self.strip.draw(s.states(), s.index, doubt)
-        if self.retrain_panel is not None:
-            self.retrain_panel.draw()
+        """Everything of the panel that follows the frame and the labels (the background warm-up calls it too,
+        so it holds the tab's lock: a drawing begun before an action never lands after it)."""
+        with self.lock:
+            s, f = self.session, self.session.frame
+            n = len(self.app.dataset)
+            entry = self.app.store.entry(f.key)
+            state = "reviewed" if s.reviewed() else ("carried forward" if entry is not None else "not reviewed")
+            k, total = s.mistake_position()
+            mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
+            since = f.time - self.app.dataset.frames[0].time
+            self.gui_frame_info.content = (f"**Frame {s.index + 1} / {n}** · t = {since:.1f} s · {f.n} people · "
+                                           f"{state} · {mistake}")
+            shown = s.shown()
+            rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1)
+            self.gui_legend.content = legend_html(rows)
+            self.review.draw()
+            self.relabel.draw()
+            doubt = s.doubt() if self.ws.model in self.app.warmed else None
+            self.strip.draw(s.states(), s.index, doubt)
+            if self.retrain_panel is not None:
+                self.retrain_panel.draw()
