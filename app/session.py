@@ -23,10 +23,12 @@ from annotators.human.tracks import GroupTracks, layer_colours, track
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
+from dante.metrics import frame_f1
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
 PALETTE_SIZE = 10  # group colours the page can tell apart (app/scene.py)
+LEARNING_WINDOW = 50  # reviews the learning curve averages over
 ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0.6), ("log-odds", 0.3),
                 ("log-odds", 0.7))  # other clusterings of a frame's affinities, for its uncertainty
 
@@ -48,6 +50,7 @@ class Workspace:
         self.listeners: list[Callable[[set[str]], None]] = []
         self._tracks: tuple[int, GroupTracks] | None = None
         self._uncertainty: dict[str, tuple] = {}
+        self.first_suggestions: dict[str, Groups | None] = {}  # what each frame suggested when first reviewed
 
     # -- labels of frames -------------------------------------------------------------------------
 
@@ -145,23 +148,52 @@ class Workspace:
 
     # -- acting -----------------------------------------------------------------------------------
 
-    def act(self, index: int, groups: Groups, kind: str) -> bool:
+    def act(self, index: int, groups: Groups, kind: str, shown: Groups | None = None) -> bool:
         """One user action on frame `index`: its labels become `groups` (reviewed) and are carried
-        forward; saved before returning. False when nothing changed."""
-        frame = self.dataset.frames[index]
-        carry, stale = self.suggester.carried_from(index, groups) if self.carry else ([], [])
-        done = self.store.act(frame, groups, kind, carry, stale)
+        forward; saved before returning. False when nothing changed. `shown`: what the person was shown
+        before (default: the suggestion), for the learning curve."""
+        return self.act_span([(index, groups)], kind, None if shown is None else [shown])
+
+    def act_span(self, items: Sequence[tuple[int, Groups]], kind: str,
+                 shown: Sequence[Groups | None] | None = None) -> bool:
+        """One user action over frames in time order (a span played and accepted, a range): each one's
+        labels become its groups (reviewed), the last one's are carried forward; one saved action, one
+        undo. False when nothing changed. `shown`: what each frame showed before (default: its suggestion)."""
+        if not items:
+            return False
+        frames = [(self.dataset.frames[k], groups) for k, groups in items]
+        before = shown if shown is not None else [self.suggestion(f) for f, _ in frames]
+        suggested = {f.key: b for (f, _), b in zip(frames, before) if not self.store.is_reviewed(f.key)}
+        last, labels = items[-1]
+        carry, stale = self.suggester.carried_from(last, labels) if self.carry else ([], [])
+        done = self.store.act_span(frames, kind, carry, stale)
         if done:
-            self.suggester.learn(index)
-            self.changed({frame.key, *(k for k, _ in carry), *stale})
+            with self.lock:
+                for key, groups in suggested.items():
+                    self.first_suggestions.setdefault(key, groups)
+            for k, _ in items:
+                self.suggester.learn(k)
+            self.changed({f.key for f, _ in frames} | {k for k, _ in carry} | set(stale))
         return done
 
     def replay(self, undo: bool) -> str | None:
         key = self.store.undo() if undo else self.store.redo()
         if key is not None:
-            self.suggester.learn(self.dataset.index_of(key))
-            self.changed({key})
+            keys = set(self.store.replayed)
+            for k in sorted(self.dataset.index_of(key) for key in keys):
+                self.suggester.learn(k)
+            self.changed(keys)
         return key
+
+    def learning_curve(self, last: int = LEARNING_WINDOW) -> list[float]:
+        """Prequential: in the order frames were first reviewed, the mean T=1 F1 of the suggestion each was
+        shown before its review against the labels the person has given it, over the `last` reviews up to it."""
+        with self.lock:
+            pairs = [(key, groups) for key, groups in self.first_suggestions.items()]
+        scores = [frame_f1(given, shown) if shown is not None else 0.0
+                  for key, shown in pairs if (given := self.store.correction(key)) is not None]
+        sums = np.cumsum([0.0, *scores])
+        return [(sums[k + 1] - sums[max(0, k + 1 - last)]) / min(k + 1, last) for k in range(len(scores))]
 
     def changed(self, keys: set[str]) -> None:
         for listener in list(self.listeners):
@@ -177,6 +209,7 @@ class Session:
     index: int = 0
     selected: list[str] = field(default_factory=list)
     pending_join: bool = False
+    preview: Groups | None = None  # what playback shows on the current frame (app/playback.py)
     # per-frame answers kept until what they depend on changes: (that version, the answer)
     _mistakes: tuple[tuple, list[int]] | None = field(default=None, init=False, repr=False)
     _states: tuple[tuple, list[str]] | None = field(default=None, init=False, repr=False)
@@ -195,6 +228,10 @@ class Session:
     # -- what is shown ----------------------------------------------------------------------------
 
     def shown(self, index: int | None = None) -> Groups | None:
+        """What a frame shows: the playback's preview on the current frame while it plays, else the shown
+        layer's groups."""
+        if self.preview is not None and index in (None, self.index):
+            return self.preview
         f = self.ws.dataset.frames[self.index if index is None else index]
         return self.ws.groups(self.layer, f)
 
@@ -242,7 +279,7 @@ class Session:
         with self.lock:
             index = int(np.clip(index, 0, max(len(self) - 1, 0)))
             if index != self.index:
-                self.selected, self.pending_join = [], False
+                self.selected, self.pending_join, self.preview = [], False, None
             self.index = index
 
     def step(self, delta: int) -> None:
@@ -335,8 +372,8 @@ class Session:
     def _edit(self, change: Callable[[Sequence[str], Groups], Groups], kind: str) -> bool:
         with self.lock:
             f = self.frame
-            base = self.ws.suggestion(f) or singletons(f.ids)
-            done = self.ws.act(self.index, change(f.ids, base), kind)
+            base = self.shown() or singletons(f.ids)  # an edit starts from what the person sees
+            done = self.ws.act(self.index, change(f.ids, base), kind, shown=base)
             self.selected, self.pending_join = [], False
             return done
 
@@ -353,13 +390,12 @@ class Session:
         return bool(people) and self._edit(lambda ids, g: make_alone(ids, g, people), "alone")
 
     def accept(self) -> bool:
-        """The suggestion becomes the frame's reviewed labels."""
+        """What the frame shows becomes its reviewed labels (everyone alone where it shows no groups): never
+        anything the person was not shown."""
         with self.lock:
-            suggestion = self.ws.suggestion(self.frame)
-            if suggestion is None:
-                suggestion = singletons(self.frame.ids)
+            shown = self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
-            return self.ws.act(self.index, suggestion, "accept")
+            return self.ws.act(self.index, shown, "accept", shown=shown)
 
     def undo(self) -> str | None:
         key = self.ws.replay(undo=True)

@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from dante.learn.clustering import CLUSTERERS, _logit, cluster, cluster_groups, dominant_sets, log_odds, replicator
+from dante.learn.clustering import CLUSTERERS, cluster, cluster_groups, dominant_sets, log_odds, logit, replicator
 
 from helpers import partitions
 
@@ -73,7 +73,7 @@ def test_log_odds_reaches_the_exact_optimum_on_small_frames():
     for _ in range(20):
         A = rng.uniform(0, 1, (6, 6))
         A = (A + A.T) / 2
-        W = _logit(A) - _logit(0.5)
+        W = logit(A) - logit(0.5)
         np.fill_diagonal(W, 0)
         def value(labels, W=W):
             return (W * (labels[:, None] == labels[None])).sum()
@@ -88,7 +88,7 @@ def test_log_odds_greedy_path_for_crowds():
     A, labels = blocks([4, 3, 3, 2, 1], noise=0.1, seed=4)
     found = log_odds(A, 0.5)
     assert same_partition(found, labels)
-    W = _logit(A) - _logit(0.5)
+    W = logit(A) - logit(0.5)
     np.fill_diagonal(W, 0)
     assert (W * (found[:, None] == found[None])).sum() >= 0
 

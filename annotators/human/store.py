@@ -25,7 +25,7 @@ import json
 import os
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,6 +134,7 @@ class CorrectionStore:
         self.extra: dict = {}  # fields of the file this version does not know, kept as they were
         self.actions = 0  # numbered from 1
         self.undo_stack: list[Action] = []
+        self.replayed: set[str] = set()  # the frames the last undo or redo changed
         self.redo_stack: list[Action] = []
         self.version = 0  # bumped at every change, so readers can cache
         self.legacy_log: list[dict] = []  # a version-1 file's log, moved to the log file at the first save
@@ -402,17 +403,26 @@ class CorrectionStore:
         """One user action: the frame's labels become `groups`, reviewed; the frames of `carry` get carried
         labels and those of `clear` lose theirs (never touching reviewed frames). Saved before returning;
         False (nothing saved) when it changes nothing."""
-        groups = canonical_groups(frame.ids, groups)
+        return self.act_span([(frame, groups)], kind, carry, clear)
+
+    def act_span(self, reviewed: Sequence[tuple[Frame, Groups]], kind: str, carry: Iterable[tuple[str, Groups]] = (),
+                 clear: Iterable[str] = ()) -> bool:
+        """One user action over several frames (a span accepted by playback, a range): each frame's labels
+        become its groups, reviewed, with `carry` and `clear` as in `act`; one entry of the log and one
+        step of undo. The action is on the last frame."""
+        if not reviewed:
+            return False
         with self.lock:
             stamp, number = now(), self.actions + 1
             after: dict[str, Entry | None] = {k: None for k in clear if self.carried(k) is not None}
             for k, g in carry:
                 if not self.is_reviewed(k):
                     after[k] = Entry(g, CARRIED, self.user, stamp, number)
-            after[frame.key] = Entry(groups, REVIEWED, self.user, stamp, number)
+            for frame, groups in reviewed:
+                after[frame.key] = Entry(canonical_groups(frame.ids, groups), REVIEWED, self.user, stamp, number)
             if all(self._same(self.entries.get(k), e) for k, e in after.items()):
                 return False
-            self.undo_stack.append(self._commit(kind, frame.key, after))
+            self.undo_stack.append(self._commit(kind, reviewed[-1][0].key, after))
             self.redo_stack.clear()
             return True
 
@@ -434,6 +444,7 @@ class CorrectionStore:
             done = self._commit("undo" if undo else "redo", action.key, action.before if undo else action.after)
             source.pop()  # only once it is saved: a failed save leaves it to be undone (or redone) again
             target.append(Action(done.number, action.kind, action.key, action.before, action.after))
+            self.replayed = set(action.after)
             return action.key
 
     def undo(self) -> str | None:

@@ -1,10 +1,10 @@
 """Suggested labels: what an annotator starts from on each frame.
 
 A frame's suggestion is its reviewed labels; else the labels carried forward to it from the last frame
-reviewed before it; else the model's prediction (the page puts a frame's own labels before the
-model's: app/session.py). Three rules can carry labels from one frame to the
-next:
+reviewed before it; else the labels the frame came with; else the model's prediction. Rules carry labels
+from one frame to the next:
 
+- ``labels``: on a frame that came with labels, those labels, nothing carried (only such frames have it);
 - ``carry``: the same groups (people who left dropped, newcomers alone);
 - ``model``: the model's prediction, nothing carried;
 - ``combiner``: for each pair of people, the chance they are together given whether they were together
@@ -16,9 +16,10 @@ next:
 Which rule carries is learnt from the user as they go: after each review, every rule's suggestion for
 that frame (from the frame before it, when that was reviewed too) is scored by the fewest edits it
 would have needed; the rule with the fewest edits over the last `window` such frames carries (ties in
-the order above). A reviewed frame's labels are carried forward up to `MAX_CARRY` frames, until the
-next reviewed frame or a break in the sequence. The rules read only the model's output and the user's
-reviewed labels, never a frame's own labels.
+the order above). Frames that came with labels have a rule of their own, learnt on such frames only, and
+`labels` starts first there: a correction carries into them only once carrying has needed fewer edits
+than their own labels. A reviewed frame's labels are carried forward up to `MAX_CARRY` frames, until the
+next reviewed frame, a frame whose rule does not carry, or a break in the sequence.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_ma
 from dante.learn.clustering import cluster_groups, logit
 from dante.learn.temporal import sequence_runs
 
-RULES = ("carry", "model", "combiner")
+RULES = ("carry", "model", "combiner")  # on frames without labels of their own
+LABELLED_RULES = ("labels", *RULES)  # on frames that came with labels: theirs first
 WINDOW = 20  # reviewed frames over which the rules are compared
 MAX_CARRY = 60  # frames a review carries forward at most
 REFIT_EVERY = 10  # reviewed frames between two fits of the combiner
@@ -126,6 +128,7 @@ class Suggester:
         self.combiner = Combiner()
         self.lock = threading.RLock()
         self.evidence: dict[str, tuple[int, dict[str, int]]] = {}  # frame key -> (action, edits of each rule)
+        self.labelled = {f.key for f in dataset.frames if f.groups is not None}  # frames with labels of their own
         self.examples: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # frame key -> the combiner's (X, y)
         self._fitted = 0
 
@@ -138,17 +141,30 @@ class Suggester:
         predicted = self.model(frame)
         return predicted.groups if predicted is not None else None
 
-    def rule(self) -> str:
+    def rule(self, labelled: bool = False) -> str:
         """The rule with the fewest edits over the last `window` reviewed frames that had a reviewed
-        frame before them."""
+        frame before them: among frames that came with labels (`labelled`), else among all."""
+        rules = LABELLED_RULES if labelled else RULES
         with self.lock:
-            recent = sorted(self.evidence.values(), key=lambda e: e[0])[-self.window:]
-        return min(RULES, key=lambda r: (sum(e[1][r] for e in recent), RULES.index(r)))
+            seen = [e for key, e in self.evidence.items() if not labelled or key in self.labelled]
+        recent = sorted(seen, key=lambda e: e[0])[-self.window:]
+        return min(rules, key=lambda r: (sum(e[1][r] for e in recent), rules.index(r)))
+
+    def rule_for(self, frame: Frame) -> str:
+        return self.rule(frame.groups is not None)
+
+    def follow(self, previous: Frame, labels: Groups, frame: Frame) -> Groups:
+        """What `frame` suggests when the frame before it has `labels` (reviewed, or accepted while they
+        play): its reviewed labels, else what its rule makes of them."""
+        reviewed = self.store.correction(frame.key)
+        return reviewed if reviewed is not None else self.propose(self.rule_for(frame), previous, labels, frame)
 
     def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame) -> Groups:
         """The labels `rule` carries from `labels` at the frame before to `frame`."""
+        if rule == "labels" and frame.groups is not None:
+            return frame.groups
         now = self.model(frame)
-        if rule == "carry" or now is None:
+        if rule in ("carry", "labels") or now is None:
             return carried(labels, frame)
         if rule == "model":
             return now.groups
@@ -182,7 +198,8 @@ class Suggester:
             self.examples.pop(frame.key, None)
         if before is None or after is None:
             return
-        edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in RULES}
+        rules = LABELLED_RULES if frame.groups is not None else RULES
+        edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in rules}
         then, now = self.model(previous), self.model(frame)
         found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None
         with self.lock:
@@ -197,14 +214,15 @@ class Suggester:
         """What labels `groups`, reviewed at frame `index`, carry to the frames after it: (key, labels)
         of each frame reached, and the keys of the frames after those, up to the next reviewed one,
         whose carried labels (from earlier actions) no longer hold."""
-        frames, rule = self.dataset.frames, self.rule()
+        frames, rules = self.dataset.frames, {False: self.rule(False), True: self.rule(True)}
         labels = groups
         carry: list[tuple[str, Groups]] = []
         stale: list[str] = []
         for k in range(index + 1, len(frames)):
             if self.runs[k] != self.runs[index] or self.store.is_reviewed(frames[k].key):
                 break
-            if rule != "model" and len(carry) < MAX_CARRY and not stale:
+            rule = rules[frames[k].groups is not None]
+            if rule not in ("model", "labels") and len(carry) < MAX_CARRY and not stale:
                 labels = self.propose(rule, frames[k - 1], labels, frames[k])
                 carry.append((frames[k].key, labels))
             else:
