@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
 import traceback
 
 import numpy as np
@@ -18,6 +19,7 @@ import viser
 
 from annotators.base import Annotator
 from annotators.cache import AnnotationCache
+from annotators.human.online import EVERY, Calibrated, OnlineLearner
 from annotators.human.store import CorrectionStore
 from annotators.names import MODEL
 from dante.frames import Dataset
@@ -35,6 +37,7 @@ from .scene import TimelineStrip, add_scale_bar, legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
 
 DEFAULT_LAYER = SUGGESTED
+PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
 
 
 class ViewerApp(App):
@@ -46,9 +49,16 @@ class ViewerApp(App):
         self.warmed: set[str] = set()  # layers annotated on every frame
         self.scores = LayerScores(dataset, store.reference, self.ws.groups, lambda: store.version, self.trained_on)
         super().__init__(server, self.ws.layers, title, robots)
+        self.learner: OnlineLearner | None = None
+        self.learning = threading.Lock()  # one fit at a time
+        self.last_action = time.monotonic()
+        if MODEL in self.ws.layers:
+            self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
+        self.ws.listeners.append(lambda keys: self.on_action())
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
+        threading.Thread(target=self._watch_pauses, daemon=True, name="pauses").start()
 
     def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
@@ -67,8 +77,56 @@ class ViewerApp(App):
     def make_tab(self, client: viser.ClientHandle) -> Tab:
         return ViewerTab(self, client)
 
+    # -- learning while the person annotates (annotators/human/online.py) ---------------------------
+
+    def _learn_on(self, model: Annotator) -> None:
+        """Recalibrate this network from the reviews from now on (a new version starts afresh)."""
+        self.learner = OnlineLearner(self.dataset, self.store, model, lambda f: self.ws.annotation_by(model, f))
+
+    def on_action(self) -> None:
+        self.last_action = time.monotonic()
+        self.learn()
+
+    def _watch_pauses(self) -> None:
+        while True:
+            time.sleep(2.0)
+            if time.monotonic() - self.last_action > PAUSE_SECONDS:
+                self.learn(pausing=True)
+
+    def learn(self, pausing: bool = False) -> None:
+        """A fit in the background once enough reviews came in (or the person paused); adopted by its gate."""
+        learner = self.learner
+        if learner is None or not learner.due(pausing) or not self.learning.acquire(blocking=False):
+            return
+
+        def work():
+            try:
+                fit = learner.fit()
+                if fit is not None and fit.adopted and learner is self.learner:
+                    self.replace_layer(MODEL, learner.annotator())
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
+            finally:
+                self.learning.release()
+                self.each_tab(lambda tab: tab.draw_panel())
+
+        threading.Thread(target=work, daemon=True, name="learning").start()
+
+    def learning_status(self) -> str:
+        learner = self.learner
+        if learner is None or not learner.history:
+            return (f"The model learns from your reviews after every {EVERY} of them (or when you pause), and "
+                    "keeps what it learns only where it needs no more edits on reviewed frames it did not learn from.")
+        kept = sum(f.adopted for f in learner.history)
+        last = learner.history[-1]
+        verdict = (f"{'kept' if last.adopted else 'refused'} (edits on held-out reviewed frames "
+                   f"{last.edits_before[1]} → {last.edits_after[1]})")
+        return f"The model learnt from your reviews {len(learner.history)} time(s), {kept} kept; the last {verdict}."
+
     def replace_layer(self, name: str, annotator: Annotator) -> None:
         """Swap the annotator behind a layer (a new model version), then annotate every frame again."""
+        if name == MODEL and not isinstance(annotator, Calibrated):
+            self._learn_on(annotator)
         self.scores.forget(name)
         self.warmed.discard(name)
         self.ws.replace_layer(name, annotator)
@@ -120,7 +178,8 @@ class ViewerTab(Tab):
         self.where = ""  # where each person who must move belongs, on the shown frame
         super().__init__(app, client)
         lo, hi = app.data_extent()
-        self.strip = TimelineStrip(client, lo, hi, len(app.dataset), self.guarded(self.show))
+        self.strip = TimelineStrip(client, lo, hi, len(app.dataset), self.guarded(self.go),
+                                   on_shift_frame=self.guarded(lambda k: self.review.play.pick_range(k)))
         add_scale_bar(client, lo)
         self._build_gui()
         self.show(0)
@@ -165,10 +224,12 @@ class ViewerTab(Tab):
         for label, hotkey, modifier, handler in (
                 ("Previous frame", "B", None, lambda: self.step(-1)), ("Next frame", "N", None, lambda: self.step(1)),
                 ("Accept suggestion", "enter", None, review.accept),
+                ("Accept and play / stop", "P", None, review.play.toggle),
+                ("Take the model's groups", "D", None, review.take_model),
                 ("New group", "G", None, lambda: relabel.edit(s.new_group)),
                 ("Join the group of the next click", "J", None, relabel.arm_join),
                 ("Make alone", "X", None, lambda: relabel.edit(s.alone)),
-                ("Clear selection", "escape", None, lambda: relabel.select([])),
+                ("Stop playback, clear selection", "escape", None, self.escape),
                 ("Undo", "Z", None, lambda: relabel.history(undo=True)),
                 ("Redo", "Y", None, lambda: relabel.history(undo=False)),
                 ("Next mistake", "M", None, lambda: review.mistake(1)),
@@ -190,11 +251,23 @@ class ViewerTab(Tab):
                 return
             self.draw()
 
+    def go(self, index: int) -> None:
+        """The person moves to a frame (stopping accept-and-play first)."""
+        self.review.play.halt()
+        self.show(index)
+
     def step(self, delta: int) -> None:
-        self.show(self.session.index + delta)
+        self.go(self.session.index + delta)
+
+    def escape(self) -> None:
+        if self.review.play.player.playing or self.review.play.player.paused:
+            self.review.play.halt()
+        else:
+            self.relabel.select([])
 
     def seek(self, move, nothing: str) -> None:
         """Go where `move()` went (None: nowhere, and the tab says `nothing`)."""
+        self.review.play.halt()
         if move() is None:
             self.notify("Nothing to go to", nothing)
             return

@@ -76,7 +76,9 @@ class RelabelPanel:
         self.act(action)
 
     def act(self, action) -> None:
-        """Run one saving action; a failed save says why and leaves everything as it was."""
+        """Run one saving action (after what accept-and-play passed is settled); a failed save says why and
+        leaves everything as it was."""
+        self.tab.review.play.settle()
         try:
             action()
         except (OSError, UserError) as e:  # the store left everything as it was on disk
@@ -84,6 +86,7 @@ class RelabelPanel:
         self.tab.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
+        self.tab.review.play.halt()
         try:
             key = self.session.undo() if undo else self.session.redo()
         except (OSError, UserError) as e:

@@ -1,6 +1,7 @@
-"""The Review tab: accept the suggestion, step and seek (unreviewed, uncertain, mistakes), the scores of
-the shown layer against the labels and its F1 frame by frame; and the playback controls of the Layers
-tab."""
+"""The Review tab: accept the suggestion, accept and play, a range of the timeline accepted or given this
+frame's groups, step and seek (unreviewed, uncertain, mistakes), the scores of the shown layer against
+the labels, its F1 frame by frame and the learning curve of the suggestions; and the plain playback
+controls of the Layers tab."""
 
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import numpy as np
 import viser
 import viser.uplot
 
+from .playback import STOPS, Player, PlaySettings
 from .review import f1_line
 from .session import LABELS
 
-KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · G new group · J join the group of the "
-             "next click · X alone · Esc clear selection · Z undo · Y redo · M next mistake "
-             "(Shift+M previous) · R next unreviewed · U next uncertain · Space play · Home reset view")
+KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
+             "D take the model's groups · G new group · J join the group of the next click · X alone · "
+             "Esc clear selection · Z undo · Y redo · M next mistake (Shift+M previous) · R next unreviewed · "
+             "U next uncertain · Space play · Home reset view · shift-click the timeline: a range")
 
 
 class ReviewPanel:
@@ -27,6 +30,7 @@ class ReviewPanel:
         self.gui_accept = gui.add_button("Accept suggestion", icon=viser.Icon.CHECK, color="green",
                                          hint="the suggested labels become this frame's labels (Enter)")
         self.gui_accept.on_click(guarded(lambda _: self.accept()))
+        self.play = AcceptAndPlay(tab)
         self.gui_prev = gui.add_button("Previous frame", icon=viser.Icon.PLAYER_TRACK_PREV)
         self.gui_prev.on_click(guarded(lambda _: tab.step(-1)))
         self.gui_next = gui.add_button("Next frame", icon=viser.Icon.PLAYER_TRACK_NEXT)
@@ -48,12 +52,25 @@ class ReviewPanel:
             (viser.uplot.Series(label="frame"), viser.uplot.Series(label="T=1 F1", stroke="#0072b2", width=1.5)),
             scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
             title="T=1 F1 of the shown layer, frame by frame", aspect=2.4)
+        self.gui_learning = gui.add_markdown("")
+        self.gui_learning_curve = gui.add_uplot(
+            (np.zeros(1), np.full(1, np.nan)),
+            (viser.uplot.Series(label="review"),
+             viser.uplot.Series(label="T=1 F1", stroke="#009e73", width=1.5)),
+            scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
+            title="Suggestion vs your labels, last 50 reviews", aspect=2.4)
         gui.add_markdown(KEYS_HELP)
 
     # -- actions ----------------------------------------------------------------------------------
 
     def accept(self) -> None:
         self.tab.relabel.act(self.session.accept)
+
+    def take_model(self) -> None:
+        if self.session.ws.model is None:
+            self.tab.notify("No model", "This page has no model layer.")
+            return
+        self.tab.relabel.act(self.session.take_model)
 
     def next_unreviewed(self) -> None:
         self.tab.seek(self.session.next_unreviewed, "Every frame is reviewed.")
@@ -80,6 +97,16 @@ class ReviewPanel:
         if curve is not None and curve is not self._curve:
             self._curve = curve
             self.gui_f1.data = (np.arange(1, len(app.dataset) + 1, dtype=float), curve)
+        self.play.draw()
+        self.draw_learning()
+
+    def draw_learning(self) -> None:
+        """The prequential learning curve and what the model learnt from the reviews."""
+        app = self.tab.app
+        learnt = app.ws.learning_curve()
+        if learnt and len(learnt) != len(self.gui_learning_curve.data[0]):
+            self.gui_learning_curve.data = (np.arange(1, len(learnt) + 1, dtype=float), np.array(learnt))
+        self.gui_learning.content = app.learning_status()
 
     def draw_scores(self) -> None:
         s = self.session
@@ -91,6 +118,95 @@ class ReviewPanel:
         where = self.tab.where + "\n\n" if self.tab.where else ""
         self.gui_scores.content = (f"**{s.layer} vs the labels**\n\nThis frame: {this}\n\n"
                                    f"{where}{self.tab.app.dataset_score(s.layer)}")
+
+
+class AcceptAndPlay:
+    """Accept and play (app/playback.py), and a range of the timeline accepted or given this frame's groups."""
+
+    def __init__(self, tab):
+        self.tab = tab
+        gui, guarded = tab.gui, tab.guarded
+        self.player = Player(tab.session)
+        self.gui_play = gui.add_button("Accept and play", icon=viser.Icon.PLAYER_PLAY, color="green",
+                                       hint="play from here, accepting the frames passed; P or Esc stops (P)")
+        self.gui_play.on_click(guarded(lambda _: self.toggle()))
+        self.gui_rate = gui.add_slider("Accept and play rate (frames/s)", 1.0, 20.0, 1.0, PlaySettings.rate)
+        self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
+        self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
+        self.gui_range = gui.add_markdown("Shift-click the timeline to pick a range from this frame.")
+        self.gui_accept_range = gui.add_button("Accept the range", disabled=True)
+        self.gui_accept_range.on_click(guarded(lambda _: self.on_range(accept=True)))
+        self.gui_give_range = gui.add_button("Give the range this frame's groups", disabled=True)
+        self.gui_give_range.on_click(guarded(lambda _: self.on_range(accept=False)))
+        self.range: tuple[int, int] | None = None
+
+    def toggle(self) -> None:
+        """P: start (or play on after a pause), or stop."""
+        with self.tab.lock:
+            if self.player.playing:
+                self.halt()
+                return
+            self.player.settings = PlaySettings(rate=float(self.gui_rate.value))
+            self.player.start()
+        threading.Thread(target=self._run, daemon=True, name="accept-and-play").start()
+        self.tab.draw()
+
+    def halt(self) -> None:
+        """The person stops playback (or acts elsewhere): the margin keeps what they may have missed."""
+        with self.tab.lock:
+            if self.player.playing or self.player.paused:
+                accepted = self.player.stop()
+                self.tab.notify("Playback stopped", f"{accepted} frame(s) accepted; this is the first frame not "
+                                                    "accepted.")
+                self.tab.show(self.tab.session.index)
+
+    def settle(self) -> None:
+        """The person acts on the frame playback paused at: the frames passed before it are accepted."""
+        with self.tab.lock:
+            if self.player.playing:
+                self.halt()
+            elif self.player.paused:
+                self.player.settle()
+
+    def _run(self) -> None:
+        tab, player = self.tab, self.player
+        while player.playing and tab.client.client_id in tab.app.tabs:
+            started = time.perf_counter()
+            with tab.lock:
+                if not player.playing:
+                    break
+                reason = player.advance()
+                tab.show(tab.session.index)
+            if reason is not None:
+                tab.notify("Paused", f"{STOPS[reason].capitalize()}: look, then P plays on (accepting the frames "
+                                     "passed), Esc stops.")
+                break
+            time.sleep(max(0.0, 1.0 / player.settings.rate - (time.perf_counter() - started)))
+        tab.draw()
+
+    def pick_range(self, frame: int) -> None:
+        """A shift-click on the timeline: the range from the current frame to that one."""
+        self.range = tuple(sorted((self.tab.session.index, frame)))
+        self.draw()
+
+    def on_range(self, accept: bool) -> None:
+        if self.range is None:
+            return
+        s, (a, b) = self.tab.session, self.range
+        self.settle()
+        self.tab.relabel.act(lambda: s.accept_range(a, b) if accept else s.give_range(a, b))
+        self.range = None
+        self.draw()
+
+    def draw(self) -> None:
+        p = self.player
+        self.gui_play.label = "Stop (P)" if p.playing else ("Play on (P)" if p.paused else "Accept and play")
+        self.gui_play.icon = viser.Icon.PLAYER_STOP if p.playing else viser.Icon.PLAYER_PLAY
+        if self.range is None:
+            self.gui_range.content = "Shift-click the timeline to pick a range from this frame."
+        else:
+            self.gui_range.content = f"Range: frames **{self.range[0] + 1}–{self.range[1] + 1}**"
+        self.gui_accept_range.disabled = self.gui_give_range.disabled = self.range is None
 
 
 class PlaybackControls:

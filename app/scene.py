@@ -269,7 +269,7 @@ class TimelineStrip:
     MOST_BARS = 600
 
     def __init__(self, target, lo: np.ndarray, hi: np.ndarray, n_frames: int, on_frame: Callable[[int], None],
-                 prefix: str = "/timeline"):
+                 prefix: str = "/timeline", on_shift_frame: Callable[[int], None] | None = None):
         self.scene, self.n = target.scene, n_frames
         self.bars = min(n_frames, self.MOST_BARS)
         self.per_bar = n_frames / max(self.bars, 1)
@@ -283,12 +283,17 @@ class TimelineStrip:
             batched_scales=np.tile([self.step * 0.9, 0.45, 0.04], (self.bars, 1)).astype(np.float32),
             batched_colors=np.tile(scene_rgb(STRIP["unreviewed"]), (self.bars, 1)), lod="off",
             cast_shadow=False, receive_shadow=False)
-        self.mesh.on_click(lambda e: on_frame(min(int(e.instance_index * self.per_bar), self.n - 1)))
+        self.mesh.on_click(lambda e: on_frame(self.frame_of(e.instance_index)))
+        if on_shift_frame is not None:  # a callback hears only clicks with its own modifier
+            self.mesh.on_click(lambda e: on_shift_frame(self.frame_of(e.instance_index)), modifier="shift")
         self.marker = self.scene.add_box(f"{prefix}/current", color=tuple(scene_rgb(STRIP["current"]).tolist()),
                                          dimensions=(max(self.step, 0.06), 0.12, 0.05),
                                          position=(centres[0] if self.bars else 0.0, self.y + 0.32, 0.0))
         self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
                                           position=(self.x0 - 0.15, self.y, 0.0))
+
+    def frame_of(self, bar: int) -> int:
+        return min(int(bar * self.per_bar), self.n - 1)
 
     def draw(self, states: Sequence[str], current: int, doubt: Sequence[float] | None = None) -> None:
         """`states` per frame, one of STRIP's keys (a bin shows its most urgent one); `doubt` in [0, 1]

@@ -18,7 +18,7 @@ from annotators.base import Annotation, Annotator
 from annotators.cache import AnnotationCache
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
-from annotators.human.suggestions import Suggester
+from annotators.human.suggestions import Suggester, carried
 from annotators.human.tracks import GroupTracks, layer_colours, track
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
@@ -61,6 +61,14 @@ class Workspace:
         """A method layer's annotation of a frame (computed once)."""
         with self.lock:
             annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
+        if frame.key not in cache:
+            cache[frame.key] = annotator.annotate(frame)
+        return cache[frame.key]
+
+    def annotation_by(self, annotator: Annotator, frame: Frame) -> Annotation | None:
+        """An annotator's annotation of a frame, whether or not it is a layer now, kept by its digest
+        (the model layer's network under its adopted calibrations: annotators/human/online.py)."""
+        cache = self._cache_for(annotator)
         if frame.key not in cache:
             cache[frame.key] = annotator.annotate(frame)
         return cache[frame.key]
@@ -396,6 +404,45 @@ class Session:
             shown = self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, shown, "accept", shown=shown)
+
+    def range_suggestions(self, first: int, last: int) -> list[tuple[int, Groups]]:
+        """Each frame of first..last with what playback would show on it: the first frame's suggestion,
+        and each next one's as if the frames before it had been accepted."""
+        frames, s = self.ws.dataset.frames, self.ws.suggester
+        groups = self.ws.suggestion(frames[first]) or singletons(frames[first].ids)
+        out = [(first, groups)]
+        for k in range(first + 1, last + 1):
+            groups = s.follow(frames[k - 1], groups, frames[k])
+            out.append((k, groups))
+        return out
+
+    def accept_range(self, first: int, last: int) -> bool:
+        """Accept every frame of first..last not yet reviewed as playback would show it: one action."""
+        first, last = sorted((first, last))
+        todo = [(k, g) for k, g in self.range_suggestions(first, last)
+                if not self.ws.store.is_reviewed(self.ws.dataset.frames[k].key)]
+        return self.ws.act_span(todo, "accept range", [g for _, g in todo])
+
+    def give_range(self, first: int, last: int) -> bool:
+        """Give every frame of first..last the current frame's groups (people absent there dropped, others
+        alone): one action."""
+        first, last = sorted((first, last))
+        here = self.shown() or singletons(self.frame.ids)
+        frames = self.ws.dataset.frames
+        items = [(k, carried(here, frames[k])) for k in range(first, last + 1)]
+        before = [self.ws.suggestion(frames[k]) for k, _ in items]
+        return self.ws.act_span(items, "this frame's groups over a range", before)
+
+    def take_model(self) -> bool:
+        """The model's groups become the frame's reviewed labels (its edges show them beside the
+        suggestion's colours), where they need fewer edits than what is shown."""
+        with self.lock:
+            a = self.ws.model_annotation(self.frame)
+            if a is None:
+                return False
+            shown = self.shown()
+            self.selected, self.pending_join = [], False
+            return self.ws.act(self.index, a.groups, "take the model's groups", shown=shown)
 
     def undo(self) -> str | None:
         key = self.ws.replay(undo=True)

@@ -1,16 +1,34 @@
-"""How many actions a person needs to correct a dataset: a simulated annotator who knows the labels.
+"""How much work a person needs to correct a dataset: a simulated annotator who knows the labels,
+counting every key press, person clicked and frame step, in four ways of working.
 
-    python benchmarks/correction_effort.py salsa --annotations /tmp/salsa-effort.json --mode both
+    python benchmarks/correction_effort.py salsa --annotations /tmp/effort/salsa.json --mode all
+    python benchmarks/correction_effort.py --scenarios all --annotations /tmp/effort/ --json
 
-The annotator drives the page's own state module (app/session.py) through the actions its buttons and
-keys call, never writing labels directly, on the dataset with its labels hidden from the page (they
-are the annotator's knowledge only). It visits every labelled frame: in `assisted` mode in the page's
-review order (Next unreviewed) and shown the Suggested layer, which carries earlier corrections
-forward; in `frame` mode in time order, shown DANTE's prediction, nothing carried. Where what it is
-shown equals the truth it presses Accept; else it makes the fewest edits (new group, join, alone) that
-make it equal, one at a time, each selection click counted. The model is DANTE's held-out prediction
-(the fold model that never saw the frame). At the end every labelled frame's saved labels in the
-corrections file must equal its truth, and the file's log must hold exactly one entry per action.
+The annotator drives the page's own modules (app/session.py, app/playback.py) through the actions its
+buttons and keys call, never writing labels directly, on the data with its true labels hidden from the
+page (they are the annotator's knowledge only). Modes:
+
+- `frame`: every frame in time order (N to step), shown the suggestion with nothing carried: the
+  data's own labels where it has them, else the model's; Enter where it is right, else the fewest
+  edits (new group, join, alone) that make it right, one at a time.
+- `assisted`: the review of the last round: Enter or edits, then Next unreviewed (R); each action
+  carries its labels forward by the rule learnt from the annotator.
+- `play`: accept and play at PlaySettings' rate: the annotator looks at the frame playback stands on,
+  fixes it if wrong, presses Play; it stops playback one frame after the first wrong frame it is shown
+  (its reaction time, half a frame into the next one) and never accepts a frame that is wrong.
+- `online`: `play`, with the model layer recalibrated on the reviewed frames as the annotator works
+  (annotators/human/online.py).
+
+Time is estimated by a keystroke-level model whose constants are fixed here and never tuned: 0.28 s per
+key press, 1.3 s per person clicked, 1.35 s per decision (one per frame looked at while stopped, one per
+edit), 1/rate s per frame passed during playback. At the end every labelled frame's reviewed labels in
+the corrections file must equal its truth and the log must hold one entry per action, else it fails.
+
+Scenarios (`--scenarios`): in domain (cocktail and salsa, the held-out fold models); across datasets
+(SALSA from the model trained on all Cocktail Party frames; Cocktail Party from a SALSA model on head
+angles only, `--salsa-head-model`); imported labels (the data's labels replaced by GCFF's held-out
+groups, the truth hidden: a person correcting another tool's output); a synthetic recording that played
+no part in designing any of this.
 """
 
 from __future__ import annotations
@@ -21,6 +39,7 @@ import json
 import sys
 import time
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -28,126 +47,313 @@ sys.path.insert(0, str(HERE.parent))
 
 import torch  # noqa: E402
 
+from annotators.base import Annotator  # noqa: E402
+from annotators.baselines import baseline_annotators  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.edits import fewest_edits  # noqa: E402
+from annotators.human.online import OnlineLearner  # noqa: E402
 from annotators.human.store import CorrectionStore  # noqa: E402
-from annotators.names import MODEL  # noqa: E402
+from annotators.names import MODEL, TITLES  # noqa: E402
+from app.playback import Player, PlaySettings  # noqa: E402
 from app.session import SUGGESTED, Session, Workspace  # noqa: E402
-from dante import load_dataset  # noqa: E402
-from dante.frames import same_partition  # noqa: E402
+from dante import Dataset, load_dataset  # noqa: E402
+from dante.frames import Groups, same_partition  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
+KEY, PERSON, DECISION = 0.28, 1.3, 1.35  # seconds: the keystroke-level model, fixed, never tuned
+MODES = ("frame", "assisted", "play", "online")
 
-def correct(session: Session, true, counts: dict) -> None:
-    """Edit the shown frame until it shows the truth, one planned edit at a time, counting them."""
-    while not same_partition(session.shown(), true):
-        edit = fewest_edits(session.frame.ids, session.shown(), true)[0]
-        counts["edits"] += 1
-        counts["clicks"] += edit.clicks
-        session.select([])
-        for n, person in enumerate(edit.people):
-            session.click(person, shift=n > 0)
-        if edit.kind == "new group":
-            session.new_group()
-        elif edit.kind == "alone":
-            session.alone()
+
+@dataclass
+class Effort:
+    keys: int = 0  # key presses and button clicks: steps, accepts, play and stop, edit buttons
+    persons: int = 0  # people clicked to select them (or to join their group)
+    decisions: int = 0  # frames looked at while stopped, and edits
+    edits: int = 0
+    accepts: int = 0  # accept actions: Enter, and each span accepted by playback
+    steps: int = 0  # frame steps (N, R)
+    plays: int = 0  # playback started
+    stops: int = 0  # playback stopped by the annotator
+    passed: int = 0  # frames shown during playback
+    took_model: int = 0  # edits that took the model's groups for the frame (D), counted among the edits
+    adopted: int = 0  # online: recalibrations adopted, of `fits`
+    fits: int = 0
+
+    @property
+    def presses(self) -> int:
+        return self.keys + self.persons
+
+    def seconds(self, rate: float) -> float:
+        return KEY * self.keys + PERSON * self.persons + DECISION * self.decisions + self.passed / rate
+
+
+@dataclass
+class Scenario:
+    name: str
+    truth: Dataset  # the annotator's knowledge
+    shown: Dataset  # what the page loads: no labels, or another tool's
+    model: Annotator
+    notes: list[str] = field(default_factory=list)
+
+
+class SimulatedAnnotator:
+    def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings):
+        for p in (path, path.with_name(path.name + ".log")):
+            p.unlink(missing_ok=True)
+        self.scenario, self.mode, self.settings = scenario, mode, settings
+        self.store = CorrectionStore(path, scenario.shown, user="simulated annotator")
+        self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=mode != "frame")
+        self.session = Session(self.ws, layer=SUGGESTED)
+        self.effort = Effort()
+        self.now = 0.0  # the simulated clock of playback
+        self.player = Player(self.session, settings, clock=lambda: self.now)
+        self.learner = (OnlineLearner(scenario.shown, self.store, scenario.model,
+                                      lambda f: self.ws.annotation_by(scenario.model, f)) if mode == "online" else None)
+
+    # -- what the annotator knows and does --------------------------------------------------------
+
+    def truth(self, k: int) -> Groups | None:
+        return self.scenario.truth.frames[k].groups
+
+    def right(self, k: int | None = None) -> bool:
+        """What frame k shows (the current one: with playback's preview) is its truth (no truth: anything)."""
+        k = self.session.index if k is None else k
+        true = self.truth(k)
+        return true is None or same_partition(self.session.shown(k), true)
+
+    def fix(self) -> None:
+        """The fewest edits, one at a time, until the current frame shows its truth; first the model's
+        groups (one key, D) where they need fewer edits than what is shown."""
+        s, true = self.session, self.truth(self.session.index)
+        model = self.ws.model_annotation(s.frame)
+        if true is not None and model is not None and not self.right():
+            if len(fewest_edits(s.frame.ids, model.groups, true)) < len(fewest_edits(s.frame.ids, s.shown(), true)):
+                s.take_model()
+                e = self.effort
+                e.edits, e.decisions, e.keys, e.took_model = e.edits + 1, e.decisions + 1, e.keys + 1, e.took_model + 1
+        while true is not None and not self.right():
+            edit = fewest_edits(s.frame.ids, s.shown(), true)[0]
+            e = self.effort
+            e.edits, e.decisions, e.keys = e.edits + 1, e.decisions + 1, e.keys + 1
+            e.persons += len(edit.people) + (edit.target is not None)
+            s.select([])
+            for n, person in enumerate(edit.people):
+                s.click(person, shift=n > 0)
+            if edit.kind == "new group":
+                s.new_group()
+            elif edit.kind == "alone":
+                s.alone()
+            else:
+                s.arm_join()
+                s.click(edit.target)
+            self.learn()
+
+    def accept(self) -> None:
+        self.session.accept()
+        self.effort.keys, self.effort.accepts = self.effort.keys + 1, self.effort.accepts + 1
+        self.learn()
+
+    def step(self, to: int) -> None:
+        self.session.go(to)
+        self.effort.keys, self.effort.steps = self.effort.keys + 1, self.effort.steps + 1
+
+    def learn(self) -> None:
+        """Online: a fit after every few reviews, adopted by the gate (in the page it runs in the background)."""
+        if self.learner is None or not self.learner.due():
+            return
+        fit = self.learner.fit()
+        if fit is not None:
+            self.effort.fits += 1
+            if fit.adopted:
+                self.effort.adopted += 1
+                self.ws.replace_layer(MODEL, self.learner.annotator())
+
+    # -- the modes --------------------------------------------------------------------------------
+
+    def run(self) -> Effort:
+        n = len(self.scenario.shown)
+        if self.mode == "frame":
+            for k in range(n):
+                if k:
+                    self.step(k)
+                self.look_and_settle(accept=True)
+        elif self.mode == "assisted":
+            while True:
+                self.look_and_settle(accept=True)
+                if self.session.next_unreviewed() is None:
+                    break
+                self.effort.keys, self.effort.steps = self.effort.keys + 1, self.effort.steps + 1
         else:
-            session.arm_join()
-            session.click(edit.target)
+            self.play()
+        return self.effort
+
+    def look_and_settle(self, accept: bool) -> None:
+        """Look at the current frame; fix it where wrong, else (if asked) accept it."""
+        self.effort.decisions += 1
+        if self.right():
+            if accept and not self.session.reviewed():
+                self.accept()
+        else:
+            self.fix()
+
+    def play(self) -> None:
+        s, last = self.session, len(self.scenario.shown) - 1
+        known_wrong: int | None = None  # a frame seen wrong during playback, not yet fixed
+        while True:
+            k = s.index
+            if known_wrong is not None and k < known_wrong:  # rewound before the frame seen wrong
+                self.look_and_settle(accept=True)
+                self.step(k + 1)
+                continue
+            known_wrong = None
+            self.player.settle()
+            self.look_and_settle(accept=k == last)
+            if k == last and s.reviewed():
+                return
+            self.effort.keys, self.effort.plays = self.effort.keys + 1, self.effort.plays + 1
+            self.player.start()
+            known_wrong = self.watch()
+
+    def watch(self) -> int | None:
+        """Watch playback until it pauses or the annotator stops it; returns the wrong frame it stopped for."""
+        p, e, rate = self.player, self.effort, self.settings.rate
+        wrong: int | None = None
+        while True:
+            self.now += 1.0 / rate
+            reason = p.advance()
+            if reason is not None:  # paused at a likely change: the annotator stops if it just saw a mistake
+                if wrong is not None:
+                    e.keys, e.stops = e.keys + 1, e.stops + 1
+                    p.stop()
+                return wrong
+            e.passed += 1
+            if wrong is not None:  # one frame after the first wrong frame: stop, half a frame in
+                self.now += 0.5 / rate
+                e.keys, e.stops = e.keys + 1, e.stops + 1
+                p.stop()
+                return wrong
+            if not self.right():
+                wrong = self.session.index
+
+    def check(self, path: Path) -> None:
+        truth, frames = self.scenario.truth, self.scenario.shown.frames
+        saved = CorrectionStore(path, self.scenario.shown)
+        wrong = [f.key for f, t in zip(frames, truth.frames)
+                 if t.groups is not None and not same_partition(saved.correction(f.key), t.groups)]
+        entries = len(path.with_name(path.name + ".log").read_text().splitlines())
+        if wrong or entries != self.store.actions:
+            raise SystemExit(f"{self.scenario.name} {self.mode}: the annotation is not what it should be: {len(wrong)} "
+                             f"frames differ from their truth (first: {wrong[:3]}); {entries} log entries for "
+                             f"{self.store.actions} actions")
 
 
-def annotate(name: str, path: Path, mode: str, model: str | None = None, log=print) -> dict:
+def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings | None = None) -> dict:
+    settings = settings or PlaySettings()
+    start = time.perf_counter()
+    annotator = SimulatedAnnotator(scenario, path, mode, settings)
+    effort = annotator.run()
+    effort.accepts = annotator.store.actions - effort.edits  # Enter, and each span playback accepted
+    annotator.check(path)
+    return {"scenario": scenario.name, "mode": mode, "presses": effort.presses, "edits": effort.edits,
+            "accepts": effort.accepts, "estimated_seconds": round(effort.seconds(settings.rate), 1),
+            "frames": len(scenario.shown), "annotations": str(path), **dataclasses.asdict(effort),
+            "rate": settings.rate, "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
+            "seconds": round(time.perf_counter() - start, 1)}
+
+
+# -- scenarios ------------------------------------------------------------------------------------
+
+def quietly(fn, *args, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        truth = load_dataset(name)
-    blind = dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
-    for p in (path, path.with_name(path.name + ".log")):
-        p.unlink(missing_ok=True)
-    store = CorrectionStore(path, blind, user="simulated annotator")
-    ws = Workspace(blind, {MODEL: dante_annotator(blind, model)}, store, carry=mode == "assisted")
-    session = Session(ws, layer=SUGGESTED)  # with nothing carried (frame mode): the model, until edited
-    labelled = [k for k, f in enumerate(truth.frames) if f.labelled]
-    counts = {"edits": 0, "clicks": 0, "accepts": 0, "frames": len(labelled), "carried_right": 0}
-    start, visited, seen = time.perf_counter(), 0, set()
-    order = iter(labelled)
-    session.go(labelled[0])
-    while True:
-        k = session.index if mode == "assisted" else next(order, None)
-        if k is None or k in seen:  # assisted: Next unreviewed came back to an unlabelled frame it left as is
-            break
-        seen.add(k)
-        session.go(k)
-        true = truth.frames[k].groups
-        if truth.frames[k].labelled:
-            was_carried = store.carried(session.frame.key) is not None
-            if same_partition(session.shown(), true):
-                session.accept()
-                counts["accepts"] += 1
-                counts["clicks"] += 1
-                counts["carried_right"] += was_carried
-            correct(session, true, counts)
-            visited += 1
-            if visited % 100 == 0:
-                log(f"  {mode}: {visited} of {len(labelled)} frames, {counts['edits']} edits so far")
-        if mode == "assisted" and session.next_unreviewed() is None:
-            break
-    seconds = time.perf_counter() - start
-    saved = CorrectionStore(path, blind)
-    wrong = [truth.frames[k].key for k in labelled if not same_partition(saved.correction(truth.frames[k].key),
-                                                                  truth.frames[k].groups)]
-    entries = len(path.with_name(path.name + ".log").read_text().splitlines())
-    actions = counts["edits"] + counts["accepts"]
-    if wrong or entries != actions:
-        raise SystemExit(f"the annotation is not what it should be: {len(wrong)} frames differ from their truth "
-                         f"(first: {wrong[:3]}); {entries} log entries for {actions} actions")
-    return {**counts, "mode": mode, "dataset": name, "seconds": round(seconds, 1), "log_entries": entries,
-            "rule": ws.suggester.rule() if mode == "assisted" else None}
+        return fn(*args, **kwargs)
 
 
-def ranking(name: str, model: str | None = None) -> dict:
-    """What share of the model's mistakes (the edits its prediction needs) the 10% of frames that Next
-    uncertain visits first hold, against 10% for a random order."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        truth = load_dataset(name)
-    blind = dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
-    ws = Workspace(blind, {MODEL: dante_annotator(blind, model)}, CorrectionStore(Path("/nonexistent.json"), blind))
-    labelled = [k for k, f in enumerate(truth.frames) if f.labelled]
-    edits = {k: len(fewest_edits(truth.frames[k].ids, ws.groups(MODEL, blind.frames[k]), truth.frames[k].groups))
-             for k in labelled}
-    first = [k for k in Session(ws).uncertain_order() if k in edits][: max(1, len(labelled) // 10)]
-    wrong = [k for k in labelled if edits[k]]
-    return {"dataset": name, "frames": len(labelled), "edits": sum(edits.values()), "frames_wrong": len(wrong),
-            "top10_share_of_edits": sum(edits[k] for k in first) / max(sum(edits.values()), 1),
-            "top10_share_of_wrong_frames": sum(1 for k in first if edits[k]) / max(len(wrong), 1)}
+def blind(truth: Dataset) -> Dataset:
+    return dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
+
+
+def imported(truth: Dataset) -> Dataset:
+    """The data with GCFF's held-out groups as its own labels (per-fold parameters tuned without the frame)."""
+    gcff = baseline_annotators(truth)[TITLES["gcff"]]
+    return dataclasses.replace(truth, frames=[f.with_groups(gcff.annotate(f).groups) for f in truth.frames])
+
+
+def scenario(name: str, salsa_head: str | None) -> Scenario:
+    """A scenario by name: NAME (in domain), NAME@imported, salsa@cocktail-model, cocktail@salsa-head,
+    synthetic-recording, or any dataset NAME the loader takes (in domain: the shipped or demo models)."""
+    if name == "synthetic-recording":
+        truth = quietly(load_dataset, "synthetic:people=14,frames=300,seed=2024,fps=2")
+        shown = blind(truth)
+        return Scenario(name, truth, shown, dante_annotator(shown), ["demo model (all Cocktail Party frames)"])
+    if name == "salsa@cocktail-model":
+        truth = quietly(load_dataset, "salsa")
+        shown = blind(truth)
+        return Scenario(name, truth, shown, dante_annotator(shown, HERE.parent / "models" / "cocktail" / "all.pt"),
+                        ["the model trained on all Cocktail Party frames"])
+    if name == "cocktail@salsa-head":
+        if not salsa_head:
+            raise SystemExit("cocktail@salsa-head needs --salsa-head-model (a SALSA model on head angles: "
+                             "dante train salsa --angles head ...)")
+        truth = quietly(load_dataset, "cocktail")
+        shown = blind(truth)
+        return Scenario(name, truth, shown, dante_annotator(shown, salsa_head),
+                        [f"SALSA head-angle model {salsa_head}"])
+    if name.endswith("@imported"):
+        truth = quietly(load_dataset, name.split("@")[0])
+        shown = imported(truth)
+        return Scenario(name, truth, shown, dante_annotator(shown), ["the data's labels are GCFF's held-out groups"])
+    truth = quietly(load_dataset, name)
+    shown = blind(truth)
+    return Scenario(name, truth, shown, dante_annotator(shown), ["held-out fold models where shipped for the data"])
+
+
+ALL_SCENARIOS = ("cocktail", "salsa", "salsa@cocktail-model", "cocktail@salsa-head", "cocktail@imported",
+                 "salsa@imported", "synthetic-recording")
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("name", help="a labelled dataset: cocktail, salsa, a folder, a CSV file ...")
-    p.add_argument("--annotations", required=True, help="the corrections file the annotator writes (replaced)")
-    p.add_argument("--mode", default="both", choices=["frame", "assisted", "both"])
-    p.add_argument("--model", help="DANTE checkpoints (default: the shipped ones)")
+    p.add_argument("name", nargs="?", help="one scenario (a dataset name, or one of --scenarios' names)")
+    p.add_argument("--scenarios", help=f"comma-separated, or all: {', '.join(ALL_SCENARIOS)}")
+    p.add_argument("--annotations", required=True,
+                   help="the corrections file the annotator writes (replaced), or a folder for several runs")
+    p.add_argument("--mode", default="all", choices=[*MODES, "all"])
+    p.add_argument("--salsa-head-model", help="a SALSA model on head angles only, for cocktail@salsa-head")
+    p.add_argument("--rate", type=float, default=PlaySettings.rate, help="playback frames per second")
+    p.add_argument("--stops", default=",".join(sorted(PlaySettings.stops)),
+                   help="where playback pauses by itself: some of break, people, model (empty: only at the end)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args()
     torch.set_num_threads(1)
-    path = Path(args.annotations)
-    modes = ["frame", "assisted"] if args.mode == "both" else [args.mode]
-    results, ranked = [], ranking(args.name, args.model)
-    for mode in modes:
-        target = path if len(modes) == 1 else path.with_name(f"{path.stem}-{mode}{path.suffix}")
-        results.append(annotate(args.name, target, mode, args.model, log=lambda m: print(m, file=sys.stderr)))
+    names = ([args.name] if args.name else []) + (
+        list(ALL_SCENARIOS) if args.scenarios == "all" else [n for n in (args.scenarios or "").split(",") if n])
+    if not names:
+        p.error("name a scenario or pass --scenarios")
+    modes = list(MODES) if args.mode == "all" else [args.mode]
+    out = Path(args.annotations)
+    several = len(names) * len(modes) > 1
+    if several:
+        out.mkdir(parents=True, exist_ok=True)
+    records = []
+    for name in names:
+        sc = scenario(name, args.salsa_head_model)
+        for mode in modes:
+            path = out / f"{name.replace('@', '-at-')}-{mode}.json" if several else out
+            stops = frozenset(x for x in args.stops.split(",") if x)
+            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, stops=stops))
+            records.append(r)
+            print(f"{r['scenario']:22s} {r['mode']:8s} {r['presses']:6d} presses ({r['keys']} keys, {r['persons']} "
+                  f"people), {r['edits']:5d} edits, {r['accepts']:5d} accepts, ~{r['estimated_seconds'] / 60:6.1f} min "
+                  f"over {r['frames']} frames ({r['plays']} plays, {r['stops']} stops, {r['adopted']}/{r['fits']} "
+                  f"refits kept) [{r['seconds']:.0f} s]", file=sys.stderr)
     if args.json:
-        print(json.dumps({"machine": machine(), "results": results, "ranking": ranked}, indent=2))
+        print(json.dumps([{**r, "machine": machine()} for r in records], indent=2))
         return
     print(f"machine: {machine()}")
-    for r in results:
-        print(f"{r['dataset']} {r['mode']:8s}: {r['edits']} edits, {r['clicks']} clicks, {r['accepts']} accepts "
-              f"over {r['frames']} labelled frames ({r['carried_right']} accepted as carried; rule at the end: "
-              f"{r['rule']}) in {r['seconds']:.0f} s")
-    print(f"{ranked['dataset']} ranking: the 10% most uncertain frames hold {ranked['top10_share_of_edits']:.1%} of "
-          f"the model's {ranked['edits']} edits and {ranked['top10_share_of_wrong_frames']:.1%} of its "
-          f"{ranked['frames_wrong']} wrong frames (a random order: 10%)")
+    for r in records:
+        print(f"{r['scenario']:22s} {r['mode']:8s} presses {r['presses']:6d}  edits {r['edits']:5d}  accepts "
+              f"{r['accepts']:5d}  est. {r['estimated_seconds'] / 60:6.1f} min  ({r['frames']} frames)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,166 @@
+"""Accept and play, without viser: from the current frame, frames follow one another at a rate the
+person sets, each showing its suggestion as if the frames before it had been accepted (app/session.py's
+preview); the frames passed are accepted in one action.
+
+The person stops it (the play key or Esc): the frames shown within a reaction margin before the stop and
+the frame shown at the stop are not accepted (a person stops a little late, so a wrong frame just passed
+is never accepted), and the view goes back to the first frame not accepted. Playback also pauses by
+itself where a change is likely (the reasons in STOPS), showing that frame: the frames passed wait; the
+person's next act on it (play on, accept, an edit) accepts them, while a stop instead treats the pause
+as the moment of stopping, margin and all. The clock is a parameter, so a simulated annotator plays in
+simulated time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from dante.frames import Groups, same_partition, singletons
+
+from .session import SUGGESTED, Session
+
+# A pause where only the model sees a change costs the person a look and a key (about 1.6 s by the
+# keystroke-level model of benchmarks/correction_effort.py) when nothing changed, and saves a stop key and
+# a frame (about 0.5 s) when something did: it pays while at least 3 of 4 such pauses find a frame to fix.
+# The page counts, over the last MODEL_WINDOW of them, how many did, and pauses for the model only while
+# the share stays at MODEL_PRECISION or above.
+MODEL_PRECISION = 0.75
+MODEL_WINDOW = 20
+
+STOPS = {
+    "break": "a break in time",
+    "people": "people arrived or left",
+    "model": "the model sees a change the suggestion does not",
+    "end": "the last frame",
+}
+
+
+@dataclass(frozen=True)
+class PlaySettings:
+    rate: float = 5.0  # frames per second
+    margin: float = 0.4  # seconds before a stop whose frames are not accepted
+    stops: frozenset[str] = frozenset({"break", "people", "model"})  # where playback stops by itself
+
+
+@dataclass
+class Passed:
+    index: int
+    groups: Groups  # what it showed
+    shown_at: float  # clock time
+
+
+class Player:
+    """One tab's accept-and-play: idle, playing, or paused where a change is likely."""
+
+    def __init__(self, session: Session, settings: PlaySettings = PlaySettings(),
+                 clock: Callable[[], float] = time.monotonic):
+        self.session, self.settings, self.clock = session, settings, clock
+        self.passed: list[Passed] = []  # playing: every frame shown, the current one last; paused: those before it
+        self.paused_at: float | None = None  # when it paused by itself
+        self.stopped_by: str | None = None  # why it paused, last time
+        self.paused_on: tuple[int, Groups] | None = None  # where the last pause for the model was, and what it showed
+        self.model_pauses: list[bool] = []  # per pause for the model: did the person fix the frame?
+
+    @property
+    def playing(self) -> bool:
+        return bool(self.passed) and self.paused_at is None
+
+    @property
+    def paused(self) -> bool:
+        return self.paused_at is not None
+
+    def start(self) -> None:
+        """Play from the current frame, which shows its suggestion (after a pause: the frames passed are
+        accepted first)."""
+        self.settle()
+        self._judge_model_pause()
+        s = self.session
+        s.layer, s.preview = SUGGESTED, None
+        shown = s.shown() or singletons(s.frame.ids)
+        s.preview, self.stopped_by = shown, None
+        self.passed = [Passed(s.index, shown, self.clock())]
+
+    def change(self, index: int, groups: Groups) -> str | None:
+        """Why frame `index`, about to show `groups` after the frame before it, is where a change is likely."""
+        ws, stops = self.session.ws, self.settings.stops
+        frames, runs = ws.dataset.frames, ws.suggester.runs
+        if index >= len(frames):
+            return "end"
+        if "break" in stops and runs[index] != runs[index - 1]:
+            return "break"
+        if "people" in stops and set(frames[index].ids) != set(frames[index - 1].ids):
+            return "people"
+        if "model" in stops and self.model_pauses_pay():
+            now, before = ws.model_annotation(frames[index]), ws.model_annotation(frames[index - 1])
+            if (now is not None and before is not None and not same_partition(now.groups, groups)
+                    and not same_partition(now.groups, before.groups)):
+                return "model"
+        return None
+
+    def advance(self) -> str | None:
+        """Show the next frame, or pause where a change is likely (returning why; None: still playing)."""
+        if not self.playing:
+            return None
+        s, last = self.session, self.passed[-1]
+        frames = s.ws.dataset.frames
+        index = last.index + 1
+        groups = (s.ws.suggester.follow(frames[last.index], last.groups, frames[index])
+                  if index < len(frames) else last.groups)
+        reason = self.change(index, groups)
+        if reason is not None:
+            self.stopped_by, self.paused_at = reason, self.clock()
+            self.paused_on = (index, groups) if reason == "model" else None
+            if index >= len(frames):  # the last frame stays shown, waiting with the others
+                index = self.passed.pop().index
+            s.go(index)
+            return reason
+        s.go(index)
+        s.preview = groups
+        self.passed.append(Passed(index, groups, self.clock()))
+        return None
+
+    def model_pauses_pay(self) -> bool:
+        """Pausing where only the model sees a change has found frames to fix often enough lately."""
+        recent = self.model_pauses[-MODEL_WINDOW:]
+        return len(recent) < 5 or sum(recent) >= MODEL_PRECISION * len(recent)
+
+    def _judge_model_pause(self) -> None:
+        """Playing on after a pause for the model: was the frame it paused at fixed?"""
+        if self.paused_on is None:
+            return
+        index, shown = self.paused_on
+        self.paused_on = None
+        given = self.session.ws.store.correction(self.session.ws.dataset.frames[index].key)
+        self.model_pauses.append(given is not None and not same_partition(given, shown))
+
+    def settle(self) -> int:
+        """After a pause, the person acts on the frame it shows: the frames passed are accepted."""
+        if not self.paused:
+            return 0
+        return self._accept(self.passed)
+
+    def stop(self) -> int:
+        """The person stopped: accept what was passed before the reaction margin (never the frame shown
+        at the stop), go back to the first frame not accepted; returns how many frames were accepted."""
+        if not self.passed:
+            self.paused_at = None
+            return 0
+        at = self.paused_at if self.paused_at is not None else self.clock()
+        before = self.passed if self.paused else self.passed[:-1]
+        kept = [p for p in before if p.shown_at <= at - self.settings.margin]
+        first = self.passed[len(kept)].index if len(kept) < len(self.passed) else self.session.index
+        accepted = self._accept(kept)
+        self.session.go(first)
+        return accepted
+
+    def _accept(self, passed: list[Passed]) -> int:
+        """The passed frames not yet reviewed, accepted as shown in one action; playback ends."""
+        s = self.session
+        todo = [p for p in passed if not s.ws.store.is_reviewed(s.ws.dataset.frames[p.index].key)]
+        self.passed, self.paused_at = [], None
+        s.preview = None
+        if todo:
+            s.ws.act_span([(p.index, p.groups) for p in todo], "accept and play", [p.groups for p in todo])
+        return len(todo)
