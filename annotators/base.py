@@ -28,14 +28,11 @@ class Annotator(ABC):
         ...
 
     def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],  # noqa: ARG002 (the interface)
-                        progress: Callable[[int], None] = lambda done: None) -> dict[str, Annotation | None]:
-        """Frame key -> annotation for these frames of `dataset` (a method may batch them); `progress`
-        hears the count done."""
-        out = {}
-        for k, f in enumerate(frames):
-            out[f.key] = self.annotate(f)
-            progress(k + 1)
-        return out
+                        each: Callable[[str, Annotation | None], None]) -> None:
+        """Annotate these frames of `dataset` (a method may batch them), telling `each` every frame's
+        annotation as soon as it has it."""
+        for f in frames:
+            each(f.key, self.annotate(f))
 
     def trained_on(self, frame: Frame) -> bool:  # noqa: ARG002 (the interface; most learn nothing)
         """True when this annotator learnt or was tuned on the frame's labels (its score there is not

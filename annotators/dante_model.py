@@ -58,11 +58,10 @@ class DanteAnnotator(Annotator):
         return Annotation(model.groups(frame, A), A)
 
     def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],
-                        progress: Callable[[int], None] = lambda done: None) -> dict[str, Annotation | None]:
+                        each: Callable[[str, Annotation | None], None]) -> None:
         """Every frame frame by frame, through the one prediction path (dante/learn/predict.py)."""
-        predicted = predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=False,
-                                   progress=progress)
-        return {key: Annotation(groups, A) for key, (groups, A) in predicted.items()}
+        predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=False,
+                       each=lambda key, groups, A: each(key, Annotation(groups, A)))
 
 
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,

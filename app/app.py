@@ -148,6 +148,8 @@ class ViewerApp(App):
                 self.ws.warm(name)
                 self.warmed.add(name)
                 self.each_tab(lambda tab: tab.draw_panel())
+                if name == self.ws.model:
+                    self.ws.warm_uncertainty()
         except Exception:
             traceback.print_exc(file=sys.stderr)
         finally:
@@ -329,7 +331,6 @@ class ViewerTab(Tab):
             self.gui_legend.content = legend_html(rows)
             self.review.draw()
             self.relabel.draw()
-            doubt = s.doubt() if self.ws.model in self.app.warmed else None
-            self.strip.draw(s.states(), s.index, doubt)
+            self.strip.draw(s.states(), s.index, s.doubt())
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

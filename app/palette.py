@@ -26,6 +26,7 @@ MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must m
 SELECTED = (20, 20, 20)
 EDGE = (70, 70, 70)  # an edge of affinity 1; weaker ones are thinner and more transparent
 SCALE_BAR = (30, 30, 30)
+GRID_MINOR, GRID_MAJOR = (225, 225, 225), (195, 195, 195)  # floor lines every half metre, every metre
 STRIP = {"unreviewed": (215, 215, 215), "carried": (150, 200, 175), "reviewed": (0, 120, 80),
          "disagrees": MISTAKE, "current": (20, 20, 20)}
 EDGE_LOW = (200, 200, 200)  # how a weak edge looks in the legend

@@ -130,7 +130,8 @@ class AcceptAndPlay:
         self.gui_play = gui.add_button("Accept and play", icon=viser.Icon.PLAYER_PLAY, color="green",
                                        hint="play from here, accepting the frames passed; P or Esc stops (P)")
         self.gui_play.on_click(guarded(lambda _: self.toggle()))
-        self.gui_rate = gui.add_slider("Accept and play rate (frames/s)", 1.0, 20.0, 1.0, PlaySettings.rate)
+        self.gui_rate = gui.add_number("Accept and play rate (frames/s)", PlaySettings.rate, min=1.0, max=30.0,
+                                       step=1.0)
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
         self.gui_range = gui.add_markdown("Shift-click the timeline to pick a range from this frame.")

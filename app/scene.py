@@ -19,6 +19,8 @@ from .palette import (
     BODY_RADIUS,
     EDGE,
     EDGE_LOW,
+    GRID_MAJOR,
+    GRID_MINOR,
     HEAD,
     MISTAKE,
     ROBOT,
@@ -98,6 +100,7 @@ class Drawing:
 
 def configure_lights(server: viser.ViserServer) -> None:
     server.scene.configure_environment_map(None)  # the HDRI map stalls software-GL browsers for seconds
+    server.scene.configure_default_lights(cast_shadow=False)  # shadows halve the frame rate of software GL
     server.scene.add_light_hemisphere("/light", sky_color=(200, 200, 200), ground_color=(90, 90, 90),
                                       intensity=0.9)
 
@@ -124,7 +127,6 @@ class SceneView:
                                             shaft_radius=0.02, head_radius=0.05, head_length=0.1)
         self.title = self.scene.add_label(f"{prefix}/title", title, anchor="bottom-center", font_screen_scale=1.6,
                                           visible=bool(title))
-        self.grid = None
 
     @property
     def visible(self) -> bool:
@@ -135,11 +137,19 @@ class SceneView:
         self.root.visible = value
 
     def draw_floor(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Floor lines every half metre (darker every metre) around the people: plain line segments, which
+        software-GL browsers draw in a fraction of the time of a shader grid."""
         centre, size = (lo + hi) / 2, np.maximum(hi - lo, 4.0) * 3
-        self.grid = self.scene.add_grid(f"{self.prefix}/floor", width=float(np.ceil(size[0])),
-                                        height=float(np.ceil(size[1])), cell_size=0.5, section_size=1.0,
-                                        cell_color=(225, 225, 225), section_color=(195, 195, 195),
-                                        position=(*centre, 0.0), shadow_opacity=0.0)
+        x0, y0 = np.floor(centre - size / 2)
+        x1, y1 = np.ceil(centre + size / 2)
+        for step, colour, name in ((0.5, GRID_MINOR, "minor"), (1.0, GRID_MAJOR, "major")):
+            xs, ys = np.arange(x0, x1 + 1e-9, step), np.arange(y0, y1 + 1e-9, step)
+            if step < 1.0:  # the major lines are drawn on their own
+                xs, ys = xs[np.abs(xs % 1.0) > 1e-9], ys[np.abs(ys % 1.0) > 1e-9]
+            lines = [[(x, y0, 0.0), (x, y1, 0.0)] for x in xs] + [[(x0, y, 0.0), (x1, y, 0.0)] for y in ys]
+            self.scene.add_line_segments(f"{self.prefix}/floor/{name}", np.array(lines, np.float32),
+                                         tuple(int(v) for v in scene_rgb(colour)),
+                                         thickness=1.5 if step == 1.0 else 1.0, thickness_units="screen")
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 
     def _rebuild(self, n: int) -> None:

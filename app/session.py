@@ -50,6 +50,7 @@ class Workspace:
         self.listeners: list[Callable[[set[str]], None]] = []
         self._tracks: tuple[int, GroupTracks] | None = None
         self._uncertainty: dict[str, tuple] = {}
+        self.uncertainty_ready = False  # every frame's uncertainty is known (warm_uncertainty)
         self.first_suggestions: dict[str, Groups | None] = {}  # what each frame suggested when first reviewed
 
     # -- labels of frames -------------------------------------------------------------------------
@@ -99,6 +100,7 @@ class Workspace:
         with self.lock:
             self.layers[name], self.cache[name] = annotator, self._cache_for(annotator)
             self._uncertainty.clear()
+            self.uncertainty_ready = False
         self.changed(set())
 
     def _cache_for(self, annotator: Annotator) -> dict[str, Annotation | None]:
@@ -117,9 +119,14 @@ class Workspace:
             cache.update(saved)
             return
         missing = [f for f in frames if f.key not in cache]
-        already = len(frames) - len(missing)
-        cache.update(annotator.annotate_frames(
-            self.dataset, missing, lambda done: self.progress.__setitem__(layer, (already + done, len(frames)))))
+        done = [len(frames) - len(missing)]
+
+        def each(key: str, annotation: Annotation | None) -> None:  # shown at once: playback reads it too
+            cache[key] = annotation
+            done[0] += 1
+            self.progress[layer] = (done[0], len(frames))
+
+        annotator.annotate_frames(self.dataset, missing, each)
         if self.disk is not None:
             self.disk.save(annotator, self.dataset, {f.key: cache[f.key] for f in frames})
 
@@ -153,6 +160,15 @@ class Workspace:
                 pairs = a.affinities[np.triu_indices(frame.n, 1)]
                 self._uncertainty[frame.key] = (others, float(np.sum(4 * pairs * (1 - pairs))))
             return self._uncertainty[frame.key]
+
+    def warm_uncertainty(self) -> None:
+        """Every frame's uncertainty, in the background (a model version swapped meanwhile starts it over)."""
+        model = self.layers.get(self.model) if self.model else None
+        for f in self.dataset.frames:
+            if model is None or self.layers.get(self.model) is not model:
+                return
+            self.uncertainty(f)
+        self.uncertainty_ready = True
 
     # -- acting -----------------------------------------------------------------------------------
 
@@ -322,21 +338,18 @@ class Session:
         keys = [(self.ws.uncertainty(frames[k]), k) for k in range(len(self)) if not self.reviewed(k)]
         return [k for _, k in sorted(keys, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
 
-    def doubt(self) -> list[float]:
-        """Per frame, how unsure the model is, in [0, 1] (its rank among the frames)."""
-        key = self._version(self.ws.model)[2:] if self.ws.model else None
-        if self._doubt is None or self._doubt[0] != key or key is None:
-            self._doubt = (key, self._ranks())
+    def doubt(self) -> list[float] | None:
+        """Per frame, how unsure the model is, in [0, 1]: the share of other clusterings of its affinities
+        that disagree with its groups (equal frames shade equally; a model sure everywhere shades none);
+        None until every frame's is known (Workspace.warm_uncertainty runs in the background)."""
+        ws = self.ws
+        if not ws.uncertainty_ready:
+            return None
+        key = self._version(ws.model)[2:] if ws.model else None
+        if self._doubt is None or self._doubt[0] != key:
+            values = [ws.uncertainty(f)[0] / len(ALTERNATIVES) for f in ws.dataset.frames]
+            self._doubt = (key, values)
         return self._doubt[1]
-
-    def _ranks(self) -> list[float]:
-        frames = self.ws.dataset.frames
-        scores = [self.ws.uncertainty(f) for f in frames]
-        order = sorted(range(len(frames)), key=lambda k: scores[k])
-        out = [0.0] * len(frames)
-        for rank, k in enumerate(order):
-            out[k] = rank / max(len(frames) - 1, 1)
-        return out
 
     def next_uncertain(self) -> int | None:
         order = [k for k in self.uncertain_order() if k != self.index]

@@ -66,4 +66,6 @@ class Fixed(Annotator):
         together = np.array([[any(p in g and q in g for g in self.groups) for q in frame.ids] for p in frame.ids])
         A = np.where(together, 0.8, 0.2)
         np.fill_diagonal(A, 0)
-        return Annotation(canonical_groups(frame.ids, self.groups), A)
+        here = [[p for p in g if p in frame.ids] for g in self.groups]
+        known = {p for g in self.groups for p in g}
+        return Annotation(canonical_groups(frame.ids, here + [[p] for p in frame.ids if p not in known]), A)

@@ -341,3 +341,54 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             wait_for(lambda: scene.frames[1].key not in saved_frames(ann))
             page.keyboard.press("b")
             page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)
+
+
+COUNT_FRAMES = """() => {
+  window.__shown = [];
+  let last = null;
+  const look = () => {
+    const node = document.evaluate("//strong[starts-with(., 'Frame ')]", document, null,
+                                   XPathResult.FIRST_ORDERED_NODE_TYPE, null).singleNodeValue;
+    const m = node && node.textContent.match(/^Frame (\\d+) \\/ 1145/);
+    if (m && m[1] !== last) { last = m[1]; window.__shown.push([performance.now(), +m[1]]); }
+    requestAnimationFrame(look);
+  };
+  look();
+}"""
+
+
+@needs_data
+def test_accept_and_play_on_salsa_keeps_up_and_one_undo_takes_it_back(tmp_path):
+    """P plays SALSA at 10 frames/s or more as the page draws them (in a 960x600 window: software GL is
+    bound by pixels, 1280x800 draws about 8), accepts the frames passed when stopped (P again), and each
+    undo takes back one whole span."""
+    ann = tmp_path / "salsa.json"
+    with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url, 960, 600) as page:
+            page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+            page.get_by_label("Accept and play rate (frames/s)").fill("12")
+            page.evaluate(COUNT_FRAMES)
+            button(page, "Accept and play")
+            deadline = time.time() + 15
+            while time.time() < deadline:
+                play_on = page.get_by_role("button", name="Play on (P)", exact=True)
+                if play_on.count():  # it paused where a change looked likely: play on, once
+                    play_on.click()
+                    wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
+                             or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=3)
+                time.sleep(0.2)
+            if page.get_by_role("button", name="Stop (P)", exact=True).count():
+                button(page, "Stop (P)")
+            shown = page.evaluate("window.__shown")
+            steps = [(t, k) for (t, k), (_, before) in zip(shown[1:], shown) if k == before + 1]
+            spans = sum(t1 - t0 for (t0, k0), (t1, k1) in zip(steps, steps[1:]) if k1 == k0 + 1 and t1 - t0 < 500)
+            assert len(steps) > 30 and (len(steps) - 1) / (spans / 1000) >= 10, (len(steps), spans)
+            reviewed = re.search(r"(\d+) of 1145 frames reviewed", page.content())
+            wait_for(lambda: int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1)) > 20)
+            accepted = len(saved_frames(ann))
+            assert accepted > 20 and reviewed is not None
+            panel_tab(page, "Relabel")
+            while saved_frames(ann):  # the pauses made a few actions; each undo takes one back whole
+                count = len(saved_frames(ann))
+                button(page, "Undo")
+                wait_for(lambda count=count: len(saved_frames(ann)) < count)

@@ -15,10 +15,13 @@ from dante.learn.checkpoint import ModelFamily
 
 def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamily, held_out: bool,
                    temporal: bool = True, progress: Callable[[int], None] = lambda done: None,
+                   each: Callable[[str, Groups, np.ndarray], None] = lambda key, groups, A: None,
                    ) -> dict[str, tuple[Groups, np.ndarray]]:
     """Frame key -> (groups, (N, N) affinities) for `frames` of `dataset`; with `temporal`, the groups
     use the temporal context each model's validation chose (frame by frame without it). `progress`
-    hears the count of frames done. A frame the model cannot read raises InputError before any work."""
+    hears the count of frames done, `each` every frame's answer as soon as it is final (frame by frame:
+    at once; with temporal context: once its model's frames are done). A frame the model cannot read
+    raises InputError before any work."""
     by_model: dict[int, list[Frame]] = {}
     for f in frames:
         model = family.model_for(f.key, held_out)
@@ -29,10 +32,15 @@ def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamil
         model = family.model_for(batch[0].key, held_out)
         matrices = []
         for f in batch:
-            matrices.append(model.affinity_matrix(f))
-            progress(len(out) + len(matrices))
-        order = [dataset.index_of(f.key) for f in batch]
-        chosen = (model.sequence_groups(batch, matrices, order) if temporal
-                  else [model.groups(f, A) for f, A in zip(batch, matrices)])
-        out.update({f.key: (g, A) for f, A, g in zip(batch, matrices, chosen)})
+            A = model.affinity_matrix(f)
+            matrices.append(A)
+            if not temporal:
+                out[f.key] = (model.groups(f, A), A)
+                each(f.key, *out[f.key])
+            progress(len(out) if not temporal else len(out) + len(matrices))
+        if temporal:
+            order = [dataset.index_of(f.key) for f in batch]
+            for f, A, g in zip(batch, matrices, model.sequence_groups(batch, matrices, order)):
+                out[f.key] = (g, A)
+                each(f.key, g, A)
     return out

@@ -1,0 +1,191 @@
+"""Correcting at the speed of change: the data's own labels as a rule, accept and play, a range of the
+timeline, the model recalibrated from the reviews, the learning curve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from annotators.base import Annotation
+from annotators.human.online import Calibration, OnlineLearner
+from annotators.human.store import CorrectionStore
+from app.playback import Player, PlaySettings
+from app.session import SUGGESTED, Session, Workspace
+from dante import Dataset, Frame
+from dante.frames import same_partition
+
+from conftest import needs_data
+from helpers import Fixed
+
+IDS = ("a", "b", "c", "d", "e", "f")
+TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
+LATER = (("a", "b"), ("c",), ("d", "e", "f"))  # the groups after the change
+XY = np.array([[0, 0], [0.8, 0], [0.4, 0.7], [4, 0], [4.8, 0], [8, 8]], float)
+
+
+def frames_of(groups_by_frame) -> list[Frame]:
+    return [Frame(f"{t:.1f}", float(t), IDS, XY, np.zeros((6, 1)), g) for t, g in enumerate(groups_by_frame)]
+
+
+def workspace(tmp_path, frames, model_groups=TRUTH) -> Workspace:
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    return Workspace(ds, {"DANTE": Fixed(model_groups)}, CorrectionStore(tmp_path / "c.json", ds, user="tester"))
+
+
+class Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_an_accept_never_replaces_the_data_own_labels_with_carried_ones(tmp_path):
+    """Frames that came with labels keep suggesting them after an accept on the frame before (the labels
+    rule starts first), so Enter on the next frame saves that frame's own labels."""
+    own = [TRUTH] * 5 + [LATER] * 5
+    ws = workspace(tmp_path, frames_of(own))
+    s = Session(ws)
+    s.accept()
+    assert all(ws.store.carried(f.key) is None for f in ws.dataset.frames)
+    s.go(6)
+    assert same_partition(s.shown(), LATER)
+    s.accept()
+    assert same_partition(ws.store.correction(ws.dataset.frames[6].key), LATER)
+    assert ws.suggester.rule(labelled=True) == "labels"
+
+
+def test_carrying_takes_over_labelled_frames_once_their_labels_need_more_edits(tmp_path):
+    """Where the data's labels are wrong (everyone alone) and the reviews keep the same groups, the rule
+    learnt on labelled frames turns to carrying, and a correction then carries into them."""
+    wrong = tuple((p,) for p in IDS)
+    ws = workspace(tmp_path, frames_of([wrong] * 30), model_groups=wrong)
+    s = Session(ws)
+    for k in range(3):  # the annotator fixes three frames in a row
+        s.go(k)
+        s.select(["a", "b", "c"])
+        s.new_group()
+        s.select(["d", "e"])
+        s.new_group()
+    assert ws.suggester.rule(labelled=True) == "carry"
+    assert same_partition(ws.groups(SUGGESTED, ws.dataset.frames[3]), TRUTH)
+
+
+def test_accept_and_play_accepts_what_passed_and_one_undo_reverts_it(tmp_path):
+    """Playing from frame 0 and stopping at frame 6 accepts the frames shown before the reaction margin,
+    in one action; the view goes back to the first frame not accepted; one undo takes it all back."""
+    ws = workspace(tmp_path, frames_of([None] * 20))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock)
+    player.start()
+    for _ in range(6):
+        clock.now += 0.2
+        assert player.advance() is None
+    clock.now += 0.1  # half a frame into frame 6
+    assert player.stop() == 5  # frames 0-4; frame 5 was shown 0.3 s before the stop, 6 at it
+    reviewed = [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)]
+    assert reviewed == [0, 1, 2, 3, 4] and s.index == 5 and ws.store.actions == 1
+    assert ws.store.undo() is not None
+    assert not any(ws.store.is_reviewed(f.key) for f in ws.dataset.frames)
+
+
+def test_playback_pauses_where_people_arrive_and_playing_on_accepts_the_frames_passed(tmp_path):
+    """A newcomer pauses playback on the frame they appear in, accepting nothing yet; P plays on and the
+    frames passed are accepted."""
+    frames = frames_of([None] * 10)
+    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
+    ws = workspace(tmp_path, frames)
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(), clock)
+    player.start()
+    reasons = []
+    for _ in range(4):
+        clock.now += 0.2
+        reasons.append(player.advance())
+    assert reasons == [None, None, None, "people"] and player.paused and s.index == 4
+    assert ws.store.actions == 0
+    player.start()
+    assert [k for k, f in enumerate(frames) if ws.store.is_reviewed(f.key)] == [0, 1, 2, 3]
+
+
+def test_a_range_is_accepted_or_given_this_frame_groups_in_one_action(tmp_path):
+    """Accept the range takes each frame's suggestion; giving it this frame's groups takes these."""
+    ws = workspace(tmp_path, frames_of([None] * 12))
+    s = Session(ws)
+    assert s.accept_range(2, 5) and ws.store.actions == 1
+    assert [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)] == [2, 3, 4, 5]
+    s.go(8)
+    s.select(["c"])
+    s.alone()
+    assert s.give_range(8, 11) and ws.store.actions == 3
+    assert all(same_partition(ws.store.correction(ws.dataset.frames[k].key), s.shown()) for k in range(8, 12))
+
+
+def test_the_learning_curve_scores_what_each_frame_suggested_against_the_labels_given(tmp_path):
+    """Prequential: accepted suggestions score 1, a frame the person had to fix scores its suggestion."""
+    ws = workspace(tmp_path, frames_of([None] * 6))
+    s = Session(ws)
+    s.accept()
+    s.go(3)
+    s.select(["d", "e", "f"])
+    s.new_group()  # the suggestion {d, e} was wrong: T=1 F1 0.5 against {a,b,c},{d,e,f}
+    assert ws.learning_curve() == [1.0, 0.75]
+
+
+def test_the_gate_refuses_a_calibration_that_would_cost_edits_and_keeps_one_that_saves_them(tmp_path):
+    """Affinities that say 'apart' at 0.45 are fixed by a shift the reviews teach; a model already right
+    gains nothing and keeps its network as it came."""
+    ids = IDS
+    unsure = np.full((6, 6), 0.1)
+    for g in TRUTH:
+        for p in g:
+            for q in g:
+                unsure[ids.index(p), ids.index(q)] = 0.45
+    np.fill_diagonal(unsure, 0)
+
+    class Unsure(Fixed):
+        def annotate(self, frame):
+            return Annotation(tuple((p,) for p in frame.ids), unsure.copy())
+
+        def digest(self):
+            return "unsure"
+
+    frames = frames_of([None] * 40)
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    store = CorrectionStore(tmp_path / "c.json", ds)
+    for f in frames[:30]:
+        store.set(f, TRUTH)
+    model = Unsure(TRUTH)
+    learner = OnlineLearner(ds, store, model, model.annotate)
+    fit = learner.fit()
+    assert fit is not None and fit.adopted and fit.edits_after[1] < fit.edits_before[1]
+    assert same_partition(learner.annotator().annotate(frames[35]).groups, TRUTH)
+    right = Fixed(TRUTH)
+    refusing = OnlineLearner(ds, store, right, right.annotate)
+    fit = refusing.fit()
+    assert fit is not None and not fit.adopted and refusing.annotator() is right
+
+
+def test_calibration_rescales_logits():
+    """scale and shift act on the logit: the identity leaves affinities as they were."""
+    A = np.array([[0, 0.2], [0.2, 0]])
+    assert np.allclose(Calibration().affinities(A), A)
+    assert Calibration(shift=2.0).affinities(A)[0, 1] > 0.5
+
+
+@needs_data
+@pytest.mark.slow
+def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_frame(tmp_path):
+    """The simulated annotator of the benchmark, on the real data: every frame ends equal to its truth
+    with one log entry per action, and playing costs far fewer presses and less time."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from correction_effort import annotate, scenario
+
+    sc = scenario("cocktail", None)
+    frame = annotate(sc, tmp_path / "frame.json", "frame")
+    play = annotate(sc, tmp_path / "play.json", "play")
+    assert frame["frames"] == play["frames"] == 320
+    assert play["presses"] < 0.6 * frame["presses"] and play["estimated_seconds"] < 0.7 * frame["estimated_seconds"]
