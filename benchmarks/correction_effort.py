@@ -17,7 +17,8 @@ page (they are the annotator's knowledge only). Modes:
   fixes it if wrong, presses Play; it stops playback one frame after the first wrong frame it is shown
   (its reaction time, half a frame into the next one) and never accepts a frame that is wrong.
 - `online`: `play`, with the model layer recalibrated on the reviewed frames as the annotator works
-  (annotators/human/online.py).
+  (annotators/human/online.py); `frame-online`: `frame` with the same learning, where the model's
+  prediction is the only suggestion (its effect alone).
 
 Time is estimated by a keystroke-level model whose constants are fixed here and never tuned: 0.28 s per
 key press, 1.3 s per person clicked, 1.35 s per decision (one per frame looked at while stopped, one per
@@ -61,7 +62,7 @@ from dante.frames import Groups, same_partition  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
 KEY, PERSON, DECISION = 0.28, 1.3, 1.35  # seconds: the keystroke-level model, fixed, never tuned
-MODES = ("frame", "assisted", "play", "online")
+MODES = ("frame", "assisted", "play", "online", "frame-online")
 
 
 @dataclass
@@ -102,13 +103,14 @@ class SimulatedAnnotator:
             p.unlink(missing_ok=True)
         self.scenario, self.mode, self.settings = scenario, mode, settings
         self.store = CorrectionStore(path, scenario.shown, user="simulated annotator")
-        self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=mode != "frame")
+        self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"))
         self.session = Session(self.ws, layer=SUGGESTED)
         self.effort = Effort()
         self.now = 0.0  # the simulated clock of playback
         self.player = Player(self.session, settings, clock=lambda: self.now)
         self.learner = (OnlineLearner(scenario.shown, self.store, scenario.model,
-                                      lambda f: self.ws.annotation_by(scenario.model, f)) if mode == "online" else None)
+                                      lambda f: self.ws.annotation_by(scenario.model, f))
+                        if mode.endswith("online") else None)
 
     # -- what the annotator knows and does --------------------------------------------------------
 
@@ -172,7 +174,7 @@ class SimulatedAnnotator:
 
     def run(self) -> Effort:
         n = len(self.scenario.shown)
-        if self.mode == "frame":
+        if self.mode.startswith("frame"):
             for k in range(n):
                 if k:
                     self.step(k)

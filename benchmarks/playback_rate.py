@@ -1,0 +1,71 @@
+"""Accept and play on SALSA in a real browser: frames drawn per second as the page shows them.
+
+    python benchmarks/playback_rate.py [--rate 12] [--sizes 800x500,960x600,1280x800] [--repeats 3]
+
+Runs `dante-viewer --dataset salsa` (the data from DANTE_DATA_DIR or the cache), opens it in Debian's
+headless chromium (software GL, as on the machines without a GPU), waits for the background warm-up to
+finish, presses Accept and play at the given rate (playing on after the pauses the page makes at first),
+and counts, with requestAnimationFrame in the page, each frame number it shows; prints the best two
+seconds of steady playing per window size and repeat, and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from test_viewer_browser import COUNT_FRAMES, drawn_rate, wait_until_idle  # noqa: E402
+
+from dante.provenance import machine  # noqa: E402
+
+from browser_support import Viewer, browser_page  # noqa: E402
+
+
+def measure(url: str, pid: int, size: tuple[int, int], rate: float, seconds: float = 20.0) -> float:
+    with browser_page(url, *size) as page:
+        page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+        wait_until_idle(pid)
+        page.get_by_label("Accept and play rate (frames/s)").fill(f"{rate:g}")
+        page.evaluate(COUNT_FRAMES)
+        page.get_by_role("button", name="Accept and play", exact=True).click()
+        deadline = time.time() + seconds
+        while time.time() < deadline:
+            play_on = page.get_by_role("button", name="Play on (P)", exact=True)
+            if play_on.count():
+                play_on.click()
+                time.sleep(0.5)
+            time.sleep(0.2)
+        if page.get_by_role("button", name="Stop (P)", exact=True).count():
+            page.get_by_role("button", name="Stop (P)", exact=True).click()
+        return drawn_rate(page.evaluate("window.__shown"))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--rate", type=float, default=12.0, help="the accept-and-play rate asked for (frames/s)")
+    p.add_argument("--sizes", default="800x500,960x600,1280x800", help="browser windows, WIDTHxHEIGHT")
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args()
+    print(f"machine: {machine()}; asked for {args.rate:g} frames/s")
+    for size in args.sizes.split(","):
+        width, height = (int(v) for v in size.split("x"))
+        rates = []
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                viewer = Viewer("--dataset", "salsa", "--annotations", str(Path(tmp) / "salsa.json"))
+                try:
+                    rates.append(measure(viewer.url, viewer.proc.pid, (width, height), args.rate))
+                finally:
+                    viewer.stop()
+        print(f"{size}: {', '.join(f'{r:.1f}' for r in rates)} frames drawn per second (best 2 s of each run)")
+
+
+if __name__ == "__main__":
+    main()
