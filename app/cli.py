@@ -340,21 +340,26 @@ def write_affinities(path: str, mats: dict) -> None:
 @command("export", "write the corrected annotations of every frame: DANTE group_names.txt layout, CSV or JSON")
 def _export(p):
     add_dataset_argument(p, flag=True)
-    add_annotations_argument(p, "corrections file (default: none, the dataset's own labels: a format conversion)")
+    add_annotations_argument(p, "corrections file (default: the viewer's for this data, where there is one; else "
+                                "the dataset's own labels: a format conversion)")
     p.add_argument("--format", default="dante", choices=["dante", "csv", "json"])
     p.add_argument("--out", required=True)
     p.add_argument("--json", action="store_true")
 
     def run(args):
         from annotators.human.export import export_file
-        from annotators.human.store import CorrectionStore
+        from annotators.human.store import CorrectionStore, default_annotations_path
 
         ds = dataset_from(args)
-        store = open_corrections(args, ds) if args.annotations else CorrectionStore(None, ds)
+        default = default_annotations_path(ds, args.dataset)
+        if args.annotations:
+            store = open_corrections(args, ds)
+        else:  # the viewer's corrections of this data, as `dante render` reads them
+            store = CorrectionStore(default if default.exists() else None, ds, retarget=args.retarget_annotations)
         export_file(args.out, ds, store, args.format)
         edited = store.edited_keys()
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
-                    "annotations": args.annotations},
+                    "annotations": None if store.in_memory else str(store.path)},
              f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
 

@@ -4,6 +4,8 @@ export conversational groups."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import socket
 import sys
 import warnings
@@ -126,8 +128,8 @@ def bind(args, viser):
     if port != args.port:
         print(f"dante-viewer: port {args.port} is busy; using {port}", file=sys.stderr)
     guard = Guard(args.host, port)
-    with guarded_serve(guard):
-        server = viser.ViserServer(host=args.host, port=port, verbose=False)
+    with guarded_serve(guard), contextlib.redirect_stdout(io.StringIO()):  # viser's banner: an address without
+        server = viser.ViserServer(host=args.host, port=port, verbose=False)  # the token, which answers 403
     guard.port = server.get_port()  # the one bound (viser moves on if the port was taken meanwhile)
     server.page_url = guard.url(args.host)
     return server

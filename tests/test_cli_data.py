@@ -90,3 +90,24 @@ def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
     assert "Traceback" in out.stderr and "KeyError: 'frames'" in out.stderr
     assert "internal error: this is a bug" in out.stderr
     assert run_command("dante", lambda: None) == 0
+
+
+def test_export_reads_the_viewer_corrections_by_default(tmp_path):
+    """Without --annotations, `dante export` uses the corrections the viewer saved for this data."""
+    from annotators.human.store import CorrectionStore, default_annotations_path
+    from dante import load_dataset
+
+    name = "synthetic:people=6,frames=4,seed=3"
+    env = {"DANTE_USER_DIR": str(tmp_path / "user")}
+    os.environ["DANTE_USER_DIR"] = env["DANTE_USER_DIR"]
+    try:
+        ds = load_dataset(name)
+        store = CorrectionStore(default_annotations_path(ds, name), ds)
+        store.set(ds.frames[1], tuple((p,) for p in ds.frames[1].ids))
+    finally:
+        del os.environ["DANTE_USER_DIR"]
+    out = run_dante("export", "--dataset", name, "--format", "json", "--out", str(tmp_path / "x.json"), "--json",
+                    env=env)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["corrected_frames"] == 1 and report["annotations"] == str(store.path)
