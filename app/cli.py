@@ -296,7 +296,8 @@ def _predict(p):
         from dante.resources import shipped_models
 
         ds = dataset_from(args)
-        registered = ds.name if args.name in registry.registered() else None  # user data: the demo models
+        given = args.dataset or args.name
+        registered = ds.name if given in registry.registered() else None  # user data: the demo models
         folder = Path(args.model) if args.model else shipped_models(registered, args.no_context)
         if not folder.exists():
             raise MissingFileError(f"{folder}: no such checkpoint or folder of checkpoints")

@@ -14,15 +14,18 @@ from collections.abc import Callable
 
 from dante.data.kinect_body import FloorFrame
 from dante.data.loading import describe_sources, load_dataset
-from dante.errors import DataWarning, UserError
+from dante.errors import DataWarning, InputError, UserError
 from dante.live.agents import Agent, load_agents
 
 
 def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default: str | None = None) -> None:
     """NAME (or --dataset NAME), and how to read the user's own files."""
-    names = ("--dataset",) if flag else ("name",)
-    extra = {"default": default} if default else ({"required": True} if flag else {})
-    p.add_argument(*names, metavar="NAME", help=describe_sources(), **extra)
+    if flag:
+        extra = {"default": default} if default else {"required": True}
+        p.add_argument("--dataset", metavar="NAME", help=describe_sources(), **extra)
+    else:  # NAME, or --dataset NAME as the other commands take it
+        p.add_argument("name", metavar="NAME", nargs="?", help=describe_sources())
+        p.add_argument("--dataset", metavar="NAME", help="the same as NAME")
     p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
     p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of the user's files")
     p.add_argument("--angle-units", default="rad", choices=["rad", "deg"], help="angle unit of the user's files")
@@ -32,7 +35,10 @@ def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default
 
 def dataset_from(args, name: str | None = None):
     """The dataset the arguments name, read as they say (a Kinect JSON with the floor they give)."""
-    return load_dataset(name or getattr(args, "dataset", None) or args.name, skip_bad_lines=args.skip_bad_lines,
+    name = name or getattr(args, "dataset", None) or getattr(args, "name", None)
+    if not name:
+        raise InputError("expected a dataset: NAME or --dataset NAME (cocktail, salsa, synthetic, a folder, a file)")
+    return load_dataset(name, skip_bad_lines=args.skip_bad_lines,
                         units=args.units, angle_units=args.angle_units, checks=not args.no_checks,
                         floor=floor_from(args) if hasattr(args, "camera_height") else None,
                         up=camera_up(args) if hasattr(args, "camera_tilt") else None)

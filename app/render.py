@@ -229,6 +229,8 @@ def frame_range(text: str, n: int) -> list[int]:
             picked = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise InputError(f"--frames: expected A:B, N or N,M,... (frame numbers from 1), found {text!r}") from None
+    if ":" in text and not picked:
+        raise InputError(f"--frames: the range {text!r} is reversed; expected A:B with A <= B")
     if not picked or min(picked) < 1 or max(picked) > n:
         raise InputError(f"--frames: expected frame numbers from 1 to {n}, found {text!r}")
     return [k - 1 for k in picked]

@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import needs_data, script
 
 
@@ -111,3 +113,22 @@ def test_export_reads_the_viewer_corrections_by_default(tmp_path):
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["corrected_frames"] == 1 and report["annotations"] == str(store.path)
+
+
+def test_every_command_takes_the_dataset_either_way_and_says_when_it_is_missing():
+    """`dante info --dataset NAME` works as `dante info NAME` does; neither says what is expected."""
+    name = "synthetic:people=5,frames=2,seed=1"
+    both = [json.loads(run_dante("info", *args, "--json").stdout) for args in ([name], ["--dataset", name])]
+    assert both[0] == both[1] and both[0]["frames"] == 2
+    out = run_dante("info")
+    assert out.returncode == 2 and "expected a dataset: NAME or --dataset NAME" in out.stderr
+
+
+def test_a_reversed_frame_range_is_named():
+    """`--frames 5:2` says the range is reversed."""
+    from app.render import frame_range
+    from dante.errors import InputError
+
+    with pytest.raises(InputError, match="reversed"):
+        frame_range("5:2", 10)
+    assert frame_range("2:3", 10) == [1, 2]

@@ -46,7 +46,7 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
                "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
                "state": label_state(store, original), "edited": f.key in edited}
-        if entry is not None:
+        if entry is not None and entry.state == "reviewed":  # carried labels were nobody's edit
             row.update(edited_by=entry.by, edited_at=entry.at)
         rows.append(row)
     return json.dumps({
