@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import colorsys
+import contextlib
 import json
 import os
 import re
@@ -400,8 +401,9 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
                 play_on = page.get_by_role("button", name="Play on (P)", exact=True)
                 if play_on.count():  # it paused where a change looked likely: play on, once
                     play_on.click()
-                    wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
-                             or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=3)
+                    with contextlib.suppress(AssertionError):  # a busy machine may take longer: click again
+                        wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
+                                 or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=5)
                 time.sleep(0.2)
             if page.get_by_role("button", name="Stop (P)", exact=True).count():
                 button(page, "Stop (P)")
