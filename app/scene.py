@@ -148,7 +148,7 @@ class SceneView:
                 xs, ys = xs[np.abs(xs % 1.0) > 1e-9], ys[np.abs(ys % 1.0) > 1e-9]
             lines = [[(x, y0, 0.0), (x, y1, 0.0)] for x in xs] + [[(x0, y, 0.0), (x1, y, 0.0)] for y in ys]
             self.scene.add_line_segments(f"{self.prefix}/floor/{name}", np.array(lines, np.float32),
-                                         tuple(int(v) for v in scene_rgb(colour)),
+                                         colour,  # lines take sRGB as it is (meshes need scene_rgb)
                                          thickness=1.5 if step == 1.0 else 1.0, thickness_units="screen")
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 

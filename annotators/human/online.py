@@ -7,8 +7,9 @@ affinities, a' = sigmoid(scale * logit(a) + shift), fitted by penalised logistic
 reviewed frames' pairs (together or not), and the clusterer and threshold that need the fewest edits on
 them (edits as the page counts them: annotators/human/edits.py). Reviewed frames come in contiguous
 blocks of BLOCK; every HOLD_OUT-th block is held out. A candidate is adopted when it needs fewer edits
-than the current model both on the frames it was fitted on and on the held-out blocks; else it is
-refused and the current model stays. Fitting reads the reviewed labels only, never a frame's own labels.
+than the current model on the frames it was fitted on and at least MARGIN edits and MARGIN_SHARE fewer
+on the held-out blocks (a smaller gain is within what a change of scene undoes); else it is refused and
+the current model stays. Fitting reads the reviewed labels only, never a frame's own labels.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ HOLD_OUT = 3  # every third block is held out for the gate
 MOST_FRAMES = 200  # the most recent reviewed frames a fit uses (the scene moves on)
 THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7)
 L2 = 5.0  # pull of the rescaling towards the network's own affinities (scale 1, shift 0)
+MARGIN, MARGIN_SHARE = 2, 0.1  # a candidate must save at least 2 edits and a tenth on the held-out blocks
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,8 @@ class Fit:
 
     @property
     def adopted(self) -> bool:
-        return self.edits_after[0] < self.edits_before[0] and self.edits_after[1] < self.edits_before[1]
+        (fit, held), (fit_now, held_now) = self.edits_after, self.edits_before
+        return fit < fit_now and held <= held_now - max(MARGIN, MARGIN_SHARE * held_now)
 
 
 class OnlineLearner:
