@@ -34,6 +34,10 @@ class Annotator(ABC):
         for f in frames:
             each(f.key, self.annotate(f))
 
+    def model_key(self, frame: Frame) -> str:  # noqa: ARG002 (the interface; most have one model)
+        """Which of its models annotates the frame (a learner calibrates each one on its own frames)."""
+        return "all"
+
     def trained_on(self, frame: Frame) -> bool:  # noqa: ARG002 (the interface; most learn nothing)
         """True when this annotator learnt or was tuned on the frame's labels (its score there is not
         held out)."""

@@ -39,6 +39,10 @@ class DanteAnnotator(Annotator):
     def model_for(self, frame: Frame) -> DanteModel:
         return self.family.model_for(frame.key, held_out=self.same_data)
 
+    def model_key(self, frame: Frame) -> str:
+        fold = self.model_for(frame).meta.fold
+        return "all" if fold is None else f"fold{fold}"
+
     def trained_on(self, frame: Frame) -> bool:
         """True when the model that annotates this frame trained or was chosen on it."""
         if not self.same_data:

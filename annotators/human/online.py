@@ -5,11 +5,13 @@ no more edits on reviewed frames it was not fitted on.
 What is learnt is cheap and cannot forget what the network knows: a rescaling of the network's
 affinities, a' = sigmoid(scale * logit(a) + shift), fitted by penalised logistic regression on the
 reviewed frames' pairs (together or not), and the clusterer and threshold that need the fewest edits on
-them (edits as the page counts them: annotators/human/edits.py). Reviewed frames come in contiguous
-blocks of BLOCK; every HOLD_OUT-th block is held out. A candidate is adopted when it needs fewer edits
-than the current model on the frames it was fitted on and at least MARGIN edits and MARGIN_SHARE fewer
-on the held-out blocks (a smaller gain is within what a change of scene undoes); else it is refused and
-the current model stays. Fitting reads the reviewed labels only, never a frame's own labels.
+them (edits as the page counts them: annotators/human/edits.py). Each of the annotator's models (the
+fold models of held-out predictions, each on its own frames) learns from the frames it annotates only.
+Reviewed frames come in contiguous blocks of BLOCK; every HOLD_OUT-th block is held out. A candidate is
+adopted when it needs fewer edits than the current model on the frames it was fitted on, and at least
+MARGIN edits and MARGIN_SHARE fewer on the held-out blocks (a smaller gain is within what a change of
+scene undoes); else it is refused and the current model stays. Fitting reads the reviewed labels only,
+never a frame's own labels.
 """
 
 from __future__ import annotations
@@ -52,22 +54,26 @@ class Calibration:
 
 
 class Calibrated(Annotator):
-    """A model annotator whose affinities are rescaled and clustered anew (its network untouched)."""
+    """A model annotator whose models' affinities are rescaled and clustered anew (networks untouched);
+    a model without a calibration annotates as it did."""
 
     has_affinities = True
 
     def __init__(self, base: Annotator, base_annotation: Callable[[Frame], Annotation | None],
-                 calibration: Calibration, version: int):
-        self.base, self.base_annotation, self.calibration, self.version = base, base_annotation, calibration, version
+                 calibrations: dict[str, Calibration], version: int):
+        self.base, self.base_annotation, self.calibrations, self.version = base, base_annotation, calibrations, version
         self.name = base.name
 
     def annotate(self, frame: Frame) -> Annotation | None:
         a = self.base_annotation(frame)
-        if a is None or a.affinities is None or frame.n < 2:
+        c = self.calibrations.get(self.base.model_key(frame))
+        if c is None or a is None or a.affinities is None or frame.n < 2:
             return a
-        A = self.calibration.affinities(a.affinities)
-        c = self.calibration
+        A = c.affinities(a.affinities)
         return Annotation(cluster_groups(frame.ids, A, c.method, c.threshold), A)
+
+    def model_key(self, frame: Frame) -> str:
+        return self.base.model_key(frame)
 
     def trained_on(self, frame: Frame) -> bool:
         return self.base.trained_on(frame)
@@ -76,7 +82,7 @@ class Calibrated(Annotator):
         base = self.base.digest()
         if base is None:
             return None
-        return hashlib.sha256(f"{base}|{self.calibration}".encode()).hexdigest()
+        return hashlib.sha256(f"{base}|{sorted(self.calibrations.items())}".encode()).hexdigest()
 
 
 @dataclass
@@ -84,6 +90,7 @@ class Fit:
     """One fit and the gate's evidence: edits of the current model and of the candidate."""
 
     candidate: Calibration
+    model: str  # which of the annotator's models it calibrates
     train_frames: int
     held_out_frames: int
     edits_before: tuple[int, int]  # (fitted on, held out)
@@ -104,7 +111,7 @@ class OnlineLearner:
         self.every = every
         self.fitted_at = 0  # reviewed frames at the last fit
         self.history: list[Fit] = []
-        self.current: Calibration | None = None  # the adopted calibration (None: the network as shipped)
+        self.current: dict[str, Calibration] = {}  # model key -> its adopted calibration (none: as it came)
 
     def due(self, pausing: bool = False) -> bool:
         """Enough new reviews for a fit (when the person pauses: any new ones)."""
@@ -113,7 +120,7 @@ class OnlineLearner:
 
     def _reviewed(self) -> list[Row]:
         out = []
-        for key in self.store.reviewed_keys()[-MOST_FRAMES:]:
+        for key in self.store.reviewed_keys():
             frame = self.dataset.frames[self.dataset.index_of(key)]
             a = self.base_annotation(frame)
             labels = self.store.correction(key)
@@ -122,29 +129,34 @@ class OnlineLearner:
         return out
 
     def fit(self) -> Fit | None:
-        """Fit a candidate on the reviewed frames and judge it; the caller adopts it when `adopted`."""
+        """Fit a candidate for the model of the latest reviewed frame on the frames that model annotates,
+        and judge it; the caller adopts the learner's annotator when `adopted`."""
         self.fitted_at = len(self.store.reviewed_keys())
         rows = self._reviewed()
+        if not rows:
+            return None
+        model = self.base.model_key(rows[-1].frame)
+        rows = [r for r in rows if self.base.model_key(r.frame) == model][-MOST_FRAMES:]
         if len(rows) < BLOCK * HOLD_OUT:
             return None
         held = [r for k, r in enumerate(rows) if (k // BLOCK) % HOLD_OUT == HOLD_OUT - 1]
         train = [r for k, r in enumerate(rows) if (k // BLOCK) % HOLD_OUT != HOLD_OUT - 1]
         scale, shift = rescaling(train)
         candidates = [Calibration(scale, shift, m, t) for m in CLUSTERERS for t in THRESHOLDS]
-        current = self.current
+        current = self.current.get(model)
         chosen = min(candidates, key=lambda c: (edits(train, c), c != current))
-        fit = Fit(chosen, len(train), len(held), (edits(train, current), edits(held, current)),
+        fit = Fit(chosen, model, len(train), len(held), (edits(train, current), edits(held, current)),
                   (edits(train, chosen), edits(held, chosen)))
         self.history.append(fit)
         if fit.adopted:
-            self.current = chosen
+            self.current = {**self.current, model: chosen}
         return fit
 
     def annotator(self) -> Annotator:
         """The model layer with the adopted calibration (the network as it came until one is adopted)."""
-        if self.current is None:
+        if not self.current:
             return self.base
-        return Calibrated(self.base, self.base_annotation, self.current, len(self.history))
+        return Calibrated(self.base, self.base_annotation, dict(self.current), len(self.history))
 
 
 @dataclass(frozen=True)
