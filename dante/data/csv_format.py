@@ -19,17 +19,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from dante.data.fileio import (
-    angle_spread,
-    atomic_write_text,
-    metres_per,
-    parse_number,
-    radians_per,
-    read_text,
-    sha256_file,
-)
 from dante.errors import BadLines, DataFormatError, DataWarning
 from dante.frames import Dataset, Frame, as_groups, groups_to_labels
+
+from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 
 REQUIRED = ("frame", "id", "x", "y", "theta")
 OPTIONAL = ("theta_body", "time", "vx", "vy", "group")

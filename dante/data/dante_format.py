@@ -15,17 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dante.data.fileio import (
-    angle_spread,
-    atomic_write_text,
-    metres_per,
-    parse_number,
-    radians_per,
-    read_text,
-    sha256_file,
-)
 from dante.errors import BadLines, DataFormatError, DataWarning
 from dante.frames import Dataset, Frame, Groups, as_groups
+
+from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 
 FEATURES = "features.txt"
 GROUP_NAMES = "group_names.txt"
