@@ -142,3 +142,21 @@ def test_written_files_load_back(tmp_path, cocktail):
     assert [f.groups for f in back.frames] == [f.groups for f in cocktail.frames]
     assert np.allclose(back.frames[7].positions, cocktail.frames[7].positions)
     assert np.allclose(back.frames[7].angles, cocktail.frames[7].angles)
+
+
+def test_ids_that_the_text_layout_cannot_hold_are_refused_by_name(tmp_path):
+    """A person id with a space or a < > (possible in a CSV) is refused, naming it, not written as text
+    that reads back as other people; plain ids write as they are."""
+    import numpy as np
+
+    from dante.data.dante_format import format_group_line, write_features
+    from dante.errors import InputError
+    from dante.frames import Frame
+
+    assert format_group_line("1.0", (("a", "b"), ("c",))) == "1.0 < a b > < c >"
+    for bad in ("A B", "x<y", ">"):
+        with pytest.raises(InputError, match=repr(bad).replace("[", r"\[")):
+            format_group_line("1.0", ((bad, "b"),))
+        frame = Frame("1.0", 1.0, (bad, "b"), np.zeros((2, 2)), np.zeros((2, 1)))
+        with pytest.raises(InputError, match="person id"):
+            write_features(tmp_path / "features.txt", [frame])

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dante.errors import BadLines, DataFormatError, DataWarning
+from dante.errors import BadLines, DataFormatError, DataWarning, InputError
 from dante.frames import Dataset, Frame, Groups, as_groups
 
 from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
@@ -250,8 +250,18 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
                    raw_angles=raw_angles)
 
 
+def layout_token(text: str, what: str) -> str:
+    """`text` as one field of the DANTE text layout, or InputError naming it: a space or a < or > in it
+    (possible in a CSV) would read back as other fields, other people or other groups."""
+    if not text or any(c.isspace() or c in "<>" for c in text):
+        raise InputError(f"{what} {text!r} cannot be written in the DANTE text layout (fields are separated by "
+                         "spaces and groups by < >); rename it, or export as CSV or JSON")
+    return text
+
+
 def format_group_line(key: str, groups: Groups) -> str:
-    return key + " " + " ".join("< " + " ".join(g) + " >" for g in groups)
+    return layout_token(key, "frame key") + " " + " ".join(
+        "< " + " ".join(layout_token(p, "person id") for p in g) + " >" for g in groups)
 
 
 def write_group_names(path: str | Path, labelled: Iterable[tuple[str, Groups]]) -> None:
@@ -263,7 +273,7 @@ def write_features(path: str | Path, frames: Iterable[Frame]) -> None:
     """Write frames (positions in metres, angles in radians) in the features.txt layout."""
     lines = []
     for f in frames:
-        people = (" ".join([pid, *(f"{v:.9g}" for v in (*f.positions[k], *f.angles[k]))])
+        people = (" ".join([layout_token(pid, "person id"), *(f"{v:.9g}" for v in (*f.positions[k], *f.angles[k]))])
                   for k, pid in enumerate(f.ids))
-        lines.append(f"{f.key} {' '.join(people)}\n")
+        lines.append(f"{layout_token(f.key, 'frame key')} {' '.join(people)}\n")
     atomic_write_text(path, "".join(lines))
