@@ -74,6 +74,22 @@ def build_layers(dataset, model_path):
     return layers
 
 
+def check_model(layers, dataset, model_path) -> None:
+    """Refuse, before anything is served, a model that cannot read this data (a two-angle model on
+    head-only data, a model that needs velocities)."""
+    from annotators.names import MODEL
+
+    annotator = layers.get(MODEL)
+    family = getattr(annotator, "family", None)
+    if family is None or not dataset.frames:
+        return
+    try:
+        for model in family.models.values():
+            model.check_frame(dataset.frames[0])
+    except InputError as e:
+        raise InputError(f"--model {model_path or '(the shipped models)'}: {e}") from None
+
+
 def start(args) -> tuple:
     """Load everything, bind the server; returns (server, page, what). Errors in the input raise before
     anything is served."""
@@ -110,6 +126,7 @@ def start(args) -> tuple:
                             retarget=args.retarget_annotations)
     store.claim()  # one viewer writes a corrections file at a time: a second one stops here, saying who
     layers = build_layers(dataset, args.model)
+    check_model(layers, dataset, args.model)
     server = bind(args, viser)
     page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}", robots=robots,
                      recorded_timing=bool(args.replay))

@@ -12,7 +12,7 @@ import urllib.request
 import pytest
 
 from browser_support import running
-from conftest import script
+from conftest import needs_data, script
 
 pytestmark = pytest.mark.slow  # starts the viewer in a subprocess
 
@@ -57,3 +57,14 @@ def test_live_kinect_without_the_sdk_says_what_to_install():
 def test_live_kinect_asks_for_the_camera_height():
     """The floor of a live camera needs its height; the viewer asks for it."""
     assert "give --camera-height" in viewer_fails("--live", "kinect", "--floor", "imu")
+
+
+@needs_data
+def test_a_model_that_cannot_read_the_data_is_refused_before_serving():
+    """A two-angle SALSA model on Cocktail Party (head only) ends with one line, and nothing is served."""
+    from dante.resources import checkpoint_dir
+
+    out = subprocess.run([script("dante-viewer"), "--dataset", "cocktail", "--model", str(checkpoint_dir() / "salsa"),
+                          "--port", "0"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "uses 2 angle(s) per person" in out.stderr
+    assert "Traceback" not in out.stderr and "http://" not in out.stdout
