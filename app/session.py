@@ -62,14 +62,15 @@ class Workspace:
         """A method layer's annotation of a frame (computed once)."""
         with self.lock:
             annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
-        if frame.key not in cache:
-            cache[frame.key] = annotator.annotate(frame)
-        return cache[frame.key]
+        return self._annotate(annotator, cache, frame)
 
     def annotation_by(self, annotator: Annotator, frame: Frame) -> Annotation | None:
         """An annotator's annotation of a frame, whether or not it is a layer now, kept by its digest
         (the model layer's network under its adopted calibrations: annotators/human/online.py)."""
-        cache = self._cache_for(annotator)
+        return self._annotate(annotator, self._cache_for(annotator), frame)
+
+    @staticmethod
+    def _annotate(annotator: Annotator, cache: dict[str, Annotation | None], frame: Frame) -> Annotation | None:
         if frame.key not in cache:
             cache[frame.key] = annotator.annotate(frame)
         return cache[frame.key]
@@ -213,7 +214,7 @@ class Workspace:
         """Prequential: in the order frames were first reviewed, the mean T=1 F1 of the suggestion each was
         shown before its review against the labels the person has given it, over the `last` reviews up to it."""
         with self.lock:
-            pairs = [(key, groups) for key, groups in self.first_suggestions.items()]
+            pairs = list(self.first_suggestions.items())
         scores = [frame_f1(given, shown) if shown is not None else 0.0
                   for key, shown in pairs if (given := self.store.correction(key)) is not None]
         sums = np.cumsum([0.0, *scores])
@@ -448,7 +449,7 @@ class Session:
 
     def take_model(self) -> bool:
         """The model's groups become the frame's reviewed labels (its edges show them beside the
-        suggestion's colours), where they need fewer edits than what is shown."""
+        suggestion's colours): one key where they need fewer edits than what is shown."""
         with self.lock:
             a = self.ws.model_annotation(self.frame)
             if a is None:
