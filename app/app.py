@@ -37,6 +37,7 @@ from .scene import TimelineStrip, add_scale_bar, legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
 
 DEFAULT_LAYER = SUGGESTED
+POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
 PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
 
 
@@ -59,6 +60,7 @@ class ViewerApp(App):
         self.ws.listeners.append(lambda keys: self.on_action())
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
         threading.Thread(target=self._watch_pauses, daemon=True, name="pauses").start()
+        threading.Thread(target=self._watch_project, daemon=True, name="project").start()
 
     def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
@@ -86,6 +88,15 @@ class ViewerApp(App):
     def on_action(self) -> None:
         self.last_action = time.monotonic()
         self.learn()
+
+    def _watch_project(self) -> None:
+        """Other viewers' actions on the project reach every tab within POLL_SECONDS."""
+        while True:
+            time.sleep(POLL_SECONDS)
+            try:
+                self.ws.poll()
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
 
     def _watch_pauses(self) -> None:
         while True:
@@ -176,7 +187,7 @@ class ViewerApp(App):
 
 class ViewerTab(Tab):
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
-        self.session = Session(app.ws, layer=DEFAULT_LAYER)
+        self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {client.client_id}")
         self.where = ""  # where each person who must move belongs, on the shown frame
         super().__init__(app, client)
         lo, hi = app.data_extent()

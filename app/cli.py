@@ -25,6 +25,7 @@ from .options import (
     camera_up,
     dataset_from,
     floor_from,
+    open_labels,
     run_command,
 )
 
@@ -99,19 +100,11 @@ class EpochBars:
             bar.close()
 
 
-def open_corrections(args, ds):
-    from annotators.human.store import CorrectionStore
-
-    if not Path(args.annotations).exists():
-        raise MissingFileError(f"{args.annotations}: no such corrections file")
-    return CorrectionStore(args.annotations, ds, retarget=args.retarget_annotations)
-
-
 @command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
 def _train(p):
     add_dataset_argument(p)
     p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
-    add_annotations_argument(p, "corrections file whose labels override the dataset's, frame by frame")
+    add_annotations_argument(p, "annotation project whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     p.add_argument("--members", type=int, default=3,
@@ -148,7 +141,7 @@ def _train(p):
             torch.set_num_threads(args.threads)
         ds = dataset_from(args)
         if args.annotations:
-            ds = open_corrections(args, ds).corrected_dataset()
+            ds = open_labels(args, ds).corrected_dataset()
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
         unknown = [n for n in names if n not in ds.angle_names]
         if unknown:
@@ -178,7 +171,7 @@ def _train(p):
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")
 def _retrain(p):
     add_dataset_argument(p, flag=True)
-    add_annotations_argument(p, "the corrections file (as the viewer writes it)", required=True)
+    add_annotations_argument(p, "the annotation project (as the viewer writes it)", required=True)
     p.add_argument("--model",
                    help="the current model: a .pt file or folder (default: the version in use, else shipped)")
     p.add_argument("--from-scratch", action="store_true", help="train new networks instead of fine-tuning")
@@ -192,7 +185,7 @@ def _retrain(p):
         from annotators.human.retraining import Versions, retrain
 
         ds = dataset_from(args)
-        store = open_corrections(args, ds)
+        store = open_labels(args, ds)
         versions = Versions(store.path)
         model_path = args.model or (versions.path(versions.current()) if versions.current() else None)
         current = dante_annotator(ds, model_path)
@@ -341,7 +334,7 @@ def write_affinities(path: str, mats: dict) -> None:
 @command("export", "write the corrected annotations of every frame: DANTE group_names.txt layout, CSV or JSON")
 def _export(p):
     add_dataset_argument(p, flag=True)
-    add_annotations_argument(p, "corrections file (default: the viewer's for this data, where there is one; else "
+    add_annotations_argument(p, "annotation project (default: the viewer's for this data, where there is one; else "
                                 "the dataset's own labels: a format conversion)")
     p.add_argument("--format", default="dante", choices=["dante", "csv", "json"])
     p.add_argument("--out", required=True)
@@ -349,20 +342,90 @@ def _export(p):
 
     def run(args):
         from annotators.human.export import export_file
-        from annotators.human.store import CorrectionStore, default_annotations_path
+        from annotators.human.store import default_annotations_path
 
         ds = dataset_from(args)
-        default = default_annotations_path(ds, args.dataset)
-        if args.annotations:
-            store = open_corrections(args, ds)
-        else:  # the viewer's corrections of this data, as `dante render` reads them
-            store = CorrectionStore(default if default.exists() else None, ds, retarget=args.retarget_annotations)
+        store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
         export_file(args.out, ds, store, args.format)
         edited = store.edited_keys()
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
                     "annotations": None if store.in_memory else str(store.path)},
              f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
+
+
+@command("agree", "agreement between annotators of a project or label files: group F1, Krippendorff's alpha "
+                  "with a block bootstrap interval, DANTE beside each annotator, and each one's progress")
+def _agree(p):
+    add_dataset_argument(p, flag=True)
+    add_annotations_argument(p, "the annotation project (an independent one: each annotator's labels are their own)")
+    p.add_argument("--labels", nargs="+", metavar="FILE",
+                   help="label files instead of a project, one per annotator: group_names.txt, CSV or JSON exports")
+    p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models, held out per fold)")
+    p.add_argument("--no-model", action="store_true", help="leave DANTE out")
+    p.add_argument("--resamples", type=int, default=1000, help="block bootstrap resamples for alpha's interval")
+    p.add_argument("--json", action="store_true")
+
+    def run(args):
+        from annotators.human.store import CorrectionStore
+        from annotators.human.team import agreement, progress, read_label_file, reviewed_labels
+
+        if bool(args.annotations) == bool(args.labels):
+            raise InputError("expected --annotations PROJECT or --labels FILE FILE ..., one of the two")
+        ds = dataset_from(args)
+        if args.labels:
+            labels = {Path(f).name: read_label_file(f, ds) for f in args.labels}
+            rows = []
+        else:
+            store = CorrectionStore(args.annotations, ds, retarget=args.retarget_annotations)
+            if not store.path.exists():
+                raise InputError(f"{args.annotations}: no such annotation project")
+            labels, rows = reviewed_labels(store.path, ds), progress(store)
+        if len(labels) < 2:
+            raise InputError(f"expected labels of at least two annotators, found {len(labels)} "
+                             f"({', '.join(labels) or 'none'}); agreement needs an independent project or two files")
+        model = None if args.no_model else model_labels(ds, args.model)
+        report = agreement(ds, labels, model, args.resamples)
+        report["progress"] = rows
+        emit(args, report, agreement_text(report))
+    p.set_defaults(func=run)
+
+
+def model_labels(ds, model_path):
+    """frames -> DANTE's groups on them (held out where fold models exist)."""
+    from annotators.dante_model import dante_annotator
+
+    annotator = dante_annotator(ds, model_path)
+
+    def predict(frames):
+        out = {}
+        annotator.annotate_frames(ds, frames, lambda key, a: out.__setitem__(key, a.groups) if a else None)
+        return out
+    return predict
+
+
+def agreement_text(report: dict) -> str:
+    def num(v):
+        return "  n/a" if v is None else f"{v:.3f}"
+
+    lines = ["pair                     frames  F1 T=1  F1 T=2/3  alpha  (95% interval)     DANTE vs each (T=1)"]
+    for r in report["pairs"]:
+        ci = r["alpha_ci"]
+        interval = f"({ci[0]:.3f} to {ci[1]:.3f})" if ci else "(n/a)"
+        model = "  ".join(f"{w}: {num(r[f'model_vs_{w}']['T=1 f1'])}" for w in (r["a"], r["b"])
+                          if f"model_vs_{w}" in r)
+        lines.append(f"{r['a'] + ' / ' + r['b']:<24} {r['frames']:>6}  {num(r['T=1 f1'])}   {num(r['T=2/3 f1'])}  "
+                     f"{num(r['alpha'])}  {interval:<18} {model}")
+    o = report["overall"]
+    ci = o["alpha_ci"]
+    lines.append(f"all annotators: alpha {num(o['alpha'])} on {o['frames']} frames"
+                 + (f" (95% interval {ci[0]:.3f} to {ci[1]:.3f})" if ci else ""))
+    differ = sum(v > 0 for v in report["disagreement"].values())
+    lines.append(f"{differ} of {len(report['disagreement'])} frames labelled by two or more differ")
+    for r in report["progress"]:
+        lines.append(f"{r['annotator']}: {r['reviewed_assigned']} of {r['assigned']} assigned frames reviewed "
+                     f"({r['reviewed']} in all), {r['actions']} actions, {r['seconds'] / 60:.1f} min")
+    return "\n".join(lines)
 
 
 @command("record", "record a live stream (or convert Kinect offline_processor JSON) to a replayable .jsonl file")
@@ -438,7 +501,7 @@ def _render(p):
     p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
     p.add_argument("--out", required=True, help="FILE.png (a frame, or a grid of frames) or FILE.mp4")
     p.add_argument("--fps", type=float, help="MP4 frames per second (default: the recorded speed)")
-    add_annotations_argument(p, "corrections file whose labels are the reference (default: the viewer's)")
+    add_annotations_argument(p, "annotation project whose labels are the reference (default: the viewer's)")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models)")
     p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
     p.add_argument("--no-ids", action="store_true", help="leave out the person ids")
@@ -446,7 +509,7 @@ def _render(p):
     p.add_argument("--json", action="store_true")
 
     def run(args):
-        from annotators.human.store import CorrectionStore, default_annotations_path
+        from annotators.human.store import default_annotations_path
         from dante.data.fileio import atomic_write_bytes
 
         from .render import Renderer, Style, frame_range
@@ -461,8 +524,7 @@ def _render(p):
             width, height = (int(v) for v in args.size.lower().split("x"))
         except ValueError:
             raise InputError(f"--size: expected WIDTHxHEIGHT in pixels, found {args.size!r}") from None
-        store = CorrectionStore(args.annotations or default_annotations_path(ds, args.dataset), ds,
-                                retarget=args.retarget_annotations)
+        store = open_labels(args, ds, default_annotations_path(ds, args.dataset))
         ws = Workspace(ds, build_layers(ds, args.model), store)
         layers = [v.strip() for v in args.compare.split(",")] if args.compare else [args.layer]
         unknown = [name for name in layers if name not in ws.layer_names()]

@@ -45,10 +45,35 @@ def dataset_from(args, name: str | None = None):
 
 
 def add_annotations_argument(p: argparse.ArgumentParser, help: str, required: bool = False) -> None:
-    """--annotations FILE (a corrections file) and --retarget-annotations."""
-    p.add_argument("--annotations", required=required, help=help)
+    """--annotations FILE (an annotation project, or an old JSON corrections file to import),
+    --label-set and --retarget-annotations."""
+    p.add_argument("--annotations", required=required, metavar="PROJECT", help=help)
+    p.add_argument("--label-set", metavar="NAME",
+                   help="which labels of the project: shared (the default), an annotator's name, or consensus")
     p.add_argument("--retarget-annotations", action="store_true",
-                   help="use a corrections file made for other data (another digest) with this data")
+                   help="use a project made for other data (another digest) with this data")
+
+
+def open_labels(args, ds, default=None, user: str | None = None):
+    """The label set the arguments name: --annotations (it must exist), else the `default` project where
+    it exists, else none (the dataset's own labels). An independent project has no shared labels, so a
+    reader names the set it wants."""
+    from pathlib import Path
+
+    from annotators.human.store import INDEPENDENT, CorrectionStore, label_sets, project_path
+
+    path = args.annotations or (default if default is not None and Path(default).exists() else None)
+    if path is None:
+        return CorrectionStore(None, ds)
+    project, imported = project_path(path)
+    if not project.exists() and imported is None:
+        raise InputError(f"{path}: no such annotation project")
+    store = CorrectionStore(path, ds, user=user, retarget=args.retarget_annotations, label_set=args.label_set)
+    if store.mode == INDEPENDENT and args.label_set is None and user is None:
+        names = sorted(label_sets(store.path)) if store.path.exists() else []
+        raise InputError(f"{store.path} is an independent project: each annotator's labels are their own; pass "
+                         f"--label-set NAME (one of {', '.join(names) or 'none yet'})")
+    return store
 
 
 def add_source_arguments(p: argparse.ArgumentParser) -> None:

@@ -162,5 +162,5 @@ class Player:
         self.passed, self.paused_at = [], None
         s.preview = None
         if todo:
-            s.ws.act_span([(p.index, p.groups) for p in todo], "accept and play", [p.groups for p in todo])
+            s.ws.act_span([(p.index, p.groups) for p in todo], "accept and play", [p.groups for p in todo], s.origin)
         return len(todo)

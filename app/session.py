@@ -173,17 +173,18 @@ class Workspace:
 
     # -- acting -----------------------------------------------------------------------------------
 
-    def act(self, index: int, groups: Groups, kind: str, shown: Groups | None = None) -> bool:
+    def act(self, index: int, groups: Groups, kind: str, shown: Groups | None = None, origin: str = "") -> bool:
         """One user action on frame `index`: its labels become `groups` (reviewed) and are carried
         forward; saved before returning. False when nothing changed. `shown`: what the person was shown
-        before (default: the suggestion), for the learning curve."""
-        return self.act_span([(index, groups)], kind, None if shown is None else [shown])
+        before (default: the suggestion), for the learning curve; `origin`: whose undo it is (a tab)."""
+        return self.act_span([(index, groups)], kind, None if shown is None else [shown], origin)
 
     def act_span(self, items: Sequence[tuple[int, Groups]], kind: str,
-                 shown: Sequence[Groups | None] | None = None) -> bool:
+                 shown: Sequence[Groups | None] | None = None, origin: str = "") -> bool:
         """One user action over frames in time order (a span played and accepted, a range): each one's
         labels become its groups (reviewed), the last one's are carried forward; one saved action, one
-        undo. False when nothing changed. `shown`: what each frame showed before (default: its suggestion)."""
+        undo for `origin`. False when nothing changed. `shown`: what each frame showed before (default:
+        its suggestion)."""
         if not items:
             return False
         frames = [(self.dataset.frames[k], groups) for k, groups in items]
@@ -191,7 +192,7 @@ class Workspace:
         suggested = {f.key: b for (f, _), b in zip(frames, before) if not self.store.is_reviewed(f.key)}
         last, labels = items[-1]
         carry, stale = self.suggester.carried_from(last, labels) if self.carry else ([], [])
-        done = self.store.act_span(frames, kind, carry, stale)
+        done = self.store.act_span(frames, kind, carry, stale, origin)
         if done:
             with self.lock:
                 for key, groups in suggested.items():
@@ -201,14 +202,25 @@ class Workspace:
             self.changed({f.key for f, _ in frames} | {k for k, _ in carry} | set(stale))
         return done
 
-    def replay(self, undo: bool) -> str | None:
-        key = self.store.undo() if undo else self.store.redo()
+    def replay(self, undo: bool, origin: str = "") -> str | None:
+        """Undo (or redo) `origin`'s last action; the frame key it was on (None: nothing to replay)."""
+        key = self.store.undo(origin) if undo else self.store.redo(origin)
         if key is not None:
-            keys = set(self.store.replayed)
-            for k in sorted(self.dataset.index_of(key) for key in keys):
-                self.suggester.learn(k)
-            self.changed(keys)
+            self.relearn(set(self.store.replayed))
         return key
+
+    def relearn(self, keys: set[str]) -> None:
+        """Labels of these frames changed (an undo, another writer): suggestions follow, pages redraw."""
+        for k in sorted(self.dataset.index_of(key) for key in keys):
+            self.suggester.learn(k)
+        self.changed(keys)
+
+    def poll(self) -> set[str]:
+        """Apply what other writers of the project saved since the last poll (app/app.py polls)."""
+        keys = self.store.poll()
+        if keys:
+            self.relearn(keys)
+        return keys
 
     def learning_curve(self, last: int = LEARNING_WINDOW) -> list[float]:
         """Prequential: in the order frames were first reviewed, the mean T=1 F1 of the suggestion each was
@@ -231,6 +243,7 @@ class Session:
 
     ws: Workspace
     layer: str = SUGGESTED
+    origin: str = ""  # whose actions this tab's undo takes back
     index: int = 0
     selected: list[str] = field(default_factory=list)
     pending_join: bool = False
@@ -392,10 +405,10 @@ class Session:
     # -- actions: each one is one saved user action ------------------------------------------------
 
     def _edit(self, change: Callable[[Sequence[str], Groups], Groups], kind: str) -> bool:
-        with self.lock:
+        with self.lock, self.ws.store.writing():  # the base as saved now, with any other writer's last action
             f = self.frame
             base = self.shown() or singletons(f.ids)  # an edit starts from what the person sees
-            done = self.ws.act(self.index, change(f.ids, base), kind, shown=base)
+            done = self.ws.act(self.index, change(f.ids, base), kind, shown=base, origin=self.origin)
             self.selected, self.pending_join = [], False
             return done
 
@@ -417,7 +430,7 @@ class Session:
         with self.lock:
             shown = self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
-            return self.ws.act(self.index, shown, "accept", shown=shown)
+            return self.ws.act(self.index, shown, "accept", shown=shown, origin=self.origin)
 
     def range_suggestions(self, first: int, last: int) -> list[tuple[int, Groups]]:
         """Each frame of first..last with what playback would show on it: the first frame's suggestion,
@@ -435,7 +448,7 @@ class Session:
         first, last = sorted((first, last))
         todo = [(k, g) for k, g in self.range_suggestions(first, last)
                 if not self.ws.store.is_reviewed(self.ws.dataset.frames[k].key)]
-        return self.ws.act_span(todo, "accept range", [g for _, g in todo])
+        return self.ws.act_span(todo, "accept range", [g for _, g in todo], self.origin)
 
     def give_range(self, first: int, last: int) -> bool:
         """Give every frame of first..last the current frame's groups (people absent there dropped, others
@@ -445,7 +458,7 @@ class Session:
         frames = self.ws.dataset.frames
         items = [(k, carried(here, frames[k])) for k in range(first, last + 1)]
         before = [self.ws.suggestion(frames[k]) for k, _ in items]
-        return self.ws.act_span(items, "this frame's groups over a range", before)
+        return self.ws.act_span(items, "this frame's groups over a range", before, self.origin)
 
     def take_model(self) -> bool:
         """The model's groups become the frame's reviewed labels (its edges show them beside the
@@ -456,16 +469,16 @@ class Session:
                 return False
             shown = self.shown()
             self.selected, self.pending_join = [], False
-            return self.ws.act(self.index, a.groups, "take the model's groups", shown=shown)
+            return self.ws.act(self.index, a.groups, "take the model's groups", shown=shown, origin=self.origin)
 
     def undo(self) -> str | None:
-        key = self.ws.replay(undo=True)
+        key = self.ws.replay(undo=True, origin=self.origin)
         if key is not None:
             self.go(self.ws.dataset.index_of(key))
         return key
 
     def redo(self) -> str | None:
-        key = self.ws.replay(undo=False)
+        key = self.ws.replay(undo=False, origin=self.origin)
         if key is not None:
             self.go(self.ws.dataset.index_of(key))
         return key

@@ -13,7 +13,7 @@ from helpers import scene
 
 
 def workspace(tmp_path, layer, data):
-    return Workspace(data, {"Proximity": layer}, CorrectionStore(tmp_path / "c.json", data),
+    return Workspace(data, {"Proximity": layer}, CorrectionStore(tmp_path / "c.sqlite", data),
                      model="Proximity", disk=AnnotationCache(tmp_path / "cache"))
 
 

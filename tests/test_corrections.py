@@ -9,7 +9,7 @@ import pytest
 
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.export import export_text
-from annotators.human.store import CorrectionStore
+from annotators.human.store import CorrectionStore, history, saved_frames
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
 
 from conftest import needs_data, script
@@ -31,8 +31,8 @@ def scene():
 
 
 def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
-    """set() saves before returning; undo removes the correction; redo puts it back."""
-    path = tmp_path / "c.json"
+    """set() saves before returning; undo removes the correction; redo puts it back; the history has all three."""
+    path = tmp_path / "c.sqlite"
     store = CorrectionStore(path, scene, user="ann")
     f = scene.frames[1]
     everyone_alone = tuple((p,) for p in f.ids)
@@ -41,46 +41,16 @@ def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
         return CorrectionStore(path, scene).entries
 
     assert store.set(f, target, "alone")
-    assert on_disk()[f.key].by == "ann" and json.loads(path.read_text())["frames"][f.key]["by"] == "ann"
+    assert on_disk()[f.key].by == "ann" and saved_frames(path)[f.key]["by"] == "ann"
     assert store.undo() == f.key and f.key not in on_disk()
     assert store.redo() == f.key and f.key in on_disk()
-    log = [json.loads(line) for line in (tmp_path / "c.json.log").read_text().splitlines()]
-    assert [(e["action"], e["kind"]) for e in log] == [(1, "alone"), (2, "undo"), (3, "redo")]
-
-
-def test_saving_appends_to_the_log_and_snapshots_now_and_then(tmp_path, scene):
-    """Between snapshots only the log grows; a reader replays it; the writer's exit writes the snapshot."""
-    path = tmp_path / "c.json"
-    store = CorrectionStore(path, scene, user="ann")
-    frames = scene.frames[:3]
-    store.set(frames[0], tuple((p,) for p in frames[0].ids))  # the first action writes the snapshot
-    snapshot = path.read_bytes()
-    store.set(frames[1], tuple((p,) for p in frames[1].ids))
-    store.set(frames[2], (tuple(frames[2].ids),))
-    assert path.read_bytes() == snapshot and json.loads(snapshot)["actions"] == 1
-    reader = CorrectionStore(path, scene)
-    assert reader.actions == 3 and reader.correction(frames[2].key) == (tuple(frames[2].ids),)
-    store.release()
-    assert json.loads(path.read_text())["actions"] == 3
-
-
-def test_a_line_cut_short_by_a_crash_is_dropped_and_the_next_action_follows(tmp_path, scene):
-    """A half-written last log line never counts, and the next action starts a line of its own."""
-    path = tmp_path / "c.json"
-    store = CorrectionStore(path, scene, user="ann")
-    store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
-    store.release()
-    with open(tmp_path / "c.json.log", "a") as log:
-        log.write('{"action": 2, "kind": "edit", "entr')
-    again = CorrectionStore(path, scene, user="ann")
-    assert again.actions == 1
-    assert again.set(scene.frames[1], (tuple(scene.frames[1].ids),))
-    assert CorrectionStore(path, scene).correction(scene.frames[1].key) == (tuple(scene.frames[1].ids),)
+    assert [(a["number"], a["kind"], a["by"]) for a in history(path)] == [(1, "alone", "ann"), (2, "undo", "ann"),
+                                                                           (3, "redo", "ann")]
 
 
 def test_a_restart_restores_every_correction(tmp_path, scene):
     """A new store on the same file sees the same reference labels."""
-    path = tmp_path / "c.json"
+    path = tmp_path / "c.sqlite"
     store = CorrectionStore(path, scene)
     for f in scene.frames[:3]:
         store.set(f, tuple((p,) for p in f.ids))
@@ -91,7 +61,7 @@ def test_a_restart_restores_every_correction(tmp_path, scene):
 
 def test_editing_back_to_the_original_removes_the_correction(tmp_path, scene):
     """A frame edited back to its original label no longer counts as changed."""
-    store = CorrectionStore(tmp_path / "c.json", scene)
+    store = CorrectionStore(tmp_path / "c.sqlite", scene)
     f = scene.frames[0]
     store.set(f, tuple((p,) for p in f.ids))
     store.set(f, f.groups)
@@ -99,7 +69,7 @@ def test_editing_back_to_the_original_removes_the_correction(tmp_path, scene):
 
 
 def test_bad_corrections_file_names_the_problem(tmp_path, scene):
-    """A corrections file of another dataset or with a broken partition is refused clearly."""
+    """An old corrections file of another dataset or with a broken partition is refused clearly on import."""
     path = tmp_path / "c.json"
     path.write_text(json.dumps({"format": "dante-corrections/1", "frames": {"nope": {"groups": []}}}))
     with pytest.raises(DataFormatError, match="frame 'nope' is not in dataset"):
@@ -115,7 +85,7 @@ def test_bad_corrections_file_names_the_problem(tmp_path, scene):
 
 def test_exports_load_back_with_the_corrections(tmp_path, scene):
     """DANTE-layout and CSV exports load through the project's loaders with the corrected groups."""
-    store = CorrectionStore(tmp_path / "c.json", scene)
+    store = CorrectionStore(tmp_path / "c.sqlite", scene)
     f = scene.frames[2]
     alone = tuple((p,) for p in f.ids)
     store.set(f, alone)
@@ -137,7 +107,7 @@ def test_dante_export_command(tmp_path):
     """`dante export` writes the corrected labels of every frame."""
     name = "synthetic:people=5,frames=4,seed=3"
     scene = generate(SyntheticConfig.parse(name))
-    ann = tmp_path / "c.json"
+    ann = tmp_path / "c.sqlite"
     store = CorrectionStore(ann, scene)
     store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
     out = tmp_path / "groups.txt"
@@ -152,7 +122,7 @@ def test_dante_export_command(tmp_path):
 @needs_data
 def test_csv_export_of_head_only_data(cocktail, tmp_path):
     """Cocktail Party has head angles only: its CSV export has no body column and reads back whole."""
-    store = CorrectionStore(tmp_path / "c.json", cocktail)
+    store = CorrectionStore(tmp_path / "c.sqlite", cocktail)
     (tmp_path / "out.csv").write_text(export_text(cocktail, store, "csv"))
     back = load_csv(tmp_path / "out.csv")
     assert back.angle_names == ("head",) and len(back) == len(cocktail)

@@ -18,7 +18,7 @@ SCENE = "synthetic:people=4,frames=3"
 
 @pytest.fixture(scope="module")
 def viewer(tmp_path_factory):
-    with running("--dataset", SCENE, "--annotations", str(tmp_path_factory.mktemp("g") / "a.json")) as v:
+    with running("--dataset", SCENE, "--annotations", str(tmp_path_factory.mktemp("g") / "a.sqlite")) as v:
         yield v
 
 

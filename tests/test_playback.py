@@ -29,7 +29,7 @@ def frames_of(groups_by_frame) -> list[Frame]:
 
 def workspace(tmp_path, frames, model_groups=TRUTH) -> Workspace:
     ds = Dataset("still", frames, sha256={"still": "x"})
-    return Workspace(ds, {"DANTE": Fixed(model_groups)}, CorrectionStore(tmp_path / "c.json", ds, user="tester"))
+    return Workspace(ds, {"DANTE": Fixed(model_groups)}, CorrectionStore(tmp_path / "c.sqlite", ds, user="tester"))
 
 
 class Clock:
@@ -152,7 +152,7 @@ def test_the_gate_refuses_a_calibration_that_would_cost_edits_and_keeps_one_that
 
     frames = frames_of([None] * 40)
     ds = Dataset("still", frames, sha256={"still": "x"})
-    store = CorrectionStore(tmp_path / "c.json", ds)
+    store = CorrectionStore(tmp_path / "c.sqlite", ds)
     for f in frames[:30]:
         store.set(f, TRUTH)
     model = Unsure(TRUTH)

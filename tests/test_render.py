@@ -12,6 +12,7 @@ from annotators.human.store import CorrectionStore
 from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.render import Renderer, Style, frame_range
 from app.session import LABELS, Workspace
+from dante import SyntheticConfig, generate
 from dante.errors import InputError
 
 from conftest import script
@@ -20,7 +21,7 @@ from helpers import Fixed, scene
 
 def workspace(tmp_path, ds, model_groups=None):
     layers = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
-    return Workspace(ds, layers, CorrectionStore(tmp_path / "c.json", ds))
+    return Workspace(ds, layers, CorrectionStore(tmp_path / "c.sqlite", ds))
 
 
 def bgr_at(img, floor, xy) -> tuple[int, int, int]:
@@ -68,9 +69,10 @@ def test_render_writes_a_png_grid_and_an_mp4(tmp_path):
     """The command draws one panel per frame in a grid, and a video with one picture per frame."""
     name = "synthetic:people=6,frames=12,seed=2"
     png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
+    CorrectionStore(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
     for out, frames in ((png, "1:4"), (mp4, "2:9")):
         run = subprocess.run([script("dante"), "render", "--dataset", name, "--frames", frames, "--layer", "Labels",
-                              "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.json")],
+                              "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.sqlite")],
                              capture_output=True, text=True, timeout=120)
         assert run.returncode == 0, run.stderr
     assert cv2.imread(str(png)).shape == (480, 640, 3)  # 2 x 2 panels

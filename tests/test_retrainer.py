@@ -22,7 +22,7 @@ class Page:
 
     def __init__(self, tmp_path):
         self.dataset = load_dataset(SCENE)
-        self.store = CorrectionStore(tmp_path / "c.json", self.dataset)
+        self.store = CorrectionStore(tmp_path / "c.sqlite", self.dataset)
         self.ws = SimpleNamespace(layers={MODEL: dante_annotator(self.dataset)},
                                   groups=lambda layer, f: self.ws.layers[layer].annotate(f).groups)
         self.drawn: list[bool] = []

@@ -45,7 +45,7 @@ def setting(tmp_path_factory):
 def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
     """Held-out, validation and training frames never overlap and come in blocks of ten."""
     truth, corrupted, _, _ = setting
-    split = RetrainSplit.of(CorrectionStore(tmp_path / "c.json", corrupted))
+    split = RetrainSplit.of(CorrectionStore(tmp_path / "c.sqlite", corrupted))
     keys = [set(f.key for f in part) for part in (split.train, split.val, split.held_out)]
     assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
     assert sum(map(len, keys)) == 100 and len(keys[2]) == 20
@@ -55,7 +55,7 @@ def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
 def test_correcting_the_corruption_and_retraining_raises_agreement(setting):
     """Fixing the missed pairs, then retraining, agrees better with the corrected labels on held-out frames."""
     truth, corrupted, current, folder = setting
-    store = CorrectionStore(folder / "fixed.json", corrupted)
+    store = CorrectionStore(folder / "fixed.sqlite", corrupted)
     for bad, good in zip(corrupted.frames, truth.frames):
         store.set(bad, good.groups, "fix pairs")
     outcome = retrain(corrupted, store, current, current.groups, from_scratch=True, epochs=8)
@@ -67,7 +67,7 @@ def test_correcting_the_corruption_and_retraining_raises_agreement(setting):
 def test_cancel_leaves_nothing_behind(setting, tmp_path):
     """A cancelled retraining raises InterruptedError and saves no version."""
     truth, corrupted, current, _ = setting
-    store = CorrectionStore(tmp_path / "c.json", corrupted)
+    store = CorrectionStore(tmp_path / "c.sqlite", corrupted)
     with pytest.raises(InterruptedError):
         retrain(corrupted, store, current, current.groups, epochs=5, should_stop=lambda: True)
     assert Versions(store.path).names() == []
@@ -76,11 +76,11 @@ def test_cancel_leaves_nothing_behind(setting, tmp_path):
 def test_versions_are_saved_beside_the_annotations_and_selectable(setting, tmp_path):
     """Kept models become v1, v2 ... with the one in use recorded; shipped models are not touched."""
     _, corrupted, current, _ = setting
-    versions = Versions(tmp_path / "c.json")
+    versions = Versions(tmp_path / "c.sqlite")
     current.meta = dataclasses.replace(current.meta, created="now", parent="shipped")
     assert versions.add(current) == "v1" and versions.add(current) == "v2"
     versions.use("v1")
-    assert Versions(tmp_path / "c.json").current() == "v1"
+    assert Versions(tmp_path / "c.sqlite").current() == "v1"
     assert DanteModel.load(versions.path("v2")).meta.version == "v2"
     assert versions.folder == tmp_path / "c.models"
     with pytest.raises(InputError, match="versions: v1, v2"):
@@ -91,7 +91,7 @@ def test_corrections_override_labels_and_label_new_frames(tmp_path):
     """The corrected dataset: corrections replace labels; a frame with no label but a correction is labelled."""
     scene = generate(SyntheticConfig(people=4, frames=3, seed=2))
     scene.frames[1] = scene.frames[1].with_groups(None)
-    store = CorrectionStore(tmp_path / "c.json", scene)
+    store = CorrectionStore(tmp_path / "c.sqlite", scene)
     alone = tuple((p,) for p in scene.frames[1].ids)
     store.set(scene.frames[1], alone)
     fixed = store.corrected_dataset()
@@ -104,7 +104,7 @@ def test_retrain_command_compares_and_keeps(tmp_path):
     """`dante retrain --annotations FILE --keep --json` reports before/after and records the version."""
     name = "synthetic:people=8,frames=60,seed=5"
     scene = generate(SyntheticConfig.parse(name))
-    ann = tmp_path / "c.json"
+    ann = tmp_path / "c.sqlite"
     CorrectionStore(ann, scene).set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
     out = subprocess.run([script("dante"), "retrain", "--dataset", name, "--annotations", str(ann), "--epochs", "2",
                           "--keep", "--json", "--quiet"], capture_output=True, text=True, timeout=600)

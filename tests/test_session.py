@@ -33,7 +33,7 @@ def workspace(tmp_path, frames, model_groups=TRUTH, carry=True):
     from dante import Dataset
 
     ds = Dataset("still", frames, sha256={"still": "x"})
-    store = CorrectionStore(tmp_path / "c.json", ds, user="tester")
+    store = CorrectionStore(tmp_path / "c.sqlite", ds, user="tester")
     return Workspace(ds, {"DANTE": Fixed(model_groups)}, store, carry=carry)
 
 
@@ -85,9 +85,9 @@ def test_one_undo_reverts_an_action_with_everything_it_carried(tmp_path):
     assert all(ws.store.entry(f.key) is None for f in frames)
     s.redo()
     assert all(ws.store.entry(f.key) is not None for f in frames)
-    log = [json.loads(line) for line in (tmp_path / "c.json.log").read_text().splitlines()]
-    assert [e["kind"] for e in log] == ["alone", "undo", "redo"]
-    assert log[0]["carried"] == [f.key for f in frames[1:]]
+    log = ws.store.conn.execute("SELECT kind, carried FROM actions ORDER BY number").fetchall()
+    assert [kind for kind, _ in log] == ["alone", "undo", "redo"]
+    assert json.loads(log[0][1]) == [f.key for f in frames[1:]]
 
 
 def test_the_reviewed_state_survives_a_restart(tmp_path):
@@ -97,7 +97,7 @@ def test_the_reviewed_state_survives_a_restart(tmp_path):
     s = Session(ws)
     s.go(2)
     s.accept()
-    again = CorrectionStore(tmp_path / "c.json", ws.dataset)
+    again = CorrectionStore(tmp_path / "c.sqlite", ws.dataset)
     assert again.reviewed_keys() == [frames[2].key]
     assert [again.entry(f.key).state if again.entry(f.key) else None for f in frames] == [
         None, None, "reviewed", "carried", "carried"]
@@ -221,7 +221,7 @@ def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
     write_csv(tmp_path / "mine.csv", frames)
     for path in (tmp_path / "session.jsonl", tmp_path / "mine.csv"):
         ds = load_dataset(path)
-        store = CorrectionStore(tmp_path / f"{path.stem}.json", ds, user="tester")
+        store = CorrectionStore(tmp_path / f"{path.stem}.sqlite", ds, user="tester")
         s = Session(Workspace(ds, {"DANTE": Fixed(TRUTH)}, store))
         s.select(["f"])
         s.arm_join()

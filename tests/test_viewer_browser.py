@@ -89,7 +89,7 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
     dataset = load_dataset("cocktail")
     lo, hi = extent(dataset)
     frame = dataset.frames[0]
-    with running("--dataset", "cocktail", "--annotations", str(tmp_path / "c.json")) as viewer:
+    with running("--dataset", "cocktail", "--annotations", str(tmp_path / "c.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             assert page.get_by_text("Frame 1 / 320").count() == 1
             time.sleep(1.0)
@@ -110,7 +110,7 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
 
 def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
     """A click selects a person; 'Make alone' writes the file at once; Undo takes the edit back."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame, person, saved = make_someone_alone(page, scene, ann)
@@ -122,7 +122,7 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
 
 def test_shift_click_and_new_group(tmp_path, scene):
     """Shift-click selects several people; 'New group' puts exactly them in one group."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame = scene.frames[0]
@@ -139,7 +139,7 @@ def test_shift_click_and_new_group(tmp_path, scene):
 
 def test_export_download_and_restart_restore_corrections(tmp_path, scene):
     """The download holds the corrected labels (loadable); a restart with the same file shows them."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame, person, _ = make_someone_alone(page, scene, ann)
@@ -160,7 +160,7 @@ def test_export_download_and_restart_restore_corrections(tmp_path, scene):
 
 def test_two_tabs_see_each_others_edits_but_step_on_their_own(tmp_path, scene):
     """An edit made in one tab shows in another tab of the same server; stepping in one moves only it."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser() as context:
             first, second = open_page(context, viewer.url), open_page(context, viewer.url)
@@ -175,7 +175,7 @@ def test_two_tabs_see_each_others_edits_but_step_on_their_own(tmp_path, scene):
 
 def test_a_mistake_in_the_page_is_a_notification_not_a_traceback(tmp_path):
     """Relabelling with nobody selected tells the user what to do; the server keeps serving."""
-    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json")) as viewer:
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             panel_tab(page, "Relabel")
             button(page, "New group")
@@ -207,7 +207,7 @@ def start_retraining(page, epochs: int):
 
 def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_path):
     """During retraining the timeline still moves; Cancel leaves the previous model in use."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             start_retraining(page, 200)
@@ -223,7 +223,7 @@ def test_page_stays_responsive_while_retraining_and_cancel_keeps_the_model(tmp_p
 
 def test_retrain_compare_and_keep_from_the_page(tmp_path):
     """A short retraining shows before/after on held-out frames; Keep saves v1 and makes it current."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", RETRAIN_SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             start_retraining(page, 2)
@@ -242,7 +242,7 @@ def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene
               if set(map(frozenset, layers["GCFF"].annotate(f).groups))
               != set(map(frozenset, layers["DANTE"].annotate(f).groups))]
     assert differ, "the scene should hold a frame where the two methods disagree"
-    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.json")) as viewer:
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             box = page.locator("canvas").first.bounding_box()
             third = 0.68 * box["width"] / 3  # the scene's part of the canvas, left of the control panel
@@ -290,7 +290,7 @@ def test_replay_plays_at_recorded_speed(tmp_path):
     for _ in range(20):
         recorder.write(sim.step())
     recorder.close()
-    with running("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.json")) as viewer:
+    with running("--replay", str(tmp_path / "session.jsonl"), "--annotations", str(tmp_path / "c.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             page.get_by_text("Frame 1 / 20").wait_for(timeout=10000)
             panel_tab(page, "Layers")
@@ -310,7 +310,7 @@ def test_replay_plays_at_recorded_speed(tmp_path):
 def test_an_edit_never_replaces_the_next_frame_own_labels(tmp_path, scene):
     """After an edit the next frame, which came with labels of its own, still suggests those (nothing is
     carried over them), and Accept saves them."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             make_someone_alone(page, scene, ann)
@@ -328,7 +328,7 @@ def test_an_edit_never_replaces_the_next_frame_own_labels(tmp_path, scene):
 
 def test_keys_step_accept_and_undo(tmp_path, scene):
     """N steps to the next frame, Enter accepts its suggestion, Z undoes it, B steps back."""
-    ann = tmp_path / "ann.json"
+    ann = tmp_path / "ann.sqlite"
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             page.mouse.click(20, 400)  # the canvas has the keyboard; nobody stands there
@@ -388,7 +388,7 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
     """P plays SALSA, drawn in the page frame after frame (at least 5 a second here, whatever else the
     machine does: benchmarks/playback_rate.py measures the rate), accepts the frames passed when stopped
     (P again), and each undo takes back one whole span."""
-    ann = tmp_path / "salsa.json"
+    ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url, 800, 500) as page:
             page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)

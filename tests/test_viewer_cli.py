@@ -23,7 +23,7 @@ def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
     holder.listen()
     busy = holder.getsockname()[1]
     try:
-        with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.json"),
+        with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
                      "--port", str(busy)) as viewer:
             assert f"port {busy} is busy; using" in viewer.output
             port = int(re.search(r":(\d+)/", viewer.url).group(1))
@@ -35,7 +35,7 @@ def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
 
 def test_another_host_only_when_asked_and_with_a_warning(tmp_path):
     """--host other than 127.0.0.1 serves there and warns that others can reach the page."""
-    with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.json"),
+    with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
                  "--host", "127.0.0.2") as viewer:
         assert viewer.url.startswith("http://127.0.0.2:")
         assert "warning: serving on 127.0.0.2" in viewer.output

@@ -54,6 +54,7 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
         "corrections_file": None if store.in_memory else str(store.path),
+        "label_set": None if store.in_memory else store.label_set,
         "changed_frames": [f.key for f in dataset.frames if f.key in edited],
         "reviewed_frames": len(store.reviewed_keys()),
         "frames": rows,

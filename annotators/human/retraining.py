@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from annotators.human.store import CorrectionStore
-from dante.data.fileio import atomic_write_text
-from dante.errors import InputError
+from dante.data.fileio import atomic_write_text, read_text
+from dante.errors import DataFormatError, InputError
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel
 from dante.learn.folds import block_split
@@ -46,6 +46,7 @@ class RetrainSplit:
     val: list[Frame]
     held_out: list[Frame]
     corrected: set[str]  # keys of the frames with a correction
+    labels_digest: str = ""  # the label set as it was when split (what the model trains on)
 
     @classmethod
     def of(cls, store: CorrectionStore) -> "RetrainSplit":
@@ -55,7 +56,7 @@ class RetrainSplit:
                              f"found {len(frames)}")
         split = block_split(len(frames), BLOCK)
         train, val, held_out = ([frames[i] for i in idx] for idx in (split.train, split.val, split.test))
-        return cls(train, val, held_out, set(store.edited_keys()))
+        return cls(train, val, held_out, set(store.edited_keys()), store.labels_digest())
 
     def counts(self) -> dict:
         def c(frames):
@@ -81,9 +82,19 @@ class Versions:
         self.index_path = self.folder / "index.json"
 
     def _index(self) -> dict:
-        if self.index_path.exists():
-            return json.loads(self.index_path.read_text("utf-8"))
-        return {"current": None, "versions": []}
+        if not self.index_path.exists():
+            return {"current": None, "versions": []}
+        try:
+            index = json.loads(read_text(self.index_path))
+        except json.JSONDecodeError as e:
+            raise DataFormatError(self.index_path, e.lineno, f"expected the JSON index of retrained models ({e.msg}); "
+                                  "restore it, or delete it to start the versions afresh") from None
+        versions = index.get("versions") if isinstance(index, dict) else None
+        if not isinstance(versions, list) or not all(isinstance(v, dict) and isinstance(v.get("name"), str)
+                                                     for v in versions):
+            raise DataFormatError(self.index_path, 0, "expected {\"current\": name or null, \"versions\": "
+                                  "[{\"name\": ...}, ...]}; restore it, or delete it to start the versions afresh")
+        return index
 
     def names(self) -> list[str]:
         return [v["name"] for v in self._index()["versions"]]
@@ -153,8 +164,8 @@ def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
     after = score_on(split.held_out, model.groups)
     model.meta = ModelMeta(
         dataset=DatasetRef.of(dataset), parent=parent, created=now(),
-        annotations={"path": str(store.path), "sha256": store.file_digests(),
-                     "corrected_frames": len(store.edited_keys())},
+        annotations={"path": str(store.path), "label_set": store.label_set, "labels_sha256": split.labels_digest,
+                     "corrected_frames": len(split.corrected)},
         frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
         clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
         scores={"held_out_before": before, "held_out_after": after, "split": split.counts()},

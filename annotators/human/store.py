@@ -1,18 +1,20 @@
-"""Human corrections of group labels, saved at every action, with undo and redo.
+"""Group labels people give, in an SQLite annotation project: saved at every action, with undo and redo,
+shared by every viewer and process that opens the project.
 
-Edits are pure operations on a partition (new group, join, alone); `fewest_edits` plans the fewest of
-them that turn one partition into another. A `CorrectionStore` keeps, per frame, labels that are either
-*reviewed* (the user accepted or edited them) or *carried* (suggested from an earlier reviewed frame by
-annotators/suggestions.py), who set them and by which action. One user action (an edit or an accept,
-with whatever it carried forward) is one entry of an append-only log and one step of undo.
+A project is one SQLite file (WAL journal, synchronous FULL) for one dataset. It holds label sets: the
+team's ``shared`` one (shared mode: everyone edits one set, e.g. split by frame ranges), each
+annotator's own (independent mode: an annotator sees only their own labels, for an agreement study)
+and the adjudicated ``consensus``. A frame's label in a set is *reviewed* (someone accepted or edited
+it) or *carried* (suggested from an earlier reviewed frame by annotators/suggestions.py), with who set
+it and by which action. One user action (an edit or an accept, with whatever it carried forward) is
+one row of ``actions`` and one row of ``changes`` per frame it changed (before and after), committed
+in one transaction before it counts: a kill at any moment loses no acknowledged action and a failed
+commit changes nothing. A `CorrectionStore` is one label set of a project as one page edits it; it sees
+other processes' actions when it next writes or polls (the viewer polls every half second).
 
 The reference label of a frame is its reviewed label, else the label it came with, else its carried
-label. ``NAME.json.log`` is the log, one JSON line per action with every entry it changed, appended and
-made durable before the action counts: saving costs the same after ten actions or ten thousand.
-``NAME.json`` is a snapshot of every frame's labels up to the action it names, rewritten atomically
-every SNAPSHOT_ACTIONS actions, at the first action SNAPSHOT_SECONDS after the last rewrite, and when
-the writer exits; reading replays the log's later actions onto it, so a kill at any moment loses no
-acknowledged action.
+label. Old JSON corrections files (``NAME.json`` and ``NAME.json.log``) are imported into
+``NAME.sqlite`` when given, never written.
 """
 
 from __future__ import annotations
@@ -21,33 +23,103 @@ import atexit
 import contextlib
 import dataclasses
 import getpass
+import hashlib
 import json
 import os
+import sqlite3
 import threading
-import time
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from dante.data.fileio import append_lines, atomic_write_text, read_text, sha256_file
-from dante.errors import DataFormatError, InputError, UserError
+from dante.errors import DataFormatError, DataWarning, InputError, UserError
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
 from dante.resources import user_data_dir
 
-FORMAT = "dante-corrections/3"  # 3: the snapshot may lag the log, whose actions carry their entries
-FORMATS_READ = ("dante-corrections/1", "dante-corrections/2", FORMAT)
-SNAPSHOT_ACTIONS = 100  # the snapshot is rewritten once the log holds this many actions beyond it
-SNAPSHOT_SECONDS = 30.0  # ... or at the first action this long after the last rewrite
+FORMAT = "dante-project/1"
+SUFFIX = ".sqlite"
+SHARED, INDEPENDENT = "shared", "independent"  # the two ways a team works on a project
+MODES = (SHARED, INDEPENDENT)
+CONSENSUS = "consensus"  # the label set adjudication writes
+BUSY_SECONDS = 10.0  # how long a write waits for another process's write to finish
+SQLITE_HEADER = b"SQLite format 3\x00"
+NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "afs", "9p", "ceph", "glusterfs", "lustre", "gpfs",
+                       "fuse.sshfs", "fuse.glusterfs", "fuse.davfs2", "davfs", "fuse.rclone"}
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS actions (
+    number INTEGER PRIMARY KEY, label_set TEXT NOT NULL, by TEXT NOT NULL, at TEXT NOT NULL,
+    kind TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT, carried TEXT NOT NULL, reverts INTEGER);
+CREATE TABLE IF NOT EXISTS changes (
+    action INTEGER NOT NULL REFERENCES actions(number), frame TEXT NOT NULL, before TEXT, after TEXT,
+    PRIMARY KEY (action, frame));
+CREATE TABLE IF NOT EXISTS labels (
+    label_set TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT NOT NULL, state TEXT NOT NULL, by TEXT NOT NULL,
+    at TEXT NOT NULL, action INTEGER NOT NULL, PRIMARY KEY (label_set, frame));
+CREATE TABLE IF NOT EXISTS assignments (
+    annotator TEXT NOT NULL, first INTEGER NOT NULL, last INTEGER NOT NULL, PRIMARY KEY (annotator, first));
+"""
+
+
 def default_annotations_path(dataset: Dataset, source: str) -> Path:
     """Next to the user's own data; for registered and synthetic data, in the user data folder."""
     path = Path(source).expanduser()
     if path.is_dir():
-        return path / "corrections.json"
+        return path / f"corrections{SUFFIX}"
     if path.is_file():
-        return path.with_name(path.name + ".corrections.json")
+        return path.with_name(path.name + f".corrections{SUFFIX}")
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset.name)
-    return user_data_dir() / "annotations" / f"{safe}.json"
+    return user_data_dir() / "annotations" / f"{safe}{SUFFIX}"
+
+
+def project_path(path: str | Path) -> tuple[Path, Path | None]:
+    """(the project file, the old JSON corrections file to import into it or None). A ``.json`` path
+    names an old file: its project is the ``.sqlite`` beside it; an old default file beside a new
+    default project is imported too."""
+    path = Path(path).expanduser()
+    path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; expected an annotation project file (e.g. "
+                         f"{path / ('corrections' + SUFFIX)})")
+    if path.suffix == ".json":
+        if not path.exists():
+            raise InputError(f"{path} does not exist; a .json file is an old corrections file to import, and a new "
+                             f"project is a {SUFFIX} file (e.g. {path.with_suffix(SUFFIX)})")
+        return path.with_suffix(SUFFIX), path
+    old = path.with_suffix(".json")
+    return path, (old if path.suffix == SUFFIX and old.exists() and not path.exists() else None)
+
+
+def filesystem_type(folder: Path, mounts: str | None = None) -> str:
+    """The file system type of the mount holding `folder` (from /proc/mounts; '' where unknown)."""
+    if mounts is None:
+        try:
+            mounts = Path("/proc/mounts").read_text()
+        except OSError:
+            return ""
+    best, kind = "", ""
+    target = str(folder.resolve()) if folder.exists() else str(folder.absolute())
+    for line in mounts.splitlines():
+        parts = line.split()
+        if len(parts) < 3:
+            continue
+        point = parts[1].replace("\\040", " ")
+        inside = target == point or target.startswith(point.rstrip("/") + "/")
+        if inside and len(point) >= len(best):
+            best, kind = point, parts[2]
+    return kind
+
+
+def check_local(folder: Path, mounts: str | None = None) -> None:
+    """Warn when the project sits on a network file system, where SQLite's locking is not reliable."""
+    kind = filesystem_type(folder, mounts)
+    if kind in NETWORK_FILESYSTEMS:
+        warnings.warn(f"{folder} is on a network file system ({kind}); SQLite cannot lock files there safely, so two "
+                      "viewers may corrupt the project: keep it on a local disk and serve the team from one viewer "
+                      "(--annotators)", DataWarning, stacklevel=3)
 
 
 REVIEWED, CARRIED = "reviewed", "carried"
@@ -55,7 +127,7 @@ REVIEWED, CARRIED = "reviewed", "carried"
 
 @dataclass(frozen=True)
 class Entry:
-    """A frame's saved labels."""
+    """A frame's saved labels in one label set."""
 
     groups: Groups
     state: str  # REVIEWED or CARRIED
@@ -79,205 +151,277 @@ class Action:
     after: dict[str, Entry | None]
 
 
-def later_actions(log_path: Path, after: int) -> Iterable[tuple[int, dict]]:
-    """(line number, record) of each logged action numbered above `after` that carries its entries."""
-    lines = read_text(log_path).splitlines() if log_path.exists() else []
-    for number, line in enumerate(lines, 1):
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError:
-            if number == len(lines):
-                return  # cut short by a crash while being written: that action never counted
-            raise DataFormatError(log_path, number, "expected one JSON action per line") from None
-        if not isinstance(record, dict) or not isinstance(record.get("action"), int):
-            raise DataFormatError(log_path, number, "expected a JSON object with an action number")
-        if record["action"] > after and isinstance(record.get("entries"), dict):
-            yield number, record  # (version-2 logs never lag their snapshot and carry no entries)
+def _dumps(entry: Entry | None) -> str | None:
+    return None if entry is None else json.dumps(entry.to_dict())
 
 
-def saved_frames(path: str | Path) -> dict[str, dict]:
-    """Every frame's saved entry in a corrections file, as plain JSON, with the log replayed: what a
-    script reading the file should use, since the snapshot may lag the log."""
-    path = Path(path)
-    if not path.exists():
-        return {}
-    data = json.loads(read_text(path))
-    frames = dict(data.get("frames", {}))
-    for _, record in later_actions(path.with_name(path.name + ".log"), int(data.get("actions", 0))):
-        for key, entry in record["entries"].items():
-            if entry is None:
-                frames.pop(key, None)
-            else:
-                frames[key] = entry
-    return frames
+def connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
+    """A connection in autocommit mode (transactions are begun by hand), WAL journal, synchronous FULL."""
+    if readonly:
+        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=BUSY_SECONDS, check_same_thread=False,
+                               isolation_level=None)
+    else:
+        conn = sqlite3.connect(path, timeout=BUSY_SECONDS, check_same_thread=False, isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=FULL")
+    return conn
+
+
+def check_file(path: Path) -> None:
+    """Refuse what is not a project, and a database file gone while its journal stays (deleting only
+    the file to start over, or restoring a copy while another's journal is beside it, would mix the two)."""
+    if path.exists():
+        with open(path, "rb") as f:
+            head = f.read(len(SQLITE_HEADER))
+        if head and head != SQLITE_HEADER:
+            raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is not an "
+                                           "SQLite database (an old JSON corrections file is imported when its name "
+                                           "ends in .json)")
+        return
+    for journal in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-journal")):
+        if journal.exists() and journal.stat().st_size > 0:
+            raise UserError(f"{journal} is left from a project whose database {path.name} is gone; it would bring "
+                            f"back that project's actions. Restore {path.name}, or delete {journal.name} (and "
+                            f"{path.name}-shm) too to start afresh")
 
 
 class CorrectionStore:
-    """Corrections of one dataset, shared by every page of the viewer (thread-safe)."""
+    """One label set of an annotation project, as one viewer edits it (thread-safe)."""
 
-    def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False):
-        """`path` None: no file, the dataset's own labels only (nothing can be saved)."""
-        path = Path(path) if path is not None else Path(os.devnull).with_name(".dante-no-corrections.json")
-        self.in_memory = path.name == ".dante-no-corrections.json"
-        self.path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
-        if self.path.is_dir():
-            raise InputError(f"{path} is a folder; expected a corrections file (e.g. {path / 'corrections.json'})")
-        self.log_path = self.path.with_name(self.path.name + ".log")
-        self.lock_path = self.path.with_name(self.path.name + ".lock")
-        self.retarget = retarget  # accept a file made for other data (its frames must still match)
-        self._lock_fd: int | None = None
-        self._seen: tuple[int, int] | None = None  # (mtime, size) of the file as last read or written
+    def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False,
+                 mode: str | None = None, label_set: str | None = None):
+        """`path` None: no file, the dataset's own labels only (nothing can be saved). `mode`: how a new
+        project works (default shared); given for an existing one, it must match. `label_set`: which set
+        this store edits (default: ``shared``, or the user's own in an independent project)."""
         self.dataset = dataset
         self.user = user or getpass.getuser()
+        self.retarget = retarget  # accept a project made for other data (its frames must still match)
         self.lock = threading.RLock()
         self.entries: dict[str, Entry] = {}
-        self.extra: dict = {}  # fields of the file this version does not know, kept as they were
-        self.actions = 0  # numbered from 1
-        self.undo_stack: list[Action] = []
+        self.actions = 0  # the project's last action number this store has seen (numbered from 1)
+        self.undo_stacks: dict[str, list[Action]] = {}  # per origin (a page's tab): its own actions
+        self.redo_stacks: dict[str, list[Action]] = {}
         self.replayed: set[str] = set()  # the frames the last undo or redo changed
-        self.redo_stack: list[Action] = []
         self.version = 0  # bumped at every change, so readers can cache
-        self.legacy_log: list[dict] = []  # a version-1 file's log, moved to the log file at the first save
-        self.snapshot_actions = 0  # the last action the snapshot file holds
-        self._snapshot_at = time.monotonic()
-        if self.path.exists():
-            self._load()
-            self._replay_log()
-        self._seen = self._stamp()
+        self._others: set[str] = set()  # frames other writers changed since the last poll
+        self._depth = 0
+        if mode is not None and mode not in MODES:
+            raise InputError(f"--mode must be one of {', '.join(MODES)}, not {mode!r}")
+        self._mode_wanted = mode
+        self._pending_create = False  # a new project's file is made by its first save (or claim)
+        self.in_memory = path is None
+        if self.in_memory:
+            self.path, self.imported = Path(os.devnull), None
+            self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+        else:
+            self.path, self.imported = project_path(path)
+            check_file(self.path)
+            if self.path.exists() or self.imported is not None:
+                self._open_file()
+            else:
+                self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+                self._pending_create = True
+        self.conn.executescript(SCHEMA)
+        self.mode = self._meta("mode") or (mode or SHARED)
+        if mode is not None and self._meta("mode") not in (None, mode):
+            raise UserError(f"{self.path} is a {self.mode} project; it cannot be opened as {mode} (start a new "
+                            "project for another way of working)")
+        self.label_set = label_set or (self.user if self.mode == INDEPENDENT else SHARED)
+        self._check_dataset()
+        self._catch_up()
+        atexit.register(self.release)
 
-    # -- one writer at a time ---------------------------------------------------------------------
+    # -- the file ---------------------------------------------------------------------------------
 
-    def _stamp(self) -> tuple:
-        """What tells whether anyone else wrote the snapshot or the log: their times and sizes."""
-        def of(path: Path):
-            try:
-                st = path.stat()
-            except FileNotFoundError:
-                return None
-            return st.st_mtime_ns, st.st_size
-        return of(self.path), of(self.log_path)
+    def _open_file(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        check_local(self.path.parent)
+        created = not self.path.exists()
+        try:
+            self.conn = connect(self.path)
+            self.conn.executescript(SCHEMA)
+        except sqlite3.DatabaseError as e:
+            raise self._failure(e, "could not be opened") from None
+        if self.imported is None:
+            return
+        if self._meta("format") is not None:
+            self._check_imported(self.imported)
+            return
+        try:
+            self._import(self.imported)
+        except BaseException:
+            if created:  # a failed import leaves no project behind
+                self.conn.close()
+                for p in (self.path, *(self.path.with_name(self.path.name + s) for s in ("-wal", "-shm"))):
+                    p.unlink(missing_ok=True)
+            raise
+
+    def _check_imported(self, source: Path) -> None:
+        """Warn when an old file changed after it was imported (the project is what counts now)."""
+        from .legacy_json import read_legacy
+
+        before = json.loads(self._meta("imported_from") or "{}").get("sha256")
+        if before is not None and before != read_legacy(source).sha256:
+            warnings.warn(f"{source} changed since it was imported into {self.path.name}; the project is used as "
+                          f"it is (to import the file again, move {self.path.name} away)", DataWarning, stacklevel=4)
+
+    def _failure(self, e: Exception, what: str) -> UserError:
+        text = str(e)
+        hint = {"readonly": "the file or its folder is read-only; make it writable or pass --annotations with "
+                            "another file",
+                "full": "the disk is full; free some space and act again",
+                "locked": "another viewer held the project for too long; act again",
+                "not a database": "the file is damaged or not a project; restore it from a copy"}
+        advice = next((h for k, h in hint.items() if k in text), "check the disk and act again")
+        return UserError(f"{self.path}: {what} ({text}); nothing changed: {advice}")
 
     def claim(self) -> None:
-        """Become the one writer of the file (before the first save, or at once from the viewer to fail
-        early): its folder and the file must be writable, no other process may hold it (the lock goes
-        with the process, however it ends), and temporary files a crash left behind are removed."""
-        if self._lock_fd is not None:
-            return
+        """Make sure this store can save (its file made, its folder writable), from the viewer to fail
+        early. Several processes may hold one project."""
         if self.in_memory:
-            raise UserError("these labels have no corrections file to save to; pass --annotations FILE")
-        import fcntl
-        import socket
-        import time
-
+            raise UserError("these labels have no project to save to; pass --annotations FILE")
         folder = self.path.parent
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise UserError(f"cannot create {folder} for the corrections ({e.strerror}); pass --annotations "
+            raise UserError(f"cannot create {folder} for the annotations ({e.strerror}); pass --annotations "
                             "with a writable place") from None
         if not os.access(folder, os.W_OK):
-            raise UserError(f"{folder} is not writable, so corrections could not be saved; pass --annotations "
+            raise UserError(f"{folder} is not writable, so labels could not be saved; pass --annotations "
                             "with a writable place")
         if self.path.exists() and not os.access(self.path, os.W_OK):
             raise UserError(f"{self.path} is read-only; make it writable or pass --annotations with another file")
-        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        if self._pending_create:
+            self._create_file()
+
+    def _create_file(self) -> None:
+        """Write the project file (what this store set up in memory goes with it)."""
+        memory = self.conn
+        self._open_file()
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 500).decode("utf-8", "replace").strip() or "another process"
-            os.close(fd)
-            raise UserError(f"{self.path} is open for writing by {holder}; close that viewer (or wait for it) "
-                            "before changing the same corrections here") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"process {os.getpid()} of {self.user} on {socket.gethostname()}, since "
-                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}".encode())
-        self._lock_fd = fd
-        for stale in folder.glob(f".{self.path.name}.*.tmp"):  # only a crashed writer leaves these
-            stale.unlink(missing_ok=True)
-        untouched = self._stamp() == self._seen
-        self._trim_log()
-        if untouched:  # else a hand edit since reading stays noticed
-            self._seen = self._stamp()
-        atexit.register(self.release)
+            with self.conn:
+                self.conn.execute("BEGIN IMMEDIATE")
+                for key, value in memory.execute("SELECT key, value FROM meta"):
+                    self.conn.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, value))
+        except sqlite3.DatabaseError as e:
+            self.conn.close()
+            self.path.unlink(missing_ok=True)
+            self.conn = memory
+            raise self._failure(e, "could not be created") from None
+        memory.close()
+        self._pending_create = False
 
     def release(self) -> None:
-        """Write the snapshot and let go of the file (also at exit; a kill leaves it to the log)."""
-        if self._lock_fd is not None:
-            self.snapshot()
-            os.close(self._lock_fd)
-            self._lock_fd = None
+        """Close the project (SQLite folds its journal into the file)."""
+        with self.lock, contextlib.suppress(sqlite3.Error):
+            self.conn.close()
+
+    def _meta(self, key: str) -> str | None:
+        row = self.conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return row[0] if row else None
+
+    def _check_dataset(self) -> None:
+        """A new project records its data; an existing one must be for this data (or retargeted)."""
+        if self._meta("format") is None:
+            with self.conn:
+                self.conn.execute("BEGIN IMMEDIATE")
+                self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
+                    ("format", FORMAT), ("mode", self.mode), ("created", now()),
+                    ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict()))])
+            return
+        if self._meta("format") != FORMAT:
+            raise DataFormatError(self.path, 0, f"expected a {FORMAT} project, found {self._meta('format')!r}")
+        made_for = json.loads(self._meta("dataset") or "{}")
+        if made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
+            raise DataFormatError(self.path, 0, f"expected labels of {self.dataset.name} as loaded now, but the "
+                                                f"project was made for other data ({made_for.get('name', '?')}, digest "
+                                                f"{str(made_for.get('digest'))[:12]}...); pass --retarget-annotations "
+                                                "to use it for this data anyway")
+
+    def _import(self, source: Path) -> None:
+        """A new project from an old JSON corrections file (the file is only read)."""
+        from .legacy_json import read_legacy
+
+        old = read_legacy(source)
+        if old.made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
+            raise DataFormatError(source, 0, f"expected corrections of {self.dataset.name} as loaded now, but it was "
+                                             f"made for other data ({old.made_for.get('name', '?')}); pass "
+                                             "--retarget-annotations to use it for this data anyway")
+        entries = {key: self._entry(key, entry, source) for key, entry in old.frames.items()}
+        mode = self._mode_wanted or SHARED
+        label_set = self.user if mode == INDEPENDENT else SHARED
+        with self.conn:
+            self.conn.execute("BEGIN IMMEDIATE")
+            self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
+                ("format", FORMAT), ("mode", mode), ("created", now()),
+                ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict())),
+                ("imported_from", json.dumps({"path": str(source), "sha256": old.sha256}))])
+            if entries:
+                first = next(iter(entries))
+                self.conn.execute("INSERT INTO actions VALUES (1, ?, ?, ?, 'import', ?, NULL, ?, NULL)",
+                                  (label_set, self.user, now(), first, json.dumps(list(entries))))
+                for key, e in entries.items():
+                    e = dataclasses.replace(e, action=1)
+                    self.conn.execute("INSERT INTO changes VALUES (1, ?, NULL, ?)", (key, _dumps(e)))
+                    self.conn.execute("INSERT INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)",
+                                      (label_set, key, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, 1))
 
     # -- reading ----------------------------------------------------------------------------------
 
-    def _load(self) -> None:
-        try:
-            data = json.loads(read_text(self.path))
-        except json.JSONDecodeError as e:
-            raise DataFormatError(self.path, e.lineno, f"expected a JSON corrections file ({e.msg})") from None
-        if not isinstance(data, dict) or data.get("format") not in FORMATS_READ:
-            found = data.get("format") if isinstance(data, dict) else type(data).__name__
-            raise DataFormatError(self.path, 0, f"expected a {FORMAT} file, found format {found!r}")
-        made_for = data.get("dataset", {}) if isinstance(data.get("dataset"), dict) else {}
-        if made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
-            raise DataFormatError(self.path, 0, f"expected corrections of {self.dataset.name} as loaded now, but it "
-                                                f"was made for other data ({made_for.get('name', '?')}, digest "
-                                                f"{str(made_for.get('digest'))[:12]}...); pass --retarget-annotations "
-                                                "to use it for this data anyway")
-        frames = data.get("frames", {})
-        if not isinstance(frames, dict):
-            raise DataFormatError(self.path, 0, f"expected 'frames' to map frame keys to labels, found "
-                                                f"{type(frames).__name__}")
-        for key, entry in frames.items():
-            self.entries[key] = self._entry(key, entry)
-        log = data.get("log", [])
-        if not isinstance(log, list):
-            raise DataFormatError(self.path, 0, f"expected 'log' to be a list of edits, found {type(log).__name__}")
-        self.legacy_log = log
-        self.actions = int(data.get("actions", len(log)))
-        self.extra = {k: v for k, v in data.items() if k not in ("format", "dataset", "saved", "frames", "log",
-                                                                 "actions")}
-
-    def _replay_log(self) -> None:
-        """Apply the log's actions beyond the snapshot (a writer that was killed had not rewritten it)."""
-        self.snapshot_actions = self.actions
-        for line, record in later_actions(self.log_path, self.actions):
-            for key, entry in record["entries"].items():
-                if entry is None:
-                    self.entries.pop(key, None)
-                else:
-                    self.entries[key] = self._entry(key, entry, self.log_path, line)
-            self.actions = record["action"]
-
-    def _trim_log(self) -> None:
-        """Drop a last line that a crash cut short, so the next action starts a line of its own."""
-        if not self.log_path.exists():
-            return
-        data = self.log_path.read_bytes()
-        if data and not data.endswith(b"\n"):
-            os.truncate(self.log_path, data.rfind(b"\n") + 1)
-
-    def _entry(self, key: str, entry, source: Path | None = None, line: int = 0) -> Entry:
+    def _entry(self, key: str, entry, source: Path | None = None) -> Entry:
         where = source or self.path
         try:
             frame = self.dataset.frames[self.dataset.index_of(key)]
         except KeyError:
-            raise DataFormatError(where, line, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
-                                                "expected corrections made for this dataset") from None
+            raise DataFormatError(where, 0, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
+                                            "expected labels made for this dataset") from None
         if not isinstance(entry, dict) or not isinstance(entry.get("groups"), list):
-            raise DataFormatError(where, line, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
-                                                f"found {json.dumps(entry)[:60]}")
+            raise DataFormatError(where, 0, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
+                                            f"found {json.dumps(entry)[:60]}")
         groups = entry["groups"]
         if not all(isinstance(g, list) and all(isinstance(p, str) for p in g) for g in groups):
-            raise DataFormatError(where, line, f"frame {key!r}: expected groups as lists of person ids")
+            raise DataFormatError(where, 0, f"frame {key!r}: expected groups as lists of person ids")
         problem = partition_problem(frame.ids, groups)
         if problem:
-            raise DataFormatError(where, line, f"frame {key!r}: expected a partition of its people; {problem}")
+            raise DataFormatError(where, 0, f"frame {key!r}: expected a partition of its people; {problem}")
         state = entry.get("state", REVIEWED)
         if state not in (REVIEWED, CARRIED):
-            raise DataFormatError(where, line, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found "
-                                                f"{state!r}")
+            raise DataFormatError(where, 0, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found {state!r}")
+        action = entry.get("action", 0)
         return Entry(canonical_groups(frame.ids, groups), state, str(entry.get("by", "")), str(entry.get("at", "")),
-                     int(entry.get("action", 0)))
+                     action if isinstance(action, int) else 0)
+
+    def _catch_up(self) -> set[str]:
+        """Apply the actions committed since this store last looked (its own and other writers')."""
+        last = self.conn.execute("SELECT COALESCE(MAX(number), 0) FROM actions").fetchone()[0]
+        if last <= self.actions:
+            return set()
+        rows = self.conn.execute(
+            "SELECT c.frame, c.after FROM changes c JOIN actions a ON a.number = c.action "
+            "WHERE c.action > ? AND a.label_set = ? ORDER BY c.action", (self.actions, self.label_set)).fetchall()
+        keys = set()
+        for key, after in rows:
+            if after is None:
+                self.entries.pop(key, None)
+            else:
+                self.entries[key] = self._entry(key, json.loads(after))
+            keys.add(key)
+        self.actions = last
+        if keys:
+            self.version += 1
+            self._others |= keys
+        return keys
+
+    def poll(self) -> set[str]:
+        """The frames other writers changed since the last poll (their actions applied here)."""
+        with self.lock:
+            if self._depth == 0 and not self._pending_create:
+                try:
+                    self._catch_up()
+                except sqlite3.Error:
+                    return set()  # busy or gone for a moment: the next poll tries again
+            keys, self._others = self._others, set()
+            return keys
 
     def entry(self, key: str) -> Entry | None:
         with self.lock:
@@ -318,112 +462,118 @@ class CorrectionStore:
             return [f.key for f in self.dataset.frames if self.is_reviewed(f.key)
                     and self.entries[f.key].groups != f.groups]
 
+    def labels_digest(self) -> str:
+        """sha256 of this label set as it is now (each frame's groups and state)."""
+        with self.lock:
+            rows = sorted((k, [list(g) for g in e.groups], e.state) for k, e in self.entries.items())
+        return hashlib.sha256(json.dumps(rows).encode()).hexdigest()
+
+    def describe(self) -> str:
+        """Where these labels are: the project and, unless it is the shared one, the label set."""
+        return str(self.path) if self.label_set == SHARED else f"{self.path} ({self.label_set}'s labels)"
+
     def corrected_dataset(self) -> Dataset:
-        """The dataset with every frame's reference label; the corrections file counts among its files."""
-        frames = [f.with_groups(self.reference(f)) for f in self.dataset.frames]
-        notes = self.dataset.notes + [f"{len(self.edited_keys())} frame(s) corrected in {self.path}"]
-        sha = {**self.dataset.sha256, **self.file_digests()}
+        """The dataset with every frame's reference label; the label set counts among its files."""
+        with self.lock:
+            frames = [f.with_groups(self.reference(f)) for f in self.dataset.frames]
+            notes = self.dataset.notes + [f"{len(self.edited_keys())} frame(s) corrected in {self.describe()}"]
+            sha = dict(self.dataset.sha256)
+            if not self.in_memory:
+                sha[f"{self.path.name}#{self.label_set}"] = self.labels_digest()
         return dataclasses.replace(self.dataset, frames=frames, sha256=sha, notes=notes)
 
     # -- writing ----------------------------------------------------------------------------------
 
-    def to_json(self) -> dict:
+    @contextlib.contextmanager
+    def writing(self) -> Iterator[None]:
+        """Hold the project for writing: other writers wait, and what they committed is applied first,
+        so an edit computed inside starts from the labels as they are now. The actions inside commit as
+        they are made."""
         with self.lock:
-            return {**self.extra, "format": FORMAT, "dataset": DatasetRef.of(self.dataset).to_dict(), "saved": now(),
-                    "actions": self.actions, "frames": {k: e.to_dict() for k, e in self.entries.items()}}
-
-    def _save(self, record: dict) -> None:
-        """The action is saved once its log line is durable; the snapshot follows now and then. Files
-        changed by anyone else since they were read are never written."""
-        self.claim()
-        if self._stamp() != self._seen:
-            raise UserError(f"{self.path} was changed outside this viewer since it was read, so it is not "
-                            "overwritten; this action was not saved. Restart the viewer to load the file as it is now")
-        size = self.log_path.stat().st_size if self.log_path.exists() else 0
-        try:
-            append_lines(self.log_path, [json.dumps(r) for r in self.legacy_log] + [json.dumps(record)])
-        except OSError:
-            with contextlib.suppress(OSError):  # a line half written would hide the next one
-                os.truncate(self.log_path, size)
-            self._seen = self._stamp()  # as it was, but for the time stamp of our own truncation
-            raise
-        self.legacy_log = []
-        self._seen = self._stamp()
-        if (not self.path.exists() or self.actions - self.snapshot_actions >= SNAPSHOT_ACTIONS
-                or time.monotonic() - self._snapshot_at >= SNAPSHOT_SECONDS):
-            self.snapshot()
-
-    def snapshot(self) -> None:
-        """Rewrite the snapshot with every action so far (the log already holds them all). A failure is
-        no loss: the next action tries again."""
-        with self.lock:
-            if self._lock_fd is None or self.snapshot_actions == self.actions:
-                return
-            if self._stamp() != self._seen:
-                return  # changed by hand: never overwritten (the next action says so)
+            if self._depth == 0:
+                self._begin()
+            self._depth += 1
             try:
-                atomic_write_text(self.path, json.dumps(self.to_json(), indent=1) + "\n")
-            except OSError:
-                return
-            self.snapshot_actions, self._snapshot_at = self.actions, time.monotonic()
-            self._seen = self._stamp()
+                yield
+            finally:
+                self._depth -= 1
+                if self._depth == 0 and self.conn.in_transaction:
+                    self.conn.rollback()
 
-    def file_digests(self) -> dict[str, str]:
-        """sha256 of the files that hold these corrections, up to date (the snapshot written first)."""
-        self.snapshot()
-        return {p.name: sha256_file(p) for p in (self.path, self.log_path) if not self.in_memory and p.exists()}
+    def _begin(self) -> None:
+        if self.in_memory:
+            raise UserError("these labels have no project to save to; pass --annotations FILE")
+        if self._pending_create:
+            self.claim()
+        try:
+            self.conn.execute("BEGIN IMMEDIATE")
+            self._catch_up()
+        except sqlite3.Error as e:
+            if self.conn.in_transaction:
+                self.conn.rollback()
+            raise self._failure(e, "this action was not saved") from None
 
-    def _commit(self, kind: str, key: str, after: dict[str, Entry | None]) -> Action:
+    def _commit(self, kind: str, key: str, after: dict[str, Entry | None], reverts: int | None = None) -> Action:
+        """Save one action (inside `writing`); the entries change here only once it is committed."""
+        if not self.conn.in_transaction:
+            self._begin()
+        number = self.actions + 1
+        after = {k: None if e is None else dataclasses.replace(e, action=number) for k, e in after.items()}
         before = {k: self.entries.get(k) for k in after}
+        done = after.get(key)
+        try:
+            self.conn.execute("INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", (
+                number, self.label_set, self.user, now(), kind, key,
+                None if done is None else json.dumps([list(g) for g in done.groups]),
+                json.dumps([k for k in after if k != key]), reverts))
+            self.conn.executemany("INSERT INTO changes VALUES (?, ?, ?, ?)",
+                                  [(number, k, _dumps(before[k]), _dumps(e)) for k, e in after.items()])
+            for k, e in after.items():
+                if e is None:
+                    self.conn.execute("DELETE FROM labels WHERE label_set = ? AND frame = ?", (self.label_set, k))
+                else:
+                    self.conn.execute("INSERT OR REPLACE INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)", (
+                        self.label_set, k, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, number))
+            self.conn.commit()
+        except sqlite3.Error as e:
+            if self.conn.in_transaction:
+                self.conn.rollback()
+            raise self._failure(e, "this action was not saved") from None
         for k, e in after.items():
             if e is None:
                 self.entries.pop(k, None)
             else:
                 self.entries[k] = e
-        self.actions += 1
+        self.actions = number
         self.version += 1
-        carried = [k for k, e in after.items() if k != key]
-        record = {"action": self.actions, "at": now(), "by": self.user, "kind": kind, "frame": key,
-                  "groups": None if (done := after.get(key)) is None else [list(g) for g in done.groups],
-                  "carried": carried, "entries": {k: None if e is None else e.to_dict() for k, e in after.items()}}
-        try:
-            self._save(record)
-        except (OSError, UserError):
-            for k, e in before.items():  # the page stays as the file is
-                if e is None:
-                    self.entries.pop(k, None)
-                else:
-                    self.entries[k] = e
-            self.actions -= 1
-            raise
-        return Action(self.actions, kind, key, before, after)
+        return Action(number, kind, key, before, after)
 
     def act(self, frame: Frame, groups: Groups, kind: str = "edit", carry: Iterable[tuple[str, Groups]] = (),
-            clear: Iterable[str] = ()) -> bool:
+            clear: Iterable[str] = (), origin: str = "") -> bool:
         """One user action: the frame's labels become `groups`, reviewed; the frames of `carry` get carried
         labels and those of `clear` lose theirs (never touching reviewed frames). Saved before returning;
         False (nothing saved) when it changes nothing."""
-        return self.act_span([(frame, groups)], kind, carry, clear)
+        return self.act_span([(frame, groups)], kind, carry, clear, origin)
 
     def act_span(self, reviewed: Sequence[tuple[Frame, Groups]], kind: str, carry: Iterable[tuple[str, Groups]] = (),
-                 clear: Iterable[str] = ()) -> bool:
+                 clear: Iterable[str] = (), origin: str = "") -> bool:
         """One user action over several frames (a span accepted by playback, a range): each frame's labels
-        become its groups, reviewed, with `carry` and `clear` as in `act`; one entry of the log and one
-        step of undo. The action is on the last frame."""
+        become its groups, reviewed, with `carry` and `clear` as in `act`; one action and one step of
+        undo for `origin` (a page's tab). The action is on the last frame."""
         if not reviewed:
             return False
-        with self.lock:
-            stamp, number = now(), self.actions + 1
+        with self.writing():
+            stamp = now()
             after: dict[str, Entry | None] = {k: None for k in clear if self.carried(k) is not None}
             for k, g in carry:
                 if not self.is_reviewed(k):
-                    after[k] = Entry(g, CARRIED, self.user, stamp, number)
+                    after[k] = Entry(g, CARRIED, self.user, stamp)
             for frame, groups in reviewed:
-                after[frame.key] = Entry(canonical_groups(frame.ids, groups), REVIEWED, self.user, stamp, number)
+                after[frame.key] = Entry(canonical_groups(frame.ids, groups), REVIEWED, self.user, stamp)
             if all(self._same(self.entries.get(k), e) for k, e in after.items()):
                 return False
-            self.undo_stack.append(self._commit(kind, reviewed[-1][0].key, after))
-            self.redo_stack.clear()
+            self.undo_stacks.setdefault(origin, []).append(self._commit(kind, reviewed[-1][0].key, after))
+            self.redo_stacks.pop(origin, None)
             return True
 
     @staticmethod
@@ -436,21 +586,108 @@ class CorrectionStore:
         """Make `groups` the frame's reviewed labels, carrying nothing (see `act`)."""
         return self.act(frame, groups, action)
 
-    def _replay(self, source: list[Action], target: list[Action], undo: bool) -> str | None:
-        with self.lock:
+    @property
+    def undo_stack(self) -> list[Action]:
+        return self.undo_stacks.get("", [])
+
+    def _replay(self, origin: str, undo: bool) -> str | None:
+        source = (self.undo_stacks if undo else self.redo_stacks).setdefault(origin, [])
+        target = (self.redo_stacks if undo else self.undo_stacks).setdefault(origin, [])
+        with self.writing():
             if not source:
                 return None
             action = source[-1]
-            done = self._commit("undo" if undo else "redo", action.key, action.before if undo else action.after)
+            now_expected, restore = (action.after, action.before) if undo else (action.before, action.after)
+            moved = {k for k in restore if not self._same(self.entries.get(k), now_expected[k])}
+            if action.key in moved:
+                e = self.entries.get(action.key)
+                who = f"{e.by} (action {e.action})" if e is not None else "someone"
+                raise UserError(f"frame {action.key} was changed by {who} since; {'undoing' if undo else 'redoing'} "
+                                "would overwrite that, so nothing changed")
+            done = self._commit("undo" if undo else "redo", action.key,
+                                {k: e for k, e in restore.items() if k not in moved}, reverts=action.number)
             source.pop()  # only once it is saved: a failed save leaves it to be undone (or redone) again
             target.append(Action(done.number, action.kind, action.key, action.before, action.after))
-            self.replayed = set(action.after)
+            self.replayed = set(done.after)
             return action.key
 
-    def undo(self) -> str | None:
-        """Undo the last action with everything it carried; returns the frame key it was on (None: none)."""
-        return self._replay(self.undo_stack, self.redo_stack, undo=True)
+    def undo(self, origin: str = "") -> str | None:
+        """Undo `origin`'s last action with everything it carried; returns the frame key it was on (None:
+        nothing to undo). Frames someone changed since keep their change."""
+        return self._replay(origin, undo=True)
 
-    def redo(self) -> str | None:
-        """Redo the last undone action; returns the frame key it was on (None: nothing to redo)."""
-        return self._replay(self.redo_stack, self.undo_stack, undo=False)
+    def redo(self, origin: str = "") -> str | None:
+        """Redo `origin`'s last undone action; returns the frame key it was on (None: nothing to redo)."""
+        return self._replay(origin, undo=False)
+
+    # -- the team -----------------------------------------------------------------------------------
+
+    def assign(self, annotator: str, ranges: Sequence[tuple[int, int]]) -> None:
+        """The frame ranges (first, last index, inclusive) an annotator is to review, replacing theirs."""
+        n = len(self.dataset)
+        for first, last in ranges:
+            if not 0 <= first <= last < n:
+                raise InputError(f"frames {first}-{last} for {annotator}: expected a range within 0-{n - 1}")
+        with self.writing():
+            self.conn.execute("DELETE FROM assignments WHERE annotator = ?", (annotator,))
+            self.conn.executemany("INSERT INTO assignments VALUES (?, ?, ?)", [(annotator, a, b) for a, b in ranges])
+            self.conn.commit()
+
+    def assignments(self) -> dict[str, list[tuple[int, int]]]:
+        with self.lock:
+            rows = self.conn.execute("SELECT annotator, first, last FROM assignments ORDER BY annotator, first")
+            out: dict[str, list[tuple[int, int]]] = {}
+            for who, first, last in rows:
+                out.setdefault(who, []).append((first, last))
+            return out
+
+
+def read_project(path: str | Path) -> sqlite3.Connection:
+    """A read-only connection to an existing project (for reports and scripts)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path} does not exist; expected an annotation project ({SUFFIX}) the viewer made")
+    check_file(path)
+    return connect(path, readonly=True)
+
+
+def label_sets(path: str | Path) -> dict[str, dict[str, dict]]:
+    """Every label set of a project: name -> frame key -> entry (as plain JSON)."""
+    conn = read_project(path)
+    try:
+        out: dict[str, dict[str, dict]] = {}
+        for label_set, frame, groups, state, by, at, action in conn.execute(
+                "SELECT label_set, frame, groups, state, by, at, action FROM labels ORDER BY label_set"):
+            out.setdefault(label_set, {})[frame] = {"groups": json.loads(groups), "state": state, "by": by, "at": at,
+                                                    "action": action}
+        return out
+    finally:
+        conn.close()
+
+
+def saved_frames(path: str | Path, label_set: str = SHARED) -> dict[str, dict]:
+    """Every frame's saved entry in one label set of a project (default: the shared one), as plain JSON."""
+    path = Path(path).with_suffix(SUFFIX) if Path(path).suffix == ".json" else Path(path)
+    if not path.exists():
+        return {}
+    return label_sets(path).get(label_set, {})
+
+
+def history(path: str | Path) -> list[dict]:
+    """Every action of a project in order: number, label set, by, at, kind, frame."""
+    conn = read_project(path)
+    try:
+        keys = ("number", "label_set", "by", "at", "kind", "frame")
+        return [dict(zip(keys, row)) for row in conn.execute(
+            "SELECT number, label_set, by, at, kind, frame FROM actions ORDER BY number")]
+    finally:
+        conn.close()
+
+
+def project_meta(path: str | Path) -> dict[str, str]:
+    conn = read_project(path)
+    try:
+        return dict(conn.execute("SELECT key, value FROM meta").fetchall())
+    finally:
+        conn.close()
+
