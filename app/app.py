@@ -35,6 +35,7 @@ from .review import LayerScores, must_move, where_each_belongs
 from .review_panel import PlaybackControls, ReviewPanel
 from .scene import TimelineStrip, add_scale_bar, legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
+from .team_panel import TeamPanel
 
 DEFAULT_LAYER = SUGGESTED
 POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
@@ -230,6 +231,8 @@ class ViewerTab(Tab):
                 self.retrain_panel = RetrainPanel(self, self.app.retrainer)
         with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
             self.export = ExportPanel(self)
+        with tabs.add_tab("Team", viser.Icon.USERS):
+            self.team = TeamPanel(self)
         self._bind_keys()
 
     def _bind_keys(self) -> None:
@@ -250,9 +253,22 @@ class ViewerTab(Tab):
                 ("Next unreviewed", "R", None, review.next_unreviewed),
                 ("Next uncertain", "U", None, review.next_uncertain),
                 ("Play / pause", "space", None, self.playback.toggle),
-                ("Reset view", "home", None, lambda: self.set_view(self.view_mode))):
+                ("Reset view", "home", None, lambda: self.set_view(self.view_mode)),
+                *self._team_keys()):
             command = self.gui.add_command(label, hotkey=hotkey, modifier=modifier)
             command.on_trigger(self.guarded(lambda e, handler=handler: handler()))
+
+    def _team_keys(self) -> list[tuple]:
+        """K next disagreement, 1-9 adopt an annotator's labels, A adopt wherever they agree (adjudication)."""
+        if not self.ws.team:
+            return []
+        team = self.team
+        keys = [("Next disagreement", "K", None, lambda: team.disagreement(1)),
+                ("Previous disagreement", "K", "shift", lambda: team.disagreement(-1)),
+                ("Adopt wherever the annotators agree", "A", None, team.adopt_agreed)]
+        for k, name in enumerate(self.ws.team[:9], 1):
+            keys.append((f"Adopt {name}'s labels", str(k), None, lambda k=k: team.adopt_by_number(k)))
+        return keys
 
     # -- navigation -------------------------------------------------------------------------------
 
@@ -342,6 +358,7 @@ class ViewerTab(Tab):
             self.gui_legend.content = legend_html(rows)
             self.review.draw()
             self.relabel.draw()
+            self.team.draw()
             self.strip.draw(s.states(), s.index, s.doubt())
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

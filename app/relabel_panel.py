@@ -82,7 +82,7 @@ class RelabelPanel:
         try:
             action()
         except (OSError, UserError) as e:  # the store left everything as it was on disk
-            self.tab.notify("Not saved", f"{e} — nothing changed.", "red")
+            self.tab.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
         self.tab.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
@@ -90,7 +90,7 @@ class RelabelPanel:
         try:
             key = self.session.undo() if undo else self.session.redo()
         except (OSError, UserError) as e:
-            self.tab.notify("Not saved", f"{e} — nothing changed.", "red")
+            self.tab.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
             return
         if key is None:
             self.tab.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")

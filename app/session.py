@@ -19,6 +19,7 @@ from annotators.cache import AnnotationCache
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import Suggester, carried
+from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, track
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
@@ -71,6 +72,8 @@ class Workspace:
 
     @staticmethod
     def _annotate(annotator: Annotator, cache: dict[str, Annotation | None], frame: Frame) -> Annotation | None:
+        if getattr(annotator, "live", False):  # another annotator's labels, still changing
+            return annotator.annotate(frame)
         if frame.key not in cache:
             cache[frame.key] = annotator.annotate(frame)
         return cache[frame.key]
@@ -113,7 +116,7 @@ class Workspace:
         computed (counting in `progress`) and saved."""
         annotator, cache = self.layers[layer], self.cache[layer]
         frames = self.dataset.frames
-        if all(f.key in cache for f in frames):
+        if getattr(annotator, "live", False) or all(f.key in cache for f in frames):
             return
         saved = self.disk.load(annotator, self.dataset) if self.disk is not None else None
         if saved is not None:
@@ -216,11 +219,38 @@ class Workspace:
         self.changed(keys)
 
     def poll(self) -> set[str]:
-        """Apply what other writers of the project saved since the last poll (app/app.py polls)."""
+        """Apply what other writers of the project saved since the last poll (app/app.py polls), the
+        annotators' whom this page adjudicates included."""
         keys = self.store.poll()
         if keys:
             self.relearn(keys)
-        return keys
+        theirs = set().union(*(self.layers[name].store.poll() for name in self.team))
+        if theirs:
+            self.changed(theirs)
+        return keys | theirs
+
+    # -- a team's labels (adjudication) -------------------------------------------------------------
+
+    @property
+    def team(self) -> list[str]:
+        """The layers that are annotators' labels (a page adjudicating an independent project)."""
+        return [name for name, a in self.layers.items() if isinstance(a, AnnotatorLayer)]
+
+    def team_labels(self, frame: Frame) -> dict[str, Groups]:
+        """Each annotator's reviewed labels of a frame (those who reviewed it)."""
+        out = {}
+        for name in self.team:
+            a = self.annotation(name, frame)
+            if a is not None:
+                out[name] = a.groups
+        return out
+
+    def annotators_differ(self, frame: Frame) -> bool:
+        return len(set(self.team_labels(frame).values())) > 1
+
+    def team_version(self) -> tuple:
+        """What the annotators' labels depend on: the actions their stores have seen."""
+        return tuple(self.layers[name].store.actions for name in self.team)
 
     def learning_curve(self, last: int = LEARNING_WINDOW) -> list[float]:
         """Prequential: in the order frames were first reviewed, the mean T=1 F1 of the suggestion each was
@@ -298,9 +328,9 @@ class Session:
     def states(self) -> list[str]:
         """Per frame: 'disagrees' (the shown layer and the labels), else 'reviewed', 'carried' or
         'unreviewed'."""
-        key = self._version(self.layer)
+        key = self._version(self.layer) + (self.ws.team_version(),)
         if self._states is None or self._states[0] != key:
-            wrong, frames = set(self.mistakes()), self.ws.dataset.frames
+            wrong, frames = set(self.unsettled() if self.ws.team else self.mistakes()), self.ws.dataset.frames
             out = []
             for k, f in enumerate(frames):
                 entry = self.ws.store.entry(f.key)
@@ -343,8 +373,19 @@ class Session:
         found = self.mistakes()
         return (found.index(self.index) + 1 if self.index in found else 0), len(found)
 
+    def mine(self) -> list[int]:
+        """The frames assigned to this page's annotator (none assigned: every frame)."""
+        store = self.ws.store
+        ranges = store.assignments().get(store.user)
+        return [k for a, b in ranges for k in range(a, b + 1)] if ranges else list(range(len(self)))
+
+    def mine_reviewed(self) -> int:
+        return sum(self.reviewed(k) for k in self.mine())
+
     def next_unreviewed(self) -> int | None:
-        return self.seek_where(lambda k: not self.reviewed(k))
+        """The next frame not reviewed, among those assigned to this annotator where there are any."""
+        mine = set(self.mine())
+        return self.seek_where(lambda k: k in mine and not self.reviewed(k))
 
     def uncertain_order(self) -> list[int]:
         """Unreviewed frames, the most uncertain first (ties: in time order)."""
@@ -470,6 +511,39 @@ class Session:
             shown = self.shown()
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, a.groups, "take the model's groups", shown=shown, origin=self.origin)
+
+    # -- adjudication: a consensus from the annotators' labels ----------------------------------------
+
+    def unsettled(self) -> list[int]:
+        """Frames where the annotators differ and the consensus has no reviewed label yet."""
+        frames = self.ws.dataset.frames
+        return [k for k, f in enumerate(frames)
+                if not self.ws.store.is_reviewed(f.key) and self.ws.annotators_differ(f)]
+
+    def next_disagreement(self, direction: int = 1) -> int | None:
+        """The nearest frame where the annotators differ (settled or not)."""
+        frames = self.ws.dataset.frames
+        return self.seek_where(lambda k: self.ws.annotators_differ(frames[k]), direction)
+
+    def adopt(self, layer: str, first: int | None = None, last: int | None = None) -> bool:
+        """An annotator's labels become the consensus of this frame (or of first..last, where they reviewed
+        them): one action."""
+        first, last = sorted((self.index if first is None else first, self.index if last is None else last))
+        frames = self.ws.dataset.frames
+        items = [(k, a.groups) for k in range(first, last + 1) if (a := self.ws.annotation(layer, frames[k]))]
+        return self.ws.act_span(items, f"adopt {layer}", [self.ws.suggestion(frames[k]) for k, _ in items],
+                                self.origin)
+
+    def adopt_agreed(self) -> bool:
+        """Every frame not yet in the consensus whose annotators (one or more) all gave the same labels
+        takes them: one action."""
+        frames, out = self.ws.dataset.frames, []
+        for k, f in enumerate(frames):
+            given = set(self.ws.team_labels(f).values())
+            if len(given) == 1 and not self.ws.store.is_reviewed(f.key):
+                out.append((k, given.pop()))
+        shown = [self.ws.suggestion(frames[k]) for k, _ in out]
+        return self.ws.act_span(out, "adopt where the annotators agree", shown, self.origin)
 
     def undo(self) -> str | None:
         key = self.ws.replay(undo=True, origin=self.origin)

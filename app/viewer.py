@@ -10,6 +10,7 @@ import socket
 import sys
 import warnings
 
+from annotators.human.store import MODES
 from dante.errors import DataWarning, InputError, UserError
 
 from .options import (
@@ -35,9 +36,39 @@ def build_parser() -> argparse.ArgumentParser:
     add_annotations_argument(p, "corrections file (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK, help="interface to serve on (default: loopback only)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
-    p.add_argument("--user", help="name recorded with each correction (default: the login name)")
+    p.add_argument("--user", help="the annotator: recorded with each action (default: the login name)")
+    team = p.add_argument_group("a team on one project")
+    team.add_argument("--mode", choices=MODES,
+                      help="how a new project works: shared (everyone edits one label set; the default) or independent "
+                           "(each annotator's labels are their own, for an agreement study)")
+    team.add_argument("--annotators", metavar="NAME,NAME",
+                      help="serve one page per annotator, each with its own address and token (ports from --port on)")
+    team.add_argument("--assign", action="append", default=[], metavar="NAME=FIRST-LAST[,FIRST-LAST]",
+                      help="frames (1-based, inclusive) an annotator is to review, saved in the project (repeatable)")
+    team.add_argument("--adjudicate", action="store_true",
+                      help="this page makes the consensus of an independent project: a layer per annotator, "
+                           "their disagreements, and keys that adopt one's labels")
     add_source_arguments(p)
     return p
+
+
+def parse_assignment(text: str, frames: int) -> tuple[str, list[tuple[int, int]]]:
+    """'ann=1-600,900-1000' -> ('ann', [(0, 599), (899, 999)]) (0-based inclusive)."""
+    name, sep, spans = text.partition("=")
+    ranges = []
+    for span in spans.split(",") if sep else []:
+        first, dash, last = span.strip().partition("-")
+        try:
+            a, b = int(first), int(last if dash else first)
+        except ValueError:
+            a = b = 0
+        if not 1 <= a <= b <= frames:
+            raise InputError(f"--assign {text}: expected NAME=FIRST-LAST with 1 <= FIRST <= LAST <= {frames}, found "
+                             f"{span.strip()!r}")
+        ranges.append((a - 1, b - 1))
+    if not name.strip() or not ranges:
+        raise InputError(f"--assign {text}: expected NAME=FIRST-LAST[,FIRST-LAST...], e.g. ann=1-600")
+    return name.strip(), ranges
 
 
 def free_port(host: str, port: int, tries: int = 50) -> int:
@@ -90,12 +121,11 @@ def check_model(layers, dataset, model_path) -> None:
         raise InputError(f"--model {model_path or '(the shipped models)'}: {e}") from None
 
 
-def start(args) -> tuple:
-    """Load everything, bind the server; returns (server, page, what). Errors in the input raise before
-    anything is served."""
+def start(args) -> list[tuple]:
+    """Load everything, bind the servers; returns (server, page, what) per page (one per annotator).
+    Errors in the input raise before anything is served."""
     import viser
 
-    from annotators.human.store import CorrectionStore, default_annotations_path
     from dante.live.agents import add_agents
     from dante.resources import user_data_dir
 
@@ -112,7 +142,7 @@ def start(args) -> tuple:
         server = bind(args, viser)
         page = LiveApp(server, source.start(), layers, source.bounds, user_data_dir() / "recordings",
                        title=f"dante-viewer · live {source.name}", robots=robots)
-        return server, page, f"live {source.name}"
+        return [(server, page, f"live {source.name}")]
 
     from .app import ViewerApp
 
@@ -122,27 +152,57 @@ def start(args) -> tuple:
         raise InputError(f"{name}: no frames to show")
     if agents:
         dataset.frames = [add_agents(f, agents) for f in dataset.frames]
-    store = CorrectionStore(args.annotations or default_annotations_path(dataset, name), dataset, args.user,
-                            retarget=args.retarget_annotations)
-    store.claim()  # one viewer writes a corrections file at a time: a second one stops here, saying who
+    stores = open_stores(args, dataset, name)
     layers = build_layers(dataset, args.model)
     check_model(layers, dataset, args.model)
-    server = bind(args, viser)
-    page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}", robots=robots,
-                     recorded_timing=bool(args.replay))
-    return server, page, f"{dataset.name} ({len(dataset)} frames)"
+    if args.adjudicate:
+        from annotators.human.team import annotator_layers
+
+        layers.update(annotator_layers(stores[0].path, dataset, args.retarget_annotations))
+    pages = []
+    for k, store in enumerate(stores):
+        server = bind(args, viser, offset=k)
+        who = f" · {store.user}" if len(stores) > 1 or args.adjudicate or store.mode != "shared" else ""
+        page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}", robots=robots,
+                         recorded_timing=bool(args.replay))
+        pages.append((server, page, f"{dataset.name} ({len(dataset)} frames)"))
+    return pages
 
 
-def bind(args, viser):
-    """The viser server on --host and a free port from --port, guarded by a launch token and an Origin
-    check (app/guard.py); its address, token included, is `server.page_url`."""
+def open_stores(args, dataset, name) -> list:
+    """One store per annotator of the page(s), the project made and the assignments saved."""
+    from annotators.human.store import CONSENSUS, INDEPENDENT, CorrectionStore, default_annotations_path
+
+    path = args.annotations or default_annotations_path(dataset, name)
+    users = [u.strip() for u in args.annotators.split(",") if u.strip()] if args.annotators else [args.user]
+    if args.annotators and len(set(users)) != len(users):
+        raise InputError(f"--annotators {args.annotators}: expected each name once")
+    stores = []
+    for user in users:
+        store = CorrectionStore(path, dataset, user, retarget=args.retarget_annotations, mode=args.mode,
+                                label_set=CONSENSUS if args.adjudicate else None)
+        store.claim()  # made (with its mode) before the next one opens it; a place that cannot be written stops here
+        stores.append(store)
+    if args.adjudicate and stores[0].mode != INDEPENDENT:
+        raise InputError(f"{stores[0].path} is a shared project: everyone edits one label set, so there is nothing to "
+                         "adjudicate; adjudication needs a project made with --mode independent")
+    for text in args.assign:
+        who, ranges = parse_assignment(text, len(dataset))
+        stores[0].assign(who, ranges)
+    return stores
+
+
+def bind(args, viser, offset: int = 0):
+    """The viser server on --host and a free port from --port (+ `offset`), guarded by a launch token and
+    an Origin check (app/guard.py); its address, token included, is `server.page_url`."""
     from .guard import Guard, guarded_serve
 
-    if args.host != LOOPBACK:
+    if args.host != LOOPBACK and offset == 0:
         print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine and has the "
               "printed address can open the page and edit the annotations", file=sys.stderr)
-    port = free_port(args.host, args.port)
-    if port != args.port:
+    wanted = args.port + offset if args.port else 0
+    port = free_port(args.host, wanted)
+    if port != wanted:
         print(f"dante-viewer: port {args.port} is busy; using {port}", file=sys.stderr)
     guard = Guard(args.host, port)
     with guarded_serve(guard), contextlib.redirect_stdout(io.StringIO()):  # viser's banner: an address without
@@ -156,18 +216,23 @@ def serve(args) -> None:
     import torch
 
     torch.set_num_threads(1)  # small batches: one thread is fastest and leaves a core to the page
-    server, page, what = start(args)
-    print(f"dante-viewer: {what} at {server.page_url}", flush=True)
-    store = getattr(page, "store", None)
+    pages = start(args)
+    for server, page, what in pages:
+        store = getattr(page, "store", None)
+        whose = f"{store.user}'s page: " if store is not None and len(pages) > 1 else ""
+        print(f"dante-viewer: {whose}{what} at {server.page_url}", flush=True)
+    store = getattr(pages[0][1], "store", None)
     if store is not None:
-        print(f"dante-viewer: corrections are saved to {store.path}", flush=True)
+        print(f"dante-viewer: labels are saved to {store.path} ({store.mode} project"
+              f"{', the consensus' if store.label_set == 'consensus' else ''})", flush=True)
     try:
-        server.sleep_forever()
+        pages[0][0].sleep_forever()
     except KeyboardInterrupt:
         pass  # Ctrl-C is how the viewer is meant to end
     finally:
-        page.stop()
-        server.stop()
+        for server, page, _ in pages:
+            page.stop()
+            server.stop()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,14 +26,16 @@ needs_browser = pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian c
 
 
 class Viewer:
-    """`dante-viewer ARGS` running until stopped; `url` once it serves."""
+    """`dante-viewer ARGS` running until stopped; `url` once it serves (`urls`: every page's, once
+    `pages` of them are printed)."""
 
-    def __init__(self, *args: str):
+    def __init__(self, *args: str, pages: int = 1):
         args = args if "--port" in args else (*args, "--port", "0")
         self.proc = subprocess.Popen([script("dante-viewer"), *args], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1)
         self.lines: list[str] = []
         self.url = None
+        self.urls: list[str] = []
         ready = threading.Event()
 
         def read():
@@ -41,8 +43,10 @@ class Viewer:
                 self.lines.append(line)
                 m = re.search(r"at (http://\S+)$", line.strip())
                 if m:
-                    self.url = m.group(1)
-                    ready.set()
+                    self.urls.append(m.group(1))
+                    self.url = self.urls[0]
+                    if len(self.urls) == pages:
+                        ready.set()
             ready.set()
 
         threading.Thread(target=read, daemon=True).start()
@@ -65,9 +69,9 @@ class Viewer:
 
 
 @contextmanager
-def running(*args: str):
+def running(*args: str, pages: int = 1):
     """A `dante-viewer ARGS` for the duration of a with-block."""
-    viewer = Viewer(*args)
+    viewer = Viewer(*args, pages=pages)
     try:
         yield viewer
     finally:

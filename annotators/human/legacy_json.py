@@ -70,6 +70,6 @@ def read_legacy(path: Path) -> LegacyFile:
                 frames.pop(key, None)
             else:
                 frames[key] = entry
-    made_for = data.get("dataset") if isinstance(data.get("dataset"), dict) else {}
+    made_for: dict = data["dataset"] if isinstance(data.get("dataset"), dict) else {}
     sha = {p.name: sha256_file(p) for p in (path, log) if p.exists()}
     return LegacyFile(path, frames, made_for, sha)

@@ -210,7 +210,7 @@ class CorrectionStore:
         self._mode_wanted = mode
         self._pending_create = False  # a new project's file is made by its first save (or claim)
         self.in_memory = path is None
-        if self.in_memory:
+        if path is None:
             self.path, self.imported = Path(os.devnull), None
             self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
         else:
@@ -222,11 +222,8 @@ class CorrectionStore:
                 self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
                 self._pending_create = True
         self.conn.executescript(SCHEMA)
-        self.mode = self._meta("mode") or (mode or SHARED)
-        if mode is not None and self._meta("mode") not in (None, mode):
-            raise UserError(f"{self.path} is a {self.mode} project; it cannot be opened as {mode} (start a new "
-                            "project for another way of working)")
-        self.label_set = label_set or (self.user if self.mode == INDEPENDENT else SHARED)
+        self._label_set_wanted = label_set
+        self._settle_mode()
         self._check_dataset()
         self._catch_up()
         atexit.register(self.release)
@@ -310,11 +307,21 @@ class CorrectionStore:
             raise self._failure(e, "could not be created") from None
         memory.close()
         self._pending_create = False
+        self._settle_mode()  # another writer may have made the project meanwhile: its mode counts
 
     def release(self) -> None:
         """Close the project (SQLite folds its journal into the file)."""
         with self.lock, contextlib.suppress(sqlite3.Error):
             self.conn.close()
+
+    def _settle_mode(self) -> None:
+        """The project's mode (a new one takes the mode asked for) and so the label set this store edits."""
+        mode = self._mode_wanted
+        self.mode = self._meta("mode") or (mode or SHARED)
+        if mode is not None and self.mode != mode:
+            raise UserError(f"{self.path} is a {self.mode} project; it cannot be opened as {mode} (start a new "
+                            "project for another way of working)")
+        self.label_set = self._label_set_wanted or (self.user if self.mode == INDEPENDENT else SHARED)
 
     def _meta(self, key: str) -> str | None:
         row = self.conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
@@ -535,10 +542,10 @@ class CorrectionStore:
                     self.conn.execute("INSERT OR REPLACE INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)", (
                         self.label_set, k, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, number))
             self.conn.commit()
-        except sqlite3.Error as e:
+        except sqlite3.Error as error:
             if self.conn.in_transaction:
                 self.conn.rollback()
-            raise self._failure(e, "this action was not saved") from None
+            raise self._failure(error, "this action was not saved") from None
         for k, e in after.items():
             if e is None:
                 self.entries.pop(k, None)

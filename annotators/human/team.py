@@ -109,6 +109,7 @@ def read_label_file(path: str | Path, dataset: Dataset) -> Labels:
     if not path.exists():
         raise InputError(f"{path}: no such label file")
     known = {f.key: f for f in dataset.frames}
+    written: Mapping[str, Sequence[Sequence[str]]]
     if path.suffix == ".csv":
         from dante.data.csv_format import load_csv
 
