@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
+import signal
 import socket
 import sys
 import warnings
@@ -217,6 +219,8 @@ def serve(args) -> None:
 
     torch.set_num_threads(1)  # small batches: one thread is fastest and leaves a core to the page
     pages = start(args)
+    for stop in (signal.SIGTERM, signal.SIGHUP):  # a service manager or a closed terminal ends it as Ctrl-C does
+        signal.signal(stop, end_quietly)
     for server, page, what in pages:
         store = getattr(page, "store", None)
         whose = f"{store.user}'s page: " if store is not None and len(pages) > 1 else ""
@@ -233,6 +237,15 @@ def serve(args) -> None:
         for server, page, _ in pages:
             page.stop()
             server.stop()
+            if getattr(page, "store", None) is not None:
+                page.store.release()
+    print("dante-viewer: stopped; every action is saved", flush=True)
+    sys.stderr.flush()
+    os._exit(0)  # background threads may be inside torch: tearing the interpreter down under them aborts
+
+
+def end_quietly(_signum, _frame) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,10 +2,11 @@
 
     python benchmarks/save_cost.py [--dataset salsa] [--actions 3200]
 
-One CorrectionStore on a fresh file in a temporary folder; every action changes one frame's labels
-(everyone alone, then back to the published labels, cycling through the labelled frames, so after one
-pass every frame has an entry). Prints the median, mean and largest milliseconds per action over the
-first and the last 100 actions (the largest is a snapshot rewrite), and the sizes of the files.
+One CorrectionStore on a fresh SQLite project in a temporary folder; every action changes one frame's
+labels (everyone alone, then back to the published labels, cycling through the labelled frames, so
+after one pass every frame has an entry) and is committed (WAL, synchronous FULL) before the next.
+Prints the median, mean and largest milliseconds per action over the first and the last 100 actions,
+and the size of the project.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from annotators.human.store import SNAPSHOT_ACTIONS, CorrectionStore  # noqa: E402
+from annotators.human.store import CorrectionStore  # noqa: E402
 from dante import load_dataset
 from dante.frames import singletons  # noqa: E402
 from dante.provenance import machine  # noqa: E402
@@ -36,7 +37,7 @@ def main() -> None:
         ds = load_dataset(args.dataset)
     frames = [f for f in ds.frames if f.labelled]
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "corrections.json"
+        path = Path(tmp) / "corrections.sqlite"
         store = CorrectionStore(path, ds, user="benchmark")
         ms = []
         for k in range(args.actions):
@@ -45,11 +46,10 @@ def main() -> None:
             start = time.perf_counter()
             store.set(f, groups, "edit")
             ms.append((time.perf_counter() - start) * 1000)
-        log = Path(tmp) / "corrections.json.log"
-        sizes = f"snapshot {path.stat().st_size // 1024} KB, log {log.stat().st_size // 1024} KB"
+        store.release()
+        sizes = f"project {path.stat().st_size // 1024} KB"
     print(f"machine: {machine()}")
-    print(f"{args.dataset}: {args.actions} actions over {len(frames)} frames; snapshot every {SNAPSHOT_ACTIONS} "
-          f"actions; {sizes}")
+    print(f"{args.dataset}: {args.actions} actions over {len(frames)} frames; {sizes}")
     for name, part in (("first 100", ms[:100]), (f"last 100 (after {args.actions - 100})", ms[-100:])):
         print(f"{name:>24}: median {statistics.median(part):.2f} ms, mean {statistics.mean(part):.2f} ms, "
               f"largest {max(part):.1f} ms")

@@ -41,6 +41,24 @@ def test_another_host_only_when_asked_and_with_a_warning(tmp_path):
         assert "warning: serving on 127.0.0.2" in viewer.output
 
 
+@pytest.mark.parametrize("stop", ["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_close_the_project_cleanly(tmp_path, stop):
+    """Ended by a signal, the viewer closes its project as on Ctrl-C: it says so, and SQLite's journal is
+    folded into the file (no -wal left)."""
+    import signal
+    import time
+
+    project = tmp_path / "a.sqlite"
+    with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(project)) as viewer:
+        assert (tmp_path / "a.sqlite-wal").exists()
+        viewer.proc.send_signal(getattr(signal, stop))
+        code = viewer.proc.wait(20)
+        time.sleep(0.2)
+        assert code == 0, viewer.output
+        assert "stopped; every action is saved" in viewer.output
+    assert project.exists() and not (tmp_path / "a.sqlite-wal").exists()
+
+
 def viewer_fails(*args: str) -> str:
     out = subprocess.run([script("dante-viewer"), *args], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "Traceback" not in out.stderr
