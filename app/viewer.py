@@ -221,15 +221,8 @@ def serve(args) -> None:
     pages = start(args)
     for stop in (signal.SIGTERM, signal.SIGHUP):  # a service manager or a closed terminal ends it as Ctrl-C does
         signal.signal(stop, end_quietly)
-    for server, page, what in pages:
-        store = getattr(page, "store", None)
-        whose = f"{store.user}'s page: " if store is not None and len(pages) > 1 else ""
-        print(f"dante-viewer: {whose}{what} at {server.page_url}", flush=True)
-    store = getattr(pages[0][1], "store", None)
-    if store is not None:
-        print(f"dante-viewer: labels are saved to {store.path} ({store.mode} project"
-              f"{', the consensus' if store.label_set == 'consensus' else ''})", flush=True)
     try:
+        announce(pages)
         pages[0][0].sleep_forever()
     except KeyboardInterrupt:
         pass  # Ctrl-C is how the viewer is meant to end
@@ -242,6 +235,18 @@ def serve(args) -> None:
     print("dante-viewer: stopped; every action is saved", flush=True)
     sys.stderr.flush()
     os._exit(0)  # background threads may be inside torch: tearing the interpreter down under them aborts
+
+
+def announce(pages) -> None:
+    """Each page's address (its token in it) and where the labels are saved."""
+    for server, page, what in pages:
+        store = getattr(page, "store", None)
+        whose = f"{store.user}'s page: " if store is not None and len(pages) > 1 else ""
+        print(f"dante-viewer: {whose}{what} at {server.page_url}", flush=True)
+    store = getattr(pages[0][1], "store", None)
+    if store is not None:
+        print(f"dante-viewer: labels are saved to {store.path} ({store.mode} project"
+              f"{', the consensus' if store.label_set == 'consensus' else ''})", flush=True)
 
 
 def end_quietly(_signum, _frame) -> None:
