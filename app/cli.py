@@ -125,6 +125,11 @@ def _train(p):
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    p.add_argument("--pretrain", default="none", metavar="auto|none|synthetic|other|A,B",
+                   help="start each fold's networks from weights pretrained on synthetic scenes or on another "
+                        "dataset (head angles); auto: validation chooses among none, synthetic and other")
+    p.add_argument("--pretrain-on", metavar="NAME",
+                   help="the other dataset to pretrain on (default: salsa for cocktail, cocktail for salsa)")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -149,7 +154,8 @@ def _train(p):
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
         auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
         fixed = {"yes": True, "no": False}
-        cv = CVConfig(members=args.members, search=args.search, seed=args.seed,
+        sources, pretraining = pretraining_sources(args, ds, base)
+        cv = CVConfig(members=args.members, search=args.search, seed=args.seed, pretrain=sources,
                       rules=auto["rule"] if args.rule == "auto" else (args.rule,),
                       arch_rules=auto["arch_rule"] if args.arch_rule == "auto" else (args.arch_rule,),
                       refits=auto["refit"] if args.refit == "auto" else (fixed[args.refit],),
@@ -161,11 +167,34 @@ def _train(p):
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
         try:
             results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv),
-                                     resume=args.resume)
+                                     resume=args.resume, pretraining=pretraining)
         finally:
             bars.close()
         emit(args, results, f"checkpoints and results.json written to {out}")
     p.set_defaults(func=run)
+
+
+OTHER_DATASET = {"cocktail": "salsa", "salsa": "cocktail"}
+
+
+def pretraining_sources(args, ds, base) -> tuple[tuple[str, ...], dict]:
+    """The pretraining options --pretrain offers validation, and the frames of each."""
+    from dante.data.loading import load_dataset
+    from dante.learn.pretraining import NONE, OTHER, SOURCES, SYNTHETIC, source_frames
+
+    head_only = base.angles == (0,)
+    other_name = args.pretrain_on or OTHER_DATASET.get(args.dataset or args.name)
+    if args.pretrain == "auto":
+        sources = (NONE, SYNTHETIC) + ((OTHER,) if head_only and other_name else ())
+    else:
+        sources = tuple(s.strip() for s in args.pretrain.split(","))
+        unknown = [s for s in sources if s not in SOURCES]
+        if unknown:
+            raise InputError(f"--pretrain: expected auto or some of {', '.join(SOURCES)}, found {', '.join(unknown)}")
+    if OTHER in sources and not other_name:
+        raise InputError("--pretrain other: name the dataset to pretrain on with --pretrain-on NAME")
+    other = load_dataset(other_name) if OTHER in sources else None
+    return sources, {s: source_frames(s, ds, base, other) for s in sources if s != NONE}
 
 
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")

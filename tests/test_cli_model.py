@@ -65,6 +65,43 @@ def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_pat
     assert report["folds"][0]["T=1 f1"] == pytest.approx(previous["folds"][0]["T=1 f1"])
 
 
+def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path):
+    """`--pretrain none,synthetic`: each fold trains its candidates from no weights and from weights
+    pretrained on synthetic scenes, validation picks one, and results.json and the checkpoints say which."""
+    folder = tmp_path / "pretrained"
+    report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2",
+                              "--members", "1", "--search", "none", "--quiet", "--threads", "1", "--pretrain",
+                              "none,synthetic", "--json").stdout)
+    folds = report["folds"]
+    assert all(f["pretrain"] in ("none", "synthetic") for f in folds)
+    assert all(f["choices"]["architecture"]["pretrain"] == f["pretrain"] for f in folds)
+    fold = DanteModel.load(folder / "fold0.pt")
+    assert [c["pretrain"] for c in fold.meta.training.extra["candidates"]] == ["none", "synthetic"]
+    assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
+
+
+def test_pretraining_from_weights_changes_what_training_starts_from():
+    """A pretrained network is the starting point: fine-tuning it for one epoch ends elsewhere than
+    training from fresh weights with the same seed."""
+    import torch
+
+    from dante.learn.model import DanteConfig
+    from dante.learn.pretraining import SYNTHETIC, Pretrained, synthetic_frames
+    from dante.learn.training import PairSet, TrainConfig, train_model
+
+    config = DanteConfig()
+    cfg = TrainConfig(epochs=2, patience=2, batch_size=256)
+    pretrained = Pretrained({SYNTHETIC: synthetic_frames(6, sequences=3, frames=20)}, cfg, seed=0)
+    init = pretrained.init(config, SYNTHETIC)
+    assert pretrained.init(config, SYNTHETIC) is init and pretrained.init(config, "none") is None
+    frames = load_dataset(SCENE).frames[:8]
+    pairs = PairSet.build(frames, config)
+    one = TrainConfig(epochs=1, patience=1, batch_size=256)
+    tuned, fresh = (train_model(config, pairs, None, one, init=i).model for i in (init, None))
+    first = next(iter(tuned.state_dict()))
+    assert not torch.allclose(tuned.state_dict()[first], fresh.state_dict()[first])
+
+
 def test_refit_folds_say_so_and_evaluate_reproduces_them(trained, tmp_path):
     """`--refit` retrains each fold on train + validation; the checkpoints say so and still score as saved."""
     folder = tmp_path / "refit"

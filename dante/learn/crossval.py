@@ -37,6 +37,8 @@ from dante.learn.checkpoint import DanteModel
 from dante.learn.clustering import CLUSTERERS
 from dante.learn.folds import fold_split
 from dante.learn.model import DanteConfig
+from dante.learn.pretraining import NONE as NO_PRETRAINING
+from dante.learn.pretraining import Pretrained
 from dante.learn.selection import (
     THRESHOLDS,
     Evidence,
@@ -74,6 +76,7 @@ class CVConfig:
     arch_rules: tuple[str, ...] = ("best", "1se")  # architecture rules validation chooses from
     refits: tuple[bool, ...] = (False, True)  # retrain on train + validation: validation decides
     temporal: bool = True  # offer temporal variants (dante/temporal.py) beside frame-by-frame groups
+    pretrain: tuple[str, ...] = (NO_PRETRAINING,)  # start from no weights or pretrained ones: validation chooses
     train: TrainConfig = field(default_factory=TrainConfig)
 
     @property
@@ -155,12 +158,13 @@ def _median_epochs(results: Sequence[TrainResult]) -> int:
 
 
 def refit(config: DanteConfig, method: str, threshold: float, frames: Sequence[Frame], epochs: int, members: int,
-          cv: CVConfig, label: str, progress: Progress | None = None) -> tuple[DanteModel, TrainConfig]:
-    """An ensemble of `config` trained on `frames` for `epochs` epochs, no validation."""
+          cv: CVConfig, label: str, progress: Progress | None = None, init=None) -> tuple[DanteModel, TrainConfig]:
+    """An ensemble of `config` trained on `frames` for `epochs` epochs, no validation (from `init`'s
+    weights where given)."""
     pairs = PairSet.build(frames, config)
     fixed = dataclasses.replace(cv.train, epochs=epochs)
-    trained = [_train(config, pairs, None, fixed, cv.member_seed(k), f"{label} member {k}", progress).model
-               for k in range(members)]
+    trained = [_train(config, pairs, None, fixed, cv.member_seed(k), f"{label} member {k}", progress,
+                      init=init).model for k in range(members)]
     return DanteModel(config, trained, method, threshold).round_trip(), fixed
 
 
@@ -168,8 +172,9 @@ class FoldTrainer:
     """The nested protocol of one fold (see the module's docstring), step by step."""
 
     def __init__(self, frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig,
-                 progress: Progress | None = None):
+                 progress: Progress | None = None, pretrained: Pretrained | None = None):
         self.fold, self.base, self.cv, self.progress = fold, base, cv, progress
+        self.pretrained = pretrained
         self.data = FoldData.build(frames, fold, cv.folds, base)
         self.n_val = len(self.data.parts["val"])
         self.largest = max(f.n for f in frames)  # candidates' costs are compared at the data's largest frame
@@ -181,14 +186,18 @@ class FoldTrainer:
     # -- 1. architecture --------------------------------------------------------------------------
 
     def search(self) -> list[dict]:
+        """Every candidate architecture, from no weights and from each pretrained network offered."""
         d, rows = self.data, []
         for k, config in enumerate(candidates(self.base, self.cv.search)):
-            result = _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(0),
-                            f"fold {self.fold} candidate {k}", self.progress)
-            model = DanteModel(config, [result.model]).round_trip()
-            rows.append({"config": config, "result": result, "evidence": d.evidence(model),
-                         "val_loss": result.history[result.best_epoch - 1]["val_loss"],
-                         "multiply_adds": config.multiply_adds(self.largest)})
+            for source in self.cv.pretrain:
+                init = self.pretrained.init(config, source) if self.pretrained is not None else None
+                result = _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(0),
+                                f"fold {self.fold} candidate {k} ({source})", self.progress, init=init)
+                model = DanteModel(config, [result.model]).round_trip()
+                rows.append({"config": config, "pretrain": source, "init": init, "result": result,
+                             "evidence": d.evidence(model),
+                             "val_loss": result.history[result.best_epoch - 1]["val_loss"],
+                             "multiply_adds": config.multiply_adds(self.largest)})
         return rows
 
     def architecture(self, search: list[dict]) -> dict:
@@ -208,8 +217,10 @@ class FoldTrainer:
                    for a in self.cv.arch_rules for r in self.cv.rules}
         chosen, evidence = choose_option(options, self.n_val, procedure)
         best = winner(chosen, np.arange(self.n_val))
-        index = next(k for k, row in enumerate(search) if row["config"] == best["config"])
+        index = next(k for k, row in enumerate(search)
+                     if row["config"] == best["config"] and row["pretrain"] == best["pretrain"])
         self.choices["architecture"] = {"rule": chosen[0], "clusterer_rule": chosen[1], "winner": index,
+                                        "pretrain": best["pretrain"],
                                         "cross_fit_f1": evidence,
                                         "val_f1": [select(r["evidence"], None, chosen[1], self.cv.temporal_options)[1]
                                                    for r in search]}
@@ -221,7 +232,8 @@ class FoldTrainer:
         config, d = winner["config"], self.data
         results = [winner["result"]] + [
             _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(k),
-                   f"fold {self.fold} member {k}", self.progress) for k in range(1, self.cv.members)]
+                   f"fold {self.fold} member {k}", self.progress, init=winner["init"])
+            for k in range(1, self.cv.members)]
         evidence = {1: winner["evidence"]}
         for m in range(2, self.cv.members + 1):
             evidence[m] = d.evidence(DanteModel(config, [r.model for r in results[:m]]).round_trip())
@@ -234,7 +246,7 @@ class FoldTrainer:
     # -- 3. refit ---------------------------------------------------------------------------------
 
     def refit_choice(self, config: DanteConfig, results: list[TrainResult], evidence: Evidence, rule: str,
-                     members: int) -> bool:
+                     members: int, init=None) -> bool:
         if len(self.cv.refits) == 1:
             self.choices["refit"] = {"refit": self.cv.refits[0], "cross_fit_f1": {}}
             return self.cv.refits[0]
@@ -245,7 +257,7 @@ class FoldTrainer:
             selection = select(evidence, choose_on, rule, self.cv.temporal_options)[0]
             frames = d.parts["train"] + [d.parts["val"][i] for i in choose_on]
             model, _ = refit(config, selection.method, selection.threshold, frames, epochs, members, self.cv,
-                             f"fold {self.fold} refit check {k}", self.progress)
+                             f"fold {self.fold} refit check {k}", self.progress, init)
             held = [d.parts["val"][i] for i in score_on]
             pairs = PairSet.build(held, config)
             scored = Evidence(held, affinities(model, pairs), d.order["val"][score_on])
@@ -270,10 +282,10 @@ class FoldTrainer:
         frame_by_frame, frame_f1 = select(val, None, rule, (NONE,))
         model = DanteModel(config, [r.model for r in results[:members]], frame_by_frame.method,
                            frame_by_frame.threshold, sequence=sequence).round_trip()
-        if self.refit_choice(config, results, val, rule, members):
+        if self.refit_choice(config, results, val, rule, members, winner["init"]):
             refitted, _ = refit(config, frame_by_frame.method, frame_by_frame.threshold,
                                 d.parts["train"] + d.parts["val"], _median_epochs(results[:members]), members,
-                                self.cv, f"fold {self.fold} refit", self.progress)
+                                self.cv, f"fold {self.fold} refit", self.progress, winner["init"])
             model.members = refitted.members
         test = d.evidence(model, "test")
         self.choices["selection"] = {"sequence": sequence.to_dict(), "sequence_val_f1": sequence_f1,
@@ -294,7 +306,9 @@ class FoldTrainer:
                 best_epochs=tuple(r.best_epoch for r in results[:members]), seconds=time.perf_counter() - start,
                 machine=machine(),
                 extra={"cv": self.cv.to_dict(), "search": self.cv.search,
-                       "candidates": [{"config": row["config"].to_dict(), "best_epoch": row["result"].best_epoch,
+                       "pretrain": winner["pretrain"],
+                       "candidates": [{"config": row["config"].to_dict(), "pretrain": row["pretrain"],
+                                       "best_epoch": row["result"].best_epoch,
                                        "val_loss": row["val_loss"], "multiply_adds": row["multiply_adds"]}
                                       for row in search]}))
         return model
@@ -313,18 +327,25 @@ def per_clusterer_test(val: Evidence, test: Evidence) -> dict:
 
 
 def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef,
-               progress: Progress | None = None, log: Callable[[str], None] = print) -> DanteModel:
-    model = FoldTrainer(frames, fold, base, cv, progress).run()
+               progress: Progress | None = None, log: Callable[[str], None] = print,
+               pretrained: Pretrained | None = None) -> DanteModel:
+    model = FoldTrainer(frames, fold, base, cv, progress, pretrained).run()
     model.meta.dataset = dataset
     test, sequence = model.meta.scores["test"], model.meta.scores["test_sequence"]
-    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ {model.threshold:.2f}), "
+    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ {model.threshold:.2f}, "
+        f"pretrained: {pretrain_of(model)}), "
         f"{sequence['T=1']['f1']:.3f} with {model.sequence_selection.label} "
         f"in {model.meta.training.seconds:.0f} s")
     return model
 
 
+def pretrain_of(model: DanteModel) -> str:
+    """Which pretrained weights a fold model started from (none for models of earlier versions)."""
+    return str(model.meta.training.extra.get("pretrain", NO_PRETRAINING))
+
+
 def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, dataset: DatasetRef,
-              progress: Progress | None = None) -> DanteModel:
+              progress: Progress | None = None, pretrained: Pretrained | None = None) -> DanteModel:
     """The model for unseen data: all labelled frames, each choice the one most folds made."""
     start = time.perf_counter()
     largest = max(f.n for f in frames)
@@ -335,15 +356,18 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
     epochs = [e for m in fold_models for e in m.meta.training.best_epochs]
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
     sequence = Counter(m.sequence_selection for m in fold_models).most_common(1)[0][0]
+    source = Counter(pretrain_of(m) for m in fold_models).most_common(1)[0][0]
+    init = pretrained.init(config, source) if pretrained is not None else None
     model, fixed = refit(config, method, threshold, frames, max(int(statistics.median(epochs)), 1), members, cv,
-                         "all", progress)
+                         "all", progress, init)
     model.sequence = sequence
     model.meta = ModelMeta(
         dataset=dataset, folds=cv.folds, created=now(), frames=FrameSplit(train=tuple(_keys(frames))),
         clusterer={"method": method, "threshold": threshold, "rule": "most chosen by the folds",
                    "sequence": sequence.to_dict()},
         training=TrainingRecord(train_config=dataclasses.asdict(fixed), members=members, epochs=fixed.epochs,
-                                seconds=time.perf_counter() - start, machine=machine(), extra={"cv": cv.to_dict()}))
+                                seconds=time.perf_counter() - start, machine=machine(),
+                                extra={"cv": cv.to_dict(), "pretrain": source}))
     return model
 
 
@@ -357,6 +381,7 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
         rows.append(fold_row(m.meta.fold, scores["test"], clusterer=m.method, threshold=m.threshold,
                              temporal=m.sequence_selection.temporal.label,
                              network=m.config.to_dict(), members=len(m.members), refit=bool(m.meta.refit),
+                             pretrain=pretrain_of(m),
                              choices=plain(m.meta.choices),
                              **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
                              **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
@@ -376,16 +401,19 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: Da
 
 def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path | None = None,
                    progress: Progress | None = None, log: Callable[[str], None] = print,
-                   command: str = "", resume: bool = False) -> dict:
+                   command: str = "", resume: bool = False,
+                   pretraining: dict[str, list[Frame]] | None = None) -> dict:
     """Train and score every fold, then the all-frames model; write checkpoints and results.json.
 
     With `resume`, fold checkpoints already in `out` that were trained with the same data and settings
-    are kept instead of trained again (an interrupted run goes on where it stopped).
+    are kept instead of trained again (an interrupted run goes on where it stopped). `pretraining`: the
+    frames of each pretraining source `cv.pretrain` offers (dante/learn/pretraining.py).
     """
     start = time.perf_counter()
     frames = dataset.labelled_frames
     meta = DatasetRef.of(dataset)
     fold_models, resumed = [], []
+    pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress)
     for fold in range(cv.folds):
         path = Path(out) / f"fold{fold}.pt" if out is not None else None
         model = reusable(path, fold, base, cv, meta) if resume and path is not None else None
@@ -393,11 +421,11 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
             resumed.append(fold)
             log(f"fold {fold}: kept {path} (test T=1 F1 {model.meta.scores['test']['T=1']['f1']:.3f})")
         else:
-            model = train_fold(frames, fold, base, cv, meta, progress, log)
+            model = train_fold(frames, fold, base, cv, meta, progress, log, pretrained)
             if path is not None:
                 model.save(path)
         fold_models.append(model)
-    final = train_all(frames, fold_models, cv, meta, progress)
+    final = train_all(frames, fold_models, cv, meta, progress, pretrained)
     training_seconds = sum(m.meta.training.seconds for m in (*fold_models, final))
     results = {"dataset": meta.to_dict(), "variant": "DANTE" if base.use_context else "DANTE-NoContext",
                "command": command, "machine": machine(), "created": now(), "seed": cv.seed,

@@ -1,0 +1,89 @@
+"""More to learn from than a dataset's few hundred frames: DANTE pretrained on synthetic scenes (the
+generator is unlimited) or on another dataset, then trained on each fold from those weights.
+
+Pretraining never sees the dataset being trained: its early stopping uses frames of its own source
+(the last synthetic sequences, or the other dataset's last tenth), so whether to pretrain, and on what,
+can be one more choice made on each fold's validation frames (dante/learn/crossval.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import statistics
+from collections.abc import Sequence
+
+from dante.data.synthetic import SyntheticConfig, generate
+from dante.errors import InputError
+from dante.frames import Dataset, Frame
+from dante.learn.model import Dante, DanteConfig
+from dante.learn.training import PairSet, TrainConfig, train_model
+
+NONE, SYNTHETIC, OTHER = "none", "synthetic", "other"
+SOURCES = (NONE, SYNTHETIC, OTHER)
+SYNTHETIC_SEQUENCES = 10  # independent synthetic scenes (each its own seed); the last one validates
+SYNTHETIC_FRAMES = 60  # frames per synthetic scene, 2 s apart
+SYNTHETIC_SEED = 7000  # scene k has seed SYNTHETIC_SEED + k, whatever the training run's seed
+VALIDATION_SHARE = 0.1  # of the other dataset's labelled frames (its last ones) for early stopping
+
+
+def synthetic_frames(people: int, sequences: int = SYNTHETIC_SEQUENCES, frames: int = SYNTHETIC_FRAMES) -> list[Frame]:
+    """Frames of `sequences` synthetic scenes of `people` people (head and body angles)."""
+    out: list[Frame] = []
+    for k in range(sequences):
+        scene = generate(SyntheticConfig(people=people, frames=frames, fps=0.5, seed=SYNTHETIC_SEED + k))
+        out.extend(scene.frames)
+    return out
+
+
+def typical_people(frames: Sequence[Frame]) -> int:
+    return max(int(round(statistics.median(f.n for f in frames))), 2)
+
+
+def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Dataset | None = None) -> list[Frame]:
+    """The frames pretraining on `source` learns from, for a network of `base`'s inputs on `dataset`."""
+    if source == SYNTHETIC:
+        return synthetic_frames(typical_people(dataset.labelled_frames))
+    if source == OTHER:
+        if other is None:
+            raise InputError("pretraining on another dataset needs that dataset (--pretrain-on NAME)")
+        needed = max(base.angles) + 1
+        if other.frames and other.frames[0].angles.shape[1] < needed:
+            raise InputError(f"pretraining on {other.name}: this network reads {needed} angle(s) per person, "
+                             f"{other.name} has {other.frames[0].angles.shape[1]}; pretrain a head-only network "
+                             "(--angles head) on it")
+        return other.labelled_frames
+    raise InputError(f"unknown pretraining source {source!r}; expected one of {', '.join(SOURCES)}")
+
+
+def split_source(source: str, frames: Sequence[Frame]) -> tuple[list[Frame], list[Frame]]:
+    """(train, validation) of a source's frames: the last synthetic scene, or the last tenth."""
+    cut = len(frames) - (SYNTHETIC_FRAMES if source == SYNTHETIC else max(1, int(len(frames) * VALIDATION_SHARE)))
+    return list(frames[:cut]), list(frames[cut:])
+
+
+def pretrain(config: DanteConfig, source: str, frames: Sequence[Frame], cfg: TrainConfig, seed: int = 0,
+             progress=None) -> Dante:
+    """A network of `config` trained on a source's frames with the run's settings (early stopping on the
+    source's own validation part)."""
+    train, val = split_source(source, frames)
+    fixed = dataclasses.replace(cfg, seed=seed)
+    return train_model(config, PairSet.build(train, config), PairSet.build(val, config), fixed,
+                       progress=progress).model
+
+
+class Pretrained:
+    """Pretrained networks of one run, trained once per (architecture, source) and shared by the folds."""
+
+    def __init__(self, sources: dict[str, list[Frame]], cfg: TrainConfig, seed: int, progress=None):
+        self.sources, self.cfg, self.seed, self.progress = sources, cfg, seed, progress
+        self.networks: dict[tuple[DanteConfig, str], Dante] = {}
+
+    def init(self, config: DanteConfig, source: str) -> Dante | None:
+        """The weights a network of `config` starts from (None: no pretraining)."""
+        if source == NONE:
+            return None
+        if (config, source) not in self.networks:
+            report = (lambda record: self.progress(f"pretraining on {source}", record)) if self.progress else None
+            self.networks[(config, source)] = pretrain(config, source, self.sources[source], self.cfg, self.seed,
+                                                       report)
+        return self.networks[(config, source)]
