@@ -2,7 +2,9 @@
 back at the next launch, or when the user switches back to that model version.
 
 A file holds one layer's annotations of every frame, named by the digests of the annotator (its weights
-and settings) and of the dataset, so a change to either makes another file and nothing stale is read.
+and settings) and of the frames as loaded (not of the files: the same file read in other units, with a
+robot added or another floor gives other frames), so a change to either makes another file and nothing
+stale is read.
 Files are written atomically in the user cache folder ($DANTE_CACHE_DIR or the platform's).
 """
 
@@ -18,7 +20,7 @@ from dante.data.fileio import atomic_write_bytes
 from dante.data.registry import cache_dir
 from dante.frames import Dataset, groups_to_labels, labels_to_groups
 
-FORMAT = 1
+FORMAT = 2  # 2: named by the frames as loaded
 
 
 class AnnotationCache:
@@ -27,7 +29,9 @@ class AnnotationCache:
 
     def path(self, annotator: Annotator, dataset: Dataset) -> Path | None:
         digest = annotator.digest()
-        return None if digest is None else self.folder / f"v{FORMAT}-{digest[:24]}-{dataset.digest()[:24]}.npz"
+        if digest is None:
+            return None
+        return self.folder / f"v{FORMAT}-{digest[:24]}-{dataset.frames_digest()[:24]}.npz"
 
     def load(self, annotator: Annotator, dataset: Dataset) -> dict[str, Annotation | None] | None:
         """Every frame's annotation, or None when they were never saved (or the file is unreadable)."""

@@ -182,16 +182,25 @@ class Dataset:
 
     def digest(self) -> str:
         """One sha256 that identifies this data: of its files where loaded from files, else of the frames."""
+        if not self.sha256:
+            return self.frames_digest()
         h = hashlib.sha256()
-        if self.sha256:
-            for name in sorted(self.sha256):
-                h.update(f"{name}:{self.sha256[name]}\n".encode())
-            return h.hexdigest()
+        for name in sorted(self.sha256):
+            h.update(f"{name}:{self.sha256[name]}\n".encode())
+        return h.hexdigest()
+
+    def frames_digest(self) -> str:
+        """sha256 of the frames as loaded (ids, positions, angles, velocities, labels): what anything
+        computed from them depends on, however the files were read (units, angle units, agents added,
+        the floor of a camera, load options)."""
+        h = hashlib.sha256()
         for f in self.frames:
             h.update(f.key.encode())
             h.update("\x00".join(f.ids).encode())
             h.update(np.ascontiguousarray(f.positions).tobytes())
             h.update(np.ascontiguousarray(f.angles).tobytes())
+            if f.velocity is not None:
+                h.update(np.ascontiguousarray(f.velocity).tobytes())
             h.update(repr(f.groups).encode())
         return h.hexdigest()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from annotators.cache import AnnotationCache
 from annotators.human.store import CorrectionStore
@@ -55,3 +56,30 @@ def test_switching_back_to_a_version_keeps_its_annotations(tmp_path):
     assert ws.cache["Proximity"] == {}
     ws.replace_layer("Proximity", Proximity())
     assert ws.cache["Proximity"] is before and len(before) == 12
+
+
+@pytest.mark.filterwarnings("ignore::dante.errors.DataWarning")  # centimetres read as such on purpose
+def test_the_same_file_loaded_another_way_is_never_read_stale(tmp_path):
+    """One CSV read in metres, then in centimetres, then in degrees, then with a robot added, then with
+    the checks off: each load misses the others' cache and its annotations equal freshly computed ones
+    (the cache was keyed by the file's bytes, so the second launch read the first one's groups)."""
+    from dante.data.csv_format import write_csv
+    from dante.data.loading import load_dataset
+    from dante.live.agents import Agent, add_agents
+
+    path = tmp_path / "scene.csv"
+    write_csv(path, scene(7, 12, seed=1).frames, ("head",))
+    loads = {"metres": load_dataset(str(path)), "cm": load_dataset(str(path), units="cm", checks=False),
+             "deg": load_dataset(str(path), angle_units="deg", checks=False)}
+    robot = load_dataset(str(path))
+    robot.frames = [add_agents(f, [Agent("robot", 0.5, 0.5, 0.0)]) for f in robot.frames]
+    loads["robot"] = robot
+    assert len({d.digest() for d in loads.values()}) == 1  # one file: its bytes cannot tell the loads apart
+    for name, data in loads.items():
+        ws = workspace(tmp_path / name, Proximity(), data)
+        ws.disk = AnnotationCache(tmp_path / "cache")  # one cache for every load
+        ws.warm("Proximity")
+        for f in data.frames:
+            fresh = Proximity().annotate(f)
+            assert ws.cache["Proximity"][f.key].groups == fresh.groups, name
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 4
