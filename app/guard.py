@@ -23,17 +23,56 @@ from http.cookies import SimpleCookie
 from urllib.parse import parse_qs, urlsplit
 
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+WILDCARDS = ("0.0.0.0", "::", "")  # every interface of the machine
+
+
+def own_names() -> set[str]:
+    """This machine's names and addresses as a browser elsewhere may write them in the address bar."""
+    import socket
+
+    names = {socket.gethostname(), socket.getfqdn()}
+    for name in list(names):
+        try:
+            names |= {info[4][0] for info in socket.getaddrinfo(name, None)}
+        except OSError:
+            pass
+    outbound = outbound_address()
+    if outbound:
+        names.add(outbound)
+    return {f"[{n}]" if ":" in n else n for n in names if n}
+
+
+def outbound_address() -> str | None:
+    """The address other machines reach this one at (the interface of the default route; no packet is
+    sent), or None without a network."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("192.0.2.1", 9))  # TEST-NET-1: never routed, only the route is looked up
+            return s.getsockname()[0]
+        except OSError:
+            return None
+
+
+def reachable_host(host: str) -> str:
+    """The host to print in the page's address: a wildcard is no address a browser can open."""
+    if host not in WILDCARDS:
+        return host
+    return outbound_address() or "127.0.0.1"
 
 
 class Guard:
-    def __init__(self, host: str, port: int, token: str | None = None):
+    def __init__(self, host: str, port: int, token: str | None = None, allowed_origins=()):
         self.token = token or secrets.token_urlsafe(18)
         self.host, self.port = host, port
+        self.allowed_origins = {o.rstrip("/") for o in allowed_origins}  # e.g. a proxy's https://viewer.lab
+        self._own = own_names() if host in WILDCARDS else set()
 
     @property
     def origins(self) -> set[str]:
-        names = set(LOOPBACK_NAMES) | {f"[{self.host}]" if ":" in self.host else self.host}
-        return {f"http://{name}:{self.port}" for name in names}
+        names = set(LOOPBACK_NAMES) | {f"[{self.host}]" if ":" in self.host else self.host} | self._own
+        return {f"http://{name}:{self.port}" for name in names} | self.allowed_origins
 
     @property
     def cookie(self) -> str:

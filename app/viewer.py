@@ -36,7 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
     add_annotations_argument(p, "corrections file (default: next to your data, or in the user data folder)")
-    p.add_argument("--host", default=LOOPBACK, help="interface to serve on (default: loopback only)")
+    p.add_argument("--host", default=LOOPBACK,
+                   help="interface to serve on (default: loopback only; 0.0.0.0: every interface, for a team)")
+    p.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
+                   help="another origin the page may be opened from, e.g. a proxy's https://viewer.lab (repeatable)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
     p.add_argument("--user", help="the annotator: recorded with each action (default: the login name)")
     team = p.add_argument_group("a team on one project")
@@ -197,20 +200,20 @@ def open_stores(args, dataset, name) -> list:
 def bind(args, viser, offset: int = 0):
     """The viser server on --host and a free port from --port (+ `offset`), guarded by a launch token and
     an Origin check (app/guard.py); its address, token included, is `server.page_url`."""
-    from .guard import Guard, guarded_serve
+    from .guard import LOOPBACK_NAMES, Guard, guarded_serve, reachable_host
 
-    if args.host != LOOPBACK and offset == 0:
+    if args.host not in (LOOPBACK, "localhost", "::1", *LOOPBACK_NAMES) and offset == 0:
         print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine and has the "
               "printed address can open the page and edit the annotations", file=sys.stderr)
     wanted = args.port + offset if args.port else 0
     port = free_port(args.host, wanted)
     if port != wanted:
         print(f"dante-viewer: port {args.port} is busy; using {port}", file=sys.stderr)
-    guard = Guard(args.host, port)
+    guard = Guard(args.host, port, allowed_origins=args.allowed_origin)
     with guarded_serve(guard), contextlib.redirect_stdout(io.StringIO()):  # viser's banner: an address without
         server = viser.ViserServer(host=args.host, port=port, verbose=False)  # the token, which answers 403
     guard.port = server.get_port()  # the one bound (viser moves on if the port was taken meanwhile)
-    server.page_url = guard.url(args.host)
+    server.page_url = guard.url(reachable_host(args.host))
     return server
 
 

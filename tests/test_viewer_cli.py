@@ -59,6 +59,28 @@ def test_sigterm_and_sighup_close_the_project_cleanly(tmp_path, stop):
     assert project.exists() and not (tmp_path / "a.sqlite-wal").exists()
 
 
+def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(tmp_path):
+    """--host 0.0.0.0 prints an address a browser elsewhere can open (not 0.0.0.0) whose origin may open
+    the websocket; --host localhost is loopback: no warning."""
+    from urllib.parse import urlsplit
+
+    from websockets.sync.client import connect
+
+    with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
+                 "--host", "0.0.0.0") as viewer:
+        parts = urlsplit(viewer.url)
+        assert parts.hostname != "0.0.0.0" and "warning: serving on 0.0.0.0" in viewer.output
+        with urllib.request.urlopen(f"http://127.0.0.1:{parts.port}/?token=" + viewer.url.split("token=")[1],
+                                    timeout=10) as response:
+            cookie = response.headers["Set-Cookie"].split(";")[0]
+        with connect(f"ws://127.0.0.1:{parts.port}", origin=f"http://{parts.netloc}", subprotocols=["viser-v1"],
+                     additional_headers={"Cookie": cookie}, open_timeout=10) as ws:
+            assert ws.response.status_code == 101
+    with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "b.sqlite"),
+                 "--host", "localhost") as viewer:
+        assert "warning" not in viewer.output
+
+
 def viewer_fails(*args: str) -> str:
     out = subprocess.run([script("dante-viewer"), *args], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "Traceback" not in out.stderr
