@@ -23,6 +23,7 @@ from .options import (
     add_source_arguments,
     agents_from,
     camera_up,
+    check_output,
     dataset_from,
     floor_from,
     open_labels,
@@ -313,6 +314,9 @@ def _predict(p):
     def run(args):
         from annotators.comparison import check_dataset
         from dante.data.dante_format import write_group_names
+
+        check_output(args.out)
+        check_output(args.affinities, "--affinities")
         from dante.learn.checkpoint import ModelFamily
         from dante.learn.predict import predict_frames
         from dante.resources import shipped_models
@@ -373,6 +377,7 @@ def _export(p):
         from annotators.human.export import export_file
         from annotators.human.store import default_annotations_path
 
+        check_output(args.out)
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
         export_file(args.out, ds, store, args.format)
@@ -471,6 +476,8 @@ def _record(p):
     def run(args):
         from dante.data.kinect_body import load_offline_json
         from dante.data.recording import Recorder
+
+        check_output(args.out)
         from dante.live.agents import add_agents
 
         agents = agents_from(args)
@@ -545,6 +552,7 @@ def _render(p):
         from .session import Workspace
         from .viewer import build_layers
 
+        check_output(args.out)
         ds = dataset_from(args)
         out = Path(args.out)
         if out.suffix.lower() not in (".png", ".mp4"):

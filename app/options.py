@@ -115,6 +115,25 @@ def camera_up(args) -> tuple[float, float, float] | None:
     return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
 
 
+def check_output(path: str | None, flag: str = "--out") -> None:
+    """Refuse, before any work, an output path that cannot be written: a folder, a path under a file,
+    a folder without write permission."""
+    from pathlib import Path
+
+    if path is None:
+        return
+    target = Path(path).expanduser()
+    if target.is_dir():
+        raise InputError(f"{flag} {path}: is a folder; expected a file to write (e.g. {target / 'out.txt'})")
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if folder.is_file():
+        raise InputError(f"{flag} {path}: {folder} is a file, not a folder; expected a path in a folder")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{flag} {path}: {folder} is not writable; expected a place you may write to")
+
+
 def run_command(prog: str, work: Callable[[], int | None]) -> int:
     """Run a command: warnings as one line each, a UserError as one line and exit 2, Ctrl-C as exit 130;
     anything else is a bug: its traceback, and a line that says so (exit 1)."""

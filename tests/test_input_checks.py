@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
 import warnings
 
 import numpy as np
@@ -15,6 +16,7 @@ from dante import DataWarning, load_dataset
 from dante.data.kinect_body import N_JOINTS, FloorFrame, load_offline_json
 from dante.errors import DataFormatError, InputError
 
+from conftest import script
 from helpers import scene
 
 DATA = scene(8, 20, seed=6)
@@ -125,3 +127,29 @@ def test_a_tilted_kinect_is_found_from_the_feet(tmp_path):
     assert np.abs(pair_distances(fitted.frames[0]) - truth).max() < 0.03
     assert np.abs(pair_distances(level.frames[0]) - truth).max() > 0.2
     assert N_JOINTS == 32
+
+
+@pytest.mark.parametrize("command", [
+    ["export", "--dataset", "synthetic:people=4,frames=3", "--format", "csv"],
+    ["predict", "synthetic:people=4,frames=3"],
+    ["render", "--dataset", "synthetic:people=4,frames=3", "--frames", "1"],
+])
+@pytest.mark.parametrize("where", ["folder", "under a file", "unwritable"])
+def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, command, where):
+    """--out at a folder, under a file, or in a read-only folder: one line naming the path, no traceback."""
+    import os
+
+    if where == "folder":
+        out, expected = tmp_path, "is a folder"
+    elif where == "under a file":
+        (tmp_path / "plain").write_text("x")
+        out, expected = tmp_path / "plain" / "x.png", "is a file, not a folder"
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        os.chmod(locked, 0o500)
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who may write anywhere")
+        out, expected = locked / "x.png", "is not writable"
+    run = subprocess.run([script("dante"), *command, "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and expected in run.stderr and "Traceback" not in run.stderr, run.stderr

@@ -114,3 +114,15 @@ def test_retrain_command_compares_and_keeps(tmp_path):
     assert report["kept"] == "v1" and report["split"]["held_out"]["frames"] == 10
     assert set(report["after"]) == {"T=1", "T=2/3"}
     assert Versions(ann).current() == "v1"
+
+
+@pytest.mark.parametrize("text", ["{not json", '{"current": null, "versions": "v1"}'])
+def test_a_corrupt_versions_index_is_one_line_naming_it(tmp_path, text):
+    """A damaged NAME.models/index.json stops with the file and what was expected, not a traceback."""
+    from dante.errors import DataFormatError
+
+    versions = Versions(tmp_path / "c.sqlite")
+    versions.folder.mkdir()
+    versions.index_path.write_text(text)
+    with pytest.raises(DataFormatError, match="index.json.*expected"):
+        versions.names()
