@@ -388,7 +388,8 @@ def test_malformed_old_files_name_the_field_and_leave_no_project(tmp_path, data,
 
 @pytest.mark.parametrize("raw,field", [({"actions": "abc"}, "'actions' to be a whole number"),
                                        ({"log": "not a list"}, "'log' to be a list"),
-                                       ({"frames": {"0.000": {"groups": [], "action": None, "state": "x"}}},
+                                       ({"frames": {"0.000": {"groups": [[f"P00{k}" for k in range(1, 6)]],
+                                                              "action": None, "state": "x"}}},
                                         "expected state reviewed or carried")])
 def test_old_files_with_bad_fields_are_refused(tmp_path, data, raw, field):
     (tmp_path / "c.json").write_text(json.dumps({"format": "dante-corrections/1", "frames": {}, **raw}))
