@@ -153,3 +153,52 @@ def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, comman
         out, expected = locked / "x.png", "is not writable"
     run = subprocess.run([script("dante"), *command, "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and expected in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
+def test_degrees_unwrapped_past_360_are_still_taken_for_degrees(tmp_path):
+    """Angles in degrees that were unwrapped (most beyond 2 pi, some past 360) are refused as degrees, not
+    loaded as radians (a copy of Cocktail Party's angles in degrees reaches 442)."""
+    frames = scene(6, 40, seed=2).frames
+    rows = ["frame,id,x,y,theta"]
+    for k, f in enumerate(frames):
+        for pid, (x, y), a in zip(f.ids, f.positions, f.angles[:, 0]):
+            degrees = math.degrees(a) % 360 + 30 + (360 if k % 5 == 0 else 0)  # unwrapped now and then
+            rows.append(f"{f.key},{pid},{x:.3f},{y:.3f},{degrees:.2f}")
+    (tmp_path / "deg.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(InputError, match="look like degrees.*--angle-units deg"):
+        load_dataset(str(tmp_path / "deg.csv"))
+
+
+def test_duplicate_frame_keys_are_refused(tmp_path):
+    """A recording holding one frame key twice would put labels on the wrong frame: refused by name."""
+    from dante.data.recording import Recorder
+
+    frames = scene(4, 3, seed=1).frames
+    with Recorder(tmp_path / "r.jsonl") as recorder:
+        for f in (frames[0], frames[1], frames[1], frames[2]):
+            recorder.write(f)
+    with pytest.raises(InputError, match="frame key\\(s\\) appear more than once \\(first '1.000', 2 times\\)"):
+        load_dataset(str(tmp_path / "r.jsonl"))
+
+
+def test_a_few_frames_out_of_time_order_load_with_a_warning(tmp_path):
+    """Two frames swapped in a long CSV load (in the file's order) with one warning naming the first."""
+    from dante.data.csv_format import write_csv
+
+    frames = scene(4, 300, seed=1).frames
+    frames[100], frames[101] = frames[101], frames[100]
+    frames[200], frames[201] = frames[201], frames[200]
+    write_csv(tmp_path / "swapped.csv", frames)
+    with pytest.warns(DataWarning, match="time goes back 2 times, first at frame"):
+        data = load_dataset(str(tmp_path / "swapped.csv"))
+    assert [f.key for f in data.frames] == [f.key for f in frames]
+
+
+@pytest.mark.parametrize("token,field", [("1_000", "x"), ("2,5", "y"), ("0_5", "angle 1")])
+def test_a_number_with_separators_in_features_txt_names_its_field(tmp_path, token, field):
+    """'1_000' where x is due is reported as x of that person, not as a person named '1_000'."""
+    values = ["1.0", "2.0", "0.5"]
+    values[["x", "y", "angle 1"].index(field)] = token
+    (tmp_path / "features.txt").write_text(f"0.0 ID_1 {' '.join(values)} ID_2 3.0 4.0 0.1\n")
+    with pytest.raises(DataFormatError, match=f"expected a plain number for {field} of 'ID_1', found '{token}'"):
+        load_dataset(str(tmp_path))

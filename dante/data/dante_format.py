@@ -8,6 +8,7 @@ same number of angle columns; ``fake`` tokens pad missing people and are ignored
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -38,10 +39,23 @@ class _FeatureLine:
     values: np.ndarray  # (N, 2 + A)
 
 
+_NUMBER_LIKE = re.compile(r"[+-]?[\d_.,]*\d[\d_.,]*([eE][+-]?\d+)?")  # digits with separators: a number, badly written
+
+
+def _field_name(k: int) -> str:
+    return ("x", "y")[k] if k < 2 else f"angle {k - 1}"
+
+
 def _split_people(tokens: list[str]) -> list[tuple[str, list[str]]]:
-    """[(id, value tokens)] where an id is any token that is not a number."""
+    """[(id, value tokens)] where an id is any token that is not a number; a number written with digit
+    separators or a decimal comma ('1_000', '1,5') where x, y or the angle is due is refused by name,
+    not taken for the next person's id."""
     people: list[tuple[str, list[str]]] = []
     for token in tokens:
+        if _number(token) is None and people and len(people[-1][1]) < 3 and _NUMBER_LIKE.fullmatch(token):
+            pid, fields = people[-1]
+            raise ValueError(f"expected a plain number for {_field_name(len(fields))} of {pid!r}, found {token!r} "
+                             "(no digit separators or decimal commas)")
         if _number(token) is None or not people:
             people.append((token, []))
         else:

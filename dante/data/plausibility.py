@@ -9,6 +9,7 @@ Each check names what it found and the option that says the data is right after 
 from __future__ import annotations
 
 import warnings
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,9 +61,15 @@ def problems(dataset: Dataset) -> list[Problem]:
                            f"in metres, so the lengths look like {guess}", "--units cm or --units mm"))
     if dataset.raw_angles is not None:
         share, largest = dataset.raw_angles
-        if share > DEGREES_SHARE and largest <= 360.0:  # radians beyond 2 pi are turns; degrees mostly are
+        if share > DEGREES_SHARE:  # radians beyond 2 pi are turns now and then; degrees (unwrapped too) mostly are
             out.append(Problem(f"{share:.0%} of the angles exceed 2 pi (up to {largest:.4g}); expected radians, so "
                                "they look like degrees", "--angle-units deg"))
+    keys = Counter(f.key for f in dataset.frames)
+    twice = [k for k, n in keys.items() if n > 1]
+    if twice:
+        out.append(Problem(f"{len(twice)} frame key(s) appear more than once (first {twice[0]!r}, {keys[twice[0]]} "
+                           "times); expected one frame per key, or labels would go to the wrong frame",
+                           "give each frame its own key"))
     times = np.array([f.time for f in dataset.frames])
     steps = np.diff(times)
     back = np.flatnonzero(steps < 0)
@@ -78,14 +85,28 @@ def problems(dataset: Dataset) -> list[Problem]:
     return out
 
 
+def notices(dataset: Dataset) -> list[str]:
+    """What is worth a warning though the data loads: a few frames out of time order (more are refused)."""
+    times = np.array([f.time for f in dataset.frames])
+    back = np.flatnonzero(np.diff(times) < 0)
+    if 1 < len(back) <= max(1, len(times) // 100):
+        k = int(back[0]) + 1
+        return [f"time goes back {len(back)} times, first at frame {dataset.frames[k].key!r} ({times[k]:g} s after "
+                f"{times[k - 1]:g} s); the frames are shown in the file's order: sort the file by time if they should "
+                "not be"]
+    return []
+
+
 def check(dataset: Dataset, enforce: bool = True) -> None:
     """Refuse data that looks wrong (InputError naming what and the option to pass), or with `enforce`
-    False only warn."""
+    False only warn; warn about what loads but may surprise."""
+    where = dataset.source or dataset.name
+    for note in notices(dataset):
+        warnings.warn(f"{where}: {note}", DataWarning, stacklevel=2)
     found = problems(dataset)
     if not found:
         return
     text = "; ".join(f"{p.message} (if that is right: {p.remedy})" for p in found)
-    where = dataset.source or dataset.name
     if enforce:
         raise InputError(f"{where}: {text}. Pass --no-checks to load it as it is")
     warnings.warn(f"{where}: {text}", DataWarning, stacklevel=2)
