@@ -1,7 +1,7 @@
 """How much work a person needs to correct a dataset: a simulated annotator who knows the labels,
 counting every key press, person clicked and frame step, in four ways of working.
 
-    python benchmarks/correction_effort.py salsa --annotations /tmp/effort/salsa.json --mode all
+    python benchmarks/correction_effort.py salsa --annotations /tmp/effort/salsa.sqlite --mode all
     python benchmarks/correction_effort.py --scenarios all --annotations /tmp/effort/ --json
 
 The annotator drives the page's own modules (app/session.py, app/playback.py) through the actions its
@@ -341,7 +341,7 @@ def main() -> None:
     for name in names:
         sc = scenario(name, args.salsa_head_model)
         for mode in modes:
-            path = out / f"{name.replace('@', '-at-')}-{mode}.json" if several else out
+            path = out / f"{name.replace('@', '-at-')}-{mode}.sqlite" if several else out
             stops = frozenset(x for x in args.stops.split(",") if x)
             r = annotate(sc, path, mode, PlaySettings(rate=args.rate, stops=stops))
             records.append(r)

@@ -59,7 +59,7 @@ def main() -> None:
         rates = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as tmp:
-                viewer = Viewer("--dataset", "salsa", "--annotations", str(Path(tmp) / "salsa.json"))
+                viewer = Viewer("--dataset", "salsa", "--annotations", str(Path(tmp) / "salsa.sqlite"))
                 try:
                     rates.append(measure(viewer.url, viewer.proc.pid, (width, height), args.rate))
                 finally:

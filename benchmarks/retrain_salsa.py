@@ -42,7 +42,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         shutil.copy(folder / "features.txt", Path(tmp) / "features.txt")
         unlabelled = load_dante_folder(tmp, name="salsa-unlabelled")
-        store = CorrectionStore(Path(tmp) / "corrections.json", unlabelled, user="benchmark")
+        store = CorrectionStore(Path(tmp) / "corrections.sqlite", unlabelled, user="benchmark")
         step = len(truth.frames) // args.frames
         picked = [f for f in truth.frames[::step] if f.labelled][: args.frames]
         for f in picked:

@@ -21,6 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
+from annotators.human.store import CorrectionStore  # noqa: E402
 from dante import load_dataset  # noqa: E402
 
 from browser_support import Viewer, browser_page, close_notifications, extent, panel_tab, top_down_pixel  # noqa: E402
@@ -44,7 +45,7 @@ def button(page, name: str, wait: float = 1.5) -> None:
 def cocktail(tmp: Path) -> None:
     dataset = load_dataset("cocktail")
     lo, hi = extent(dataset)
-    viewer = Viewer("--dataset", "cocktail", "--annotations", str(tmp / "cocktail.json"))
+    viewer = Viewer("--dataset", "cocktail", "--annotations", str(tmp / "cocktail.sqlite"))
     try:
         with browser_page(viewer.url, *SIZE) as page:
             panel_tab(page, "Layers")
@@ -79,7 +80,7 @@ def cocktail(tmp: Path) -> None:
 
 
 def salsa(tmp: Path) -> None:
-    viewer = Viewer("--dataset", "salsa", "--annotations", str(tmp / "salsa.json"))
+    viewer = Viewer("--dataset", "salsa", "--annotations", str(tmp / "salsa.sqlite"))
     try:
         with browser_page(viewer.url, *SIZE) as page:
             for k in range(40):  # accept forty frames, one after another
@@ -101,9 +102,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cocktail(Path(tmp))
         salsa(Path(tmp))
+        empty = Path(tmp) / "render.sqlite"  # no corrections: the published labels
+        CorrectionStore(empty, load_dataset("cocktail")).claim()
         subprocess.run([script("dante"), "render", "--dataset", "cocktail", "--frames", "40",
                         "--compare", "Labels,GCFF,DANTE", "--size", "640x500", "--out", str(HERE / "render.png"),
-                        "--annotations", str(Path(tmp) / "render.json")], check=True)
+                        "--annotations", str(empty)], check=True)
     print("wrote", ", ".join(sorted(p.name for p in HERE.glob("*.png"))))
 
 

@@ -185,7 +185,7 @@ def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_fra
     from correction_effort import annotate, scenario
 
     sc = scenario("cocktail", None)
-    frame = annotate(sc, tmp_path / "frame.json", "frame")
-    play = annotate(sc, tmp_path / "play.json", "play")
+    frame = annotate(sc, tmp_path / "frame.sqlite", "frame")
+    play = annotate(sc, tmp_path / "play.sqlite", "play")
     assert frame["frames"] == play["frames"] == 320
     assert play["presses"] < 0.6 * frame["presses"] and play["estimated_seconds"] < 0.7 * frame["estimated_seconds"]
