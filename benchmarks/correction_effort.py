@@ -53,7 +53,7 @@ from annotators.baselines import baseline_annotators  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.edits import fewest_edits  # noqa: E402
 from annotators.human.online import OnlineLearner  # noqa: E402
-from annotators.human.store import CorrectionStore  # noqa: E402
+from annotators.human.store import CorrectionStore, history  # noqa: E402
 from annotators.names import MODEL, TITLES  # noqa: E402
 from app.playback import Player, PlaySettings  # noqa: E402
 from app.session import SUGGESTED, Session, Workspace  # noqa: E402
@@ -99,7 +99,7 @@ class Scenario:
 
 class SimulatedAnnotator:
     def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings):
-        for p in (path, path.with_name(path.name + ".log")):
+        for p in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm"))):
             p.unlink(missing_ok=True)
         self.scenario, self.mode, self.settings = scenario, mode, settings
         self.store = CorrectionStore(path, scenario.shown, user="simulated annotator")
@@ -242,10 +242,10 @@ class SimulatedAnnotator:
         saved = CorrectionStore(path, self.scenario.shown)
         wrong = [f.key for f, t in zip(frames, truth.frames)
                  if t.groups is not None and not same_partition(saved.correction(f.key), t.groups)]
-        entries = len(path.with_name(path.name + ".log").read_text().splitlines())
+        entries = len(history(path))
         if wrong or entries != self.store.actions:
             raise SystemExit(f"{self.scenario.name} {self.mode}: the annotation is not what it should be: {len(wrong)} "
-                             f"frames differ from their truth (first: {wrong[:3]}); {entries} log entries for "
+                             f"frames differ from their truth (first: {wrong[:3]}); {entries} saved actions for "
                              f"{self.store.actions} actions")
 
 
