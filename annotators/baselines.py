@@ -33,6 +33,10 @@ BASELINES: dict[str, tuple[type, type, dict[str, list]]] = {
                                                     "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}),
 }
 MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbouring frames are alike)
+# The largest frame each baseline is shown for in the viewer: beyond it a frame takes seconds to minutes
+# (this 2-core Xeon: GCFF 0.09 s at 100 people, 2.5 s at 300, 155 s at 2000; the DS heuristic 0.1 s at
+# 300, 39 s at 2000), and whole-dataset warm-up of pure Python would hold the page.
+MAX_PEOPLE = {"gcff": 300, "ds-heuristic": 1000}
 
 
 def make(method: str, params) -> Annotator:
@@ -135,9 +139,17 @@ def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> 
     atomic_write_text(path, json.dumps(data, indent=1) + "\n")
 
 
+def too_large(dataset: Dataset | None) -> dict[str, str]:
+    """Baselines too slow for this data's largest frame: title -> why (they are left out of the viewer)."""
+    largest = max((f.n for f in dataset.frames), default=0) if dataset is not None else 0
+    return {TITLES[m]: f"{TITLES[m]} is off: frames of up to {largest} people, and it is built for up to {limit} "
+                       "(a frame would take minutes)" for m, limit in MAX_PEOPLE.items() if largest > limit}
+
+
 def baseline_annotators(dataset: Dataset | None) -> dict[str, Annotator]:
     """GCFF and the DS heuristic for the viewer: held-out per-fold parameters on the data they were tuned
-    on, the all-frames parameters of that data (the shipped Cocktail Party ones by default) elsewhere."""
+    on, the all-frames parameters of that data (the shipped Cocktail Party ones by default) elsewhere;
+    none that `too_large` rules out."""
     from dante.resources import checkpoint_dir
 
     candidates = ([checkpoint_dir() / dataset.name / "baselines.json"] if dataset else []) + [
@@ -145,7 +157,10 @@ def baseline_annotators(dataset: Dataset | None) -> dict[str, Annotator]:
     tuned = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
     same_data = dataset is not None and tuned.get("dataset", {}).get("digest") == dataset.digest()
     layers: dict[str, Annotator] = {}
+    off = too_large(dataset)
     for method, (_, params_class, _) in BASELINES.items():
+        if TITLES[method] in off:
+            continue
         entry = tuned["methods"].get(method, {"all": dataclasses.asdict(params_class())})
         layers[TITLES[method]] = HeldOutBaseline(method, entry if same_data else {"all": entry["all"]})
     return layers

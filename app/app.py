@@ -45,7 +45,10 @@ PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: t
 class ViewerApp(App):
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
                  store: CorrectionStore, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
+        from annotators.baselines import too_large
+
         self.dataset, self.store = dataset, store
+        self.layer_notes = list(too_large(dataset).values())  # layers left out, and why
         self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())
         self.recorded_timing = recorded_timing
         self.warmed: set[str] = set()  # layers annotated on every frame

@@ -102,6 +102,9 @@ class Tab:
         self.gui_reset = gui.add_button("Reset view", icon=viser.Icon.FOCUS_CENTERED,
                                         hint="frame the people again, top-down or 3D as chosen (Home)")
         self.gui_reset.on_click(self.guarded(lambda _: self.set_view(self.view_mode)))
+        notes = getattr(self.app, "layer_notes", [])
+        if notes:
+            gui.add_markdown("\n".join(f"- {note}" for note in notes))
 
     def on_layer(self) -> None:
         self.draw()

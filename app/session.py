@@ -59,10 +59,13 @@ class Workspace:
     def layer_names(self) -> list[str]:
         return [SUGGESTED, LABELS] + list(self.layers)
 
-    def annotation(self, layer: str, frame: Frame) -> Annotation | None:
-        """A method layer's annotation of a frame (computed once)."""
+    def annotation(self, layer: str, frame: Frame, compute: bool = True) -> Annotation | None:
+        """A method layer's annotation of a frame (computed once; `compute` False: only if it is known
+        already, so that whole-dataset views never wait for a model)."""
         with self.lock:
             annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
+        if not compute and not getattr(annotator, "live", False):
+            return cache.get(frame.key)
         return self._annotate(annotator, cache, frame)
 
     def annotation_by(self, annotator: Annotator, frame: Frame) -> Annotation | None:
@@ -78,24 +81,28 @@ class Workspace:
             cache[frame.key] = annotator.annotate(frame)
         return cache[frame.key]
 
-    def model_annotation(self, frame: Frame) -> Annotation | None:
-        return self.annotation(self.model, frame) if self.model else None
+    def model_annotation(self, frame: Frame, compute: bool = True) -> Annotation | None:
+        return self.annotation(self.model, frame, compute) if self.model else None
 
-    def suggestion(self, frame: Frame) -> Groups | None:
+    def suggestion(self, frame: Frame, compute: bool = True) -> Groups | None:
         entry = self.store.entry(frame.key)
         if entry is not None:
             return entry.groups
         if frame.groups is not None:
             return frame.groups
+        if not compute:
+            a = self.model_annotation(frame, compute=False)
+            return a.groups if a is not None else None
         return self.suggester.suggestion(frame)
 
-    def groups(self, layer: str, frame: Frame) -> Groups | None:
-        """The groups a layer shows on a frame."""
+    def groups(self, layer: str, frame: Frame, compute: bool = True) -> Groups | None:
+        """The groups a layer shows on a frame (`compute` False: None where a model has not annotated it
+        yet)."""
         if layer == SUGGESTED:
-            return self.suggestion(frame)
+            return self.suggestion(frame, compute)
         if layer == LABELS:
             return self.store.reference(frame)
-        a = self.annotation(layer, frame)
+        a = self.annotation(layer, frame, compute)
         return a.groups if a is not None else None
 
     def replace_layer(self, name: str, annotator: Annotator) -> None:
@@ -295,26 +302,29 @@ class Session:
 
     # -- what is shown ----------------------------------------------------------------------------
 
-    def shown(self, index: int | None = None) -> Groups | None:
+    def shown(self, index: int | None = None, compute: bool = True) -> Groups | None:
         """What a frame shows: the playback's preview on the current frame while it plays, else the shown
-        layer's groups."""
+        layer's groups (`compute` False: None where its model has not annotated the frame yet)."""
         if self.preview is not None and index in (None, self.index):
             return self.preview
         f = self.ws.dataset.frames[self.index if index is None else index]
-        return self.ws.groups(self.layer, f)
+        return self.ws.groups(self.layer, f, compute)
 
     def reference(self, index: int | None = None) -> Groups | None:
         return self.ws.store.reference(self.ws.dataset.frames[self.index if index is None else index])
 
     def disagrees(self, index: int) -> bool:
-        shown, ref = self.shown(index), self.reference(index)
+        """The shown layer differs from the labels on a frame, as far as it is known (views of every frame
+        never wait for a model: app/app.py annotates in the background)."""
+        shown, ref = self.shown(index, compute=False), self.reference(index)
         return shown is not None and ref is not None and not same_partition(shown, ref)
 
     def _version(self, layer: str) -> tuple:
         """What a layer's labels over all frames depend on: the corrections, and for a method layer its
         annotator and how many frames it has annotated so far (cached results stay valid until it moves)."""
         ws = self.ws
-        return (layer, ws.store.version, id(ws.layers.get(layer)), len(ws.cache.get(layer, ())))
+        source = ws.model if layer == SUGGESTED else layer  # the suggestion falls back on the model
+        return (layer, ws.store.version, id(ws.layers.get(source)), len(ws.cache.get(source, ()) if source else ()))
 
     def mistakes(self) -> list[int]:
         """Frames where the shown layer disagrees with the reference labels."""

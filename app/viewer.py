@@ -90,7 +90,7 @@ def free_port(host: str, port: int, tries: int = 50) -> int:
 
 def build_layers(dataset, model_path):
     """DANTE, ground truth (where the data has labels; a live stream may carry them), the baselines."""
-    from annotators.baselines import baseline_annotators
+    from annotators.baselines import baseline_annotators, too_large
     from annotators.dante_model import dante_annotator
     from annotators.ground_truth import GroundTruth
     from annotators.names import GROUND_TRUTH, MODEL, PROXIMITY
@@ -105,6 +105,8 @@ def build_layers(dataset, model_path):
         warnings.warn(f"no DANTE layer: {e}", DataWarning, stacklevel=2)
     if dataset is None or dataset.labelled_frames:
         layers[GROUND_TRUTH] = GroundTruth()
+    for why in too_large(dataset).values():
+        warnings.warn(why, DataWarning, stacklevel=2)
     layers.update(baseline_annotators(dataset))
     layers[PROXIMITY] = Proximity()
     return layers

@@ -58,3 +58,15 @@ def test_small_frames():
     """N = 0 and 1 give no pairs; N = 2 gives two pairs with no context."""
     assert pair_features(np.zeros((1, 2)), np.zeros((1, 1))).shape == (0, 1, 4)
     assert pair_features(np.array([[0, 0], [1, 0.0]]), np.zeros((2, 1))).shape == (2, 2, 4)
+
+
+def test_nearest_context_in_blocks_is_the_same_as_at_once(monkeypatch):
+    """Pairs taken a few at a time (bounded memory for crowds) pick the same context people."""
+    import dante.learn.geometry as geometry
+
+    rng = np.random.default_rng(4)
+    positions = rng.uniform(0, 20, (60, 2))
+    pairs = geometry.ordered_pairs(60)
+    whole = geometry.nearest_context(positions, pairs, 16)
+    monkeypatch.setattr(geometry, "NEAREST_BLOCK", 60 * 7)  # seven pairs per block
+    assert np.array_equal(geometry.nearest_context(positions, pairs, 16), whole)

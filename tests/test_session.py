@@ -15,9 +15,9 @@ from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import MAX_CARRY
 from annotators.human.tracks import track
 from app.session import LABELS, SUGGESTED, Session, Workspace
-from dante.frames import Frame, canonical_groups, same_partition
+from dante.frames import Frame, canonical_groups, same_partition, singletons
 
-from helpers import Fixed, partitions
+from helpers import Fixed, partitions, scene
 
 IDS = ("a", "b", "c", "d", "e", "f")
 TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
@@ -119,6 +119,7 @@ def test_review_navigation_counts_mistakes_and_walks_unreviewed_frames(tmp_path)
     frames[4] = frames[4].with_groups((("a", "b", "c", "d", "e"), ("f",)))
     ws = workspace(tmp_path, frames)
     s = Session(ws, layer="DANTE")
+    ws.warm("DANTE")  # as the page does in the background: mistakes are counted on what is annotated
     assert s.mistakes() == [2, 4] and s.mistake_position() == (0, 2)
     assert s.next_mistake() == 2 and s.mistake_position() == (1, 2)
     assert s.next_mistake() == 4 and s.next_mistake(-1) == 2
@@ -230,3 +231,35 @@ def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
         s.step(1)
         assert store.carried(s.frame.key) is not None and same_partition(s.shown(), wanted), path.name
         assert s.accept() and same_partition(store.correction(s.frame.key), wanted)
+
+
+def test_views_of_every_frame_never_wait_for_the_model(tmp_path):
+    """The timeline's states and the mistake count of a model layer annotate nothing themselves: on a
+    dataset the model has not warmed, they cost no model call (a 50,000-frame CSV never showed its first
+    frame while every frame's suggestion was computed inside them)."""
+    ds = scene(5, 200, seed=3)
+    ds.frames = [f.with_groups(None) for f in ds.frames]  # unlabelled: the suggestion falls back on the model
+    calls = []
+
+    class Counting(Fixed):
+        def annotate(self, frame):
+            calls.append(frame.key)
+            return super().annotate(frame)
+
+    ws = Workspace(ds, {"DANTE": Counting(singletons(ds.frames[0].ids))}, CorrectionStore(tmp_path / "c.sqlite", ds))
+    s = Session(ws)
+    assert s.shown() is not None and calls == [ds.frames[0].key]  # the frame on screen is computed
+    assert s.states().count("unreviewed") == 200 and s.mistake_position() == (0, 0)
+    assert calls == [ds.frames[0].key]
+    ws.warm("DANTE")
+    assert len(calls) == 200 and len(s.states()) == 200
+
+
+def test_baselines_too_slow_for_the_crowd_are_left_out_with_a_reason():
+    """Frames of 1,100 people: GCFF and the DS heuristic are off (minutes per frame), each with a note."""
+    from annotators.baselines import baseline_annotators, too_large
+
+    crowd = scene(1100, 1, seed=1)
+    assert baseline_annotators(crowd) == {} and set(too_large(crowd)) == {"GCFF", "DS heuristic"}
+    assert "built for up to 300" in too_large(crowd)["GCFF"]
+    assert set(baseline_annotators(scene(6, 2, seed=1))) == {"GCFF", "DS heuristic"}

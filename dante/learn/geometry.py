@@ -44,17 +44,27 @@ def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarra
     return features_seen_by_pairs(positions, angles, velocity, _person_order(n, i, j))
 
 
+NEAREST_BLOCK = 1 << 21  # pair-to-person distances computed at a time (16 MB of float64): memory stays bounded
+
+
 def nearest_context(positions: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], k: int) -> np.ndarray:
     """(P, 2 + k) people of each pair: i, j, then the k others nearest to the pair's midpoint (-1 where
-    the frame has fewer), nearest first."""
+    the frame has fewer), nearest first. Pairs go in blocks, so a crowd of thousands needs no (P, N)
+    matrix at once."""
     i, j = pairs
     n = len(positions)
-    mid = (positions[i] + positions[j]) / 2  # (P, 2)
-    d = np.linalg.norm(mid[:, None] - positions[None], axis=-1)  # (P, N)
-    d[np.arange(len(i)), i] = d[np.arange(len(i)), j] = np.inf
     k_eff = min(k, n - 2)
-    near = np.argpartition(d, k_eff - 1, axis=1)[:, :k_eff] if k_eff > 0 else np.zeros((len(i), 0), np.int64)
-    near = np.take_along_axis(near, np.argsort(np.take_along_axis(d, near, axis=1), axis=1), axis=1)
+    step = max(1, NEAREST_BLOCK // max(n, 1))
+    blocks = [np.zeros((0, k_eff), np.int64)]
+    for start in range(0, len(i), step):
+        bi, bj = i[start:start + step], j[start:start + step]
+        mid = (positions[bi] + positions[bj]) / 2  # (B, 2)
+        d = np.hypot(mid[:, 0:1] - positions[None, :, 0], mid[:, 1:2] - positions[None, :, 1])  # (B, N)
+        rows = np.arange(len(bi))
+        d[rows, bi] = d[rows, bj] = np.inf
+        near = np.argpartition(d, k_eff - 1, axis=1)[:, :k_eff] if k_eff > 0 else np.zeros((len(bi), 0), np.int64)
+        blocks.append(np.take_along_axis(near, np.argsort(np.take_along_axis(d, near, axis=1), axis=1), axis=1))
+    near = np.concatenate(blocks)
     pad = np.full((len(i), k - k_eff), -1, np.int64)
     return np.concatenate([i[:, None], j[:, None], near, pad], axis=1)
 
