@@ -126,3 +126,28 @@ def test_a_corrupt_versions_index_is_one_line_naming_it(tmp_path, text):
     versions.index_path.write_text(text)
     with pytest.raises(DataFormatError, match="index.json.*expected"):
         versions.names()
+
+
+def test_a_retrained_model_records_the_labels_it_trained_on(tmp_path):
+    """An action made while the model trains changes the labels, not the digest the model records: that is
+    of the labels as they were split for training."""
+    from annotators.human.retraining import retrain
+    from dante.learn.checkpoint import DanteModel
+    from dante.learn.model import DanteConfig
+    from dante.learn.training import PairSet, TrainConfig, train_model
+
+    scene = generate(SyntheticConfig(people=5, frames=40, seed=2))
+    store = CorrectionStore(tmp_path / "c.sqlite", scene)
+    store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
+    before = store.labels_digest()
+    config = DanteConfig()
+    net = train_model(config, PairSet.build(scene.frames[:5], config), None, TrainConfig(epochs=1)).model
+    current = DanteModel(config, [net])
+    late = scene.frames[30]
+
+    def meanwhile(_record):
+        store.set(late, tuple((p,) for p in late.ids))  # the person goes on annotating
+
+    outcome = retrain(scene, store, current, current.groups, epochs=1, progress=meanwhile)
+    assert store.labels_digest() != before
+    assert outcome.model.meta.annotations["labels_sha256"] == before
