@@ -1,6 +1,7 @@
 """How fast the viewer switches frames, and how long until the first frame is drawn in a browser.
 
     python benchmarks/viewer_speed.py            # SALSA needs DANTE_DATA_DIR (or a download)
+    python benchmarks/viewer_speed.py --big      # launch to first frame on 3 x 2,000 people and 1e6 rows
 
 Server side: milliseconds for ViewerApp.show(i) (people, arrows, edges, ids and scores updated and
 queued for the browser) with every layer's annotations already cached, over consecutive frames: SALSA
@@ -96,7 +97,7 @@ def first_frame_seconds(name: str) -> float:
 
     with tempfile.TemporaryDirectory() as tmp, browser() as context:
         start = time.perf_counter()
-        viewer = Viewer("--dataset", name, "--annotations", str(Path(tmp) / "c.json"))
+        viewer = Viewer("--dataset", name, "--annotations", str(Path(tmp) / "c.sqlite"))
         try:
             page = context.new_page()
             page.goto(viewer.url + "&fixedDpr=1")
@@ -109,8 +110,29 @@ def first_frame_seconds(name: str) -> float:
             viewer.stop()
 
 
+def big_inputs(folder: Path) -> dict[str, Path]:
+    """Two CSVs the viewer must stay responsive on: 3 frames of 2,000 people, 50,000 frames of 20."""
+    from dante import SyntheticConfig, generate
+    from dante.data.csv_format import write_csv
+
+    files = {"3 frames of 2,000 people": (2000, 3), "50,000 frames of 20 people (1e6 rows)": (20, 50000)}
+    out = {}
+    for label, (people, frames) in files.items():
+        path = folder / f"big-{people}x{frames}.csv"
+        if not path.exists():
+            write_csv(path, generate(SyntheticConfig(people=people, frames=frames, seed=1)).frames, ("head", "body"))
+        out[label] = path
+    return out
+
+
 def main() -> None:
     print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
+    if "--big" in sys.argv:  # launch to first frame on inputs of extreme size
+        folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
+        folder.mkdir(exist_ok=True)
+        for label, path in big_inputs(folder).items():
+            print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
+        return
     for name in ("salsa", "synthetic:people=200,frames=61"):
         median, p95, edges = switch_times(name)
         print(f"frame switch {name}: median {median:.1f} ms, 95th percentile {p95:.1f} ms ({edges} edges)")
