@@ -263,3 +263,39 @@ def test_baselines_too_slow_for_the_crowd_are_left_out_with_a_reason():
     assert baseline_annotators(crowd) == {} and set(too_large(crowd)) == {"GCFF", "DS heuristic"}
     assert "built for up to 300" in too_large(crowd)["GCFF"]
     assert set(baseline_annotators(scene(6, 2, seed=1))) == {"GCFF", "DS heuristic"}
+
+
+def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path):
+    """Two tabs of one page, released together by a barrier, each take a different person out of one group:
+    in every trial both edits are kept (the base partition is read inside the store's write)."""
+    import threading
+    import time
+
+    ds = scene(8, 2, seed=1)
+    f = ds.frames[0]
+    ws = Workspace(ds, {}, CorrectionStore(tmp_path / "c.sqlite", ds), carry=False)
+    suggestion = ws.suggestion
+
+    def slow_suggestion(frame, compute=True):  # a page's base read takes a moment: the race window opens
+        groups = suggestion(frame, compute)
+        time.sleep(0.01)
+        return groups
+
+    ws.suggestion = slow_suggestion
+    tabs = [Session(ws, origin="A"), Session(ws, origin="B")]
+    for trial in range(20):
+        ws.store.set(f, (tuple(f.ids),))
+        barrier = threading.Barrier(2)
+
+        def edit(s, pid, barrier):
+            s.select([pid])
+            barrier.wait()
+            s.alone()
+
+        threads = [threading.Thread(target=edit, args=(s, pid, barrier)) for s, pid in zip(tabs, f.ids[:2])]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        groups = ws.store.correction(f.key)
+        assert (f.ids[0],) in groups and (f.ids[1],) in groups, (trial, groups)
