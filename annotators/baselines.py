@@ -162,5 +162,8 @@ def baseline_annotators(dataset: Dataset | None) -> dict[str, Annotator]:
         if TITLES[method] in off:
             continue
         entry = tuned["methods"].get(method, {"all": dataclasses.asdict(params_class())})
+        own = dataset.params.get(method, {}) if dataset is not None and not same_data else {}
+        if own:  # the files' own settings (GCFF's settings.mat, converted to metres) over the tuned ones
+            entry = {"all": {**entry["all"], **own}}
         layers[TITLES[method]] = HeldOutBaseline(method, entry if same_data else {"all": entry["all"]})
     return layers

@@ -369,7 +369,8 @@ def _export(p):
     add_dataset_argument(p, flag=True)
     add_annotations_argument(p, "annotation project (default: the viewer's for this data, where there is one; else "
                                 "the dataset's own labels: a format conversion)")
-    p.add_argument("--format", default="dante", choices=["dante", "csv", "json"])
+    p.add_argument("--format", default="dante", choices=["dante", "csv", "json", "gcff"],
+                   help="gcff: GCFF's groundtruth.mat (MATLAB), numeric person ids")
     p.add_argument("--out", required=True)
     p.add_argument("--json", action="store_true")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import viser
 
-from annotators.human.export import FORMATS, export_text
+from annotators.human.export import FORMATS, export_bytes
 
 
 class ExportPanel:
@@ -17,6 +17,5 @@ class ExportPanel:
 
     def on_download(self, _event) -> None:
         app, fmt = self.tab.app, self.gui_format.value
-        text = export_text(app.dataset, app.store, fmt)
-        self.tab.client.send_file_download(f"{app.dataset.name}-{FORMATS[fmt]}", text.encode("utf-8"),
-                                           save_immediately=True)
+        data = export_bytes(app.dataset, app.store, fmt)
+        self.tab.client.send_file_download(f"{app.dataset.name}-{FORMATS[fmt]}", data, save_immediately=True)

@@ -27,7 +27,9 @@ def add_dataset_argument(p: argparse.ArgumentParser, flag: bool = False, default
         p.add_argument("name", metavar="NAME", nargs="?", help=describe_sources())
         p.add_argument("--dataset", metavar="NAME", help="the same as NAME")
     p.add_argument("--skip-bad-lines", action="store_true", help="skip malformed lines with one warning")
-    p.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="length unit of the user's files")
+    p.add_argument("--units", default="m", choices=["m", "cm", "mm", "px"],
+                   help="length unit of the user's files (px: image coordinates, with --px-per-m)")
+    p.add_argument("--px-per-m", type=float, metavar="F", help="pixels per metre of the floor, for --units px")
     p.add_argument("--angle-units", default="rad", choices=["rad", "deg"], help="angle unit of the user's files")
     p.add_argument("--no-checks", action="store_true",
                    help="load data that looks like other units or out of time order as it is (with a warning)")
@@ -40,6 +42,7 @@ def dataset_from(args, name: str | None = None):
         raise InputError("expected a dataset: NAME or --dataset NAME (cocktail, salsa, synthetic, a folder, a file)")
     return load_dataset(name, skip_bad_lines=args.skip_bad_lines,
                         units=args.units, angle_units=args.angle_units, checks=not args.no_checks,
+                        px_per_m=args.px_per_m,
                         floor=floor_from(args) if hasattr(args, "camera_height") else None,
                         up=camera_up(args) if hasattr(args, "camera_tilt") else None)
 

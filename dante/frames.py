@@ -162,6 +162,7 @@ class Dataset:
     sha256: dict[str, str] = field(default_factory=dict)  # file name -> sha256 of the loaded files
     notes: list[str] = field(default_factory=list)  # repairs and skipped lines, one line per kind
     raw_angles: tuple[float, float] | None = None  # files' angles before wrapping: (share above 2 pi, max |angle|)
+    params: dict[str, dict[str, float]] = field(default_factory=dict)  # method parameters the files carry, in metres
 
     def __len__(self) -> int:
         return len(self.frames)

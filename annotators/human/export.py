@@ -10,12 +10,14 @@ from annotators.human.store import CorrectionStore
 from annotators.human.tracks import track
 from dante.data.csv_format import dumps_csv
 from dante.data.dante_format import format_group_line
-from dante.data.fileio import atomic_write_text
+from dante.data.fileio import atomic_write_bytes
+from dante.data.gcff_format import groundtruth_bytes
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
 from dante.provenance import DatasetRef, now
 
-FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json"}
+FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json",
+           "gcff": "groundtruth.mat"}  # the last one binary: GCFF's MATLAB layout
 
 
 def label_state(store: CorrectionStore, frame: Frame) -> str | None:
@@ -30,8 +32,8 @@ def label_state(store: CorrectionStore, frame: Frame) -> str | None:
 
 def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
-    if fmt not in FORMATS:
-        raise InputError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
+    if fmt not in FORMATS or fmt == "gcff":
+        raise InputError(f"expected a text format among {', '.join(f for f in FORMATS if f != 'gcff')}, found {fmt!r}")
     frames = store.corrected_dataset().frames
     if fmt == "dante":
         return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.groups is not None)
@@ -61,5 +63,12 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     }, indent=1) + "\n"
 
 
+def export_bytes(dataset: Dataset, store: CorrectionStore, fmt: str) -> bytes:
+    """The annotations as a file's bytes in any of FORMATS."""
+    if fmt == "gcff":
+        return groundtruth_bytes(store.corrected_dataset().frames)
+    return export_text(dataset, store, fmt).encode("utf-8")
+
+
 def export_file(path: str | Path, dataset: Dataset, store: CorrectionStore, fmt: str) -> None:
-    atomic_write_text(path, export_text(dataset, store, fmt))
+    atomic_write_bytes(path, export_bytes(dataset, store, fmt))

@@ -72,11 +72,11 @@ def _records(path: Path, text: str):
 
 
 def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
-             skip_bad_lines: bool = False, angle_units: str = "rad") -> Dataset:
+             skip_bad_lines: bool = False, angle_units: str = "rad", px_per_m: float | None = None) -> Dataset:
     """A Dataset from a CSV file in the layout above."""
     path = Path(path)
     bad = BadLines(path, skip_bad_lines)
-    scale, turn = metres_per(units), radians_per(angle_units)
+    scale, turn = metres_per(units, px_per_m), radians_per(angle_units)
     records = _records(path, read_text(path))
     columns = _check_header(path, next(records, (1, None))[1])
     has_body, has_time = "theta_body" in columns, "time" in columns

@@ -219,7 +219,7 @@ def _repair_groups(ids: Sequence[str], written: list[list[str]], repairs: _Repai
 
 def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str = "m",
                       angle_names: Sequence[str] | None = None, skip_bad_lines: bool = False,
-                      source: str = "", angle_units: str = "rad") -> Dataset:
+                      source: str = "", angle_units: str = "rad", px_per_m: float | None = None) -> Dataset:
     """A Dataset from a folder holding features.txt and, optionally, group_names.txt."""
     folder = Path(folder)
     features_path, labels_path = folder / FEATURES, folder / GROUP_NAMES
@@ -233,7 +233,7 @@ def load_dante_folder(folder: str | Path, *, name: str | None = None, units: str
     for key, (line_no, _) in labels.items():
         if key not in by_key:
             bad_labels.report(line_no, f"expected a time stamp of {FEATURES}; {key!r} is not one")
-    scale, turn = metres_per(units), radians_per(angle_units)
+    scale, turn = metres_per(units, px_per_m), radians_per(angle_units)
     repairs = _Repairs()
     frames = []
     raw_angles = angle_spread(np.concatenate([fl.values[:, 2:].ravel() for fl in lines] or [np.zeros(0)]) * turn)

@@ -100,9 +100,16 @@ def angle_spread(values) -> tuple[float, float] | None:
     return (float((a > 2 * 3.141592653589793).mean()), float(a.max())) if a.size else None
 
 
-def metres_per(units: str) -> float:
+def metres_per(units: str, px_per_m: float | None = None) -> float:
+    """Metres per unit of a file's lengths: m, cm, mm, or px (image coordinates) with `px_per_m`."""
+    if units == "px":
+        if px_per_m is None or not px_per_m > 0:
+            raise InputError("--units px: give the scale with --px-per-m F (pixels per metre of the floor)")
+        return 1.0 / px_per_m
+    if px_per_m is not None:
+        raise InputError(f"--px-per-m is for --units px; the lengths are in {units}")
     if units not in UNIT_SCALE:
-        raise InputError(f"units must be one of {', '.join(UNIT_SCALE)}, not {units!r}")
+        raise InputError(f"units must be one of {', '.join(UNIT_SCALE)} or px, not {units!r}")
     return UNIT_SCALE[units]
 
 

@@ -7,6 +7,8 @@ from pathlib import Path
 from dante.data import plausibility, registry
 from dante.data.csv_format import load_csv
 from dante.data.dante_format import FEATURES, load_dante_folder
+from dante.data.fileio import metres_per
+from dante.data.gcff_format import FEATURES_MAT, is_gcff_folder, load_gcff_folder
 from dante.data.kinect_body import FloorFrame, load_offline_json
 from dante.data.recording import load_recording
 from dante.data.synthetic import SyntheticConfig, generate, is_synthetic_spec
@@ -16,18 +18,20 @@ from dante.frames import Dataset
 
 def describe_sources() -> str:
     return (f"a registered dataset ({', '.join(registry.registered())}), synthetic[:key=value,...], "
-            f"a folder holding {FEATURES}, a .csv file, a recording (.jsonl) or Kinect offline_processor JSON")
+            f"a folder holding {FEATURES} (or GCFF's {FEATURES_MAT}), a .csv file, a recording (.jsonl) or "
+            "Kinect offline_processor JSON")
 
 
 def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str = "m", angle_units: str = "rad",
                  progress: bool = True, floor: FloorFrame | None = None, up: tuple[float, float, float] | None = None,
-                 checks: bool = True) -> Dataset:
+                 checks: bool = True, px_per_m: float | None = None) -> Dataset:
     """The dataset a user names: registered (downloaded if needed), synthetic, or their own files.
 
     Own files: a DANTE-layout folder, a CSV file, a recording (.jsonl) or the Kinect SDK's
     offline_processor output (.json; `floor` places the camera, else the floor is fitted to the feet:
     with `up`, in camera coordinates, as the vertical, or without it the whole floor plane). Loaded
-    data must look like metres and radians (dante/plausibility.py); `checks` False only warns.
+    data must look like metres and radians (dante/plausibility.py); `checks` False only warns. `units`
+    "px" (image coordinates) needs `px_per_m`.
     """
     text = str(name)
     if is_synthetic_spec(text):
@@ -38,19 +42,23 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
         dataset = load_dante_folder(folder, name=text, units=m["units"], angle_names=m["angles"],
                                     skip_bad_lines=skip_bad_lines, source=m["base_url"])
     else:
-        dataset = _load_file(text, skip_bad_lines, units, angle_units, floor, up)
+        dataset = _load_file(text, skip_bad_lines, units, angle_units, floor, up, px_per_m)
     plausibility.check(dataset, enforce=checks)
     return dataset
 
 
-def _load_file(text: str, skip_bad_lines: bool, units: str, angle_units: str, floor, up) -> Dataset:
+def _load_file(text: str, skip_bad_lines: bool, units: str, angle_units: str, floor, up,
+               px_per_m: float | None = None) -> Dataset:
     path = Path(text).expanduser()
     if path.is_file() and path.name == FEATURES:
         path = path.parent
+    if path.is_dir() and is_gcff_folder(path):
+        return load_gcff_folder(path, scale=metres_per(units, px_per_m), angle_units=angle_units)
     if path.is_dir():
-        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units)
+        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units,
+                                 px_per_m=px_per_m)
     if path.is_file() and path.suffix.lower() == ".csv":
-        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units)
+        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units, px_per_m=px_per_m)
     if path.is_file() and path.suffix.lower() == ".jsonl":
         return load_recording(path)
     if path.is_file() and path.suffix.lower() == ".json":

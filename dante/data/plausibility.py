@@ -54,11 +54,12 @@ def problems(dataset: Dataset) -> list[Problem]:
                            f"{FARTHEST:g} m", "check the file's columns and --units"))
     nearest = nearest_distance(dataset) if not out else None
     if nearest is not None and not NEAREST_IN_METRES[0] <= nearest <= NEAREST_IN_METRES[1]:
-        guess = "centimetres (--units cm)" if nearest < 250 else "millimetres (--units mm)"
+        guess = "centimetres (--units cm), or image pixels" if nearest < 250 else "millimetres (--units mm), or pixels"
         if nearest < NEAREST_IN_METRES[0]:
             guess = "another unit, or scaled coordinates"
         out.append(Problem(f"people stand a median {nearest:.3g} m from their nearest neighbour; expected 0.5 to 2 m "
-                           f"in metres, so the lengths look like {guess}", "--units cm or --units mm"))
+                           f"in metres, so the lengths look like {guess}",
+                           "--units cm, --units mm, or --units px --px-per-m F for image coordinates"))
     if dataset.raw_angles is not None:
         share, largest = dataset.raw_angles
         if share > DEGREES_SHARE:  # radians beyond 2 pi are turns now and then; degrees (unwrapped too) mostly are
