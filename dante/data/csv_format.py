@@ -15,8 +15,10 @@ import io
 import math
 import warnings
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from dante.errors import BadLines, DataFormatError, DataWarning
@@ -108,11 +110,12 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
     angle_columns = ["theta"] + ["theta_body"] * has_body
     table[angle_columns] = table[angle_columns] * turn
     raw_angles = angle_spread(table[angle_columns].to_numpy().ravel())  # in radians, before wrapping
-    for ordinal, (key, people) in enumerate(table.groupby("frame", sort=False)):
+    columns_of = _Columns.of(table, angle_columns, has_velocity, has_time)
+    for ordinal, (key, rows_of) in enumerate(table.groupby("frame", sort=False).indices.items()):
         try:
-            frames.append(_frame(key, ordinal, people, scale, has_body, has_velocity, has_time))
+            frames.append(columns_of.frame(key, ordinal, rows_of, scale))
         except ValueError as e:
-            bad.report(int(people["line"].iloc[0]), f"frame {key!r}: {e}")
+            bad.report(int(columns_of.line[rows_of[0]]), f"frame {key!r}: {e}")
     if not frames and not bad.skipped:
         raise DataFormatError(path, 0, f"expected at least one row of data below the header ({','.join(columns)})")
     notes = [s for s in [bad.summary()] if s]
@@ -123,28 +126,49 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
                    raw_angles=raw_angles)
 
 
-def _frame(key: str, ordinal: int, people: pd.DataFrame, scale: float, has_body: bool, has_velocity: bool,
-           has_time: bool) -> Frame:
-    groups = None
-    labels = people["group"].tolist()
-    if any(labels):
-        if not all(labels):
-            raise ValueError("expected a group value for every person of a labelled frame, or none at all")
-        groups = [list(g) for _, g in people.groupby("group", sort=False)["id"]]
-    if has_time:
-        times = people["time"].unique()
-        if len(times) > 1:
-            raise ValueError(f"expected one time per frame, found {', '.join(f'{t:g}' for t in times[:3])}")
-        time = float(times[0])
-    else:
-        try:
-            time = float(key)
-        except ValueError:  # keys that are not times: frames one second apart
-            time = float(ordinal)
-    angles = ["theta"] + ["theta_body"] * has_body
-    velocity = people[["vx", "vy"]].to_numpy() if has_velocity else None
-    return Frame(key, time, tuple(people["id"]), people[["x", "y"]].to_numpy() * scale, people[angles].to_numpy(),
-                 as_groups(groups), velocity)
+@dataclass
+class _Columns:
+    """The table's columns as arrays, so that each frame is a slice of them (pandas per group is slow:
+    a 1e6-row file took minutes)."""
+
+    line: np.ndarray
+    ids: np.ndarray
+    groups: np.ndarray
+    xy: np.ndarray
+    angles: np.ndarray
+    velocity: np.ndarray | None
+    time: np.ndarray | None
+
+    @classmethod
+    def of(cls, table: pd.DataFrame, angles: list[str], has_velocity: bool, has_time: bool) -> "_Columns":
+        return cls(table["line"].to_numpy(), table["id"].to_numpy(object), table["group"].to_numpy(object),
+                   table[["x", "y"]].to_numpy(np.float64), table[angles].to_numpy(np.float64),
+                   table[["vx", "vy"]].to_numpy(np.float64) if has_velocity else None,
+                   table["time"].to_numpy(np.float64) if has_time else None)
+
+    def frame(self, key: str, ordinal: int, rows: np.ndarray, scale: float) -> Frame:
+        ids = tuple(self.ids[rows])
+        labels = list(self.groups[rows])
+        groups = None
+        if any(labels):
+            if not all(labels):
+                raise ValueError("expected a group value for every person of a labelled frame, or none at all")
+            members: dict[str, list[str]] = {}
+            for pid, label in zip(ids, labels):
+                members.setdefault(label, []).append(pid)
+            groups = list(members.values())
+        if self.time is not None:
+            times = pd.unique(self.time[rows])
+            if len(times) > 1:
+                raise ValueError(f"expected one time per frame, found {', '.join(f'{t:g}' for t in times[:3])}")
+            time = float(times[0])
+        else:
+            try:
+                time = float(key)
+            except ValueError:  # keys that are not times: frames one second apart
+                time = float(ordinal)
+        velocity = self.velocity[rows] if self.velocity is not None else None
+        return Frame(key, time, ids, self.xy[rows] * scale, self.angles[rows], as_groups(groups), velocity)
 
 
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),

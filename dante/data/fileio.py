@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import re
 import tempfile
 from pathlib import Path
 
@@ -127,11 +126,13 @@ def read_text(path: str | Path) -> str:
                                           "UTF-8: save the file as UTF-8, or check it is the file you meant") from None
 
 
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE)
-
-
 def parse_number(text: str) -> float | None:
     """A plain decimal number (123, -1.5, 2e-3), or None: unlike float(), no digit separators ('1_000')
     and no spaces. 'nan' and 'inf' parse, for the caller to refuse as not finite."""
     text = text.strip()
-    return float(text) if _NUMBER.fullmatch(text) else None
+    if "_" in text or " " in text:
+        return None
+    try:
+        return float(text)  # what float() takes beyond a plain number is only '_' separators (refused above)
+    except ValueError:
+        return None
