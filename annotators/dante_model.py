@@ -22,8 +22,11 @@ class DanteAnnotator(Annotator):
 
     has_affinities = True
 
-    def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = MODEL):
+    def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = MODEL,
+                 temporal: bool = True):
         self.name = name
+        self.temporal = temporal  # a whole dataset's groups with the temporal context validation chose
+        self.whole_sequence = temporal  # annotate_frames answers differ from annotate(): the page recomputes
         self.family = family
         self.same_data = bool(dataset_digest) and family.trained_on(dataset_digest)
         self._seen: dict[int, set[str]] = {}
@@ -53,7 +56,8 @@ class DanteAnnotator(Annotator):
         return frame.key in self._seen[id(model)]
 
     def digest(self) -> str:
-        return f"{self.family.digest()}-{'held-out' if self.same_data else 'all'}"
+        held = "held-out" if self.same_data else "all"
+        return f"{self.family.digest()}-{held}{'-temporal' if self.temporal else ''}"
 
     def annotate(self, frame: Frame) -> Annotation:
         model = self.model_for(frame)
@@ -63,14 +67,16 @@ class DanteAnnotator(Annotator):
 
     def annotate_frames(self, dataset: Dataset, frames: Sequence[Frame],
                         each: Callable[[str, Annotation | None], None]) -> None:
-        """Every frame frame by frame, through the one prediction path (dante/learn/predict.py)."""
-        predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=False,
+        """These frames through the one prediction path (dante/learn/predict.py): with the temporal context
+        each model's validation chose (what RESULTS.md reports; a frame's groups read its neighbours'
+        affinities), else frame by frame. A single frame (`annotate`) is always frame by frame."""
+        predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=self.temporal,
                        each=lambda key, groups, A: each(key, Annotation(groups, A)))
 
 
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,
-                    name: str = MODEL) -> DanteAnnotator:
+                    name: str = MODEL, temporal: bool = True) -> DanteAnnotator:
     """DANTE for this dataset (None: a live stream): --model (a .pt file or a folder of them), else the
     shipped models trained on this dataset, else the demo models."""
     path = Path(model_path) if model_path else shipped_models(dataset.name if dataset else None)
-    return DanteAnnotator(ModelFamily.load(path), dataset.digest() if dataset else None, name)
+    return DanteAnnotator(ModelFamily.load(path), dataset.digest() if dataset else None, name, temporal)

@@ -46,6 +46,7 @@ class Workspace:
         self.model = model if model in layers else None
         self.lock = threading.RLock()
         self._by_digest: dict[str, dict[str, Annotation | None]] = {}  # annotations of every version seen
+        self._warmed: set[int] = set()  # caches (by id) that hold every frame as warm() annotates them
         self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
@@ -123,13 +124,18 @@ class Workspace:
         computed (counting in `progress`) and saved."""
         annotator, cache = self.layers[layer], self.cache[layer]
         frames = self.dataset.frames
-        if getattr(annotator, "live", False) or all(f.key in cache for f in frames):
+        sequence = getattr(annotator, "whole_sequence", False)
+        if getattr(annotator, "live", False) or id(cache) in self._warmed or (
+                not sequence and all(f.key in cache for f in frames)):
             return
         saved = self.disk.load(annotator, self.dataset) if self.disk is not None else None
         if saved is not None:
             cache.update(saved)
+            self._warmed.add(id(cache))
             return
-        missing = [f for f in frames if f.key not in cache]
+        # a layer whose whole-sequence answers differ from single frames (DANTE's temporal context)
+        # replaces what was computed for the frames shown meanwhile
+        missing = frames if sequence else [f for f in frames if f.key not in cache]
         done = [len(frames) - len(missing)]
 
         def each(key: str, annotation: Annotation | None) -> None:  # shown at once: playback reads it too
@@ -138,6 +144,7 @@ class Workspace:
             self.progress[layer] = (done[0], len(frames))
 
         annotator.annotate_frames(self.dataset, missing, each)
+        self._warmed.add(id(cache))
         if self.disk is not None:
             self.disk.save(annotator, self.dataset, {f.key: cache[f.key] for f in frames})
 

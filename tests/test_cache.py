@@ -83,3 +83,43 @@ def test_the_same_file_loaded_another_way_is_never_read_stale(tmp_path):
             fresh = Proximity().annotate(f)
             assert ws.cache["Proximity"][f.key].groups == fresh.groups, name
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 4
+
+
+def test_a_whole_sequence_layer_replaces_the_frames_shown_before_its_warm_up(tmp_path):
+    """DANTE's layer with temporal context: a frame annotated alone while the page opened is replaced by its
+    whole-sequence answer once the layer warms (else the first frame kept frame-by-frame groups)."""
+    from annotators.base import Annotation
+
+    data = scene(5, 6, seed=1)
+
+    class Sequence(Proximity):
+        whole_sequence = True
+
+        def annotate_frames(self, _dataset, frames, each):
+            for f in frames:
+                each(f.key, Annotation(((f.ids),)))  # everyone together: what the sequence says
+
+    ws = workspace(tmp_path, Sequence(), data)
+    ws.disk = None
+    alone = ws.annotation("Proximity", data.frames[0]).groups
+    ws.warm("Proximity")
+    assert ws.annotation("Proximity", data.frames[0]).groups == (data.frames[0].ids,) != alone
+
+
+def test_the_dante_layer_uses_the_temporal_context_validation_chose(monkeypatch):
+    """The viewer's DANTE layer annotates a dataset through predict_frames with temporal context (the
+    variant RESULTS.md reports), its single frames frame by frame, and caches the two apart."""
+    import annotators.dante_model as dante_model
+    from annotators.dante_model import dante_annotator
+
+    data = scene(5, 4, seed=1)
+    seen = []
+
+    def predict(*_args, temporal, **_kwargs):
+        seen.append(temporal)
+
+    monkeypatch.setattr(dante_model, "predict_frames", predict)
+    layer = dante_annotator(data)
+    layer.annotate_frames(data, data.frames, lambda key, a: None)
+    assert seen == [True] and layer.whole_sequence and "temporal" in layer.digest()
+    assert dante_annotator(data, temporal=False).digest() != layer.digest()
