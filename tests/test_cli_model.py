@@ -65,6 +65,23 @@ def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_pat
     assert report["folds"][0]["T=1 f1"] == pytest.approx(previous["folds"][0]["T=1 f1"])
 
 
+def test_the_cross_dataset_table_runs_on_a_tiny_case(trained, tmp_path):
+    """benchmarks/cross_dataset.py scores a model on data it never saw: per target, the mean and spread over
+    five folds, frame by frame and with temporal context."""
+    import sys
+
+    from conftest import REPO
+
+    out = tmp_path / "cross.json"
+    run = subprocess.run([sys.executable, str(REPO / "benchmarks" / "cross_dataset.py"), "--models",
+                          f"synthetic={trained}", "--targets", "synthetic:people=5,frames=30,seed=4",
+                          "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    row = json.loads(out.read_text())["rows"][0]
+    assert row["frames"] == 30 and 0 <= row["dante"]["frame by frame"]["T=1"]["mean"] <= 1
+    assert row["dante"]["temporal"]["T=1"]["sd"] >= 0 and "machine" in run.stdout
+
+
 def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path):
     """`--pretrain none,synthetic`: each fold trains its candidates from no weights and from weights
     pretrained on synthetic scenes, validation picks one, and results.json and the checkpoints say which."""
