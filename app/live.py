@@ -21,13 +21,15 @@ import viser
 
 from annotators.base import Annotation, Annotator
 from dante.data.recording import Recorder
-from dante.frames import Frame
+from dante.frames import Frame, real_groups
 from dante.learn.temporal import CausalSmoother
 from dante.live.sources import LiveSource
 from dante.metrics import frame_f1
 
 from .page import App, Tab
+from .palette import legend_rows
 from .review import f1_line, must_move
+from .scene import add_scale_bar, legend_html
 
 
 class LiveApp(App):
@@ -144,6 +146,8 @@ class LiveTab(Tab):
         super().__init__(app, client)
         gui = self.gui
         self.gui_status = gui.add_markdown("Waiting for the first frame…")
+        self.gui_legend = gui.add_html("")
+        add_scale_bar(client, app.bounds[0])
         tabs = gui.add_tab_group()
         with tabs.add_tab("Live", viser.Icon.PLAYER_RECORD):
             self.gui_pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="freeze this tab's view")
@@ -172,6 +176,8 @@ class LiveTab(Tab):
         movers = must_move(frame.ids, groups, frame.groups)
         wrong = np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
         self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
+        order = {frozenset(g): k for k, g in enumerate(real_groups(groups))}  # as group_colours colours them
+        self.gui_legend.content = legend_html(legend_rows(groups, order, frame.angles.shape[1] > 1))
 
     def draw_status(self) -> None:
         app, f = self.app, self.app.frame
