@@ -202,3 +202,20 @@ def test_a_number_with_separators_in_features_txt_names_its_field(tmp_path, toke
     (tmp_path / "features.txt").write_text(f"0.0 ID_1 {' '.join(values)} ID_2 3.0 4.0 0.1\n")
     with pytest.raises(DataFormatError, match=f"expected a plain number for {field} of 'ID_1', found '{token}'"):
         load_dataset(str(tmp_path))
+
+
+def test_the_fast_and_the_checking_csv_readers_agree(tmp_path):
+    """A clean CSV goes through pandas' C reader; the same rows with one quoted cell go row by row: the two
+    give the same frames (ids, positions, angles, groups, times)."""
+    from dante.data.csv_format import load_csv, write_csv
+
+    frames = scene(7, 30, seed=5).frames
+    write_csv(tmp_path / "clean.csv", frames, ("head", "body"))
+    lines = (tmp_path / "clean.csv").read_text().splitlines()
+    cells = lines[1].split(",")
+    lines[1] = ",".join(cells[:2] + [f'"{cells[2]}"'] + cells[3:])  # one quoted id
+    (tmp_path / "quoted.csv").write_text("\n".join(lines) + "\n")
+    fast, slow = load_csv(tmp_path / "clean.csv"), load_csv(tmp_path / "quoted.csv")
+    for a, b in zip(fast.frames, slow.frames, strict=True):
+        assert (a.key, a.ids, a.groups, a.time) == (b.key, b.ids, b.groups, b.time)
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.angles, b.angles)

@@ -79,11 +79,61 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
     path = Path(path)
     bad = BadLines(path, skip_bad_lines)
     scale, turn = metres_per(units, px_per_m), radians_per(angle_units)
-    records = _records(path, read_text(path))
+    text = read_text(path)
+    records = _records(path, text)
     columns = _check_header(path, next(records, (1, None))[1])
     has_body, has_time = "theta_body" in columns, "time" in columns
     has_velocity = "vx" in columns and "vy" in columns
     numbers = ["x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
+    table = _clean_table(text, columns, numbers + ["time"] * has_time) if '"' not in text else None
+    if table is None:  # something to report (or quoted cells): row by row, naming each problem
+        table = _checked_table(records, columns, numbers, has_time, bad)
+    frames = []
+    angle_columns = ["theta"] + ["theta_body"] * has_body
+    table[angle_columns] = table[angle_columns] * turn
+    raw_angles = angle_spread(table[angle_columns].to_numpy().ravel())  # in radians, before wrapping
+    columns_of = _Columns.of(table, angle_columns, has_velocity, has_time)
+    for ordinal, (key, rows_of) in enumerate(table.groupby("frame", sort=False).indices.items()):
+        try:
+            frames.append(columns_of.frame(key, ordinal, rows_of, scale))
+        except ValueError as e:
+            bad.report(int(columns_of.line[rows_of[0]]), f"frame {key!r}: {e}")
+    if not frames and not bad.skipped:
+        raise DataFormatError(path, 0, f"expected at least one row of data below the header ({','.join(columns)})")
+    notes = [s for s in [bad.summary()] if s]
+    for note in notes:
+        warnings.warn(note, DataWarning, stacklevel=2)
+    return Dataset(name=name or path.stem, frames=frames, angle_names=("head", "body")[:1 + has_body],
+                   units="m", source=str(path), sha256={path.name: sha256_file(path)}, notes=notes,
+                   raw_angles=raw_angles)
+
+
+def _clean_table(text: str, columns: list[str], numbers: list[str]) -> pd.DataFrame | None:
+    """The rows of a file with nothing to report, parsed by pandas' C reader (a 1e6-row file in seconds);
+    None at anything the row-by-row reader must name (a bad number, an empty id, a person twice in a
+    frame, a row of another width)."""
+    types = {c: (np.float64 if c in numbers else str) for c in columns}
+    try:
+        df = pd.read_csv(io.StringIO(text), dtype=types, keep_default_na=False, na_filter=False, header=0,
+                         names=columns, engine="c", on_bad_lines="error")
+    except (ValueError, TypeError, pd.errors.ParserError):
+        return None  # '1_000', an empty cell, a row of another width ...
+    values = df[numbers].to_numpy(np.float64)
+    if not np.isfinite(values).all():
+        return None
+    out = pd.DataFrame({"line": np.arange(2, len(df) + 2), "frame": df["frame"].str.strip(),
+                        "id": df["id"].str.strip(), "group": df["group"].str.strip() if "group" in df else ""})
+    if (out["frame"] == "").any() or (out["id"] == "").any() or out.duplicated(["frame", "id"]).any():
+        return None
+    for k, c in enumerate(numbers):
+        out[c] = values[:, k]
+    if "\n\n" in text.replace("\r", ""):  # blank lines: the rows' own line numbers
+        out["line"] = [k for k, line in enumerate(text.splitlines(), 1) if line.strip()][1:len(out) + 1]
+    return out
+
+
+def _checked_table(records, columns: list[str], numbers: list[str], has_time: bool, bad: BadLines) -> pd.DataFrame:
+    """The rows read one by one, each problem reported with its line (or skipped with --skip-bad-lines)."""
     rows, seen = [], set()
     for line, cells in records:
         if not any(c.strip() for c in cells):
@@ -105,25 +155,7 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
             continue
         seen.add((key, pid))
         rows.append({"line": line, "frame": key, "id": pid, "group": row.get("group", "").strip(), **values})
-    frames = []
-    table = pd.DataFrame(rows, columns=["line", "frame", "id", "group", *numbers, *["time"] * has_time])
-    angle_columns = ["theta"] + ["theta_body"] * has_body
-    table[angle_columns] = table[angle_columns] * turn
-    raw_angles = angle_spread(table[angle_columns].to_numpy().ravel())  # in radians, before wrapping
-    columns_of = _Columns.of(table, angle_columns, has_velocity, has_time)
-    for ordinal, (key, rows_of) in enumerate(table.groupby("frame", sort=False).indices.items()):
-        try:
-            frames.append(columns_of.frame(key, ordinal, rows_of, scale))
-        except ValueError as e:
-            bad.report(int(columns_of.line[rows_of[0]]), f"frame {key!r}: {e}")
-    if not frames and not bad.skipped:
-        raise DataFormatError(path, 0, f"expected at least one row of data below the header ({','.join(columns)})")
-    notes = [s for s in [bad.summary()] if s]
-    for note in notes:
-        warnings.warn(note, DataWarning, stacklevel=2)
-    return Dataset(name=name or path.stem, frames=frames, angle_names=("head", "body")[:1 + has_body],
-                   units="m", source=str(path), sha256={path.name: sha256_file(path)}, notes=notes,
-                   raw_angles=raw_angles)
+    return pd.DataFrame(rows, columns=["line", "frame", "id", "group", *numbers, *["time"] * has_time])
 
 
 @dataclass
