@@ -127,3 +127,39 @@ def test_csv_export_of_head_only_data(cocktail, tmp_path):
     back = load_csv(tmp_path / "out.csv")
     assert back.angle_names == ("head",) and len(back) == len(cocktail)
     assert back.frames[5].groups == cocktail.frames[5].groups
+
+
+USERS_CSV = """frame,id,x,y,theta,group
+1,anna,0.50,0.00,3.1416,talk
+1,ben,1.50,0.00,0.0000,talk
+1,cleo,4.00,4.00,1.2,alone-c
+2,anna,0.50,0.00,3.1416,talk
+2,ben,1.50,0.00,0.0000,talk
+2,cleo,4.00,4.00,1.2,alone-c
+"""
+
+
+def test_csv_export_of_the_users_own_file_changes_only_the_corrected_groups(tmp_path):
+    """An untouched file exports byte for byte; a corrected frame keeps the names of the groups it kept,
+    a new group takes a name the file does not use, and every other line stays as written."""
+    path = tmp_path / "mine.csv"
+    path.write_text(USERS_CSV)
+    data = load_csv(path)
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    assert export_text(data, store, "csv") == USERS_CSV
+    store.set(data.frames[1], (("anna",), ("ben", "cleo")))
+    lines = export_text(data, store, "csv").splitlines()
+    assert lines[:4] == USERS_CSV.splitlines()[:4]
+    assert lines[4:] == ["2,anna,0.50,0.00,3.1416,g1", "2,ben,1.50,0.00,0.0000,g2", "2,cleo,4.00,4.00,1.2,g2"]
+    store.set(data.frames[1], (("anna", "ben"), ("cleo",)))
+    assert export_text(data, store, "csv") == USERS_CSV  # corrected back: the written names again
+
+
+def test_csv_export_adds_a_group_column_to_a_file_without_one(tmp_path):
+    path = tmp_path / "nolabels.csv"
+    path.write_text("frame,id,x,y,theta\n1,a,0,0,0\n1,b,1,0,3.14\n2,a,0,0,0\n2,b,1,0,3.14\n")
+    data = load_csv(path)
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store.set(data.frames[0], (("a", "b"),))
+    assert export_text(data, store, "csv") == ("frame,id,x,y,theta,group\n1,a,0,0,0,g1\n1,b,1,0,3.14,g1\n"
+                                               "2,a,0,0,0,\n2,b,1,0,3.14,\n")

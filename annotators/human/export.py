@@ -8,9 +8,9 @@ from pathlib import Path
 
 from annotators.human.store import CorrectionStore
 from annotators.human.tracks import track
-from dante.data.csv_format import dumps_csv
+from dante.data.csv_format import dumps_csv, relabel_csv
 from dante.data.dante_format import format_group_line
-from dante.data.fileio import atomic_write_bytes
+from dante.data.fileio import atomic_write_bytes, read_text, sha256_file
 from dante.data.gcff_format import groundtruth_bytes
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -30,6 +30,14 @@ def label_state(store: CorrectionStore, frame: Frame) -> str | None:
     return "carried" if entry is not None else None
 
 
+def users_csv(dataset: Dataset) -> str | None:
+    """The text of the CSV file the dataset was loaded from, while it is unchanged (else None)."""
+    path = Path(dataset.source)
+    if path.suffix.lower() != ".csv" or not path.is_file() or dataset.sha256.get(path.name) != sha256_file(path):
+        return None
+    return read_text(path)
+
+
 def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
     if fmt not in FORMATS or fmt == "gcff":
@@ -39,6 +47,9 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
         return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.groups is not None)
     tracks = track([f.groups for f in frames], palette=1)
     if fmt == "csv":
+        own = users_csv(dataset)
+        if own is not None:  # the user's file: only the corrected frames' groups change
+            return relabel_csv(own, {k: store.entries[k].groups for k in store.edited_keys()})
         return dumps_csv(frames, dataset.angle_names, group_ids=tracks.id_of)
     edited = set(store.edited_keys())
     rows = []

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from dante.errors import BadLines, DataFormatError, DataWarning
-from dante.frames import Dataset, Frame, as_groups, groups_to_labels
+from dante.frames import Dataset, Frame, Groups, as_groups, groups_to_labels
 
 from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 
@@ -228,6 +229,49 @@ def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
     floats = [c for c in columns if c not in ("frame", "id")]
     table[floats] = table[floats].astype(object).map(lambda v: repr(float(v)))  # every digit, read back exactly
     return table.to_csv(index=False, lineterminator="\n")
+
+
+def relabel_csv(text: str, labels: Mapping[str, Groups]) -> str:
+    """The user's own CSV text with only the groups of the frames in `labels` rewritten: every other line
+    as written (a file relabelled with nothing comes back byte for byte). A group keeps the name it was
+    written with where its members are the same; a new group takes a name the file does not use. A file
+    without a group column gets one (empty for frames not in `labels`)."""
+    lines = text.splitlines(keepends=True)
+    header = next(csv.reader([lines[0]])) if lines else []
+    columns = [c.strip() for c in header]
+    added = "group" not in columns
+    if added:
+        lines[0] = lines[0].rstrip("\r\n") + ",group" + _ending(lines[0])
+        columns.append("group")
+    at, key_at, id_at = columns.index("group"), columns.index("frame"), columns.index("id")
+    rows = [(k, next(csv.reader([line]))) for k, line in enumerate(lines[1:], 1) if line.strip()]
+    written: dict[str, dict[str, set[str]]] = {}  # frame -> group name -> members, as the file has them
+    for _, cells in rows:
+        if not added and len(cells) == len(columns) and cells[at].strip():
+            written.setdefault(cells[key_at].strip(), {}).setdefault(cells[at].strip(), set()).add(cells[id_at].strip())
+    used = {name for names in written.values() for name in names}
+    fresh = (f"g{k}" for k in itertools.count(1) if f"g{k}" not in used)
+    names: dict[str, dict[str, str]] = {}  # frame -> person -> group name
+    for key, groups in labels.items():
+        by_members = {frozenset(m): name for name, m in written.get(key, {}).items()}
+        names[key] = {}
+        for g in groups:
+            names[key].update(dict.fromkeys(g, by_members.get(frozenset(g)) or next(fresh)))
+    for k, cells in rows:
+        key = cells[key_at].strip() if len(cells) > key_at else ""
+        if key not in names and not added:
+            continue
+        label = names.get(key, {}).get(cells[id_at].strip(), "") if len(cells) > id_at else ""
+        cells = cells + [""] * (len(columns) - len(cells)) if added else cells
+        cells[at] = label
+        out = io.StringIO()
+        csv.writer(out, lineterminator=_ending(lines[k])).writerow(cells)
+        lines[k] = out.getvalue()
+    return "".join(lines)
+
+
+def _ending(line: str) -> str:
+    return "\r\n" if line.endswith("\r\n") else "\n"
 
 
 def _text(value) -> str:
