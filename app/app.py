@@ -357,7 +357,8 @@ class ViewerTab(Tab):
             self.gui_frame_info.content = (f"**Frame {s.index + 1} / {n}** · t = {since:.1f} s · {f.n} people · "
                                            f"{state} · {mistake}")
             shown = s.shown()
-            rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1)
+            rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1,
+                               self.ws.group_ids(s.index, shown))
             self.gui_legend.content = legend_html(rows)
             self.review.draw()
             self.relabel.draw()

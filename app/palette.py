@@ -51,14 +51,18 @@ class LegendRow:
     rgb: tuple[int, int, int]  # sRGB
 
 
-def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_body: bool) -> list[LegendRow]:
-    """The legend of a frame's picture: its groups (their colours and sizes), alone, the must-move
-    mark, the arrows (the body's only where the data has body angles) and the edges."""
+def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_body: bool,
+                group_ids: dict[frozenset, int] | None = None) -> list[LegendRow]:
+    """The legend of a frame's picture: its groups (their colours, their ids as the exports give them
+    where `group_ids` knows them, and sizes), alone, the must-move mark, the arrows (the body's only
+    where the data has body angles) and the edges."""
     rows = []
     for g in sorted(real_groups(groups), key=lambda g: palette_index.get(frozenset(g), 0)):
         c = palette_index.get(frozenset(g))
         if c is not None:
-            rows.append(LegendRow("swatch", f"group of {len(g)}", rgb(PALETTE[c % len(PALETTE)])))
+            known = (group_ids or {}).get(frozenset(g))
+            name = f"group {known}: {len(g)} people" if known is not None else f"group of {len(g)}"
+            rows.append(LegendRow("swatch", name, rgb(PALETTE[c % len(PALETTE)])))
     rows += [LegendRow("swatch", "alone", ALONE), LegendRow("ring", "must move", MISTAKE),
              LegendRow("arrow", "head", HEAD)]
     if has_body:

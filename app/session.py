@@ -20,7 +20,7 @@ from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import Suggester, carried
 from annotators.human.team import AnnotatorLayer
-from annotators.human.tracks import GroupTracks, layer_colours, track
+from annotators.human.tracks import GroupTracks, layer_colours, match, track
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
@@ -157,6 +157,11 @@ class Workspace:
                 refs = [self.store.reference(f) for f in self.dataset.frames]
                 self._tracks = (self.store.version, track(refs, PALETTE_SIZE))
             return self._tracks[1]
+
+    def group_ids(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
+        """The ids the exports give these groups of frame `index`: the reference group's where one
+        continues it."""
+        return match(self.tracks().ids[index], groups)
 
     def colours(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
         """Palette index of each group of a labelling of frame `index`: the reference group's colour

@@ -85,3 +85,11 @@ def test_importing_the_renderer_or_a_baseline_loads_neither_torch_nor_viser(modu
     code = f"import sys, {module}; assert not {{'torch', 'viser'}} & set(sys.modules), sorted(sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
+
+
+def test_the_legend_names_each_group_by_the_id_the_exports_give_it():
+    """A group that continues a reference group is named by its id with its size; a new one by its size."""
+    palette = {frozenset("DE"): 0, frozenset("ABC"): 3}
+    rows = legend_rows((("A", "B", "C"), ("D", "E"), ("F",)), palette, has_body=False,
+                       group_ids={frozenset("ABC"): 7})
+    assert [r.text for r in rows[:2]] == ["group of 2", "group 7: 3 people"]

@@ -299,3 +299,15 @@ def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path)
             t.join()
         groups = ws.store.correction(f.key)
         assert (f.ids[0],) in groups and (f.ids[1],) in groups, (trial, groups)
+
+
+def test_the_page_names_groups_with_the_ids_of_the_exports(tmp_path):
+    """The legend's group ids are the JSON export's group_ids, frame by frame."""
+    from annotators.human.export import export_text
+
+    ds = scene(8, 12, seed=2)
+    ws = Workspace(ds, {}, CorrectionStore(tmp_path / "c.sqlite", ds))
+    exported = json.loads(export_text(ds, ws.store, "json"))["frames"]
+    for k, f in enumerate(ds.frames):
+        ids = ws.group_ids(k, f.groups)
+        assert [ids.get(frozenset(g)) for g in f.groups] == exported[k]["group_ids"]

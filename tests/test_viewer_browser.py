@@ -96,7 +96,8 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
             png = page.screenshot()
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
             img = screenshot_rgb(png)
-            swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> group of (\d+)", page.content())
+            swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> group \d+: (\d+) people",
+                                  page.content())  # the legend names each group by its id, with its size
             legend = {int(size): tuple(map(int, rgb)) for *rgb, size in swatches}  # group size -> colour
             assert set(legend) == {len(g) for g in frame.groups}
             for g in frame.groups:
