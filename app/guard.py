@@ -62,6 +62,33 @@ def reachable_host(host: str) -> str:
     return outbound_address() or "127.0.0.1"
 
 
+def kept_token(key: str) -> str:
+    """The launch token of a page that serves `key` (a project and an annotator), kept in the user's data
+    folder, readable by the user only, so that a restarted viewer keeps it and open tabs reconnect."""
+    import hashlib
+    import os
+
+    from dante.resources import user_data_dir
+
+    folder = user_data_dir() / "tokens"
+    path = folder / (hashlib.sha256(key.encode()).hexdigest()[:24] + ".token")
+    try:
+        token = path.read_text().strip()
+        if len(token) >= 16:
+            return token
+    except OSError:
+        pass
+    token = secrets.token_urlsafe(18)
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(token)
+    except OSError:
+        pass  # not kept: this launch's token still guards the page
+    return token
+
+
 class Guard:
     def __init__(self, host: str, port: int, token: str | None = None, allowed_origins=()):
         self.token = token or secrets.token_urlsafe(18)

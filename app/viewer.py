@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="another origin the page may be opened from, e.g. a proxy's https://viewer.lab (repeatable)")
     p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
     p.add_argument("--user", help="the annotator: recorded with each action (default: the login name)")
+    p.add_argument("--new-token", action="store_true",
+                   help="a new launch token (by default a project's page keeps its token, so open tabs reconnect)")
     team = p.add_argument_group("a team on one project")
     team.add_argument("--mode", choices=MODES,
                       help="how a new project works: shared (everyone edits one label set; the default) or independent "
@@ -77,9 +79,12 @@ def parse_assignment(text: str, frames: int) -> tuple[str, list[tuple[int, int]]
 
 
 def free_port(host: str, port: int, tries: int = 50) -> int:
-    """`port` if it can be bound on `host`, else the next one that can."""
+    """`port` if it can be bound on `host`, else the next one that can. A port left in TIME_WAIT by the
+    viewer that just stopped counts as free (the server binds with SO_REUSEADDR too): a restart keeps
+    its address."""
     for candidate in range(port, port + tries):
         with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 s.bind((host, candidate))
                 return candidate
@@ -168,7 +173,7 @@ def start(args) -> list[tuple]:
         layers.update(annotator_layers(stores[0].path, dataset, args.retarget_annotations))
     pages = []
     for k, store in enumerate(stores):
-        server = bind(args, viser, offset=k)
+        server = bind(args, viser, offset=k, keep=f"{store.path.resolve()}#{store.user}#{store.label_set}")
         who = f" · {store.user}" if len(stores) > 1 or args.adjudicate or store.mode != "shared" else ""
         page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}", robots=robots,
                          recorded_timing=bool(args.replay))
@@ -199,10 +204,11 @@ def open_stores(args, dataset, name) -> list:
     return stores
 
 
-def bind(args, viser, offset: int = 0):
+def bind(args, viser, offset: int = 0, keep: str | None = None):
     """The viser server on --host and a free port from --port (+ `offset`), guarded by a launch token and
-    an Origin check (app/guard.py); its address, token included, is `server.page_url`."""
-    from .guard import LOOPBACK_NAMES, Guard, guarded_serve, reachable_host
+    an Origin check (app/guard.py); its address, token included, is `server.page_url`. `keep`: what the
+    page serves (a project and an annotator), whose token a restart keeps."""
+    from .guard import LOOPBACK_NAMES, Guard, guarded_serve, kept_token, reachable_host
 
     if args.host not in (LOOPBACK, "localhost", "::1", *LOOPBACK_NAMES) and offset == 0:
         print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine and has the "
@@ -211,7 +217,8 @@ def bind(args, viser, offset: int = 0):
     port = free_port(args.host, wanted)
     if port != wanted:
         print(f"dante-viewer: port {args.port} is busy; using {port}", file=sys.stderr)
-    guard = Guard(args.host, port, allowed_origins=args.allowed_origin)
+    token = kept_token(keep) if keep is not None and not args.new_token else None
+    guard = Guard(args.host, port, token=token, allowed_origins=args.allowed_origin)
     with guarded_serve(guard), contextlib.redirect_stdout(io.StringIO()):  # viser's banner: an address without
         server = viser.ViserServer(host=args.host, port=port, verbose=False)  # the token, which answers 403
     guard.port = server.get_port()  # the one bound (viser moves on if the port was taken meanwhile)

@@ -8,6 +8,7 @@ import re
 import socket
 import subprocess
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -79,6 +80,29 @@ def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "b.sqlite"),
                  "--host", "localhost") as viewer:
         assert "warning" not in viewer.output
+
+
+def test_a_restart_keeps_the_address_and_the_token(tmp_path):
+    """Stopped and started again on the same project, the viewer serves the same port (in TIME_WAIT after a
+    page was open) with the same token, so open tabs reconnect; the token file is the user's only;
+    --new-token changes it."""
+    import os
+    import stat
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    args = ("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
+            "--port", str(port))
+    with running(*args) as first:
+        urllib.request.urlopen(first.url, timeout=10).read()  # a connection: the port goes to TIME_WAIT
+        url = first.url
+    with running(*args) as second:
+        assert second.url == url and "busy" not in second.output
+    tokens = list((Path(os.environ["DANTE_USER_DIR"]) / "tokens").glob("*.token"))
+    assert tokens and all(stat.S_IMODE(t.stat().st_mode) == 0o600 for t in tokens)
+    with running(*args, "--new-token") as third:
+        assert third.url != url
 
 
 def viewer_fails(*args: str) -> str:
