@@ -529,6 +529,22 @@ def record_live(args, agents):
     return recorder
 
 
+VIDEO_FPS = 5.0  # watchable: Cocktail Party's frames are 5 s apart, live recordings 1/15 s
+
+
+def video_rate(text: str) -> float | None:
+    """--fps: frames per second, or None for the recorded speed ('recorded')."""
+    if text == "recorded":
+        return None
+    try:
+        fps = float(text)
+    except ValueError:
+        fps = 0.0
+    if not 0 < fps <= 120:
+        raise InputError(f"--fps: expected frames per second (0 to 120) or 'recorded', found {text!r}")
+    return fps
+
+
 @command("render", "draw the viewer's top-down picture of frames to a PNG (one frame or a grid) or an MP4")
 def _render(p):
     add_dataset_argument(p, flag=True)
@@ -536,8 +552,11 @@ def _render(p):
     p.add_argument("--layer", default=MODEL, help=f"the layer to draw (default {MODEL}; also Labels, Suggested, "
                                                    "Ground truth, GCFF, DS heuristic, Proximity)")
     p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
-    p.add_argument("--out", required=True, help="FILE.png (a frame, or a grid of frames) or FILE.mp4")
-    p.add_argument("--fps", type=float, help="MP4 frames per second (default: the recorded speed)")
+    p.add_argument("--out", required=True,
+                   help="FILE.png (a frame, or a grid of frames), FILE.mp4 (H.264; VP9 FILE.webm where OpenCV lacks "
+                        "H.264) or FILE.webm (VP9)")
+    p.add_argument("--fps", default=str(VIDEO_FPS),
+                   help=f"video frames per second, or 'recorded' for the recorded speed (default {VIDEO_FPS})")
     add_annotations_argument(p, "annotation project whose labels are the reference (default: the viewer's)")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models)")
     p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
@@ -556,8 +575,9 @@ def _render(p):
         check_output(args.out)
         ds = dataset_from(args)
         out = Path(args.out)
-        if out.suffix.lower() not in (".png", ".mp4"):
-            raise InputError(f"--out: expected a .png or .mp4 file, found {out.name!r}")
+        if out.suffix.lower() not in (".png", ".mp4", ".webm"):
+            raise InputError(f"--out: expected a .png, .mp4 or .webm file, found {out.name!r}")
+        fps = video_rate(args.fps)
         try:
             width, height = (int(v) for v in args.size.lower().split("x"))
         except ValueError:
@@ -570,11 +590,15 @@ def _render(p):
             raise InputError(f"unknown layer {', '.join(unknown)}; expected one of {', '.join(ws.layer_names())}")
         indices = frame_range(args.frames, len(ds))
         renderer = Renderer(ws, Style(panel=(width, height), ids=not args.no_ids, legend=not args.no_legend))
-        fps = None
-        if out.suffix.lower() == ".mp4":
+        if out.suffix.lower() in (".mp4", ".webm"):
             out.parent.mkdir(parents=True, exist_ok=True)
-            fps = renderer.video(out, indices, layers, args.fps)
+            written, fps = renderer.video(out, indices, layers, fps)
+            if written != out:
+                print(f"dante: this OpenCV build has no H.264 encoder; wrote VP9 video to {written} (browsers play "
+                      "it)", file=sys.stderr)
+            out = written
         else:
+            fps = None
             ok, png = renderer.cv2.imencode(".png", renderer.grid(indices, layers))
             atomic_write_bytes(out, png.tobytes())
         rate = f" at {fps:g} frames/s" if fps else ""

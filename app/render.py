@@ -10,6 +10,8 @@ the legend's rows and who must move are the page's own (app/palette.py, app/revi
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -196,9 +198,11 @@ class Renderer:
             panels = [flat[k:k + columns] for k in range(0, len(flat), columns)]
         return np.vstack([np.hstack(row) for row in panels])
 
-    def video(self, path: Path, indices: Sequence[int], layers: Sequence[str], fps: float | None = None) -> float:
-        """An MP4 of the frames, at `fps` or the recorded speed (the median step between frames); returns
-        the frame rate used."""
+    def video(self, path: Path, indices: Sequence[int], layers: Sequence[str],
+              fps: float | None = None) -> tuple[Path, float]:
+        """A video browsers play of the frames at `fps` (None: the recorded speed, the median step between
+        frames): H.264 in an .mp4 where this OpenCV build has the encoder, else VP9 in a .webm beside the
+        name asked for; returns the file written and its frame rate."""
         frames = self.ws.dataset.frames
         if fps is None:
             steps = np.diff([frames[k].time for k in indices])
@@ -207,16 +211,28 @@ class Renderer:
         self.frame_to(indices)  # one floor for the whole video
         first = np.hstack([self.panel(indices[0], layer) for layer in layers])
         height, width = first.shape[:2]
-        writer = self.cv2.VideoWriter(str(path), self.cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
-        if not writer.isOpened():
-            raise InputError(f"{path}: OpenCV cannot write an MP4 here (no mp4v encoder)")
+        writer, path = self._writer(path, fps, (width, height))
         try:
             writer.write(first)
             for k in indices[1:]:
                 writer.write(np.hstack([self.panel(k, layer) for layer in layers]))
         finally:
             writer.release()
-        return fps
+        return path, fps
+
+    def _writer(self, path: Path, fps: float, size: tuple[int, int]):
+        """H.264 for .mp4 (VP9 .webm beside it when the build lacks H.264), VP9 for .webm."""
+        cv2 = self.cv2
+        tried = [(path, "avc1")] if path.suffix.lower() == ".mp4" else []
+        tried.append((path.with_suffix(".webm"), "VP90"))
+        for target, codec in tried:
+            with contextlib.redirect_stderr(io.StringIO()):
+                writer = cv2.VideoWriter(str(target), cv2.VideoWriter_fourcc(*codec), fps, size)
+            if writer.isOpened():
+                return writer, target
+            target.unlink(missing_ok=True)
+        raise InputError(f"{path}: this OpenCV build can write neither H.264 nor VP9 video; write PNG frames "
+                         "(--out FILE.png) instead")
 
 
 def frame_range(text: str, n: int) -> list[int]:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -65,19 +67,32 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
     assert tuple(int(v) for v in img[ring[1], ring[0] + radius + max(3, radius // 2)]) == tuple(MISTAKE[::-1])
 
 
-def test_render_writes_a_png_grid_and_an_mp4(tmp_path):
-    """The command draws one panel per frame in a grid, and a video with one picture per frame."""
+def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
+    """The command draws one panel per frame in a grid, and a video with one picture per frame in a codec
+    browsers play (H.264, or VP9 in a .webm where OpenCV lacks H.264; never MPEG-4 Part 2) at a watchable
+    rate by default, the recorded rate on request; the test decodes it."""
     name = "synthetic:people=6,frames=12,seed=2"
     png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
     CorrectionStore(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
-    for out, frames in ((png, "1:4"), (mp4, "2:9")):
+    reports = []
+    cases = ((png, "1:4", []), (mp4, "2:9", []), (tmp_path / "slow.webm", "2:9", ["--fps", "recorded"]))
+    for out, frames, extra in cases:
         run = subprocess.run([script("dante"), "render", "--dataset", name, "--frames", frames, "--layer", "Labels",
-                              "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.sqlite")],
-                             capture_output=True, text=True, timeout=120)
+                              "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.sqlite"),
+                              "--json", *extra], capture_output=True, text=True, timeout=120)
         assert run.returncode == 0, run.stderr
+        reports.append(json.loads(run.stdout))
     assert cv2.imread(str(png)).shape == (480, 640, 3)  # 2 x 2 panels
-    clip = cv2.VideoCapture(str(mp4))
-    assert int(clip.get(cv2.CAP_PROP_FRAME_COUNT)) == 8 and clip.get(cv2.CAP_PROP_FRAME_WIDTH) == 320
+    video, slow = Path(reports[1]["out"]), Path(reports[2]["out"])
+    assert video.suffix in (".mp4", ".webm") and reports[1]["fps"] == 5.0 and reports[2]["fps"] == 1.0
+    for path in (video, slow):
+        clip = cv2.VideoCapture(str(path))
+        codec = int(clip.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("latin-1").lower()
+        assert codec in ("avc1", "h264", "vp90", "vp09"), codec
+        decoded = 0
+        while clip.read()[0]:
+            decoded += 1
+        assert decoded == 8 and clip.get(cv2.CAP_PROP_FRAME_WIDTH) == 320
 
 
 def test_frame_ranges_count_from_one_as_the_page_does():
