@@ -224,7 +224,8 @@ class ViewerTab(Tab):
             self.relabel = RelabelPanel(self)
         with tabs.add_tab("Layers", viser.Icon.STACK):
             first = self.app.dataset.frames[0] if n else None
-            self.build_layers_gui(self.ws.layer_names(), DEFAULT_LAYER, show_ids=first.n <= 60 if first else True)
+            self.build_layers_gui(self.ws.layer_names(), DEFAULT_LAYER, show_ids=first.n <= 60 if first else True,
+                                  has_body=len(self.app.dataset.angle_names) > 1)
             self.playback = PlaybackControls(self)
         with tabs.add_tab("Compare", viser.Icon.LAYOUT_COLUMNS):
             self.compare = ComparePanel(self)

@@ -158,7 +158,8 @@ class LiveTab(Tab):
             self.gui_scores = gui.add_markdown("")
         with tabs.add_tab("Layers", viser.Icon.STACK):
             names = list(app.layers)
-            self.build_layers_gui(names, app.model if app.model in names else names[0])
+            self.build_layers_gui(names, app.model if app.model in names else names[0],
+                                  has_body=len(getattr(app.source, "angle_names", ("head", "body"))) > 1)
         self.draw_recording()
 
     def toggle_pause(self) -> None:

@@ -83,7 +83,8 @@ class Tab:
 
     # -- layers -----------------------------------------------------------------------------------
 
-    def build_layers_gui(self, names: Sequence[str], default: str, show_ids: bool = True) -> None:
+    def build_layers_gui(self, names: Sequence[str], default: str, show_ids: bool = True,
+                         has_body: bool = True) -> None:
         gui = self.gui
         edge_names = [name for name, a in self.app.layers.items() if a.has_affinities] + [NO_EDGES]
         self.gui_layer = gui.add_dropdown("Colour by", list(names), initial_value=default)
@@ -95,7 +96,8 @@ class Tab:
         self.gui_min_affinity.on_update(self.guarded(lambda _: self.draw()))
         self.gui_ids = gui.add_checkbox("Show ids", show_ids)
         self.gui_ids.on_update(self.guarded(lambda _: self.draw()))
-        self.gui_body = gui.add_checkbox("Show body orientation", True)
+        self.gui_body = gui.add_checkbox("Show body orientation", has_body, disabled=not has_body,
+                                         hint=None if has_body else "this data has head angles only")
         self.gui_body.on_update(self.guarded(lambda _: self.draw()))
         self.gui_view = gui.add_button_group("View", list(VIEWS))
         self.gui_view.on_click(self.guarded(lambda e: self.set_view(e.target.value)))

@@ -31,7 +31,7 @@ class RetrainPanel:
             (viser.uplot.Series(label="epoch"), viser.uplot.Series(label="train loss", stroke="#0072b2", width=2),
              viser.uplot.Series(label="val loss", stroke="#e69f00", width=2)),
             scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(auto=True)},
-            title="Loss per epoch", aspect=1.6)
+            title="Loss per epoch", aspect=1.6, visible=False)  # shown once there is a first epoch
         self.gui_result = gui.add_markdown(self.r.status)
         self.gui_keep = gui.add_button("Keep the new model", visible=False, color="green")
         self.gui_keep.on_click(guarded(lambda _: self.r.keep()))
@@ -59,6 +59,7 @@ class RetrainPanel:
         if r.curve:
             data = np.array(r.curve, dtype=np.float64).T
             self.gui_loss.data = (data[0], data[1], data[2])
+        self.gui_loss.visible = bool(r.curve)
         self.gui_result.content = r.status
         self.gui_keep.visible = self.gui_discard.visible = r.outcome is not None
         names = [SHIPPED] + r.versions.names()

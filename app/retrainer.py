@@ -25,6 +25,19 @@ def scores_line(scores: dict) -> str:
     return f"T=1 F1 {scores['T=1']['f1']:.3f} · T=2/3 F1 {scores['T=2/3']['f1']:.3f}"
 
 
+def early_stop_note(history: list[dict], epochs: int) -> str:
+    """Says so when training stopped before the epochs asked for (validation loss no longer improving)."""
+    ran = {}
+    for record in history:
+        ran[record.get("member", 0)] = max(ran.get(record.get("member", 0), 0), record["epoch"])
+    if not ran or min(ran.values()) >= epochs:
+        return ""
+    best = {record.get("member", 0): record.get("best_epoch") for record in history}
+    runs = ", ".join(f"{ran[m]} (best {best[m]})" for m in sorted(ran))
+    return (f"\n\nStopped early: {runs} of the {epochs} epochs asked for, as the validation loss had stopped "
+            "improving; the best epoch's weights are kept.")
+
+
 class Retrainer:
     """The server's one retraining: its job, the loss so far, the outcome waiting for Keep or Discard."""
 
@@ -102,8 +115,9 @@ class Retrainer:
                   if overlap and not from_scratch else "")
         self.status = (f"On **{split['held_out']['frames']} held-out frames** ({split['held_out']['corrected']} "
                        f"corrected), trained on {split['train']['frames']} ({split['train']['corrected']} "
+                       f"corrected) and validated on {split['val']['frames']} ({split['val']['corrected']} "
                        f"corrected):\n\n- before: {scores_line(outcome.before)}\n- after: "
-                       f"{scores_line(outcome.after)}{caveat}")
+                       f"{scores_line(outcome.after)}{early_stop_note(outcome.history, epochs)}{caveat}")
 
     def keep(self) -> str | None:
         with self.lock:

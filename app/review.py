@@ -84,6 +84,7 @@ class LayerScores:
                 f" · T=2/3 F1 **{s2.f1:.3f}**")
         seen = sum(self.trained_on(layer, f) for f in frames)
         if seen:
-            text += f"\n\n({seen} of these frames were seen in training: not a held-out score)"
+            text += (f"\n\n({seen} of these frames were seen in training or validation: not a held-out "
+                     "score)")
         self._text[layer] = (version, text)
         return text

@@ -79,3 +79,25 @@ def test_a_cancelled_retraining_is_drawn_as_ended(page):
     assert r.start(True, 1, Client())  # and it starts again
     r.job.cancel()
     wait_until_ended(r)
+
+
+def test_an_early_stop_is_said_and_the_counts_agree_with_the_seen_frames():
+    """Training that stops before the epochs asked for says so, naming the epochs run and the best one;
+    a run of every epoch says nothing of the kind."""
+    from app.retrainer import early_stop_note
+
+    history = [{"member": 0, "epoch": e, "best_epoch": 2} for e in range(1, 6)]
+    note = early_stop_note(history, 10)
+    assert "Stopped early: 5 (best 2) of the 10 epochs asked for" in note
+    assert early_stop_note(history, 5) == ""
+
+
+def test_the_status_names_validation_frames_beside_training_ones(page):
+    """'trained on N' beside 'M of these frames were seen': the status names the validation frames too,
+    so the two counts add up."""
+    r = page.retrainer
+    assert r.start(False, 1, Client())
+    wait_until_ended(r)
+    split = r.outcome.split
+    assert f"trained on {split['train']['frames']}" in r.status
+    assert f"validated on {split['val']['frames']}" in r.status

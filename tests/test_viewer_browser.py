@@ -107,6 +107,9 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
                     x, y = top_down_pixel(page, frame.positions[k] + 0.1 * away, lo, hi)
                     got = img[int(round(y)), int(round(x))]
                     assert hue_degrees(got, legend[len(g)]) < 5, (pid, got.tolist(), legend[len(g)])
+            assert "body" not in [r for r in re.findall(r"</span> (\w+)</", page.content())]  # head angles only
+            panel_tab(page, "Layers")
+            assert page.get_by_label("Show body orientation").is_disabled()
 
 
 def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
