@@ -309,6 +309,11 @@ class ViewerTab(Tab):
     def on_person_click(self, index: int, modifier: str | None) -> None:
         self.relabel.on_person_click(index, modifier)
 
+    def on_floor_click(self) -> None:
+        """A click on empty floor clears the selection (as Esc does), in video annotation tools' habit."""
+        if self.session.selected or self.session.pending_join:
+            self.relabel.select([])
+
     def on_data_changed(self, _keys: set[str]) -> None:
         """Another tab, or this one, changed labels: redraw."""
         self.draw()

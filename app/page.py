@@ -51,7 +51,8 @@ class Tab:
         self.app, self.client, self.gui = app, client, client.gui
         self.lock = threading.RLock()
         self.view_mode = VIEWS[0]
-        self.view = SceneView(client, self.guarded(self.on_person_click))
+        self.view = SceneView(client, self.guarded(self.on_person_click),
+                              on_floor_click=self.guarded(self.on_floor_click))
         lo, hi = app.extent()
         self.view.draw_floor(lo, hi)
         self.gui.configure_theme(control_width="large")
@@ -110,6 +111,9 @@ class Tab:
 
     def on_layer(self) -> None:
         self.draw()
+
+    def on_floor_click(self) -> None:
+        """A click on empty floor (nobody hit)."""
 
     def edges(self, frame: Frame, annotation: Annotation | None) -> np.ndarray:
         """(E, 3) pairs i < j with their affinity, those at least the slider's value."""

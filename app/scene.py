@@ -111,11 +111,12 @@ class SceneView:
     by side compare methods on one frame."""
 
     def __init__(self, target, on_person_click: Callable[[int, str | None], None], prefix: str = "/main",
-                 offset: float = 0.0, title: str = ""):
+                 offset: float = 0.0, title: str = "", on_floor_click: Callable[[], None] | None = None):
         self.target = target
         self.scene = target.scene
         self.prefix = prefix
         self.on_person_click = on_person_click
+        self.on_floor_click = on_floor_click  # a click that hits nobody (clears the selection)
         self.n = -1
         self.n_edges = -1
         self.labels: list = []
@@ -150,6 +151,11 @@ class SceneView:
             self.scene.add_line_segments(f"{self.prefix}/floor/{name}", np.array(lines, np.float32),
                                          colour,  # lines take sRGB as it is (meshes need scene_rgb)
                                          thickness=1.5 if step == 1.0 else 1.0, thickness_units="screen")
+        if self.on_floor_click is not None:  # an invisible plane under the people catches clicks on empty floor
+            plane = self.scene.add_box(f"{self.prefix}/floor/plane", color=(255, 255, 255),
+                                       dimensions=(float(x1 - x0), float(y1 - y0), 0.001),
+                                       position=(float(x0 + x1) / 2, float(y0 + y1) / 2, -0.02), opacity=0.0)
+            plane.on_click(lambda _e: self.on_floor_click())
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 
     def _rebuild(self, n: int) -> None:

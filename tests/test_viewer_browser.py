@@ -124,6 +124,21 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
             page.get_by_text("0 corrected frame(s)").wait_for(timeout=5000)
 
 
+def test_a_click_on_empty_floor_clears_the_selection(tmp_path, scene):
+    """Select a person, click the floor where nobody stands: nothing is selected any more."""
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
+        with browser_page(viewer.url) as page:
+            frame = scene.frames[0]
+            panel_tab(page, "Relabel")
+            click_person(page, scene, 0)
+            page.get_by_text(f"Selected: {frame.ids[0]}").wait_for(timeout=5000)
+            lo, hi = extent(scene)
+            empty = np.array([lo[0] - 1.0, (lo[1] + hi[1]) / 2])  # left of everyone
+            x, y = top_down_pixel(page, empty, lo, hi, z=0.0)
+            page.mouse.click(x, y)
+            page.get_by_text("Click a person to select").wait_for(timeout=5000)
+
+
 def test_shift_click_and_new_group(tmp_path, scene):
     """Shift-click selects several people; 'New group' puts exactly them in one group."""
     ann = tmp_path / "ann.sqlite"
