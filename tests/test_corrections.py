@@ -163,3 +163,21 @@ def test_csv_export_adds_a_group_column_to_a_file_without_one(tmp_path):
     store.set(data.frames[0], (("a", "b"),))
     assert export_text(data, store, "csv") == ("frame,id,x,y,theta,group\n1,a,0,0,0,g1\n1,b,1,0,3.14,g1\n"
                                                "2,a,0,0,0,\n2,b,1,0,3.14,\n")
+
+
+def test_undo_history_survives_a_restart(tmp_path, scene):
+    """After a restart, Undo takes back the last run's actions in order (redo too), never another
+    annotator's."""
+    path = tmp_path / "c.sqlite"
+    store = CorrectionStore(path, scene, user="ann")
+    a, b = scene.frames[0], scene.frames[1]
+    store.set(a, tuple((p,) for p in a.ids))
+    store.set(b, (tuple(b.ids),))
+    CorrectionStore(path, scene, user="bob").set(scene.frames[2], tuple((p,) for p in scene.frames[2].ids))
+    store.undo()
+    store.release()
+    again = CorrectionStore(path, scene, user="ann")
+    assert again.correction(b.key) is None and again.correction(a.key) is not None
+    assert again.redo("tab 7") == b.key and again.correction(b.key) == (tuple(b.ids),)
+    assert again.undo("tab 7") == b.key and again.undo("tab 7") == a.key and again.correction(a.key) is None
+    assert again.undo("tab 7") is None and again.correction(scene.frames[2].key) is not None

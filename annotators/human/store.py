@@ -43,6 +43,8 @@ SUFFIX = ".sqlite"
 SHARED, INDEPENDENT = "shared", "independent"  # the two ways a team works on a project
 MODES = (SHARED, INDEPENDENT)
 CONSENSUS = "consensus"  # the label set adjudication writes
+RESTORED = "restored"  # the undo history a restart found (a tab takes it back once its own is empty)
+RESTORED_DEPTH = 200  # actions of it kept: a long history would cost the start for steps nobody takes back
 BUSY_SECONDS = 10.0  # how long a write waits for another process's write to finish
 SQLITE_HEADER = b"SQLite format 3\x00"
 NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "afs", "9p", "ceph", "glusterfs", "lustre", "gpfs",
@@ -226,6 +228,7 @@ class CorrectionStore:
         self._settle_mode()
         self._check_dataset()
         self._catch_up()
+        self._restore_undo()
         atexit.register(self.release)
 
     # -- the file ---------------------------------------------------------------------------------
@@ -419,6 +422,33 @@ class CorrectionStore:
             self._others |= keys
         return keys
 
+    def _restore_undo(self) -> None:
+        """This annotator's undo and redo history of this label set, as a restart found it (taken back by
+        a tab whose own history is empty)."""
+        stack: list[int] = []
+        redo: list[int] = []
+        for number, kind in self.conn.execute("SELECT number, kind FROM actions WHERE label_set = ? AND by = ? "
+                                              "ORDER BY number", (self.label_set, self.user)):
+            if kind == "undo" and stack:
+                redo.append(stack.pop())
+            elif kind == "redo" and redo:
+                stack.append(redo.pop())
+            elif kind not in ("undo", "redo", "import"):
+                stack.append(number)
+                redo.clear()
+        self.undo_stacks[RESTORED] = [self._saved_action(n) for n in stack[-RESTORED_DEPTH:]]
+        self.redo_stacks[RESTORED] = [self._saved_action(n) for n in redo[-RESTORED_DEPTH:]]
+
+    def _saved_action(self, number: int) -> Action:
+        kind, key = self.conn.execute("SELECT kind, frame FROM actions WHERE number = ?", (number,)).fetchone()
+        before: dict[str, Entry | None] = {}
+        after: dict[str, Entry | None] = {}
+        for frame, was, now_ in self.conn.execute("SELECT frame, before, after FROM changes WHERE action = ?",
+                                                  (number,)):
+            before[frame] = None if was is None else self._entry(frame, json.loads(was))
+            after[frame] = None if now_ is None else self._entry(frame, json.loads(now_))
+        return Action(number, kind, key, before, after)
+
     def poll(self) -> set[str]:
         """The frames other writers changed since the last poll (their actions applied here)."""
         with self.lock:
@@ -598,7 +628,10 @@ class CorrectionStore:
         return self.undo_stacks.get("", [])
 
     def _replay(self, origin: str, undo: bool) -> str | None:
-        source = (self.undo_stacks if undo else self.redo_stacks).setdefault(origin, [])
+        stacks = self.undo_stacks if undo else self.redo_stacks
+        if not stacks.get(origin) and stacks.get(RESTORED):  # a tab with no history of its own: the last run's
+            origin = RESTORED
+        source = stacks.setdefault(origin, [])
         target = (self.redo_stacks if undo else self.undo_stacks).setdefault(origin, [])
         with self.writing():
             if not source:
