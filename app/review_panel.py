@@ -18,8 +18,9 @@ from .session import LABELS
 
 KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
              "D take the model's groups · G new group · J join the group of the next click · X alone · "
-             "Esc clear selection · Z undo · Y redo · M next mistake (Shift+M previous) · R next unreviewed · "
-             "U next uncertain · Space play · Home reset view · shift-click the timeline: a range")
+             "Esc clear selection · Z (or Ctrl+Z) undo · Y (Ctrl+Y, Ctrl+Shift+Z) redo · "
+             "M next mistake (Shift+M previous) · R next unreviewed · U next uncertain · Space play · "
+             "Home reset view · shift-click the timeline: a range")
 
 
 class ReviewPanel:

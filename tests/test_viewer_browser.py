@@ -122,6 +122,12 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
             button(page, "Undo")
             wait_for(lambda: frame.key not in saved_frames(ann))
             page.get_by_text("0 corrected frame(s)").wait_for(timeout=5000)
+            page.keyboard.press("Control+Shift+Z")  # redo, as editors bind it
+            wait_for(lambda: frame.key in saved_frames(ann))
+            page.keyboard.press("Control+Z")  # and undo
+            wait_for(lambda: frame.key not in saved_frames(ann))
+            page.keyboard.press("Control+Y")
+            wait_for(lambda: frame.key in saved_frames(ann))
 
 
 def test_a_click_on_empty_floor_clears_the_selection(tmp_path, scene):
