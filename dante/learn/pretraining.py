@@ -24,6 +24,10 @@ SYNTHETIC_SEQUENCES = 10  # independent synthetic scenes (each its own seed); th
 SYNTHETIC_FRAMES = 60  # frames per synthetic scene, 2 s apart
 SYNTHETIC_SEED = 7000  # scene k has seed SYNTHETIC_SEED + k, whatever the training run's seed
 VALIDATION_SHARE = 0.1  # of the other dataset's labelled frames (its last ones) for early stopping
+MAX_SOURCE_FRAMES = 400  # another dataset's frames, taken evenly (neighbouring frames are alike): SALSA's
+# 1,143 frames of 18 people are 55 times the pairs of a Cocktail Party fold, and took over an hour per seed
+PRETRAIN_EPOCHS = 40  # at most, with early stopping after PRETRAIN_PATIENCE epochs without improvement
+PRETRAIN_PATIENCE = 8
 
 
 def synthetic_frames(people: int, sequences: int = SYNTHETIC_SEQUENCES, frames: int = SYNTHETIC_FRAMES) -> list[Frame]:
@@ -51,7 +55,9 @@ def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Datas
             raise InputError(f"pretraining on {other.name}: this network reads {needed} angle(s) per person, "
                              f"{other.name} has {other.frames[0].angles.shape[1]}; pretrain a head-only network "
                              "(--angles head) on it")
-        return other.labelled_frames
+        frames = other.labelled_frames
+        step = max(1, -(-len(frames) // MAX_SOURCE_FRAMES))
+        return frames[::step]
     raise InputError(f"unknown pretraining source {source!r}; expected one of {', '.join(SOURCES)}")
 
 
@@ -63,10 +69,11 @@ def split_source(source: str, frames: Sequence[Frame]) -> tuple[list[Frame], lis
 
 def pretrain(config: DanteConfig, source: str, frames: Sequence[Frame], cfg: TrainConfig, seed: int = 0,
              progress=None) -> Dante:
-    """A network of `config` trained on a source's frames with the run's settings (early stopping on the
-    source's own validation part)."""
+    """A network of `config` trained on a source's frames with the run's settings, within the
+    pretraining budget (early stopping on the source's own validation part)."""
     train, val = split_source(source, frames)
-    fixed = dataclasses.replace(cfg, seed=seed)
+    fixed = dataclasses.replace(cfg, seed=seed, epochs=min(cfg.epochs, PRETRAIN_EPOCHS),
+                                patience=min(cfg.patience, PRETRAIN_PATIENCE))
     return train_model(config, PairSet.build(train, config), PairSet.build(val, config), fixed,
                        progress=progress).model
 
