@@ -31,7 +31,7 @@ from .palette import legend_rows
 from .relabel_panel import RelabelPanel
 from .retrain_panel import RetrainPanel
 from .retrainer import Retrainer
-from .review import LayerScores, must_move, where_each_belongs
+from .review import LayerScores, must_move, where_each_belongs, wrong_group
 from .review_panel import PlaybackControls, ReviewPanel
 from .scene import TimelineStrip, add_scale_bar, legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
@@ -192,7 +192,7 @@ class ViewerApp(App):
 class ViewerTab(Tab):
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
         self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {client.client_id}")
-        self.where = ""  # where each person who must move belongs, on the shown frame
+        self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
         super().__init__(app, client)
         lo, hi = app.data_extent()
         self.strip = TimelineStrip(client, lo, hi, len(app.dataset), self.guarded(self.go),
@@ -337,8 +337,9 @@ class ViewerTab(Tab):
             shown, reference = s.shown(), s.reference()
             movers = set() if s.layer == LABELS else must_move(f.ids, shown, reference)
             self.where = where_each_belongs(f.ids, movers, reference)
+            wrong = set() if s.layer == LABELS else wrong_group(f.ids, shown, reference)
             edges = self.edge_annotation(f)
-            self.draw_frame(f, shown, self.marks(f, movers), edges, s.selected, palette=self.ws.colours(s.index, shown))
+            self.draw_frame(f, shown, self.marks(f, wrong), edges, s.selected, palette=self.ws.colours(s.index, shown))
             if self.compare.on:
                 self.compare.draw(f, reference, edges)
             self.draw_panel()
@@ -348,9 +349,9 @@ class ViewerTab(Tab):
             self.review.draw_scores()
 
     @staticmethod
-    def marks(frame, movers: set[str]) -> np.ndarray:
-        """(N,) True for each person of the frame who must move."""
-        return np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
+    def marks(frame, people: set[str]) -> np.ndarray:
+        """(N,) True for each of `people` (those whose group is wrong: they are ringed)."""
+        return np.array([p in people for p in frame.ids], bool).reshape(frame.n)
 
     def draw_panel(self) -> None:
         """Everything of the panel that follows the frame and the labels (the background warm-up calls it too,

@@ -6,7 +6,7 @@ from __future__ import annotations
 from annotators.names import MODEL, TITLES
 from dante.frames import same_partition
 
-from .review import must_move
+from .review import wrong_group
 from .scene import SceneView
 from .session import LABELS
 
@@ -54,7 +54,7 @@ class ComparePanel:
             groups = tab.ws.groups(layer, f)
             view.title.text = layer
             view.title.visible = True
-            movers = set() if layer == LABELS else must_move(f.ids, groups, reference)
+            movers = set() if layer == LABELS else wrong_group(f.ids, groups, reference)
             tab.draw_frame(f, groups, tab.marks(f, movers), edge_annotation, tab.session.selected, view=view,
                            palette=tab.ws.colours(tab.session.index, groups))
 

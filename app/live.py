@@ -28,7 +28,7 @@ from dante.metrics import frame_f1
 
 from .page import App, Tab
 from .palette import legend_rows
-from .review import f1_line, must_move
+from .review import f1_line, wrong_group
 from .scene import add_scale_bar, legend_html
 
 
@@ -174,7 +174,7 @@ class LiveTab(Tab):
             return
         shown = app.annotations.get(self.gui_layer.value)
         groups = shown.groups if shown is not None else None
-        movers = must_move(frame.ids, groups, frame.groups)
+        movers = wrong_group(frame.ids, groups, frame.groups)
         wrong = np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
         self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
         order = {frozenset(g): k for k, g in enumerate(real_groups(groups))}  # as group_colours colours them

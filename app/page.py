@@ -127,7 +127,7 @@ class Tab:
     def draw_frame(self, frame: Frame, shown: Groups | None, wrong: np.ndarray, edge_annotation: Annotation | None,
                    selected: Sequence[str] = (), view: SceneView | None = None,
                    palette: dict[frozenset, int] | None = None) -> None:
-        """Redraw a view for one frame: colours from `shown`, marks on the people who must move."""
+        """Redraw a view for one frame: colours from `shown`, marks on the people whose group is wrong."""
         (view or self.view).draw(Drawing(
             positions=frame.positions, angles=frame.angles, ids=frame.ids,
             colours=group_colours(frame.ids, shown, palette), mistakes=wrong,

@@ -14,7 +14,7 @@ BODY_RADIUS = 0.18  # metres: a person's disc, in the page and in `dante render`
 
 # Group colours: six of the Okabe-Ito palette (distinct under the common colour-vision deficiencies:
 # all but its black and vermillion) and four of Paul Tol's muted ones (wine, olive, indigo, teal); none is
-# grey (alone) or vermillion (the must-move mark). The strongest come first, since a frame's first groups
+# grey (alone) or vermillion (the wrong-group mark). The strongest come first, since a frame's first groups
 # take them; the light sky blue and yellow come last. All are sRGB: app/scene.py converts them for three.js.
 PALETTE = np.array([(230, 159, 0), (0, 114, 178), (0, 158, 115), (204, 121, 167), (136, 34, 85),
                     (153, 153, 51), (51, 34, 136), (68, 170, 153), (86, 180, 233), (240, 228, 66)], np.uint8)
@@ -22,7 +22,7 @@ ALONE = (160, 160, 160)  # a neutral grey no group colour resembles
 ROBOT = (40, 40, 40)
 HEAD = (25, 25, 25)  # head arrows: a dark tone that stands out on every group colour
 BODY = (110, 110, 110)  # body arrows: lighter and lower than the head's
-MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people who must move
+MISTAKE = (213, 94, 0)  # vermillion, kept out of the palette: people whose group is wrong
 SELECTED = (20, 20, 20)
 EDGE = (70, 70, 70)  # an edge of affinity 1; weaker ones are thinner and more transparent
 SCALE_BAR = (30, 30, 30)
@@ -54,7 +54,7 @@ class LegendRow:
 def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_body: bool,
                 group_ids: dict[frozenset, int] | None = None) -> list[LegendRow]:
     """The legend of a frame's picture: its groups (their colours, their ids as the exports give them
-    where `group_ids` knows them, and sizes), alone, the must-move mark, the arrows (the body's only
+    where `group_ids` knows them, and sizes), alone, the wrong-group mark, the arrows (the body's only
     where the data has body angles) and the edges."""
     rows = []
     for g in sorted(real_groups(groups), key=lambda g: palette_index.get(frozenset(g), 0)):
@@ -63,7 +63,7 @@ def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_
             known = (group_ids or {}).get(frozenset(g))
             name = f"group {known}: {len(g)} people" if known is not None else f"group of {len(g)}"
             rows.append(LegendRow("swatch", name, rgb(PALETTE[c % len(PALETTE)])))
-    rows += [LegendRow("swatch", "alone", ALONE), LegendRow("ring", "must move", MISTAKE),
+    rows += [LegendRow("swatch", "alone", ALONE), LegendRow("ring", "wrong group", MISTAKE),
              LegendRow("arrow", "head", HEAD)]
     if has_body:
         rows.append(LegendRow("arrow", "body", BODY))

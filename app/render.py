@@ -3,9 +3,9 @@
 Each panel shows one layer of one frame as the page does: people as discs coloured by group (the same
 colours over frames and layers, app/session.py), alone in grey, a dark head arrow and a lighter body
 arrow, affinity edges whose width and darkness follow the affinity, a vermillion ring on each person
-who must move to reach the labels, the ids, a 1 m scale bar and a legend. Several panels make a grid
+whose group is wrong against the labels (ringed), the ids, a 1 m scale bar and a legend. Several panels make a grid
 (frames by rows, layers by columns); a range of frames makes an MP4 at the recorded speed. The colours,
-the legend's rows and who must move are the page's own (app/palette.py, app/review.py).
+the legend's rows and whose group is wrong are the page's own (app/palette.py, app/review.py).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dante.errors import InputError
 from dante.frames import Groups, group_of
 
 from .palette import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE, legend_rows
-from .review import must_move
+from .review import wrong_group
 from .session import LABELS, Workspace
 
 WHITE = (255, 255, 255)
@@ -95,7 +95,7 @@ class Renderer:
         self._grid(img)
         shown = self.ws.groups(layer, f)
         reference = self.ws.store.reference(f)
-        movers = set() if layer == LABELS else must_move(f.ids, shown, reference)
+        movers = set() if layer == LABELS else wrong_group(f.ids, shown, reference)
         colours = self.ws.colours(index, shown)
         group = group_of(shown)
         xy = fl.px(f.positions)

@@ -1,5 +1,6 @@
-"""What the page reports about labels, without viser: who must move (one definition for the page,
-`dante render` and the live page), where each of them belongs, and a layer's scores against the labels
+"""What the page reports about labels, without viser: whose group is wrong (one definition for the
+page, `dante render` and the live page: they are ringed), the fewest edits that fix it (who must move
+and where each belongs), and a layer's scores against the labels
 over the dataset and frame by frame (cached until the labels or the layer change)."""
 
 from __future__ import annotations
@@ -13,6 +14,15 @@ from dante.frames import Dataset, Frame, Groups, group_of, singletons
 from dante.metrics import EXACT, LENIENT, frame_f1, score
 
 
+def wrong_group(ids: Sequence[str], shown: Groups | None, reference: Groups | None) -> set[str]:
+    """The people whose group is wrong: their shown group is not their group in `reference` (nobody
+    without both labellings). The views ring them; the fewest edits that fix it are `must_move`."""
+    if shown is None or reference is None:
+        return set()
+    shown_of, truth_of = group_of(shown), group_of(reference)
+    return {p for p in ids if frozenset(shown_of.get(p, (p,))) != frozenset(truth_of.get(p, (p,)))}
+
+
 def must_move(ids: Sequence[str], shown: Groups | None, reference: Groups | None) -> set[str]:
     """The people the fewest edits from `shown` to `reference` select: who must move (nobody without
     both labellings)."""
@@ -22,7 +32,8 @@ def must_move(ids: Sequence[str], shown: Groups | None, reference: Groups | None
 
 
 def where_each_belongs(ids: Sequence[str], movers: set[str], reference: Groups | None) -> str:
-    """A line saying where each person who must move belongs in `reference` ("" when nobody must)."""
+    """The fewest-edits plan: where each person who must move belongs in `reference` ("" when nobody
+    must)."""
     if not movers or reference is None:
         return ""
     group, order = group_of(reference), {p: k for k, p in enumerate(ids)}
@@ -30,7 +41,7 @@ def where_each_belongs(ids: Sequence[str], movers: set[str], reference: Groups |
     for p in (p for p in ids if p in movers):
         mates = [q for q in sorted(group[p], key=order.__getitem__) if q != p]
         parts.append(f"{p} → {'with ' + ', '.join(mates) if mates else 'alone'}")
-    return "Must move: " + "; ".join(parts)
+    return "Fewest edits: " + "; ".join(parts)
 
 
 def f1_line(truth: Groups, detected: Groups) -> str:

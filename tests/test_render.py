@@ -57,7 +57,7 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
     r = Renderer(ws, Style(ids=False))
     img = r.panel(0, "DANTE")
     rows = legend_rows(ws.groups("DANTE", ds.frames[0]), ws.colours(0, ws.groups("DANTE", ds.frames[0])), False)
-    assert [row.text for row in rows][:2] == ["alone", "must move"]
+    assert [row.text for row in rows][:2] == ["alone", "wrong group"]
     x0, y0 = img.shape[1] - 150 + 14, 60
     assert tuple(int(v) for v in img[y0 - 4, x0 + 6]) == tuple(ALONE[::-1])
     assert tuple(int(v) for v in img[y0 + 18 - 4, x0 + 6 + 5]) == tuple(MISTAKE[::-1])  # on the ring

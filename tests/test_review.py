@@ -9,12 +9,18 @@ import numpy as np
 import pytest
 
 from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
-from app.review import LayerScores, must_move, where_each_belongs
+from app.review import LayerScores, must_move, where_each_belongs, wrong_group
 from dante import Dataset, Frame
 
 IDS = ("A", "B", "C", "D")
 TRUTH = (("A", "B", "C"), ("D",))
 SHOWN = (("A", "B"), ("C",), ("D",))
+
+
+def test_the_rings_are_everyone_whose_group_is_wrong():
+    """Truth {A,B,C},{D} shown as {A,B},{C},{D}: A, B and C are in a wrong group (the rings); D is not."""
+    assert wrong_group(IDS, SHOWN, TRUTH) == {"A", "B", "C"}
+    assert wrong_group(IDS, TRUTH, TRUTH) == set() and wrong_group(IDS, None, TRUTH) == set()
 
 
 def test_must_move_is_who_the_fewest_edits_select():
@@ -26,8 +32,8 @@ def test_must_move_is_who_the_fewest_edits_select():
 
 def test_where_each_belongs_names_the_group_to_join():
     """The line names each mover's true mates in frame order, or says alone."""
-    assert where_each_belongs(IDS, {"C"}, TRUTH) == "Must move: C → with A, B"
-    assert where_each_belongs(IDS, {"D", "A"}, (("B", "A"), ("C",), ("D",))) == "Must move: A → with B; D → alone"
+    assert where_each_belongs(IDS, {"C"}, TRUTH) == "Fewest edits: C → with A, B"
+    assert where_each_belongs(IDS, {"D", "A"}, (("B", "A"), ("C",), ("D",))) == "Fewest edits: A → with B; D → alone"
     assert where_each_belongs(IDS, set(), TRUTH) == ""
 
 
@@ -36,7 +42,7 @@ def test_the_legend_lists_groups_in_palette_order_then_the_marks():
     angles), edges."""
     palette = {frozenset("DE"): 0, frozenset("ABC"): 3}
     rows = legend_rows((("A", "B", "C"), ("D", "E"), ("F",)), palette, has_body=False)
-    assert [r.text for r in rows] == ["group of 2", "group of 3", "alone", "must move", "head", "affinity low / high"]
+    assert [r.text for r in rows] == ["group of 2", "group of 3", "alone", "wrong group", "head", "affinity low / high"]
     assert rows[0].rgb == tuple(PALETTE[0]) and rows[1].rgb == tuple(PALETTE[3])
     assert rows[2].rgb == ALONE and rows[3].rgb == MISTAKE
     assert "body" in [r.text for r in legend_rows(None, {}, has_body=True)]

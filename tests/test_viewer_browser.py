@@ -294,7 +294,7 @@ def test_live_synthetic_page_draws_frames_and_records():
 
             wait_for(lambda: rate() > 5, timeout=30)  # a 10 Hz source, drawn at most of its rate
             assert coloured_pixels(page.screenshot(), PALETTE.tolist() + [ALONE]) > 300
-            page.get_by_text("must move").first.wait_for(timeout=5000)  # the legend, as on the dataset page
+            page.get_by_text("wrong group").first.wait_for(timeout=5000)  # the legend, as on the dataset page
             assert page.get_by_text("1 m").count() > 0 or "1 m" in page.content()  # the scale bar's label
             button(page, "Record")
             page.get_by_text("Recording to").wait_for(timeout=5000)
