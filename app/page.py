@@ -97,6 +97,9 @@ class Tab:
         self.gui_min_affinity.on_update(self.guarded(lambda _: self.draw()))
         self.gui_ids = gui.add_checkbox("Show ids", show_ids)
         self.gui_ids.on_update(self.guarded(lambda _: self.draw()))
+        self.gui_marker = gui.add_slider("Marker size", 0.4, 2.0, 0.1, 1.0,
+                                         hint="the people's discs, smaller for dense scenes")
+        self.gui_marker.on_update(self.guarded(lambda _: self.draw()))
         self.gui_body = gui.add_checkbox("Show body orientation", has_body, disabled=not has_body,
                                          hint=None if has_body else "this data has head angles only")
         self.gui_body.on_update(self.guarded(lambda _: self.draw()))
@@ -134,7 +137,8 @@ class Tab:
             selected=np.array([p in selected for p in frame.ids], bool).reshape(frame.n),
             edges=self.edges(frame, edge_annotation),
             robots=np.array([p in self.app.robots for p in frame.ids], bool).reshape(frame.n),
-            show_ids=bool(self.gui_ids.value), show_body=bool(self.gui_body.value)))
+            show_ids=bool(self.gui_ids.value), show_body=bool(self.gui_body.value),
+            marker=float(self.gui_marker.value)))
 
     # -- camera -----------------------------------------------------------------------------------
 

@@ -44,6 +44,36 @@ def group_colours(ids: Sequence[str], groups, palette_index: dict[frozenset, int
     return colours
 
 
+LABEL_DISTANCE = 0.42  # metres from a person's centre to their id's centre
+LABEL_DIRECTIONS = 12  # candidate directions around a person for their id
+
+
+def label_positions(positions: np.ndarray, heads: np.ndarray) -> np.ndarray:
+    """(N, 2) floor positions for the people's ids, each around its person on the side farthest from
+    the other people, the ids placed before it and its own head arrow (greedy, the most crowded first),
+    so that in dense scenes ids neither overlap each other nor hide a person."""
+    n = len(positions)
+    out = np.zeros((n, 2))
+    if n == 0:
+        return out
+    turns = np.linspace(0, 2 * np.pi, LABEL_DIRECTIONS, endpoint=False)
+    directions = np.c_[np.cos(turns), np.sin(turns)]  # (K, 2)
+    gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1) + np.eye(n) * 1e9
+    placed: list[np.ndarray] = []
+    for k in np.argsort(gaps.min(axis=1)):  # the most crowded person first: they have the fewest good sides
+        spots = positions[k] + LABEL_DISTANCE * directions  # (K, 2)
+        others = np.delete(positions, k, axis=0)
+        near_people = np.linalg.norm(spots[:, None] - others[None], axis=-1).min(axis=1) if len(others) else \
+            np.full(len(spots), 9.0)
+        near_ids = np.linalg.norm(spots[:, None] - np.array(placed)[None], axis=-1).min(axis=1) if placed else \
+            np.full(len(spots), 9.0)
+        facing = directions @ np.array([np.cos(heads[k]), np.sin(heads[k])])  # 1: on the head arrow
+        score = np.minimum(near_people - BODY_RADIUS, near_ids / 2) - 0.15 * np.maximum(facing, 0)
+        out[k] = spots[int(np.argmax(score))]
+        placed.append(out[k])
+    return out
+
+
 @dataclass(frozen=True)
 class LegendRow:
     kind: str  # "swatch" (a group colour), "ring" (a mark), "arrow" or "edges"

@@ -28,6 +28,7 @@ from .palette import (
     SELECTED,
     STRIP,
     LegendRow,
+    label_positions,
 )
 
 BODY_HEIGHT = 1.2
@@ -96,6 +97,7 @@ class Drawing:
     robots: np.ndarray | None = None  # (N,) bool: agents drawn as robots
     show_ids: bool = True
     show_body: bool = True
+    marker: float = 1.0  # the people's discs and rings, times their usual size
 
 
 def configure_lights(server: viser.ViserServer) -> None:
@@ -182,14 +184,15 @@ class SceneView:
             self._rebuild(n)
         z = np.zeros((n, 1), np.float32)
         self.bodies.batched_positions = np.c_[d.positions, z].astype(np.float32)
+        self.bodies.batched_scales = np.full(n, d.marker, np.float32)
         colours = d.colours.copy()
         if d.robots is not None:
             colours[d.robots] = ROBOT
         self.bodies.batched_colors = scene_rgb(colours)
         self.marks.batched_positions = np.c_[d.positions, z + 0.01].astype(np.float32)
-        self.marks.batched_scales = d.mistakes.astype(np.float32)
+        self.marks.batched_scales = d.mistakes.astype(np.float32) * d.marker
         self.selection.batched_positions = np.c_[d.positions, z + 0.02].astype(np.float32)
-        self.selection.batched_scales = d.selected.astype(np.float32)
+        self.selection.batched_scales = d.selected.astype(np.float32) * d.marker
         self.draw_arrows(d)
         self.draw_ids(d)
 
@@ -207,15 +210,15 @@ class SceneView:
 
     def draw_ids(self, d: Drawing) -> None:
         for k in range(len(self.labels), len(d.ids)):
-            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="bottom-left",
+            self.labels.append(self.scene.add_label(f"{self.prefix}/ids/{k}", "", anchor="center-center",
                                                     font_screen_scale=0.7))
+        spots = label_positions(d.positions, d.angles[:, 0]) if d.show_ids else None
         for k, label in enumerate(self.labels):
-            show = d.show_ids and k < len(d.ids)
+            show = spots is not None and k < len(d.ids)
             label.visible = show
-            if show:  # beside the body, up and to the right, clear of the head arrow's tip
+            if show:  # on the side of the person farthest from the others and their ids
                 label.text = d.ids[k]
-                label.position = (float(d.positions[k, 0]) + BODY_RADIUS, float(d.positions[k, 1]) + BODY_RADIUS,
-                                  BODY_HEIGHT + 0.3)
+                label.position = (float(spots[k, 0]), float(spots[k, 1]), BODY_HEIGHT + 0.3)
 
     def draw_edges(self, edges: np.ndarray, positions: np.ndarray) -> None:
         """Edges (E, 3) of (i, j, affinity) as bars whose width and opacity follow the affinity."""

@@ -99,3 +99,18 @@ def test_the_legend_names_each_group_by_the_id_the_exports_give_it():
     rows = legend_rows((("A", "B", "C"), ("D", "E"), ("F",)), palette, has_body=False,
                        group_ids={frozenset("ABC"): 7})
     assert [r.text for r in rows[:2]] == ["group of 2", "group 7: 3 people"]
+
+
+def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
+    """SALSA-like density (18 people, some 0.5 m apart): every id sits clear of every other person's disc
+    and of the other ids (ids about 0.3 m wide at the page's scale)."""
+    from app.palette import BODY_RADIUS, label_positions
+
+    from helpers import scene
+
+    for f in scene(18, 6, seed=4, density=1.2).frames:
+        spots = label_positions(f.positions, f.angles[:, 0])
+        to_people = np.linalg.norm(spots[:, None] - f.positions[None], axis=-1)
+        to_people[np.arange(f.n), np.arange(f.n)] = np.inf  # one's own disc may be near
+        between = np.linalg.norm(spots[:, None] - spots[None], axis=-1) + np.eye(f.n) * 9
+        assert to_people.min() > BODY_RADIUS and between.min() > 0.25, (to_people.min(), between.min())

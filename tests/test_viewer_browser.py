@@ -130,6 +130,20 @@ def test_click_selects_relabel_saves_and_undo_restores(tmp_path, scene):
             wait_for(lambda: frame.key in saved_frames(ann))
 
 
+def test_the_marker_size_control_shrinks_the_people(tmp_path):
+    """Layers > Marker size: smaller discs for dense scenes, drawn at once."""
+    with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
+        with browser_page(viewer.url) as page:
+            colours = PALETTE.tolist() + [ALONE]
+            before = coloured_pixels(page.screenshot(), colours)
+            panel_tab(page, "Layers")
+            slider = page.locator('[role="slider"][aria-valuemin="0.4"]').first  # Marker size: 0.4 to 2
+            slider.focus()
+            for _ in range(6):
+                page.keyboard.press("ArrowLeft")
+            wait_for(lambda: coloured_pixels(page.screenshot(), colours) < 0.8 * before, timeout=10)  # the strip stays
+
+
 def test_a_click_on_empty_floor_clears_the_selection(tmp_path, scene):
     """Select a person, click the floor where nobody stands: nothing is selected any more."""
     with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
