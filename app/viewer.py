@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import io
 import os
 import signal
@@ -233,6 +234,7 @@ def serve(args) -> None:
     pages = start(args)
     for stop in (signal.SIGTERM, signal.SIGHUP):  # a service manager or a closed terminal ends it as Ctrl-C does
         signal.signal(stop, end_quietly)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: every thread's stack, for a bug report
     try:
         announce(pages)
         pages[0][0].sleep_forever()
