@@ -280,6 +280,19 @@ def add_scale_bar(target, lo: np.ndarray, prefix: str = "/scale") -> None:
                            position=(x + 0.5, y + 0.08, 0.0))
 
 
+def timeline_ticks(n_frames: int, most: int = 7) -> list[int]:
+    """Frame numbers (1-based) to mark under the timeline: the first, the last and round steps between,
+    at most `most`, so that 1,145 frames read 1, 200, 400, ..., 1145."""
+    if n_frames <= 1:
+        return [1] if n_frames else []
+    raw = (n_frames - 1) / (most - 1)
+    step = next(m * 10 ** e for e in range(0, 9) for m in (1, 2, 5) if m * 10 ** e >= raw)
+    ticks = [1] + [t for t in range(step, n_frames, step) if t > 1]
+    if n_frames - ticks[-1] < step / 2 and len(ticks) > 1:
+        ticks.pop()  # too close to the last one to read apart
+    return ticks + [n_frames]
+
+
 class TimelineStrip:
     """One bar per frame (or per bin of frames) under the floor: grey unreviewed (darker where the model
     is less sure), light green carried, dark green reviewed, vermillion where the shown layer disagrees
@@ -310,6 +323,12 @@ class TimelineStrip:
                                          position=(centres[0] if self.bars else 0.0, self.y + 0.32, 0.0))
         self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
                                           position=(self.x0 - 0.15, self.y, 0.0))
+        for k, frame in enumerate(timeline_ticks(n_frames)):  # frame numbers as the page counts them
+            x = self.x0 + (frame - 0.5) / max(n_frames, 1) * width
+            self.scene.add_box(f"{prefix}/ticks/{k}", color=tuple(scene_rgb(STRIP["current"]).tolist()),
+                               dimensions=(0.02, 0.1, 0.02), position=(x, self.y - 0.3, 0.0))
+            self.scene.add_label(f"{prefix}/ticks/{k}/text", str(frame), anchor="top-center",
+                                 font_screen_scale=0.6, position=(x, self.y - 0.36, 0.0))
 
     def frame_of(self, bar: int) -> int:
         return min(int(bar * self.per_bar), self.n - 1)

@@ -114,3 +114,11 @@ def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
         to_people[np.arange(f.n), np.arange(f.n)] = np.inf  # one's own disc may be near
         between = np.linalg.norm(spots[:, None] - spots[None], axis=-1) + np.eye(f.n) * 9
         assert to_people.min() > BODY_RADIUS and between.min() > 0.25, (to_people.min(), between.min())
+
+
+def test_the_timeline_is_numbered_in_round_steps():
+    """Ticks under the strip: the first and last frame and round steps between, readable at 1,145 frames."""
+    from app.scene import timeline_ticks
+
+    assert timeline_ticks(1145) == [1, 200, 400, 600, 800, 1000, 1145]
+    assert timeline_ticks(320) == [1, 100, 200, 320] and timeline_ticks(2) == [1, 2] and timeline_ticks(0) == []
