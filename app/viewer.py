@@ -166,12 +166,14 @@ def start(args) -> list[tuple]:
     if agents:
         dataset.frames = [add_agents(f, agents) for f in dataset.frames]
     stores = open_stores(args, dataset, name)
-    layers = build_layers(dataset, args.model)
-    check_model(layers, dataset, args.model)
-    if args.adjudicate:
+    team = {}
+    if args.adjudicate:  # an independent project's annotators, as layers (refused for a shared project)
         from annotators.human.team import annotator_layers
 
-        layers.update(annotator_layers(stores[0].path, dataset, args.retarget_annotations))
+        team = annotator_layers(stores[0].path, dataset, args.retarget_annotations)
+    layers = build_layers(dataset, args.model)
+    check_model(layers, dataset, args.model)
+    layers.update(team)
     pages = []
     for k, store in enumerate(stores):
         server = bind(args, viser, offset=k, keep=f"{store.path.resolve()}#{store.user}#{store.label_set}")
@@ -184,7 +186,7 @@ def start(args) -> list[tuple]:
 
 def open_stores(args, dataset, name) -> list:
     """One store per annotator of the page(s), the project made and the assignments saved."""
-    from annotators.human.store import CONSENSUS, INDEPENDENT, CorrectionStore, default_annotations_path
+    from annotators.human.store import CONSENSUS, CorrectionStore, default_annotations_path
 
     path = args.annotations or default_annotations_path(dataset, name)
     users = [u.strip() for u in args.annotators.split(",") if u.strip()] if args.annotators else [args.user]
@@ -196,9 +198,6 @@ def open_stores(args, dataset, name) -> list:
                                 label_set=CONSENSUS if args.adjudicate else None)
         store.claim()  # made (with its mode) before the next one opens it; a place that cannot be written stops here
         stores.append(store)
-    if args.adjudicate and stores[0].mode != INDEPENDENT:
-        raise InputError(f"{stores[0].path} is a shared project: everyone edits one label set, so there is nothing to "
-                         "adjudicate; adjudication needs a project made with --mode independent")
     for text in args.assign:
         who, ranges = parse_assignment(text, len(dataset))
         stores[0].assign(who, ranges)

@@ -44,6 +44,11 @@ def later_actions(log_path: Path, after: int) -> Iterable[tuple[int, dict]]:
             yield number, record
 
 
+def legacy_digests(path: Path) -> dict[str, str]:
+    """sha256 of an old corrections file and of its log, where there is one."""
+    return {p.name: sha256_file(p) for p in (path, path.with_name(path.name + ".log")) if p.exists()}
+
+
 def read_legacy(path: Path) -> LegacyFile:
     """The frames of an old corrections file with its log's later actions applied."""
     try:
@@ -71,5 +76,4 @@ def read_legacy(path: Path) -> LegacyFile:
             else:
                 frames[key] = entry
     made_for: dict = data["dataset"] if isinstance(data.get("dataset"), dict) else {}
-    sha = {p.name: sha256_file(p) for p in (path, log) if p.exists()}
-    return LegacyFile(path, frames, made_for, sha)
+    return LegacyFile(path, frames, made_for, legacy_digests(path))

@@ -258,10 +258,10 @@ class CorrectionStore:
 
     def _check_imported(self, source: Path) -> None:
         """Warn when an old file changed after it was imported (the project is what counts now)."""
-        from .legacy_json import read_legacy
+        from .legacy_json import legacy_digests
 
         before = json.loads(self._meta("imported_from") or "{}").get("sha256")
-        if before is not None and before != read_legacy(source).sha256:
+        if before is not None and before != legacy_digests(source):
             warnings.warn(f"{source} changed since it was imported into {self.path.name}; the project is used as "
                           f"it is (to import the file again, move {self.path.name} away)", DataWarning, stacklevel=4)
 

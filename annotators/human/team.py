@@ -34,13 +34,12 @@ def reviewed_labels(path: str | Path, dataset: Dataset) -> dict[str, Labels]:
     out: dict[str, Labels] = {}
     known = {f.key: f for f in dataset.frames}
     for name, entries in sets.items():
+        if name == CONSENSUS or (mode == SHARED and name != SHARED):
+            continue
         for key, e in entries.items():
-            if e["state"] != REVIEWED or key not in known:
-                continue
-            who = name if mode == INDEPENDENT else e["by"]
-            if name == CONSENSUS or (mode == SHARED and name != SHARED):
-                continue
-            out.setdefault(who, {})[key] = canonical_groups(known[key].ids, e["groups"])
+            if e["state"] == REVIEWED and key in known:
+                who = name if mode == INDEPENDENT else e["by"]
+                out.setdefault(who, {})[key] = canonical_groups(known[key].ids, e["groups"])
     return out
 
 
@@ -94,12 +93,6 @@ def agreement(dataset: Dataset, labels: Mapping[str, Labels], model: Callable[[S
     return {"annotators": {n: len(labels[n]) for n in names}, "pairs": pairs,
             "overall": overall_report(ids_of, labels, order, resamples),
             "disagreement": {k: v for k, v in per_frame.items() if v is not None}}
-
-
-def disagreeing_frames(dataset: Dataset, labels: Mapping[str, Labels]) -> list[int]:
-    """Indices of the frames where two annotators' labels differ."""
-    return [k for k, f in enumerate(dataset.frames)
-            if len({labels[n][f.key] for n in labels if f.key in labels[n]}) > 1]
 
 
 def read_label_file(path: str | Path, dataset: Dataset) -> Labels:
