@@ -228,7 +228,9 @@ class CorrectionStore:
         self._settle_mode()
         self._check_dataset()
         self._catch_up()
-        self._restore_undo()
+        self._opened_at = self.actions  # the last run's history ends here (restored at the first undo or redo)
+        self._restored = False
+        self._assignments: dict[str, list[tuple[int, int]]] | None = None  # read again at each poll
         atexit.register(self.release)
 
     # -- the file ---------------------------------------------------------------------------------
@@ -423,12 +425,14 @@ class CorrectionStore:
         return keys
 
     def _restore_undo(self) -> None:
-        """This annotator's undo and redo history of this label set, as a restart found it (taken back by
-        a tab whose own history is empty)."""
+        """This annotator's undo and redo history of this label set up to when the store opened (taken back
+        by a tab whose own history is empty); read once, at the first undo or redo."""
+        self._restored = True
         stack: list[int] = []
         redo: list[int] = []
         for number, kind in self.conn.execute("SELECT number, kind FROM actions WHERE label_set = ? AND by = ? "
-                                              "ORDER BY number", (self.label_set, self.user)):
+                                              "AND number <= ? ORDER BY number",
+                                              (self.label_set, self.user, self._opened_at)):
             if kind == "undo" and stack:
                 redo.append(stack.pop())
             elif kind == "redo" and redo:
@@ -458,6 +462,7 @@ class CorrectionStore:
                 except sqlite3.Error:
                     return set()  # busy or gone for a moment: the next poll tries again
             keys, self._others = self._others, set()
+            self._assignments = None  # another viewer may have assigned frames
             return keys
 
     def entry(self, key: str) -> Entry | None:
@@ -628,6 +633,9 @@ class CorrectionStore:
         return self.undo_stacks.get("", [])
 
     def _replay(self, origin: str, undo: bool) -> str | None:
+        if not self._restored:
+            with self.lock:
+                self._restore_undo()
         stacks = self.undo_stacks if undo else self.redo_stacks
         if not stacks.get(origin) and stacks.get(RESTORED):  # a tab with no history of its own: the last run's
             origin = RESTORED
@@ -672,14 +680,17 @@ class CorrectionStore:
             self.conn.execute("DELETE FROM assignments WHERE annotator = ?", (annotator,))
             self.conn.executemany("INSERT INTO assignments VALUES (?, ?, ?)", [(annotator, a, b) for a, b in ranges])
             self.conn.commit()
+            self._assignments = None
 
     def assignments(self) -> dict[str, list[tuple[int, int]]]:
+        """Each annotator's frame ranges (read from the project once per poll: the page asks at every draw)."""
         with self.lock:
-            rows = self.conn.execute("SELECT annotator, first, last FROM assignments ORDER BY annotator, first")
-            out: dict[str, list[tuple[int, int]]] = {}
-            for who, first, last in rows:
-                out.setdefault(who, []).append((first, last))
-            return out
+            if self._assignments is None:
+                rows = self.conn.execute("SELECT annotator, first, last FROM assignments ORDER BY annotator, first")
+                self._assignments = {}
+                for who, first, last in rows:
+                    self._assignments.setdefault(who, []).append((first, last))
+            return {who: list(ranges) for who, ranges in self._assignments.items()}
 
 
 def read_project(path: str | Path) -> sqlite3.Connection:
