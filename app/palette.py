@@ -59,19 +59,22 @@ def label_positions(positions: np.ndarray, heads: np.ndarray) -> np.ndarray:
     turns = np.linspace(0, 2 * np.pi, LABEL_DIRECTIONS, endpoint=False)
     directions = np.c_[np.cos(turns), np.sin(turns)]  # (K, 2)
     gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1) + np.eye(n) * 1e9
-    placed: list[np.ndarray] = []
-    for k in np.argsort(gaps.min(axis=1)):  # the most crowded person first: they have the fewest good sides
+    order = np.argsort(gaps.min(axis=1))  # the most crowded person first: they have the fewest good sides
+    for i, k in enumerate(order):
         spots = positions[k] + LABEL_DISTANCE * directions  # (K, 2)
-        others = np.delete(positions, k, axis=0)
-        near_people = np.linalg.norm(spots[:, None] - others[None], axis=-1).min(axis=1) if len(others) else \
-            np.full(len(spots), 9.0)
-        near_ids = np.linalg.norm(spots[:, None] - np.array(placed)[None], axis=-1).min(axis=1) if placed else \
-            np.full(len(spots), 9.0)
+        near_people = _nearest(spots, np.delete(positions, k, axis=0))
+        near_ids = _nearest(spots, out[order[:i]])  # the ids placed so far
         facing = directions @ np.array([np.cos(heads[k]), np.sin(heads[k])])  # 1: on the head arrow
         score = np.minimum(near_people - BODY_RADIUS, near_ids / 2) - 0.15 * np.maximum(facing, 0)
         out[k] = spots[int(np.argmax(score))]
-        placed.append(out[k])
     return out
+
+
+def _nearest(spots: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K,) distance from each spot to the nearest of `points` (far where there are none)."""
+    if not len(points):
+        return np.full(len(spots), 9.0)
+    return np.linalg.norm(spots[:, None] - points[None], axis=-1).min(axis=1)
 
 
 @dataclass(frozen=True)
