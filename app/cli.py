@@ -41,14 +41,18 @@ def command(name: str, help: str):
     return register
 
 
+def add_json_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the result as JSON (keys stay stable across versions)")
+
+
 def emit(args, report: dict, text: str) -> None:
     print(json.dumps(report, indent=2) if getattr(args, "json", False) else text)
 
 
 @command("fetch", "download a registered dataset into the user cache and check its sha256")
 def _fetch(p):
-    p.add_argument("name", choices=registry.registered())
-    p.add_argument("--json", action="store_true")
+    p.add_argument("name", choices=registry.registered(), help="the dataset to download")
+    add_json_argument(p)
 
     def run(args):
         folder = registry.fetch(args.name)
@@ -61,7 +65,7 @@ def _fetch(p):
 @command("info", "summarise a dataset: frames, labels, people, angles")
 def _info(p):
     add_dataset_argument(p)
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         s = dataset_from(args).summary()
@@ -121,10 +125,12 @@ def _train(p):
                    help="retrain each fold on train + validation once the choices are made; auto: validation decides")
     p.add_argument("--temporal", default="auto", choices=["auto", "none"],
                    help="temporal context from neighbouring frames (auto: validation chooses, none among the options)")
-    p.add_argument("--epochs", type=int, default=150)
-    p.add_argument("--patience", type=int, default=30)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--epochs", type=int, default=150,
+                   help="the most epochs per network (early stopping may end sooner)")
+    p.add_argument("--patience", type=int, default=30,
+                   help="stop after this many epochs without a better validation loss")
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
+    p.add_argument("--batch-size", type=int, default=256, help="ordered pairs per training batch")
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
     p.add_argument("--pretrain", default="none", metavar="auto|none|synthetic|other|A,B",
                    help="start each fold's networks from weights pretrained on synthetic scenes or on another "
@@ -134,7 +140,7 @@ def _train(p):
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         import torch
@@ -205,10 +211,10 @@ def _retrain(p):
     p.add_argument("--model",
                    help="the current model: a .pt file or folder (default: the version in use, else shipped)")
     p.add_argument("--from-scratch", action="store_true", help="train new networks instead of fine-tuning")
-    p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--epochs", type=int, default=10, help="the most fine-tuning epochs (early stopping may end sooner)")
     p.add_argument("--keep", action="store_true", help="save the new model as the next version and use it")
-    p.add_argument("--quiet", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_json_argument(p)
 
     def run(args):
         from annotators.dante_model import dante_annotator
@@ -245,7 +251,7 @@ def _evaluate(p):
                    help="DANTE or DANTE-NoContext from checkpoints; GCFF or the DS heuristic tuned per fold")
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         from annotators.comparison import method_table, text_table
@@ -267,7 +273,7 @@ def _compare(p):
     p.add_argument("--methods", default=",".join(METHODS), help="comma-separated, from " + ", ".join(METHODS))
     p.add_argument("--out", help="also write the table as Markdown to this file")
     p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         import time
@@ -309,7 +315,7 @@ def _predict(p):
     p.add_argument("--affinities", help="also write the affinity matrices (.npz or .json)")
     p.add_argument("--frame-by-frame", action="store_true",
                    help="each frame on its own, without the temporal context that validation may have chosen")
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         from annotators.comparison import check_dataset
@@ -371,8 +377,8 @@ def _export(p):
                                 "the dataset's own labels: a format conversion)")
     p.add_argument("--format", default="dante", choices=["dante", "csv", "json", "gcff"],
                    help="gcff: GCFF's groundtruth.mat (MATLAB), numeric person ids")
-    p.add_argument("--out", required=True)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", required=True, help="the file to write (groundtruth.mat for --format gcff)")
+    add_json_argument(p)
 
     def run(args):
         from annotators.human.export import export_file
@@ -399,7 +405,7 @@ def _agree(p):
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models, held out per fold)")
     p.add_argument("--no-model", action="store_true", help="leave DANTE out")
     p.add_argument("--resamples", type=int, default=1000, help="block bootstrap resamples for alpha's interval")
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         from annotators.human.store import CorrectionStore
@@ -472,7 +478,7 @@ def _record(p):
     p.add_argument("--frames", type=int, help="stop after this many frames")
     p.add_argument("--fast", action="store_true", help="synthetic: simulate as fast as possible, not in real time")
     add_source_arguments(p)
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p)
 
     def run(args):
         from dante.data.kinect_body import load_offline_json
@@ -561,8 +567,8 @@ def _render(p):
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder (default: the shipped models)")
     p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
     p.add_argument("--no-ids", action="store_true", help="leave out the person ids")
-    p.add_argument("--no-legend", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-legend", action="store_true", help="leave out the legend")
+    add_json_argument(p)
 
     def run(args):
         from annotators.human.store import default_annotations_path

@@ -132,3 +132,30 @@ def test_a_reversed_frame_range_is_named():
     with pytest.raises(InputError, match="reversed"):
         frame_range("5:2", 10)
     assert frame_range("2:3", 10) == [1, 2]
+
+
+def test_every_option_of_every_command_has_help():
+    """`--help` explains every option and argument of `dante` and `dante-viewer`."""
+    import argparse
+
+    from app import cli, viewer
+
+    def silent(parser, name):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub, subparser in action.choices.items():
+                    yield from silent(subparser, f"{name} {sub}")
+            elif not action.help and action.dest != "help":
+                yield f"{name} {'/'.join(action.option_strings) or action.dest}"
+
+    assert [*silent(cli.build_parser(), "dante"), *silent(viewer.build_parser(), "dante-viewer")] == []
+
+
+def test_a_missing_file_or_checkpoint_says_no_such():
+    """A path that does not exist says "no such file"; a model path that does not exist "no such checkpoint"."""
+    out = run_dante("info", "nosuch/people.csv")
+    assert out.returncode != 0 and "nosuch/people.csv: no such file" in out.stderr
+    out = run_dante("evaluate", "synthetic:people=5,frames=10,seed=1", "--model", "nosuch.pt")
+    assert out.returncode != 0 and "nosuch.pt: no such checkpoint" in out.stderr
+    out = run_dante("info", "nosuch")
+    assert out.returncode != 0 and "no dataset 'nosuch'" in out.stderr

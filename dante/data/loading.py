@@ -65,4 +65,6 @@ def _load_file(text: str, skip_bad_lines: bool, units: str, angle_units: str, fl
         return load_offline_json(path, floor, up)
     if path.is_file():
         raise InputError(f"{path}: expected {describe_sources()}; this file is neither")
+    if path.suffix or len(path.parts) > 1:
+        raise MissingFileError(f"{text}: no such file or folder; expected {describe_sources()}")
     raise MissingFileError(f"no dataset {text!r}: expected {describe_sources()}")
