@@ -26,6 +26,7 @@ from dante.frames import Dataset
 
 from .compare_panel import ComparePanel
 from .export_panel import ExportPanel
+from .overlays import PanelTimeline, timeline_ticks
 from .page import App, Tab
 from .palette import legend_rows
 from .relabel_panel import RelabelPanel
@@ -33,7 +34,7 @@ from .retrain_panel import RetrainPanel
 from .retrainer import Retrainer
 from .review import LayerScores, must_move, where_each_belongs, wrong_group
 from .review_panel import PlaybackControls, ReviewPanel
-from .scene import TimelineStrip, add_scale_bar, legend_html
+from .scene import legend_html
 from .session import LABELS, SUGGESTED, Session, Workspace
 from .team_panel import TeamPanel
 
@@ -194,10 +195,6 @@ class ViewerTab(Tab):
         self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {client.client_id}")
         self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
         super().__init__(app, client)
-        lo, hi = app.data_extent()
-        self.strip = TimelineStrip(client, lo, hi, len(app.dataset), self.guarded(self.go),
-                                   on_shift_frame=self.guarded(lambda k: self.review.play.pick_range(k)))
-        add_scale_bar(client, lo)
         self._build_gui()
         self.show(0)
 
@@ -209,9 +206,14 @@ class ViewerTab(Tab):
 
     def _build_gui(self) -> None:
         gui, n = self.gui, len(self.app.dataset)
-        self.gui_frame_info = gui.add_markdown("")
+        self.gui_frame_info = gui.add_html("")
         self.gui_legend = gui.add_html("")
-        self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2)
+        self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2,
+                                        marks=tuple((t, str(t)) for t in timeline_ticks(n)) or None,
+                                        hint="the timeline: grey not reviewed (darker where the model is less "
+                                             "sure), light green carried, dark green reviewed, orange the shown "
+                                             "layer disagrees; a click goes to that frame")
+        self.timeline = PanelTimeline(gui, self.gui_frame)
 
         @self.gui_frame.on_update
         def _(_):
@@ -246,6 +248,8 @@ class ViewerTab(Tab):
                 ("Accept suggestion", "enter", None, review.accept),
                 ("Accept and play / stop", "P", None, review.play.toggle),
                 ("Take the model's groups", "D", None, review.take_model),
+                ("Range starts here", "I", None, lambda: review.play.mark(first=True)),
+                ("Range ends here", "O", None, lambda: review.play.mark(first=False)),
                 ("New group", "G", None, lambda: relabel.edit(s.new_group)),
                 ("Join the group of the next click", "J", None, relabel.arm_join),
                 ("Make alone", "X", None, lambda: relabel.edit(s.alone)),
@@ -299,6 +303,7 @@ class ViewerTab(Tab):
         if self.review.play.player.playing or self.review.play.player.paused:
             self.review.play.halt()
         else:
+            self.review.play.range = None
             self.relabel.select([])
 
     def seek(self, move, nothing: str) -> None:
@@ -364,8 +369,8 @@ class ViewerTab(Tab):
             k, total = s.mistake_position()
             mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
             since = f.time - self.app.dataset.frames[0].time
-            self.gui_frame_info.content = (f"**Frame {s.index + 1} / {n}** · t = {since:.1f} s · {f.n} people · "
-                                           f"{state} · {mistake}")
+            self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
+                                           f"t = {since:.1f} s · {f.n} people · {state} · {mistake}</div>")
             shown = s.shown()
             rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1,
                                self.ws.group_ids(s.index, shown))
@@ -373,6 +378,6 @@ class ViewerTab(Tab):
             self.review.draw()
             self.relabel.draw()
             self.team.draw()
-            self.strip.draw(s.states(), s.index, s.doubt())
+            self.timeline.draw(s.states(), s.doubt(), self.review.play.range)
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

@@ -29,7 +29,7 @@ from dante.metrics import frame_f1
 from .page import App, Tab
 from .palette import legend_rows
 from .review import f1_line, wrong_group
-from .scene import add_scale_bar, legend_html
+from .scene import legend_html
 
 
 class LiveApp(App):
@@ -147,7 +147,6 @@ class LiveTab(Tab):
         gui = self.gui
         self.gui_status = gui.add_markdown("Waiting for the first frame…")
         self.gui_legend = gui.add_html("")
-        add_scale_bar(client, app.bounds[0])
         tabs = gui.add_tab_group()
         with tabs.add_tab("Live", viser.Icon.PLAYER_RECORD):
             self.gui_pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, hint="freeze this tab's view")

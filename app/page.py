@@ -21,13 +21,14 @@ from annotators.base import Annotation, Annotator
 from annotators.names import MODEL
 from dante.frames import Frame, Groups
 
+from .overlays import PAGE_HTML, ScaleBar
 from .palette import group_colours
 from .scene import Drawing, SceneView, configure_lights
 
 NO_EDGES = "None"
 VIEWS = ("Top-down", "3D")
 TOP_DOWN_FOV = np.deg2rad(6)  # a far camera with a narrow field: nearly orthographic
-STRIP_ROOM = 1.8  # metres below the people kept in view for the timeline strip
+STRIP_ROOM = 0.3  # metres below the people kept in view (the scale bar sits over the lower left)
 TOP_DOWN_MARGIN = 1.2  # metres around the people in the top-down view
 PANEL_SHIFT = 0.22  # of the framed width: moves the people left, out from under the control panel
 def camera_pose(lo: np.ndarray, hi: np.ndarray, mode: str):
@@ -57,6 +58,8 @@ class Tab:
         self.view.draw_floor(lo, hi)
         self.gui.configure_theme(control_width="large")
         self.gui.set_panel_label(app.title)
+        self.gui.add_html(PAGE_HTML)
+        self.scale_bar = ScaleBar(client)
 
     # -- errors never reach the page as tracebacks ------------------------------------------------
 

@@ -20,7 +20,7 @@ KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · P accept 
              "D take the model's groups · G new group · J join the group of the next click · X alone · "
              "Esc clear selection · Z (or Ctrl+Z) undo · Y (Ctrl+Y, Ctrl+Shift+Z) redo · "
              "M next mistake (Shift+M previous) · R next unreviewed · U next uncertain · Space play · "
-             "Home reset view · shift-click the timeline: a range")
+             "Home reset view · I / O a range's first / last frame")
 
 
 class ReviewPanel:
@@ -32,35 +32,34 @@ class ReviewPanel:
                                          hint="the suggested labels become this frame's labels (Enter)")
         self.gui_accept.on_click(guarded(lambda _: self.accept()))
         self.play = AcceptAndPlay(tab)
-        self.gui_prev = gui.add_button("Previous frame", icon=viser.Icon.PLAYER_TRACK_PREV)
-        self.gui_prev.on_click(guarded(lambda _: tab.step(-1)))
-        self.gui_next = gui.add_button("Next frame", icon=viser.Icon.PLAYER_TRACK_NEXT)
-        self.gui_next.on_click(guarded(lambda _: tab.step(1)))
-        self.gui_next_unreviewed = gui.add_button("Next unreviewed", icon=viser.Icon.ARROW_RIGHT)
-        self.gui_next_unreviewed.on_click(guarded(lambda _: self.next_unreviewed()))
-        self.gui_next_uncertain = gui.add_button("Next uncertain", icon=viser.Icon.QUESTION_MARK,
-                                                 hint="the unreviewed frame the model is least sure of")
-        self.gui_next_uncertain.on_click(guarded(lambda _: self.next_uncertain()))
-        self.gui_next_mistake = gui.add_button("Next mistake", icon=viser.Icon.ALERT_TRIANGLE,
-                                               hint="next frame where the shown layer disagrees with the labels")
-        self.gui_next_mistake.on_click(guarded(lambda _: self.mistake(1)))
-        self.gui_prev_mistake = gui.add_button("Previous mistake")
-        self.gui_prev_mistake.on_click(guarded(lambda _: self.mistake(-1)))
+        moves = {"Previous frame": lambda: tab.step(-1), "Next frame": lambda: tab.step(1),
+                 "Next unreviewed": self.next_unreviewed, "Next uncertain": self.next_uncertain,
+                 "Previous mistake": lambda: self.mistake(-1), "Next mistake": lambda: self.mistake(1)}
+        for label, options, hint in (
+                ("Step", ("Previous frame", "Next frame"), "B / N"),
+                ("Find", ("Next unreviewed", "Next uncertain"),
+                 "R: the next frame nobody reviewed · U: the unreviewed frame the model is least sure of"),
+                ("Mistake", ("Previous mistake", "Next mistake"),
+                 "Shift+M / M: where the shown layer disagrees with the labels")):
+            group = gui.add_button_group(label, options, hint=hint)
+            group.on_click(guarded(lambda e: moves[e.target.value]()))
+        with gui.add_folder("Keys", expand_by_default=False):
+            gui.add_markdown(KEYS_HELP)
         self.gui_review = gui.add_markdown("")
         self.gui_scores = gui.add_markdown("")
-        self.gui_f1 = gui.add_uplot(
-            (np.arange(1, n + 1, dtype=float), np.full(n, np.nan)),
-            (viser.uplot.Series(label="frame"), viser.uplot.Series(label="T=1 F1", stroke="#0072b2", width=1.5)),
-            scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
-            title="T=1 F1 of the shown layer, frame by frame", aspect=2.4)
-        self.gui_learning = gui.add_markdown("")
-        self.gui_learning_curve = gui.add_uplot(
-            (np.zeros(1), np.full(1, np.nan)),
-            (viser.uplot.Series(label="review"),
-             viser.uplot.Series(label="T=1 F1", stroke="#009e73", width=1.5)),
-            scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
-            title="Suggestion vs your labels, last 50 reviews", aspect=2.4)
-        gui.add_markdown(KEYS_HELP)
+        with gui.add_folder("Plots"):
+            self.gui_f1 = gui.add_uplot(
+                (np.arange(1, n + 1, dtype=float), np.full(n, np.nan)),
+                (viser.uplot.Series(label="frame"), viser.uplot.Series(label="T=1 F1", stroke="#0072b2", width=1.5)),
+                scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
+                title="T=1 F1 of the shown layer, frame by frame", aspect=2.4)
+            self.gui_learning = gui.add_markdown("")
+            self.gui_learning_curve = gui.add_uplot(
+                (np.zeros(1), np.full(1, np.nan)),
+                (viser.uplot.Series(label="review"),
+                 viser.uplot.Series(label="T=1 F1", stroke="#009e73", width=1.5)),
+                scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
+                title="Suggestion vs your labels, last 50 reviews", aspect=2.4)
 
     # -- actions ----------------------------------------------------------------------------------
 
@@ -121,6 +120,9 @@ class ReviewPanel:
                                    f"{where}{self.tab.app.dataset_score(s.layer)}")
 
 
+RANGE_MARKS = {"Starts here (I)": True, "Ends here (O)": False}
+
+
 class AcceptAndPlay:
     """Accept and play (app/playback.py), and a range of the timeline accepted or given this frame's groups."""
 
@@ -135,10 +137,14 @@ class AcceptAndPlay:
                                        step=1.0)
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
-        self.gui_range = gui.add_markdown("Shift-click the timeline to pick a range from this frame.")
-        self.gui_accept_range = gui.add_button("Accept the range", disabled=True)
+        self.gui_mark = gui.add_button_group("Range", list(RANGE_MARKS),
+                                             hint="a range of frames: this frame starts (I) or ends (O) it; a "
+                                                  "blue band over the timeline shows it")
+        self.gui_mark.on_click(guarded(lambda e: self.mark(first=RANGE_MARKS[e.target.value])))
+        self.gui_range = gui.add_markdown("", visible=False)
+        self.gui_accept_range = gui.add_button("Accept the range", visible=False)
         self.gui_accept_range.on_click(guarded(lambda _: self.on_range(accept=True)))
-        self.gui_give_range = gui.add_button("Give the range this frame's groups", disabled=True)
+        self.gui_give_range = gui.add_button("Give the range this frame's groups", visible=False)
         self.gui_give_range.on_click(guarded(lambda _: self.on_range(accept=False)))
         self.range: tuple[int, int] | None = None
 
@@ -186,10 +192,14 @@ class AcceptAndPlay:
             time.sleep(max(0.0, 1.0 / player.settings.rate - (time.perf_counter() - started)))
         tab.draw()
 
-    def pick_range(self, frame: int) -> None:
-        """A shift-click on the timeline: the range from the current frame to that one."""
-        self.range = tuple(sorted((self.tab.session.index, frame)))
-        self.draw()
+    def mark(self, first: bool) -> None:
+        """I or O, as in video editors: the current frame starts (or ends) the range; the other end stays
+        where it was if the range still runs forward, else it moves here too."""
+        here = self.tab.session.index
+        a, b = self.range or (here, here)
+        a, b = (here, max(b, here)) if first else (min(a, here), here)
+        self.range = (a, b)
+        self.tab.draw()
 
     def on_range(self, accept: bool) -> None:
         if self.range is None:
@@ -204,11 +214,9 @@ class AcceptAndPlay:
         p = self.player
         self.gui_play.label = "Stop (P)" if p.playing else ("Play on (P)" if p.paused else "Accept and play")
         self.gui_play.icon = viser.Icon.PLAYER_STOP if p.playing else viser.Icon.PLAYER_PLAY
-        if self.range is None:
-            self.gui_range.content = "Shift-click the timeline to pick a range from this frame."
-        else:
-            self.gui_range.content = f"Range: frames **{self.range[0] + 1}–{self.range[1] + 1}**"
-        self.gui_accept_range.disabled = self.gui_give_range.disabled = self.range is None
+        if self.range is not None:
+            self.gui_range.content = f"Range: frames **{self.range[0] + 1}–{self.range[1] + 1}** (Esc forgets it)"
+        self.gui_range.visible = self.gui_accept_range.visible = self.gui_give_range.visible = self.range is not None
 
 
 class PlaybackControls:

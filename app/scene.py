@@ -1,5 +1,5 @@
-"""The 3D scene of the viewer: floor, people, orientation arrows, ids, marks, affinity edges and the
-timeline strip.
+"""The 3D scene of the viewer: floor, people, orientation arrows, ids, marks and affinity edges (what
+stays on screen whatever the camera does is app/overlays.py).
 
 A SceneView draws into one scene (a tab's own, or the server's shared one for every tab); people,
 marks and edges are batched meshes (one draw call each, flat Python cost with crowd size), arrows are
@@ -24,9 +24,7 @@ from .palette import (
     HEAD,
     MISTAKE,
     ROBOT,
-    SCALE_BAR,
     SELECTED,
-    STRIP,
     LegendRow,
     label_positions,
 )
@@ -265,86 +263,4 @@ def legend_html(rows: Sequence[LegendRow]) -> str:
              "arrow": lambda r: f"{bar(r.rgb, 3 if r.rgb == HEAD else 2)}&#9656;",
              "edges": lambda r: f"{bar(EDGE_LOW, 2)}{bar(r.rgb, 5)}"}
     items = [f"{marks[r.kind](r)} {r.text}" for r in rows]
-    return '<div style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
-
-
-def add_scale_bar(target, lo: np.ndarray, prefix: str = "/scale") -> None:
-    """A 1 m bar on the floor below the people's lower-left corner, labelled."""
-    x, y = float(lo[0]), float(lo[1]) - 0.6
-    colour = tuple(scene_rgb(SCALE_BAR).tolist())
-    target.scene.add_box(f"{prefix}/bar", color=colour, dimensions=(1.0, 0.05, 0.02), position=(x + 0.5, y, 0.01))
-    for end in (x, x + 1.0):
-        target.scene.add_box(f"{prefix}/tick{end:.1f}", color=colour, dimensions=(0.03, 0.16, 0.02),
-                             position=(end, y, 0.01))
-    target.scene.add_label(f"{prefix}/label", "1 m", anchor="bottom-center", font_screen_scale=0.8,
-                           position=(x + 0.5, y + 0.08, 0.0))
-
-
-def timeline_ticks(n_frames: int, most: int = 7) -> list[int]:
-    """Frame numbers (1-based) to mark under the timeline: the first, the last and round steps between,
-    at most `most`, so that 1,145 frames read 1, 200, 400, ..., 1145."""
-    if n_frames <= 1:
-        return [1] if n_frames else []
-    raw = (n_frames - 1) / (most - 1)
-    step = next(m * 10 ** e for e in range(0, 9) for m in (1, 2, 5) if m * 10 ** e >= raw)
-    ticks = [1] + [t for t in range(step, n_frames, step) if t > 1]
-    if n_frames - ticks[-1] < step / 2 and len(ticks) > 1:
-        ticks.pop()  # too close to the last one to read apart
-    return ticks + [n_frames]
-
-
-class TimelineStrip:
-    """One bar per frame (or per bin of frames) under the floor: grey unreviewed (darker where the model
-    is less sure), light green carried, dark green reviewed, vermillion where the shown layer disagrees
-    with the labels; the current frame is marked above it. A click on a bar goes to its frame."""
-
-    MOST_BARS = 600
-
-    def __init__(self, target, lo: np.ndarray, hi: np.ndarray, n_frames: int, on_frame: Callable[[int], None],
-                 prefix: str = "/timeline", on_shift_frame: Callable[[int], None] | None = None):
-        self.scene, self.n = target.scene, n_frames
-        self.bars = min(n_frames, self.MOST_BARS)
-        self.per_bar = n_frames / max(self.bars, 1)
-        width = float(max(hi[0] - lo[0], 3.0))
-        self.x0, self.step, self.y = float(lo[0]), width / max(self.bars, 1), float(lo[1]) - 1.2
-        v, f = box_mesh()
-        centres = self.x0 + (np.arange(self.bars) + 0.5) * self.step
-        positions = np.c_[centres, np.full(self.bars, self.y), np.zeros(self.bars)].astype(np.float32)
-        self.mesh = self.scene.add_batched_meshes_simple(
-            f"{prefix}/bars", v, f, np.tile([1.0, 0, 0, 0], (self.bars, 1)), positions,
-            batched_scales=np.tile([self.step * 0.9, 0.45, 0.04], (self.bars, 1)).astype(np.float32),
-            batched_colors=np.tile(scene_rgb(STRIP["unreviewed"]), (self.bars, 1)), lod="off",
-            cast_shadow=False, receive_shadow=False)
-        self.mesh.on_click(lambda e: on_frame(self.frame_of(e.instance_index)))
-        if on_shift_frame is not None:  # a callback hears only clicks with its own modifier
-            self.mesh.on_click(lambda e: on_shift_frame(self.frame_of(e.instance_index)), modifier="shift")
-        self.marker = self.scene.add_box(f"{prefix}/current", color=tuple(scene_rgb(STRIP["current"]).tolist()),
-                                         dimensions=(max(self.step, 0.06), 0.12, 0.05),
-                                         position=(centres[0] if self.bars else 0.0, self.y + 0.32, 0.0))
-        self.label = self.scene.add_label(f"{prefix}/label", "frames", anchor="center-right", font_screen_scale=0.7,
-                                          position=(self.x0 - 0.15, self.y, 0.0))
-        for k, frame in enumerate(timeline_ticks(n_frames)):  # frame numbers as the page counts them
-            x = self.x0 + (frame - 0.5) / max(n_frames, 1) * width
-            self.scene.add_box(f"{prefix}/ticks/{k}", color=tuple(scene_rgb(STRIP["current"]).tolist()),
-                               dimensions=(0.02, 0.1, 0.02), position=(x, self.y - 0.3, 0.0))
-            self.scene.add_label(f"{prefix}/ticks/{k}/text", str(frame), anchor="top-center",
-                                 font_screen_scale=0.6, position=(x, self.y - 0.36, 0.0))
-
-    def frame_of(self, bar: int) -> int:
-        return min(int(bar * self.per_bar), self.n - 1)
-
-    def draw(self, states: Sequence[str], current: int, doubt: Sequence[float] | None = None) -> None:
-        """`states` per frame, one of STRIP's keys (a bin shows its most urgent one); `doubt` in [0, 1]
-        per frame darkens unreviewed bars."""
-        rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
-        colours = np.zeros((self.bars, 3), np.uint8)
-        for b in range(self.bars):
-            lo, hi = int(b * self.per_bar), max(int((b + 1) * self.per_bar), int(b * self.per_bar) + 1)
-            state = max(states[lo:hi], key=rank.__getitem__)
-            colour = np.array(STRIP[state], float)
-            if state == "unreviewed" and doubt is not None:
-                colour *= 1.0 - 0.45 * max(doubt[lo:hi])
-            colours[b] = colour.astype(np.uint8)
-        self.mesh.batched_colors = scene_rgb(colours)
-        bar = min(int(current / self.per_bar), self.bars - 1)
-        self.marker.position = (self.x0 + (bar + 0.5) * self.step, self.y + 0.32, 0.0)
+    return '<div class="dante-legend" style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"

@@ -36,7 +36,7 @@ class TeamPanel:
             self.gui_next.on_click(guarded(lambda _: self.disagreement(1)))
             for k, name in enumerate(tab.ws.team[:9], 1):
                 button = gui.add_button(f"Adopt {name}'s labels",
-                                        hint=f"this frame, or the picked timeline range ({k})")
+                                        hint=f"this frame, or the range picked with I and O ({k})")
                 button.on_click(guarded(lambda _, name=name: self.adopt(name)))
                 self.adopt_buttons[name] = button
             self.gui_agreed = gui.add_button("Adopt wherever they agree", icon=viser.Icon.CHECKS,

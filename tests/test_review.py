@@ -118,7 +118,7 @@ def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
 
 def test_the_timeline_is_numbered_in_round_steps():
     """Ticks under the strip: the first and last frame and round steps between, readable at 1,145 frames."""
-    from app.scene import timeline_ticks
+    from app.overlays import timeline_ticks
 
     assert timeline_ticks(1145) == [1, 200, 400, 600, 800, 1000, 1145]
     assert timeline_ticks(320) == [1, 100, 200, 320] and timeline_ticks(2) == [1, 2] and timeline_ticks(0) == []

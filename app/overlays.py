@@ -1,0 +1,157 @@
+"""What stays on screen whatever the camera does: the scale bar over the canvas and the timeline, which is
+the Frame slider of the panel painted with every frame's state; and the page's own layout and keys.
+
+viser 1.1.1 draws every scene object in world space, so both are panel HTML: the scale bar a
+`position: fixed` box over the canvas (it lets clicks through), re-measured whenever the camera moves;
+the timeline a stylesheet that paints the Frame slider's track, so a click on the strip is a click on the
+slider and the current frame is its thumb.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .palette import SCALE_BAR, STRIP
+
+# The panel's own layout: every tab on one row at 1366 px (their names without icons, closer together),
+# and the frame line and the legend of a fixed height, so the buttons below do not move between frames.
+PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
+              "[role=tab]{padding-left:0.45em !important;padding-right:0.45em !important}"
+              ".dante-frame-info{height:2.8em;overflow:hidden;font-size:14px;line-height:1.4em;padding:0 10px}"
+              ".dante-legend{height:5.4em;overflow-y:auto;padding:0 10px}</style>")
+# Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus, so
+# the next key is a shortcut again. viser runs no script of its own here; an image that cannot load runs
+# this one handler once per page.
+ENTER_RETURNS_FOCUS = (
+    '<img alt="" src="data:," style="display:none" onerror="if(!window.danteEnter){window.danteEnter=1;'
+    "document.addEventListener('keydown',function(e){var t=e.target;"
+    "if(e.key==='Enter'&&t&&(t.tagName==='INPUT'||t.tagName==='TEXTAREA')){setTimeout(function(){t.blur()},0)}"
+    '},true)}">')
+PAGE_HTML = PAGE_STYLE + ENTER_RETURNS_FOCUS
+
+NICE_LENGTHS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # metres the scale bar may show
+BAR_PIXELS = (50, 160)  # the bar's on-screen length stays within these
+
+
+def pixels_per_metre(position, look_at, fov: float, image_height: int) -> float:
+    """Screen pixels per metre of floor at the camera's look-at point (exact for the top-down view)."""
+    distance = float(np.linalg.norm(np.asarray(position, float) - np.asarray(look_at, float)))
+    return image_height / (2.0 * max(distance, 1e-6) * np.tan(fov / 2.0))
+
+
+def bar_length(px_per_m: float) -> float:
+    """The round length in metres whose bar is closest to 100 px within BAR_PIXELS."""
+    fitting = [m for m in NICE_LENGTHS if BAR_PIXELS[0] <= m * px_per_m <= BAR_PIXELS[1]]
+    candidates = fitting or list(NICE_LENGTHS)
+    return min(candidates, key=lambda m: abs(np.log(m * px_per_m / 100.0)))
+
+
+def length_text(metres: float) -> str:
+    return f"{metres * 100:.0f} cm" if metres < 1 else f"{metres:g} m"
+
+
+def scale_bar_html(px_per_m: float) -> str:
+    """A bar of a round length in the lower left of the canvas (right of viser's axes gizmo)."""
+    metres = bar_length(px_per_m)
+    width = max(int(round(metres * px_per_m)), 1)
+    colour = "rgb({},{},{})".format(*SCALE_BAR)
+    return (f'<div class="dante-scale-bar" data-metres="{metres:g}" style="position:fixed;left:90px;bottom:22px;'
+            'z-index:2;pointer-events:none;font:12px sans-serif;color:' + colour + ';text-align:center">'
+            f'<div>{length_text(metres)}</div>'
+            f'<div class="dante-scale-bar-line" style="width:{width}px;height:8px;box-sizing:border-box;'
+            f'border:2px solid {colour};border-top:none"></div></div>')
+
+
+class ScaleBar:
+    """The scale bar of one tab, redrawn whenever that tab's camera moves."""
+
+    def __init__(self, client) -> None:
+        self.gui_scale_bar = client.gui.add_html("")
+        self.drawn = ""
+        client.camera.on_update(lambda camera: self.draw(camera))
+
+    def draw(self, camera) -> None:
+        height = getattr(camera, "image_height", None) or 768
+        content = scale_bar_html(pixels_per_metre(camera.position, camera.look_at, camera.fov, height))
+        if content != self.drawn:
+            self.drawn = self.gui_scale_bar.content = content
+
+
+def strip_colours(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[int, int, int]]:
+    """One colour per bin of frames: the bin's most urgent state (disagrees, unreviewed, carried,
+    reviewed), unreviewed darker where the model is less sure."""
+    rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
+    n, out = len(states), []
+    for b in range(bins):
+        lo = b * n // bins
+        hi = max((b + 1) * n // bins, lo + 1)
+        state = max(states[lo:hi], key=rank.__getitem__)
+        colour = np.array(STRIP[state], float)
+        if state == "unreviewed" and doubt is not None:
+            colour *= 1.0 - 0.45 * max(doubt[lo:hi])
+        out.append(tuple(int(v) for v in colour))
+    return out
+
+
+def gradient(colours: Sequence[tuple[int, int, int]]) -> str:
+    """A left-to-right CSS gradient with hard stops: runs of one colour become one stop pair."""
+    stops, n, start = [], len(colours), 0
+    for k in range(1, n + 1):
+        if k == n or colours[k] != colours[start]:
+            rgb = "rgb({},{},{})".format(*colours[start])
+            stops.append(f"{rgb} {100 * start / n:.3f}% {100 * k / n:.3f}%")
+            start = k
+    return f"linear-gradient(to right, {', '.join(stops)})"
+
+
+def timeline_ticks(n_frames: int, most: int = 7) -> list[int]:
+    """Frame numbers (1-based) to mark under the timeline: the first, the last and round steps between,
+    at most `most`, so that 1,145 frames read 1, 200, 400, ..., 1145."""
+    if n_frames <= 1:
+        return [1] if n_frames else []
+    raw = (n_frames - 1) / (most - 1)
+    step = next(m * 10 ** e for e in range(0, 9) for m in (1, 2, 5) if m * 10 ** e >= raw)
+    ticks = [1] + [t for t in range(step, n_frames, step) if t > 1]
+    if n_frames - ticks[-1] < step / 2 and len(ticks) > 1:
+        ticks.pop()  # too close to the last one to read apart
+    return ticks + [n_frames]
+
+
+class PanelTimeline:
+    """The Frame slider as the timeline: its track shows each frame's state (STRIP's colours), a picked
+    range as a blue band above them, the frame numbers as its marks; its thumb is the current frame."""
+
+    MOST_BINS = 600
+
+    def __init__(self, gui, slider) -> None:
+        self.slider = slider
+        self.bins = 0
+        self.gui_style = gui.add_html("")
+        self.drawn = ""
+
+    def draw(self, states: Sequence[str], doubt: Sequence[float] | None = None,
+             picked: tuple[int, int] | None = None) -> None:
+        if not states:
+            return
+        n = len(states)
+        bins = min(n, self.MOST_BINS)
+        layers = [gradient(strip_colours(states, doubt, bins))]
+        if picked is not None:
+            a, b = 100 * picked[0] / n, 100 * (picked[1] + 1) / n
+            layers.insert(0, f"linear-gradient(to right, transparent {a:.3f}%, rgb(25,110,220) {a:.3f}% {b:.3f}%, "
+                             f"transparent {b:.3f}%)")
+        sizes = ", ".join(["100% 4px"] * (len(layers) - 1) + ["100% 100%"])
+        slider = f'[id="{self.slider._impl.uuid}"]'  # viser renders the slider with its uuid as id
+        css = (f"{slider} .mantine-Slider-track{{height:14px;background:{', '.join(layers)};"
+               f"background-size:{sizes};background-repeat:no-repeat}}"
+               f"{slider} .mantine-Slider-track::before{{background:transparent}}"
+               f"{slider} .mantine-Slider-bar{{background:transparent}}"
+               f"{slider} .mantine-Slider-mark{{display:none}}"
+               f"{slider} .mantine-Slider-markLabel{{margin-top:8px}}"
+               f"{slider} .mantine-Slider-thumb{{height:20px !important;width:4px !important;"
+               f"background:rgb{STRIP['current']} !important;border:1px solid white}}")
+        content = f'<style data-dante-timeline="{n}">{css}</style>'
+        if content != self.drawn:
+            self.drawn = self.gui_style.content = content
