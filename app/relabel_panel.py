@@ -7,6 +7,8 @@ import viser
 
 from dante.errors import UserError
 
+from .text import plain
+
 
 class RelabelPanel:
     def __init__(self, tab):
@@ -104,7 +106,7 @@ class RelabelPanel:
         if not s.selected:
             text = "Click a person to select; shift-click adds more."
         else:
-            text = f"Selected: **{', '.join(s.selected)}**"
+            text = f"Selected: **{plain(', '.join(s.selected))}**"
             if s.pending_join:
                 text += " — now click a person whose group they join."
         self.gui_selection.content = text

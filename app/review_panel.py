@@ -15,8 +15,9 @@ import viser.uplot
 from .playback import STOPS, Player, PlaySettings
 from .review import f1_line
 from .session import LABELS
+from .text import plain
 
-KEYS_HELP = ("**Keys**: B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
+KEYS_HELP = ("B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
              "D take the model's groups · G new group · J join the group of the next click · X alone · "
              "Esc clear selection · Z (or Ctrl+Z) undo · Y (Ctrl+Y, Ctrl+Shift+Z) redo · "
              "M next mistake (Shift+M previous) · R next unreviewed · U next uncertain · Space play · "
@@ -115,7 +116,7 @@ class ReviewPanel:
             return
         shown, ref = s.shown(), s.reference()
         this = f1_line(ref, shown) if shown is not None and ref is not None else "no label for this frame"
-        where = self.tab.where + "\n\n" if self.tab.where else ""
+        where = plain(self.tab.where) + "\n\n" if self.tab.where else ""
         self.gui_scores.content = (f"**{s.layer} vs the labels**\n\nThis frame: {this}\n\n"
                                    f"{where}{self.tab.app.dataset_score(s.layer)}")
 

@@ -12,6 +12,8 @@ from annotators.human.store import CONSENSUS, INDEPENDENT
 from annotators.human.team import agreement, progress
 from annotators.names import MODEL
 
+from .text import plain
+
 REFRESH_SECONDS = 3.0  # the progress and agreement tables are read from the project at most this often
 PAGE_RESAMPLES = 200  # bootstrap resamples on the page (`dante agree` takes 1000)
 
@@ -81,7 +83,7 @@ class TeamPanel:
         mine = store.assignments().get(store.user)
         assigned = (f" · your frames: {ranges_text(mine)}, {self.session.mine_reviewed()} of "
                     f"{len(self.session.mine())} reviewed" if mine else "")
-        return f"**{store.user}** · {how}{assigned}"
+        return f"**{plain(store.user)}** · {how}{assigned}"
 
     def progress_text(self) -> str:
         rows = progress(self.tab.app.store)
@@ -91,7 +93,7 @@ class TeamPanel:
         lines = ["| annotator | assigned | reviewed there | reviewed | actions | time |", "|---|---|---|---|---|---|"]
         for r in rows:
             where = ranges_text(assigned.get(r["annotator"], [])) or "–"
-            lines.append(f"| {r['annotator']} | {where} ({r['assigned']}) | {r['reviewed_assigned']} | "
+            lines.append(f"| {plain(r['annotator'])} | {where} ({r['assigned']}) | {r['reviewed_assigned']} | "
                          f"{r['reviewed']} | {r['actions']} | {r['seconds'] / 60:.0f} min |")
         return "\n".join(lines)
 
@@ -109,13 +111,13 @@ class TeamPanel:
                  f"{len(self.session.unsettled())} not yet settled)"]
         for r in report["pairs"]:
             if not r["frames"]:
-                lines.append(f"- {r['a']} / {r['b']}: no frame reviewed by both")
+                lines.append(f"- {plain(r['a'])} / {plain(r['b'])}: no frame reviewed by both")
                 continue
             ci = r["alpha_ci"]
             alpha = "n/a" if r["alpha"] is None else f"{r['alpha']:.2f}" + (f" ({ci[0]:.2f}–{ci[1]:.2f})" if ci else "")
-            beside = ", ".join(f"DANTE vs {w} {r[f'model_vs_{w}']['T=1 f1']:.2f}" for w in (r["a"], r["b"])
+            beside = ", ".join(f"DANTE vs {plain(w)} {r[f'model_vs_{w}']['T=1 f1']:.2f}" for w in (r["a"], r["b"])
                                if f"model_vs_{w}" in r)
-            lines.append(f"- {r['a']} / {r['b']} on {r['frames']} frames: F1 {r['T=1 f1']:.2f} (T=1), "
+            lines.append(f"- {plain(r['a'])} / {plain(r['b'])} on {r['frames']} frames: F1 {r['T=1 f1']:.2f} (T=1), "
                          f"{r['T=2/3 f1']:.2f} (T=2/3), alpha {alpha}" + (f"; {beside}" if beside else ""))
         return "\n".join(lines)
 

@@ -117,8 +117,43 @@ def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
 
 
 def test_the_timeline_is_numbered_in_round_steps():
-    """Ticks under the strip: the first and last frame and round steps between, readable at 1,145 frames."""
+    """The timeline's marks: the first and last frame and round steps between, readable at 1,145 frames."""
     from app.overlays import timeline_ticks
 
     assert timeline_ticks(1145) == [1, 200, 400, 600, 800, 1000, 1145]
     assert timeline_ticks(320) == [1, 100, 200, 320] and timeline_ticks(2) == [1, 2] and timeline_ticks(0) == []
+
+
+def test_the_scale_bar_shows_a_round_length_of_a_readable_size():
+    """Pixels per metre from the camera (exact top-down); the bar is 10 cm ... 100 m long and 50-160 px."""
+    from app.overlays import bar_length, length_text, pixels_per_metre
+
+    px = pixels_per_metre((0, 0, 10), (0, 0, 0), np.deg2rad(90), 800)  # 20 m of floor over 800 px
+    assert px == pytest.approx(40.0)
+    for px_per_m in (3.0, 40.0, 99.0, 150.0, 900.0):
+        metres = bar_length(px_per_m)
+        assert 50 <= metres * px_per_m <= 160, (px_per_m, metres)
+    assert bar_length(40.0) == 2.0 and length_text(0.5) == "50 cm" and length_text(2.0) == "2 m"
+
+
+def test_the_timeline_paints_each_frame_by_its_state_and_shades_doubt_by_value():
+    """Equal doubts shade equally, no doubt shades nothing; a bin shows its most urgent state; runs of
+    one colour are one stop of the gradient, which spans 0 to 100 %."""
+    from app.overlays import gradient, strip_colours
+    from app.palette import STRIP
+
+    states = ["reviewed", "unreviewed", "unreviewed", "disagrees", "carried", "unreviewed"]
+    flat = strip_colours(states, [0.5] * 6, bins=6)
+    assert flat[1] == flat[2] == flat[5] != STRIP["unreviewed"]
+    assert strip_colours(states, [0.0] * 6, bins=6)[1] == STRIP["unreviewed"]
+    assert strip_colours(states, None, bins=3) == [STRIP["unreviewed"], STRIP["disagrees"], STRIP["unreviewed"]]
+    css = gradient(flat)
+    assert css.count("rgb(") == 5 and "0.000%" in css and css.rstrip(")").endswith("100.000%")
+
+
+def test_text_from_data_is_shown_as_written_in_markdown():
+    """HTML and Markdown marks in an id are escaped, so the page shows the id, not markup."""
+    from app.text import plain
+
+    assert plain("<i>p9</i>") == "&lt;i&gt;p9&lt;/i&gt;"
+    assert plain("ID_*1*") == r"ID\_\*1\*" and plain("ann") == "ann"

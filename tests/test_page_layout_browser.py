@@ -1,0 +1,151 @@
+"""The page at a laptop's 1366x768 in a real browser: what stays on screen when zooming, the panel's fit,
+keys from the first moment and after typing, ranges by I and O."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+from annotators.human.store import saved_frames
+
+from browser_support import browser_page, needs_browser, panel_tab, running, wait_for
+
+pytestmark = [pytest.mark.browser, needs_browser]
+DENSE = "synthetic:people=18,frames=40,seed=3"  # SALSA's crowd, small enough to load at once
+LAPTOP = (1366, 768)
+
+
+def frame_shown(page) -> int:
+    return int(re.search(r"Frame (\d+) / ", page.locator(".dante-frame-info").inner_text()).group(1))
+
+
+def frame_box(page):
+    """The number box beside the Frame slider (the panel's first text or number box)."""
+    return page.locator('input[inputmode="numeric"], input[type="text"]').first
+
+
+def test_the_scale_bar_stays_put_and_re_measures_itself_when_zooming(tmp_path):
+    """A wheel zoom leaves the scale bar where it was on screen; its length in pixels per metre grows."""
+    with running("--dataset", DENSE, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            bar = page.locator(".dante-scale-bar")
+
+            def measured():  # None while the page swaps the bar for a new one
+                box, metres = page.locator(".dante-scale-bar-line").bounding_box(), bar.get_attribute("data-metres")
+                return (box, box["width"] / float(metres)) if box and metres else None
+
+            before, px_per_m = wait_for(measured)
+            canvas = page.locator("canvas").first.bounding_box()
+            page.mouse.move(canvas["x"] + 400, canvas["y"] + 300)
+            for _ in range(5):
+                page.mouse.wheel(0, -300)
+                time.sleep(0.2)
+            after, _ = wait_for(lambda: (m := measured()) and m[1] > 1.5 * px_per_m and m, timeout=10)
+            assert (after["x"], after["y"] + after["height"]) == (before["x"], before["y"] + before["height"])
+            assert 50 <= after["width"] <= 160
+
+
+def test_the_timeline_is_the_frame_slider_painted_with_the_frames_and_a_click_goes_there(tmp_path):
+    """The Frame slider's track shows the frames' states; a click at three quarters goes to frame ~30 of 40;
+    zooming leaves it where it was."""
+    with running("--dataset", DENSE, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            track = page.locator(".mantine-Slider-track").first
+            wait_for(lambda: "linear-gradient" in track.evaluate("t => getComputedStyle(t).backgroundImage"))
+            box = track.bounding_box()
+            page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
+            wait_for(lambda: abs(frame_shown(page) - 30) <= 1)
+            canvas = page.locator("canvas").first.bounding_box()
+            page.mouse.move(canvas["x"] + 400, canvas["y"] + 300)
+            page.mouse.wheel(0, -900)
+            time.sleep(1.0)
+            assert track.bounding_box() == box
+
+
+def test_at_1366x768_the_tabs_take_one_row_and_the_review_tools_need_no_scrolling(tmp_path):
+    """Every tab on one row; the Keys list and the first plot in view without scrolling; the buttons stay
+    where they were from frame to frame (the legend and the frame line keep their height)."""
+    with running("--dataset", DENSE, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            tabs = page.get_by_role("tab").all()
+            assert len(tabs) >= 6 and len({round(t.bounding_box()["y"]) for t in tabs}) == 1
+            assert page.get_by_text("Keys", exact=True).first.bounding_box()["y"] < LAPTOP[1]
+            plot = page.get_by_text("T=1 F1 of the shown layer, frame by frame").bounding_box()
+            assert plot["y"] + plot["height"] < LAPTOP[1]
+            accept = page.get_by_role("button", name="Accept suggestion", exact=True)
+            places = set()
+            for k in range(6):
+                places.add(round(accept.bounding_box()["y"]))
+                page.keyboard.press("n")
+                wait_for(lambda k=k: frame_shown(page) == k + 2)
+            assert len(places) == 1, places
+
+
+def test_keys_work_from_the_first_moment_and_enter_in_the_frame_box_gives_them_back(tmp_path):
+    """N steps before anything is clicked; after typing 7 and Enter in the Frame box N steps to 8, and
+    Ctrl+Z undoes the last action instead of the box's text."""
+    ann = tmp_path / "a.sqlite"
+    with running("--dataset", DENSE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            page.keyboard.press("n")
+            wait_for(lambda: frame_shown(page) == 2)
+            page.keyboard.press("Enter")  # accept frame 2
+            wait_for(lambda: len(saved_frames(ann)) == 1)
+            box = frame_box(page)
+            box.click()
+            box.fill("7")
+            page.keyboard.press("Enter")
+            wait_for(lambda: frame_shown(page) == 7)
+            assert page.evaluate("document.activeElement.tagName") == "BODY"
+            page.keyboard.press("n")
+            wait_for(lambda: frame_shown(page) == 8)
+            page.keyboard.press("Control+z")
+            wait_for(lambda: not saved_frames(ann))
+
+
+def test_i_and_o_pick_a_range_that_one_action_accepts(tmp_path):
+    """I at frame 2, O at frame 5: the range 2-5 appears with its buttons; Accept the range reviews four
+    frames in one action; Esc forgets a range."""
+    ann = tmp_path / "a.sqlite"
+    with running("--dataset", DENSE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            accept_range = page.get_by_role("button", name="Accept the range", exact=True)
+            assert not accept_range.is_visible()
+            page.keyboard.press("n")
+            wait_for(lambda: frame_shown(page) == 2)
+            page.keyboard.press("i")
+            for frame in (3, 4, 5):
+                page.keyboard.press("n")
+                wait_for(lambda frame=frame: frame_shown(page) == frame)
+            page.keyboard.press("o")
+            page.get_by_text("Range: frames 2–5").wait_for(timeout=5000)
+            accept_range.click()
+            wait_for(lambda: len(saved_frames(ann)) == 4)
+            wait_for(lambda: not accept_range.is_visible())
+            page.keyboard.press("i")
+            accept_range.wait_for(timeout=5000)
+            page.keyboard.press("Escape")
+            wait_for(lambda: not accept_range.is_visible())
+            panel_tab(page, "Relabel")  # the tabs still answer after all that
+
+
+def test_a_person_id_that_is_html_shows_as_written(tmp_path):
+    """A CSV whose person id is an HTML tag shows that id as text when selected, not as markup (viser
+    renders raw HTML inside Markdown: an `<img src=x onerror=...>` id drew an image)."""
+    odd = "<i>p9</i>"
+    rows = ["frame,id,x,y,theta,group"]
+    for frame in range(3):
+        for k, (x, y, theta) in enumerate([(0, 0, 0), (1, 0, 3.1416), (3, 3, 1.0)]):
+            rows.append(f"{frame},{odd if k == 2 else f'p{k}'},{x},{y},{theta},{'a' if k < 2 else 'b'}")
+    data = tmp_path / "people.csv"
+    data.write_text("\n".join(rows) + "\n")
+    with running("--dataset", str(data), "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            panel_tab(page, "Relabel")
+            page.get_by_label("Select by id").click()
+            page.get_by_role("option", name=odd).click()
+            shown = page.locator("strong").filter(has_text="p9")
+            shown.wait_for(timeout=5000)
+            assert shown.inner_text() == odd and shown.locator("i").count() == 0
