@@ -71,14 +71,13 @@ class ViewerApp(App):
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
         return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
 
-    def panel_width(self) -> float:
-        lo, hi = self.data_extent()
-        return float(max(hi[0] - lo[0], 3.0)) + 2.0
-
     def extent(self, tab: Tab | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The box the camera frames: the people's, and the side-by-side views' (with their titles above)
+        where they show."""
         lo, hi = self.data_extent()
         if isinstance(tab, ViewerTab) and tab.compare.on:
-            hi = hi + [2 * self.panel_width(), 0.0]
+            shifts = np.array(tab.compare.offsets)
+            lo, hi = lo + np.minimum(shifts.min(axis=0), 0), hi + np.maximum(shifts.max(axis=0), 0) + [0.0, 0.6]
         return lo, hi
 
     def make_tab(self, client: viser.ClientHandle) -> Tab:

@@ -3,22 +3,40 @@ above | one method | another), and the next frame where the two methods disagree
 
 from __future__ import annotations
 
+import numpy as np
+
 from annotators.names import MODEL, TITLES
 from dante.frames import same_partition
 
+from .page import PANEL_SHIFT
 from .review import wrong_group
 from .scene import SceneView
 from .session import LABELS
+
+GAP = 1.0  # metres between the views
+
+
+def view_offsets(width: float, depth: float, aspect: float) -> list[tuple[float, float]]:
+    """Where the second and third views go, for views of `width` x `depth` metres on a canvas `aspect`
+    times wider than tall: in a row beside the first (the paper's figure), or the second beside and the
+    third below where that draws them larger (a laptop screen, a wide floor)."""
+    usable = aspect / (1 + 2 * PANEL_SHIFT)  # the camera leaves room for the control panel on the right
+    w, d = width + GAP, depth + GAP
+    row = min(usable / (3 * w), 1 / d)
+    square = min(usable / (2 * w), 1 / (2 * d))
+    return [(w, 0.0), (2 * w, 0.0)] if row >= square else [(w, 0.0), (0.0, -d)]
 
 
 class ComparePanel:
     def __init__(self, tab):
         self.tab, self.on = tab, False
         self.views: list[SceneView] = []
+        self.offsets: list[tuple[float, float]] = []
         gui, guarded = tab.gui, tab.guarded
         names = tab.ws.layer_names()
         self.gui_compare = gui.add_checkbox("Side by side", False,
-                                            hint="the same frame in three views: the one above, then two more")
+                                            hint="the same frame in three views: the one above, then two more "
+                                                 "(in a row, or the third below where that draws them larger)")
         self.gui_compare.on_update(guarded(lambda _: self.set(bool(self.gui_compare.value))))
         middle = TITLES["gcff"] if TITLES["gcff"] in names else names[0]
         self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value=middle)
@@ -33,9 +51,12 @@ class ComparePanel:
         with tab.lock:
             if on and not self.views:
                 lo, hi = tab.app.data_extent()
-                for k in (1, 2):
+                (width, depth), camera = np.maximum(hi - lo, 3.0), tab.client.camera
+                aspect = (getattr(camera, "image_width", 0) or 16) / (getattr(camera, "image_height", 0) or 9)
+                self.offsets = view_offsets(float(width), float(depth), aspect)
+                for k, offset in enumerate(self.offsets, 1):
                     view = SceneView(tab.client, tab.guarded(tab.on_person_click), prefix=f"/compare{k}",
-                                     offset=k * tab.app.panel_width(), title=" ")
+                                     offset=offset, title=" ")
                     view.draw_floor(lo, hi)
                     self.views.append(view)
             self.on = on

@@ -155,6 +155,14 @@ class Player:
         self.session.go(first)
         return accepted
 
+    def discard(self) -> int:
+        """Undo pressed while playing or paused: playback ends and accepts nothing of what it passed (the
+        view stays); returns how many frames were passed."""
+        passed = len(self.passed)
+        self.passed, self.paused_at = [], None
+        self.session.preview = None
+        return passed
+
     def _accept(self, passed: list[Passed]) -> int:
         """The passed frames not yet reviewed, accepted as shown in one action; playback ends."""
         s = self.session

@@ -88,6 +88,8 @@ class RelabelPanel:
         self.tab.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
+        if undo and self.tab.review.play.discard():  # the press takes back what playback would accept
+            return
         self.tab.review.play.halt()
         try:
             key = self.session.undo() if undo else self.session.redo()

@@ -169,6 +169,17 @@ class AcceptAndPlay:
                                                     "accepted.")
                 self.tab.show(self.tab.session.index)
 
+    def discard(self) -> bool:
+        """Undo during playback: it stops and accepts nothing (True), else nothing to do here (False)."""
+        with self.tab.lock:
+            if not (self.player.playing or self.player.paused):
+                return False
+            passed = self.player.discard()
+            self.tab.notify("Playback stopped", f"None of the {passed} frame(s) it passed were accepted; Undo "
+                                                "again takes back your last action.")
+        self.tab.show(self.tab.session.index)
+        return True
+
     def settle(self) -> None:
         """The person acts on the frame playback paused at: the frames passed before it are accepted."""
         with self.tab.lock:

@@ -107,11 +107,12 @@ def configure_lights(server: viser.ViserServer) -> None:
 
 class SceneView:
     """Owns the nodes of one view under `prefix` in the scene of `target` (a client, or the server for
-    all clients), shifted by `offset` metres along x, and redraws them from a Drawing. Several views side
+    all clients), shifted by `offset` (x, y) metres, and redraws them from a Drawing. Several views side
     by side compare methods on one frame."""
 
     def __init__(self, target, on_person_click: Callable[[int, str | None], None], prefix: str = "/main",
-                 offset: float = 0.0, title: str = "", on_floor_click: Callable[[], None] | None = None):
+                 offset: tuple[float, float] = (0.0, 0.0), title: str = "",
+                 on_floor_click: Callable[[], None] | None = None):
         self.target = target
         self.scene = target.scene
         self.prefix = prefix
@@ -121,7 +122,7 @@ class SceneView:
         self.n_edges = -1
         self.labels: list = []
         self.bodies = self.marks = self.selection = self.edges = None
-        self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset, 0.0, 0.0))
+        self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset[0], offset[1], 0.0))
         self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), scene_rgb(HEAD),
                                            shaft_radius=0.03, head_radius=0.075, head_length=0.14)
         self.torsos = self.scene.add_arrows(f"{prefix}/people/bodies", np.zeros((0, 2, 3)), scene_rgb(BODY),

@@ -7,7 +7,7 @@ Writes top-down.png (Cocktail Party coloured by DANTE, with its affinity edges),
 frame where DANTE disagrees with the labels: the people who must move ringed, where each belongs said),
 relabel.png (a selection about to join another group), 3d.png, compare.png (labels | GCFF | DANTE side
 by side on the next frame where GCFF and DANTE disagree), review.png (SALSA after a few frames were
-accepted: corrections carried forward, the timeline strip) and render.png (`dante render`).
+accepted: corrections carried forward, the timeline painted on the Frame slider) and render.png (`dante render`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from dante import load_dataset  # noqa: E402
 from browser_support import Viewer, browser_page, close_notifications, extent, panel_tab, top_down_pixel  # noqa: E402
 from conftest import script  # noqa: E402
 
-SIZE = (1400, 860)
+SIZE = (1366, 768)  # a laptop screen
 
 
 def choose(page, label: str, option: str) -> None:

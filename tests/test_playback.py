@@ -89,6 +89,21 @@ def test_accept_and_play_accepts_what_passed_and_one_undo_reverts_it(tmp_path):
     assert not any(ws.store.is_reviewed(f.key) for f in ws.dataset.frames)
 
 
+def test_undo_during_playback_stops_it_and_accepts_nothing(tmp_path):
+    """Undo while playing (or paused) ends playback with nothing accepted: no action is made, so the
+    press is never spent accepting frames only to take them back."""
+    ws = workspace(tmp_path, frames_of([None] * 20))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock)
+    player.start()
+    for _ in range(6):
+        clock.now += 0.2
+        player.advance()
+    assert player.discard() == 7
+    assert not player.playing and not player.paused and ws.store.actions == 0 and s.index == 6
+    assert s.preview is None
+
+
 def test_playback_pauses_where_people_arrive_and_playing_on_accepts_the_frames_passed(tmp_path):
     """A newcomer pauses playback on the frame they appear in, accepting nothing yet; P plays on and the
     frames passed are accepted."""

@@ -157,3 +157,13 @@ def test_text_from_data_is_shown_as_written_in_markdown():
 
     assert plain("<i>p9</i>") == "&lt;i&gt;p9&lt;/i&gt;"
     assert plain("ID_*1*") == r"ID\_\*1\*" and plain("ann") == "ann"
+
+
+def test_side_by_side_takes_the_layout_that_draws_the_views_larger():
+    """A SALSA-wide floor on a 1366x768 laptop: the third view goes below the first (larger than a row
+    of three); a narrow, deep floor on a wide screen keeps the paper's row."""
+    from app.compare_panel import view_offsets
+
+    laptop = view_offsets(6.0, 4.0, 1366 / 768)
+    assert laptop == [(7.0, 0.0), (0.0, -5.0)]
+    assert view_offsets(3.0, 8.0, 2560 / 1080) == [(4.0, 0.0), (8.0, 0.0)]

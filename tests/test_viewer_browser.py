@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from annotators.human.store import saved_frames
+from annotators.human.store import history, saved_frames
 from app.palette import ALONE, PALETTE
 from app.viewer import build_layers
 from dante import load_dataset
@@ -413,7 +413,7 @@ COUNT_FRAMES = """() => {
   window.__shown = [];
   let last = null;
   const look = () => {
-    const node = document.evaluate("//strong[starts-with(., 'Frame ')]", document, null,
+    const node = document.evaluate("//div[@class='dante-frame-info']/b", document, null,
                                    XPathResult.FIRST_ORDERED_NODE_TYPE, null).singleNodeValue;
     const m = node && node.textContent.match(/^Frame (\\d+) \\/ 1145/);
     if (m && m[1] !== last) { last = m[1]; window.__shown.push([performance.now(), +m[1]]); }
@@ -445,8 +445,8 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
                         wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
                                  or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=5)
                 time.sleep(0.2)
-            if page.get_by_role("button", name="Stop (P)", exact=True).count():
-                button(page, "Stop (P)")
+            page.keyboard.press("Escape")  # stop, playing or paused: what passed is accepted
+            page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=10000)
             shown = page.evaluate("window.__shown")
             assert drawn_rate(shown) >= 5, shown[-20:]
             reviewed = re.search(r"(\d+) of 1145 frames reviewed", page.content())
@@ -454,11 +454,11 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
             accepted = len(saved_frames(ann))
             assert accepted > 20 and reviewed is not None
             panel_tab(page, "Relabel")
-            while saved_frames(ann):  # the pauses made a few actions; each undo takes one back whole
-                count = len(saved_frames(ann))
+            made = [a for a in history(ann) if a["kind"] not in ("undo", "redo")]
+            for k in range(len(made)):  # the pauses made a few actions; each press undoes one, whole
                 button(page, "Undo")
                 try:
-                    wait_for(lambda count=count: len(saved_frames(ann)) < count, timeout=5)
-                except AssertionError:  # a press right after the last one may be lost (see the stop 20 note)
-                    button(page, "Undo")
-                    wait_for(lambda count=count: len(saved_frames(ann)) < count)
+                    wait_for(lambda k=k: sum(a["kind"] == "undo" for a in history(ann)) == k + 1)
+                except AssertionError:
+                    raise AssertionError(f"press {k + 1} made no undo: {[a['kind'] for a in history(ann)]}") from None
+            assert not saved_frames(ann)
