@@ -112,8 +112,12 @@ def _train(p):
     add_annotations_argument(p, "annotation project whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
-    p.add_argument("--members", type=int, default=3,
-                   help="the most networks per ensemble (validation chooses how many of them to use)")
+    members = p.add_mutually_exclusive_group()
+    members.add_argument("--members", type=int, default=3,
+                         help="the most networks per ensemble (validation chooses how many of them to use)")
+    members.add_argument("--seeds", type=int, metavar="K",
+                         help="a seed ensemble: every fold averages the affinities of exactly K networks of the "
+                              "chosen architecture, trained with K seeds (validation does not choose how many)")
     p.add_argument("--search", default="small", help="candidate architectures: small, light or none")
     p.add_argument("--seed", type=int, default=0, help="the run's seed (the shipped models are seed 0)")
     p.add_argument("--rule", default="auto", choices=["auto", "1se", "best"],
@@ -162,7 +166,10 @@ def _train(p):
         auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
         fixed = {"yes": True, "no": False}
         sources, pretraining = pretraining_sources(args, ds, base)
-        cv = CVConfig(members=args.members, search=args.search, seed=args.seed, pretrain=sources,
+        if args.seeds is not None and args.seeds < 1:
+            raise InputError(f"--seeds: expected at least 1 network, found {args.seeds}")
+        cv = CVConfig(members=args.seeds or args.members, all_members=args.seeds is not None, search=args.search,
+                      seed=args.seed, pretrain=sources,
                       rules=auto["rule"] if args.rule == "auto" else (args.rule,),
                       arch_rules=auto["arch_rule"] if args.arch_rule == "auto" else (args.arch_rule,),
                       refits=auto["refit"] if args.refit == "auto" else (fixed[args.refit],),

@@ -97,6 +97,22 @@ def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path)
     assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
 
 
+def test_a_seed_ensemble_averages_exactly_k_networks_in_every_fold(tmp_path):
+    """`--seeds 2`: every fold and the all-frames model average two networks trained with two seeds, and
+    the ensemble choice offers only that size."""
+    folder = tmp_path / "seeds"
+    report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "2", "--patience", "2",
+                              "--seeds", "2", "--search", "none", "--quiet", "--threads", "1", "--json").stdout)
+    assert all(f["members"] == 2 for f in report["folds"])
+    assert all(list(f["choices"]["ensemble"]["cross_fit_f1"]) == ["2 member(s), clusterer rule 1se",
+                                                                   "2 member(s), clusterer rule best"]
+               for f in report["folds"])
+    assert len(DanteModel.load(folder / "all.pt").members) == 2
+    members = DanteModel.load(folder / "fold0.pt").members
+    weights = [[p.detach().numpy() for p in m.parameters()] for m in members]
+    assert not all(np.allclose(a, b) for a, b in zip(*weights))  # two seeds, two networks
+
+
 def test_pretraining_from_weights_changes_what_training_starts_from():
     """A pretrained network is the starting point: fine-tuning it for one epoch ends elsewhere than
     training from fresh weights with the same seed."""

@@ -70,6 +70,7 @@ SEED_STRIDE = 1000  # member k of a run with seed s trains with seed SEED_STRIDE
 class CVConfig:
     folds: int = 5  # contiguous folds
     members: int = 3  # the most networks per ensemble; validation chooses how many of them to use
+    all_members: bool = False  # a seed ensemble (`--seeds K`): always average all `members` networks
     search: str = "small"  # candidate architectures, a key of SEARCHES
     seed: int = 0  # the run's seed (member seeds follow from it)
     rules: tuple[str, ...] = ("1se", "best")  # clusterer rules validation chooses from (ties: the first)
@@ -237,8 +238,8 @@ class FoldTrainer:
         evidence = {1: winner["evidence"]}
         for m in range(2, self.cv.members + 1):
             evidence[m] = d.evidence(DanteModel(config, [r.model for r in results[:m]]).round_trip())
-        options = {(m, r): f"{m} member(s), clusterer rule {r}" for m in range(self.cv.members, 0, -1)
-                   for r in self.cv.rules}
+        counts = [self.cv.members] if self.cv.all_members else range(self.cv.members, 0, -1)
+        options = {(m, r): f"{m} member(s), clusterer rule {r}" for m in counts for r in self.cv.rules}
         chosen, scores = choose_option(options, self.n_val, lambda o: self._select(evidence[o[0]], o[1]))
         self.choices["ensemble"] = {"members": chosen[0], "clusterer_rule": chosen[1], "cross_fit_f1": scores}
         return results, evidence, chosen
@@ -393,8 +394,13 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: Da
     if not path.exists():
         return None
     model = DanteModel.load(path)
+    expected = json.loads(json.dumps(cv.to_dict()))
+    defaults = json.loads(json.dumps(CVConfig().to_dict()))  # settings added since take their defaults
+    recorded = model.meta.training.extra.get("cv")
+    if recorded is not None:
+        recorded = {**{k: defaults[k] for k in expected if k not in recorded}, **recorded}
     same = (model.meta.fold == fold and model.meta.dataset.digest == dataset.digest
-            and model.meta.training.extra.get("cv") == json.loads(json.dumps(cv.to_dict()))
+            and recorded == expected
             and model.config.angles == base.angles and model.config.use_context == base.use_context)
     return model if same else None
 
