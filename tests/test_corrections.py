@@ -101,6 +101,7 @@ def test_exports_load_back_with_the_corrections(tmp_path, scene):
     provenance = json.loads(export_text(scene, store, "json"))
     assert provenance["changed_frames"] == [f.key] and provenance["dataset"]["digest"] == scene.digest()
     assert provenance["frames"][2]["edited"] and provenance["frames"][2]["edited_by"]
+    assert "edited_by" not in provenance["frames"][0] and "edited_at" not in provenance["frames"][0]
 
 
 def test_dante_export_command(tmp_path):

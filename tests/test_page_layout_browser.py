@@ -54,6 +54,8 @@ def test_the_timeline_is_the_frame_slider_painted_with_the_frames_and_a_click_go
         with browser_page(viewer.url, *LAPTOP) as page:
             track = page.locator(".mantine-Slider-track").first
             wait_for(lambda: "linear-gradient" in track.evaluate("t => getComputedStyle(t).backgroundImage"))
+            marks = page.locator(".mantine-Slider-root").first.locator(".mantine-Slider-markLabel").all_inner_texts()
+            assert marks[:3] == ["1", "10", "20"] and marks[-1] == "40"  # numbered like timeline_ticks(40)
             box = track.bounding_box()
             page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
             wait_for(lambda: abs(frame_shown(page) - 30) <= 1)

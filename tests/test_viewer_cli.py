@@ -62,7 +62,7 @@ def test_sigterm_and_sighup_close_the_project_cleanly(tmp_path, stop):
 
 def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(tmp_path):
     """--host 0.0.0.0 prints an address a browser elsewhere can open (not 0.0.0.0) whose origin may open
-    the websocket; --host localhost is loopback: no warning."""
+    the websocket; --host localhost is loopback: no warning, and one address, the one with the token."""
     from urllib.parse import urlsplit
 
     from websockets.sync.client import connect
@@ -80,6 +80,8 @@ def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "b.sqlite"),
                  "--host", "localhost") as viewer:
         assert "warning" not in viewer.output
+        addresses = re.findall(r"https?://\S+", viewer.output)
+        assert len(addresses) == 1 and "token=" in addresses[0]  # viser's banner (no token) is not printed
 
 
 def test_a_restart_keeps_the_address_and_the_token(tmp_path):
