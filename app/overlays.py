@@ -4,11 +4,12 @@ the Frame slider of the panel painted with every frame's state; and the page's o
 viser 1.1.1 draws every scene object in world space, so both are panel HTML: the scale bar a
 `position: fixed` box over the canvas (it lets clicks through), re-measured whenever the camera moves;
 the timeline a stylesheet that paints the Frame slider's track, so a click on the strip is a click on the
-slider and the current frame is its thumb.
+slider and the current frame is its thumb, with a readout of the frame under the pointer.
 """
 
 from __future__ import annotations
 
+import html
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,15 +22,37 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
               "[role=tab]{padding-left:0.45em !important;padding-right:0.45em !important}"
               ".dante-frame-info{height:2.8em;overflow:hidden;font-size:14px;line-height:1.4em;padding:0 10px}"
               ".dante-legend{height:5.4em;overflow-y:auto;padding:0 10px}</style>")
-# Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus, so
-# the next key is a shortcut again. viser runs no script of its own here; an image that cannot load runs
-# this one handler once per page.
-ENTER_RETURNS_FOCUS = (
-    '<img alt="" src="data:," style="display:none" onerror="if(!window.danteEnter){window.danteEnter=1;'
-    "document.addEventListener('keydown',function(e){var t=e.target;"
-    "if(e.key==='Enter'&&t&&(t.tagName==='INPUT'||t.tagName==='TEXTAREA')){setTimeout(function(){t.blur()},0)}"
-    '},true)}">')
-PAGE_HTML = PAGE_STYLE + ENTER_RETURNS_FOCUS
+# The page's two habits viser has no setting for, run once per page:
+# - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
+#   so the next key is a shortcut again;
+# - the timeline reads out the frame under the pointer: its number, its state and the model's certainty
+#   (from the data PanelTimeline keeps beside its stylesheet).
+PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
+document.addEventListener('keydown', function (e) { var t = e.target;
+  if (e.key === 'Enter' && t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA'))
+    setTimeout(function () { t.blur(); }, 0); }, true);
+var tip = document.createElement('div'); tip.className = 'dante-timeline-readout';
+tip.style.cssText = 'position:fixed;z-index:300;pointer-events:none;display:none;padding:2px 6px;'
+  + 'font:12px sans-serif;background:rgba(20,20,20,0.85);color:white;border-radius:3px;white-space:nowrap';
+document.body.appendChild(tip);
+var says = {u: 'not reviewed', c: 'carried forward', r: 'reviewed', d: 'the shown layer disagrees'};
+document.addEventListener('mousemove', function (e) {
+  var data = document.querySelector('.dante-timeline-data');
+  var track = data && document.getElementById(data.dataset.slider);
+  track = track && track.querySelector('.mantine-Slider-track');
+  var box = track && track.getBoundingClientRect();
+  if (!box || e.clientX < box.left || e.clientX > box.right || e.clientY < box.top - 4
+      || e.clientY > box.bottom + 4) { tip.style.display = 'none'; return; }
+  var n = data.dataset.states.length;
+  var k = Math.min(n - 1, Math.floor((e.clientX - box.left) / box.width * n));
+  var doubt = data.dataset.doubt.charAt(k);
+  tip.textContent = 'Frame ' + (k + 1) + ' \u00b7 ' + says[data.dataset.states.charAt(k)]
+    + (doubt && doubt !== '-' ? ' \u00b7 model certainty ' + Math.round(100 - 100 * (+doubt) / 9) + '%' : '');
+  tip.style.left = (e.clientX + 12) + 'px'; tip.style.top = (box.top - 26) + 'px';
+  tip.style.display = 'block'; }); }"""
+# viser runs no script of its own here: an image that cannot load runs this one once.
+PAGE_HTML = PAGE_STYLE + f'<img alt="" src="data:," style="display:none" onerror="{html.escape(PAGE_SCRIPT)}">'
+STATE_LETTERS = {"unreviewed": "u", "carried": "c", "reviewed": "r", "disagrees": "d"}
 
 NICE_LENGTHS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # metres the scale bar may show
 BAR_PIXELS = (50, 160)  # the bar's on-screen length stays within these
@@ -152,6 +175,9 @@ class PanelTimeline:
                f"{slider} .mantine-Slider-markLabel{{margin-top:8px}}"
                f"{slider} .mantine-Slider-thumb{{height:20px !important;width:4px !important;"
                f"background:rgb{STRIP['current']} !important;border:1px solid white}}")
-        content = f'<style data-dante-timeline="{n}">{css}</style>'
+        letters = "".join(STATE_LETTERS[state] for state in states)
+        doubts = "".join(str(round(9 * d)) for d in doubt) if doubt is not None else "-" * n
+        content = (f'<style data-dante-timeline="{n}">{css}</style><div class="dante-timeline-data" hidden '
+                   f'data-slider="{self.slider._impl.uuid}" data-states="{letters}" data-doubt="{doubts}"></div>')
         if content != self.drawn:
             self.drawn = self.gui_style.content = content

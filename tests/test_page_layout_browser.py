@@ -48,8 +48,8 @@ def test_the_scale_bar_stays_put_and_re_measures_itself_when_zooming(tmp_path):
 
 
 def test_the_timeline_is_the_frame_slider_painted_with_the_frames_and_a_click_goes_there(tmp_path):
-    """The Frame slider's track shows the frames' states; a click at three quarters goes to frame ~30 of 40;
-    zooming leaves it where it was."""
+    """The Frame slider's track shows the frames' states, numbered; the pointer over it reads out the frame
+    under it; a click at three quarters goes to frame ~30 of 40; zooming leaves it where it was."""
     with running("--dataset", DENSE, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
         with browser_page(viewer.url, *LAPTOP) as page:
             track = page.locator(".mantine-Slider-track").first
@@ -57,6 +57,12 @@ def test_the_timeline_is_the_frame_slider_painted_with_the_frames_and_a_click_go
             marks = page.locator(".mantine-Slider-root").first.locator(".mantine-Slider-markLabel").all_inner_texts()
             assert marks[:3] == ["1", "10", "20"] and marks[-1] == "40"  # numbered like timeline_ticks(40)
             box = track.bounding_box()
+            page.mouse.move(box["x"] + 0.22 * box["width"], box["y"] + box["height"] / 2, steps=3)
+            readout = page.locator(".dante-timeline-readout")
+            try:
+                wait_for(lambda: readout.is_visible() and readout.inner_text().startswith("Frame 9 · not reviewed"))
+            except AssertionError:
+                raise AssertionError(readout.all_inner_texts()) from None
             page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
             wait_for(lambda: abs(frame_shown(page) - 30) <= 1)
             canvas = page.locator("canvas").first.bounding_box()
