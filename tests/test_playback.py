@@ -40,6 +40,18 @@ class Clock:
         return self.now
 
 
+def played(tmp_path, frames: int):
+    """Accept and play from frame 0 of 20 unlabelled frames at 5 frames/s, `frames` frames on (no pause)."""
+    ws = workspace(tmp_path, frames_of([None] * 20))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock)
+    player.start()
+    for _ in range(frames):
+        clock.now += 0.2
+        assert player.advance() is None
+    return ws, s, clock, player
+
+
 def test_an_accept_never_replaces_the_data_own_labels_with_carried_ones(tmp_path):
     """Frames that came with labels keep suggesting them after an accept on the frame before (the labels
     rule starts first), so Enter on the next frame saves that frame's own labels."""
@@ -74,13 +86,7 @@ def test_carrying_takes_over_labelled_frames_once_their_labels_need_more_edits(t
 def test_accept_and_play_accepts_what_passed_and_one_undo_reverts_it(tmp_path):
     """Playing from frame 0 and stopping at frame 6 accepts the frames shown before the reaction margin,
     in one action; the view goes back to the first frame not accepted; one undo takes it all back."""
-    ws = workspace(tmp_path, frames_of([None] * 20))
-    s, clock = Session(ws), Clock()
-    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock)
-    player.start()
-    for _ in range(6):
-        clock.now += 0.2
-        assert player.advance() is None
+    ws, s, clock, player = played(tmp_path, 6)
     clock.now += 0.1  # half a frame into frame 6
     assert player.stop() == 5  # frames 0-4; frame 5 was shown 0.3 s before the stop, 6 at it
     reviewed = [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)]
@@ -92,13 +98,7 @@ def test_accept_and_play_accepts_what_passed_and_one_undo_reverts_it(tmp_path):
 def test_undo_during_playback_stops_it_and_accepts_nothing(tmp_path):
     """Undo while playing (or paused) ends playback with nothing accepted: no action is made, so the
     press is never spent accepting frames only to take them back."""
-    ws = workspace(tmp_path, frames_of([None] * 20))
-    s, clock = Session(ws), Clock()
-    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock)
-    player.start()
-    for _ in range(6):
-        clock.now += 0.2
-        player.advance()
+    ws, s, clock, player = played(tmp_path, 6)
     assert player.discard() == 7
     assert not player.playing and not player.paused and ws.store.actions == 0 and s.index == 6
     assert s.preview is None
