@@ -157,3 +157,33 @@ def test_a_person_id_that_is_html_shows_as_written(tmp_path):
             shown = page.locator("strong").filter(has_text="p9")
             shown.wait_for(timeout=5000)
             assert shown.inner_text() == odd and shown.locator("i").count() == 0
+
+
+def test_ids_in_a_dense_scene_neither_touch_each_other_nor_cover_anyone(tmp_path):
+    """18 people at 1.2 per square metre: the page with ids minus the page without them leaves 18 separate
+    pieces of text (no two ids touch), none over a person's centre."""
+    import cv2
+    import numpy as np
+
+    from dante import load_dataset
+
+    from browser_support import extent, screenshot_rgb, top_down_pixel
+
+    name = "synthetic:people=18,frames=6,seed=4,density=1.2"
+    scene = load_dataset(name)
+    with running("--dataset", name, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            panel_tab(page, "Layers")
+            time.sleep(0.5)
+            with_ids = screenshot_rgb(page.screenshot())
+            page.get_by_label("Show ids").uncheck()
+            time.sleep(1.5)
+            text = (np.abs(with_ids - screenshot_rgb(page.screenshot())).sum(-1) > 60).astype(np.uint8)
+            text[:, page.get_by_role("tab").first.bounding_box()["x"] - 10:] = 0  # the panel's own change
+            pieces = cv2.dilate(text, np.ones((3, 9), np.uint8))  # the letters of one id as one piece
+            _, _, stats, _ = cv2.connectedComponentsWithStats(pieces)
+            ids = [s for s in stats[1:] if s[4] > 20]
+            assert len(ids) == 18, sorted(int(s[2]) for s in ids)
+            lo, hi = extent(scene)
+            for x, y in (top_down_pixel(page, p, lo, hi) for p in scene.frames[0].positions):
+                assert not any(s[0] <= x <= s[0] + s[2] and s[1] <= y <= s[1] + s[3] for s in ids), (x, y)
