@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from annotators.human.store import history, saved_frames
+from app.compare_panel import view_offsets
 from app.palette import ALONE, PALETTE
 from app.viewer import build_layers
 from dante import load_dataset
@@ -284,16 +285,22 @@ def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene
     with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             box = page.locator("canvas").first.bounding_box()
-            third = 0.68 * box["width"] / 3  # the scene's part of the canvas, left of the control panel
+            lo, hi = extent(scene)
+            in_a_row = view_offsets(*np.maximum(hi - lo, 3.0), box["width"] / box["height"])[1][1] == 0
+            width = 0.68 * box["width"]  # the scene's part of the canvas, left of the control panel
+            # each view's part: thirds of a row, or the upper left, upper right and lower left quarters
+            parts = ([(k * width / 3, 0, width / 3, box["height"]) for k in range(3)] if in_a_row else
+                     [(0, 0, width / 2, box["height"] / 2), (width / 2, 0, width / 2, box["height"] / 2),
+                      (0, box["height"] / 2, width / 2, box["height"] / 2)])
 
-            def people_per_third():
-                return [coloured_pixels(page.screenshot(clip={"x": k * third, "y": 0, "width": third,
-                                                              "height": box["height"]}), PALETTE) for k in range(3)]
+            def people_per_view():
+                return [coloured_pixels(page.screenshot(clip={"x": x, "y": y, "width": w, "height": h}), PALETTE)
+                        for x, y, w, h in parts]
 
             panel_tab(page, "Compare")
             page.get_by_text("Side by side", exact=True).first.click()
             # the same people drawn three times at one scale: about as many coloured pixels in each view
-            wait_for(lambda: (lambda n: min(n) > 100 and min(n) > 0.5 * max(n))(people_per_third()), timeout=15)
+            wait_for(lambda: (lambda n: min(n) > 100 and min(n) > 0.5 * max(n))(people_per_view()), timeout=15)
             button(page, "Next frame where they disagree")
             page.get_by_text(f"Frame {differ[0] + 1} / {len(scene)}").wait_for(timeout=10000)
 
