@@ -25,8 +25,8 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
 # The page's two habits viser has no setting for, run once per page:
 # - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
 #   so the next key is a shortcut again;
-# - the timeline reads out the frame under the pointer: its number, its state and the model's certainty
-#   (from the data PanelTimeline keeps beside its stylesheet).
+# - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
+#   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin).
 PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
 document.addEventListener('keydown', function (e) { var t = e.target;
   if (e.key === 'Enter' && t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA'))
@@ -43,10 +43,12 @@ document.addEventListener('mousemove', function (e) {
   var box = track && track.getBoundingClientRect();
   if (!box || e.clientX < box.left || e.clientX > box.right || e.clientY < box.top - 4
       || e.clientY > box.bottom + 4) { tip.style.display = 'none'; return; }
-  var n = data.dataset.states.length;
-  var k = Math.min(n - 1, Math.floor((e.clientX - box.left) / box.width * n));
+  var bins = data.dataset.states.length, n = +data.dataset.frames;
+  var k = Math.min(bins - 1, Math.floor((e.clientX - box.left) / box.width * bins));
+  var first = Math.floor(k * n / bins) + 1, last = Math.max(Math.floor((k + 1) * n / bins), first);
   var doubt = data.dataset.doubt.charAt(k);
-  tip.textContent = 'Frame ' + (k + 1) + ' \u00b7 ' + says[data.dataset.states.charAt(k)]
+  tip.textContent = (first === last ? 'Frame ' + first : 'Frames ' + first + '\u2013' + last) + ' \u00b7 '
+    + says[data.dataset.states.charAt(k)]
     + (doubt && doubt !== '-' ? ' \u00b7 model certainty ' + Math.round(100 - 100 * (+doubt) / 9) + '%' : '');
   tip.style.left = (e.clientX + 12) + 'px'; tip.style.top = (box.top - 26) + 'px';
   tip.style.display = 'block'; }); }"""
@@ -102,18 +104,25 @@ class ScaleBar:
             self.drawn = self.gui_scale_bar.content = content
 
 
-def strip_colours(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[int, int, int]]:
-    """One colour per bin of frames: the bin's most urgent state (disagrees, unreviewed, carried,
-    reviewed), unreviewed darker where the model is less sure."""
+def binned(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[str, float | None]]:
+    """Per bin of frames: its most urgent state (disagrees, unreviewed, carried, reviewed) and the model's
+    largest doubt there (None until known)."""
     rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
     n, out = len(states), []
     for b in range(bins):
         lo = b * n // bins
         hi = max((b + 1) * n // bins, lo + 1)
-        state = max(states[lo:hi], key=rank.__getitem__)
+        out.append((max(states[lo:hi], key=rank.__getitem__), max(doubt[lo:hi]) if doubt is not None else None))
+    return out
+
+
+def strip_colours(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[int, int, int]]:
+    """One colour per bin of frames: its state's, unreviewed darker where the model is less sure."""
+    out = []
+    for state, most_doubt in binned(states, doubt, bins):
         colour = np.array(STRIP[state], float)
-        if state == "unreviewed" and doubt is not None:
-            colour *= 1.0 - 0.45 * max(doubt[lo:hi])
+        if state == "unreviewed" and most_doubt is not None:
+            colour *= 1.0 - 0.45 * most_doubt
         out.append(tuple(int(v) for v in colour))
     return out
 
@@ -175,9 +184,11 @@ class PanelTimeline:
                f"{slider} .mantine-Slider-markLabel{{margin-top:8px}}"
                f"{slider} .mantine-Slider-thumb{{height:20px !important;width:4px !important;"
                f"background:rgb{STRIP['current']} !important;border:1px solid white}}")
-        letters = "".join(STATE_LETTERS[state] for state in states)
-        doubts = "".join(str(round(9 * d)) for d in doubt) if doubt is not None else "-" * n
+        per_bin = binned(states, doubt, bins)  # what the readout says, a letter and a digit per bin
+        letters = "".join(STATE_LETTERS[state] for state, _ in per_bin)
+        doubts = "".join("-" if d is None else str(round(9 * d)) for _, d in per_bin)
         content = (f'<style data-dante-timeline="{n}">{css}</style><div class="dante-timeline-data" hidden '
-                   f'data-slider="{self.slider._impl.uuid}" data-states="{letters}" data-doubt="{doubts}"></div>')
+                   f'data-slider="{self.slider._impl.uuid}" data-frames="{n}" data-states="{letters}" '
+                   f'data-doubt="{doubts}"></div>')
         if content != self.drawn:
             self.drawn = self.gui_style.content = content

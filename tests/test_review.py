@@ -167,3 +167,13 @@ def test_side_by_side_takes_the_layout_that_draws_the_views_larger():
     laptop = view_offsets(6.0, 4.0, 1366 / 768)
     assert laptop == [(7.0, 0.0), (0.0, -5.0)]
     assert view_offsets(3.0, 8.0, 2560 / 1080) == [(4.0, 0.0), (8.0, 0.0)]
+
+
+def test_a_long_timeline_sends_one_letter_per_bin_whatever_its_length():
+    """100,000 frames make 600 bins: the page gets a bounded readout, each bin its most urgent state."""
+    from app.overlays import PanelTimeline, binned
+
+    states = ["reviewed"] * 100_000
+    states[5_000] = "disagrees"
+    per_bin = binned(states, None, PanelTimeline.MOST_BINS)
+    assert len(per_bin) == 600 and per_bin[30] == ("disagrees", None) and per_bin[31] == ("reviewed", None)
