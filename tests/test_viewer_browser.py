@@ -385,7 +385,8 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             wait_for(lambda: saved_frames(ann).get(scene.frames[1].key, {}).get("state") == "reviewed")
             page.keyboard.press("z")
             wait_for(lambda: scene.frames[1].key not in saved_frames(ann))
-            page.keyboard.press("b")
+            page.get_by_text("Frame 2 / 20 · t = 1.0 s · 12 people · not reviewed").wait_for(timeout=5000)
+            page.keyboard.press("b")  # once the page shows the undo, as a person sees it before the next key
             page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)
 
 
