@@ -81,7 +81,7 @@ def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_
     ann.set(f, tuple((p,) for p in f.ids))
     CorrectionStore(project, scene, user="bob").set(f, f.groups)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
-        assert "the consensus" in viewer.output
+        wait_for(lambda: "the consensus" in viewer.output)  # the line after the address
         with browser() as context:
             page = open_page(context, viewer.url)
             panel_tab(page, "Team")
