@@ -50,9 +50,7 @@ def method_table(ds: Dataset, method: str, model: str | Path | None = None,
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     folder = Path(model) if model else shipped_models(ds.name, method == "dante-nocontext", fallback=False)
-    if model and not folder.exists():
-        raise MissingFileError(f"{folder}: no such checkpoint or folder of checkpoints")
-    if not folder.is_dir():
+    if not model and not folder.is_dir():  # a path given that is not there: ModelFamily.load says so
         flag = " --no-context" if method == "dante-nocontext" else ""
         raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}{flag} "
                                "--out DIR` and pass --model DIR")

@@ -338,8 +338,6 @@ def _predict(p):
         given = args.dataset or args.name
         registered = ds.name if given in registry.registered() else None  # user data: the demo models
         folder = Path(args.model) if args.model else shipped_models(registered, args.no_context)
-        if not folder.exists():
-            raise MissingFileError(f"{folder}: no such checkpoint or folder of checkpoints")
         family = ModelFamily.load(folder)
         if args.held_out and not family.trained_on(ds.digest()):
             raise InputError(f"--held-out: the checkpoints in {folder} were trained on other data than {ds.name} "

@@ -193,6 +193,8 @@ class ModelFamily:
     def load(cls, path: str | Path) -> "ModelFamily":
         """A folder of checkpoints, or one .pt file (a family of one model for every frame)."""
         path = Path(path)
+        if not path.exists():
+            raise MissingFileError(f"{path}: no such checkpoint or folder of checkpoints")
         if path.is_file():
             return cls({"all": DanteModel.load(path)})
         paths = sorted(path.glob("*.pt"))

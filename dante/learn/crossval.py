@@ -235,10 +235,10 @@ class FoldTrainer:
             _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(k),
                    f"fold {self.fold} member {k}", self.progress, init=winner["init"])
             for k in range(1, self.cv.members)]
-        evidence = {1: winner["evidence"]}
-        for m in range(2, self.cv.members + 1):
-            evidence[m] = d.evidence(DanteModel(config, [r.model for r in results[:m]]).round_trip())
         counts = [self.cv.members] if self.cv.all_members else range(self.cv.members, 0, -1)
+        evidence = {1: winner["evidence"]}
+        for m in (m for m in counts if m > 1):  # a seed ensemble scores only its own size
+            evidence[m] = d.evidence(DanteModel(config, [r.model for r in results[:m]]).round_trip())
         options = {(m, r): f"{m} member(s), clusterer rule {r}" for m in counts for r in self.cv.rules}
         chosen, scores = choose_option(options, self.n_val, lambda o: self._select(evidence[o[0]], o[1]))
         self.choices["ensemble"] = {"members": chosen[0], "clusterer_rule": chosen[1], "cross_fit_f1": scores}
