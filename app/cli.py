@@ -141,6 +141,17 @@ def _train(p):
                         "dataset (head angles); auto: validation chooses among none, synthetic and other")
     p.add_argument("--pretrain-on", metavar="NAME",
                    help="the other dataset to pretrain on (default: salsa for cocktail, cocktail for salsa)")
+    p.add_argument("--pretrain-frames", type=int, metavar="N",
+                   help="the most frames of the other dataset pretraining learns from, taken evenly (0: all; "
+                        "default 400)")
+    p.add_argument("--pretrain-scenes", type=int, metavar="N",
+                   help="synthetic scenes pretraining learns from, the last one stopping it early (default 10)")
+    p.add_argument("--pretrain-scene-frames", type=int, metavar="N", help="frames per synthetic scene (default 60)")
+    p.add_argument("--pretrain-epochs", type=int, metavar="N",
+                   help="the most pretraining epochs, never more than --epochs (default 40)")
+    p.add_argument("--pretrain-patience", type=int, metavar="N",
+                   help="stop pretraining after this many epochs without a better loss on its own source's frames, "
+                        "never later than --patience (default 8)")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -151,6 +162,7 @@ def _train(p):
 
         from dante.learn.crossval import CVConfig, cross_validate
         from dante.learn.model import DanteConfig
+        from dante.learn.pretraining import BUDGET_OPTIONS, PretrainConfig
         from dante.learn.training import TrainConfig
 
         if args.threads:
@@ -165,11 +177,13 @@ def _train(p):
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
         auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
         fixed = {"yes": True, "no": False}
-        sources, pretraining = pretraining_sources(args, ds, base)
+        given = {name: getattr(args, option[2:].replace("-", "_")) for name, (option, _) in BUDGET_OPTIONS.items()}
+        budget = PretrainConfig(**{name: value for name, value in given.items() if value is not None})
+        sources, pretraining = pretraining_sources(args, ds, base, budget)
         if args.seeds is not None and args.seeds < 1:
             raise InputError(f"--seeds: expected at least 1 network, found {args.seeds}")
         cv = CVConfig(members=args.seeds or args.members, all_members=args.seeds is not None, search=args.search,
-                      seed=args.seed, pretrain=sources,
+                      seed=args.seed, pretrain=sources, pretraining=budget,
                       rules=auto["rule"] if args.rule == "auto" else (args.rule,),
                       arch_rules=auto["arch_rule"] if args.arch_rule == "auto" else (args.arch_rule,),
                       refits=auto["refit"] if args.refit == "auto" else (fixed[args.refit],),
@@ -191,7 +205,7 @@ def _train(p):
 OTHER_DATASET = {"cocktail": "salsa", "salsa": "cocktail"}
 
 
-def pretraining_sources(args, ds, base) -> tuple[tuple[str, ...], dict]:
+def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     """The pretraining options --pretrain offers validation, and the frames of each."""
     from dante.data.loading import load_dataset
     from dante.learn.pretraining import NONE, OTHER, SOURCES, SYNTHETIC, source_frames
@@ -208,7 +222,7 @@ def pretraining_sources(args, ds, base) -> tuple[tuple[str, ...], dict]:
     if OTHER in sources and not other_name:
         raise InputError("--pretrain other: name the dataset to pretrain on with --pretrain-on NAME")
     other = load_dataset(other_name) if OTHER in sources else None
-    return sources, {s: source_frames(s, ds, base, other) for s in sources if s != NONE}
+    return sources, {s: source_frames(s, ds, base, other, budget) for s in sources if s != NONE}
 
 
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")

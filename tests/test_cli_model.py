@@ -12,6 +12,7 @@ from dante.data.loading import load_dataset
 from dante.learn.checkpoint import DanteModel
 from dante.learn.crossval import CVConfig, reusable
 from dante.learn.model import DanteConfig
+from dante.learn.pretraining import PretrainConfig
 from dante.learn.training import TrainConfig
 from dante.provenance import DatasetRef
 from dante.resources import checkpoint_dir
@@ -88,12 +89,15 @@ def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path)
     folder = tmp_path / "pretrained"
     report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2",
                               "--members", "1", "--search", "none", "--quiet", "--threads", "1", "--pretrain",
-                              "none,synthetic", "--json").stdout)
+                              "none,synthetic", "--pretrain-scenes", "3", "--pretrain-scene-frames", "12",
+                              "--pretrain-epochs", "2", "--json").stdout)
     folds = report["folds"]
     assert all(f["pretrain"] in ("none", "synthetic") for f in folds)
     assert all(f["choices"]["architecture"]["pretrain"] == f["pretrain"] for f in folds)
     fold = DanteModel.load(folder / "fold0.pt")
     assert [c["pretrain"] for c in fold.meta.training.extra["candidates"]] == ["none", "synthetic"]
+    assert fold.meta.training.extra["cv"]["pretraining"] == {"scenes": 3, "scene_frames": 12, "other_frames": 400,
+                                                              "epochs": 2, "patience": 8}
     assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
 
 
@@ -151,13 +155,16 @@ def test_refit_folds_say_so_and_evaluate_reproduces_them(trained, tmp_path):
 
 
 def test_resume_refuses_folds_trained_with_other_settings(trained):
-    """A fold checkpoint trained with other epochs is not reused."""
+    """A fold checkpoint trained with other epochs or another pretraining budget is not reused."""
     ds = load_dataset(SCENE)
     cv = CVConfig(members=1, search="none", train=TrainConfig(epochs=3, patience=2))
     other = CVConfig(members=1, search="none", train=TrainConfig(epochs=4, patience=2))
+    budget = CVConfig(members=1, search="none", train=TrainConfig(epochs=3, patience=2),
+                      pretraining=PretrainConfig(epochs=5))
     base = DanteConfig(angles=(0, 1))
     assert reusable(trained / "fold0.pt", 0, base, cv, DatasetRef.of(ds)) is not None
     assert reusable(trained / "fold0.pt", 0, base, other, DatasetRef.of(ds)) is None
+    assert reusable(trained / "fold0.pt", 0, base, budget, DatasetRef.of(ds)) is None
     assert reusable(trained / "fold0.pt", 1, base, cv, DatasetRef.of(ds)) is None
 
 

@@ -38,7 +38,7 @@ from dante.learn.clustering import CLUSTERERS
 from dante.learn.folds import fold_split
 from dante.learn.model import DanteConfig
 from dante.learn.pretraining import NONE as NO_PRETRAINING
-from dante.learn.pretraining import Pretrained
+from dante.learn.pretraining import PretrainConfig, Pretrained
 from dante.learn.selection import (
     THRESHOLDS,
     Evidence,
@@ -78,6 +78,7 @@ class CVConfig:
     refits: tuple[bool, ...] = (False, True)  # retrain on train + validation: validation decides
     temporal: bool = True  # offer temporal variants (dante/temporal.py) beside frame-by-frame groups
     pretrain: tuple[str, ...] = (NO_PRETRAINING,)  # start from no weights or pretrained ones: validation chooses
+    pretraining: PretrainConfig = field(default_factory=PretrainConfig)  # how much the pretrained ones learn from
     train: TrainConfig = field(default_factory=TrainConfig)
 
     @property
@@ -419,7 +420,7 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
     frames = dataset.labelled_frames
     meta = DatasetRef.of(dataset)
     fold_models, resumed = [], []
-    pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress)
+    pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress, cv.pretraining)
     for fold in range(cv.folds):
         path = Path(out) / f"fold{fold}.pt" if out is not None else None
         model = reusable(path, fold, base, cv, meta) if resume and path is not None else None

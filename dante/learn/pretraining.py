@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import statistics
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from dante.data.synthetic import SyntheticConfig, generate
 from dante.errors import InputError
@@ -20,17 +21,33 @@ from dante.learn.training import PairSet, TrainConfig, train_model
 
 NONE, SYNTHETIC, OTHER = "none", "synthetic", "other"
 SOURCES = (NONE, SYNTHETIC, OTHER)
-SYNTHETIC_SEQUENCES = 10  # independent synthetic scenes (each its own seed); the last one validates
-SYNTHETIC_FRAMES = 60  # frames per synthetic scene, 2 s apart
 SYNTHETIC_SEED = 7000  # scene k has seed SYNTHETIC_SEED + k, whatever the training run's seed
 VALIDATION_SHARE = 0.1  # of the other dataset's labelled frames (its last ones) for early stopping
-MAX_SOURCE_FRAMES = 400  # another dataset's frames, taken evenly (neighbouring frames are alike): SALSA's
-# 1,143 frames of 18 people are 55 times the pairs of a Cocktail Party fold, and took over an hour per seed
-PRETRAIN_EPOCHS = 40  # at most, with early stopping after PRETRAIN_PATIENCE epochs without improvement
-PRETRAIN_PATIENCE = 8
 
 
-def synthetic_frames(people: int, sequences: int = SYNTHETIC_SEQUENCES, frames: int = SYNTHETIC_FRAMES) -> list[Frame]:
+@dataclass(frozen=True)
+class PretrainConfig:
+    """How much pretraining learns from (`dante train --pretrain-*`)."""
+    scenes: int = 10  # independent synthetic scenes (each its own seed); the last one validates
+    scene_frames: int = 60  # frames per synthetic scene, 2 s apart
+    other_frames: int = 400  # the most frames of the other dataset, taken evenly (neighbouring frames are
+    # alike); 0: all of them. SALSA's 1,143 frames of 18 people are 55 times the pairs of a Cocktail Party
+    # fold, and took over an hour per seed
+    epochs: int = 40  # at most (never more than the run's own --epochs) ...
+    patience: int = 8  # ... with early stopping after this many epochs without improvement (nor more than --patience)
+
+    def __post_init__(self):
+        for name, (option, least) in BUDGET_OPTIONS.items():
+            if getattr(self, name) < least:
+                raise InputError(f"{option}: expected at least {least}, found {getattr(self, name)}")
+
+
+BUDGET_OPTIONS = {"scenes": ("--pretrain-scenes", 2), "scene_frames": ("--pretrain-scene-frames", 1),
+                  "other_frames": ("--pretrain-frames", 0), "epochs": ("--pretrain-epochs", 1),
+                  "patience": ("--pretrain-patience", 1)}  # PretrainConfig's fields: the option, the least value
+
+
+def synthetic_frames(people: int, sequences: int = 10, frames: int = 60) -> list[Frame]:
     """Frames of `sequences` synthetic scenes of `people` people (head and body angles)."""
     out: list[Frame] = []
     for k in range(sequences):
@@ -43,10 +60,11 @@ def typical_people(frames: Sequence[Frame]) -> int:
     return max(int(round(statistics.median(f.n for f in frames))), 2)
 
 
-def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Dataset | None = None) -> list[Frame]:
+def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Dataset | None = None,
+                  budget: PretrainConfig = PretrainConfig()) -> list[Frame]:
     """The frames pretraining on `source` learns from, for a network of `base`'s inputs on `dataset`."""
     if source == SYNTHETIC:
-        return synthetic_frames(typical_people(dataset.labelled_frames))
+        return synthetic_frames(typical_people(dataset.labelled_frames), budget.scenes, budget.scene_frames)
     if source == OTHER:
         if other is None:
             raise InputError("pretraining on another dataset needs that dataset (--pretrain-on NAME)")
@@ -56,24 +74,24 @@ def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Datas
                              f"{other.name} has {other.frames[0].angles.shape[1]}; pretrain a head-only network "
                              "(--angles head) on it")
         frames = other.labelled_frames
-        step = max(1, -(-len(frames) // MAX_SOURCE_FRAMES))
+        step = max(1, -(-len(frames) // budget.other_frames)) if budget.other_frames else 1
         return frames[::step]
     raise InputError(f"unknown pretraining source {source!r}; expected one of {', '.join(SOURCES)}")
 
 
-def split_source(source: str, frames: Sequence[Frame]) -> tuple[list[Frame], list[Frame]]:
+def split_source(source: str, frames: Sequence[Frame], scene_frames: int = 60) -> tuple[list[Frame], list[Frame]]:
     """(train, validation) of a source's frames: the last synthetic scene, or the last tenth."""
-    cut = len(frames) - (SYNTHETIC_FRAMES if source == SYNTHETIC else max(1, int(len(frames) * VALIDATION_SHARE)))
+    cut = len(frames) - (scene_frames if source == SYNTHETIC else max(1, int(len(frames) * VALIDATION_SHARE)))
     return list(frames[:cut]), list(frames[cut:])
 
 
 def pretrain(config: DanteConfig, source: str, frames: Sequence[Frame], cfg: TrainConfig, seed: int = 0,
-             progress=None) -> Dante:
+             progress=None, budget: PretrainConfig = PretrainConfig()) -> Dante:
     """A network of `config` trained on a source's frames with the run's settings, within the
     pretraining budget (early stopping on the source's own validation part)."""
-    train, val = split_source(source, frames)
-    fixed = dataclasses.replace(cfg, seed=seed, epochs=min(cfg.epochs, PRETRAIN_EPOCHS),
-                                patience=min(cfg.patience, PRETRAIN_PATIENCE))
+    train, val = split_source(source, frames, budget.scene_frames)
+    fixed = dataclasses.replace(cfg, seed=seed, epochs=min(cfg.epochs, budget.epochs),
+                                patience=min(cfg.patience, budget.patience))
     return train_model(config, PairSet.build(train, config), PairSet.build(val, config), fixed,
                        progress=progress).model
 
@@ -81,8 +99,9 @@ def pretrain(config: DanteConfig, source: str, frames: Sequence[Frame], cfg: Tra
 class Pretrained:
     """Pretrained networks of one run, trained once per (architecture, source) and shared by the folds."""
 
-    def __init__(self, sources: dict[str, list[Frame]], cfg: TrainConfig, seed: int, progress=None):
-        self.sources, self.cfg, self.seed, self.progress = sources, cfg, seed, progress
+    def __init__(self, sources: dict[str, list[Frame]], cfg: TrainConfig, seed: int, progress=None,
+                 budget: PretrainConfig = PretrainConfig()):
+        self.sources, self.cfg, self.seed, self.progress, self.budget = sources, cfg, seed, progress, budget
         self.networks: dict[tuple[DanteConfig, str], Dante] = {}
 
     def init(self, config: DanteConfig, source: str) -> Dante | None:
@@ -92,5 +111,5 @@ class Pretrained:
         if (config, source) not in self.networks:
             report = (lambda record: self.progress(f"pretraining on {source}", record)) if self.progress else None
             self.networks[(config, source)] = pretrain(config, source, self.sources[source], self.cfg, self.seed,
-                                                       report)
+                                                       report, self.budget)
         return self.networks[(config, source)]

@@ -1,0 +1,41 @@
+"""What pretraining learns from: the budget `dante train --pretrain-*` sets."""
+
+import pytest
+
+from dante.data.loading import load_dataset
+from dante.errors import InputError
+from dante.learn.model import DanteConfig
+from dante.learn.pretraining import OTHER, SYNTHETIC, PretrainConfig, source_frames, split_source
+
+HEAD = DanteConfig(angles=(0,))
+
+
+def test_the_other_dataset_gives_at_most_the_budget_of_frames_taken_evenly():
+    """--pretrain-frames 7 takes every k-th frame of the other dataset, no more than 7 of them."""
+    other = load_dataset("synthetic:people=4,frames=30,seed=1")
+    frames = source_frames(OTHER, load_dataset("synthetic:people=5,frames=10"), HEAD, other,
+                           PretrainConfig(other_frames=7))
+    keys = [f.key for f in other.labelled_frames]
+    assert 0 < len(frames) <= 7 and [keys.index(f.key) for f in frames] == list(range(0, 30, 5))
+
+
+def test_a_budget_of_zero_frames_takes_all_of_the_other_dataset():
+    """--pretrain-frames 0: every labelled frame of the other dataset."""
+    other = load_dataset("synthetic:people=4,frames=30,seed=1")
+    frames = source_frames(OTHER, load_dataset("synthetic:people=5,frames=10"), HEAD, other,
+                           PretrainConfig(other_frames=0))
+    assert len(frames) == 30
+
+
+def test_synthetic_pretraining_has_scenes_times_frames_and_validates_on_the_last_scene():
+    """--pretrain-scenes 3 --pretrain-scene-frames 8: 24 frames of the data's typical crowd, the last 8 validate."""
+    budget = PretrainConfig(scenes=3, scene_frames=8)
+    frames = source_frames(SYNTHETIC, load_dataset("synthetic:people=5,frames=10"), HEAD, budget=budget)
+    train, val = split_source(SYNTHETIC, frames, budget.scene_frames)
+    assert len(frames) == 24 and all(f.n == 5 for f in frames) and (len(train), len(val)) == (16, 8)
+
+
+def test_a_budget_below_its_least_value_names_the_option():
+    """One synthetic scene cannot both train and stop early: the error names --pretrain-scenes."""
+    with pytest.raises(InputError, match="--pretrain-scenes: expected at least 2, found 1"):
+        PretrainConfig(scenes=1)
