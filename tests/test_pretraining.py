@@ -39,3 +39,18 @@ def test_a_budget_below_its_least_value_names_the_option():
     """One synthetic scene cannot both train and stop early: the error names --pretrain-scenes."""
     with pytest.raises(InputError, match="--pretrain-scenes: expected at least 2, found 1"):
         PretrainConfig(scenes=1)
+
+
+def test_the_budget_options_help_states_the_budgets_defaults():
+    """`dante train --help` says the defaults PretrainConfig actually has, and names every budget field."""
+    import argparse
+    import re
+
+    from app import cli
+    from dante.learn.pretraining import BUDGET_OPTIONS
+
+    train = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]
+    helps = {o: a.help for a in train._actions for o in a.option_strings}
+    for name, (option, _) in BUDGET_OPTIONS.items():
+        stated = re.search(r"default (\d+)", helps[option])
+        assert stated and int(stated.group(1)) == getattr(PretrainConfig(), name), option
