@@ -47,7 +47,8 @@ BUDGET_OPTIONS = {"scenes": ("--pretrain-scenes", 2), "scene_frames": ("--pretra
                   "patience": ("--pretrain-patience", 1)}  # PretrainConfig's fields: the option, the least value
 
 
-def synthetic_frames(people: int, sequences: int = 10, frames: int = 60) -> list[Frame]:
+def synthetic_frames(people: int, sequences: int = PretrainConfig.scenes,
+                     frames: int = PretrainConfig.scene_frames) -> list[Frame]:
     """Frames of `sequences` synthetic scenes of `people` people (head and body angles)."""
     out: list[Frame] = []
     for k in range(sequences):
@@ -79,7 +80,8 @@ def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Datas
     raise InputError(f"unknown pretraining source {source!r}; expected one of {', '.join(SOURCES)}")
 
 
-def split_source(source: str, frames: Sequence[Frame], scene_frames: int = 60) -> tuple[list[Frame], list[Frame]]:
+def split_source(source: str, frames: Sequence[Frame],
+                 scene_frames: int = PretrainConfig.scene_frames) -> tuple[list[Frame], list[Frame]]:
     """(train, validation) of a source's frames: the last synthetic scene, or the last tenth."""
     cut = len(frames) - (scene_frames if source == SYNTHETIC else max(1, int(len(frames) * VALIDATION_SHARE)))
     return list(frames[:cut]), list(frames[cut:])
