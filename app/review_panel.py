@@ -255,9 +255,16 @@ class PlaybackControls:
         while self.playing and tab.client.client_id in tab.app.tabs:
             started, before = time.perf_counter(), tab.session.frame.time
             tab.show((tab.session.index + 1) % max(len(frames), 1))
-            wait = 1.0 / float(self.gui_speed.value)
-            if self.gui_timing.value and tab.session.frame.time > before:
-                wait = min(tab.session.frame.time - before, 10.0)
+            wait = frame_wait(before, tab.session.frame.time, float(self.gui_speed.value), self.gui_timing.value)
             time.sleep(max(0.0, wait - (time.perf_counter() - started)))
+
+
+def frame_wait(before: float, after: float, speed: float, recorded: bool, longest: float = 10.0) -> float:
+    """Seconds between showing a frame taken at `before` and the next, taken at `after`: as long as the
+    recording waited (`recorded`, at most `longest`; a jump back to the start waits as at `speed`), else
+    one frame at `speed` frames/s."""
+    if recorded and after > before:
+        return min(after - before, longest)
+    return 1.0 / speed
 
 

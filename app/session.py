@@ -8,7 +8,10 @@ accept, an undo) goes through the CorrectionStore as one saved action; every tab
 
 from __future__ import annotations
 
+import queue
+import sys
 import threading
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -44,12 +47,17 @@ class Workspace:
         self.progress: dict[str, tuple[int, int]] = {}  # layer -> (frames annotated, frames) while warming
         self.carry = carry  # carry each action's labels forward (annotators/suggestions.py)
         self.model = model if model in layers else None
+        # Locks are taken in one order: a tab's, its Session's, the store's (CorrectionStore.writing), then
+        # this one or the suggester's, which are leaves (nothing else is taken under them, and nothing
+        # slow runs under them). Listeners run on a thread of their own (`changed`), never under an action's locks.
         self.lock = threading.RLock()
         self._by_digest: dict[str, dict[str, Annotation | None]] = {}  # annotations of every version seen
         self._warmed: set[int] = set()  # caches (by id) that hold every frame as warm() annotates them
         self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
+        self._changes: queue.SimpleQueue[set[str]] = queue.SimpleQueue()
+        self._notifier: threading.Thread | None = None
         self._tracks: tuple[int, GroupTracks] | None = None
         self._uncertainty: dict[str, tuple] = {}
         self.uncertainty_ready = False  # every frame's uncertainty is known (warm_uncertainty)
@@ -111,7 +119,7 @@ class Workspace:
         its annotations."""
         with self.lock:
             self.layers[name], self.cache[name] = annotator, self._cache_for(annotator)
-            self._uncertainty.clear()
+            self._uncertainty = {}  # one still being computed lands in the old model's dict
             self.uncertainty_ready = False
         self.changed(set())
 
@@ -152,11 +160,15 @@ class Workspace:
 
     def tracks(self) -> GroupTracks:
         """Ids and colours of the reference groups over time (recomputed after each change)."""
+        known, version = self._tracks, self.store.version
+        if known is not None and known[0] == version:
+            return known[1]
+        refs = [self.store.reference(f) for f in self.dataset.frames]  # outside this lock: see `lock`
+        tracks = track(refs, PALETTE_SIZE)
         with self.lock:
-            if self._tracks is None or self._tracks[0] != self.store.version:
-                refs = [self.store.reference(f) for f in self.dataset.frames]
-                self._tracks = (self.store.version, track(refs, PALETTE_SIZE))
-            return self._tracks[1]
+            if self._tracks is None or self._tracks[0] < version:
+                self._tracks = (version, tracks)
+        return tracks
 
     def group_ids(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
         """The ids the exports give these groups of frame `index`: the reference group's where one
@@ -176,13 +188,15 @@ class Workspace:
         a = self.model_annotation(frame)
         if a is None or a.affinities is None or frame.n < 2:
             return (0, 0.0)
-        with self.lock:
-            if frame.key not in self._uncertainty:
-                others = sum(not same_partition(cluster_groups(frame.ids, a.affinities, m, t), a.groups)
-                             for m, t in ALTERNATIVES)
-                pairs = a.affinities[np.triu_indices(frame.n, 1)]
-                self._uncertainty[frame.key] = (others, float(np.sum(4 * pairs * (1 - pairs))))
-            return self._uncertainty[frame.key]
+        cache = self._uncertainty
+        known = cache.get(frame.key)
+        if known is None:  # clustered outside the lock: a large frame takes seconds
+            others = sum(not same_partition(cluster_groups(frame.ids, a.affinities, m, t), a.groups)
+                         for m, t in ALTERNATIVES)
+            pairs = a.affinities[np.triu_indices(frame.n, 1)]
+            known = (others, float(np.sum(4 * pairs * (1 - pairs))))
+            cache[frame.key] = known
+        return known
 
     def warm_uncertainty(self) -> None:
         """Every frame's uncertainty, in the background (a model version swapped meanwhile starts it over)."""
@@ -282,8 +296,27 @@ class Workspace:
         return [(sums[k + 1] - sums[max(0, k + 1 - last)]) / min(k + 1, last) for k in range(len(scores))]
 
     def changed(self, keys: set[str]) -> None:
-        for listener in list(self.listeners):
-            listener(keys)
+        """Tell the listeners (every tab redraws) which frames changed, from the notifier thread: an action
+        holds the store's lock, and a listener that drew under it would wait for a tab's lock that
+        another tab's drawing holds while it waits for the store's."""
+        if not self.listeners:
+            return
+        self._changes.put(set(keys))
+        with self.lock:
+            if self._notifier is None:
+                self._notifier = threading.Thread(target=self._notify, daemon=True, name="changes")
+                self._notifier.start()
+
+    def _notify(self) -> None:
+        while True:
+            keys = self._changes.get()
+            while not self._changes.empty():  # a burst of changes: one redraw
+                keys |= self._changes.get()
+            for listener in list(self.listeners):
+                try:
+                    listener(keys)
+                except Exception:
+                    traceback.print_exc(file=sys.stderr)
 
 
 @dataclass

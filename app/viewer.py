@@ -11,6 +11,8 @@ import os
 import signal
 import socket
 import sys
+import threading
+import time
 import warnings
 
 from annotators.human.store import MODES
@@ -240,6 +242,7 @@ def serve(args) -> None:
     except KeyboardInterrupt:
         pass  # Ctrl-C is how the viewer is meant to end
     finally:
+        threading.Thread(target=stop_anyway, daemon=True, name="stop watchdog").start()
         for server, page, _ in pages:
             page.stop()
             server.stop()
@@ -264,6 +267,19 @@ def announce(pages) -> None:
 
 def end_quietly(_signum, _frame) -> None:
     raise KeyboardInterrupt
+
+
+STOP_SECONDS = 4.0  # how long closing may take before the viewer ends without it
+
+
+def stop_anyway() -> None:
+    """End the process if closing has not within STOP_SECONDS (a request stuck in the server, a fit in
+    torch): every acknowledged action is committed already, so nothing is lost."""
+    time.sleep(STOP_SECONDS)
+    print("dante-viewer: stopped (closing took too long, so it was cut short); every action is saved",
+          flush=True)
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def main(argv: list[str] | None = None) -> int:

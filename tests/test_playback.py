@@ -204,3 +204,14 @@ def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_fra
     play = annotate(sc, tmp_path / "play.sqlite", "play")
     assert frame["frames"] == play["frames"] == 320
     assert play["presses"] < 0.6 * frame["presses"] and play["estimated_seconds"] < 0.7 * frame["estimated_seconds"]
+
+
+def test_replay_waits_as_long_as_the_recording_did():
+    """At recorded speed the wait between frames is their time apart (at most 10 s); otherwise, and when
+    playback wraps to the start, one frame at the chosen rate."""
+    from app.review_panel import frame_wait
+
+    assert frame_wait(1.0, 1.2, speed=4.0, recorded=True) == pytest.approx(0.2)
+    assert frame_wait(1.0, 61.0, speed=4.0, recorded=True) == 10.0
+    assert frame_wait(9.0, 0.0, speed=4.0, recorded=True) == 0.25
+    assert frame_wait(1.0, 1.2, speed=4.0, recorded=False) == 0.25

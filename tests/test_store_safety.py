@@ -206,21 +206,30 @@ def test_a_network_file_system_is_warned_about(tmp_path):
 
 
 def test_saving_costs_the_same_late_in_the_history(tmp_path, data):
-    """A save after 600 actions costs about what one after 10 does."""
+    """A save after 600 actions makes SQLite do about the work one after 10 does (its virtual machine's
+    instructions, counted: no scan grows with the history; benchmarks/save_cost.py times it)."""
     store = CorrectionStore(tmp_path / "c.sqlite", data)
     frames = data.frames
+    steps = [0]
+
+    def count() -> int:
+        steps[0] += 1
+        return 0
 
     def burst(n):
-        start = time.perf_counter()
+        store.set(frames[0], alone(frames[0]))  # the file exists before counting
+        steps[0] = 0
+        store.conn.set_progress_handler(count, 10)
         for k in range(n):
             f = frames[k % len(frames)]
             store.set(f, alone(f) if (k // 30) % 2 else together(f))
-        return (time.perf_counter() - start) / n
+        store.conn.set_progress_handler(None, 0)
+        return steps[0] / n
 
     early = burst(10)
     burst(580)
     late = burst(10)
-    assert late < 3 * early + 0.005, (early, late)
+    assert early > 0 and late < 1.5 * early, (early, late)
     assert len(history(tmp_path / "c.sqlite")) == store.actions > 500
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -82,10 +80,8 @@ def test_pair_formations_of_every_kind_occur():
 
 
 def test_crowds_of_hundreds_work():
-    """Three hundred people generate in seconds, most of them in groups, nobody standing still on another."""
-    start = time.perf_counter()
+    """Three hundred people generate, most of them in groups (benchmarks/viewer_speed.py times large scenes)."""
     f = generate(SyntheticConfig(people=300, frames=3, seed=0)).frames[-1]
-    assert time.perf_counter() - start < 10
     grouped = sum(len(g) for g in f.groups if len(g) > 1)
     assert f.n == 300 and grouped > 150
     still = f.positions[np.linalg.norm(f.velocity, axis=1) < 0.05]

@@ -344,14 +344,10 @@ def test_replay_plays_at_recorded_speed(tmp_path):
             assert page.get_by_role("checkbox", name="Play at recorded speed").is_checked()
             def shown():
                 text = page.get_by_text(" / 20", exact=False).first.inner_text()
-                return int(text.split("Frame ")[1].split(" /")[0]), time.perf_counter()
+                return int(text.split("Frame ")[1].split(" /")[0])
 
             button(page, "Play")
-            time.sleep(0.5)
-            (a, t0), _ = shown(), time.sleep(1.5)
-            b, t1 = shown()
-            rate = ((b - a) % 20) / (t1 - t0)
-            assert 2.5 <= rate <= 8, rate  # recorded 0.2 s apart: 5 frames per second
+            wait_for(lambda: shown() != 1, timeout=10)  # it plays (the waits follow the recording: test_playback)
 
 
 def test_an_edit_never_replaces_the_next_frame_own_labels(tmp_path, scene):
@@ -433,9 +429,9 @@ COUNT_FRAMES = """() => {
 
 @needs_data
 def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_spans(tmp_path):
-    """P plays SALSA, drawn in the page frame after frame (at least 5 a second here, whatever else the
-    machine does: benchmarks/playback_rate.py measures the rate), accepts the frames passed when stopped
-    (P again), and each undo takes back one whole span."""
+    """P plays SALSA, drawn in the page frame after frame, forward (how many a second is measured by
+    benchmarks/playback_rate.py, not here), accepts the frames passed when stopped (P again), and each undo
+    takes back one whole span."""
     ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url, 800, 500) as page:
@@ -456,7 +452,8 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
             page.keyboard.press("Escape")  # stop, playing or paused: what passed is accepted
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=10000)
             shown = page.evaluate("window.__shown")
-            assert drawn_rate(shown) >= 5, shown[-20:]
+            frames = [k for _, k in shown]
+            assert len(frames) > 20 and frames == sorted(frames), frames[-20:]  # played on, never backwards
             reviewed = re.search(r"(\d+) of 1145 frames reviewed", page.content())
             wait_for(lambda: int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1)) > 20)
             accepted = len(saved_frames(ann))

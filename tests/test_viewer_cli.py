@@ -134,3 +134,37 @@ def test_a_model_that_cannot_read_the_data_is_refused_before_serving():
                           "--port", "0"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "uses 2 angle(s) per person" in out.stderr
     assert "Traceback" not in out.stderr and "http://" not in out.stdout
+
+
+STUCK_CLOSE = """
+import sys, threading
+sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
+from annotators.human.store import CorrectionStore
+from app import viewer
+from helpers import scene
+data = scene(4, 3)
+store = CorrectionStore({path!r}, data)
+store.set(data.frames[0], tuple((p,) for p in data.frames[0].ids))
+threading.Thread(target=store.lock.acquire, daemon=True).start()  # a thread that never lets the store go
+threading.Event().wait(0.2)
+store.release(wait=0.2)  # gives up on the held store instead of waiting for ever
+viewer.STOP_SECONDS = 0.5
+threading.Thread(target=viewer.stop_anyway, daemon=True).start()
+threading.Event().wait()  # closing hangs for ever: the watchdog ends the process
+"""
+
+
+def test_a_close_that_hangs_still_ends_the_viewer_with_every_action_saved(tmp_path):
+    """Where closing hangs (a thread holds the project), the viewer ends by itself after STOP_SECONDS and
+    every acknowledged action is in the project."""
+    import sys
+
+    from annotators.human.store import CorrectionStore
+
+    from helpers import scene
+
+    repo = str(Path(__file__).resolve().parents[1])
+    done = subprocess.run([sys.executable, "-c", STUCK_CLOSE.format(repo=repo, path=str(tmp_path / "a.sqlite"))],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "cut short); every action is saved" in done.stdout, done.stderr[-2000:]
+    assert CorrectionStore(tmp_path / "a.sqlite", scene(4, 3)).actions == 1

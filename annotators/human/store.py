@@ -314,10 +314,16 @@ class CorrectionStore:
         self._pending_create = False
         self._settle_mode()  # another writer may have made the project meanwhile: its mode counts
 
-    def release(self) -> None:
-        """Close the project (SQLite folds its journal into the file)."""
-        with self.lock, contextlib.suppress(sqlite3.Error):
-            self.conn.close()
+    def release(self, wait: float = 2.0) -> None:
+        """Close the project (SQLite folds its journal into the file); a store another thread holds for
+        longer than `wait` seconds is left open (its actions are committed: nothing is lost)."""
+        if not self.lock.acquire(timeout=wait):
+            return
+        try:
+            with contextlib.suppress(sqlite3.Error):
+                self.conn.close()
+        finally:
+            self.lock.release()
 
     def _settle_mode(self) -> None:
         """The project's mode (a new one takes the mode asked for) and so the label set this store edits."""

@@ -126,7 +126,7 @@ class Suggester:
         self.dataset, self.store, self.model, self.window = dataset, store, model, window
         self.runs = sequence_runs(dataset.frames)
         self.combiner = Combiner()
-        self.lock = threading.RLock()
+        self.lock = threading.RLock()  # a leaf: nothing else (the store's lock above all) is taken under it
         self.evidence: dict[str, tuple[int, dict[str, int]]] = {}  # frame key -> (action, edits of each rule)
         self.labelled = {f.key for f in dataset.frames if f.groups is not None}  # frames with labels of their own
         self.examples: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # frame key -> the combiner's (X, y)
@@ -202,8 +202,9 @@ class Suggester:
         edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in rules}
         then, now = self.model(previous), self.model(frame)
         found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None
+        action = self.store.action_of(frame.key)  # read before taking this lock: never the store's under it
         with self.lock:
-            self.evidence[frame.key] = (self.store.action_of(frame.key), edits)
+            self.evidence[frame.key] = (action, edits)
             if found is not None:
                 X, (i, j) = found
                 self.examples[frame.key] = (X, same_group_matrix(frame.ids, after)[i, j].astype(float))
