@@ -30,6 +30,7 @@ from .page import App, Tab
 from .palette import legend_rows
 from .review import f1_line, wrong_group
 from .scene import legend_html
+from .text import plain
 
 
 class LiveApp(App):
@@ -189,16 +190,16 @@ class LiveTab(Tab):
         self.gui_status.content = text
         shown = app.annotations.get(self.gui_layer.value)
         if f is not None and f.groups is not None and shown is not None and app.recent_f1:
-            self.gui_scores.content = (f"**{self.gui_layer.value} vs the stream's truth**\n\n"
+            self.gui_scores.content = (f"**{plain(self.gui_layer.value)} vs the stream's truth**\n\n"
                                        f"This frame: {f1_line(f.groups, shown.groups)}\n\n"
                                        f"Last {len(app.recent_f1)} frames (DANTE): T=1 F1 {np.mean(app.recent_f1):.2f}")
 
     def draw_recording(self) -> None:
         app = self.app
         self.gui_record.label = "Stop recording" if app.recorder is not None else "Record"
-        self.gui_recording.content = (f"Recording to `{app.recorder.path}`" if app.recorder is not None
-                                      else f"Recordings go to `{app.recordings}`")
+        self.gui_recording.content = (f"Recording to {plain(app.recorder.path)}" if app.recorder is not None
+                                      else f"Recordings go to {plain(app.recordings)}")
 
     def stream_stopped(self, error: Exception) -> None:
-        self.gui_status.content = f"The stream stopped: {error}"
+        self.gui_status.content = f"The stream stopped: {plain(error)}"
         self.notify("The live stream stopped", str(error), "red")

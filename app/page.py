@@ -24,6 +24,7 @@ from dante.frames import Frame, Groups
 from .overlays import PAGE_HTML, ScaleBar
 from .palette import group_colours
 from .scene import Drawing, SceneView, configure_lights
+from .text import plain
 
 NO_EDGES = "None"
 VIEWS = ("Top-down", "3D")
@@ -113,7 +114,7 @@ class Tab:
         self.gui_reset.on_click(self.guarded(lambda _: self.set_view(self.view_mode)))
         notes = getattr(self.app, "layer_notes", [])
         if notes:
-            gui.add_markdown("\n".join(f"- {note}" for note in notes))
+            gui.add_markdown("\n".join(f"- {plain(note)}" for note in notes))
 
     def on_layer(self) -> None:
         self.draw()

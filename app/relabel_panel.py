@@ -113,4 +113,4 @@ class RelabelPanel:
                 text += " — now click a person whose group they join."
         self.gui_selection.content = text
         self.gui_saved.content = (f"{len(store.edited_keys())} corrected frame(s), "
-                                  f"{len(store.reviewed_keys())} reviewed, saved to `{store.path}`")
+                                  f"{len(store.reviewed_keys())} reviewed, saved to {plain(store.path)}")

@@ -18,6 +18,8 @@ from annotators.human.retraining import RetrainJob, Versions, retrain
 from annotators.names import MODEL
 from dante.learn.checkpoint import DanteModel, ModelFamily
 
+from .text import plain
+
 SHIPPED = "shipped"
 
 
@@ -103,7 +105,7 @@ class Retrainer:
             return
         except Exception as e:
             traceback.print_exc(file=sys.stderr)
-            self.status = f"Retraining failed: {e}"
+            self.status = f"Retraining failed: {plain(e)}"
             client.add_notification("Retraining failed", str(e), auto_close_seconds=6.0, color="red")
             return
         self.outcome, self.progress = outcome, 100.0
@@ -125,7 +127,7 @@ class Retrainer:
                 return None
             name = self.versions.add(self.outcome.model)
             self.outcome = None
-        self.status = f"Kept as {name} ({self.versions.folder}); it is now the DANTE layer."
+        self.status = f"Kept as {plain(name)} ({plain(self.versions.folder)}); it is now the DANTE layer."
         self.use_version(name)
         self.changed()
         return name

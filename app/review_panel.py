@@ -117,7 +117,7 @@ class ReviewPanel:
         shown, ref = s.shown(), s.reference()
         this = f1_line(ref, shown) if shown is not None and ref is not None else "no label for this frame"
         where = plain(self.tab.where) + "\n\n" if self.tab.where else ""
-        self.gui_scores.content = (f"**{s.layer} vs the labels**\n\nThis frame: {this}\n\n"
+        self.gui_scores.content = (f"**{plain(s.layer)} vs the labels**\n\nThis frame: {this}\n\n"
                                    f"{where}{self.tab.app.dataset_score(s.layer)}")
 
 

@@ -93,3 +93,41 @@ def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert json.loads(out.read_text())["frames"][0]["groups"] == [[p] for p in f.ids]
+
+
+SCRIPTED_NAMES = ('<iframe srcdoc="<script>parent.__pwned=1</script>"></iframe>',
+                  '<img src="http://127.0.0.1:9/x.png" onerror="window.__pwned=2">')
+
+
+def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_path):
+    """Annotators named with HTML (a scripted iframe, an image with a remote address) are adjudicated and
+    coloured by: their names show as written, no element is injected, no request leaves for another address."""
+    from annotators.human.store import CorrectionStore
+
+    scene = load_dataset(SCENE)
+    project = tmp_path / "team.sqlite"
+    f = scene.frames[0]
+    CorrectionStore(project, scene, user=SCRIPTED_NAMES[0], mode="independent").set(f, tuple((p,) for p in f.ids))
+    CorrectionStore(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.groups)
+    with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
+        wait_for(lambda: "the consensus" in viewer.output)
+        with browser() as context:
+            requests: list[str] = []
+            context.on("request", lambda r: requests.append(r.url))
+            page = open_page(context, viewer.url)
+            panel_tab(page, "Team")
+            page.get_by_text(re.compile(r"1 frames differ")).wait_for(timeout=10000)
+            for name in SCRIPTED_NAMES:
+                panel_tab(page, "Layers")
+                page.get_by_label("Colour by").first.click()
+                page.get_by_role("option", name=name, exact=True).click()
+                panel_tab(page, "Review")
+                page.get_by_text(f"{name} vs the labels", exact=True).wait_for(timeout=10000)
+            panel_tab(page, "Team")
+            assert page.get_by_text(SCRIPTED_NAMES[0], exact=False).count() > 0  # shown as written
+            injected = page.evaluate("""() => ({pwned: window.__pwned ?? null,
+                iframes: document.querySelectorAll('iframe').length,
+                images: [...document.querySelectorAll('img')].filter(i => i.src.includes(':9/')).length})""")
+    assert injected == {"pwned": None, "iframes": 0, "images": 0}
+    origin = viewer.url.split("/?")[0]
+    assert [u for u in requests if not u.startswith((origin, f"blob:{origin}", "data:"))] == []
