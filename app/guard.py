@@ -5,13 +5,14 @@ any secret, so any web page the user has open could connect to ws://127.0.0.1:PO
 and make edits. While the server starts, `guarded_serve` wraps that `serve` so that every request
 first passes `Guard.check`:
 
-- the page (and its files) only with the launch token, given once in the printed URL (?token=...) and
-  then carried by a cookie that browsers send only to this origin (SameSite=Strict);
-- the websocket only with that cookie and an Origin that is this server itself (or none, as
-  non-browser clients send).
+- the page only with the launch token in its address (?token=..., as printed);
+- the websocket only with that token in its own address and an Origin that is this server itself.
 
-A foreign page can neither read the token nor make the browser send the cookie, and its requests
-carry its own Origin; both are refused with 403.
+No cookie carries the token: browsers send a cookie to every port of a host, so any other local
+service the browser visits would receive it. Instead the page keeps it in its address: a script added
+to the page's head names the websocket address, token included, in viser's own `websocket` parameter
+before viser's client starts. A foreign page can read neither; its requests carry its own Origin (or,
+outside a browser, none) and are refused with 403.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from __future__ import annotations
 import http
 import secrets
 from contextlib import contextmanager
-from http.cookies import SimpleCookie
 from urllib.parse import parse_qs, urlsplit
 
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
@@ -101,22 +101,9 @@ class Guard:
         names = set(LOOPBACK_NAMES) | {f"[{self.host}]" if ":" in self.host else self.host} | self._own
         return {f"http://{name}:{self.port}" for name in names} | self.allowed_origins
 
-    @property
-    def cookie(self) -> str:
-        return f"dante_viewer_{self.port}"
-
     def url(self, host: str) -> str:
         shown = f"[{host}]" if ":" in host else host
         return f"http://{shown}:{self.port}/?token={self.token}"
-
-    def _cookie_ok(self, request) -> bool:
-        jar = SimpleCookie()
-        try:
-            jar.load(request.headers.get("Cookie", ""))
-        except Exception:
-            return False
-        morsel = jar.get(self.cookie)
-        return morsel is not None and secrets.compare_digest(morsel.value, self.token)
 
     def _token_ok(self, request) -> bool:
         given = parse_qs(urlsplit(request.path).query).get("token", [""])[0]
@@ -124,20 +111,22 @@ class Guard:
 
     def refusal(self, request) -> str | None:
         """Why a request is refused; None lets it through."""
-        origin = request.headers.get("Origin")
         if request.headers.get("Upgrade", "").lower() == "websocket":
-            if origin is not None and origin not in self.origins:
+            origin = request.headers.get("Origin")
+            if origin is None:
+                return "websocket without an Origin (only this viewer's page may connect)"
+            if origin not in self.origins:
                 return f"websocket from another origin ({origin})"
-            if not self._cookie_ok(request):
+            if not self._token_ok(request):
                 return "websocket without this viewer's token"
             return None
-        if self._token_ok(request) or self._cookie_ok(request):
+        if self._token_ok(request):
             return None
         return "this viewer needs its address with the token, as printed where dante-viewer started"
 
     def check(self, connection, request, serve_files):
-        """websockets' process_request: a 403 for what is refused, else what viser's own handler answers
-        (a page opened with the token sets the cookie)."""
+        """websockets' process_request: a 403 for what is refused, else what viser's own handler answers,
+        the page with the script that gives its websocket the token."""
         from websockets.datastructures import Headers
         from websockets.http11 import Response
 
@@ -148,9 +137,33 @@ class Guard:
                             Headers({"Content-Type": "text/plain; charset=utf-8", "Content-Length": str(len(body))}),
                             body)
         response = serve_files(connection, request) if serve_files is not None else None
-        if response is not None and self._token_ok(request):
-            response.headers["Set-Cookie"] = f"{self.cookie}={self.token}; Path=/; HttpOnly; SameSite=Strict"
+        if response is not None and response.headers.get("Content-Type", "").startswith("text/html"):
+            with_script(response)
         return response
+
+
+WEBSOCKET_SCRIPT = b"""<script>(() => {
+  const here = new URL(location.href), token = here.searchParams.get("token");
+  if (!token || here.searchParams.has("websocket")) return;
+  const socket = new URL(location.pathname, location.href);
+  socket.protocol = location.protocol === "https:" ? "wss:" : "ws:";
+  socket.searchParams.set("token", token);
+  here.searchParams.set("websocket", socket.href);
+  history.replaceState(history.state, "", here.href);
+})();</script>"""
+
+
+def with_script(response) -> None:
+    """Put WEBSOCKET_SCRIPT first in the page's head (before viser's client reads its address)."""
+    import gzip
+
+    zipped = response.headers.get("Content-Encoding") == "gzip"
+    page = gzip.decompress(response.body) if zipped else response.body
+    page = page.replace(b"<head>", b"<head>" + WEBSOCKET_SCRIPT, 1)
+    response.body = gzip.compress(page) if zipped else page
+    del response.headers["Content-Length"]  # websockets' Headers keeps every value set: replace, not add
+    response.headers["Content-Length"] = str(len(response.body))
+    response.headers["Cache-Control"] = "no-store"
 
 
 @contextmanager

@@ -7,11 +7,11 @@ from app.guard import Guard, outbound_address, own_names, reachable_host
 
 
 class Upgrade:
-    """A websocket handshake from `origin`, with the viewer's cookie."""
+    """A websocket handshake from `origin` (None: no Origin header), with the viewer's token."""
 
-    def __init__(self, guard: Guard, origin: str):
-        self.path = "/"
-        self.headers = {"Upgrade": "websocket", "Origin": origin, "Cookie": f"{guard.cookie}={guard.token}"}
+    def __init__(self, guard: Guard, origin: str | None):
+        self.path = f"/?token={guard.token}"
+        self.headers = {"Upgrade": "websocket"} | ({"Origin": origin} if origin is not None else {})
 
 
 def test_serving_on_every_interface_accepts_the_machines_own_addresses():
@@ -28,6 +28,13 @@ def test_a_named_origin_is_accepted_and_nothing_else_widens():
     guard = Guard("127.0.0.1", 8123, allowed_origins=["https://viewer.lab/"])
     assert guard.refusal(Upgrade(guard, "https://viewer.lab")) is None
     assert guard.refusal(Upgrade(guard, f"http://{outbound_address() or '192.0.2.7'}:8123")) is not None
+
+
+def test_a_websocket_without_an_origin_is_refused_even_with_the_token():
+    """A client that sends no Origin (a local program, not this viewer's page) cannot connect."""
+    guard = Guard("127.0.0.1", 8123)
+    assert "without an Origin" in guard.refusal(Upgrade(guard, None))
+    assert guard.refusal(Upgrade(guard, "http://127.0.0.1:8123")) is None
 
 
 def test_the_printed_address_is_one_a_browser_can_open():

@@ -71,11 +71,9 @@ def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(
                  "--host", "0.0.0.0") as viewer:
         parts = urlsplit(viewer.url)
         assert parts.hostname != "0.0.0.0" and "warning: serving on 0.0.0.0" in viewer.output
-        with urllib.request.urlopen(f"http://127.0.0.1:{parts.port}/?token=" + viewer.url.split("token=")[1],
-                                    timeout=10) as response:
-            cookie = response.headers["Set-Cookie"].split(";")[0]
-        with connect(f"ws://127.0.0.1:{parts.port}", origin=f"http://{parts.netloc}", subprotocols=["viser-v1"],
-                     additional_headers={"Cookie": cookie}, open_timeout=10) as ws:
+        token = viewer.url.split("token=")[1]
+        with connect(f"ws://127.0.0.1:{parts.port}/?token={token}", origin=f"http://{parts.netloc}",
+                     subprotocols=["viser-v1"], open_timeout=10) as ws:
             assert ws.response.status_code == 101
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "b.sqlite"),
                  "--host", "localhost") as viewer:
