@@ -222,6 +222,9 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     if OTHER in sources and not other_name:
         raise InputError("--pretrain other: name the dataset to pretrain on with --pretrain-on NAME")
     other = load_dataset(other_name) if OTHER in sources else None
+    if other is not None and other.digest() == ds.digest():
+        raise InputError(f"--pretrain-on {other_name}: that is the dataset being trained; pretraining on it would "
+                         "learn from its test folds too. Name another dataset")
     return sources, {s: source_frames(s, ds, base, other, budget) for s in sources if s != NONE}
 
 

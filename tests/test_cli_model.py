@@ -101,6 +101,15 @@ def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path)
     assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
 
 
+def test_pretraining_on_the_dataset_being_trained_is_refused(tmp_path):
+    """`--pretrain-on` naming the trained data itself is one line naming the option: it would see the test folds."""
+    out = subprocess.run([script("dante"), "train", SCENE, "--out", str(tmp_path / "x"), "--pretrain", "other",
+                          "--pretrain-on", SCENE, "--quiet"], capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert "--pretrain-on" in out.stderr and "the dataset being trained" in out.stderr
+    assert not (tmp_path / "x" / "fold0.pt").exists()
+
+
 def test_a_seed_ensemble_averages_exactly_k_networks_in_every_fold(tmp_path):
     """`--seeds 2`: every fold and the all-frames model average two networks trained with two seeds, and
     the ensemble choice offers only that size."""
