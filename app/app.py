@@ -99,6 +99,7 @@ class ViewerApp(App):
             time.sleep(POLL_SECONDS)
             try:
                 self.ws.poll()
+                self.store.fold_when_idle()  # a burst of actions ended: the .sqlite alone holds them
             except Exception:
                 traceback.print_exc(file=sys.stderr)
 

@@ -404,7 +404,7 @@ def _export(p):
 
     def run(args):
         from annotators.human.export import export_file
-        from annotators.human.store import default_annotations_path
+        from annotators.human.project_file import default_annotations_path
 
         check_output(args.out)
         ds = dataset_from(args)
@@ -414,6 +414,21 @@ def _export(p):
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
                     "annotations": None if store.in_memory else str(store.path)},
              f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
+    p.set_defaults(func=run)
+
+
+@command("backup", "a consistent copy of an annotation project, safe while viewers write to it (one file)")
+def _backup(p):
+    p.add_argument("project", help="the annotation project (.sqlite), open in viewers or not")
+    p.add_argument("out", help="the copy to write (a new file: an existing one is never written over)")
+    add_json_argument(p)
+
+    def run(args):
+        from annotators.human.project_file import backup
+
+        report = backup(args.project, args.out)
+        emit(args, report, f"{report['actions']} actions of {report['project']} copied to {report['copy']} "
+                           f"({report['bytes']} bytes, one file)")
     p.set_defaults(func=run)
 
 
@@ -593,7 +608,7 @@ def _render(p):
     add_json_argument(p)
 
     def run(args):
-        from annotators.human.store import default_annotations_path
+        from annotators.human.project_file import default_annotations_path
         from dante.data.fileio import atomic_write_bytes
 
         from .render import Renderer, Style, frame_range

@@ -63,7 +63,8 @@ def open_labels(args, ds, default=None, user: str | None = None):
     reader names the set it wants."""
     from pathlib import Path
 
-    from annotators.human.store import INDEPENDENT, CorrectionStore, label_sets, project_path
+    from annotators.human.project_file import INDEPENDENT, label_sets, project_path
+    from annotators.human.store import CorrectionStore
 
     path = args.annotations or (default if default is not None and Path(default).exists() else None)
     if path is None:

@@ -8,7 +8,7 @@ import time
 
 import viser
 
-from annotators.human.store import CONSENSUS, INDEPENDENT
+from annotators.human.project_file import CONSENSUS, INDEPENDENT
 from annotators.human.team import agreement, progress
 from annotators.names import MODEL
 

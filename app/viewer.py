@@ -15,7 +15,7 @@ import threading
 import time
 import warnings
 
-from annotators.human.store import MODES
+from annotators.human.project_file import MODES
 from dante.errors import DataWarning, InputError, UserError
 
 from .options import (
@@ -188,7 +188,8 @@ def start(args) -> list[tuple]:
 
 def open_stores(args, dataset, name) -> list:
     """One store per annotator of the page(s), the project made and the assignments saved."""
-    from annotators.human.store import CONSENSUS, CorrectionStore, default_annotations_path
+    from annotators.human.project_file import CONSENSUS, default_annotations_path
+    from annotators.human.store import CorrectionStore
 
     path = args.annotations or default_annotations_path(dataset, name)
     users = [u.strip() for u in args.annotators.split(",") if u.strip()] if args.annotators else [args.user]

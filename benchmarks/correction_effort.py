@@ -53,7 +53,8 @@ from annotators.baselines import baseline_annotators  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.edits import fewest_edits  # noqa: E402
 from annotators.human.online import OnlineLearner  # noqa: E402
-from annotators.human.store import CorrectionStore, history  # noqa: E402
+from annotators.human.project_file import history  # noqa: E402
+from annotators.human.store import CorrectionStore  # noqa: E402
 from annotators.names import MODEL, TITLES  # noqa: E402
 from app.playback import Player, PlaySettings  # noqa: E402
 from app.session import SUGGESTED, Session, Workspace  # noqa: E402

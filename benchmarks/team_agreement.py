@@ -24,7 +24,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from annotators.dante_model import dante_annotator  # noqa: E402
-from annotators.human.store import INDEPENDENT, CorrectionStore  # noqa: E402
+from annotators.human.project_file import INDEPENDENT  # noqa: E402
+from annotators.human.store import CorrectionStore  # noqa: E402
 from annotators.human.team import annotator_layers  # noqa: E402
 from app.session import Session, Workspace  # noqa: E402
 from dante import load_dataset  # noqa: E402

@@ -14,14 +14,8 @@ import warnings
 
 import pytest
 
-from annotators.human.store import (
-    INDEPENDENT,
-    CorrectionStore,
-    check_local,
-    history,
-    label_sets,
-    saved_frames,
-)
+from annotators.human.project_file import INDEPENDENT, check_local, history, label_sets, saved_frames
+from annotators.human.store import CorrectionStore
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 
 from helpers import scene

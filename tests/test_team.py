@@ -8,7 +8,8 @@ import subprocess
 
 import pytest
 
-from annotators.human.store import INDEPENDENT, CorrectionStore, history, label_sets
+from annotators.human.project_file import INDEPENDENT, history, label_sets
+from annotators.human.store import CorrectionStore
 from annotators.human.team import (
     agreement,
     annotator_layers,

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from annotators.human.store import history, saved_frames
+from annotators.human.project_file import history, saved_frames
 from dante import load_dataset
 
 from browser_support import browser, needs_browser, open_page, panel_tab, running, wait_for

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from annotators.human.store import history, saved_frames
+from annotators.human.project_file import history, saved_frames
 from app.compare_panel import view_offsets
 from app.palette import ALONE, PALETTE
 from app.viewer import build_layers

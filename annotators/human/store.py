@@ -28,6 +28,7 @@ import json
 import os
 import sqlite3
 import threading
+import time
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -36,93 +37,26 @@ from pathlib import Path
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_problem
 from dante.provenance import DatasetRef, now
-from dante.resources import user_data_dir
 
-FORMAT = "dante-project/1"
-SUFFIX = ".sqlite"
-SHARED, INDEPENDENT = "shared", "independent"  # the two ways a team works on a project
-MODES = (SHARED, INDEPENDENT)
-CONSENSUS = "consensus"  # the label set adjudication writes
+from .project_file import (
+    FORMAT,
+    INDEPENDENT,
+    MODES,
+    SCHEMA,
+    SHARED,
+    FileIdentity,
+    check_file,
+    check_local,
+    connect,
+    damaged,
+    fold,
+    journal_of,
+    open_project,
+    project_path,
+)
+
 RESTORED = "restored"  # the undo history a restart found (a tab takes it back once its own is empty)
 RESTORED_DEPTH = 200  # actions of it kept: a long history would cost the start for steps nobody takes back
-BUSY_SECONDS = 10.0  # how long a write waits for another process's write to finish
-SQLITE_HEADER = b"SQLite format 3\x00"
-NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "afs", "9p", "ceph", "glusterfs", "lustre", "gpfs",
-                       "fuse.sshfs", "fuse.glusterfs", "fuse.davfs2", "davfs", "fuse.rclone"}
-
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS actions (
-    number INTEGER PRIMARY KEY, label_set TEXT NOT NULL, by TEXT NOT NULL, at TEXT NOT NULL,
-    kind TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT, carried TEXT NOT NULL, reverts INTEGER);
-CREATE TABLE IF NOT EXISTS changes (
-    action INTEGER NOT NULL REFERENCES actions(number), frame TEXT NOT NULL, before TEXT, after TEXT,
-    PRIMARY KEY (action, frame));
-CREATE TABLE IF NOT EXISTS labels (
-    label_set TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT NOT NULL, state TEXT NOT NULL, by TEXT NOT NULL,
-    at TEXT NOT NULL, action INTEGER NOT NULL, PRIMARY KEY (label_set, frame));
-CREATE TABLE IF NOT EXISTS assignments (
-    annotator TEXT NOT NULL, first INTEGER NOT NULL, last INTEGER NOT NULL, PRIMARY KEY (annotator, first));
-"""
-
-
-def default_annotations_path(dataset: Dataset, source: str) -> Path:
-    """Next to the user's own data; for registered and synthetic data, in the user data folder."""
-    path = Path(source).expanduser()
-    if path.is_dir():
-        return path / f"corrections{SUFFIX}"
-    if path.is_file():
-        return path.with_name(path.name + f".corrections{SUFFIX}")
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset.name)
-    return user_data_dir() / "annotations" / f"{safe}{SUFFIX}"
-
-
-def project_path(path: str | Path) -> tuple[Path, Path | None]:
-    """(the project file, the old JSON corrections file to import into it or None). A ``.json`` path
-    names an old file: its project is the ``.sqlite`` beside it; an old default file beside a new
-    default project is imported too."""
-    path = Path(path).expanduser()
-    path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
-    if path.is_dir():
-        raise InputError(f"{path} is a folder; expected an annotation project file (e.g. "
-                         f"{path / ('corrections' + SUFFIX)})")
-    if path.suffix == ".json":
-        if not path.exists():
-            raise InputError(f"{path} does not exist; a .json file is an old corrections file to import, and a new "
-                             f"project is a {SUFFIX} file (e.g. {path.with_suffix(SUFFIX)})")
-        return path.with_suffix(SUFFIX), path
-    old = path.with_suffix(".json")
-    return path, (old if path.suffix == SUFFIX and old.exists() and not path.exists() else None)
-
-
-def filesystem_type(folder: Path, mounts: str | None = None) -> str:
-    """The file system type of the mount holding `folder` (from /proc/mounts; '' where unknown)."""
-    if mounts is None:
-        try:
-            mounts = Path("/proc/mounts").read_text()
-        except OSError:
-            return ""
-    best, kind = "", ""
-    target = str(folder.resolve()) if folder.exists() else str(folder.absolute())
-    for line in mounts.splitlines():
-        parts = line.split()
-        if len(parts) < 3:
-            continue
-        point = parts[1].replace("\\040", " ")
-        inside = target == point or target.startswith(point.rstrip("/") + "/")
-        if inside and len(point) >= len(best):
-            best, kind = point, parts[2]
-    return kind
-
-
-def check_local(folder: Path, mounts: str | None = None) -> None:
-    """Warn when the project sits on a network file system, where SQLite's locking is not reliable."""
-    kind = filesystem_type(folder, mounts)
-    if kind in NETWORK_FILESYSTEMS:
-        warnings.warn(f"{folder} is on a network file system ({kind}); SQLite cannot lock files there safely, so two "
-                      "viewers may corrupt the project: keep it on a local disk and serve the team from one viewer "
-                      "(--annotators)", DataWarning, stacklevel=3)
-
 
 REVIEWED, CARRIED = "reviewed", "carried"
 
@@ -157,36 +91,6 @@ def _dumps(entry: Entry | None) -> str | None:
     return None if entry is None else json.dumps(entry.to_dict())
 
 
-def connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
-    """A connection in autocommit mode (transactions are begun by hand), WAL journal, synchronous FULL."""
-    if readonly:
-        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=BUSY_SECONDS, check_same_thread=False,
-                               isolation_level=None)
-    else:
-        conn = sqlite3.connect(path, timeout=BUSY_SECONDS, check_same_thread=False, isolation_level=None)
-        conn.execute("PRAGMA journal_mode=WAL")
-        conn.execute("PRAGMA synchronous=FULL")
-    return conn
-
-
-def check_file(path: Path) -> None:
-    """Refuse what is not a project, and a database file gone while its journal stays (deleting only
-    the file to start over, or restoring a copy while another's journal is beside it, would mix the two)."""
-    if path.exists():
-        with open(path, "rb") as f:
-            head = f.read(len(SQLITE_HEADER))
-        if head and head != SQLITE_HEADER:
-            raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is not an "
-                                           "SQLite database (an old JSON corrections file is imported when its name "
-                                           "ends in .json)")
-        return
-    for journal in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-journal")):
-        if journal.exists() and journal.stat().st_size > 0:
-            raise UserError(f"{journal} is left from a project whose database {path.name} is gone; it would bring "
-                            f"back that project's actions. Restore {path.name}, or delete {journal.name} (and "
-                            f"{path.name}-shm) too to start afresh")
-
-
 class CorrectionStore:
     """One label set of an annotation project, as one viewer edits it (thread-safe)."""
 
@@ -211,6 +115,9 @@ class CorrectionStore:
             raise InputError(f"--mode must be one of {', '.join(MODES)}, not {mode!r}")
         self._mode_wanted = mode
         self._pending_create = False  # a new project's file is made by its first save (or claim)
+        self.identity: FileIdentity | None = None  # the files opened: an action checks they still are
+        self.lost: str | None = None  # why this store takes no more actions (its file went away)
+        self._unfolded = 0.0  # when the first action not yet folded into the file was committed (0: none)
         self.in_memory = path is None
         if path is None:
             self.path, self.imported = Path(os.devnull), None
@@ -223,11 +130,16 @@ class CorrectionStore:
             else:
                 self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
                 self._pending_create = True
-        self.conn.executescript(SCHEMA)
         self._label_set_wanted = label_set
-        self._settle_mode()
-        self._check_dataset()
-        self._catch_up()
+        try:
+            self.conn.executescript(SCHEMA)
+            self._settle_mode()
+            self._check_dataset()
+            self._catch_up()
+        except (sqlite3.DatabaseError, ValueError, KeyError, TypeError, AttributeError) as e:
+            if isinstance(e, UserError):
+                raise
+            raise damaged(self.path, e) from None
         self._opened_at = self.actions  # the last run's history ends here (restored at the first undo or redo)
         self._restored = False
         self._assignments: dict[str, list[tuple[int, int]]] | None = None  # read again at each poll
@@ -240,10 +152,11 @@ class CorrectionStore:
         check_local(self.path.parent)
         created = not self.path.exists()
         try:
-            self.conn = connect(self.path)
+            self.conn = connect(self.path) if created else open_project(self.path)
             self.conn.executescript(SCHEMA)
         except sqlite3.DatabaseError as e:
             raise self._failure(e, "could not be opened") from None
+        self.identity = FileIdentity.of(self.path)
         if self.imported is None:
             return
         if self._meta("format") is not None:
@@ -315,15 +228,39 @@ class CorrectionStore:
         self._settle_mode()  # another writer may have made the project meanwhile: its mode counts
 
     def release(self, wait: float = 2.0) -> None:
-        """Close the project (SQLite folds its journal into the file); a store another thread holds for
-        longer than `wait` seconds is left open (its actions are committed: nothing is lost)."""
+        """Fold the journal into the project file and close it; a store another thread holds for longer
+        than `wait` seconds is left open (its actions are committed: nothing is lost)."""
         if not self.lock.acquire(timeout=wait):
             return
         try:
+            if self._unfolded and self.lost is None:
+                self.fold_now()
             with contextlib.suppress(sqlite3.Error):
                 self.conn.close()
         finally:
             self.lock.release()
+
+    FOLD_AFTER = 2.0  # seconds without an action after which the journal is folded into the file
+
+    def fold_when_idle(self) -> bool:
+        """Once a burst of actions has ended (none for FOLD_AFTER seconds), fold them into the project
+        file, so that a copy of the .sqlite alone holds every action (the viewer calls it as it polls).
+        True when something was folded."""
+        if not self._unfolded or time.monotonic() - self._unfolded < self.FOLD_AFTER:
+            return False
+        with self.lock:
+            return self.fold_now()
+
+    def fold_now(self) -> bool:
+        if self.in_memory or self._pending_create or self.lost is not None or self._depth:
+            return False
+        try:
+            if fold(self.conn):
+                self._unfolded = 0.0
+                return True
+        except sqlite3.Error:
+            pass  # busy: the next poll tries again
+        return False
 
     def _settle_mode(self) -> None:
         """The project's mode (a new one takes the mode asked for) and so the label set this store edits."""
@@ -553,6 +490,7 @@ class CorrectionStore:
             raise UserError("these labels have no project to save to; pass --annotations FILE")
         if self._pending_create:
             self.claim()
+        self._check_still_open()
         try:
             self.conn.execute("BEGIN IMMEDIATE")
             self._catch_up()
@@ -560,6 +498,16 @@ class CorrectionStore:
             if self.conn.in_transaction:
                 self.conn.rollback()
             raise self._failure(e, "this action was not saved") from None
+
+    def _check_still_open(self) -> None:
+        """Refuse to act on a project whose files are no longer the ones opened: an action committed to a
+        deleted or replaced file would be acknowledged and never reloaded."""
+        if self.lost is None and self.identity is not None:
+            self.lost = self.identity.problem()
+        if self.lost is not None:
+            raise UserError(f"{self.lost}; this action was not saved, nor will any more be: put the file back, or "
+                            "restart the viewer on the project (every action acknowledged before is in it, or in "
+                            "a copy made with `dante backup`)")
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None], reverts: int | None = None) -> Action:
         """Save one action (inside `writing`); the entries change here only once it is committed."""
@@ -587,6 +535,10 @@ class CorrectionStore:
             if self.conn.in_transaction:
                 self.conn.rollback()
             raise self._failure(error, "this action was not saved") from None
+        self._unfolded = self._unfolded or time.monotonic()
+        if self.identity is not None and not journal_of(self.path).exists():  # deleted under this viewer: SQLite
+            with contextlib.suppress(sqlite3.Error):  # still holds it open, so its actions go into the file now
+                fold(self.conn)
         for k, e in after.items():
             if e is None:
                 self.entries.pop(k, None)
@@ -697,54 +649,3 @@ class CorrectionStore:
                 for who, first, last in rows:
                     self._assignments.setdefault(who, []).append((first, last))
             return {who: list(ranges) for who, ranges in self._assignments.items()}
-
-
-def read_project(path: str | Path) -> sqlite3.Connection:
-    """A read-only connection to an existing project (for reports and scripts)."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path} does not exist; expected an annotation project ({SUFFIX}) the viewer made")
-    check_file(path)
-    return connect(path, readonly=True)
-
-
-def label_sets(path: str | Path) -> dict[str, dict[str, dict]]:
-    """Every label set of a project: name -> frame key -> entry (as plain JSON)."""
-    conn = read_project(path)
-    try:
-        out: dict[str, dict[str, dict]] = {}
-        for label_set, frame, groups, state, by, at, action in conn.execute(
-                "SELECT label_set, frame, groups, state, by, at, action FROM labels ORDER BY label_set"):
-            out.setdefault(label_set, {})[frame] = {"groups": json.loads(groups), "state": state, "by": by, "at": at,
-                                                    "action": action}
-        return out
-    finally:
-        conn.close()
-
-
-def saved_frames(path: str | Path, label_set: str = SHARED) -> dict[str, dict]:
-    """Every frame's saved entry in one label set of a project (default: the shared one), as plain JSON."""
-    path = Path(path).with_suffix(SUFFIX) if Path(path).suffix == ".json" else Path(path)
-    if not path.exists():
-        return {}
-    return label_sets(path).get(label_set, {})
-
-
-def history(path: str | Path) -> list[dict]:
-    """Every action of a project in order: number, label set, by, at, kind, frame."""
-    conn = read_project(path)
-    try:
-        keys = ("number", "label_set", "by", "at", "kind", "frame")
-        return [dict(zip(keys, row)) for row in conn.execute(
-            "SELECT number, label_set, by, at, kind, frame FROM actions ORDER BY number")]
-    finally:
-        conn.close()
-
-
-def project_meta(path: str | Path) -> dict[str, str]:
-    conn = read_project(path)
-    try:
-        return dict(conn.execute("SELECT key, value FROM meta").fetchall())
-    finally:
-        conn.close()
-

@@ -1,0 +1,299 @@
+"""The annotation project as a file: where it is, what it must be, and keeping it one sound file.
+
+A project is one SQLite file (WAL journal, synchronous FULL). This module knows the file and nothing of
+the labels in it (annotators/human/store.py): its default place and the old JSON files beside it, the
+file systems SQLite cannot lock on, the connection, the check that it is a sound project (opening runs
+SQLite's quick check; a damaged file is refused in one line), that it is still the file a store opened
+(`FileIdentity`: moved, deleted, replaced or truncated under a running viewer, it takes no more
+actions), folding the journal into the file (`fold`: the .sqlite alone then holds every action), a
+consistent copy while viewers run (`backup`, SQLite's online backup), and read-only views for reports.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+from dante.errors import DataFormatError, DataWarning, InputError, UserError
+from dante.frames import Dataset
+from dante.resources import user_data_dir
+
+FORMAT = "dante-project/1"
+SUFFIX = ".sqlite"
+SHARED, INDEPENDENT = "shared", "independent"  # the two ways a team works on a project
+MODES = (SHARED, INDEPENDENT)
+CONSENSUS = "consensus"  # the label set adjudication writes
+BUSY_SECONDS = 10.0  # how long a write waits for another process's write to finish
+SQLITE_HEADER = b"SQLite format 3\x00"
+NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "afs", "9p", "ceph", "glusterfs", "lustre", "gpfs",
+                       "fuse.sshfs", "fuse.glusterfs", "fuse.davfs2", "davfs", "fuse.rclone"}
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS actions (
+    number INTEGER PRIMARY KEY, label_set TEXT NOT NULL, by TEXT NOT NULL, at TEXT NOT NULL,
+    kind TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT, carried TEXT NOT NULL, reverts INTEGER);
+CREATE TABLE IF NOT EXISTS changes (
+    action INTEGER NOT NULL REFERENCES actions(number), frame TEXT NOT NULL, before TEXT, after TEXT,
+    PRIMARY KEY (action, frame));
+CREATE TABLE IF NOT EXISTS labels (
+    label_set TEXT NOT NULL, frame TEXT NOT NULL, groups TEXT NOT NULL, state TEXT NOT NULL, by TEXT NOT NULL,
+    at TEXT NOT NULL, action INTEGER NOT NULL, PRIMARY KEY (label_set, frame));
+CREATE TABLE IF NOT EXISTS assignments (
+    annotator TEXT NOT NULL, first INTEGER NOT NULL, last INTEGER NOT NULL, PRIMARY KEY (annotator, first));
+"""
+
+
+def default_annotations_path(dataset: Dataset, source: str) -> Path:
+    """Next to the user's own data; for registered and synthetic data, in the user data folder."""
+    path = Path(source).expanduser()
+    if path.is_dir():
+        return path / f"corrections{SUFFIX}"
+    if path.is_file():
+        return path.with_name(path.name + f".corrections{SUFFIX}")
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in dataset.name)
+    return user_data_dir() / "annotations" / f"{safe}{SUFFIX}"
+
+
+def project_path(path: str | Path) -> tuple[Path, Path | None]:
+    """(the project file, the old JSON corrections file to import into it or None). A ``.json`` path
+    names an old file: its project is the ``.sqlite`` beside it; an old default file beside a new
+    default project is imported too."""
+    path = Path(path).expanduser()
+    path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; expected an annotation project file (e.g. "
+                         f"{path / ('corrections' + SUFFIX)})")
+    if path.suffix == ".json":
+        if not path.exists():
+            raise InputError(f"{path} does not exist; a .json file is an old corrections file to import, and a new "
+                             f"project is a {SUFFIX} file (e.g. {path.with_suffix(SUFFIX)})")
+        return path.with_suffix(SUFFIX), path
+    old = path.with_suffix(".json")
+    return path, (old if path.suffix == SUFFIX and old.exists() and not path.exists() else None)
+
+
+def filesystem_type(folder: Path, mounts: str | None = None) -> str:
+    """The file system type of the mount holding `folder` (from /proc/mounts; '' where unknown)."""
+    if mounts is None:
+        try:
+            mounts = Path("/proc/mounts").read_text()
+        except OSError:
+            return ""
+    best, kind = "", ""
+    target = str(folder.resolve()) if folder.exists() else str(folder.absolute())
+    for line in mounts.splitlines():
+        parts = line.split()
+        if len(parts) < 3:
+            continue
+        point = parts[1].replace("\\040", " ")
+        inside = target == point or target.startswith(point.rstrip("/") + "/")
+        if inside and len(point) >= len(best):
+            best, kind = point, parts[2]
+    return kind
+
+
+def check_local(folder: Path, mounts: str | None = None) -> None:
+    """Warn when the project sits on a network file system, where SQLite's locking is not reliable."""
+    kind = filesystem_type(folder, mounts)
+    if kind in NETWORK_FILESYSTEMS:
+        warnings.warn(f"{folder} is on a network file system ({kind}); SQLite cannot lock files there safely, so two "
+                      "viewers may corrupt the project: keep it on a local disk and serve the team from one viewer "
+                      "(--annotators)", DataWarning, stacklevel=3)
+
+
+
+def connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
+    """A connection in autocommit mode (transactions are begun by hand), WAL journal, synchronous FULL."""
+    if readonly:
+        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=BUSY_SECONDS, check_same_thread=False,
+                               isolation_level=None)
+    else:
+        conn = sqlite3.connect(path, timeout=BUSY_SECONDS, check_same_thread=False, isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=FULL")
+    return conn
+
+
+def check_file(path: Path) -> None:
+    """Refuse what is not a project, and a database file gone while its journal stays (deleting only
+    the file to start over, or restoring a copy while another's journal is beside it, would mix the two)."""
+    if path.exists():
+        with open(path, "rb") as f:
+            head = f.read(len(SQLITE_HEADER))
+        if head and head != SQLITE_HEADER:
+            raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is not an "
+                                           "SQLite database (an old JSON corrections file is imported when its name "
+                                           "ends in .json)")
+        return
+    for journal in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-journal")):
+        if journal.exists() and journal.stat().st_size > 0:
+            raise UserError(f"{journal} is left from a project whose database {path.name} is gone; it would bring "
+                            f"back that project's actions. Restore {path.name}, or delete {journal.name} (and "
+                            f"{path.name}-shm) too to start afresh")
+
+
+DAMAGED_ADVICE = ("restore a copy (`dante backup PROJECT COPY.sqlite` makes one while viewers run), or move it "
+                  "away to start a new project")
+
+
+def damaged(path: Path, detail: object) -> UserError:
+    return UserError(f"{path} is damaged ({str(detail).splitlines()[0][:200]}); nothing was read from it: "
+                     f"{DAMAGED_ADVICE}")
+
+
+def integrity_problem(conn: sqlite3.Connection) -> str | None:
+    """What SQLite's quick check finds wrong with a project (None: sound)."""
+    rows = [r[0] for r in conn.execute("PRAGMA quick_check(3)").fetchall()]
+    return None if rows == ["ok"] else "; ".join(rows)
+
+
+def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
+    """A connection to an existing project file that passed the quick check (else one line naming backup)."""
+    check_file(path)
+    try:
+        conn = connect(path, readonly)
+        problem = integrity_problem(conn)
+    except sqlite3.DatabaseError as e:
+        raise damaged(path, e) from None
+    if problem is not None:
+        conn.close()
+        raise damaged(path, problem)
+    return conn
+
+
+def journal_of(path: Path) -> Path:
+    return path.with_name(path.name + "-wal")
+
+
+@dataclass(frozen=True)
+class FileIdentity:
+    """Which file (device and inode) a project was when a store opened it."""
+
+    path: Path
+    file: tuple[int, int]
+
+    @staticmethod
+    def _of(path: Path) -> tuple[int, int] | None:
+        try:
+            st = os.stat(path)
+        except OSError:
+            return None
+        return (st.st_dev, st.st_ino)
+
+    @classmethod
+    def of(cls, path: Path) -> FileIdentity:
+        file = cls._of(path)
+        if file is None:
+            raise UserError(f"{path} is gone just after it was opened; open it again")
+        return cls(path, file)
+
+    def problem(self) -> str | None:
+        """Why the files are no longer the ones opened (None: they are)."""
+        if self._of(self.path) != self.file:
+            return f"{self.path} was deleted, moved or replaced since this viewer opened it"
+        try:
+            with open(self.path, "rb") as f:
+                head = f.read(100)
+        except OSError as e:
+            return f"{self.path} can no longer be read ({e.strerror})"
+        if len(head) < 100 or not head.startswith(SQLITE_HEADER):
+            return f"{self.path} was truncated or overwritten since this viewer opened it"
+        return None
+
+
+def fold(conn: sqlite3.Connection) -> bool:
+    """Fold the journal's committed actions into the project file and empty the journal, so that the
+    .sqlite alone holds them (True: all of them; False: another viewer was reading, try again later)."""
+    busy, _, _ = conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+    return busy == 0
+
+
+def backup(source: str | Path, out: str | Path) -> dict:
+    """A consistent copy of a project, safe while viewers write to it (SQLite's online backup), written
+    whole or not at all; the copy is one file (no journal)."""
+    source, out = Path(source).expanduser(), Path(out).expanduser()
+    if not source.exists():
+        raise InputError(f"{source} does not exist; expected an annotation project ({SUFFIX}) the viewer made")
+    if out.exists() and out.resolve() == source.resolve():
+        raise InputError(f"{out} is the project itself; name another file for the copy")
+    if out.is_dir():
+        raise InputError(f"{out} is a folder; expected the copy's file name (e.g. {out / source.name})")
+    if out.exists():
+        raise InputError(f"{out} exists; the copy is never written over a file (move it away or name another)")
+    conn = open_project(source, readonly=True)
+    partial = out.with_name(f".{out.name}.partial")
+    try:
+        target = sqlite3.connect(partial, isolation_level=None)
+        try:
+            conn.backup(target)
+            target.execute("PRAGMA journal_mode=DELETE")
+            actions = target.execute("SELECT COALESCE(MAX(number), 0) FROM actions").fetchone()[0]
+            problem = integrity_problem(target)
+        finally:
+            target.close()
+        if problem is not None:
+            raise damaged(source, problem)
+        os.replace(partial, out)
+    except sqlite3.Error as e:
+        raise UserError(f"{out}: the copy could not be written ({e}); nothing was written") from None
+    except OSError as e:
+        raise UserError(f"{out}: the copy could not be written ({e.strerror}); nothing was written") from None
+    finally:
+        conn.close()
+        partial.unlink(missing_ok=True)
+    return {"project": str(source), "copy": str(out), "actions": actions, "bytes": out.stat().st_size}
+
+
+def read_project(path: str | Path) -> sqlite3.Connection:
+    """A read-only connection to an existing project (for reports and scripts)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path} does not exist; expected an annotation project ({SUFFIX}) the viewer made")
+    return open_project(path, readonly=True)
+
+
+def label_sets(path: str | Path) -> dict[str, dict[str, dict]]:
+    """Every label set of a project: name -> frame key -> entry (as plain JSON)."""
+    conn = read_project(path)
+    try:
+        out: dict[str, dict[str, dict]] = {}
+        for label_set, frame, groups, state, by, at, action in conn.execute(
+                "SELECT label_set, frame, groups, state, by, at, action FROM labels ORDER BY label_set"):
+            out.setdefault(label_set, {})[frame] = {"groups": json.loads(groups), "state": state, "by": by, "at": at,
+                                                    "action": action}
+        return out
+    finally:
+        conn.close()
+
+
+def saved_frames(path: str | Path, label_set: str = SHARED) -> dict[str, dict]:
+    """Every frame's saved entry in one label set of a project (default: the shared one), as plain JSON."""
+    path = Path(path).with_suffix(SUFFIX) if Path(path).suffix == ".json" else Path(path)
+    if not path.exists():
+        return {}
+    return label_sets(path).get(label_set, {})
+
+
+def history(path: str | Path) -> list[dict]:
+    """Every action of a project in order: number, label set, by, at, kind, frame."""
+    conn = read_project(path)
+    try:
+        keys = ("number", "label_set", "by", "at", "kind", "frame")
+        return [dict(zip(keys, row)) for row in conn.execute(
+            "SELECT number, label_set, by, at, kind, frame FROM actions ORDER BY number")]
+    finally:
+        conn.close()
+
+
+def project_meta(path: str | Path) -> dict[str, str]:
+    conn = read_project(path)
+    try:
+        return dict(conn.execute("SELECT key, value FROM meta").fetchall())
+    finally:
+        conn.close()
+

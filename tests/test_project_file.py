@@ -1,0 +1,165 @@
+"""The project is one sound file a user can copy: the journal folded in once a burst of actions ends and
+at exit, a consistent copy while viewers write, files pulled from under a viewer refused, damaged files
+refused in one line."""
+
+from __future__ import annotations
+
+import json
+import random
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from annotators.human.project_file import backup, history, journal_of
+from annotators.human.store import CorrectionStore
+from dante.errors import InputError, UserError
+
+from conftest import script
+from helpers import scene
+
+BURST = """
+import sys
+sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
+from annotators.human.store import CorrectionStore
+from helpers import scene
+data = scene(5, 30, seed=3)
+store = CorrectionStore({path!r}, data)
+for k in range(100000):
+    f = data.frames[k % 30]
+    store.set(f, tuple((p,) for p in f.ids) if (k // 30) % 2 == 0 else (tuple(f.ids),))
+    if k == 20:
+        print("writing", flush=True)
+"""
+
+
+@pytest.fixture
+def data():
+    return scene(5, 30, seed=3)
+
+
+def alone(frame):
+    return tuple((p,) for p in frame.ids)
+
+
+def together(frame):
+    return (tuple(frame.ids),)
+
+
+def burst(store, data, n, start=0):
+    """n actions, each changing a frame: every frame together, then every frame alone, and so on."""
+    for k in range(start, start + n):
+        f = data.frames[k % len(data)]
+        assert store.set(f, together(f) if (k // len(data)) % 2 == 0 else alone(f))
+
+
+def test_a_burst_of_actions_is_folded_into_the_file_once_it_ends(tmp_path, data, monkeypatch):
+    """While actions come they sit in the journal; once none came for FOLD_AFTER seconds the .sqlite alone,
+    copied without its journal, holds every one."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 40)
+    assert not store.fold_when_idle()  # the burst has just ended
+    monkeypatch.setattr(CorrectionStore, "FOLD_AFTER", 0.0)
+    assert store.fold_when_idle() and journal_of(store.path).stat().st_size == 0
+    (tmp_path / "copy").mkdir()
+    shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
+    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 40
+
+
+def test_closing_folds_the_journal_into_the_file(tmp_path, data):
+    """release() at exit leaves every action in the .sqlite, even where another viewer keeps its journal."""
+    other = CorrectionStore(tmp_path / "c.sqlite", data, user="bob")
+    other.set(data.frames[0], alone(data.frames[0]))  # keeps the project (and so its journal) open
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 25)
+    store.release()
+    (tmp_path / "copy").mkdir()
+    shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
+    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 26
+
+
+def test_backup_copies_a_project_consistently_while_another_process_writes(tmp_path):
+    """`backup` while a process saves hundreds of actions a second: one file (no journal), sound, holding
+    a whole prefix of the history; an existing file is never written over."""
+    path = tmp_path / "c.sqlite"
+    repo = str(__import__("pathlib").Path(__file__).resolve().parents[1])
+    writer = subprocess.Popen([sys.executable, "-c", BURST.format(repo=repo, path=str(path))], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert writer.stdout.readline().startswith("writing")
+        report = backup(path, tmp_path / "copy.sqlite")
+    finally:
+        writer.kill()
+        writer.wait(10)
+    assert report["actions"] > 20 and not journal_of(tmp_path / "copy.sqlite").exists()
+    numbers = [a["number"] for a in history(tmp_path / "copy.sqlite")]
+    assert numbers == list(range(1, report["actions"] + 1))
+    with pytest.raises(InputError, match="never written over"):
+        backup(path, tmp_path / "copy.sqlite")
+
+
+def test_dante_backup_prints_what_it_copied(tmp_path, data):
+    """`dante backup PROJECT OUT --json`: the project, the copy, its actions and bytes."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 5)
+    run = subprocess.run([script("dante"), "backup", str(store.path), str(tmp_path / "b.sqlite"), "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    assert report["actions"] == 5 and report["copy"] == str(tmp_path / "b.sqlite") and report["bytes"] > 0
+
+
+@pytest.mark.parametrize("fault", ["deleted", "replaced", "truncated"])
+def test_a_project_pulled_from_under_a_viewer_takes_no_more_actions(tmp_path, data, fault):
+    """The .sqlite deleted, replaced by another file or truncated while a store has it open: the next action
+    is refused in one line, and so is every one after (none acknowledged that could never be reloaded)."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 3)
+    if fault == "deleted":
+        store.path.unlink()
+    elif fault == "replaced":
+        shutil.copy(store.path, tmp_path / "other.sqlite")
+        shutil.move(tmp_path / "other.sqlite", store.path)
+    else:
+        with open(store.path, "r+b") as f:
+            f.truncate(0)
+    for _ in range(2):
+        with pytest.raises(UserError, match="this action was not saved"):
+            store.set(data.frames[5], alone(data.frames[5]))
+
+
+def test_a_journal_deleted_under_a_viewer_loses_nothing_acknowledged(tmp_path, data):
+    """Deleting the -wal while a store writes: its actions are folded into the file at once."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 3)
+    journal_of(store.path).unlink()
+    burst(store, data, 4, start=3)
+    (tmp_path / "copy").mkdir()
+    shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
+    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 7
+
+
+def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_path, data):
+    """A hundred and fifty single-bit flips of a closed project: each opens with labels, or is refused with a
+    UserError (damaged, or not a project); no other exception escapes."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 30)
+    store.release()
+    clean = store.path.read_bytes()
+    rng = random.Random(0)
+    outcomes = {"opened": 0, "refused": 0}
+    for k in range(150):
+        position = rng.randrange(len(clean))
+        damaged = bytearray(clean)
+        damaged[position] ^= 1 << rng.randrange(8)
+        path = tmp_path / f"flip{k}.sqlite"
+        path.write_bytes(bytes(damaged))
+        try:
+            CorrectionStore(path, data).release()
+            outcomes["opened"] += 1
+        except UserError as e:
+            assert "\n" not in str(e) and str(path) in str(e), e
+            outcomes["refused"] += 1
+        path.unlink()
+    assert outcomes["opened"] > 0 and outcomes["refused"] > 0, outcomes
