@@ -596,8 +596,7 @@ def _render(p):
                                                    "Ground truth, GCFF, DS heuristic, Proximity)")
     p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
     p.add_argument("--out", required=True,
-                   help="FILE.png (a frame, or a grid of frames), FILE.mp4 (H.264; VP9 FILE.webm where OpenCV lacks "
-                        "H.264) or FILE.webm (VP9)")
+                   help="FILE.png (a frame, or a grid of frames), FILE.mp4 (H.264) or FILE.webm (VP9)")
     p.add_argument("--fps", default=str(VIDEO_FPS),
                    help=f"video frames per second, or 'recorded' for the recorded speed (default {VIDEO_FPS})")
     add_annotations_argument(p, "annotation project whose labels are the reference (default: the viewer's)")
@@ -635,11 +634,7 @@ def _render(p):
         renderer = Renderer(ws, Style(panel=(width, height), ids=not args.no_ids, legend=not args.no_legend))
         if out.suffix.lower() in (".mp4", ".webm"):
             out.parent.mkdir(parents=True, exist_ok=True)
-            written, fps = renderer.video(out, indices, layers, fps)
-            if written != out:
-                print(f"dante: this OpenCV build has no H.264 encoder; wrote VP9 video to {written} (browsers play "
-                      "it)", file=sys.stderr)
-            out = written
+            out, fps = renderer.video(out, indices, layers, fps)
         else:
             fps = None
             ok, png = renderer.cv2.imencode(".png", renderer.grid(indices, layers))

@@ -10,8 +10,6 @@ the legend's rows and whose group is wrong are the page's own (app/palette.py, a
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -201,38 +199,50 @@ class Renderer:
     def video(self, path: Path, indices: Sequence[int], layers: Sequence[str],
               fps: float | None = None) -> tuple[Path, float]:
         """A video browsers play of the frames at `fps` (None: the recorded speed, the median step between
-        frames): H.264 in an .mp4 where this OpenCV build has the encoder, else VP9 in a .webm beside the
-        name asked for; returns the file written and its frame rate."""
+        frames): H.264 for .mp4, VP9 for .webm, encoded by PyAV's own FFmpeg, written under the name asked
+        for and whole or not at all; returns the file written and its frame rate."""
         frames = self.ws.dataset.frames
         if fps is None:
             steps = np.diff([frames[k].time for k in indices])
             steps = steps[steps > 0]
             fps = float(np.clip(1.0 / np.median(steps), 0.2, 60.0)) if len(steps) else 1.0
         self.frame_to(indices)  # one floor for the whole video
-        first = np.hstack([self.panel(indices[0], layer) for layer in layers])
-        height, width = first.shape[:2]
-        writer, path = self._writer(path, fps, (width, height))
-        try:
-            writer.write(first)
-            for k in indices[1:]:
-                writer.write(np.hstack([self.panel(k, layer) for layer in layers]))
-        finally:
-            writer.release()
+        pictures = (np.hstack([self.panel(k, layer) for layer in layers]) for k in indices)
+        write_video(path, pictures, fps)
         return path, fps
 
-    def _writer(self, path: Path, fps: float, size: tuple[int, int]):
-        """H.264 for .mp4 (VP9 .webm beside it when the build lacks H.264), VP9 for .webm."""
-        cv2 = self.cv2
-        tried = [(path, "avc1")] if path.suffix.lower() == ".mp4" else []
-        tried.append((path.with_suffix(".webm"), "VP90"))
-        for target, codec in tried:
-            with contextlib.redirect_stderr(io.StringIO()):
-                writer = cv2.VideoWriter(str(target), cv2.VideoWriter_fourcc(*codec), fps, size)
-            if writer.isOpened():
-                return writer, target
-            target.unlink(missing_ok=True)
-        raise InputError(f"{path}: this OpenCV build can write neither H.264 nor VP9 video; write PNG frames "
-                         "(--out FILE.png) instead")
+
+CODECS = {".mp4": "libx264", ".webm": "libvpx-vp9"}  # what browsers play in each container
+
+
+def write_video(path: Path, pictures, fps: float) -> None:
+    """Encode BGR pictures (H, W, 3) uint8 into `path` (.mp4: H.264, .webm: VP9; yuv420p, so any player
+    takes it) at `fps`; a partial file never stands under the name."""
+    import fractions
+
+    import av
+
+    codec = CODECS.get(path.suffix.lower())
+    if codec is None:
+        raise InputError(f"{path}: expected a .mp4 or .webm video file")
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")
+    try:
+        with av.open(str(partial), mode="w", format=path.suffix.lower().lstrip(".")) as container:
+            stream = None
+            for picture in pictures:
+                height, width = picture.shape[:2]
+                if stream is None:
+                    stream = container.add_stream(codec, rate=fractions.Fraction(fps).limit_denominator(1000))
+                    stream.width, stream.height = width + width % 2, height + height % 2  # yuv420p: even sides
+                    stream.pix_fmt = "yuv420p"
+                padded = np.pad(picture, ((0, stream.height - height), (0, stream.width - width), (0, 0)), mode="edge")
+                container.mux(stream.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(padded), format="bgr24")))
+            if stream is None:
+                raise InputError(f"{path}: no frames to write")
+            container.mux(stream.encode(None))
+        partial.replace(path)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 def frame_range(text: str, n: int) -> list[int]:

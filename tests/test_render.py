@@ -69,8 +69,8 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
 
 def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
     """The command draws one panel per frame in a grid, and a video with one picture per frame in a codec
-    browsers play (H.264, or VP9 in a .webm where OpenCV lacks H.264; never MPEG-4 Part 2) at a watchable
-    rate by default, the recorded rate on request; the test decodes it."""
+    browsers play (H.264 in the .mp4 asked for, VP9 in a .webm; never MPEG-4 Part 2), with no encoder noise
+    on the terminal, at a watchable rate by default, the recorded rate on request; the test decodes it."""
     name = "synthetic:people=6,frames=12,seed=2"
     png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
     CorrectionStore(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
@@ -80,15 +80,16 @@ def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
         run = subprocess.run([script("dante"), "render", "--dataset", name, "--frames", frames, "--layer", "Labels",
                               "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.sqlite"),
                               "--json", *extra], capture_output=True, text=True, timeout=120)
-        assert run.returncode == 0, run.stderr
+        assert run.returncode == 0 and "264" not in run.stderr and "ffmpeg" not in run.stderr.lower(), run.stderr
         reports.append(json.loads(run.stdout))
     assert cv2.imread(str(png)).shape == (480, 640, 3)  # 2 x 2 panels
     video, slow = Path(reports[1]["out"]), Path(reports[2]["out"])
-    assert video.suffix in (".mp4", ".webm") and reports[1]["fps"] == 5.0 and reports[2]["fps"] == 1.0
-    for path in (video, slow):
+    assert video == mp4 and reports[1]["fps"] == 5.0 and reports[2]["fps"] == 1.0
+    assert not list(tmp_path.glob(".*partial*"))
+    for path, wanted in ((video, ("avc1", "h264")), (slow, ("vp90", "vp09"))):
         clip = cv2.VideoCapture(str(path))
         codec = int(clip.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("latin-1").lower()
-        assert codec in ("avc1", "h264", "vp90", "vp09"), codec
+        assert codec in wanted, codec
         decoded = 0
         while clip.read()[0]:
             decoded += 1
