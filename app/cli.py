@@ -489,7 +489,7 @@ def agreement_text(report: dict) -> str:
     lines = ["pair                     frames  F1 T=1  F1 T=2/3  alpha  (95% interval)     DANTE vs each (T=1)"]
     for r in report["pairs"]:
         ci = r["alpha_ci"]
-        interval = f"({ci[0]:.3f} to {ci[1]:.3f})" if ci else "(n/a)"
+        interval = f"({ci[0]:.3f} to {ci[1]:.3f})" if ci else ("(too few frames)" if r["alpha_ci_note"] else "(n/a)")
         model = "  ".join(f"{w}: {num(r[f'model_vs_{w}']['T=1 f1'])}" for w in (r["a"], r["b"])
                           if f"model_vs_{w}" in r)
         lines.append(f"{r['a'] + ' / ' + r['b']:<24} {r['frames']:>6}  {num(r['T=1 f1'])}   {num(r['T=2/3 f1'])}  "
@@ -497,7 +497,8 @@ def agreement_text(report: dict) -> str:
     o = report["overall"]
     ci = o["alpha_ci"]
     lines.append(f"all annotators: alpha {num(o['alpha'])} on {o['frames']} frames"
-                 + (f" (95% interval {ci[0]:.3f} to {ci[1]:.3f})" if ci else ""))
+                 + (f" (95% interval {ci[0]:.3f} to {ci[1]:.3f})" if ci else
+                    f" ({o['alpha_ci_note']})" if o["alpha_ci_note"] else ""))
     differ = sum(v > 0 for v in report["disagreement"].values())
     lines.append(f"{differ} of {len(report['disagreement'])} frames labelled by two or more differ")
     for r in report["progress"]:

@@ -64,22 +64,26 @@ def block_length(frames: int) -> int:
     return max(1, math.ceil(frames ** (1 / 3)))
 
 
+MIN_INTERVAL_FRAMES = 10  # fewer frames than this give no interval: a handful of blocks cannot show the spread
+
+
 def bootstrap_interval(counts: Sequence[FrameCounts], resamples: int = BOOTSTRAP_RESAMPLES,
                        confidence: float = CONFIDENCE, seed: int = 0) -> tuple[float, float] | None:
-    """A percentile interval for alpha from a moving block bootstrap over frames in time order."""
+    """A percentile interval for alpha from a moving block bootstrap over frames in time order: each
+    resample strings random blocks together up to exactly as many frames as there are. None with fewer
+    than MIN_INTERVAL_FRAMES frames, or where alpha is undefined on every resample."""
     n = len(counts)
-    if n < 2:
+    if n < MIN_INTERVAL_FRAMES:
         return None
     length = block_length(n)
     starts = n - length + 1
     rng = np.random.default_rng(seed)
     table = np.array([(c.values, c.ones, c.disagreement) for c in counts])
-    cumulative = np.vstack([np.zeros(3), np.cumsum(table, axis=0)])
-    per_block = cumulative[length:] - cumulative[:-length]  # (starts, 3): each block's sums
     blocks = math.ceil(n / length)
     alphas = []
     for _ in range(resamples):
-        values, ones, observed = per_block[rng.integers(0, starts, blocks)].sum(axis=0)
+        picked = (rng.integers(0, starts, blocks)[:, None] + np.arange(length)).ravel()[:n]
+        values, ones, observed = table[picked].sum(axis=0)
         zeros = values - ones
         if values >= 2 and ones * zeros > 0:
             alphas.append(1.0 - (values - 1) * observed / (2 * ones * zeros))
@@ -88,6 +92,12 @@ def bootstrap_interval(counts: Sequence[FrameCounts], resamples: int = BOOTSTRAP
     tail = (1 - confidence) / 2 * 100
     lo, hi = np.percentile(alphas, [tail, 100 - tail])
     return float(lo), float(hi)
+
+
+def interval_note(frames: int) -> str | None:
+    """Why there is no interval on this many frames (None: there can be one)."""
+    return (f"too few frames ({frames}) for an interval; it needs at least {MIN_INTERVAL_FRAMES}"
+            if frames < MIN_INTERVAL_FRAMES else None)
 
 
 def pair_report(ids_of: Mapping[str, Sequence[str]], a: Mapping[str, Groups], b: Mapping[str, Groups],
@@ -101,7 +111,7 @@ def pair_report(ids_of: Mapping[str, Sequence[str]], a: Mapping[str, Groups], b:
     return {"frames": len(keys), "T=1 f1": score(truths, other, EXACT).f1 if keys else None,
             "T=2/3 f1": score(truths, other, LENIENT).f1 if keys else None,
             "alpha": alpha_of(counts), "alpha_ci": list(interval) if interval else None,
-            "block_frames": block_length(len(keys))}
+            "alpha_ci_note": interval_note(len(keys)), "block_frames": block_length(len(keys))}
 
 
 def overall_report(ids_of: Mapping[str, Sequence[str]], labels: Mapping[str, Mapping[str, Groups]],
@@ -113,7 +123,8 @@ def overall_report(ids_of: Mapping[str, Sequence[str]], labels: Mapping[str, Map
         if len(given) >= 2:
             counts.append(frame_counts(ids_of[k], given))
     interval = bootstrap_interval(counts, resamples)
-    return {"frames": len(counts), "alpha": alpha_of(counts), "alpha_ci": list(interval) if interval else None}
+    return {"frames": len(counts), "alpha": alpha_of(counts), "alpha_ci": list(interval) if interval else None,
+            "alpha_ci_note": interval_note(len(counts))}
 
 
 def disagreement(labels: Sequence[Groups]) -> float | None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 
+import numpy as np
 import pytest
 
 from annotators.human.project_file import INDEPENDENT, history, label_sets
@@ -21,7 +22,7 @@ from annotators.human.team import (
 from app.session import Session, Workspace
 from app.viewer import parse_assignment
 from dante import SyntheticConfig, generate
-from dante.agreement import alpha_of, bootstrap_interval, disagreement, frame_counts
+from dante.agreement import alpha_of, bootstrap_interval, disagreement, frame_counts, interval_note
 from dante.errors import InputError
 
 from conftest import script
@@ -73,6 +74,23 @@ def test_the_interval_narrows_with_more_frames():
     small, large = bootstrap_interval(counts(40)), bootstrap_interval(counts(400))
     assert large[1] - large[0] < 0.6 * (small[1] - small[0])
     assert small[0] <= alpha_of(counts(40)) <= small[1]
+
+
+def test_the_interval_contains_its_estimate_or_there_are_too_few_frames_for_one():
+    """On many random pairs of labellings of 10-60 frames the interval holds alpha; on 5 frames there is
+    none, and the report says why."""
+    rng = np.random.default_rng(3)
+    ids = tuple("abcdef")
+    for trial in range(40):
+        n = int(rng.integers(10, 60))
+        def labels(p, n=n):
+            return [tuple((q,) for q in ids) if rng.random() < p else (ids[:3], ids[3:]) for _ in range(n)]
+        counts = [frame_counts(ids, [x, y]) for x, y in zip(labels(0.3), labels(0.5))]
+        alpha, interval = alpha_of(counts), bootstrap_interval(counts, resamples=300, seed=trial)
+        assert alpha is None or interval is None or interval[0] <= alpha <= interval[1], (n, alpha, interval)
+    few = [frame_counts(ids, [(ids,), (ids[:3], ids[3:])]), frame_counts(ids, [(ids,), (ids,)])] * 2 + \
+        [frame_counts(ids, [(ids[:3], ids[3:]), (ids[:3], ids[3:])])]
+    assert bootstrap_interval(few) is None and "too few frames (5)" in interval_note(len(few))
 
 
 def test_disagreement_is_one_minus_the_lowest_f1():
