@@ -576,9 +576,10 @@ class Session:
                 if not self.ws.store.is_reviewed(f.key) and self.ws.annotators_differ(f)]
 
     def next_disagreement(self, direction: int = 1) -> int | None:
-        """The nearest frame where the annotators differ (settled or not)."""
+        """The nearest frame where the annotators differ and the consensus is not settled yet."""
         frames = self.ws.dataset.frames
-        return self.seek_where(lambda k: self.ws.annotators_differ(frames[k]), direction)
+        return self.seek_where(lambda k: not self.ws.store.is_reviewed(frames[k].key)
+                               and self.ws.annotators_differ(frames[k]), direction)
 
     def adopt(self, layer: str, first: int | None = None, last: int | None = None) -> bool:
         """An annotator's labels become the consensus of this frame (or of first..last, where they reviewed

@@ -52,7 +52,8 @@ class TeamPanel:
     # -- actions ----------------------------------------------------------------------------------
 
     def disagreement(self, direction: int) -> None:
-        self.tab.seek(lambda: self.session.next_disagreement(direction), "The annotators agree on every frame.")
+        self.tab.seek(lambda: self.session.next_disagreement(direction),
+                      "Every frame where the annotators differ is settled in the consensus.")
 
     def adopt(self, name: str) -> None:
         picked = self.tab.review.play.range

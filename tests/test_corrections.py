@@ -183,3 +183,11 @@ def test_undo_history_survives_a_restart(tmp_path, scene):
     assert again.redo("tab 7") == b.key and again.correction(b.key) == (tuple(b.ids),)
     assert again.undo("tab 7") == b.key and again.undo("tab 7") == a.key and again.correction(a.key) is None
     assert again.undo("tab 7") is None and again.correction(scene.frames[2].key) is not None
+
+
+def test_a_json_file_beside_a_new_project_is_not_imported(tmp_path, scene):
+    """X.sqlite named with an unrelated X.json beside it: a new, empty project; the JSON is left alone."""
+    data = scene
+    (tmp_path / "X.json").write_text('{"not": "a corrections file"}')
+    store = CorrectionStore(tmp_path / "X.sqlite", data)
+    assert store.imported is None and store.actions == 0 and store.entry(data.frames[0].key) is None

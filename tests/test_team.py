@@ -156,7 +156,7 @@ def test_adjudication_adopts_labels_and_agreed_frames_in_one_action_each(tmp_pat
     assert [a["kind"] for a in history(path) if a["label_set"] == "consensus"] == [
         "adopt ann", "adopt where the annotators agree"]
     assert [judge.is_reviewed(f.key) for f in frames] == [True] * 5 + [False]
-    assert s.unsettled() == []
+    assert s.unsettled() == [] and s.next_disagreement() is None  # settled frames are not walked again
     sets = label_sets(path)
     assert sorted(sets) == ["ann", "bob", "consensus"] and len(sets["consensus"]) == 5
 

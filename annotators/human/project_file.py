@@ -61,8 +61,8 @@ def default_annotations_path(dataset: Dataset, source: str) -> Path:
 
 def project_path(path: str | Path) -> tuple[Path, Path | None]:
     """(the project file, the old JSON corrections file to import into it or None). A ``.json`` path
-    names an old file: its project is the ``.sqlite`` beside it; an old default file beside a new
-    default project is imported too."""
+    names an old file: its project is the ``.sqlite`` beside it. A JSON file that merely sits beside a
+    project is never imported: only one the user names."""
     path = Path(path).expanduser()
     path = path.resolve() if path.is_symlink() else path  # a link is followed: its target is the file
     if path.is_dir():
@@ -73,8 +73,7 @@ def project_path(path: str | Path) -> tuple[Path, Path | None]:
             raise InputError(f"{path} does not exist; a .json file is an old corrections file to import, and a new "
                              f"project is a {SUFFIX} file (e.g. {path.with_suffix(SUFFIX)})")
         return path.with_suffix(SUFFIX), path
-    old = path.with_suffix(".json")
-    return path, (old if path.suffix == SUFFIX and old.exists() and not path.exists() else None)
+    return path, None
 
 
 def filesystem_type(folder: Path, mounts: str | None = None) -> str:
