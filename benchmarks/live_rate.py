@@ -18,6 +18,7 @@ import time
 import numpy as np
 import torch
 import viser
+from _server_tab import ServerAsClient
 
 from app.live import LiveApp, LiveTab
 from app.viewer import build_layers
@@ -34,7 +35,7 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     with tempfile.TemporaryDirectory() as tmp:
         page = LiveApp(server, source.start(), build_layers(None, model_path), (np.zeros(2), np.full(2, side)), tmp)
-        page.tabs[0] = LiveTab(page, server)  # draws as a browser tab would, into the shared scene
+        page.tabs[0] = LiveTab(page, ServerAsClient(server))  # draws as a browser tab would, into the shared scene
         try:
             time.sleep(1.0)  # warm-up
             start, drawn = time.perf_counter(), page.frames_drawn

@@ -1,6 +1,6 @@
 """Accept and play on SALSA in a real browser: frames drawn per second as the page shows them.
 
-    python benchmarks/playback_rate.py [--rate 12] [--sizes 800x500,960x600,1280x800] [--repeats 3]
+    python benchmarks/playback_rate.py [--dataset salsa] [--rate 12] [--sizes 800x500,960x600,1280x800] [--repeats 3]
 
 Runs `dante-viewer --dataset salsa` (the data from DANTE_DATA_DIR or the cache), opens it in Debian's
 headless chromium (software GL, as on the machines without a GPU), waits for the background warm-up to
@@ -23,17 +23,18 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 from test_viewer_browser import COUNT_FRAMES, drawn_rate, wait_until_idle  # noqa: E402
 
+from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
 from browser_support import Viewer, browser_page  # noqa: E402
 
 
-def measure(url: str, pid: int, size: tuple[int, int], rate: float, seconds: float = 20.0) -> float:
+def measure(url: str, pid: int, size: tuple[int, int], rate: float, frames: int, seconds: float = 20.0) -> float:
     with browser_page(url, *size) as page:
-        page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+        page.get_by_text(f"Frame 1 / {frames}").wait_for(timeout=60000)
         wait_until_idle(pid)
         page.get_by_label("Accept and play rate (frames/s)").fill(f"{rate:g}")
-        page.evaluate(COUNT_FRAMES)
+        page.evaluate(COUNT_FRAMES.replace("1145", str(frames)))
         page.get_by_role("button", name="Accept and play", exact=True).click()
         deadline = time.time() + seconds
         while time.time() < deadline:
@@ -52,16 +53,20 @@ def main() -> None:
     p.add_argument("--rate", type=float, default=12.0, help="the accept-and-play rate asked for (frames/s)")
     p.add_argument("--sizes", default="800x500,960x600,1280x800", help="browser windows, WIDTHxHEIGHT")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--dataset", default="salsa", help="what plays (SALSA from DANTE_DATA_DIR or the cache)")
+    p.add_argument("--seconds", type=float, default=20.0, help="how long each run plays")
     args = p.parse_args()
+    frames = len(load_dataset(args.dataset))
     print(f"machine: {machine()}; asked for {args.rate:g} frames/s")
     for size in args.sizes.split(","):
         width, height = (int(v) for v in size.split("x"))
         rates = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as tmp:
-                viewer = Viewer("--dataset", "salsa", "--annotations", str(Path(tmp) / "salsa.sqlite"))
+                viewer = Viewer("--dataset", args.dataset, "--annotations", str(Path(tmp) / "play.sqlite"))
                 try:
-                    rates.append(measure(viewer.url, viewer.proc.pid, (width, height), args.rate))
+                    rates.append(measure(viewer.url, viewer.proc.pid, (width, height), args.rate, frames,
+                                         args.seconds))
                 finally:
                     viewer.stop()
         print(f"{size}: {', '.join(f'{r:.1f}' for r in rates)} frames drawn per second (best 2 s of each run)")

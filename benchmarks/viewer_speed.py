@@ -2,6 +2,7 @@
 
     python benchmarks/viewer_speed.py            # SALSA needs DANTE_DATA_DIR (or a download)
     python benchmarks/viewer_speed.py --big      # launch to first frame on 3 x 2,000 people and 1e6 rows
+    python benchmarks/viewer_speed.py --switch synthetic:people=6,frames=8 --frames 4 --warm none --launch none
 
 Server side: milliseconds for ViewerApp.show(i) (people, arrows, edges, ids and scores updated and
 queued for the browser) with every layer's annotations already cached, over consecutive frames: SALSA
@@ -11,6 +12,8 @@ from starting `dante-viewer` to the first screenshot showing people, in headless
 
 from __future__ import annotations
 
+import argparse
+import os
 import platform
 import sys
 import tempfile
@@ -23,6 +26,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 import viser  # noqa: E402
+from _server_tab import ServerAsClient  # noqa: E402
 
 from annotators.human.store import CorrectionStore  # noqa: E402
 from app.app import ViewerApp, ViewerTab  # noqa: E402
@@ -39,9 +43,10 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
-            store = CorrectionStore(Path(tmp) / "c.json", dataset)
+            store = CorrectionStore(Path(tmp) / "c.sqlite", dataset)
             app = ViewerApp(server, dataset, build_layers(dataset, None), store)
-            tab = ViewerTab(app, server)
+            tab = ViewerTab(app, ServerAsClient(server))
+            app.tabs[0] = tab
             tab.gui_min_affinity.value = 0.0  # every pair drawn as an edge
             tab.gui_layer.value = "DANTE"
             count = min(frames, len(dataset))
@@ -72,7 +77,7 @@ def warm_up_seconds(name: str) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         def workspace():
-            return Workspace(dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.json", dataset),
+            return Workspace(dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite", dataset),
                              disk=AnnotationCache(Path(tmp) / "cache"))
 
         for run in ("cold", "cached"):
@@ -125,22 +130,38 @@ def big_inputs(folder: Path) -> dict[str, Path]:
     return out
 
 
+def names(text: str) -> list[str]:
+    return [] if text == "none" else text.split(";")
+
+
 def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--switch", default="salsa;synthetic:people=200,frames=61",
+                   help="datasets whose frame switch is timed, ';'-separated (none: skip)")
+    p.add_argument("--frames", type=int, default=60, help="frames switched through in each")
+    p.add_argument("--warm", default="salsa", help="the dataset whose warm-up is timed (none: skip)")
+    p.add_argument("--launch", default="cocktail;salsa", help="datasets timed from launch to the first frame drawn "
+                                                              "in a browser, ';'-separated (none: skip)")
+    p.add_argument("--big", action="store_true", help="launch to first frame on 3 x 2,000 people and 1e6 CSV rows")
+    args = p.parse_args()
     print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
-    if "--big" in sys.argv:  # launch to first frame on inputs of extreme size
+    if args.big:  # launch to first frame on inputs of extreme size
         folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
         folder.mkdir(exist_ok=True)
         for label, path in big_inputs(folder).items():
             print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
         return
-    for name in ("salsa", "synthetic:people=200,frames=61"):
-        median, p95, edges = switch_times(name)
+    for name in names(args.switch):
+        median, p95, edges = switch_times(name, args.frames)
         print(f"frame switch {name}: median {median:.1f} ms, 95th percentile {p95:.1f} ms ({edges} edges)")
-    for name, seconds in warm_up_seconds("salsa").items():
-        print(f"every layer on every SALSA frame, {name}: {seconds:.2f} s")
-    for name in ("cocktail", "salsa"):
+    for name in names(args.warm):
+        for what, seconds in warm_up_seconds(name).items():
+            print(f"every layer on every {name} frame, {what}: {seconds:.2f} s")
+    for name in names(args.launch):
         print(f"launch to first drawn frame, {name}: {first_frame_seconds(name):.1f} s")
 
 
 if __name__ == "__main__":
     main()
+    sys.stdout.flush()
+    os._exit(0)  # the viewer's background threads may be inside torch: tearing the interpreter down under them aborts

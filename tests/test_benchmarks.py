@@ -1,0 +1,72 @@
+"""Every script in benchmarks/ runs on a tiny case and prints the machine it measured on (the numbers
+themselves are the benchmarks' business, not the suite's)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from browser_support import needs_browser
+from conftest import needs_data
+
+pytestmark = pytest.mark.slow  # each starts a Python with torch
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+TINY = "synthetic:people=6,frames=30,seed=3"
+
+
+def run(script: str, *args: str, timeout: float = 600) -> str:
+    done = subprocess.run([sys.executable, str(BENCHMARKS / script), *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout + done.stderr
+
+
+def test_every_benchmark_has_a_tiny_case_here():
+    """A new script in benchmarks/ needs its tiny case in this file."""
+    here = Path(__file__).read_text()
+    missing = [p.name for p in BENCHMARKS.glob("*.py") if f'"{p.name}"' not in here and not p.name.startswith("_")]
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("script, args", [
+    ("affinity_speed.py", ("--frames", "2", "--no-loop")),
+    ("live_rate.py", ("--people", "4", "--seconds", "1")),
+    ("results_table.py", ("results/cocktail-s0",)),
+    ("save_cost.py", ("--dataset", TINY, "--actions", "40")),
+    ("viewer_speed.py", ("--switch", TINY, "--frames", "4", "--warm", "none", "--launch", "none")),
+])
+def test_a_benchmark_runs_on_a_tiny_case(script, args):
+    out = run(script, *args)
+    assert "machine" in out.lower() or "|" in out, out[-2000:]
+
+
+def test_the_correction_effort_benchmark_runs_on_a_tiny_case(tmp_path):
+    out = run("correction_effort.py", TINY, "--annotations", str(tmp_path / "effort.sqlite"), "--mode", "play")
+    assert "presses" in out and "machine" in out
+
+
+def test_the_team_agreement_benchmark_runs_on_a_tiny_case(tmp_path):
+    out = run("team_agreement.py", "--dataset", TINY, "--split", "18,12", "--out", str(tmp_path))
+    assert "machine" in out.lower()
+
+
+def test_the_cross_dataset_benchmark_is_run_by_test_cli_model():
+    """cross_dataset.py needs trained models: tests/test_cli_model.py runs it on a tiny one."""
+    assert "cross_dataset.py" in (Path(__file__).parent / "test_cli_model.py").read_text()
+
+
+@needs_data
+def test_the_salsa_retraining_benchmark_runs_on_a_tiny_case():
+    out = run("retrain_salsa.py", "--frames", "40", "--epochs", "1")
+    assert "machine" in out
+
+
+@pytest.mark.browser
+@needs_browser
+def test_the_playback_rate_benchmark_runs_on_a_tiny_case():
+    out = run("playback_rate.py", "--dataset", "synthetic:people=6,frames=60,seed=3", "--sizes", "640x400",
+              "--repeats", "1", "--seconds", "3")
+    assert "frames drawn per second" in out
