@@ -26,6 +26,7 @@ from dante.frames import Dataset
 
 from .compare_panel import ComparePanel
 from .export_panel import ExportPanel
+from .guard import tab_key
 from .overlays import PanelTimeline, timeline_ticks
 from .page import App, Tab
 from .palette import legend_rows
@@ -192,7 +193,8 @@ class ViewerApp(App):
 
 class ViewerTab(Tab):
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
-        self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {client.client_id}")
+        key = tab_key(app.server, client.client_id)  # the same after a reload: undo follows the tab
+        self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {key or client.client_id}")
         self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
         super().__init__(app, client)
         self._build_gui()
@@ -339,6 +341,7 @@ class ViewerTab(Tab):
     def draw(self) -> None:
         with self.lock:
             s, f = self.session, self.session.frame
+            s.saw()  # before what is shown is read: a change saved after it counts as unseen
             shown, reference = s.shown(), s.reference()
             movers = set() if s.layer == LABELS else must_move(f.ids, shown, reference)
             self.where = where_each_belongs(f.ids, movers, reference)

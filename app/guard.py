@@ -144,13 +144,32 @@ class Guard:
 
 WEBSOCKET_SCRIPT = b"""<script>(() => {
   const here = new URL(location.href), token = here.searchParams.get("token");
-  if (!token || here.searchParams.has("websocket")) return;
+  if (!token) return;
+  let tab = sessionStorage.getItem("dante-tab");  /* this tab's own key: it survives a reload */
+  if (!tab) {
+    tab = Array.from(crypto.getRandomValues(new Uint8Array(9)), b => b.toString(16).padStart(2, "0")).join("");
+    sessionStorage.setItem("dante-tab", tab);
+  }
   const socket = new URL(location.pathname, location.href);
   socket.protocol = location.protocol === "https:" ? "wss:" : "ws:";
   socket.searchParams.set("token", token);
+  socket.searchParams.set("tab", tab);
   here.searchParams.set("websocket", socket.href);
   history.replaceState(history.state, "", here.href);
 })();</script>"""
+
+
+def tab_key(server, client_id: int) -> str | None:
+    """The key a browser tab keeps across reloads (WEBSOCKET_SCRIPT puts it in the websocket's address),
+    for the client `client_id` of a viser server; None where it sent none. viser 1.1.1 keeps each client's
+    websocket connection, request included, in its websocket server's `_live_connections`."""
+    connections = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
+    connection = connections.get(client_id)
+    request = getattr(connection, "request", None)
+    if request is None:
+        return None
+    key = parse_qs(urlsplit(request.path).query).get("tab", [""])[0]
+    return key if key.isalnum() and len(key) <= 64 else None
 
 
 def with_script(response) -> None:

@@ -25,6 +25,7 @@ from annotators.human.suggestions import Suggester, carried
 from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, match, track
 from annotators.names import MODEL
+from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
@@ -334,6 +335,8 @@ class Session:
     _mistakes: tuple[tuple, list[int]] | None = field(default=None, init=False, repr=False)
     _states: tuple[tuple, list[str]] | None = field(default=None, init=False, repr=False)
     _doubt: tuple[tuple | None, list[float]] | None = field(default=None, init=False, repr=False)
+    # frame index -> the saved action behind its labels when this tab last drew it (`saw`)
+    seen: dict[int, int] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
         self.lock = threading.RLock()
@@ -520,10 +523,28 @@ class Session:
         people = list(self.selected)
         return bool(people) and self._edit(lambda ids, g: make_alone(ids, g, people), "alone")
 
+    def saw(self) -> None:
+        """The page drew the current frame: what it showed rests on the frame's labels as saved now."""
+        self.seen[self.index] = self.ws.store.action_of(self.frame.key)
+
+    def _check_unchanged_since_seen(self) -> None:
+        """Refuse to save what the page showed when someone else changed the frame's labels after it was
+        drawn (their edit, arrived with the last poll, would be replaced unseen). Inside `writing`, so the
+        labels are as saved now."""
+        store, key = self.ws.store, self.frame.key
+        drawn, now = self.seen.get(self.index), store.action_of(key)
+        own = {a.number for a in store.undo_stacks.get(self.origin, [])}
+        if drawn is not None and now != drawn and now not in own:
+            e = store.entry(key)
+            who = f"{e.by} (action {e.action})" if e is not None else "someone"
+            raise UserError(f"frame {self.index + 1} was changed by {who} after this page showed it; nothing "
+                            "changed: look at it again, then accept")
+
     def accept(self) -> bool:
         """What the frame shows becomes its reviewed labels (everyone alone where it shows no groups): never
-        anything the person was not shown."""
-        with self.lock:
+        anything the person was not shown, nor over a change someone made after it was shown."""
+        with self.lock, self.ws.store.writing():
+            self._check_unchanged_since_seen()
             shown = self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, shown, "accept", shown=shown, origin=self.origin)
@@ -559,7 +580,8 @@ class Session:
     def take_model(self) -> bool:
         """The model's groups become the frame's reviewed labels (its edges show them beside the
         suggestion's colours): one key where they need fewer edits than what is shown."""
-        with self.lock:
+        with self.lock, self.ws.store.writing():
+            self._check_unchanged_since_seen()
             a = self.ws.model_annotation(self.frame)
             if a is None:
                 return False

@@ -185,6 +185,21 @@ def test_undo_history_survives_a_restart(tmp_path, scene):
     assert again.undo("tab 7") is None and again.correction(scene.frames[2].key) is not None
 
 
+def test_after_a_restart_undo_takes_back_the_last_action_not_taken_back_with_two_tabs(tmp_path, scene):
+    """Two tabs of one annotator interleave actions and one undo (tab A undoes its own first action after tab B
+    acted); after a restart Undo takes back B's action, then nothing A undid, and is never refused."""
+    path = tmp_path / "c.sqlite"
+    store = CorrectionStore(path, scene, user="ann")
+    a, b = scene.frames[0], scene.frames[1]
+    store.act(a, tuple((p,) for p in a.ids), origin="A")
+    store.act(b, (tuple(b.ids),), origin="B")
+    assert store.undo("A") == a.key
+    store.release()
+    again = CorrectionStore(path, scene, user="ann")
+    assert again.undo("tab 9") == b.key and again.correction(b.key) is None
+    assert again.undo("tab 9") is None
+
+
 def test_a_json_file_beside_a_new_project_is_not_imported(tmp_path, scene):
     """X.sqlite named with an unrelated X.json beside it: a new, empty project; the JSON is left alone."""
     data = scene

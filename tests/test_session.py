@@ -311,3 +311,38 @@ def test_the_page_names_groups_with_the_ids_of_the_exports(tmp_path):
     for k, f in enumerate(ds.frames):
         ids = ws.group_ids(k, f.groups)
         assert [ids.get(frozenset(g)) for g in f.groups] == exported[k]["group_ids"]
+
+
+def test_an_accept_over_another_annotators_unseen_edit_is_refused_naming_them(tmp_path):
+    """bob edits frame 1 after ann's page drew it (before her poll): ann's Enter is refused with who changed
+    it and bob's labels stay; once her page draws the frame again, Enter accepts what it shows."""
+    import pytest
+
+    from dante.errors import UserError
+
+    data = scene(6, 5, seed=2)
+    path = tmp_path / "c.sqlite"
+    ann = Session(Workspace(data, {}, CorrectionStore(path, data, user="ann"), carry=False), origin="tab a")
+    bob = CorrectionStore(path, data, user="bob")
+    f = data.frames[0]
+    ann.saw()
+    bob.set(f, singletons(f.ids))
+    with pytest.raises(UserError, match="changed by bob"):
+        ann.accept()
+    assert ann.ws.store.correction(f.key) == singletons(f.ids)
+    ann.saw()
+    assert ann.accept() is False  # it shows bob's labels now: accepting them changes nothing
+
+
+def test_an_accept_after_this_tabs_own_edit_is_not_refused(tmp_path):
+    """The tab's own edit, not yet redrawn, is no one else's change: Enter accepts."""
+    data = scene(6, 5, seed=2)
+    s = Session(Workspace(data, {}, CorrectionStore(tmp_path / "c.sqlite", data, user="ann"), carry=False),
+                origin="tab a")
+    s.saw()
+    s.select([data.frames[0].ids[0]])
+    assert s.alone()
+    s.go(1)
+    s.saw()
+    s.go(0)
+    assert s.accept() is False  # reviewed already by the edit; nothing refused

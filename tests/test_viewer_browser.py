@@ -386,6 +386,35 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)
 
 
+def test_undo_follows_the_tab_across_a_reload(tmp_path, scene):
+    """Tab A accepts frame 2, tab B then accepts frame 1; A reloads and presses Z: A's accept is taken back,
+    B's later one stays."""
+    from browser_support import browser, open_page
+
+    ann = tmp_path / "ann.sqlite"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser() as context:
+            a, b = open_page(context, viewer.url), open_page(context, viewer.url)
+            a.bring_to_front()
+            a.mouse.click(20, 400)
+            a.keyboard.press("n")
+            a.get_by_text("Frame 2 / 20").wait_for(timeout=5000)
+            a.keyboard.press("Enter")
+            wait_for(lambda: saved_frames(ann).get(scene.frames[1].key, {}).get("state") == "reviewed")
+            b.bring_to_front()
+            b.mouse.click(20, 400)
+            b.keyboard.press("Enter")
+            wait_for(lambda: saved_frames(ann).get(scene.frames[0].key, {}).get("state") == "reviewed")
+            a.bring_to_front()
+            a.reload()
+            a.get_by_role("tab").first.wait_for(timeout=30000)
+            a.get_by_text("Frame 1 / 20").wait_for(timeout=10000)
+            a.mouse.click(20, 400)
+            a.keyboard.press("z")
+            wait_for(lambda: scene.frames[1].key not in saved_frames(ann))
+            assert saved_frames(ann)[scene.frames[0].key]["state"] == "reviewed"
+
+
 def wait_until_idle(pid: int, timeout: float = 120.0) -> None:
     """Until the process uses under a fifth of a core over a second (its background work is done)."""
     def cpu() -> float:

@@ -369,17 +369,21 @@ class CorrectionStore:
 
     def _restore_undo(self) -> None:
         """This annotator's undo and redo history of this label set up to when the store opened (taken back
-        by a tab whose own history is empty); read once, at the first undo or redo."""
+        by a tab whose own history is empty); read once, at the first undo or redo. Each undo and redo
+        names the action it took back or redid (`reverts`), so tabs that interleaved their actions and
+        undos leave exactly the actions not taken back, in order."""
         self._restored = True
         stack: list[int] = []
         redo: list[int] = []
-        for number, kind in self.conn.execute("SELECT number, kind FROM actions WHERE label_set = ? AND by = ? "
-                                              "AND number <= ? ORDER BY number",
-                                              (self.label_set, self.user, self._opened_at)):
-            if kind == "undo" and stack:
-                redo.append(stack.pop())
-            elif kind == "redo" and redo:
-                stack.append(redo.pop())
+        for number, kind, reverts in self.conn.execute(
+                "SELECT number, kind, reverts FROM actions WHERE label_set = ? AND by = ? AND number <= ? "
+                "ORDER BY number", (self.label_set, self.user, self._opened_at)):
+            if kind == "undo" and reverts in stack:
+                stack.remove(reverts)
+                redo.append(reverts)
+            elif kind == "redo" and reverts in redo:
+                redo.remove(reverts)
+                stack.append(reverts)
             elif kind not in ("undo", "redo", "import"):
                 stack.append(number)
                 redo.clear()
