@@ -392,13 +392,15 @@ def write_affinities(path: str, mats: dict) -> None:
                                             for key, (ids, A) in mats.items()}))
 
 
-@command("export", "write the corrected annotations of every frame: DANTE group_names.txt layout, CSV or JSON")
+@command("export", "write the corrected annotations of every frame in one of the export formats (--format)")
 def _export(p):
+    from annotators.human.export import FORMAT_HELP
+
     add_dataset_argument(p, flag=True)
     add_annotations_argument(p, "annotation project (default: the viewer's for this data, where there is one; else "
                                 "the dataset's own labels: a format conversion)")
-    p.add_argument("--format", default="dante", choices=["dante", "csv", "json", "gcff"],
-                   help="gcff: GCFF's groundtruth.mat (MATLAB), numeric person ids")
+    p.add_argument("--format", default="dante", choices=list(FORMAT_HELP),
+                   help="; ".join(f"{name}: {text}" for name, text in FORMAT_HELP.items()))
     p.add_argument("--out", required=True, help="the file to write (groundtruth.mat for --format gcff)")
     add_json_argument(p)
 

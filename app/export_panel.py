@@ -1,5 +1,6 @@
-"""The Export tab: the labels of every frame downloaded as DANTE group_names.txt, CSV or JSON (file
-contents only: the browser never names a server path)."""
+"""The Export tab: the labels of every frame downloaded in one of annotators/human/export.py's FORMATS
+(file contents only: the browser never names a server path; a format that cannot hold the data, such as
+GCFF's numeric ids, says so in a notification)."""
 
 from __future__ import annotations
 

@@ -124,9 +124,21 @@ def check_output(path: str | None, flag: str = "--out") -> None:
     a folder without write permission."""
     from pathlib import Path
 
+    from annotators.human.project_file import filesystem_type
+    from dante.data.fileio import is_stream
+
     if path is None:
         return
     target = Path(path).expanduser()
+    if is_stream(target):
+        return  # a pipe or a device (/dev/stdout): written into as it is
+    if target.exists() and not target.is_file() and not target.is_dir():
+        raise InputError(f"{flag} {path}: is neither a file nor a pipe (a socket or a block device); expected a file "
+                         "to write")
+    kind = filesystem_type(target.parent.resolve() if target.parent.exists() else target.parent)
+    if kind in ("proc", "sysfs", "devtmpfs", "cgroup", "cgroup2", "debugfs", "securityfs"):
+        raise InputError(f"{flag} {path}: is in the system's {kind} file system, where no file can be written; "
+                         "expected a path on a disk")
     if target.is_dir():
         raise InputError(f"{flag} {path}: is a folder; expected a file to write (e.g. {target / 'out.txt'})")
     folder = target.parent

@@ -19,6 +19,7 @@ import viser
 
 from annotators.base import Annotation, Annotator
 from annotators.names import MODEL
+from dante.errors import UserError
 from dante.frames import Frame, Groups
 
 from .overlays import PAGE_HTML, ScaleBar
@@ -73,7 +74,9 @@ class Tab:
         def wrapper(*args, **kwargs):
             try:
                 return fn(*args, **kwargs)
-            except Exception as e:  # shown to the user, logged in full for the developer
+            except UserError as e:  # the user's to fix (a format that cannot hold these ids): no traceback
+                self.notify("That did not work", str(e), "red")
+            except Exception as e:  # a bug: shown to the user, logged in full for the developer
                 traceback.print_exc(file=sys.stderr)
                 self.notify("That did not work", f"{e.__class__.__name__}: {e}", "red")
         return wrapper

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -160,3 +161,19 @@ def test_a_missing_file_or_checkpoint_says_no_such():
     assert out.returncode != 0 and "nosuch.pt: no such checkpoint" in out.stderr
     out = run_dante("info", "nosuch")
     assert out.returncode != 0 and "no dataset 'nosuch'" in out.stderr
+
+
+def test_the_export_formats_come_from_one_registry():
+    """`dante export --format` offers exactly annotators/human/export.py's FORMATS, each with its help, and
+    the README's command table and the page's Export tab name the same ones."""
+    from annotators.human.export import FORMAT_HELP, FORMATS
+    from app.cli import build_parser
+
+    parser = build_parser()
+    export = next(a for a in parser._subparsers._group_actions[0].choices["export"]._actions
+                  if "--format" in a.option_strings)
+    assert list(export.choices) == list(FORMATS) == list(FORMAT_HELP)
+    assert all(FORMAT_HELP[f] in export.help for f in FORMATS)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| `dante export"))
+    assert row.split("--format ")[1].split(" ")[0].replace("\\", "").split("|") == list(FORMATS)

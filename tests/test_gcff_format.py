@@ -118,20 +118,50 @@ def test_non_numeric_ids_are_refused_for_gcff_export():
         export_bytes(scene, CorrectionStore(None, scene), "gcff")
 
 
+ONE_GROUP = {"GTgroups": cells([cells([np.array([[1.0, 2.0]])])]), "GTtimestamp": np.array([[1.0]])}
+BROKEN = {  # what a user's damaged or foreign file may hold: (the file of a good segment, its new content)
+    "no variable": ("features.mat", {"feats": np.zeros((1, 1))}),
+    "narrow": ("features.mat", {"features": cells([np.array(FRAME, float), np.zeros((3, 2))])}),
+    "stamp": ("groundtruth.mat", {**ONE_GROUP, "GTtimestamp": np.array([[7.0]])}),
+    "text features": ("features.mat", {"features": cells(["1 0 0 0", np.array(FRAME, float)])}),
+    "struct features": ("features.mat", {"features": cells([{"id": 1.0}, np.array(FRAME, float)])}),
+    "text stamps": ("groundtruth.mat", {**ONE_GROUP, "GTtimestamp": np.array(["1"])}),
+    "text group": ("groundtruth.mat", {**ONE_GROUP, "GTgroups": cells([cells(["one"])])}),
+    "not mat": ("features.mat", b"PK\x03\x04 this is a zip file, not MATLAB" * 20),
+    "empty": ("groundtruth.mat", b""),
+    "repeated stamp": ("groundtruth.mat", {"GTgroups": cells([cells([np.array([[1.0, 2.0]])])] * 2),
+                                           "GTtimestamp": np.array([[1.0, 1.0]])}),
+    "two groups": ("groundtruth.mat", {**ONE_GROUP,
+                                       "GTgroups": cells([cells([np.array([[1.0, 2.0]]), np.array([[2.0, 3.0]])])])}),
+    "nan stamp": ("groundtruth.mat", {**ONE_GROUP, "GTtimestamp": np.array([[np.nan]])}),
+    "nan seconds": ("timestamps.mat", {"timestamps": np.array([[0.0, np.nan]])}),
+}
+
+
 @pytest.mark.parametrize("broken,message", [
     ("no variable", "expected the variable 'features'"),
     ("narrow", "variable 'features', frame 2: expected an n x 4"),
     ("stamp", "GTtimestamp 1: frame 7 is not among the 2 features frames"),
+    ("text features", "variable 'features', frame 1: expected numbers, found text"),
+    ("struct features", "variable 'features', frame 1: expected numbers, found a cell or struct"),
+    ("text stamps", "variable 'GTtimestamp': expected numbers, found text"),
+    ("text group", "GTgroups 1: expected numbers, found text"),
+    ("not mat", "expected a MATLAB .mat file"),
+    ("empty", "expected a MATLAB .mat file"),
+    ("repeated stamp", "GTtimestamp 2: frame 1 is labelled again"),
+    ("two groups", "person 2 is in two groups"),
+    ("nan stamp", "'GTtimestamp': expected frame numbers, found nan"),
+    ("nan seconds", "'timestamps': expected seconds, found nan"),
 ])
 def test_bad_files_name_the_file_variable_and_frame(tmp_path, broken, message):
+    """Each damaged or foreign file is one DataFormatError naming the file and what was expected."""
     folder = tmp_path / "seg"
     write_segment(folder, [FRAME] * 2, [[[1, 2], [3]]] * 2)
-    if broken == "no variable":
-        savemat(folder / "features.mat", {"feats": np.zeros((1, 1))})
-    elif broken == "narrow":
-        savemat(folder / "features.mat", {"features": cells([np.array(FRAME, float), np.zeros((3, 2))])})
+    name, content = BROKEN[broken]
+    if isinstance(content, bytes):
+        (folder / name).write_bytes(content)
     else:
-        savemat(folder / "groundtruth.mat", {"GTgroups": cells([cells([np.array([[1.0, 2.0]])])]),
-                                             "GTtimestamp": np.array([[7.0]])})
-    with pytest.raises(DataFormatError, match=message):
+        savemat(folder / name, content)
+    with pytest.raises(DataFormatError, match=message) as raised:
         load_dataset(str(folder))
+    assert str(folder) in str(raised.value)

@@ -17,7 +17,10 @@ from dante.frames import Dataset, Frame
 from dante.provenance import DatasetRef, now
 
 FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json",
-           "gcff": "groundtruth.mat"}  # the last one binary: GCFF's MATLAB layout
+           "gcff": "groundtruth.mat"}  # each format's file name; the last one binary: GCFF's MATLAB layout
+FORMAT_HELP = {"dante": "DANTE's group_names.txt layout", "csv": "CSV, one row per person and frame, with group ids "
+               "that follow each group over time", "json": "JSON, each frame's groups and state",
+               "gcff": "GCFF's groundtruth.mat (MATLAB), numeric person ids"}
 
 
 def label_state(store: CorrectionStore, frame: Frame) -> str | None:

@@ -39,6 +39,7 @@ from dante.frames import Dataset, Frame, Groups, canonical_groups, partition_pro
 from dante.provenance import DatasetRef, now
 
 from .project_file import (
+    DAMAGED_ADVICE,
     FORMAT,
     INDEPENDENT,
     MODES,
@@ -180,14 +181,27 @@ class CorrectionStore:
             warnings.warn(f"{source} changed since it was imported into {self.path.name}; the project is used as "
                           f"it is (to import the file again, move {self.path.name} away)", DataWarning, stacklevel=4)
 
+    def _in_transaction(self) -> bool:
+        """Whether a transaction is open (False on a connection already closed by a stop)."""
+        try:
+            return self.conn.in_transaction
+        except sqlite3.ProgrammingError:
+            return False
+
     def _failure(self, e: Exception, what: str) -> UserError:
         text = str(e)
-        hint = {"readonly": "the file or its folder is read-only; make it writable or pass --annotations with "
-                            "another file",
+        hint = {"readonly": "the file, its folder or its file system is read-only; make it writable or pass "
+                            "--annotations with another file",
+                "read-only file system": "the file system is read-only; pass --annotations with a file elsewhere",
+                "unable to open": "the file or its folder cannot be opened for writing (a read-only file system, "
+                                  "or permissions); pass --annotations with a file elsewhere",
                 "full": "the disk is full; free some space and act again",
                 "locked": "another viewer held the project for too long; act again",
-                "not a database": "the file is damaged or not a project; restore it from a copy"}
-        advice = next((h for k, h in hint.items() if k in text), "check the disk and act again")
+                "closed database": "the viewer is stopping; this action came too late to be saved",
+                "not a database": f"the file is damaged or not a project: {DAMAGED_ADVICE}",
+                "malformed": f"the file is damaged: {DAMAGED_ADVICE}",
+                "disk i/o": "the disk failed to read or write; check it is still there and act again"}
+        advice = next((h for k, h in hint.items() if k in text.lower()), "check the disk and act again")
         return UserError(f"{self.path}: {what} ({text}); nothing changed: {advice}")
 
     def claim(self) -> None:
@@ -486,7 +500,7 @@ class CorrectionStore:
                 yield
             finally:
                 self._depth -= 1
-                if self._depth == 0 and self.conn.in_transaction:
+                if self._depth == 0 and self._in_transaction():
                     self.conn.rollback()
 
     def _begin(self) -> None:
@@ -499,7 +513,7 @@ class CorrectionStore:
             self.conn.execute("BEGIN IMMEDIATE")
             self._catch_up()
         except sqlite3.Error as e:
-            if self.conn.in_transaction:
+            if self._in_transaction():
                 self.conn.rollback()
             raise self._failure(e, "this action was not saved") from None
 
@@ -515,7 +529,7 @@ class CorrectionStore:
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None], reverts: int | None = None) -> Action:
         """Save one action (inside `writing`); the entries change here only once it is committed."""
-        if not self.conn.in_transaction:
+        if not self._in_transaction():
             self._begin()
         number = self.actions + 1
         after = {k: None if e is None else dataclasses.replace(e, action=number) for k, e in after.items()}
@@ -536,7 +550,7 @@ class CorrectionStore:
                         self.label_set, k, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, number))
             self.conn.commit()
         except sqlite3.Error as error:
-            if self.conn.in_transaction:
+            if self._in_transaction():
                 self.conn.rollback()
             raise self._failure(error, "this action was not saved") from None
         self._unfolded = self._unfolded or time.monotonic()

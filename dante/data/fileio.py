@@ -4,22 +4,46 @@ UTF-8, numbers parsed strictly, and the unit factors and angle checks of the use
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
-from dante.errors import InputError
+from dante.errors import InputError, UserError
+
+
+def is_stream(path: Path) -> bool:
+    """True for a FIFO or a character device (/dev/stdout, /dev/null, a named pipe): written into as it is,
+    never replaced by a regular file."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write `data` to `path` through a temporary file in the same folder and an atomic rename; a
-    symbolic link is followed (its target is replaced) and an existing file keeps its permissions."""
+    symbolic link is followed (its target is replaced) and an existing file keeps its permissions. A FIFO
+    or a character device is written into. A failure (a full or read-only disk, a place no file can be
+    made) is a UserError naming the file, and nothing is left behind."""
     path = Path(path)
+    if is_stream(path):
+        try:
+            with open(path, "wb") as f:
+                f.write(data)
+        except OSError as e:
+            raise UserError(f"{path}: could not write ({e.strerror})") from None
+        return
     if path.is_symlink():
         path = path.resolve()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise UserError(f"{path}: cannot be written ({e.strerror}); expected a place where files can be made") from None
     umask = os.umask(0)
     os.umask(umask)
     try:
@@ -30,6 +54,10 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise UserError(f"{path}: could not be written ({e.strerror}); nothing was written"
+                        + (": free some space" if e.errno == errno.ENOSPC else "")) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -48,21 +76,6 @@ def fsync_folder(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
-
-
-def append_lines(path: str | Path, lines: list[str]) -> None:
-    """Append lines to a file and make them durable before returning (a log that a crash keeps)."""
-    if not lines:
-        return
-    path = Path(path)
-    new = not path.exists()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a", encoding="utf-8") as f:
-        f.write("".join(line + "\n" for line in lines))
-        f.flush()
-        os.fsync(f.fileno())
-    if new:
-        fsync_folder(path.parent)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -38,11 +38,12 @@ def _subfolders(folder: Path) -> list[Path]:
 
 def _loadmat(path: Path, variables: tuple[str, ...], required: tuple[str, ...]) -> dict:
     from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
 
     try:
         data = loadmat(path, squeeze_me=False, struct_as_record=False)
-    except (ValueError, OSError, TypeError, NotImplementedError) as e:
-        raise DataFormatError(path, 0, f"expected a MATLAB .mat file ({e})") from None
+    except (ValueError, OSError, TypeError, NotImplementedError, MatReadError, EOFError) as e:
+        raise DataFormatError(path, 0, f"expected a MATLAB .mat file ({str(e).splitlines()[0][:160]})") from None
     missing = [v for v in required if v not in data]
     if missing:
         found = ", ".join(k for k in data if not k.startswith("__")) or "nothing"
@@ -58,6 +59,27 @@ def _cells(value, path: Path, variable: str) -> list:
     return list(value.ravel())
 
 
+def _numbers(value, path: Path, what: str) -> np.ndarray:
+    """`value` as float64 numbers, or a DataFormatError saying what was found instead (text, a struct)."""
+    if not np.size(value):
+        return np.zeros(0)
+    kind = getattr(getattr(value, "dtype", None), "kind", "")
+    found = {"U": "text", "S": "text", "O": "a cell or struct", "V": "a struct"}.get(kind, type(value).__name__)
+    if kind in "USV" and kind:  # text is refused even where it reads as a number ('1')
+        raise DataFormatError(path, 0, f"{what}: expected numbers, found {found}")
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (ValueError, TypeError):
+        raise DataFormatError(path, 0, f"{what}: expected numbers, found {found}") from None
+
+
+def _check_finite(values: np.ndarray, path: Path, variable: str, expected: str) -> None:
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise DataFormatError(path, 0, f"variable {variable!r}: expected {expected}, found {values[bad[0]]} at "
+                                       f"position {bad[0] + 1}")
+
+
 def _id_text(value) -> str:
     v = float(value)
     return str(int(v)) if v.is_integer() else f"{v:g}"
@@ -68,7 +90,7 @@ def read_features(path: Path, scale: float, turn: float) -> list[tuple[tuple[str
     cells = _cells(_loadmat(path, ("features",), ("features",))["features"], path, "features")
     out = []
     for t, cell in enumerate(cells):
-        m = np.asarray(cell, dtype=np.float64) if np.size(cell) else np.zeros((0, 4))
+        m = _numbers(cell, path, f"variable 'features', frame {t + 1}") if np.size(cell) else np.zeros((0, 4))
         if m.ndim != 2 or m.shape[1] < 4:
             raise DataFormatError(path, 0, f"variable 'features', frame {t + 1}: expected an n x 4 (or wider) matrix "
                                            f"of [id, x, y, orientation] rows, found shape {m.shape}")
@@ -87,11 +109,18 @@ def read_groundtruth(path: Path, frames: int) -> dict[int, list[list[str]]]:
     data = _loadmat(path, ("GTgroups", "GTtimestamp"), ("GTgroups",))
     groups = _cells(data["GTgroups"], path, "GTgroups")
     if "GTtimestamp" in data:
-        stamps = np.asarray(data["GTtimestamp"], dtype=np.float64).ravel()
+        stamps = _numbers(data["GTtimestamp"], path, "variable 'GTtimestamp'").ravel()
+        _check_finite(stamps, path, "GTtimestamp", "frame numbers")
         if len(stamps) != len(groups):
             raise DataFormatError(path, 0, f"expected as many GTtimestamp values as GTgroups cells, found "
                                            f"{len(stamps)} and {len(groups)}")
         index = [int(round(s)) - 1 for s in stamps]
+        first: dict[int, int] = {}
+        for g, k in enumerate(index):
+            if k in first:
+                raise DataFormatError(path, 0, f"GTtimestamp {g + 1}: frame {k + 1} is labelled again (also by "
+                                               f"GTtimestamp {first[k] + 1}); expected each frame labelled once")
+            first[k] = g
     elif len(groups) == frames:
         index = list(range(frames))
     else:
@@ -105,9 +134,14 @@ def read_groundtruth(path: Path, frames: int) -> dict[int, list[list[str]]]:
         members = list(cell.ravel()) if isinstance(cell, np.ndarray) and cell.dtype == object else [cell]
         written = []
         for member in members:
-            values = np.asarray(member, dtype=np.float64).ravel() if np.size(member) else np.zeros(0)
+            values = _numbers(member, path, f"GTgroups {g + 1}").ravel()
             if values.size:
                 written.append([_id_text(v) for v in values])
+        everyone = [p for group in written for p in group]
+        twice = next((p for p in everyone if everyone.count(p) > 1), None)
+        if twice is not None:
+            raise DataFormatError(path, 0, f"GTgroups {g + 1} (frame {k + 1}): person {twice} is in two groups; "
+                                           "expected each person in one group")
         out[k] = written
     return out
 
@@ -115,7 +149,9 @@ def read_groundtruth(path: Path, frames: int) -> dict[int, list[list[str]]]:
 def read_timestamps(path: Path, frames: int) -> np.ndarray | None:
     if not path.is_file():
         return None
-    stamps = np.asarray(_loadmat(path, ("timestamps",), ("timestamps",))["timestamps"], dtype=np.float64).ravel()
+    stamps = _numbers(_loadmat(path, ("timestamps",), ("timestamps",))["timestamps"], path,
+                      "variable 'timestamps'").ravel()
+    _check_finite(stamps, path, "timestamps", "seconds")
     if len(stamps) != frames:
         raise DataFormatError(path, 0, f"variable 'timestamps': expected {frames} values (one per features frame), "
                                        f"found {len(stamps)}")
