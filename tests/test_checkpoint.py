@@ -109,3 +109,17 @@ def test_crowds_score_near_pairs_with_their_nearest_context():
     one_way = model.pair_probabilities(torch.from_numpy(config.pair_features(sub, (np.array([0]), np.array([1])))))
     other_way = model.pair_probabilities(torch.from_numpy(config.pair_features(sub, (np.array([1]), np.array([0])))))
     assert crowd[i, j] == pytest.approx((one_way[0] + other_way[0]) / 2, abs=1e-6)
+
+
+def test_a_checkpoint_holding_python_objects_is_refused_in_one_line(tmp_path):
+    """A pickle with a class in it is never loaded; the message names it and says why, in one line (not
+    PyTorch's advice to pass weights_only=False)."""
+    import tempfile
+
+    from dante.errors import InputError
+
+    torch.save({"f": tempfile.TemporaryDirectory}, tmp_path / "evil.pt")
+    with pytest.raises(InputError) as raised:
+        DanteModel.load(tmp_path / "evil.pt")
+    text = str(raised.value)
+    assert "tempfile.TemporaryDirectory" in text and "\n" not in text and "weights_only=False" not in text

@@ -44,6 +44,7 @@ BAD_CSV = [
     ('frame,id,x,y,theta\n1,a,0,0,0\n1,"b,1,0,3\n2,a,0,0,0\n2,b,1,0,3\n', 3, "expected a closing quote"),
     ('frame,id,x,y,theta\n1,"a\nb",0,0,0\n', 2, "a quoted field runs from line 2 to 3"),
     ("frame,id,x,y,theta,time\n1,a,0,0,0,5\n1,b,1,1,1,6\n", 2, "expected one time per frame"),
+    ("1,a,0,0,0\n2,a,1,1,1\n", 1, "expected a header row naming the columns"),
 ]
 
 
@@ -80,3 +81,19 @@ def test_text_that_is_not_utf8_names_the_line_and_byte(tmp_path):
     path.write_bytes("frame,id,x,y,theta\n1,a,0,0,0\n1,bé,1,0,3\n".encode("latin-1"))
     with pytest.raises(DataFormatError, match=r"latin1.csv, line 3: expected UTF-8 text; byte 32 \(0xe9\)"):
         load_csv(path)
+
+
+def test_one_swapped_pair_of_frames_loads_with_a_warning_and_a_new_session_without(tmp_path):
+    """Frames 2 and 3 written in each other's place: a warning naming the frame; time starting again at
+    the first frame's time (a second session) is no disorder."""
+    import warnings
+
+    rows = "frame,id,x,y,theta,time\n" + "".join(f"{k},a,0,0,0,{t}\n" for k, t in enumerate([0, 1, 3, 2, 4, 5]))
+    (tmp_path / "swapped.csv").write_text(rows)
+    with pytest.warns(DataWarning, match="time goes back 1 times"):
+        load_dataset(str(tmp_path / "swapped.csv"))
+    rows = "frame,id,x,y,theta,time\n" + "".join(f"{k},a,0,0,0,{t}\n" for k, t in enumerate([0, 1, 2, 0, 1, 2]))
+    (tmp_path / "sessions.csv").write_text(rows)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        load_dataset(str(tmp_path / "sessions.csv"))

@@ -174,7 +174,7 @@ def test_duplicate_frame_keys_are_refused(tmp_path):
     from dante.data.recording import Recorder
 
     frames = scene(4, 3, seed=1).frames
-    with Recorder(tmp_path / "r.jsonl") as recorder:
+    with Recorder(tmp_path / "r.jsonl", ("head", "body")) as recorder:
         for f in (frames[0], frames[1], frames[1], frames[2]):
             recorder.write(f)
     with pytest.raises(InputError, match="frame key\\(s\\) appear more than once \\(first '1.000', 2 times\\)"):

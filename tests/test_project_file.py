@@ -163,3 +163,33 @@ def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_pa
             outcomes["refused"] += 1
         path.unlink()
     assert outcomes["opened"] > 0 and outcomes["refused"] > 0, outcomes
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """A folder bind-mounted read-only over tmp_path/'src' (skipped where mounting is not allowed)."""
+    src, mnt = tmp_path / "src", tmp_path / "ro"
+    src.mkdir()
+    mnt.mkdir()
+    made = subprocess.run(f"mount --bind {src} {mnt} && mount -o remount,ro,bind {mnt}", shell=True,
+                          capture_output=True)
+    if made.returncode:
+        pytest.skip("cannot mount a read-only folder here (needs root and mount rights)")
+    try:
+        yield src, mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_project_on_a_read_only_file_system_is_read_and_refuses_saving_in_one_line(read_only_folder, data):
+    """Reports read its label sets and history; a viewer's store says it cannot save there, not 'damaged'."""
+    from annotators.human.project_file import label_sets
+
+    src, mnt = read_only_folder
+    store = CorrectionStore(src / "c.sqlite", data)
+    burst(store, data, 3)
+    store.release()
+    assert len(history(mnt / "c.sqlite")) == 3 and len(label_sets(mnt / "c.sqlite")["shared"]) == 3
+    with pytest.raises(UserError, match="read-only file system") as raised:
+        CorrectionStore(mnt / "c.sqlite", data)
+    assert "damaged" not in str(raised.value)

@@ -35,7 +35,7 @@ def test_record_then_replay_is_exact(tmp_path):
 def test_a_torn_last_line_is_skipped_with_a_warning(tmp_path):
     """A recording cut off mid-line still loads, minus that frame."""
     sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
-    recorder = Recorder(tmp_path / "r.jsonl")
+    recorder = Recorder(tmp_path / "r.jsonl", ("head", "body"))
     for _ in range(3):
         recorder.write(sim.step())
     recorder.close()
@@ -46,6 +46,22 @@ def test_a_torn_last_line_is_skipped_with_a_warning(tmp_path):
     (tmp_path / "bad.jsonl").write_text('{"format": "other"}\n')
     with pytest.raises(DataFormatError, match="line 1: expected a header"):
         load_recording(tmp_path / "bad.jsonl")
+
+
+def test_a_frame_with_another_number_of_angles_is_refused_at_its_line(tmp_path):
+    """One frame with a head angle only among head-and-body frames: one line naming the file and line."""
+    sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
+    recorder = Recorder(tmp_path / "r.jsonl", ("head", "body"))
+    for _ in range(3):
+        recorder.write(sim.step())
+    recorder.close()
+    lines = (tmp_path / "r.jsonl").read_text().splitlines()
+    record = json.loads(lines[2])
+    record["angles"] = [a[:1] for a in record["angles"]]
+    lines[2] = json.dumps(record)
+    (tmp_path / "r.jsonl").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataFormatError, match=r"line 3: expected 2 angle\(s\) per person \(head, body"):
+        load_recording(tmp_path / "r.jsonl")
 
 
 def test_agents_join_every_frame_alone():

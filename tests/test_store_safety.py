@@ -398,3 +398,28 @@ def test_old_files_with_bad_fields_are_refused(tmp_path, data, raw, field):
     (tmp_path / "c.json").write_text(json.dumps({"format": "dante-corrections/1", "frames": {}, **raw}))
     with pytest.raises(DataFormatError, match=field):
         CorrectionStore(tmp_path / "c.json", data)
+
+
+def test_an_error_in_an_old_log_names_the_log_and_its_line(tmp_path, data):
+    """A bad entry in OLD.json.log is reported against the log, at its line, not against OLD.json."""
+    path = old_file(tmp_path, data)
+    log = tmp_path / "old.json.log"
+    bad = {"action": 3, "entries": {data.frames[2].key: {"groups": [["nobody"]], "state": "reviewed"}}}
+    log.write_text(log.read_text() + json.dumps(bad) + "\n" + json.dumps({"action": 4, "entries": {}}) + "\n")
+    with pytest.raises(DataFormatError) as raised:
+        CorrectionStore(path, data)
+    assert raised.value.path == str(log) and raised.value.line == 3
+
+
+def test_an_old_file_nested_too_deeply_and_a_log_that_is_a_folder_are_one_line(tmp_path, data):
+    """JSON nested 100,000 deep, and a .json.log that is a folder: DataFormatErrors naming the file."""
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(DataFormatError, match="nested too deeply"):
+        CorrectionStore(deep, data)
+    path = old_file(tmp_path, data)
+    (tmp_path / "old.json.log").unlink()
+    (tmp_path / "old.json.log").mkdir()
+    with pytest.raises(DataFormatError, match="found a folder") as raised:
+        CorrectionStore(path, data)
+    assert raised.value.path.endswith("old.json.log")

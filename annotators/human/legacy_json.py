@@ -23,14 +23,20 @@ class LegacyFile:
     frames: dict[str, dict]
     made_for: dict
     sha256: dict[str, str]
+    origins: dict[str, tuple[Path, int]]  # frame key -> the file and line its entry was read from (0: the file)
 
 
 def later_actions(log_path: Path, after: int) -> Iterable[tuple[int, dict]]:
     """(line number, record) of each logged action numbered above `after` that carries its entries."""
+    if log_path.is_dir():
+        raise DataFormatError(log_path, 0, "expected the corrections file's log (a text file), found a folder")
     lines = read_text(log_path).splitlines() if log_path.exists() else []
     for number, line in enumerate(lines, 1):
         try:
             record = json.loads(line)
+        except RecursionError:
+            raise DataFormatError(log_path, number, "expected one JSON action per line; this one is nested too "
+                                                    "deeply to be one") from None
         except json.JSONDecodeError:
             if number == len(lines):
                 return  # cut short by a crash while being written: that action never counted
@@ -55,6 +61,9 @@ def read_legacy(path: Path) -> LegacyFile:
         data = json.loads(read_text(path))
     except json.JSONDecodeError as e:
         raise DataFormatError(path, e.lineno, f"expected a JSON corrections file ({e.msg})") from None
+    except RecursionError:
+        raise DataFormatError(path, 1, "expected a JSON corrections file; this one is nested too deeply to be "
+                                       "one") from None
     if not isinstance(data, dict) or data.get("format") not in FORMATS:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise DataFormatError(path, 0, f"expected a corrections file of format {' or '.join(FORMATS)}, found "
@@ -68,12 +77,14 @@ def read_legacy(path: Path) -> LegacyFile:
     if not isinstance(actions, int):
         raise DataFormatError(path, 0, f"expected 'actions' to be a whole number, found {json.dumps(actions)[:40]}")
     frames = dict(frames)
+    origins = {key: (path, 0) for key in frames}
     log = path.with_name(path.name + ".log")
-    for _, record in later_actions(log, actions):
+    for number, record in later_actions(log, actions):
         for key, entry in record["entries"].items():
             if entry is None:
                 frames.pop(key, None)
+                origins.pop(key, None)
             else:
-                frames[key] = entry
+                frames[key], origins[key] = entry, (log, number)
     made_for: dict = data["dataset"] if isinstance(data.get("dataset"), dict) else {}
-    return LegacyFile(path, frames, made_for, legacy_digests(path))
+    return LegacyFile(path, frames, made_for, legacy_digests(path), origins)

@@ -152,10 +152,44 @@ def integrity_problem(conn: sqlite3.Connection) -> str | None:
 
 
 def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
-    """A connection to an existing project file that passed the quick check (else one line naming backup)."""
+    """A connection to an existing project file that passed the quick check (else one line naming backup).
+    Read-only, a project on a read-only file system opens as immutable (nobody can write it there)."""
     check_file(path)
     try:
         conn = connect(path, readonly)
+        problem = integrity_problem(conn)
+    except sqlite3.OperationalError as e:
+        if not writable_place(path) and readonly:
+            return _immutable(path)
+        if not writable_place(path):
+            raise UserError(f"{path} is on a read-only file system or in a folder you cannot write to ({e}), so "
+                            "no action could be saved: copy it to a writable place, or pass --annotations with "
+                            "another file") from None
+        raise damaged(path, e) from None
+    except sqlite3.DatabaseError as e:
+        raise damaged(path, e) from None
+    if problem is not None:
+        conn.close()
+        raise damaged(path, problem)
+    return conn
+
+
+def writable_place(path: Path) -> bool:
+    """Whether SQLite can write beside a project (its journal) and the file itself."""
+    return os.access(path.parent, os.W_OK) and os.access(path, os.W_OK) and not _read_only_mount(path)
+
+
+def _read_only_mount(path: Path) -> bool:
+    try:
+        return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
+    except OSError:
+        return False
+
+
+def _immutable(path: Path) -> sqlite3.Connection:
+    try:
+        conn = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True, check_same_thread=False,
+                               isolation_level=None)
         problem = integrity_problem(conn)
     except sqlite3.DatabaseError as e:
         raise damaged(path, e) from None

@@ -316,7 +316,7 @@ class CorrectionStore:
             raise DataFormatError(source, 0, f"expected corrections of {self.dataset.name} as loaded now, but it was "
                                              f"made for other data ({old.made_for.get('name', '?')}); pass "
                                              "--retarget-annotations to use it for this data anyway")
-        entries = {key: self._entry(key, entry, source) for key, entry in old.frames.items()}
+        entries = {key: self._entry(key, entry, *old.origins[key]) for key, entry in old.frames.items()}
         mode = self._mode_wanted or SHARED
         label_set = self.user if mode == INDEPENDENT else SHARED
         with self.conn:
@@ -337,25 +337,26 @@ class CorrectionStore:
 
     # -- reading ----------------------------------------------------------------------------------
 
-    def _entry(self, key: str, entry, source: Path | None = None) -> Entry:
+    def _entry(self, key: str, entry, source: Path | None = None, line: int = 0) -> Entry:
         where = source or self.path
         try:
             frame = self.dataset.frames[self.dataset.index_of(key)]
         except KeyError:
-            raise DataFormatError(where, 0, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
+            raise DataFormatError(where, line, f"frame {key!r} is not in dataset {self.dataset.name!r}; "
                                             "expected labels made for this dataset") from None
         if not isinstance(entry, dict) or not isinstance(entry.get("groups"), list):
-            raise DataFormatError(where, 0, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
+            raise DataFormatError(where, line, f"frame {key!r}: expected {{\"groups\": [[id, ...], ...]}}, "
                                             f"found {json.dumps(entry)[:60]}")
         groups = entry["groups"]
         if not all(isinstance(g, list) and all(isinstance(p, str) for p in g) for g in groups):
-            raise DataFormatError(where, 0, f"frame {key!r}: expected groups as lists of person ids")
+            raise DataFormatError(where, line, f"frame {key!r}: expected groups as lists of person ids")
         problem = partition_problem(frame.ids, groups)
         if problem:
-            raise DataFormatError(where, 0, f"frame {key!r}: expected a partition of its people; {problem}")
+            raise DataFormatError(where, line, f"frame {key!r}: expected a partition of its people; {problem}")
         state = entry.get("state", REVIEWED)
         if state not in (REVIEWED, CARRIED):
-            raise DataFormatError(where, 0, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, found {state!r}")
+            raise DataFormatError(where, line, f"frame {key!r}: expected state {REVIEWED} or {CARRIED}, "
+                                               f"found {state!r}")
         action = entry.get("action", 0)
         return Entry(canonical_groups(frame.ids, groups), state, str(entry.get("by", "")), str(entry.get("at", "")),
                      action if isinstance(action, int) else 0)

@@ -45,6 +45,9 @@ def _check_header(path: Path, header: Sequence[str] | None) -> list[str]:
     if not header:
         raise DataFormatError(path, 1, f"expected a header row with {', '.join(REQUIRED)}; the file is empty")
     columns = [c.strip() for c in header]
+    if not any(c in REQUIRED or c in OPTIONAL for c in columns) and any(parse_number(c) is not None for c in columns):
+        raise DataFormatError(path, 1, f"expected a header row naming the columns ({', '.join(REQUIRED)}); the first "
+                                       f"row holds data ({','.join(columns[:4])}...): add the header line")
     twice = sorted({c for c in columns if columns.count(c) > 1})
     if twice:
         raise DataFormatError(path, 1, f"expected each column once; {', '.join(map(repr, twice))} appears twice")

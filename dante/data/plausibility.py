@@ -90,7 +90,10 @@ def notices(dataset: Dataset) -> list[str]:
     """What is worth a warning though the data loads: a few frames out of time order (more are refused)."""
     times = np.array([f.time for f in dataset.frames])
     back = np.flatnonzero(np.diff(times) < 0)
-    if 1 < len(back) <= max(1, len(times) // 100):
+    if len(back) > max(1, len(times) // 100):
+        return []  # refused by `problems`
+    restart = len(back) == 1 and times[back[0] + 1] <= times[0]  # time starting again: a new session
+    if len(back) and not restart:
         k = int(back[0]) + 1
         return [f"time goes back {len(back)} times, first at frame {dataset.frames[k].key!r} ({times[k]:g} s after "
                 f"{times[k - 1]:g} s); the frames are shown in the file's order: sort the file by time if they should "

@@ -48,12 +48,16 @@ class Recorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.lock = threading.Lock()
         self.frames = 0
+        self.angle_names = tuple(angle_names)
         self.file = open(self.path, "w", encoding="utf-8")
         header = {"format": FORMAT, "angles": list(angle_names), "source": source, "started": now()}
         self.file.write(json.dumps(header) + "\n")
         self.file.flush()
 
     def write(self, frame: Frame) -> None:
+        if frame.n and frame.angles.shape[1] != len(self.angle_names):  # a recording loads only if they agree
+            raise ValueError(f"a frame of {frame.angles.shape[1]} angle(s) per person, in a recording of "
+                             f"{', '.join(self.angle_names)}")
         with self.lock:
             if self.file.closed:
                 return
@@ -84,12 +88,16 @@ def load_recording(path: str | Path) -> Dataset:
         header = None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise DataFormatError(path, 1, f"expected a header line with format {FORMAT}")
+    angle_names = header.get("angles", ["head"])
+    if not isinstance(angle_names, list) or not angle_names:
+        raise DataFormatError(path, 1, f"expected 'angles' in the header to name the angles, e.g. [\"head\"], found "
+                                       f"{json.dumps(angle_names)[:40]}")
     frames, torn = [], 0
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
         try:
-            frames.append(record_to_frame(json.loads(line)))
+            frame = record_to_frame(json.loads(line))
         except json.JSONDecodeError:
             if number == len(lines):  # a torn last line: the recorder stopped while writing it
                 torn += 1
@@ -97,8 +105,13 @@ def load_recording(path: str | Path) -> Dataset:
             raise DataFormatError(path, number, "expected one JSON object per frame") from None
         except (KeyError, TypeError, ValueError) as e:
             raise DataFormatError(path, number, f"expected key, t, ids, x, y and angles ({e})") from None
+        if frame.n and frame.angles.shape[1] != len(angle_names):
+            raise DataFormatError(path, number, f"expected {len(angle_names)} angle(s) per person "
+                                                f"({', '.join(map(str, angle_names))}, as the header says), found "
+                                                f"{frame.angles.shape[1]}")
+        frames.append(frame)
     notes = [f"{path.name}: skipped a torn last line"] if torn else []
     for note in notes:
         warnings.warn(note, DataWarning, stacklevel=2)
-    return Dataset(name=path.stem, frames=frames, angle_names=tuple(header.get("angles", ["head"])), units="m",
+    return Dataset(name=path.stem, frames=frames, angle_names=tuple(angle_names), units="m",
                    source=header.get("source") or str(path), sha256={path.name: sha256_file(path)}, notes=notes)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+import pickle
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -155,8 +156,17 @@ class DanteModel:
             state = torch.load(path, map_location="cpu", weights_only=True)
         except FileNotFoundError:
             raise MissingFileError(f"{path}: no such checkpoint") from None
-        except Exception as e:  # pickle errors, truncated files, foreign objects
-            raise InputError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {e})") from None
+        except pickle.UnpicklingError as e:
+            if "Unsupported global" not in str(e):  # not a checkpoint's pickle at all
+                raise InputError(f"{path}: not a readable DANTE checkpoint (not a PyTorch file of tensors)") from None
+            # objects beyond tensors and plain values: never loaded
+            found = str(e).split("Unsupported global: GLOBAL ")[-1].split(" ")[0]
+            raise InputError(f"{path}: not a DANTE checkpoint: it holds Python objects"
+                             f" ({found}), which are refused because loading them could run "
+                             "code; expected a file `dante train` or the viewer's Retrain wrote") from None
+        except Exception as e:  # truncated files, other formats
+            detail = str(e).splitlines()[0][:160] if str(e) else ""
+            raise InputError(f"{path}: not a readable DANTE checkpoint ({e.__class__.__name__}: {detail})") from None
         return cls.from_state(state, str(path))
 
     def digest(self) -> str:
