@@ -97,6 +97,31 @@ def warm_up_seconds(name: str) -> dict:
     return out
 
 
+def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
+    """Server-side seconds, in one tab drawing into the shared scene, from the dataset loaded to the first
+    frame drawn, and the slowest of `repeats` steps (N) and accepts (Enter), while the layers warm up
+    in the background as they do in a real page."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        dataset = load_dataset(name)
+        loaded = time.perf_counter() - start
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+        try:
+            app = ViewerApp(server, dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite",
+                                                                                         dataset))
+            start = time.perf_counter()
+            tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))
+            out = {"load": loaded, "first frame": time.perf_counter() - start, "step": 0.0, "accept": 0.0}
+            for _ in range(repeats):
+                for what, act in (("step", lambda: tab.step(1)), ("accept", tab.review.accept)):
+                    start = time.perf_counter()
+                    act()
+                    out[what] = max(out[what], time.perf_counter() - start)
+            return out
+        finally:
+            server.stop()
+
+
 def first_frame_seconds(name: str) -> float:
     from browser_support import Viewer, browser, coloured_pixels
 
@@ -142,14 +167,19 @@ def main() -> None:
     p.add_argument("--warm", default="salsa", help="the dataset whose warm-up is timed (none: skip)")
     p.add_argument("--launch", default="cocktail;salsa", help="datasets timed from launch to the first frame drawn "
                                                               "in a browser, ';'-separated (none: skip)")
-    p.add_argument("--big", action="store_true", help="launch to first frame on 3 x 2,000 people and 1e6 CSV rows")
+    p.add_argument("--big", action="store_true", help="first frame, a step and an accept on 3 x 2,000 people and on "
+                                                      "1e6 CSV rows (50,000 frames)")
+    p.add_argument("--no-browser", action="store_true", help="with --big: the server-side times only")
     args = p.parse_args()
     print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
     if args.big:  # launch to first frame on inputs of extreme size
         folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
         folder.mkdir(exist_ok=True)
         for label, path in big_inputs(folder).items():
-            print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
+            times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path)).items())
+            print(f"{label}, server side (slowest of 3 steps and accepts): {times}")
+            if not args.no_browser:
+                print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
         return
     for name in names(args.switch):
         median, p95, edges = switch_times(name, args.frames)

@@ -126,6 +126,18 @@ class Frame:
         if self.groups is not None:
             object.__setattr__(self, "groups", canonical_groups(self.ids, self.groups))
 
+    @classmethod
+    def unchecked(cls, key: str, time: float, ids: tuple[str, ...], positions: np.ndarray, angles: np.ndarray,
+                  groups: Groups | None = None, velocity: np.ndarray | None = None) -> "Frame":
+        """A frame from parts a loader has already checked in bulk for the whole file: unique ids, (N, 2)
+        and (N, A) float64 arrays of finite numbers, angles wrapped, groups canonical (a 1e6-row file's
+        50,000 frames are built in a fraction of the time the checks per frame take)."""
+        frame = object.__new__(cls)
+        for name, value in (("key", key), ("time", time), ("ids", ids), ("positions", positions), ("angles", angles),
+                            ("groups", groups), ("velocity", velocity)):
+            object.__setattr__(frame, name, value)
+        return frame
+
     @property
     def n(self) -> int:
         return len(self.ids)

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from dante.errors import BadLines, DataFormatError, DataWarning
-from dante.frames import Dataset, Frame, Groups, as_groups, groups_to_labels
+from dante.frames import Dataset, Frame, Groups, as_groups, groups_to_labels, wrap_angle
 
 from .fileio import angle_spread, atomic_write_text, metres_per, parse_number, radians_per, read_text, sha256_file
 
@@ -177,9 +177,12 @@ class _Columns:
 
     @classmethod
     def of(cls, table: pd.DataFrame, angles: list[str], has_velocity: bool, has_time: bool) -> "_Columns":
+        """The columns, checked and converted for the whole file at once (finite numbers: both readers
+        refuse others; angles wrapped here), so that each frame is built unchecked."""
         return cls(table["line"].to_numpy(), table["id"].to_numpy(object), table["group"].to_numpy(object),
-                   table[["x", "y"]].to_numpy(np.float64), table[angles].to_numpy(np.float64),
-                   table[["vx", "vy"]].to_numpy(np.float64) if has_velocity else None,
+                   np.ascontiguousarray(table[["x", "y"]].to_numpy(np.float64)),
+                   np.ascontiguousarray(wrap_angle(table[angles].to_numpy(np.float64))),
+                   np.ascontiguousarray(table[["vx", "vy"]].to_numpy(np.float64)) if has_velocity else None,
                    table["time"].to_numpy(np.float64) if has_time else None)
 
     def frame(self, key: str, ordinal: int, rows: np.ndarray, scale: float) -> Frame:
@@ -194,9 +197,10 @@ class _Columns:
                 members.setdefault(label, []).append(pid)
             groups = list(members.values())
         if self.time is not None:
-            times = pd.unique(self.time[rows])
-            if len(times) > 1:
-                raise ValueError(f"expected one time per frame, found {', '.join(f'{t:g}' for t in times[:3])}")
+            times = self.time[rows]
+            if (times != times[0]).any():
+                found = pd.unique(times)
+                raise ValueError(f"expected one time per frame, found {', '.join(f'{t:g}' for t in found[:3])}")
             time = float(times[0])
         else:
             try:
@@ -204,7 +208,8 @@ class _Columns:
             except ValueError:  # keys that are not times: frames one second apart
                 time = float(ordinal)
         velocity = self.velocity[rows] if self.velocity is not None else None
-        return Frame(key, time, ids, self.xy[rows] * scale, self.angles[rows], as_groups(groups), velocity)
+        # each person once per frame (both readers refuse a second row), groups in frame order by first member
+        return Frame.unchecked(key, time, ids, self.xy[rows] * scale, self.angles[rows], as_groups(groups), velocity)
 
 
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
