@@ -25,6 +25,7 @@ from annotators.names import MODEL
 from dante.frames import Dataset
 
 from .compare_panel import ComparePanel
+from .deferred import Deferred
 from .export_panel import ExportPanel
 from .guard import tab_key
 from .overlays import PanelTimeline, timeline_ticks
@@ -54,7 +55,10 @@ class ViewerApp(App):
         self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())
         self.recorded_timing = recorded_timing
         self.warmed: set[str] = set()  # layers annotated on every frame
-        self.scores = LayerScores(dataset, store.reference, self.ws.groups, lambda: store.version, self.trained_on)
+        # scored on what is known (the warm-up annotates every frame), never computing a model for it
+        self.scores = LayerScores(dataset, store.reference, lambda layer, f: self.ws.groups(layer, f, compute=False),
+                                  lambda: store.version, self.trained_on)
+        self._scored: dict[str, Deferred] = {}  # layer -> its (scores text, F1 curve), computed off the page
         super().__init__(server, self.ws.layers, title, robots)
         self.learner: OnlineLearner | None = None
         self.learning = threading.Lock()  # one fit at a time
@@ -63,7 +67,7 @@ class ViewerApp(App):
             self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
-        self.ws.listeners.append(lambda keys: self.on_action())
+        self.ws.listeners.append(lambda keys: self.on_action() if keys else None)  # not a redraw alone
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
         threading.Thread(target=self._watch_pauses, daemon=True, name="pauses").start()
         threading.Thread(target=self._watch_project, daemon=True, name="project").start()
@@ -145,6 +149,7 @@ class ViewerApp(App):
         if name == MODEL and not isinstance(annotator, Calibrated):
             self._learn_on(annotator)
         self.scores.forget(name)
+        self._scored.pop(name, None)
         self.warmed.discard(name)
         self.ws.replace_layer(name, annotator)
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
@@ -179,22 +184,40 @@ class ViewerApp(App):
         """True once a layer is known on every frame (the labels and suggestions always are)."""
         return layer not in self.ws.layers or layer in self.warmed
 
+    def _scores_of(self, layer: str) -> tuple[str, np.ndarray] | None:
+        """(the layer's scores over every labelled frame, its T=1 F1 per frame) as of the last change
+        they are known for; computed in the background on a long recording."""
+        scored = self._scored.get(layer)
+        if scored is None:
+            scored = self._scored[layer] = Deferred(
+                lambda _key: (self.scores.text(layer), self.scores.curve(layer)),
+                inline=self.ws.inline, name=f"scores of {layer}",
+                on_ready=lambda: self.each_tab(lambda tab: tab.draw_scores()))
+        model = self.ws.model
+        return scored.get((self.store.version, id(self.ws.layers.get(layer)), model and self.ready(model)))
+
     def f1_curve(self, layer: str) -> np.ndarray | None:
         """Per frame, the T=1 F1 of a layer against the labels (NaN without labels); None until the
         layer is computed on every frame."""
-        return self.scores.curve(layer) if self.ready(layer) else None
+        known = self._scores_of(layer) if self.ready(layer) else None
+        return known[1] if known is not None else None
 
     def dataset_score(self, layer: str) -> str:
         if not self.ready(layer):
             done, total = self.ws.progress.get(layer, (0, len(self.dataset)))
             return f"All frames: computing… {done} of {total} frames"
-        return self.scores.text(layer)
+        known = self._scores_of(layer)
+        return known[0] if known is not None else f"All {len(self.dataset)} frames: scoring…"
 
 
 class ViewerTab(Tab):
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
         key = tab_key(app.server, client.client_id)  # the same after a reload: undo follows the tab
         self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {key or client.client_id}")
+        # the timeline's states and the mistakes, off the page on a long recording
+        self.summary: Deferred[tuple[list[str], list[int]]] = Deferred(
+            lambda _key: (self.session.states(), self.session.mistakes()),
+            inline=app.ws.inline, on_ready=lambda: self.draw_panel(), name="timeline")
         self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
         super().__init__(app, client)
         self._build_gui()
@@ -369,8 +392,12 @@ class ViewerTab(Tab):
             n = len(self.app.dataset)
             entry = self.app.store.entry(f.key)
             state = "reviewed" if s.reviewed() else ("carried forward" if entry is not None else "not reviewed")
-            k, total = s.mistake_position()
-            mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
+            known = self.summary.get(s.states_key())
+            if known is None:
+                mistake = "counting mistakes…"
+            else:
+                k, total = s.mistake_position(known[1])
+                mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
             since = f.time - self.app.dataset.frames[0].time
             self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
                                            f"t = {since:.1f} s · {f.n} people · {state} · {mistake}</div>")
@@ -381,6 +408,7 @@ class ViewerTab(Tab):
             self.review.draw()
             self.relabel.draw()
             self.team.draw()
-            self.timeline.draw(s.states(), s.doubt(), self.review.play.range)
+            if known is not None:
+                self.timeline.draw(known[0], s.doubt(), self.review.play.range)
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

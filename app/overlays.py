@@ -162,11 +162,16 @@ class PanelTimeline:
         self.bins = 0
         self.gui_style = gui.add_html("")
         self.drawn = ""
+        self.inputs: tuple = ()
 
     def draw(self, states: Sequence[str], doubt: Sequence[float] | None = None,
              picked: tuple[int, int] | None = None) -> None:
         if not states:
             return
+        inputs = (id(states), id(doubt), picked)  # the answers are kept until they change: nothing to paint
+        if inputs == self.inputs:
+            return
+        self.inputs = inputs
         n = len(states)
         bins = min(n, self.MOST_BINS)
         layers = [gradient(strip_colours(states, doubt, bins))]

@@ -74,6 +74,7 @@ class Renderer:
         import cv2  # opencv-python-headless
 
         self.cv2, self.ws, self.style = cv2, ws, style
+        self.tracks = ws.exact_tracks()  # the labels as they are: a picture's colours never lag
         self.frame_to(range(len(ws.dataset)))
 
     def frame_to(self, indices: Sequence[int]) -> None:
@@ -94,7 +95,7 @@ class Renderer:
         shown = self.ws.groups(layer, f)
         reference = self.ws.store.reference(f)
         movers = set() if layer == LABELS else wrong_group(f.ids, shown, reference)
-        colours = self.ws.colours(index, shown)
+        colours = self.ws.colours(index, shown, self.tracks)
         group = group_of(shown)
         xy = fl.px(f.positions)
         r = max(3, int(round(BODY_RADIUS * fl.scale)))

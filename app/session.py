@@ -8,6 +8,7 @@ accept, an undo) goes through the CorrectionStore as one saved action; every tab
 
 from __future__ import annotations
 
+import bisect
 import queue
 import sys
 import threading
@@ -29,6 +30,8 @@ from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
+
+from .deferred import Deferred, small
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
@@ -57,9 +60,14 @@ class Workspace:
         self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
+        self.inline = small(dataset)  # answers about every frame at once (else in the background: app/deferred.py)
+        self._tracks: Deferred[GroupTracks] = Deferred(self._track_all, inline=self.inline,
+                                                       on_ready=lambda: self.changed(set()), name="group tracks")
+        self._no_tracks = GroupTracks([{}] * len(dataset))  # colours before the first tracks are known
+        self._to_learn: queue.SimpleQueue[list[int]] = queue.SimpleQueue()
+        self._learner: threading.Thread | None = None
         self._changes: queue.SimpleQueue[set[str]] = queue.SimpleQueue()
         self._notifier: threading.Thread | None = None
-        self._tracks: tuple[int, GroupTracks] | None = None
         self._uncertainty: dict[str, tuple] = {}
         self.uncertainty_ready = False  # every frame's uncertainty is known (warm_uncertainty)
         self.first_suggestions: dict[str, Groups | None] = {}  # what each frame suggested when first reviewed
@@ -160,26 +168,27 @@ class Workspace:
     # -- group identity ---------------------------------------------------------------------------
 
     def tracks(self) -> GroupTracks:
-        """Ids and colours of the reference groups over time (recomputed after each change)."""
-        known, version = self._tracks, self.store.version
-        if known is not None and known[0] == version:
-            return known[1]
-        refs = [self.store.reference(f) for f in self.dataset.frames]  # outside this lock: see `lock`
-        tracks = track(refs, PALETTE_SIZE)
-        with self.lock:
-            if self._tracks is None or self._tracks[0] < version:
-                self._tracks = (version, tracks)
-        return tracks
+        """Ids and colours of the reference groups over time, as of the last change where they are known (a
+        long recording's are recomputed in the background after each change; until the first are known,
+        every frame's groups take the first free colours)."""
+        return self._tracks.get(self.store.version) or self._no_tracks
+
+    def exact_tracks(self) -> GroupTracks:
+        """The tracks of the labels as they are now, waited for (a rendered picture must be exact)."""
+        return self._track_all(self.store.version)
+
+    def _track_all(self, _version) -> GroupTracks:
+        return track([self.store.reference(f) for f in self.dataset.frames], PALETTE_SIZE)
 
     def group_ids(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
         """The ids the exports give these groups of frame `index`: the reference group's where one
         continues it."""
         return match(self.tracks().ids[index], groups)
 
-    def colours(self, index: int, groups: Groups | None) -> dict[frozenset, int]:
+    def colours(self, index: int, groups: Groups | None, tracks: GroupTracks | None = None) -> dict[frozenset, int]:
         """Palette index of each group of a labelling of frame `index`: the reference group's colour
         where it continues one (a group keeps its colour over frames, layers and edits)."""
-        return layer_colours(self.tracks(), index, groups, PALETTE_SIZE)
+        return layer_colours(tracks or self.tracks(), index, groups, PALETTE_SIZE)
 
     # -- the model's uncertainty ------------------------------------------------------------------
 
@@ -234,8 +243,7 @@ class Workspace:
             with self.lock:
                 for key, groups in suggested.items():
                     self.first_suggestions.setdefault(key, groups)
-            for k, _ in items:
-                self.suggester.learn(k)
+            self.learn_from([k for k, _ in items])
             self.changed({f.key for f, _ in frames} | {k for k, _ in carry} | set(stale))
         return done
 
@@ -248,9 +256,31 @@ class Workspace:
 
     def relearn(self, keys: set[str]) -> None:
         """Labels of these frames changed (an undo, another writer): suggestions follow, pages redraw."""
-        for k in sorted(self.dataset.index_of(key) for key in keys):
-            self.suggester.learn(k)
+        self.learn_from(sorted(self.dataset.index_of(key) for key in keys))
         self.changed(keys)
+
+    def learn_from(self, indices: Sequence[int]) -> None:
+        """The suggester scores its rules on these frames' new labels: at once on small data, else on the
+        learning thread (on a crowd of thousands one frame's scoring takes seconds, which no key press
+        should wait for; the next suggestions use what it has learnt by then)."""
+        if self.inline:
+            for k in indices:
+                self.suggester.learn(k)
+            return
+        self._to_learn.put(list(indices))
+        with self.lock:
+            if self._learner is None:
+                self._learner = threading.Thread(target=self._learn_in_background, daemon=True, name="rules")
+                self._learner.start()
+
+    def _learn_in_background(self) -> None:
+        while True:
+            indices = self._to_learn.get()
+            for k in indices:
+                try:
+                    self.suggester.learn(k)
+                except Exception:
+                    traceback.print_exc(file=sys.stderr)
 
     def poll(self) -> set[str]:
         """Apply what other writers of the project saved since the last poll (app/app.py polls), the
@@ -386,7 +416,7 @@ class Session:
     def states(self) -> list[str]:
         """Per frame: 'disagrees' (the shown layer and the labels), else 'reviewed', 'carried' or
         'unreviewed'."""
-        key = self._version(self.layer) + (self.ws.team_version(),)
+        key = self.states_key()
         if self._states is None or self._states[0] != key:
             wrong, frames = set(self.unsettled() if self.ws.team else self.mistakes()), self.ws.dataset.frames
             out = []
@@ -395,6 +425,10 @@ class Session:
                 out.append("disagrees" if k in wrong else ("unreviewed" if entry is None else entry.state))
             self._states = (key, out)
         return self._states[1]
+
+    def states_key(self) -> tuple:
+        """What `states` (and `mistakes`) depend on."""
+        return self._version(self.layer) + (self.ws.team_version(),)
 
     def reviewed(self, index: int | None = None) -> bool:
         return self.ws.store.is_reviewed(self.ws.dataset.frames[self.index if index is None else index].key)
@@ -426,10 +460,12 @@ class Session:
             return None
         return self.seek_where(self.disagrees, direction)
 
-    def mistake_position(self) -> tuple[int, int]:
-        """(k, n): this frame is the k-th of n frames with a mistake (k = 0 when it has none)."""
-        found = self.mistakes()
-        return (found.index(self.index) + 1 if self.index in found else 0), len(found)
+    def mistake_position(self, found: list[int] | None = None) -> tuple[int, int]:
+        """(k, n): this frame is the k-th of n frames with a mistake (k = 0 when it has none), among
+        `found` (default: the mistakes as they are now)."""
+        found = self.mistakes() if found is None else found
+        k = bisect.bisect_left(found, self.index)
+        return (k + 1 if k < len(found) and found[k] == self.index else 0), len(found)
 
     def mine(self) -> list[int]:
         """The frames assigned to this page's annotator (none assigned: every frame)."""

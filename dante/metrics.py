@@ -27,7 +27,12 @@ def frame_counts(truth: Iterable[Iterable[str]], detected: Iterable[Iterable[str
                  T: float = EXACT) -> tuple[int, int, int]:
     """(TP, FP, FN) of one frame."""
     t_groups, d_groups = _real_groups(truth), _real_groups(detected)
-    tp = sum(len(t & g) / max(len(t), len(g)) >= T - 1e-9 for t in t_groups for g in d_groups)
+    assert T > 0, "a match needs a shared member"
+    where = {p: k for k, g in enumerate(d_groups) for p in g}  # only groups sharing someone can match
+    tp = 0
+    for t in t_groups:
+        for k in {where[p] for p in t if p in where}:
+            tp += len(t & d_groups[k]) / max(len(t), len(d_groups[k])) >= T - 1e-9
     return tp, len(d_groups) - tp, len(t_groups) - tp
 
 

@@ -457,14 +457,16 @@ class CorrectionStore:
         return frame.groups or (e.groups if e is not None else None)
 
     def reviewed_keys(self) -> list[str]:
+        """The reviewed frames in time order (from the entries: a long recording's frames are not walked)."""
         with self.lock:
-            return [f.key for f in self.dataset.frames if self.is_reviewed(f.key)]
+            keys = [k for k, e in self.entries.items() if e.state == REVIEWED]
+        return sorted(keys, key=self.dataset.index_of)
 
     def edited_keys(self) -> list[str]:
         """Reviewed frames whose labels differ from those they came with (the corrected frames)."""
+        frames, index_of = self.dataset.frames, self.dataset.index_of
         with self.lock:
-            return [f.key for f in self.dataset.frames if self.is_reviewed(f.key)
-                    and self.entries[f.key].groups != f.groups]
+            return [k for k in self.reviewed_keys() if self.entries[k].groups != frames[index_of(k)].groups]
 
     def labels_digest(self) -> str:
         """sha256 of this label set as it is now (each frame's groups and state)."""

@@ -163,8 +163,10 @@ class Suggester:
         """The labels `rule` carries from `labels` at the frame before to `frame`."""
         if rule == "labels" and frame.groups is not None:
             return frame.groups
+        if rule in ("carry", "labels"):  # no model needed (on a crowd of thousands it takes seconds)
+            return carried(labels, frame)
         now = self.model(frame)
-        if rule in ("carry", "labels") or now is None:
+        if now is None:
             return carried(labels, frame)
         if rule == "model":
             return now.groups

@@ -28,9 +28,10 @@ def same_group(a: frozenset, b: frozenset) -> bool:
 def match(previous: dict[frozenset, int], groups: Groups | None) -> dict[frozenset, int]:
     """Ids of `groups` taken from the `previous` groups they continue (greedily, largest overlap first);
     groups that continue none are left out."""
-    pairs = sorted(((len(a & b), -abs(len(a) - len(b)), i, j) for i, a in enumerate(previous)
-                    for j, b in enumerate(_real(groups)) if same_group(a, b)), reverse=True)
     olds, news = list(previous), _real(groups)
+    where = {p: i for i, a in enumerate(olds) for p in a}  # only groups sharing someone can continue each other
+    pairs = sorted(((len(olds[i] & b), -abs(len(olds[i]) - len(b)), i, j) for j, b in enumerate(news)
+                    for i in {where[p] for p in b if p in where} if same_group(olds[i], b)), reverse=True)
     taken, out = set(), {}
     for _, _, i, j in pairs:
         if i in taken or news[j] in out:

@@ -92,7 +92,9 @@ def notices(dataset: Dataset) -> list[str]:
     back = np.flatnonzero(np.diff(times) < 0)
     if len(back) > max(1, len(times) // 100):
         return []  # refused by `problems`
-    restart = len(back) == 1 and times[back[0] + 1] <= times[0]  # time starting again: a new session
+    # time starting again (a new session) carries on from the lower time; a swapped pair of frames jumps back ahead
+    k = int(back[0]) + 1 if len(back) else 0
+    restart = len(back) == 1 and (k + 1 == len(times) or times[k + 1] < times[k - 1])
     if len(back) and not restart:
         k = int(back[0]) + 1
         return [f"time goes back {len(back)} times, first at frame {dataset.frames[k].key!r} ({times[k]:g} s after "
