@@ -155,6 +155,30 @@ def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, comman
     assert run.returncode == 2 and expected in run.stderr and "Traceback" not in run.stderr, run.stderr
 
 
+def test_special_outputs_are_written_into_or_refused_in_one_line(tmp_path):
+    """--out in /proc is refused before any work; /dev/full (a full disk) is one line; a FIFO is written
+    into and stays a FIFO; /dev/null takes the export."""
+    import os
+    import stat
+    import threading
+
+    export = [script("dante"), "export", "--dataset", "synthetic:people=4,frames=3", "--format", "csv", "--out"]
+    for out, expected in (("/proc/version", "proc file system"), ("/dev/full", "No space left on device")):
+        run = subprocess.run([*export, out], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 2 and expected in run.stderr and "Traceback" not in run.stderr, run.stderr
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)  # still the device, not a file put in its place
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    received: list[bytes] = []
+    reader = threading.Thread(target=lambda: received.append(fifo.read_bytes()))
+    reader.start()
+    run = subprocess.run([*export, str(fifo)], capture_output=True, text=True, timeout=120)
+    reader.join(30)
+    assert run.returncode == 0, run.stderr
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and received[0].startswith(b"frame,time,id")
+    assert subprocess.run([*export, "/dev/null"], capture_output=True, timeout=120).returncode == 0
+
+
 def test_degrees_unwrapped_past_360_are_still_taken_for_degrees(tmp_path):
     """Angles in degrees that were unwrapped (most beyond 2 pi, some past 360) are refused as degrees, not
     loaded as radians (a copy of Cocktail Party's angles in degrees reaches 442)."""

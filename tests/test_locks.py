@@ -19,9 +19,9 @@ from dante.errors import UserError
 
 from helpers import Fixed, scene
 
-pytestmark = pytest.mark.slow  # acts for half a minute
+pytestmark = pytest.mark.slow  # acts for a minute
 REPO = str(Path(__file__).resolve().parents[1])
-SECONDS = 30.0
+SECONDS = 60.0
 
 OTHER_WRITER = """
 import sys, time, random
@@ -61,7 +61,7 @@ def tab_loop(session: Session, seed: int, end: float, beats: dict, name: str) ->
 
 
 def test_two_tabs_the_poll_and_another_process_acting_at_once_never_freeze(tmp_path):
-    """For half a minute two tabs act, each redrawing on every change (a tab's lock held while it reads
+    """For a minute two tabs act, each redrawing on every change (a tab's lock held while it reads
     the labels, as the page does), the poll applies the other process's actions and the suggester learns
     from all of them: no thread stops for long, and every thread ends."""
     data = scene(8, 30, seed=4)
