@@ -14,9 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from annotators.base import Annotation, Annotator
-from annotators.gcff import GCFF, GCFFParams
-from annotators.heuristic import DSHeuristic, HeuristicParams
-from annotators.names import TITLES
+from annotators.methods import Tuning, method, title, tuned
 from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -24,25 +22,22 @@ from dante.learn.folds import fold_split
 from dante.metrics import EXACT, evaluate_groups, fold_row, fold_table, score
 from dante.provenance import DatasetRef
 
-# method -> (annotator class, params class, values to search per parameter)
-BASELINES: dict[str, tuple[type, type, dict[str, list]]] = {
-    "gcff": (GCFF, GCFFParams, {"stride": [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
-                                "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}),
-    "ds-heuristic": (DSHeuristic, HeuristicParams, {"stride": [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
-                                                    "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
-                                                    "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}),
-}
 MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbouring frames are alike)
-# The largest frame each baseline is shown for in the viewer: beyond it a frame takes seconds to minutes
-# (this 2-core Xeon: GCFF 0.09 s at 100 people, 2.5 s at 300, 155 s at 2000; the DS heuristic 0.1 s at
-# 300, 39 s at 2000), and whole-dataset warm-up of pure Python would hold the page.
-MAX_PEOPLE = {"gcff": 300, "ds-heuristic": 1000}
+# Each baseline's largest frame shown in the viewer (Tuning.max_people, annotators/methods.py): beyond it
+# a frame takes seconds to minutes (this 2-core Xeon: GCFF 0.09 s at 100 people, 2.5 s at 300, 155 s at
+# 2000; the DS heuristic 0.1 s at 300, 39 s at 2000), and whole-dataset warm-up of pure Python would
+# hold the page.
 
 
-def make(method: str, params) -> Annotator:
-    if method not in BASELINES:
-        raise InputError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
-    return BASELINES[method][0](params)
+def tuning_of(name: str) -> Tuning:
+    tuning = method(name).tuning
+    if tuning is None:
+        raise InputError(f"{name} is not a tuned baseline; expected one of {', '.join(m.name for m in tuned())}")
+    return tuning
+
+
+def make(name: str, params) -> Annotator:
+    return tuning_of(name).annotator(params)
 
 
 def f1_of(method: str, params, frames: Sequence[Frame]) -> float:
@@ -52,8 +47,8 @@ def f1_of(method: str, params, frames: Sequence[Frame]) -> float:
 
 def tune(method: str, frames: Sequence[Frame], n_angles: int = 1, log: Callable[[str], None] | None = None):
     """(params, T=1 F1) found by coordinate search from the default parameters on these frames."""
-    _, params_class, space = BASELINES[method]
-    space = {**space, "angle": list(range(n_angles))}
+    tuning = tuning_of(method)
+    params_class, space = tuning.params, {**tuning.space, "angle": list(range(n_angles))}
     if len(frames) > MAX_TUNING_FRAMES:
         step = len(frames) / MAX_TUNING_FRAMES
         frames = [frames[int(k * step)] for k in range(MAX_TUNING_FRAMES)]
@@ -79,7 +74,7 @@ def tune(method: str, frames: Sequence[Frame], n_angles: int = 1, log: Callable[
                 if value(candidate) > best_f1 + 1e-12:
                     best, best_f1, improved = candidate, value(candidate), True
     if log:
-        log(f"{TITLES[method]}: {best} (T=1 F1 {best_f1:.3f} on {len(frames)} tuning frames, {len(cache)} tried)")
+        log(f"{title(method)}: {best} (T=1 F1 {best_f1:.3f} on {len(frames)} tuning frames, {len(cache)} tried)")
     return best, best_f1
 
 
@@ -99,7 +94,7 @@ def cross_validate_baseline(dataset: Dataset, method: str, folds: int = 5,
         scores = evaluate_groups(test, [annotator.annotate(f).groups for f in test])
         rows.append({"fold": fold, "params": dataclasses.asdict(params), "tuning_f1": tuned_f1,
                      "test": scores, "test_keys": [f.key for f in test]})
-        log(f"{TITLES[method]} fold {fold}: T=1 F1 {scores['T=1']['f1']:.3f}, T=2/3 {scores['T=2/3']['f1']:.3f} "
+        log(f"{title(method)} fold {fold}: T=1 F1 {scores['T=1']['f1']:.3f}, T=2/3 {scores['T=2/3']['f1']:.3f} "
             f"with {params}")
     everything, _ = tune(method, frames, n_angles)
     summary = fold_table([fold_row(r["fold"], r["test"]) for r in rows])
@@ -112,9 +107,10 @@ class HeldOutBaseline(Annotator):
     test frames, the all-frames parameters elsewhere."""
 
     def __init__(self, method: str, tuned: dict):
-        params_class = BASELINES[method][1]
-        self.name = TITLES[method]
-        self.has_affinities = BASELINES[method][0].has_affinities
+        tuning = tuning_of(method)
+        params_class = tuning.params
+        self.name = title(method)
+        self.has_affinities = tuning.annotator.has_affinities
         self.fallback = make(method, params_class(**tuned["all"]))
         self.by_key = {}
         for row in tuned.get("tuned", []):
@@ -142,28 +138,23 @@ def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> 
 def too_large(dataset: Dataset | None) -> dict[str, str]:
     """Baselines too slow for this data's largest frame: title -> why (they are left out of the viewer)."""
     largest = max((f.n for f in dataset.frames), default=0) if dataset is not None else 0
-    return {TITLES[m]: f"{TITLES[m]} is off: frames of up to {largest} people, and it is built for up to {limit} "
-                       "(a frame would take minutes)" for m, limit in MAX_PEOPLE.items() if largest > limit}
+    return {m.title: f"{m.title} is off: frames of up to {largest} people, and it is built for up to "
+                     f"{m.tuning.max_people} (a frame would take minutes)"
+            for m in tuned() if m.tuning is not None and largest > m.tuning.max_people}
 
 
-def baseline_annotators(dataset: Dataset | None) -> dict[str, Annotator]:
-    """GCFF and the DS heuristic for the viewer: held-out per-fold parameters on the data they were tuned
-    on, the all-frames parameters of that data (the shipped Cocktail Party ones by default) elsewhere;
-    none that `too_large` rules out."""
+def held_out_layer(dataset: Dataset | None, name: str) -> Annotator:
+    """A baseline for the viewer: held-out per-fold parameters on the data they were tuned on, the
+    all-frames parameters of that data (the shipped Cocktail Party ones by default) elsewhere, the data
+    files' own settings (GCFF's settings.mat) over those."""
     from dante.resources import checkpoint_dir
 
     candidates = ([checkpoint_dir() / dataset.name / "baselines.json"] if dataset else []) + [
         checkpoint_dir() / "cocktail" / "baselines.json"]
-    tuned = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
-    same_data = dataset is not None and tuned.get("dataset", {}).get("digest") == dataset.digest()
-    layers: dict[str, Annotator] = {}
-    off = too_large(dataset)
-    for method, (_, params_class, _) in BASELINES.items():
-        if TITLES[method] in off:
-            continue
-        entry = tuned["methods"].get(method, {"all": dataclasses.asdict(params_class())})
-        own = dataset.params.get(method, {}) if dataset is not None and not same_data else {}
-        if own:  # the files' own settings (GCFF's settings.mat, converted to metres) over the tuned ones
-            entry = {"all": {**entry["all"], **own}}
-        layers[TITLES[method]] = HeldOutBaseline(method, entry if same_data else {"all": entry["all"]})
-    return layers
+    tuned_params = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
+    same_data = dataset is not None and tuned_params.get("dataset", {}).get("digest") == dataset.digest()
+    entry = tuned_params["methods"].get(name, {"all": dataclasses.asdict(tuning_of(name).params())})
+    own = dataset.params.get(name, {}) if dataset is not None and not same_data else {}
+    if own:  # the files' own settings (GCFF's settings.mat, converted to metres) over the tuned ones
+        entry = {"all": {**entry["all"], **own}}
+    return HeldOutBaseline(name, entry if same_data else {"all": entry["all"]})

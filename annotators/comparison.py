@@ -9,8 +9,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from annotators.baselines import BASELINES, cross_validate_baseline
-from annotators.names import METHODS, TITLES
 from dante.errors import DataWarning, InputError, MissingFileError
 from dante.frames import Dataset
 from dante.learn.checkpoint import ModelFamily
@@ -44,14 +42,21 @@ def score_family(ds: Dataset, family: ModelFamily) -> dict:
 
 def method_table(ds: Dataset, method: str, model: str | Path | None = None,
                  log: Callable[[str], None] = lambda m: None) -> dict:
-    """Per-fold and overall test scores of one method on the same five folds."""
-    if method in BASELINES:
-        return cross_validate_baseline(ds, method, log=log)
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
-    folder = Path(model) if model else shipped_models(ds.name, method == "dante-nocontext", fallback=False)
+    """Per-fold and overall test scores of one method (annotators/methods.py) on the same five folds."""
+    from annotators.methods import method as method_named
+    from annotators.methods import scored
+
+    m = method_named(method)
+    if m.scores is None:
+        raise InputError(f"{method} has no scores on the folds; expected one of {', '.join(scored())}")
+    return m.scores(ds, None if model is None else str(model), log)
+
+
+def model_scores(ds: Dataset, no_context: bool, model: str | Path | None = None) -> dict:
+    """A DANTE variant's fold checkpoints (the shipped ones, or `model`) scored on their test folds."""
+    folder = Path(model) if model else shipped_models(ds.name, no_context, fallback=False)
     if not model and not folder.is_dir():  # a path given that is not there: ModelFamily.load says so
-        flag = " --no-context" if method == "dante-nocontext" else ""
+        flag = " --no-context" if no_context else ""
         raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}{flag} "
                                "--out DIR` and pass --model DIR")
     family = ModelFamily.load(folder)
@@ -90,15 +95,17 @@ def markdown(df: pd.DataFrame, bold: str | None = None) -> str:
 
 def comparison_frame(results: dict[str, dict], seconds: dict[str, float]) -> pd.DataFrame:
     """Methods by rows: each fold's T=1 F1, the mean T=1 and T=2/3 scores, and the time it took."""
+    from annotators.methods import title
+
     rows = []
     for method, r in results.items():
         o = r["overall"]
-        row = {"method": TITLES[method], **{f"fold {f['fold']} T=1": f["T=1 f1"] for f in r["folds"]},
+        row = {"method": title(method), **{f"fold {f['fold']} T=1": f["T=1 f1"] for f in r["folds"]},
                "T=1 F1": o["T=1 f1"], "T=2/3 F1": o["T=2/3 f1"], "T=1 P": o["T=1 precision"],
                "T=1 R": o["T=1 recall"], "T=1 micro F1": o["T=1 micro_f1"], "seconds": f"{seconds[method]:.0f}"}
         rows.append(row)
         if "sequence T=1 f1" in o:
-            rows.append({**row, "method": f"{TITLES[method]} + temporal",
+            rows.append({**row, "method": f"{title(method)} + temporal",
                          **{f"fold {f['fold']} T=1": f["sequence T=1 f1"] for f in r["folds"]},
                          "T=1 F1": o["sequence T=1 f1"], "T=2/3 F1": o["sequence T=2/3 f1"],
                          "T=1 P": o["sequence T=1 precision"], "T=1 R": o["sequence T=1 recall"],

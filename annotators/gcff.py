@@ -25,7 +25,6 @@ import maxflow
 import numpy as np
 
 from annotators.base import Annotation, Annotator
-from annotators.names import TITLES
 from dante.frames import Frame, labels_to_groups
 from dante.learn.clustering import _relabel
 
@@ -144,7 +143,7 @@ def gcff_labels(positions: np.ndarray, heads: np.ndarray, params: GCFFParams) ->
 
 
 class GCFF(Annotator):
-    name = TITLES["gcff"]
+    name = "GCFF"  # its title in the page and the tables (annotators/methods.py)
 
     def __init__(self, params: GCFFParams = GCFFParams()):
         self.params = params

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from annotators.base import Annotation, Annotator
-from annotators.names import TITLES
 from dante.frames import Frame, labels_to_groups
 from dante.learn.clustering import dominant_sets
 
@@ -35,7 +34,7 @@ def heuristic_affinities(positions: np.ndarray, angles: np.ndarray, params: Heur
 
 
 class DSHeuristic(Annotator):
-    name = TITLES["ds-heuristic"]
+    name = "DS heuristic"  # its title in the page and the tables (annotators/methods.py)
     has_affinities = True
 
     def __init__(self, params: HeuristicParams = HeuristicParams()):

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from annotators.names import METHODS, MODEL, TITLES
+from annotators.names import MODEL
 from dante.data import registry
 from dante.errors import InputError, MissingFileError
 
@@ -271,8 +271,10 @@ def _retrain(p):
 @command("evaluate", "per-fold and overall T=1 / T=2/3 F1, precision, recall and micro F1 of one method")
 def _evaluate(p):
     add_dataset_argument(p)
-    p.add_argument("--method", default="dante", choices=METHODS,
-                   help="DANTE or DANTE-NoContext from checkpoints; GCFF or the DS heuristic tuned per fold")
+    from annotators.methods import REGISTRY, scored
+
+    p.add_argument("--method", default="dante", choices=scored(),
+                   help="; ".join(f"{n}: {REGISTRY[n].help}" for n in scored()))
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
     add_json_argument(p)
@@ -287,14 +289,16 @@ def _evaluate(p):
         if "tuned" in summary:
             report["params"] = [row["params"] for row in summary["tuned"]]
         where = f" ({summary['model']})" if "model" in summary else " (tuned per fold on train + validation)"
-        emit(args, report, f"{ds.name}: {TITLES[method]}{where}\n{text_table(summary)}")
+        emit(args, report, f"{ds.name}: {REGISTRY[method].title}{where}\n{text_table(summary)}")
     p.set_defaults(func=run)
 
 
-@command("compare", "one table of every method on the same folds: DANTE, DANTE-NoContext, GCFF, DS heuristic")
+@command("compare", "one table of every method with scores, on the same folds (--methods)")
 def _compare(p):
+    from annotators.methods import scored
+
     add_dataset_argument(p)
-    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated, from " + ", ".join(METHODS))
+    p.add_argument("--methods", default=",".join(scored()), help="comma-separated, from " + ", ".join(scored()))
     p.add_argument("--out", help="also write the table as Markdown to this file")
     p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
     add_json_argument(p)
@@ -308,9 +312,9 @@ def _compare(p):
 
         ds = dataset_from(args)
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-        unknown = [m for m in methods if m not in METHODS]
+        unknown = [m for m in methods if m not in scored()]
         if unknown:
-            raise InputError(f"--methods: unknown {', '.join(unknown)}; expected some of {', '.join(METHODS)}")
+            raise InputError(f"--methods: unknown {', '.join(unknown)}; expected some of {', '.join(scored())}")
         results, seconds = {}, {}
         for method in methods:
             start = time.perf_counter()
@@ -611,11 +615,11 @@ def _render(p):
 
     def run(args):
         from annotators.human.project_file import default_annotations_path
+        from annotators.methods import page_layers
         from dante.data.fileio import atomic_write_bytes
 
         from .render import Renderer, Style, frame_range
         from .session import Workspace
-        from .viewer import build_layers
 
         check_output(args.out)
         ds = dataset_from(args)
@@ -628,7 +632,7 @@ def _render(p):
         except ValueError:
             raise InputError(f"--size: expected WIDTHxHEIGHT in pixels, found {args.size!r}") from None
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))
-        ws = Workspace(ds, build_layers(ds, args.model), store)
+        ws = Workspace(ds, page_layers(ds, args.model), store)
         layers = [v.strip() for v in args.compare.split(",")] if args.compare else [args.layer]
         unknown = [name for name in layers if name not in ws.layer_names()]
         if unknown:

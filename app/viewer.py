@@ -13,10 +13,9 @@ import socket
 import sys
 import threading
 import time
-import warnings
 
 from annotators.human.project_file import MODES
-from dante.errors import DataWarning, InputError, UserError
+from dante.errors import InputError, UserError
 
 from .options import (
     add_annotations_argument,
@@ -96,30 +95,6 @@ def free_port(host: str, port: int, tries: int = 50) -> int:
     raise UserError(f"no free port in {port}..{port + tries - 1} on {host}; pass another --port")
 
 
-def build_layers(dataset, model_path):
-    """DANTE, ground truth (where the data has labels; a live stream may carry them), the baselines."""
-    from annotators.baselines import baseline_annotators, too_large
-    from annotators.dante_model import dante_annotator
-    from annotators.ground_truth import GroundTruth
-    from annotators.names import GROUND_TRUTH, MODEL, PROXIMITY
-    from annotators.proximity import Proximity
-
-    layers = {}
-    try:
-        layers[MODEL] = dante_annotator(dataset, model_path)
-    except FileNotFoundError as e:
-        if model_path:
-            raise
-        warnings.warn(f"no DANTE layer: {e}", DataWarning, stacklevel=2)
-    if dataset is None or dataset.labelled_frames:
-        layers[GROUND_TRUTH] = GroundTruth()
-    for why in too_large(dataset).values():
-        warnings.warn(why, DataWarning, stacklevel=2)
-    layers.update(baseline_annotators(dataset))
-    layers[PROXIMITY] = Proximity()
-    return layers
-
-
 def check_model(layers, dataset, model_path) -> None:
     """Refuse, before anything is served, a model that cannot read this data (a two-angle model on
     head-only data, a model that needs velocities)."""
@@ -141,6 +116,7 @@ def start(args) -> list[tuple]:
     Errors in the input raise before anything is served."""
     import viser
 
+    from annotators.methods import page_layers
     from dante.live.agents import add_agents
     from dante.resources import user_data_dir
 
@@ -153,7 +129,7 @@ def start(args) -> list[tuple]:
 
         source = open_source(args.live, agents, floor=floor_from(args, live=True),
                              camera_height=args.camera_height)
-        layers = build_layers(None, args.model)
+        layers = page_layers(None, args.model)
         server = bind(args, viser)
         page = LiveApp(server, source.start(), layers, source.bounds, user_data_dir() / "recordings",
                        title=f"dante-viewer · live {source.name}", robots=robots)
@@ -173,7 +149,7 @@ def start(args) -> list[tuple]:
         from annotators.human.team import annotator_layers
 
         team = annotator_layers(stores[0].path, dataset, args.retarget_annotations)
-    layers = build_layers(dataset, args.model)
+    layers = page_layers(dataset, args.model)
     check_model(layers, dataset, args.model)
     layers.update(team)
     pages = []

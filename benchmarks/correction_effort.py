@@ -49,13 +49,13 @@ sys.path.insert(0, str(HERE.parent))
 import torch  # noqa: E402
 
 from annotators.base import Annotator  # noqa: E402
-from annotators.baselines import baseline_annotators  # noqa: E402
+from annotators.baselines import held_out_layer  # noqa: E402
 from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.edits import fewest_edits  # noqa: E402
 from annotators.human.online import OnlineLearner  # noqa: E402
 from annotators.human.project_file import history  # noqa: E402
 from annotators.human.store import CorrectionStore  # noqa: E402
-from annotators.names import MODEL, TITLES  # noqa: E402
+from annotators.names import MODEL  # noqa: E402
 from app.playback import Player, PlaySettings  # noqa: E402
 from app.session import SUGGESTED, Session, Workspace  # noqa: E402
 from dante import Dataset, load_dataset  # noqa: E402
@@ -278,7 +278,7 @@ def blind(truth: Dataset) -> Dataset:
 
 def imported(truth: Dataset) -> Dataset:
     """The data with GCFF's held-out groups as its own labels (per-fold parameters tuned without the frame)."""
-    gcff = baseline_annotators(truth)[TITLES["gcff"]]
+    gcff = held_out_layer(truth, "gcff")
     return dataclasses.replace(truth, frames=[f.with_groups(gcff.annotate(f).groups) for f in truth.frames])
 
 

@@ -25,8 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from annotators.baselines import BASELINES, make  # noqa: E402
-from annotators.names import TITLES  # noqa: E402
+from annotators.baselines import make  # noqa: E402
+from annotators.methods import tuned as tuned_methods  # noqa: E402
 from dante import SyntheticConfig, generate, load_dataset  # noqa: E402
 from dante.learn.checkpoint import DanteModel  # noqa: E402
 from dante.learn.folds import fold_split  # noqa: E402
@@ -85,11 +85,11 @@ def baseline_rows(source: str, frames) -> dict:
         return {}
     tuned = json.loads(path.read_text())["methods"]
     out = {}
-    for method, (_, params_class, _) in BASELINES.items():
-        if method not in tuned:
+    for m in tuned_methods():
+        if m.name not in tuned or m.tuning is None:
             continue
-        annotator = make(method, params_class(**tuned[method]["all"]))
-        out[TITLES[method]] = by_folds(frames, lambda test, a=annotator: evaluate_groups(
+        annotator = make(m.name, m.tuning.params(**tuned[m.name]["all"]))
+        out[m.title] = by_folds(frames, lambda test, a=annotator: evaluate_groups(
             test, [a.annotate(f).groups for f in test]))
     return out
 

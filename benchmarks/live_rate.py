@@ -20,8 +20,8 @@ import torch
 import viser
 from _server_tab import ServerAsClient
 
+from annotators.methods import page_layers
 from app.live import LiveApp, LiveTab
-from app.viewer import build_layers
 from dante import SceneSimulator, SyntheticConfig
 from dante.live.sources import SyntheticLive
 from dante.provenance import machine
@@ -34,7 +34,7 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
     source = SyntheticLive(config, realtime=fps is not None)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     with tempfile.TemporaryDirectory() as tmp:
-        page = LiveApp(server, source.start(), build_layers(None, model_path), (np.zeros(2), np.full(2, side)), tmp)
+        page = LiveApp(server, source.start(), page_layers(None, model_path), (np.zeros(2), np.full(2, side)), tmp)
         page.tabs[0] = LiveTab(page, ServerAsClient(server))  # draws as a browser tab would, into the shared scene
         try:
             time.sleep(1.0)  # warm-up
@@ -49,7 +49,7 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
 def stages(people: int, model_path: str | None, frames: int = 50) -> dict:
     from dante.learn.temporal import CausalSmoother
 
-    model = build_layers(None, model_path)["DANTE"].fallback
+    model = page_layers(None, model_path)["DANTE"].fallback
     sim = SceneSimulator(SyntheticConfig(people=people, seed=2))
     batch = [sim.step() for _ in range(frames)]
     s = model.sequence_selection

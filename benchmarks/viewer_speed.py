@@ -29,9 +29,9 @@ import viser  # noqa: E402
 from _server_tab import ServerAsClient  # noqa: E402
 
 from annotators.human.store import CorrectionStore  # noqa: E402
+from annotators.methods import page_layers  # noqa: E402
 from app.app import ViewerApp, ViewerTab  # noqa: E402
 from app.palette import ALONE, PALETTE  # noqa: E402
-from app.viewer import build_layers  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
@@ -44,7 +44,7 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
             store = CorrectionStore(Path(tmp) / "c.sqlite", dataset)
-            app = ViewerApp(server, dataset, build_layers(dataset, None), store)
+            app = ViewerApp(server, dataset, page_layers(dataset, None), store)
             tab = ViewerTab(app, ServerAsClient(server))
             app.tabs[0] = tab
             tab.gui_min_affinity.value = 0.0  # every pair drawn as an edge
@@ -77,7 +77,7 @@ def warm_up_seconds(name: str) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         def workspace():
-            return Workspace(dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite", dataset),
+            return Workspace(dataset, page_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite", dataset),
                              disk=AnnotationCache(Path(tmp) / "cache"))
 
         for run in ("cold", "cached"):
@@ -107,7 +107,7 @@ def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
         loaded = time.perf_counter() - start
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
-            app = ViewerApp(server, dataset, build_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite",
+            app = ViewerApp(server, dataset, page_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite",
                                                                                          dataset))
             start = time.perf_counter()
             tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.io import loadmat, savemat
 
-from annotators.baselines import baseline_annotators
+from annotators.baselines import held_out_layer
 from annotators.human.store import CorrectionStore
 from dante import DataWarning, load_dataset
 from dante.data.gcff_format import read_groundtruth
@@ -85,7 +85,7 @@ def test_pixel_units_are_converted_and_gcffs_own_settings_too(tmp_path):
     ds = load_dataset(str(tmp_path / "seg"), units="px", px_per_m=PX_PER_M)
     assert np.allclose(ds.frames[0].positions[1], [1.0, 0.0])
     assert ds.params["gcff"] == {"stride": pytest.approx(0.7), "mdl": pytest.approx(3.0)}
-    gcff = baseline_annotators(ds)["GCFF"]
+    gcff = held_out_layer(ds, "gcff")
     assert gcff.fallback.params.stride == pytest.approx(0.7) and gcff.fallback.params.mdl == pytest.approx(3.0)
     with pytest.raises(InputError, match="--px-per-m"):
         load_dataset(str(tmp_path / "seg"), units="px")

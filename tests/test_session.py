@@ -257,12 +257,18 @@ def test_views_of_every_frame_never_wait_for_the_model(tmp_path):
 
 def test_baselines_too_slow_for_the_crowd_are_left_out_with_a_reason():
     """Frames of 1,100 people: GCFF and the DS heuristic are off (minutes per frame), each with a note."""
-    from annotators.baselines import baseline_annotators, too_large
+    import warnings
+
+    from annotators.baselines import too_large
+    from annotators.methods import page_layers
 
     crowd = scene(1100, 1, seed=1)
-    assert baseline_annotators(crowd) == {} and set(too_large(crowd)) == {"GCFF", "DS heuristic"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        layers = page_layers(crowd)
+    assert not {"GCFF", "DS heuristic"} & set(layers) and set(too_large(crowd)) == {"GCFF", "DS heuristic"}
     assert "built for up to 300" in too_large(crowd)["GCFF"]
-    assert set(baseline_annotators(scene(6, 2, seed=1))) == {"GCFF", "DS heuristic"}
+    assert {"GCFF", "DS heuristic"} <= set(page_layers(scene(6, 2, seed=1)))
 
 
 def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path):

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from annotators.human.project_file import history, saved_frames
+from annotators.methods import page_layers
 from app.compare_panel import view_offsets
 from app.palette import ALONE, PALETTE
-from app.viewer import build_layers
 from dante import load_dataset
 from dante.data.dante_format import read_group_names
 
@@ -277,7 +277,7 @@ def test_retrain_compare_and_keep_from_the_page(tmp_path):
 
 def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene):
     """Side by side shows three views; 'Next frame where they disagree' stops where GCFF and DANTE differ."""
-    layers = build_layers(scene, None)
+    layers = page_layers(scene, None)
     differ = [k for k, f in enumerate(scene.frames)
               if set(map(frozenset, layers["GCFF"].annotate(f).groups))
               != set(map(frozenset, layers["DANTE"].annotate(f).groups))]

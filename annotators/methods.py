@@ -1,0 +1,161 @@
+"""Every method of finding groups the project knows, declared once: its name on the command line, its
+title in the page and the tables, how it becomes a layer of the page for a dataset, how it is scored on
+the five folds, and whether (and how) its parameters are tuned.
+
+`dante evaluate --method` and `dante compare --methods` offer the methods with scores, the comparison
+table and the benchmarks score them through `scores`, the page (and `dante render`) shows the layers
+`page_layers` builds, in the order registered. A new method is one `register` call.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from annotators.base import Annotator
+from annotators.gcff import GCFF, GCFFParams
+from annotators.heuristic import DSHeuristic, HeuristicParams
+from annotators.names import GROUND_TRUTH, MODEL, PROXIMITY
+from dante.errors import DataWarning, InputError
+from dante.frames import Dataset
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """How a baseline's parameters are chosen: a coordinate search from the published setting over each
+    parameter's values, on each fold's training and validation frames (annotators/baselines.py)."""
+
+    annotator: type  # the annotator class, built from one params instance
+    params: type  # the parameters' dataclass; its defaults are the published setting
+    space: dict[str, list]  # the values the search tries per parameter
+    max_people: int  # the largest frame it is shown for in the page (beyond it a frame takes minutes)
+
+
+@dataclass(frozen=True)
+class Method:
+    """One method: `layer(dataset, model_path)` builds its page layer (None: not one for this data),
+    `scores(dataset, model_path, log)` its per-fold and overall test scores; either may be absent."""
+
+    name: str  # on the command line: dante evaluate --method NAME
+    title: str  # in the page, the tables and `dante render --layer`
+    layer: Callable[[Dataset | None, str | None], Annotator | None] | None = None
+    scores: Callable[[Dataset, str | None, Log], dict] | None = None
+    tuning: Tuning | None = None
+    help: str = field(default="", compare=False)  # one line for the command line's help
+
+
+REGISTRY: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    """Add a method (a name already known is replaced: a test, or a variant with the same name)."""
+    REGISTRY[method.name] = method
+    return method
+
+
+def method(name: str) -> Method:
+    """The method of that name; an error naming the known ones otherwise."""
+    if name not in REGISTRY:
+        raise InputError(f"unknown method {name!r}; expected one of {', '.join(REGISTRY)}")
+    return REGISTRY[name]
+
+
+def scored() -> list[str]:
+    """The names of the methods with scores on the folds (`dante evaluate`, `dante compare`)."""
+    return [m.name for m in REGISTRY.values() if m.scores is not None]
+
+
+def tuned() -> list[Method]:
+    """The methods whose parameters are tuned per fold (the baselines)."""
+    return [m for m in REGISTRY.values() if m.tuning is not None]
+
+
+def title(name: str) -> str:
+    return method(name).title
+
+
+def page_layers(dataset: Dataset | None, model_path: str | None = None) -> dict[str, Annotator]:
+    """Every method's layer for this dataset (None: a live stream), by title, in the order registered."""
+    layers = {}
+    for m in REGISTRY.values():
+        if m.layer is not None:
+            annotator = m.layer(dataset, model_path)
+            if annotator is not None:
+                layers[m.title] = annotator
+    return layers
+
+
+# -- the layers -------------------------------------------------------------------------------------
+
+def _dante_layer(dataset: Dataset | None, model_path: str | None) -> Annotator | None:
+    from annotators.dante_model import dante_annotator
+
+    try:
+        return dante_annotator(dataset, model_path)
+    except FileNotFoundError as e:
+        if model_path:
+            raise
+        warnings.warn(f"no DANTE layer: {e}", DataWarning, stacklevel=3)
+        return None
+
+
+def _ground_truth_layer(dataset: Dataset | None, _model_path: str | None) -> Annotator | None:
+    from annotators.ground_truth import GroundTruth
+
+    return GroundTruth() if dataset is None or dataset.labelled_frames else None  # a stream may carry labels
+
+
+def _baseline_layer(name: str) -> Callable[[Dataset | None, str | None], Annotator | None]:
+    def build(dataset: Dataset | None, _model_path: str | None) -> Annotator | None:
+        from annotators.baselines import held_out_layer, too_large
+
+        why = too_large(dataset).get(title(name))
+        if why is not None:
+            warnings.warn(why, DataWarning, stacklevel=3)
+            return None
+        return held_out_layer(dataset, name)
+    return build
+
+
+def _proximity_layer(_dataset: Dataset | None, _model_path: str | None) -> Annotator:
+    from annotators.proximity import Proximity
+
+    return Proximity()
+
+
+# -- the scores -------------------------------------------------------------------------------------
+
+def _model_scores(no_context: bool) -> Callable[[Dataset, str | None, Log], dict]:
+    def scores(dataset: Dataset, model_path: str | None, _log: Log) -> dict:
+        from annotators.comparison import model_scores
+
+        return model_scores(dataset, no_context, model_path)
+    return scores
+
+
+def _baseline_scores(name: str) -> Callable[[Dataset, str | None, Log], dict]:
+    def scores(dataset: Dataset, _model_path: str | None, log: Log) -> dict:
+        from annotators.baselines import cross_validate_baseline
+
+        return cross_validate_baseline(dataset, name, log=log)
+    return scores
+
+
+STRIDES = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+register(Method("dante", MODEL, _dante_layer, _model_scores(no_context=False),
+                help="the trained fold checkpoints (shipped, or --model DIR)"))
+register(Method("dante-nocontext", "DANTE-NoContext", None, _model_scores(no_context=True),
+                help="DANTE without the context network"))
+register(Method("ground-truth", GROUND_TRUTH, _ground_truth_layer))
+register(Method("gcff", GCFF.name, _baseline_layer("gcff"), _baseline_scores("gcff"),
+                Tuning(GCFF, GCFFParams, {"stride": STRIDES, "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}, 300),
+                help="graph cuts for F-formations, tuned per fold"))
+register(Method("ds-heuristic", DSHeuristic.name, _baseline_layer("ds-heuristic"), _baseline_scores("ds-heuristic"),
+                Tuning(DSHeuristic, HeuristicParams,
+                       {"stride": STRIDES, "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
+                        "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}, 1000),
+                help="dominant sets on a hand-made affinity, tuned per fold"))
+register(Method("proximity", PROXIMITY, _proximity_layer))
