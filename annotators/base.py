@@ -5,10 +5,15 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dante.frames import Dataset, Frame, Groups
+
+if TYPE_CHECKING:  # no torch or SQLite just to name them
+    from annotators.human.store import CorrectionStore
+    from dante.learn.checkpoint import ModelFamily
 
 
 @dataclass(frozen=True, eq=False)
@@ -18,10 +23,20 @@ class Annotation:
 
 
 class Annotator(ABC):
-    """frame -> groups (and affinities where available); None when it has nothing for the frame."""
+    """frame -> groups (and affinities where available); None when it has nothing for the frame.
+
+    What the page and the learners ask of every annotator is declared here: `live` (its answers change
+    while the page runs, so they are never cached), `whole_sequence` (its answers over the whole sequence
+    differ from frame-by-frame ones, so the warm-up recomputes every frame), `family` (the DANTE models
+    behind it, for the learners and the checks; None for other methods) and `store` (the labels it
+    reads, for an annotator's layer; None otherwise)."""
 
     name: str = "annotator"  # shown in the page
     has_affinities: bool = False
+    live: bool = False
+    whole_sequence: bool = False
+    family: ModelFamily | None = None
+    store: CorrectionStore | None = None
 
     @abstractmethod
     def annotate(self, frame: Frame) -> Annotation | None:
@@ -33,6 +48,11 @@ class Annotator(ABC):
         annotation as soon as it has it."""
         for f in frames:
             each(f.key, self.annotate(f))
+
+    def groups_of(self, frame: Frame) -> Groups:
+        """Its groups of a frame, everyone alone where it has nothing for it."""
+        a = self.annotate(frame)
+        return a.groups if a is not None else tuple((p,) for p in frame.ids)
 
     def model_key(self, frame: Frame) -> str:  # noqa: ARG002 (the interface; most have one model)
         """Which of its models annotates the frame (a learner calibrates each one on its own frames)."""

@@ -37,12 +37,12 @@ def tuning_of(name: str) -> Tuning:
 
 
 def make(name: str, params) -> Annotator:
-    return tuning_of(name).annotator(params)
+    return tuning_of(name).annotator(params)  # type: ignore[call-arg]  # a baseline takes its params
 
 
 def f1_of(method: str, params, frames: Sequence[Frame]) -> float:
     annotator = make(method, params)
-    return score([f.groups for f in frames], [annotator.annotate(f).groups for f in frames], EXACT).f1
+    return score([f.groups or () for f in frames], [annotator.groups_of(f) for f in frames], EXACT).f1
 
 
 def tune(method: str, frames: Sequence[Frame], n_angles: int = 1, log: Callable[[str], None] | None = None):
@@ -91,7 +91,7 @@ def cross_validate_baseline(dataset: Dataset, method: str, folds: int = 5,
         test = [frames[i] for i in split.test]
         params, tuned_f1 = tune(method, tuning, n_angles)
         annotator = make(method, params)
-        scores = evaluate_groups(test, [annotator.annotate(f).groups for f in test])
+        scores = evaluate_groups(test, [annotator.groups_of(f) for f in test])
         rows.append({"fold": fold, "params": dataclasses.asdict(params), "tuning_f1": tuned_f1,
                      "test": scores, "test_keys": [f.key for f in test]})
         log(f"{title(method)} fold {fold}: T=1 F1 {scores['T=1']['f1']:.3f}, T=2/3 {scores['T=2/3']['f1']:.3f} "
@@ -111,20 +111,24 @@ class HeldOutBaseline(Annotator):
         params_class = tuning.params
         self.name = title(method)
         self.has_affinities = tuning.annotator.has_affinities
-        self.fallback = make(method, params_class(**tuned["all"]))
-        self.by_key = {}
+        self.params = params_class(**tuned["all"])  # the all-frames parameters
+        self.fallback = make(method, self.params)
+        self.by_key: dict[str, Annotator] = {}
+        self.params_by_key: dict[str, dict] = {}
         for row in tuned.get("tuned", []):
-            annotator = make(method, params_class(**row["params"]))
-            self.by_key.update(dict.fromkeys(row.get("test_keys", ()), annotator))
+            params = params_class(**row["params"])
+            annotator = make(method, params)
+            for key in row.get("test_keys", ()):
+                self.by_key[key], self.params_by_key[key] = annotator, dataclasses.asdict(params)
 
-    def annotate(self, frame: Frame) -> Annotation:
+    def annotate(self, frame: Frame) -> Annotation | None:
         return self.by_key.get(frame.key, self.fallback).annotate(frame)
 
     def digest(self) -> str:
         import hashlib
 
-        chosen = {key: dataclasses.asdict(a.params) for key, a in sorted(self.by_key.items())}
-        text = json.dumps({"method": self.name, "all": dataclasses.asdict(self.fallback.params), "by_key": chosen},
+        chosen = dict(sorted(self.params_by_key.items()))
+        text = json.dumps({"method": self.name, "all": dataclasses.asdict(self.params), "by_key": chosen},
                           sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -151,7 +155,7 @@ def held_out_layer(dataset: Dataset | None, name: str) -> Annotator:
 
     candidates = ([checkpoint_dir() / dataset.name / "baselines.json"] if dataset else []) + [
         checkpoint_dir() / "cocktail" / "baselines.json"]
-    tuned_params = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
+    tuned_params: dict = next((json.loads(p.read_text("utf-8")) for p in candidates if p.exists()), {"methods": {}})
     same_data = dataset is not None and tuned_params.get("dataset", {}).get("digest") == dataset.digest()
     entry = tuned_params["methods"].get(name, {"all": dataclasses.asdict(tuning_of(name).params())})
     own = dataset.params.get(name, {}) if dataset is not None and not same_data else {}

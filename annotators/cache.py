@@ -46,7 +46,8 @@ class AnnotationCache:
             return None
         if keys != [f.key for f in dataset.frames]:
             return None
-        out, at, at_a = {}, 0, 0
+        out: dict[str, Annotation | None] = {}
+        at, at_a = 0, 0
         for f, present, n in zip(dataset.frames, has, sizes):
             if not present:
                 out[f.key] = None
@@ -64,15 +65,14 @@ class AnnotationCache:
             return
         frames = dataset.frames
         present = [annotations.get(f.key) is not None for f in frames]
-        got = [annotations[f.key] for f, p in zip(frames, present) if p]
-        with_affinities = bool(got) and all(a.affinities is not None for a in got)
+        got = [(f, a) for f in frames if (a := annotations.get(f.key)) is not None]
+        matrices = [a.affinities for _, a in got]
+        with_affinities = bool(got) and all(A is not None for A in matrices)
         buffer = io.BytesIO()
         np.savez_compressed(
             buffer, keys=np.array([f.key for f in frames]), has=np.array(present),
             sizes=np.array([f.n for f in frames]), has_affinities=np.array(with_affinities),
-            labels=np.concatenate([groups_to_labels(f.ids, annotations[f.key].groups)
-                                   for f, p in zip(frames, present) if p] or [np.zeros(0, np.int64)]),
-            affinities=np.concatenate([annotations[f.key].affinities.ravel().astype(np.float64)
-                                       for f, p in zip(frames, present) if p] or [np.zeros(0, np.float64)])
-            if with_affinities else np.zeros(0, np.float64))
+            labels=np.concatenate([groups_to_labels(f.ids, a.groups) for f, a in got] or [np.zeros(0, np.int64)]),
+            affinities=np.concatenate([A.ravel().astype(np.float64) for A in matrices if A is not None]
+                                      or [np.zeros(0, np.float64)]) if with_affinities else np.zeros(0, np.float64))
         atomic_write_bytes(path, buffer.getvalue())

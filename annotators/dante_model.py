@@ -22,13 +22,15 @@ class DanteAnnotator(Annotator):
 
     has_affinities = True
 
+    family: ModelFamily  # always: this is the annotator the models are behind
+
     def __init__(self, family: ModelFamily, dataset_digest: str | None = None, name: str = MODEL,
                  temporal: bool = True):
         self.name = name
         self.temporal = temporal  # a whole dataset's groups with the temporal context validation chose
         self.whole_sequence = temporal  # annotate_frames answers differ from annotate(): the page recomputes
         self.family = family
-        self.same_data = bool(dataset_digest) and family.trained_on(dataset_digest)
+        self.same_data = dataset_digest is not None and family.trained_on(dataset_digest)
         self._seen: dict[int, set[str]] = {}
 
     @property

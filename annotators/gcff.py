@@ -98,10 +98,10 @@ def expansion_move(U: np.ndarray, labels: np.ndarray, alpha: int, mdl: float) ->
             continue
         members = np.flatnonzero(labels == beta)
         # saving mdl when every member of beta leaves it: b = 1 when beta becomes unused
-        b = g.add_nodes(1)[0]
+        b = int(g.add_nodes(1)[0])
         g.add_tedge(b, 0.0, mdl)
-        for i in members:
-            g.add_edge(nodes[i], b, INFINITY, 0.0)  # i keeps beta (source) while b says unused: forbidden
+        for member in members:
+            g.add_edge(nodes[member], b, INFINITY, 0.0)  # i keeps beta (source) while b says unused: forbidden
     g.maxflow()
     switch = np.array([g.get_segment(nodes[i]) == 1 for i in range(n)])
     return np.where(switch, alpha, labels)

@@ -10,4 +10,4 @@ class GroundTruth(Annotator):
     name = "Ground truth"
 
     def annotate(self, frame: Frame) -> Annotation | None:
-        return Annotation(frame.groups) if frame.labelled else None
+        return Annotation(frame.groups) if frame.groups is not None else None

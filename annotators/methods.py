@@ -28,7 +28,7 @@ class Tuning:
     """How a baseline's parameters are chosen: a coordinate search from the published setting over each
     parameter's values, on each fold's training and validation frames (annotators/baselines.py)."""
 
-    annotator: type  # the annotator class, built from one params instance
+    annotator: type[Annotator]  # the annotator class, built from one params instance
     params: type  # the parameters' dataclass; its defaults are the published setting
     space: dict[str, list]  # the values the search tries per parameter
     max_people: int  # the largest frame it is shown for in the page (beyond it a frame takes minutes)
@@ -74,6 +74,7 @@ def tuned() -> list[Method]:
 
 
 def title(name: str) -> str:
+    """A method's title by its name."""
     return method(name).title
 
 

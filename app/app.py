@@ -9,6 +9,7 @@ retraining are shared, and every tab sees a change at once.
 
 from __future__ import annotations
 
+import functools
 import sys
 import threading
 import time
@@ -46,6 +47,7 @@ PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: t
 
 
 class ViewerApp(App):
+    store: CorrectionStore  # always: the labels this page saves
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
                  store: CorrectionStore, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
         from annotators.baselines import too_large
@@ -211,6 +213,7 @@ class ViewerApp(App):
 
 
 class ViewerTab(Tab):
+    app: ViewerApp
     def __init__(self, app: ViewerApp, client: viser.ClientHandle):
         key = tab_key(app.server, client.client_id)  # the same after a reload: undo follows the tab
         self.session = Session(app.ws, layer=DEFAULT_LAYER, origin=f"tab {key or client.client_id}")
@@ -303,7 +306,7 @@ class ViewerTab(Tab):
                 ("Previous disagreement", "K", "shift", lambda: team.disagreement(-1)),
                 ("Adopt wherever the annotators agree", "A", None, team.adopt_agreed)]
         for k, name in enumerate(self.ws.team[:9], 1):
-            keys.append((f"Adopt {name}'s labels", str(k), None, lambda k=k: team.adopt_by_number(k)))
+            keys.append((f"Adopt {name}'s labels", str(k), None, functools.partial(team.adopt_by_number, k)))
         return keys
 
     # -- navigation -------------------------------------------------------------------------------
@@ -312,7 +315,7 @@ class ViewerTab(Tab):
         with self.lock:
             self.session.go(index)
             if not from_slider and int(self.gui_frame.value) != self.session.index + 1:
-                self.gui_frame.value = self.session.index + 1  # runs show() again through on_update
+                self.gui_frame.value = self.session.index + 1  # type: ignore[misc]  # runs show() again (on_update)
                 return
             self.draw()
 

@@ -12,6 +12,7 @@ import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from annotators.names import MODEL
 from dante.data import registry
@@ -221,7 +222,7 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
             raise InputError(f"--pretrain: expected auto or some of {', '.join(SOURCES)}, found {', '.join(unknown)}")
     if OTHER in sources and not other_name:
         raise InputError("--pretrain other: name the dataset to pretrain on with --pretrain-on NAME")
-    other = load_dataset(other_name) if OTHER in sources else None
+    other = load_dataset(other_name) if OTHER in sources and other_name else None
     if other is not None and other.digest() == ds.digest():
         raise InputError(f"--pretrain-on {other_name}: that is the dataset being trained; pretraining on it would "
                          "learn from its test folds too. Name another dataset")
@@ -386,7 +387,7 @@ def write_affinities(path: str, mats: dict) -> None:
 
     if path.endswith(".npz"):
         buffer = io.BytesIO()
-        arrays = {}
+        arrays: dict[str, Any] = {}
         for k, (key, (ids, A)) in enumerate(mats.items()):
             arrays[f"f{k}_key"], arrays[f"f{k}_ids"], arrays[f"f{k}_affinity"] = np.array(key), np.array(ids), A
         np.savez_compressed(buffer, **arrays)

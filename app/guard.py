@@ -33,7 +33,7 @@ def own_names() -> set[str]:
     names = {socket.gethostname(), socket.getfqdn()}
     for name in list(names):
         try:
-            names |= {info[4][0] for info in socket.getaddrinfo(name, None)}
+            names |= {str(info[4][0]) for info in socket.getaddrinfo(name, None)}
         except OSError:
             pass
     outbound = outbound_address()
@@ -196,8 +196,8 @@ def guarded_serve(guard: Guard):
     def serve(handler, *args, process_request=None, **kwargs):
         return original(handler, *args, process_request=lambda c, r: guard.check(c, r, process_request), **kwargs)
 
-    server.serve = serve
+    server.serve = serve  # type: ignore[misc,assignment]  # patched for the start, then put back
     try:
         yield
     finally:
-        server.serve = original
+        server.serve = original  # type: ignore[misc]

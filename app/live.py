@@ -41,9 +41,9 @@ class LiveApp(App):
         self.frame: Frame | None = None
         self.annotations: dict[str, Annotation | None] = {}  # layer -> its annotation of the newest frame
         self.recorder: Recorder | None = None
-        self.drawn = deque(maxlen=90)  # times at which the latest frames were drawn
+        self.drawn: deque[float] = deque(maxlen=90)  # times at which the latest frames were drawn
         self.frames_drawn = 0
-        self.recent_f1 = deque(maxlen=100)  # T=1 F1 of recent frames against the stream's own truth
+        self.recent_f1: deque[float] = deque(maxlen=100)  # T=1 F1 of recent frames against the stream's own truth
         self.running = True
         super().__init__(server, layers, title, robots)
         self.smoother = self._smoother()
@@ -53,9 +53,9 @@ class LiveApp(App):
     def _smoother(self) -> CausalSmoother | None:
         """DANTE's temporal variant, run on past frames only (None without a DANTE layer)."""
         dante = self.layers.get(self.model)
-        model = getattr(dante, "fallback", None)
-        if model is None:
+        if dante is None or dante.family is None:
             return None
+        model = dante.family.all
         s = model.sequence_selection
         return CausalSmoother(s.temporal, s.method, s.threshold)
 
@@ -142,6 +142,7 @@ class LiveApp(App):
 
 
 class LiveTab(Tab):
+    app: LiveApp
     def __init__(self, app: LiveApp, client: viser.ClientHandle):
         self.paused = False
         super().__init__(app, client)

@@ -123,7 +123,7 @@ def strip_colours(states: Sequence[str], doubt: Sequence[float] | None, bins: in
         colour = np.array(STRIP[state], float)
         if state == "unreviewed" and most_doubt is not None:
             colour *= 1.0 - 0.45 * most_doubt
-        out.append(tuple(int(v) for v in colour))
+        out.append((int(colour[0]), int(colour[1]), int(colour[2])))
     return out
 
 

@@ -13,11 +13,13 @@ import sys
 import threading
 import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
+from annotators.human.store import CorrectionStore
 from annotators.names import MODEL
 from dante.errors import UserError
 from dante.frames import Frame, Groups
@@ -66,7 +68,7 @@ class Tab:
     # -- errors never reach the page as tracebacks ------------------------------------------------
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
-        self.client.add_notification(title, body, auto_close_seconds=6.0, color=color)
+        self.client.add_notification(title, body, auto_close_seconds=6.0, color=color)  # type: ignore[call-overload]
 
     def guarded(self, fn: Callable) -> Callable:
         """Wrap a callback: any error becomes a notification naming it; the server keeps running."""
@@ -161,11 +163,13 @@ class Tab:
 class App:
     """What all tabs of one server share; makes a Tab for each client that connects."""
 
+    store: CorrectionStore | None = None  # the labels the page saves (a live page has none)
+
     def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
                  robots: Sequence[str] = (), model: str = MODEL):
         self.server, self.layers, self.title = server, layers, title
         self.robots, self.model = set(robots), model
-        self.tabs: dict[int, Tab] = {}
+        self.tabs: dict[int, Any] = {}  # the subclass's own Tab subclass
         self.lock = threading.RLock()
         configure_lights(server)
         self._initial_camera()
@@ -195,7 +199,7 @@ class App:
             self.tabs[client.client_id] = tab
         tab.set_view(tab.view_mode)
 
-    def each_tab(self, fn: Callable[[Tab], None]) -> None:
+    def each_tab(self, fn: Callable[[Any], None]) -> None:
         """fn(tab) for every open tab; one tab's failure (it may just have closed) spares the others."""
         with self.lock:
             tabs = list(self.tabs.values())

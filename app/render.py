@@ -229,14 +229,17 @@ def write_video(path: Path, pictures, fps: float) -> None:
     partial = path.with_name(f".{path.stem}.partial{path.suffix}")
     try:
         with av.open(str(partial), mode="w", format=path.suffix.lower().lstrip(".")) as container:
-            stream = None
+            stream: av.VideoStream | None = None
             for picture in pictures:
                 height, width = picture.shape[:2]
                 if stream is None:
-                    stream = container.add_stream(codec, rate=fractions.Fraction(fps).limit_denominator(1000))
+                    added = container.add_stream(codec, rate=fractions.Fraction(fps).limit_denominator(1000))
+                    assert isinstance(added, av.VideoStream)
+                    stream = added
                     stream.width, stream.height = width + width % 2, height + height % 2  # yuv420p: even sides
                     stream.pix_fmt = "yuv420p"
-                padded = np.pad(picture, ((0, stream.height - height), (0, stream.width - width), (0, 0)), mode="edge")
+                pad = ((0, int(stream.height) - height), (0, int(stream.width) - width), (0, 0))
+                padded = np.pad(np.asarray(picture), pad, mode="edge")
                 container.mux(stream.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(padded), format="bgr24")))
             if stream is None:
                 raise InputError(f"{path}: no frames to write")

@@ -29,7 +29,7 @@ def scores_line(scores: dict) -> str:
 
 def early_stop_note(history: list[dict], epochs: int) -> str:
     """Says so when training stopped before the epochs asked for (validation loss no longer improving)."""
-    ran = {}
+    ran: dict[int, int] = {}
     for record in history:
         ran[record.get("member", 0)] = max(ran.get(record.get("member", 0), 0), record["epoch"])
     if not ran or min(ran.values()) >= epochs:

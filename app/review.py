@@ -88,7 +88,7 @@ class LayerScores:
         frames = [f for f in self.dataset.frames if self.reference(f) is not None]
         if not frames:
             return "All frames: no labels yet"
-        truths = [self.reference(f) for f in frames]
+        truths = [r for f in frames if (r := self.reference(f)) is not None]
         detections = [self.groups(layer, f) or singletons(f.ids) for f in frames]
         s1, s2 = score(truths, detections, EXACT), score(truths, detections, LENIENT)
         text = (f"All {len(frames)} labelled frames: T=1 F1 **{s1.f1:.3f}** (P {s1.precision:.2f}, R {s1.recall:.2f})"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -121,7 +122,11 @@ class SceneView:
         self.n = -1
         self.n_edges = -1
         self.labels: list = []
-        self.bodies = self.marks = self.selection = self.edges = None
+        # the batched meshes, made for the first frame drawn and whenever the number of people changes
+        self.bodies: Any = None
+        self.marks: Any = None
+        self.selection: Any = None
+        self.edges: Any = None
         self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset[0], offset[1], 0.0))
         self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), scene_rgb(HEAD),
                                            shaft_radius=0.03, head_radius=0.075, head_length=0.14)
@@ -215,7 +220,7 @@ class SceneView:
         for k, label in enumerate(self.labels):
             show = spots is not None and k < len(d.ids)
             label.visible = show
-            if show:  # on the side of the person farthest from the others and their ids
+            if spots is not None and show:  # on the side of the person farthest from the others and their ids
                 label.text = d.ids[k]
                 label.position = (float(spots[k, 0]), float(spots[k, 1]), BODY_HEIGHT + 0.3)
 

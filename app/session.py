@@ -82,7 +82,7 @@ class Workspace:
         already, so that whole-dataset views never wait for a model)."""
         with self.lock:
             annotator, cache = self.layers[layer], self.cache[layer]  # read together: a layer may be swapped
-        if not compute and not getattr(annotator, "live", False):
+        if not compute and not annotator.live:
             return cache.get(frame.key)
         return self._annotate(annotator, cache, frame)
 
@@ -93,7 +93,7 @@ class Workspace:
 
     @staticmethod
     def _annotate(annotator: Annotator, cache: dict[str, Annotation | None], frame: Frame) -> Annotation | None:
-        if getattr(annotator, "live", False):  # another annotator's labels, still changing
+        if annotator.live:  # another annotator's labels, still changing
             return annotator.annotate(frame)
         if frame.key not in cache:
             cache[frame.key] = annotator.annotate(frame)
@@ -141,8 +141,8 @@ class Workspace:
         computed (counting in `progress`) and saved."""
         annotator, cache = self.layers[layer], self.cache[layer]
         frames = self.dataset.frames
-        sequence = getattr(annotator, "whole_sequence", False)
-        if getattr(annotator, "live", False) or id(cache) in self._warmed or (
+        sequence = annotator.whole_sequence
+        if annotator.live or id(cache) in self._warmed or (
                 not sequence and all(f.key in cache for f in frames)):
             return
         saved = self.disk.load(annotator, self.dataset) if self.disk is not None else None
@@ -212,7 +212,7 @@ class Workspace:
         """Every frame's uncertainty, in the background (a model version swapped meanwhile starts it over)."""
         model = self.layers.get(self.model) if self.model else None
         for f in self.dataset.frames:
-            if model is None or self.layers.get(self.model) is not model:
+            if model is None or self.model is None or self.layers.get(self.model) is not model:
                 return
             self.uncertainty(f)
         self.uncertainty_ready = True
@@ -288,7 +288,7 @@ class Workspace:
         keys = self.store.poll()
         if keys:
             self.relearn(keys)
-        theirs = set().union(*(self.layers[name].store.poll() for name in self.team))
+        theirs = set().union(*(self.team_store(name).poll() for name in self.team))
         if theirs:
             self.changed(theirs)
         return keys | theirs
@@ -314,7 +314,13 @@ class Workspace:
 
     def team_version(self) -> tuple:
         """What the annotators' labels depend on: the actions their stores have seen."""
-        return tuple(self.layers[name].store.actions for name in self.team)
+        return tuple(self.team_store(name).actions for name in self.team)
+
+    def team_store(self, name: str) -> CorrectionStore:
+        """The labels an annotator's layer reads."""
+        store = self.layers[name].store
+        assert store is not None, f"{name} is not an annotator's layer"
+        return store
 
     def learning_curve(self, last: int = LEARNING_WINDOW) -> list[float]:
         """Prequential: in the order frames were first reviewed, the mean T=1 F1 of the suggestion each was
@@ -402,7 +408,9 @@ class Session:
         annotator and how many frames it has annotated so far (cached results stay valid until it moves)."""
         ws = self.ws
         source = ws.model if layer == SUGGESTED else layer  # the suggestion falls back on the model
-        return (layer, ws.store.version, id(ws.layers.get(source)), len(ws.cache.get(source, ()) if source else ()))
+        if source is None:  # the suggestion of a page without a model
+            return (layer, ws.store.version, None, 0)
+        return (layer, ws.store.version, id(ws.layers.get(source)), len(ws.cache.get(source, ())))
 
     def mistakes(self) -> list[int]:
         """Frames where the shown layer disagrees with the reference labels."""

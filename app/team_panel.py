@@ -101,7 +101,7 @@ class TeamPanel:
     def agreement_text(self) -> str:
         ws, app = self.tab.ws, self.tab.app
         frames = app.dataset.frames
-        labels = {name: {f.key: g for f in frames if (g := ws.layers[name].store.correction(f.key)) is not None}
+        labels = {name: {f.key: g for f in frames if (g := ws.team_store(name).correction(f.key)) is not None}
                   for name in ws.team}
         model = None
         if ws.model is not None and app.ready(MODEL):

@@ -101,7 +101,7 @@ def check_model(layers, dataset, model_path) -> None:
     from annotators.names import MODEL
 
     annotator = layers.get(MODEL)
-    family = getattr(annotator, "family", None)
+    family = annotator.family if annotator is not None else None
     if family is None or not dataset.frames:
         return
     try:
@@ -152,13 +152,13 @@ def start(args) -> list[tuple]:
     layers = page_layers(dataset, args.model)
     check_model(layers, dataset, args.model)
     layers.update(team)
-    pages = []
+    pages: list[tuple] = []
     for k, store in enumerate(stores):
         server = bind(args, viser, offset=k, keep=f"{store.path.resolve()}#{store.user}#{store.label_set}")
         who = f" · {store.user}" if len(stores) > 1 or args.adjudicate or store.mode != "shared" else ""
-        page = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}", robots=robots,
-                         recorded_timing=bool(args.replay))
-        pages.append((server, page, f"{dataset.name} ({len(dataset)} frames)"))
+        viewer = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}",
+                           robots=robots, recorded_timing=bool(args.replay))
+        pages.append((server, viewer, f"{dataset.name} ({len(dataset)} frames)"))
     return pages
 
 
@@ -223,7 +223,7 @@ def serve(args) -> None:
         for server, page, _ in pages:
             page.stop()
             server.stop()
-            if getattr(page, "store", None) is not None:
+            if page.store is not None:
                 page.store.release()
     print("dante-viewer: stopped; every action is saved", flush=True)
     sys.stderr.flush()
@@ -233,10 +233,10 @@ def serve(args) -> None:
 def announce(pages) -> None:
     """Each page's address (its token in it) and where the labels are saved."""
     for server, page, what in pages:
-        store = getattr(page, "store", None)
+        store = page.store
         whose = f"{store.user}'s page: " if store is not None and len(pages) > 1 else ""
         print(f"dante-viewer: {whose}{what} at {server.page_url}", flush=True)
-    store = getattr(pages[0][1], "store", None)
+    store = pages[0][1].store
     if store is not None:
         print(f"dante-viewer: labels are saved to {store.path} ({store.mode} project"
               f"{', the consensus' if store.label_set == 'consensus' else ''})", flush=True)

@@ -138,6 +138,7 @@ class AnnotatorLayer(Annotator):
     on every poll, so it follows their work)."""
 
     live = True  # not cached by the page: the annotator may still be working
+    store: CorrectionStore  # always: the labels it shows
 
     def __init__(self, store: CorrectionStore):
         self.store = store
