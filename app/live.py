@@ -23,7 +23,7 @@ from annotators.base import Annotation, Annotator
 from dante.data.recording import Recorder
 from dante.frames import Frame, real_groups
 from dante.learn.temporal import CausalSmoother
-from dante.live.sources import LiveSource
+from dante.live.source import LiveSource
 from dante.metrics import frame_f1
 
 from .page import App, Tab

@@ -32,10 +32,11 @@ from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
 
 from .deferred import Deferred, small
+from .palette import PALETTE
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
-PALETTE_SIZE = 10  # group colours the page can tell apart (app/scene.py)
+PALETTE_SIZE = len(PALETTE)  # group colours the page can tell apart
 LEARNING_WINDOW = 50  # reviews the learning curve averages over
 ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0.6), ("log-odds", 0.3),
                 ("log-odds", 0.7))  # other clusterings of a frame's affinities, for its uncertainty

@@ -607,10 +607,6 @@ class CorrectionStore:
         """Make `groups` the frame's reviewed labels, carrying nothing (see `act`)."""
         return self.act(frame, groups, action)
 
-    @property
-    def undo_stack(self) -> list[Action]:
-        return self.undo_stacks.get("", [])
-
     def _replay(self, origin: str, undo: bool) -> str | None:
         if not self._restored:
             with self.lock:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dante.data.fileio import angle_spread, atomic_write_bytes, radians_per, sha256_file
+from dante.data.fileio import angle_spread, radians_per, sha256_file
 from dante.errors import DataFormatError, DataWarning, InputError
 from dante.frames import Dataset, Frame, Groups, canonical_groups
 
@@ -257,10 +257,6 @@ def gcff_params(settings: dict[str, float], scale: float) -> dict[str, dict[str,
     if "mdl" in settings:
         out["mdl"] = settings["mdl"] * scale * scale
     return {"gcff": out} if out else {}
-
-
-def write_groundtruth(path: str | Path, frames: list[Frame]) -> None:
-    atomic_write_bytes(path, groundtruth_bytes(frames))
 
 
 def groundtruth_bytes(frames: list[Frame]) -> bytes:

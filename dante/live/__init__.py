@@ -3,7 +3,7 @@
 from dante.lazy import lazy_exports
 
 _WHERE = {
-    "LiveSource": "sources", "open_source": "sources",
+    "LiveSource": "source", "open_source": "sources",
     "Agent": "agents", "add_agents": "agents", "load_agents": "agents",
     "KinectLive": "kinect",
 }

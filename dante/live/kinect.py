@@ -11,7 +11,7 @@ import numpy as np
 from dante.data.kinect_body import FloorFrame, SkeletonTracker, up_from_imu
 from dante.errors import UserError
 from dante.live.agents import Agent
-from dante.live.sources import LiveSource
+from dante.live.source import LiveSource
 
 
 class KinectUnavailableError(UserError, RuntimeError):

@@ -10,72 +10,19 @@ from __future__ import annotations
 
 import math
 import queue
-import threading
 import time
-from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from dante.data.synthetic import SceneSimulator, SyntheticConfig
 from dante.errors import InputError
-from dante.live.agents import Agent, add_agents
+from dante.live.agents import Agent
+from dante.live.source import LiveSource
 
 # A simulated room for live viewing: a camera's rate, a crowd like SALSA's, groups changing often enough
 # to watch. Any of them can be given in the source's name (synthetic:people=40,fps=30).
 LIVE_DEFAULTS = {"people": 18, "fps": 15.0, "change_rate": 0.03}
-KINECT_BOUNDS = (np.array([-3.0, 0.5]), np.array([3.0, 6.0]))  # metres: what an Azure Kinect sees (NFOV)
-
-
-class LiveSource(ABC):
-    name = "live"
-    angle_names: tuple[str, ...] = ("head", "body")
-
-    def __init__(self, agents: Sequence[Agent] = ()):
-        self.agents = list(agents)
-        self._subscribers: list[queue.Queue] = []
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.error: Exception | None = None  # why the stream ended, if it failed
-        self.finished = threading.Event()  # set when the stream has ended, for whatever reason
-
-    @property
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """The floor area (lower-left, upper-right corner) where people can appear."""
-        return KINECT_BOUNDS
-
-    @abstractmethod
-    def frames(self, stop: Callable[[], bool]):
-        """Yield frames as they arrive until stop() is true (runs in the background thread)."""
-
-    def _run(self) -> None:
-        try:
-            for frame in self.frames(self._stop.is_set):
-                frame = add_agents(frame, self.agents)
-                for q in list(self._subscribers):
-                    q.put(frame)
-                if self._stop.is_set():
-                    break
-        except Exception as e:  # reported by the viewer, never a crash of it
-            self.error = e
-        finally:
-            self.finished.set()
-
-    def subscribe(self) -> queue.Queue:
-        """A queue that receives every frame from now on."""
-        q: queue.Queue = queue.Queue()
-        self._subscribers.append(q)
-        return q
-
-    def start(self) -> "LiveSource":
-        self._thread = threading.Thread(target=self._run, daemon=True, name=f"{self.name}-source")
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
 
 
 def _simulate(config: SyntheticConfig, frames) -> None:
