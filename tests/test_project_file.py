@@ -193,3 +193,12 @@ def test_a_project_on_a_read_only_file_system_is_read_and_refuses_saving_in_one_
     with pytest.raises(UserError, match="read-only file system") as raised:
         CorrectionStore(mnt / "c.sqlite", data)
     assert "damaged" not in str(raised.value)
+
+
+def test_an_action_after_the_project_closed_is_one_line(tmp_path, data):
+    """An action caught by a stop (the store released under it) says so in one line, not sqlite3's error."""
+    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    burst(store, data, 1)
+    store.release()
+    with pytest.raises(UserError, match="the viewer is stopping"):
+        store.set(data.frames[3], alone(data.frames[3]))
