@@ -24,13 +24,17 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
               ".dante-legend{height:5.4em;overflow-y:auto;padding:0 10px}</style>")
 # The page's two habits viser has no setting for, run once per page:
 # - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
-#   so the next key is a shortcut again;
+#   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would
+#   press that button again instead of accepting);
 # - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
 #   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin).
 PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
 document.addEventListener('keydown', function (e) { var t = e.target;
   if (e.key === 'Enter' && t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA'))
     setTimeout(function () { t.blur(); }, 0); }, true);
+document.addEventListener('click', function (e) {
+  var t = e.target && e.target.closest && e.target.closest('button, [role=tab]');
+  if (t) setTimeout(function () { t.blur(); }, 0); }, true);
 var tip = document.createElement('div'); tip.className = 'dante-timeline-readout';
 tip.style.cssText = 'position:fixed;z-index:300;pointer-events:none;display:none;padding:2px 6px;'
   + 'font:12px sans-serif;background:rgba(20,20,20,0.85);color:white;border-radius:3px;white-space:nowrap';

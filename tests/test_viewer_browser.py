@@ -386,6 +386,18 @@ def test_keys_step_accept_and_undo(tmp_path, scene):
             page.get_by_text("Frame 1 / 20").wait_for(timeout=5000)
 
 
+def test_keys_work_after_a_click_on_a_panel_tab(tmp_path, scene):
+    """A click on the Relabel tab, then on the Review tab: Enter accepts the frame (it does not press the
+    tab or a button again)."""
+    ann = tmp_path / "ann.sqlite"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            panel_tab(page, "Relabel")
+            panel_tab(page, "Review")
+            page.keyboard.press("Enter")
+            wait_for(lambda: saved_frames(ann).get(scene.frames[0].key, {}).get("state") == "reviewed")
+
+
 def test_undo_follows_the_tab_across_a_reload(tmp_path, scene):
     """Tab A accepts frame 2, tab B then accepts frame 1; A reloads and presses Z: A's accept is taken back,
     B's later one stays."""
