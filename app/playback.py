@@ -82,6 +82,13 @@ class Player:
         s.preview, self.stopped_by = shown, None
         self.passed = [Passed(s.index, shown, self.clock())]
 
+    def press_stops(self) -> bool:
+        """Whether the play key, pressed now, stops: while playing, and within the reaction margin after
+        playback paused by itself (the person meant to stop what they saw playing, not to play on)."""
+        if self.playing:
+            return True
+        return self.paused_at is not None and self.clock() - self.paused_at < self.settings.margin
+
     def change(self, index: int, groups: Groups) -> str | None:
         """Why frame `index`, about to show `groups` after the frame before it, is where a change is likely."""
         ws, stops = self.session.ws, self.settings.stops

@@ -152,7 +152,7 @@ class AcceptAndPlay:
     def toggle(self) -> None:
         """P: start (or play on after a pause), or stop."""
         with self.tab.lock:
-            if self.player.playing:
+            if self.player.press_stops():
                 self.halt()
                 return
             self.player.settings = PlaySettings(rate=float(self.gui_rate.value))

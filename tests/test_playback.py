@@ -123,6 +123,25 @@ def test_playback_pauses_where_people_arrive_and_playing_on_accepts_the_frames_p
     assert [k for k, f in enumerate(frames) if ws.store.is_reviewed(f.key)] == [0, 1, 2, 3]
 
 
+def test_the_play_key_within_the_margin_after_a_pause_stops_instead_of_playing_on(tmp_path):
+    """P pressed 0.1 s after playback paused by itself (the person reacting to what played) stops; pressed
+    after the margin it plays on."""
+    frames = frames_of([None] * 10)
+    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
+    ws = workspace(tmp_path, frames)
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(margin=0.4), clock)
+    player.start()
+    for _ in range(4):
+        clock.now += 0.2
+        player.advance()
+    assert player.paused
+    clock.now += 0.1
+    assert player.press_stops()
+    clock.now += 0.4
+    assert not player.press_stops()
+
+
 def test_a_range_is_accepted_or_given_this_frame_groups_in_one_action(tmp_path):
     """Accept the range takes each frame's suggestion; giving it this frame's groups takes these."""
     ws = workspace(tmp_path, frames_of([None] * 12))
