@@ -122,6 +122,7 @@ class Player:
             if index >= len(frames):  # the last frame stays shown, waiting with the others
                 index = self.passed.pop().index
             s.go(index)
+            s.preview = groups  # what the frame will hold once the frames passed are accepted: drawn as saved
             return reason
         s.go(index)
         s.preview = groups

@@ -65,7 +65,8 @@ class ReviewPanel:
     # -- actions ----------------------------------------------------------------------------------
 
     def accept(self) -> None:
-        self.tab.relabel.act(self.session.accept)
+        drawn = self.session.shown()  # before a pause's frames passed are accepted (which carries onto this one)
+        self.tab.relabel.act(lambda: self.session.accept(drawn))
 
     def take_model(self) -> None:
         if self.session.ws.model is None:

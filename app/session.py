@@ -585,12 +585,14 @@ class Session:
             raise UserError(f"frame {self.index + 1} was changed by {who} after this page showed it; nothing "
                             "changed: look at it again, then accept")
 
-    def accept(self) -> bool:
+    def accept(self, drawn: Groups | None = None) -> bool:
         """What the frame shows becomes its reviewed labels (everyone alone where it shows no groups): never
-        anything the person was not shown, nor over a change someone made after it was shown."""
+        anything the person was not shown, nor over a change someone made after it was shown. `drawn`:
+        what the page showed when the key was pressed (playback's paused frame, before the frames it
+        passed were accepted), default what it shows now."""
         with self.lock, self.ws.store.writing():
             self._check_unchanged_since_seen()
-            shown = self.shown() or singletons(self.frame.ids)
+            shown = drawn or self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, shown, "accept", shown=shown, origin=self.origin)
 

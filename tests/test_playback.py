@@ -142,6 +142,34 @@ def test_the_play_key_within_the_margin_after_a_pause_stops_instead_of_playing_o
     assert not player.press_stops()
 
 
+class Changing(Fixed):
+    """A model that sees TRUTH until frame 4 and LATER from then on."""
+
+    def annotate(self, frame):
+        self.groups = TRUTH if frame.time < 4 else LATER
+        return super().annotate(frame)
+
+
+def test_an_automatic_pause_draws_what_enter_saves(tmp_path):
+    """Playback from an unreviewed frame pauses where someone leaves (frame 5); the page draws the labels the
+    frame will hold once the frames passed are accepted (carried from them), not the model's new groups,
+    and Enter saves exactly what was drawn."""
+    frames = frames_of([None] * 10)
+    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    ws = Workspace(ds, {"DANTE": Changing(TRUTH)}, CorrectionStore(tmp_path / "c.sqlite", ds, user="tester"))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(), clock)
+    player.start()
+    for _ in range(4):
+        clock.now += 0.2
+        player.advance()
+    drawn = s.shown()
+    assert player.paused and s.index == 4 and not same_partition(drawn, ws.model_annotation(frames[4]).groups)
+    player.settle()
+    assert s.accept(drawn) and same_partition(ws.store.correction(frames[4].key), drawn)
+
+
 def test_a_range_is_accepted_or_given_this_frame_groups_in_one_action(tmp_path):
     """Accept the range takes each frame's suggestion; giving it this frame's groups takes these."""
     ws = workspace(tmp_path, frames_of([None] * 12))
