@@ -68,6 +68,9 @@ class ViewerApp(App):
         if MODEL in self.ws.layers:
             self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
+        guard = getattr(server, "dante_guard", None)  # app/viewer.py's bind: the page's reports come through it
+        if guard is not None:
+            guard.on_report = self.hear_page
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
         self.ws.listeners.append(lambda keys: self.on_action() if keys else None)  # not a redraw alone
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
@@ -89,6 +92,14 @@ class ViewerApp(App):
 
     def make_tab(self, client: viser.ClientHandle) -> Tab:
         return ViewerTab(self, client)
+
+    def hear_page(self, tab_key: str, kind: str, frame: int, at: float) -> None:
+        """A page reports it drew frame `frame` (1-based, as it shows it), or saw a stop pressed, at its own
+        time `at` (ms): the tab whose key it is takes it for accept and play."""
+        origin = f"tab {tab_key}"
+        for tab in list(self.tabs.values()):
+            if isinstance(tab, ViewerTab) and tab.session.origin == origin:
+                tab.review.play.page.report(kind, frame - 1, at)
 
     # -- learning while the person annotates (annotators/human/online.py) ---------------------------
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import http
 import secrets
+from collections.abc import Callable
 from contextlib import contextmanager
 from urllib.parse import parse_qs, urlsplit
 
@@ -94,6 +95,8 @@ class Guard:
         self.token = token or secrets.token_urlsafe(18)
         self.host, self.port = host, port
         self.allowed_origins = {o.rstrip("/") for o in allowed_origins}  # e.g. a proxy's https://viewer.lab
+        # what the page tells the server (app/overlays.py's script): (tab key, what, frame, page time in ms)
+        self.on_report: Callable[[str, str, int, float], None] | None = None
         self._own = own_names() if host in WILDCARDS else set()
 
     @property
@@ -124,6 +127,19 @@ class Guard:
             return None
         return "this viewer needs its address with the token, as printed where dante-viewer started"
 
+    def _report(self, request):
+        """One report of the page's (token checked already): handed to `on_report`; 204 whatever it says
+        (a malformed one is dropped: the page never waits for an answer)."""
+        query = parse_qs(urlsplit(request.path).query)
+        try:
+            tab, kind = query["tab"][0], query["kind"][0]
+            frame, at = int(query.get("frame", ["0"])[0]), float(query["at"][0])
+        except (KeyError, ValueError, IndexError):
+            return _no_content()
+        if self.on_report is not None and tab.isalnum() and kind in ("drawn", "stop"):
+            self.on_report(tab, kind, frame, at)
+        return _no_content()
+
     def check(self, connection, request, serve_files):
         """websockets' process_request: a 403 for what is refused, else what viser's own handler answers,
         the page with the script that gives its websocket the token."""
@@ -136,10 +152,22 @@ class Guard:
             return Response(http.HTTPStatus.FORBIDDEN, "Forbidden",
                             Headers({"Content-Type": "text/plain; charset=utf-8", "Content-Length": str(len(body))}),
                             body)
+        if urlsplit(request.path).path == REPORT_PATH:
+            return self._report(request)
         response = serve_files(connection, request) if serve_files is not None else None
         if response is not None and response.headers.get("Content-Type", "").startswith("text/html"):
             with_script(response)
         return response
+
+
+REPORT_PATH = "/dante/report"  # the page says which frame it drew and when, and when a stop key was pressed
+
+
+def _no_content():
+    from websockets.datastructures import Headers
+    from websockets.http11 import Response
+
+    return Response(http.HTTPStatus.NO_CONTENT, "No Content", Headers({"Cache-Control": "no-store"}), b"")
 
 
 WEBSOCKET_SCRIPT = b"""<script>(() => {

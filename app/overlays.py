@@ -27,7 +27,9 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
 #   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would
 #   press that button again instead of accepting);
 # - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
-#   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin).
+#   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin);
+# - it tells the server (app/guard.py's REPORT_PATH) when it drew each frame and when a stop key or button
+#   was pressed, on its own clock, so accept and play accepts only what the page showed long enough.
 PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
 document.addEventListener('keydown', function (e) { var t = e.target;
   if (e.key === 'Enter' && t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA'))
@@ -35,6 +37,22 @@ document.addEventListener('keydown', function (e) { var t = e.target;
 document.addEventListener('click', function (e) {
   var t = e.target && e.target.closest && e.target.closest('button, [role=tab]');
   if (t) setTimeout(function () { t.blur(); }, 0); }, true);
+var token = new window.URL(location.href).searchParams.get('token'), tabKey = sessionStorage.getItem('dante-tab');
+function report(kind, frame) { if (!token || !tabKey) return;
+  fetch('/dante/report?token=' + encodeURIComponent(token) + '&tab=' + tabKey + '&kind=' + kind + '&frame='
+        + frame + '&at=' + performance.now().toFixed(1), {cache: 'no-store'}).catch(function () {}); }
+var lastFrame = null;
+(function watch() { var node = document.querySelector('.dante-frame-info b');
+  var m = node && node.textContent.match(/^Frame (\\d+) \\//);
+  if (m && m[1] !== lastFrame) { lastFrame = m[1]; var f = +m[1];
+    requestAnimationFrame(function () { report('drawn', f); }); }
+  requestAnimationFrame(watch); })();
+document.addEventListener('keydown', function (e) { var t = e.target;
+  if (t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA')) return;
+  if (e.key === 'p' || e.key === 'P' || e.key === 'Escape') report('stop', 0); }, true);
+document.addEventListener('pointerdown', function (e) {
+  var b = e.target && e.target.closest && e.target.closest('button');
+  if (b && /^Stop/.test(b.textContent.trim())) report('stop', 0); }, true);
 var tip = document.createElement('div'); tip.className = 'dante-timeline-readout';
 tip.style.cssText = 'position:fixed;z-index:300;pointer-events:none;display:none;padding:2px 6px;'
   + 'font:12px sans-serif;background:rgba(20,20,20,0.85);color:white;border-radius:3px;white-space:nowrap';

@@ -13,6 +13,7 @@ simulated time.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,6 +45,52 @@ class PlaySettings:
     stops: frozenset[str] = frozenset({"break", "people", "model"})  # where playback stops by itself
 
 
+class PageClock:
+    """What the page itself reported (app/overlays.py's script): when it drew each frame and when a stop
+    key or button was pressed, in the page's own milliseconds. A stop then accepts only frames the page
+    drew, and only those drawn more than the margin before the press, counted on the page's clock."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Condition()
+        self.drawn: dict[int, float] = {}  # frame index -> when the page last drew it (ms)
+        self.stops: list[float] = []  # when the page saw a stop pressed (ms)
+
+    def report(self, kind: str, index: int, at: float) -> None:
+        with self.lock:
+            if kind == "drawn":
+                self.drawn[index] = at  # the latest time it was drawn (the page reports each change of frame)
+            else:
+                self.stops.append(at)
+            self.lock.notify_all()
+
+    @property
+    def reporting(self) -> bool:
+        """Whether the page reports what it draws (a browser does; a script driving a Session does not)."""
+        with self.lock:
+            return bool(self.drawn)
+
+    def wait_drawn(self, index: int, timeout: float) -> bool:
+        with self.lock:
+            return self.lock.wait_for(lambda: index in self.drawn, timeout)
+
+    def stop_time(self, after: float, timeout: float) -> float | None:
+        """When the page saw the stop pressed after `after` (waiting up to `timeout` s for its report: it
+        may come after the key reached the server), else the last frame it drew; None when it reported
+        nothing."""
+        with self.lock:
+            self.lock.wait_for(lambda: any(t > after for t in self.stops), timeout)
+            later = [t for t in self.stops if t > after]
+            if later:
+                return later[0]
+            return max(self.drawn.values()) if self.drawn else None
+
+    def drawn_rate(self, last: int = 10) -> float | None:
+        """Frames drawn per second over the last `last` frames the page drew."""
+        with self.lock:
+            times = sorted(self.drawn.values())[-last:]
+        return (len(times) - 1) / ((times[-1] - times[0]) / 1000) if len(times) > 2 and times[-1] > times[0] else None
+
+
 @dataclass
 class Passed:
     index: int
@@ -55,8 +102,9 @@ class Player:
     """One tab's accept-and-play: idle, playing, or paused where a change is likely."""
 
     def __init__(self, session: Session, settings: PlaySettings = PlaySettings(),
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, page: PageClock | None = None):
         self.session, self.settings, self.clock = session, settings, clock
+        self.page = page  # what the browser drew and when (None: only the server's clock)
         self.passed: list[Passed] = []  # playing: every frame shown, the current one last; paused: those before it
         self.paused_at: float | None = None  # when it paused by itself
         self.stopped_by: str | None = None  # why it paused, last time
@@ -155,13 +203,36 @@ class Player:
         if not self.passed:
             self.paused_at = None
             return 0
-        at = self.paused_at if self.paused_at is not None else self.clock()
         before = self.passed if self.paused else self.passed[:-1]
-        kept = [p for p in before if p.shown_at <= at - self.settings.margin]
+        kept = self._seen_long_enough(before)
         first = self.passed[len(kept)].index if len(kept) < len(self.passed) else self.session.index
         accepted = self._accept(kept)
         self.session.go(first)
         return accepted
+
+    def _seen_long_enough(self, before: list[Passed]) -> list[Passed]:
+        """The frames passed that the person saw for longer than the margin before stopping, in order up to
+        the first that was not: on the page's clock where the page reports what it drew (a frame it never
+        drew is never accepted), else on the server's."""
+        page, margin = self.page, self.settings.margin
+        stop = None
+        if page is not None and page.reporting and len(self.passed) > 1:  # a stop pressed once playback moved on
+            stop = page.stop_time(after=page.drawn.get(self.passed[1].index, 0.0), timeout=1.0)
+        if page is not None and stop is not None:
+            at = stop if self.paused_at is None else min(stop, max(page.drawn.values()))
+            limit, start = at - 1000 * margin, page.drawn.get(self.passed[0].index, 0.0)
+            # drawn in this playback (not on an earlier visit), and long enough before the stop
+            ok = [p for k, p in enumerate(before) if (t := page.drawn.get(p.index)) is not None and t <= limit
+                  and (k == 0 or t >= start)]
+        else:
+            at = self.paused_at if self.paused_at is not None else self.clock()
+            ok = [p for p in before if p.shown_at <= at - margin]
+        kept = []
+        for p, q in zip(before, ok + [None] * len(before)):
+            if p is not q:
+                break
+            kept.append(p)
+        return kept
 
     def discard(self) -> int:
         """Undo pressed while playing or paused: playback ends and accepts nothing of what it passed (the

@@ -12,7 +12,7 @@ import numpy as np
 import viser
 import viser.uplot
 
-from .playback import STOPS, Player, PlaySettings
+from .playback import STOPS, PageClock, Player, PlaySettings
 from .review import f1_line
 from .session import LABELS
 from .text import plain
@@ -123,6 +123,7 @@ class ReviewPanel:
 
 
 RANGE_MARKS = {"Starts here (I)": True, "Ends here (O)": False}
+DRAW_WAIT = 3.0  # seconds playback waits for the page to draw a frame before it goes on regardless
 
 
 class AcceptAndPlay:
@@ -131,12 +132,14 @@ class AcceptAndPlay:
     def __init__(self, tab):
         self.tab = tab
         gui, guarded = tab.gui, tab.guarded
-        self.player = Player(tab.session)
+        self.page = PageClock()  # what this tab's page reports it drew (ViewerApp.hear_page)
+        self.player = Player(tab.session, page=self.page)
         self.gui_play = gui.add_button("Accept and play", icon=viser.Icon.PLAYER_PLAY, color="green",
                                        hint="play from here, accepting the frames passed; P or Esc stops (P)")
         self.gui_play.on_click(guarded(lambda _: self.toggle()))
         self.gui_rate = gui.add_number("Accept and play rate (frames/s)", PlaySettings.rate, min=1.0, max=30.0,
                                        step=1.0)
+        self.gui_drawn = gui.add_markdown("", visible=False)  # the rate the page actually drew
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
         self.gui_mark = gui.add_button_group("Range", list(RANGE_MARKS),
@@ -156,7 +159,7 @@ class AcceptAndPlay:
             if self.player.press_stops():
                 self.halt()
                 return
-            self.player.settings = PlaySettings(rate=float(self.gui_rate.value))
+            self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=self.player.settings.margin)
             self.player.start()
         threading.Thread(target=self._run, daemon=True, name="accept-and-play").start()
         self.tab.draw()
@@ -198,6 +201,9 @@ class AcceptAndPlay:
                     break
                 reason = player.advance()
                 tab.show(tab.session.index)
+                shown = tab.session.index
+            if self.page.reporting:  # never ahead of the page: the next frame once this one is drawn
+                self.page.wait_drawn(shown, timeout=DRAW_WAIT)
             if reason is not None:
                 tab.notify("Paused", f"{STOPS[reason].capitalize()}: look, then P plays on (accepting the frames "
                                      "passed), Esc stops.")
@@ -227,6 +233,10 @@ class AcceptAndPlay:
         p = self.player
         self.gui_play.label = "Stop (P)" if p.playing else ("Play on (P)" if p.paused else "Accept and play")
         self.gui_play.icon = viser.Icon.PLAYER_STOP if p.playing else viser.Icon.PLAYER_PLAY
+        rate = self.page.drawn_rate() if p.playing else None
+        self.gui_drawn.visible = rate is not None
+        if rate is not None:
+            self.gui_drawn.content = f"Drawn at {rate:.1f} frames/s (asked {p.settings.rate:g}): it never skips a frame"
         if self.range is not None:
             self.gui_range.content = f"Range: frames **{self.range[0] + 1}–{self.range[1] + 1}** (Esc forgets it)"
         self.gui_range.visible = self.gui_accept_range.visible = self.gui_give_range.visible = self.range is not None

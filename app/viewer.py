@@ -202,6 +202,7 @@ def bind(args, viser, offset: int = 0, keep: str | None = None):
         server = viser.ViserServer(host=args.host, port=port, verbose=False)  # the token, which answers 403
     guard.port = server.get_port()  # the one bound (viser moves on if the port was taken meanwhile)
     server.page_url = guard.url(reachable_host(args.host))
+    server.dante_guard = guard  # the page's reports reach its app through it (ViewerApp.hear_page)
     return server
 
 

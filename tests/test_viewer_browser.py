@@ -490,11 +490,11 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
                         wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
                                  or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=5)
                 time.sleep(0.2)
+            shown = page.evaluate("window.__shown")  # before the stop, which goes back to the first frame not accepted
             page.keyboard.press("Escape")  # stop, playing or paused: what passed is accepted
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=10000)
-            shown = page.evaluate("window.__shown")
             frames = [k for _, k in shown]
-            assert len(frames) > 20 and frames == sorted(frames), frames[-20:]  # played on, never backwards
+            assert len(frames) > 20 and frames == list(range(1, len(frames) + 1)), frames[-20:]  # every frame, in order
             reviewed = re.search(r"(\d+) of 1145 frames reviewed", page.content())
             wait_for(lambda: int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1)) > 20)
             accepted = len(saved_frames(ann))
@@ -508,3 +508,40 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
                 except AssertionError:
                     raise AssertionError(f"press {k + 1} made no undo: {[a['kind'] for a in history(ann)]}") from None
             assert not saved_frames(ann)
+
+
+@needs_data
+def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(tmp_path):
+    """SALSA plays at 12 frames/s on a page slowed fourfold (Chrome's CPU throttling): when Esc stops it,
+    every frame accepted was drawn by the page, and more than the margin before the stop, on the page's
+    own clock; the page drew every frame it passed, none skipped."""
+    from app.playback import PlaySettings
+
+    ann = tmp_path / "salsa.sqlite"
+    with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url, 1366, 768) as page:
+            page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+            wait_until_idle(viewer.proc.pid)
+            page.context.new_cdp_session(page).send("Emulation.setCPUThrottlingRate", {"rate": 4})
+            page.get_by_label("Accept and play rate (frames/s)").fill("12")
+            page.evaluate(COUNT_FRAMES)
+            button(page, "Accept and play")
+            deadline = time.time() + 12
+            while time.time() < deadline:
+                play_on = page.get_by_role("button", name="Play on (P)", exact=True)
+                if play_on.count():
+                    play_on.click()
+                    deadline = max(deadline, time.time() + 4)  # a few seconds of playing before the stop
+                time.sleep(0.3)
+            stop_at = page.evaluate("performance.now()")
+            page.keyboard.press("Escape")
+            page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=20000)
+            shown = page.evaluate("window.__shown")
+    drawn = {k - 1: t for t, k in shown}
+    accepted = sorted(load_dataset("salsa").index_of(key) for key in saved_frames(ann))
+    assert accepted, "nothing accepted"
+    assert all(i in drawn for i in accepted), [i for i in accepted if i not in drawn]
+    late = [i for i in accepted if drawn[i] > stop_at - 1000 * PlaySettings.margin]
+    assert not late, (late, stop_at)
+    frames = [k for _, k in shown]
+    assert frames == list(range(frames[0], frames[0] + len(frames))), frames  # no frame skipped
