@@ -139,6 +139,8 @@ class AcceptAndPlay:
         self.gui_play.on_click(guarded(lambda _: self.toggle()))
         self.gui_rate = gui.add_number("Accept and play rate (frames/s)", PlaySettings.rate, min=1.0, max=30.0,
                                        step=1.0)
+        self.gui_margin = gui.add_number("Reaction margin (s)", PlaySettings.margin, min=0.0, max=5.0, step=0.1,
+                                         hint="frames shown this long before a stop are not accepted")
         self.gui_drawn = gui.add_markdown("", visible=False)  # the rate the page actually drew
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
@@ -159,7 +161,7 @@ class AcceptAndPlay:
             if self.player.press_stops():
                 self.halt()
                 return
-            self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=self.player.settings.margin)
+            self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=float(self.gui_margin.value))
             self.player.start()
         threading.Thread(target=self._run, daemon=True, name="accept-and-play").start()
         self.tab.draw()

@@ -324,6 +324,8 @@ def main() -> None:
     p.add_argument("--mode", default="all", choices=[*MODES, "all"])
     p.add_argument("--salsa-head-model", help="a SALSA model on head angles only, for cocktail@salsa-head")
     p.add_argument("--rate", type=float, default=PlaySettings.rate, help="playback frames per second")
+    p.add_argument("--margin", type=float, default=PlaySettings.margin,
+                   help="seconds before a stop whose frames are not accepted (the page's reaction margin)")
     p.add_argument("--stops", default=",".join(sorted(PlaySettings.stops)),
                    help="where playback pauses by itself: some of break, people, model (empty: only at the end)")
     p.add_argument("--json", action="store_true")
@@ -344,7 +346,7 @@ def main() -> None:
         for mode in modes:
             path = out / f"{name.replace('@', '-at-')}-{mode}.sqlite" if several else out
             stops = frozenset(x for x in args.stops.split(",") if x)
-            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, stops=stops))
+            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, margin=args.margin, stops=stops))
             records.append(r)
             print(f"{r['scenario']:22s} {r['mode']:8s} {r['presses']:6d} presses ({r['keys']} keys, {r['persons']} "
                   f"people), {r['edits']:5d} edits, {r['accepts']:5d} accepts, ~{r['estimated_seconds'] / 60:6.1f} min "
