@@ -10,6 +10,7 @@ in all (`small`) the answer takes milliseconds and is computed at once.
 
 from __future__ import annotations
 
+import queue
 import sys
 import threading
 import traceback
@@ -84,3 +85,31 @@ class Deferred(Generic[T]):
                     self.on_ready()
                 except Exception:
                     traceback.print_exc(file=sys.stderr)
+
+
+class Worker(Generic[T]):
+    """A thread of its own that takes items put to it and hands each batch of those waiting to
+    `handle` (a burst of puts is one call); started at the first put."""
+
+    def __init__(self, handle: Callable[[list[T]], None], name: str):
+        self.handle, self.name = handle, name
+        self.items: queue.SimpleQueue[T] = queue.SimpleQueue()
+        self.lock = threading.Lock()
+        self.thread: threading.Thread | None = None
+
+    def put(self, item: T) -> None:
+        self.items.put(item)
+        with self.lock:
+            if self.thread is None:
+                self.thread = threading.Thread(target=self._work, daemon=True, name=self.name)
+                self.thread.start()
+
+    def _work(self) -> None:
+        while True:
+            batch = [self.items.get()]
+            while not self.items.empty():
+                batch.append(self.items.get())
+            try:
+                self.handle(batch)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)

@@ -9,7 +9,6 @@ accept, an undo) goes through the CorrectionStore as one saved action; every tab
 from __future__ import annotations
 
 import bisect
-import queue
 import sys
 import threading
 import traceback
@@ -31,7 +30,7 @@ from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
 
-from .deferred import Deferred, small
+from .deferred import Deferred, Worker, small
 from .palette import PALETTE
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
@@ -65,10 +64,8 @@ class Workspace:
         self._tracks: Deferred[GroupTracks] = Deferred(self._track_all, inline=self.inline,
                                                        on_ready=lambda: self.changed(set()), name="group tracks")
         self._no_tracks = GroupTracks([{}] * len(dataset))  # colours before the first tracks are known
-        self._to_learn: queue.SimpleQueue[list[int]] = queue.SimpleQueue()
-        self._learner: threading.Thread | None = None
-        self._changes: queue.SimpleQueue[set[str]] = queue.SimpleQueue()
-        self._notifier: threading.Thread | None = None
+        self._learner: Worker[list[int]] = Worker(self._learn_batch, "rules")
+        self._notifier: Worker[set[str]] = Worker(self._notify, "changes")
         self._uncertainty: dict[str, tuple] = {}
         self.uncertainty_ready = False  # every frame's uncertainty is known (warm_uncertainty)
         self.first_suggestions: dict[str, Groups | None] = {}  # what each frame suggested when first reviewed
@@ -265,23 +262,14 @@ class Workspace:
         learning thread (on a crowd of thousands one frame's scoring takes seconds, which no key press
         should wait for; the next suggestions use what it has learnt by then)."""
         if self.inline:
+            self._learn_batch([list(indices)])
+        else:
+            self._learner.put(list(indices))
+
+    def _learn_batch(self, batch: list[list[int]]) -> None:
+        for indices in batch:
             for k in indices:
                 self.suggester.learn(k)
-            return
-        self._to_learn.put(list(indices))
-        with self.lock:
-            if self._learner is None:
-                self._learner = threading.Thread(target=self._learn_in_background, daemon=True, name="rules")
-                self._learner.start()
-
-    def _learn_in_background(self) -> None:
-        while True:
-            indices = self._to_learn.get()
-            for k in indices:
-                try:
-                    self.suggester.learn(k)
-                except Exception:
-                    traceback.print_exc(file=sys.stderr)
 
     def poll(self) -> set[str]:
         """Apply what other writers of the project saved since the last poll (app/app.py polls), the
@@ -337,24 +325,16 @@ class Workspace:
         """Tell the listeners (every tab redraws) which frames changed, from the notifier thread: an action
         holds the store's lock, and a listener that drew under it would wait for a tab's lock that
         another tab's drawing holds while it waits for the store's."""
-        if not self.listeners:
-            return
-        self._changes.put(set(keys))
-        with self.lock:
-            if self._notifier is None:
-                self._notifier = threading.Thread(target=self._notify, daemon=True, name="changes")
-                self._notifier.start()
+        if self.listeners:
+            self._notifier.put(set(keys))
 
-    def _notify(self) -> None:
-        while True:
-            keys = self._changes.get()
-            while not self._changes.empty():  # a burst of changes: one redraw
-                keys |= self._changes.get()
-            for listener in list(self.listeners):
-                try:
-                    listener(keys)
-                except Exception:
-                    traceback.print_exc(file=sys.stderr)
+    def _notify(self, batch: list[set[str]]) -> None:
+        keys = set().union(*batch)  # a burst of changes: one redraw
+        for listener in list(self.listeners):
+            try:
+                listener(keys)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
 
 
 @dataclass

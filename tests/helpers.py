@@ -42,6 +42,16 @@ def scene(people: int, frames: int, seed: int = 0, **extra) -> Dataset:
     return _scene(people, frames, seed, tuple(sorted(extra.items())))
 
 
+def alone(frame) -> tuple:
+    """Everyone of a frame alone."""
+    return tuple((p,) for p in frame.ids)
+
+
+def together(frame) -> tuple:
+    """Everyone of a frame in one group."""
+    return (tuple(frame.ids),)
+
+
 def partitions(items):
     """Every partition of `items` (lists of lists), for brute-force checks on a handful of people."""
     if not items:

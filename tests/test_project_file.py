@@ -17,13 +17,13 @@ from annotators.human.store import CorrectionStore
 from dante.errors import InputError, UserError
 
 from conftest import script
-from helpers import scene
+from helpers import alone, scene, together
 
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import CorrectionStore
-from helpers import scene
+from helpers import alone, scene, together
 data = scene(5, 30, seed=3)
 store = CorrectionStore({path!r}, data)
 for k in range(100000):
@@ -37,14 +37,6 @@ for k in range(100000):
 @pytest.fixture
 def data():
     return scene(5, 30, seed=3)
-
-
-def alone(frame):
-    return tuple((p,) for p in frame.ids)
-
-
-def together(frame):
-    return (tuple(frame.ids),)
 
 
 def burst(store, data, n, start=0):

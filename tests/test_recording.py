@@ -32,13 +32,17 @@ def test_record_then_replay_is_exact(tmp_path):
         assert np.array_equal(a.positions, b.positions) and np.array_equal(a.angles, b.angles)
 
 
+def record_three_frames(path) -> None:
+    """A recording of three simulated frames of three people, head and body angles."""
+    sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
+    with Recorder(path, ("head", "body")) as recorder:
+        for _ in range(3):
+            recorder.write(sim.step())
+
+
 def test_a_torn_last_line_is_skipped_with_a_warning(tmp_path):
     """A recording cut off mid-line still loads, minus that frame."""
-    sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
-    recorder = Recorder(tmp_path / "r.jsonl", ("head", "body"))
-    for _ in range(3):
-        recorder.write(sim.step())
-    recorder.close()
+    record_three_frames(tmp_path / "r.jsonl")
     text = (tmp_path / "r.jsonl").read_text()
     (tmp_path / "r.jsonl").write_text(text[:-30])
     with pytest.warns(DataWarning, match="torn last line"):
@@ -50,11 +54,7 @@ def test_a_torn_last_line_is_skipped_with_a_warning(tmp_path):
 
 def test_a_frame_with_another_number_of_angles_is_refused_at_its_line(tmp_path):
     """One frame with a head angle only among head-and-body frames: one line naming the file and line."""
-    sim = SceneSimulator(SyntheticConfig(people=3, seed=1))
-    recorder = Recorder(tmp_path / "r.jsonl", ("head", "body"))
-    for _ in range(3):
-        recorder.write(sim.step())
-    recorder.close()
+    record_three_frames(tmp_path / "r.jsonl")
     lines = (tmp_path / "r.jsonl").read_text().splitlines()
     record = json.loads(lines[2])
     record["angles"] = [a[:1] for a in record["angles"]]

@@ -18,7 +18,7 @@ from annotators.human.project_file import INDEPENDENT, check_local, history, lab
 from annotators.human.store import CorrectionStore
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 
-from helpers import scene
+from helpers import alone, scene, together
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -26,14 +26,6 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 @pytest.fixture
 def data():
     return scene(5, 30, seed=3)
-
-
-def alone(frame):
-    return tuple((p,) for p in frame.ids)
-
-
-def together(frame):
-    return (tuple(frame.ids),)
 
 
 def fill_disk(store):
@@ -231,7 +223,7 @@ BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import CorrectionStore
-from helpers import scene
+from helpers import alone, scene, together
 data = scene(5, 30, seed=3)
 store = CorrectionStore({path!r}, data)
 k = 0
@@ -273,7 +265,7 @@ import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import CorrectionStore
 from app.session import Session, Workspace
-from helpers import scene
+from helpers import alone, scene, together
 data = scene(24, 3, seed=1)
 ws = Workspace(data, {{}}, CorrectionStore({path!r}, data, user={user!r}), carry=False)
 s = Session(ws)

@@ -468,6 +468,29 @@ COUNT_FRAMES = """() => {
 }"""
 
 
+def play_salsa(page, viewer, seconds: float, throttle: float | None = None) -> None:
+    """Once SALSA is warmed up (playback alone is measured), Accept and play at 12 frames/s (the page slowed
+    `throttle` times by Chrome where given) for `seconds`, playing on at each pause with a few seconds of
+    playing after the last one; the page counts each frame it shows (COUNT_FRAMES)."""
+    page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+    wait_until_idle(viewer.proc.pid)
+    if throttle:
+        page.context.new_cdp_session(page).send("Emulation.setCPUThrottlingRate", {"rate": throttle})
+    page.get_by_label("Accept and play rate (frames/s)").fill("12")
+    page.evaluate(COUNT_FRAMES)
+    button(page, "Accept and play")
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        play_on = page.get_by_role("button", name="Play on (P)", exact=True)
+        if play_on.count():  # it paused where a change looked likely: play on
+            play_on.click()
+            with contextlib.suppress(AssertionError):  # a busy machine may take longer: click again
+                wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
+                         or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=5)
+            deadline = max(deadline, time.time() + 4)
+        time.sleep(0.2)
+
+
 @needs_data
 def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_spans(tmp_path):
     """P plays SALSA, drawn in the page frame after frame, forward (how many a second is measured by
@@ -476,20 +499,7 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
     ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url, 800, 500) as page:
-            page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
-            wait_until_idle(viewer.proc.pid)  # the layers' warm-up done: playback alone is measured
-            page.get_by_label("Accept and play rate (frames/s)").fill("12")
-            page.evaluate(COUNT_FRAMES)
-            button(page, "Accept and play")
-            deadline = time.time() + 20
-            while time.time() < deadline:
-                play_on = page.get_by_role("button", name="Play on (P)", exact=True)
-                if play_on.count():  # it paused where a change looked likely: play on, once
-                    play_on.click()
-                    with contextlib.suppress(AssertionError):  # a busy machine may take longer: click again
-                        wait_for(lambda: not page.get_by_role("button", name="Play on (P)", exact=True).count()
-                                 or page.get_by_role("button", name="Stop (P)", exact=True).count(), timeout=5)
-                time.sleep(0.2)
+            play_salsa(page, viewer, seconds=20)
             shown = page.evaluate("window.__shown")  # before the stop, which goes back to the first frame not accepted
             page.keyboard.press("Escape")  # stop, playing or paused: what passed is accepted
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=10000)
@@ -520,19 +530,7 @@ def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(
     ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url, 1366, 768) as page:
-            page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
-            wait_until_idle(viewer.proc.pid)
-            page.context.new_cdp_session(page).send("Emulation.setCPUThrottlingRate", {"rate": 4})
-            page.get_by_label("Accept and play rate (frames/s)").fill("12")
-            page.evaluate(COUNT_FRAMES)
-            button(page, "Accept and play")
-            deadline = time.time() + 12
-            while time.time() < deadline:
-                play_on = page.get_by_role("button", name="Play on (P)", exact=True)
-                if play_on.count():
-                    play_on.click()
-                    deadline = max(deadline, time.time() + 4)  # a few seconds of playing before the stop
-                time.sleep(0.3)
+            play_salsa(page, viewer, seconds=12, throttle=4)
             stop_at = page.evaluate("performance.now()")
             page.keyboard.press("Escape")
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=20000)

@@ -156,8 +156,7 @@ def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
     Read-only, a project on a read-only file system opens as immutable (nobody can write it there)."""
     check_file(path)
     try:
-        conn = connect(path, readonly)
-        problem = integrity_problem(conn)
+        return _checked(path, connect(path, readonly))
     except sqlite3.OperationalError as e:
         if not writable_place(path) and readonly:
             return _immutable(path)
@@ -168,6 +167,11 @@ def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
         raise damaged(path, e) from None
     except sqlite3.DatabaseError as e:
         raise damaged(path, e) from None
+
+
+def _checked(path: Path, conn: sqlite3.Connection) -> sqlite3.Connection:
+    """`conn` once SQLite's quick check passes; closed and refused in one line otherwise."""
+    problem = integrity_problem(conn)
     if problem is not None:
         conn.close()
         raise damaged(path, problem)
@@ -188,15 +192,10 @@ def _read_only_mount(path: Path) -> bool:
 
 def _immutable(path: Path) -> sqlite3.Connection:
     try:
-        conn = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True, check_same_thread=False,
-                               isolation_level=None)
-        problem = integrity_problem(conn)
+        return _checked(path, sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True, check_same_thread=False,
+                                              isolation_level=None))
     except sqlite3.DatabaseError as e:
         raise damaged(path, e) from None
-    if problem is not None:
-        conn.close()
-        raise damaged(path, problem)
-    return conn
 
 
 def journal_of(path: Path) -> Path:
