@@ -84,6 +84,11 @@ class PageClock:
                 return later[0]
             return max(self.drawn.values()) if self.drawn else None
 
+    def drawn_times(self) -> dict[int, float]:
+        """A copy of when each frame was last drawn (reports keep arriving on the server's own thread)."""
+        with self.lock:
+            return dict(self.drawn)
+
     def drawn_rate(self, last: int = 10) -> float | None:
         """Frames drawn per second over the last `last` frames the page drew."""
         with self.lock:
@@ -217,12 +222,13 @@ class Player:
         page, margin = self.page, self.settings.margin
         stop = None
         if page is not None and page.reporting and len(self.passed) > 1:  # a stop pressed once playback moved on
-            stop = page.stop_time(after=page.drawn.get(self.passed[1].index, 0.0), timeout=1.0)
+            stop = page.stop_time(after=page.drawn_times().get(self.passed[1].index, 0.0), timeout=1.0)
         if page is not None and stop is not None:
-            at = stop if self.paused_at is None else min(stop, max(page.drawn.values()))
-            limit, start = at - 1000 * margin, page.drawn.get(self.passed[0].index, 0.0)
+            drawn = page.drawn_times()
+            at = stop if self.paused_at is None else min(stop, max(drawn.values()))
+            limit, start = at - 1000 * margin, drawn.get(self.passed[0].index, 0.0)
             # drawn in this playback (not on an earlier visit), and long enough before the stop
-            ok = [p for k, p in enumerate(before) if (t := page.drawn.get(p.index)) is not None and t <= limit
+            ok = [p for k, p in enumerate(before) if (t := drawn.get(p.index)) is not None and t <= limit
                   and (k == 0 or t >= start)]
         else:
             at = self.paused_at if self.paused_at is not None else self.clock()

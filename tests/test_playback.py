@@ -253,6 +253,27 @@ def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_fra
     assert play["presses"] < 0.6 * frame["presses"] and play["estimated_seconds"] < 0.7 * frame["estimated_seconds"]
 
 
+def test_a_stop_accepts_only_frames_the_page_drew_long_enough_before_it(tmp_path):
+    """With the page reporting on its own clock: frames drawn more than the margin before the stop press are
+    accepted, a frame the page never drew is not (nor any after it), whatever the server's clock says."""
+    from app.playback import PageClock
+
+    ws = workspace(tmp_path, frames_of([None] * 20))
+    s, clock, page = Session(ws), Clock(), PageClock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock, page)
+    page.report("drawn", 0, 1000.0)
+    player.start()
+    for k in range(1, 8):
+        clock.now += 0.2
+        player.advance()
+        if k != 5:  # the page never drew frame 5 (it fell behind)
+            page.report("drawn", k, 1000.0 + 200 * k)
+    page.report("stop", 0, 1000.0 + 200 * 7 + 100)
+    assert player.stop() == 5 and [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)] == \
+        [0, 1, 2, 3, 4]
+    assert s.index == 5  # back to the first frame not accepted
+
+
 def test_replay_waits_as_long_as_the_recording_did():
     """At recorded speed the wait between frames is their time apart (at most 10 s); otherwise, and when
     playback wraps to the start, one frame at the chosen rate."""
