@@ -13,11 +13,13 @@ from __future__ import annotations
 import queue
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Callable, Hashable
 from typing import Generic, TypeVar
 
 INLINE_WORK = 1_000_000  # up to this many person pairs over all frames an answer is computed at once
+FIRST_DELAY = 3.0  # seconds a first background answer waits: the page's first frame and panel go out first
 
 
 def small(dataset) -> bool:
@@ -63,6 +65,8 @@ class Deferred(Generic[T]):
             return self.key == key and self.value is not None
 
     def _work(self) -> None:
+        if self.value is None:  # pure Python over every frame holds the interpreter: let the first frame out
+            time.sleep(FIRST_DELAY)
         while True:
             with self.lock:
                 key = self.wanted
