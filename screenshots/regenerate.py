@@ -93,6 +93,7 @@ def salsa(tmp: Path) -> None:
             panel_tab(page, "Review")
             time.sleep(2.0)
             close_notifications(page)
+            page.add_style_tag(content=".mantine-Notification-root{display:none !important}")  # the software-GL toast
             page.screenshot(path=str(HERE / "review.png"))
     finally:
         viewer.stop()
