@@ -129,7 +129,7 @@ def check_file(path: Path) -> None:
                                            "SQLite database (an old JSON corrections file is imported when its name "
                                            "ends in .json)")
         return
-    for journal in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-journal")):
+    for journal in (journal_of(path), path.with_name(path.name + "-journal")):
         if journal.exists() and journal.stat().st_size > 0:
             raise UserError(f"{journal} is left from a project whose database {path.name} is gone; it would bring "
                             f"back that project's actions. Restore {path.name}, or delete {journal.name} (and "
