@@ -535,11 +535,12 @@ def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(
             page.keyboard.press("Escape")
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=20000)
             shown = page.evaluate("window.__shown")
-    drawn = {k - 1: t for t, k in shown}
+    before_stop = [(t, k) for t, k in shown if t <= stop_at]  # after it, the page shows the frame it went back to
+    drawn = {k - 1: t for t, k in reversed(before_stop)}  # first time each frame was drawn
     accepted = sorted(load_dataset("salsa").index_of(key) for key in saved_frames(ann))
     assert accepted, "nothing accepted"
     assert all(i in drawn for i in accepted), [i for i in accepted if i not in drawn]
     late = [i for i in accepted if drawn[i] > stop_at - 1000 * PlaySettings.margin]
     assert not late, (late, stop_at)
-    frames = [k for _, k in shown]
+    frames = [k for _, k in before_stop]
     assert frames == list(range(frames[0], frames[0] + len(frames))), frames  # no frame skipped
