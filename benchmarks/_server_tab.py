@@ -1,5 +1,5 @@
 """A page tab drawn into the server's shared scene, for the benchmarks that time the server's drawing
-without a browser (app/page.py's Tab wants a client: this stands in for one)."""
+without a browser (app/page/base.py's Tab wants a client: this stands in for one)."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ counting every key press, person clicked and frame step, in four ways of working
     python benchmarks/correction_effort.py salsa --annotations /tmp/effort/salsa.sqlite --mode all
     python benchmarks/correction_effort.py --scenarios all --annotations /tmp/effort/ --json
 
-The annotator drives the page's own modules (app/session.py, app/playback.py) through the actions its
+The annotator drives the page's own modules (app/logic/session.py, app/logic/playback.py) through the actions its
 buttons and keys call, never writing labels directly, on the data with its true labels hidden from the
 page (they are the annotator's knowledge only). Modes:
 
@@ -56,8 +56,8 @@ from annotators.human.online import OnlineLearner  # noqa: E402
 from annotators.human.project_file import history  # noqa: E402
 from annotators.human.store import CorrectionStore  # noqa: E402
 from annotators.names import MODEL  # noqa: E402
-from app.playback import Player, PlaySettings  # noqa: E402
-from app.session import SUGGESTED, Session, Workspace  # noqa: E402
+from app.logic.playback import Player, PlaySettings  # noqa: E402
+from app.logic.session import SUGGESTED, Session, Workspace  # noqa: E402
 from dante import Dataset, load_dataset  # noqa: E402
 from dante.frames import Groups, same_partition  # noqa: E402
 from dante.provenance import machine  # noqa: E402

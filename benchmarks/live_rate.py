@@ -21,7 +21,7 @@ import viser
 from _server_tab import ServerAsClient
 
 from annotators.methods import page_layers
-from app.live import LiveApp, LiveTab
+from app.page.live_page import LiveApp, LiveTab
 from dante import SceneSimulator, SyntheticConfig
 from dante.live.sources import SyntheticLive
 from dante.provenance import machine

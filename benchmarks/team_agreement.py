@@ -27,7 +27,7 @@ from annotators.dante_model import dante_annotator  # noqa: E402
 from annotators.human.project_file import INDEPENDENT  # noqa: E402
 from annotators.human.store import CorrectionStore  # noqa: E402
 from annotators.human.team import annotator_layers  # noqa: E402
-from app.session import Session, Workspace  # noqa: E402
+from app.logic.session import Session, Workspace  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.metrics import evaluate_groups  # noqa: E402
 from dante.provenance import machine  # noqa: E402
@@ -65,13 +65,13 @@ def main() -> None:
         corrected = (k // BLOCK) % 2 == 0 and f.groups is not None
         dante.act(f, f.groups if corrected else predicted[f.key], "edit" if corrected else "accept")
     built = time.perf_counter() - start
-    run = subprocess.run([sys.executable, "-m", "app.cli", "agree", "--dataset", args.dataset, "--annotations",
+    run = subprocess.run([sys.executable, "-m", "app.cli.dante", "agree", "--dataset", args.dataset, "--annotations",
                           str(project), "--json"], capture_output=True, text=True)
     if run.returncode:
         sys.exit(run.stderr)
     report = json.loads(run.stdout)
     (out / f"{args.dataset}-agreement.json").write_text(json.dumps(report, indent=1) + "\n")
-    text = subprocess.run([sys.executable, "-m", "app.cli", "agree", "--dataset", args.dataset, "--annotations",
+    text = subprocess.run([sys.executable, "-m", "app.cli.dante", "agree", "--dataset", args.dataset, "--annotations",
                            str(project)], capture_output=True, text=True).stdout
     judge = CorrectionStore(project, ds, user="carol", label_set="consensus")
     ws = Workspace(ds, annotator_layers(project, ds), judge)

@@ -30,8 +30,8 @@ from _server_tab import ServerAsClient  # noqa: E402
 
 from annotators.human.store import CorrectionStore  # noqa: E402
 from annotators.methods import page_layers  # noqa: E402
-from app.app import ViewerApp, ViewerTab  # noqa: E402
-from app.palette import ALONE, PALETTE  # noqa: E402
+from app.logic.palette import ALONE, PALETTE  # noqa: E402
+from app.page.viewer_page import ViewerApp, ViewerTab  # noqa: E402
 from dante import load_dataset  # noqa: E402
 from dante.provenance import machine  # noqa: E402
 
@@ -70,7 +70,7 @@ def warm_up_seconds(name: str) -> dict:
     the disk cache at a second launch, and switching the DANTE layer to another model version and back."""
     from annotators.cache import AnnotationCache
     from annotators.dante_model import DanteAnnotator
-    from app.session import Workspace
+    from app.logic.session import Workspace
     from dante.learn.checkpoint import ModelFamily
 
     dataset = load_dataset(name)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.page import camera_pose
+from app.page.base import camera_pose
 
 from conftest import script
 
@@ -97,15 +97,36 @@ def browser(width: int = 1280, height: int = 800):
         shutil.rmtree(profile, ignore_errors=True)
 
 
+# The first frame's readout is in the panel (a dataset's "Frame 1 / N", a live page's "... frames/s drawn · N people").
+FIRST_FRAME_SHOWN = """() => document.querySelector('.dante-frame-info b')
+  || /frames\\/s drawn · \\d+ people/.test(document.body.innerText)"""
+
+
 def open_page(context, url: str):
     """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed."""
     page = context.new_page()
     page.goto(url + ("&" if "?" in url else "/?") + "fixedDpr=1")
     page.wait_for_selector("canvas", timeout=30000)
     page.get_by_role("tab").first.wait_for(timeout=30000)  # the control panel's tabs are built
-    time.sleep(2.0)  # geometry fades in after the connection
+    page.wait_for_function(FIRST_FRAME_SHOWN, timeout=30000)
     close_notifications(page)
+    settled(page)  # geometry fades in after the connection
     return page
+
+
+def settled(page, timeout: float = 5.0, every: float = 0.25) -> bool:
+    """Wait until two screenshots of the canvas `every` seconds apart are the same (the scene has stopped
+    changing: faded in, redrawn); False where it still changes after `timeout` (a live source)."""
+    canvas = page.locator("canvas").first
+    end = time.time() + timeout
+    last = canvas.screenshot()
+    while time.time() < end:
+        time.sleep(every)
+        shot = canvas.screenshot()
+        if shot == last:
+            return True
+        last = shot
+    return False
 
 
 def close_notifications(page) -> None:

@@ -8,7 +8,7 @@ import pytest
 from annotators.cache import AnnotationCache
 from annotators.human.store import CorrectionStore
 from annotators.proximity import Proximity
-from app.session import Workspace
+from app.logic.session import Workspace
 
 from helpers import scene
 

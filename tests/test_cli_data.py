@@ -75,7 +75,7 @@ def test_fetch_offline_names_where_to_put_files(tmp_path):
 
 def test_help_and_info_start_without_torch():
     """Building the parsers and `dante info` load neither torch nor viser."""
-    code = ("import sys; from app import cli, viewer; cli.build_parser(); viewer.build_parser(); "
+    code = ("import sys; from app.cli import dante as cli, viewer; cli.build_parser(); viewer.build_parser(); "
             "cli.main(['info', 'synthetic:frames=2']); "
             "assert 'torch' not in sys.modules and 'viser' not in sys.modules, sorted(sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
@@ -84,9 +84,9 @@ def test_help_and_info_start_without_torch():
 
 def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
     """A bug is not passed off as the user's input: the traceback stays and a line says what it is."""
-    from app.options import run_command
+    from app.cli.options import run_command
 
-    code = ("from app.options import run_command; import sys; "
+    code = ("from app.cli.options import run_command; import sys; "
             "sys.exit(run_command('dante', lambda: {}['frames']))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
@@ -117,6 +117,7 @@ def test_export_reads_the_viewer_corrections_by_default(tmp_path):
     assert report["corrected_frames"] == 1 and report["annotations"] == str(store.path)
 
 
+@pytest.mark.slow
 def test_every_command_takes_the_dataset_either_way_and_says_when_it_is_missing():
     """`dante info --dataset NAME` works as `dante info NAME` does; neither says what is expected."""
     name = "synthetic:people=5,frames=2,seed=1"
@@ -128,7 +129,7 @@ def test_every_command_takes_the_dataset_either_way_and_says_when_it_is_missing(
 
 def test_a_reversed_frame_range_is_named():
     """`--frames 5:2` says the range is reversed."""
-    from app.render import frame_range
+    from app.logic.render import frame_range
     from dante.errors import InputError
 
     with pytest.raises(InputError, match="reversed"):
@@ -140,7 +141,8 @@ def test_every_option_of_every_command_has_help():
     """`--help` explains every option and argument of `dante` and `dante-viewer`."""
     import argparse
 
-    from app import cli, viewer
+    from app.cli import dante as cli
+    from app.cli import viewer
 
     def silent(parser, name):
         for action in parser._actions:
@@ -153,6 +155,7 @@ def test_every_option_of_every_command_has_help():
     assert [*silent(cli.build_parser(), "dante"), *silent(viewer.build_parser(), "dante-viewer")] == []
 
 
+@pytest.mark.slow
 def test_a_missing_file_or_checkpoint_says_no_such():
     """A path that does not exist says "no such file"; a model path that does not exist "no such checkpoint"."""
     out = run_dante("info", "nosuch/people.csv")
@@ -167,7 +170,7 @@ def test_the_export_formats_come_from_one_registry():
     """`dante export --format` offers exactly annotators/human/export.py's FORMATS, each with its help, and
     the README's command table and the page's Export tab name the same ones."""
     from annotators.human.export import FORMAT_HELP, FORMATS
-    from app.cli import build_parser
+    from app.cli.dante import build_parser
 
     parser = build_parser()
     export = next(a for a in parser._subparsers._group_actions[0].choices["export"]._actions

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import threading
 
-from app.deferred import Deferred, small
+import pytest
+
+from app.logic.deferred import Deferred, small
 
 from helpers import scene
 
@@ -34,5 +36,6 @@ def test_an_inline_answer_is_computed_at_once_and_kept_per_key():
     assert d.get(3) == 6 and d.get(3) == 6 and d.get(4) == 8 and calls == [3, 4]
 
 
+@pytest.mark.slow
 def test_small_data_is_answered_at_once_and_a_crowd_of_thousands_is_not():
     assert small(scene(18, 100)) and not small(scene(1100, 1))

@@ -3,7 +3,7 @@ serving on all interfaces, and the origins the user names; never another site.""
 
 from __future__ import annotations
 
-from app.guard import Guard, outbound_address, own_names, reachable_host
+from app.page.guard import Guard, outbound_address, own_names, reachable_host
 
 
 class Upgrade:

@@ -131,8 +131,8 @@ def test_a_tilted_kinect_is_found_from_the_feet(tmp_path):
 
 @pytest.mark.parametrize("command", [
     ["export", "--dataset", "synthetic:people=4,frames=3", "--format", "csv"],
-    ["predict", "synthetic:people=4,frames=3"],
-    ["render", "--dataset", "synthetic:people=4,frames=3", "--frames", "1"],
+    pytest.param(["predict", "synthetic:people=4,frames=3"], marks=pytest.mark.slow),  # the same check, in CI
+    pytest.param(["render", "--dataset", "synthetic:people=4,frames=3", "--frames", "1"], marks=pytest.mark.slow),
 ])
 @pytest.mark.parametrize("where", ["folder", "under a file", "unwritable"])
 def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, command, where):
@@ -155,6 +155,7 @@ def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, comman
     assert run.returncode == 2 and expected in run.stderr and "Traceback" not in run.stderr, run.stderr
 
 
+@pytest.mark.slow
 def test_special_outputs_are_written_into_or_refused_in_one_line(tmp_path):
     """--out in /proc is refused before any work; /dev/full (a full disk) is one line; a FIFO is written
     into and stays a FIFO; /dev/null takes the export."""

@@ -51,7 +51,7 @@ def last_frame():
 def test_a_method_added_in_one_place_is_in_the_cli_the_table_and_the_page():
     """Registering `last-frame` puts it among `dante evaluate --method` choices (with its help) and
     `dante compare --methods`, the comparison table scores it with its own scores, and the page has it."""
-    from app.cli import build_parser
+    from app.cli.dante import build_parser
 
     commands = build_parser()._subparsers._group_actions[0].choices
     evaluate = next(a for a in commands["evaluate"]._actions if "--method" in a.option_strings)

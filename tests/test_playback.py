@@ -9,8 +9,8 @@ import pytest
 from annotators.base import Annotation
 from annotators.human.online import Calibration, OnlineLearner
 from annotators.human.store import CorrectionStore
-from app.playback import Player, PlaySettings
-from app.session import SUGGESTED, Session, Workspace
+from app.logic.playback import Player, PlaySettings
+from app.logic.session import SUGGESTED, Session, Workspace
 from dante import Dataset, Frame
 from dante.frames import same_partition
 
@@ -256,7 +256,7 @@ def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_fra
 def test_a_stop_accepts_only_frames_the_page_drew_long_enough_before_it(tmp_path):
     """With the page reporting on its own clock: frames drawn more than the margin before the stop press are
     accepted, a frame the page never drew is not (nor any after it), whatever the server's clock says."""
-    from app.playback import PageClock
+    from app.logic.playback import PageClock
 
     ws = workspace(tmp_path, frames_of([None] * 20))
     s, clock, page = Session(ws), Clock(), PageClock()
@@ -277,7 +277,7 @@ def test_a_stop_accepts_only_frames_the_page_drew_long_enough_before_it(tmp_path
 def test_replay_waits_as_long_as_the_recording_did():
     """At recorded speed the wait between frames is their time apart (at most 10 s); otherwise, and when
     playback wraps to the start, one frame at the chosen rate."""
-    from app.review_panel import frame_wait
+    from app.page.review_panel import frame_wait
 
     assert frame_wait(1.0, 1.2, speed=4.0, recorded=True) == pytest.approx(0.2)
     assert frame_wait(1.0, 61.0, speed=4.0, recorded=True) == 10.0

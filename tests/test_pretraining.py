@@ -46,7 +46,7 @@ def test_the_budget_options_help_states_the_budgets_defaults():
     import argparse
     import re
 
-    from app import cli
+    from app.cli import dante as cli
     from dante.learn.pretraining import BUDGET_OPTIONS
 
     train = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from annotators.human.store import CorrectionStore
-from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
-from app.render import Renderer, Style, frame_range
-from app.session import LABELS, Workspace
+from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
+from app.logic.render import Renderer, Style, frame_range
+from app.logic.session import LABELS, Workspace
 from dante import SyntheticConfig, generate
 from dante.errors import InputError
 
@@ -67,6 +67,7 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
     assert tuple(int(v) for v in img[ring[1], ring[0] + radius + max(3, radius // 2)]) == tuple(MISTAKE[::-1])
 
 
+@pytest.mark.slow
 def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
     """The command draws one panel per frame in a grid, and a video with one picture per frame in a codec
     browsers play (H.264 in the .mp4 asked for, VP9 in a .webm; never MPEG-4 Part 2), with no encoder noise

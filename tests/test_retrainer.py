@@ -10,15 +10,15 @@ import pytest
 from annotators.dante_model import dante_annotator
 from annotators.human.store import CorrectionStore
 from annotators.names import MODEL
-from app.retrainer import SHIPPED, Retrainer
+from app.logic.retrainer import SHIPPED, Retrainer
 from dante import load_dataset
 
 SCENE = "synthetic:people=8,frames=60,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
 
 
 class Page:
-    """What a Retrainer needs of the page: the layers, the store, the dataset, and its tabs (each one
-    remembering whether a retraining was running when it was last drawn)."""
+    """What a Retrainer needs of the page's work (app/logic/background.py): the layers, the store, the
+    dataset, and a redraw (each remembering whether a retraining was running when it was drawn)."""
 
     def __init__(self, tmp_path):
         self.dataset = load_dataset(SCENE)
@@ -33,8 +33,9 @@ class Page:
         self.ws.layers[name] = annotator
         self.replaced.append(name)
 
-    def each_tab(self, fn):
-        fn(SimpleNamespace(retrain_panel=SimpleNamespace(draw=lambda: self.drawn.append(self.retrainer.job.running))))
+    def redraw(self, what):
+        assert what == "retrain"
+        self.drawn.append(self.retrainer.job.running)
 
 
 @pytest.fixture
@@ -84,7 +85,7 @@ def test_a_cancelled_retraining_is_drawn_as_ended(page):
 def test_an_early_stop_is_said_and_the_counts_agree_with_the_seen_frames():
     """Training that stops before the epochs asked for says so, naming the epochs run and the best one;
     a run of every epoch says nothing of the kind."""
-    from app.retrainer import early_stop_note
+    from app.logic.retrainer import early_stop_note
 
     history = [{"member": 0, "epoch": e, "best_epoch": 2} for e in range(1, 6)]
     note = early_stop_note(history, 10)

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from app.palette import ALONE, MISTAKE, PALETTE, legend_rows
-from app.review import LayerScores, must_move, where_each_belongs, wrong_group
+from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
+from app.logic.review import LayerScores, must_move, where_each_belongs, wrong_group
 from dante import Dataset, Frame
 
 IDS = ("A", "B", "C", "D")
@@ -85,7 +85,8 @@ def test_layer_scores_say_when_frames_were_seen_in_training():
     assert "(2 of these frames were seen in training" in scores.text("m")
 
 
-@pytest.mark.parametrize("module", ["app.render", "app.review", "app.palette", "annotators.baselines"])
+@pytest.mark.parametrize("module", ["app.logic.render", "app.logic.review", "app.logic.palette",
+                                    "annotators.baselines"])
 def test_importing_the_renderer_or_a_baseline_loads_neither_torch_nor_viser(module):
     """The figure code, the page's logic and the baselines start without the network or the page."""
     code = f"import sys, {module}; assert not {{'torch', 'viser'}} & set(sys.modules), sorted(sys.modules)"
@@ -104,7 +105,7 @@ def test_the_legend_names_each_group_by_the_id_the_exports_give_it():
 def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
     """SALSA-like density (18 people, some 0.5 m apart): every id sits clear of every other person's disc
     and of the other ids (ids about 0.3 m wide at the page's scale)."""
-    from app.palette import BODY_RADIUS, label_positions
+    from app.logic.palette import BODY_RADIUS, label_positions
 
     from helpers import scene
 
@@ -118,7 +119,7 @@ def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
 
 def test_the_timeline_is_numbered_in_round_steps():
     """The timeline's marks: the first and last frame and round steps between, readable at 1,145 frames."""
-    from app.overlays import timeline_ticks
+    from app.page.overlays import timeline_ticks
 
     assert timeline_ticks(1145) == [1, 200, 400, 600, 800, 1000, 1145]
     assert timeline_ticks(320) == [1, 100, 200, 320] and timeline_ticks(2) == [1, 2] and timeline_ticks(0) == []
@@ -126,7 +127,7 @@ def test_the_timeline_is_numbered_in_round_steps():
 
 def test_the_scale_bar_shows_a_round_length_of_a_readable_size():
     """Pixels per metre from the camera (exact top-down); the bar is 10 cm ... 100 m long and 50-160 px."""
-    from app.overlays import bar_length, length_text, pixels_per_metre
+    from app.page.overlays import bar_length, length_text, pixels_per_metre
 
     px = pixels_per_metre((0, 0, 10), (0, 0, 0), np.deg2rad(90), 800)  # 20 m of floor over 800 px
     assert px == pytest.approx(40.0)
@@ -139,8 +140,8 @@ def test_the_scale_bar_shows_a_round_length_of_a_readable_size():
 def test_the_timeline_paints_each_frame_by_its_state_and_shades_doubt_by_value():
     """Equal doubts shade equally, no doubt shades nothing; a bin shows its most urgent state; runs of
     one colour are one stop of the gradient, which spans 0 to 100 %."""
-    from app.overlays import gradient, strip_colours
-    from app.palette import STRIP
+    from app.logic.palette import STRIP
+    from app.page.overlays import gradient, strip_colours
 
     states = ["reviewed", "unreviewed", "unreviewed", "disagrees", "carried", "unreviewed"]
     flat = strip_colours(states, [0.5] * 6, bins=6)
@@ -153,7 +154,7 @@ def test_the_timeline_paints_each_frame_by_its_state_and_shades_doubt_by_value()
 
 def test_text_from_data_is_shown_as_written_in_markdown():
     """HTML and Markdown marks in an id are escaped, so the page shows the id, not markup."""
-    from app.text import plain
+    from app.logic.text import plain
 
     assert plain("<i>p9</i>") == "&lt;i&gt;p9&lt;/i&gt;"
     assert plain("ID_*1*") == r"ID\_\*1\*" and plain("ann") == "ann"
@@ -162,7 +163,7 @@ def test_text_from_data_is_shown_as_written_in_markdown():
 def test_side_by_side_takes_the_layout_that_draws_the_views_larger():
     """A SALSA-wide floor on a 1366x768 laptop: the third view goes below the first (larger than a row
     of three); a narrow, deep floor on a wide screen keeps the paper's row."""
-    from app.compare_panel import view_offsets
+    from app.page.compare_panel import view_offsets
 
     laptop = view_offsets(6.0, 4.0, 1366 / 768)
     assert laptop == [(7.0, 0.0), (0.0, -5.0)]
@@ -171,7 +172,7 @@ def test_side_by_side_takes_the_layout_that_draws_the_views_larger():
 
 def test_a_long_timeline_sends_one_letter_per_bin_whatever_its_length():
     """100,000 frames make 600 bins: the page gets a bounded readout, each bin its most urgent state."""
-    from app.overlays import PanelTimeline, binned
+    from app.page.overlays import PanelTimeline, binned
 
     states = ["reviewed"] * 100_000
     states[5_000] = "disagrees"

@@ -8,13 +8,14 @@ import json
 import random
 
 import numpy as np
+import pytest
 
 from annotators.base import Annotation
 from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
 from annotators.human.store import CorrectionStore
 from annotators.human.suggestions import MAX_CARRY
 from annotators.human.tracks import track
-from app.session import LABELS, SUGGESTED, Session, Workspace
+from app.logic.session import LABELS, SUGGESTED, Session, Workspace
 from dante.frames import Frame, canonical_groups, same_partition, singletons
 
 from helpers import Fixed, partitions, scene
@@ -255,6 +256,7 @@ def test_views_of_every_frame_never_wait_for_the_model(tmp_path):
     assert len(calls) == 200 and len(s.states()) == 200
 
 
+@pytest.mark.slow
 def test_baselines_too_slow_for_the_crowd_are_left_out_with_a_reason():
     """Frames of 1,100 people: GCFF and the DS heuristic are off (minutes per frame), each with a note."""
     import warnings

@@ -235,6 +235,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, data):
     """Killed at random moments, the writer leaves a project that loads and holds every save it reported."""
     path = tmp_path / "c.sqlite"
@@ -264,7 +265,7 @@ EDITOR = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import CorrectionStore
-from app.session import Session, Workspace
+from app.logic.session import Session, Workspace
 from helpers import alone, scene, together
 data = scene(24, 3, seed=1)
 ws = Workspace(data, {{}}, CorrectionStore({path!r}, data, user={user!r}), carry=False)
@@ -278,6 +279,7 @@ print("done", flush=True)
 """
 
 
+@pytest.mark.slow
 def test_two_processes_editing_one_frame_at_once_lose_nothing(tmp_path):
     """Two annotators' pages in two processes each take people out of one group of one frame at the same
     moment: every edit is kept in order, so everyone ends alone."""

@@ -19,8 +19,8 @@ from annotators.human.team import (
     reviewed_labels,
     time_spent,
 )
-from app.session import Session, Workspace
-from app.viewer import parse_assignment
+from app.cli.viewer import parse_assignment
+from app.logic.session import Session, Workspace
 from dante import SyntheticConfig, generate
 from dante.agreement import alpha_of, bootstrap_interval, disagreement, frame_counts, interval_note
 from dante.errors import InputError
@@ -179,6 +179,7 @@ def test_label_files_of_any_format_compare_without_a_project(tmp_path):
     assert pair["frames"] == len(ds) and pair["T=1 f1"] < 1.0
 
 
+@pytest.mark.slow
 def test_agree_reports_a_project_with_dante_beside_each_annotator(tmp_path):
     """`dante agree --annotations PROJECT`: the pair's numbers, DANTE against each, and the progress rows."""
     ds = generate(SyntheticConfig.parse(NAME))

@@ -16,8 +16,8 @@ import pytest
 
 from annotators.human.project_file import history, saved_frames
 from annotators.methods import page_layers
-from app.compare_panel import view_offsets
-from app.palette import ALONE, PALETTE
+from app.logic.palette import ALONE, PALETTE
+from app.page.compare_panel import view_offsets
 from dante import load_dataset
 from dante.data.dante_format import read_group_names
 
@@ -525,7 +525,7 @@ def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(
     """SALSA plays at 12 frames/s on a page slowed fourfold (Chrome's CPU throttling): when Esc stops it,
     every frame accepted was drawn by the page, and more than the margin before the stop, on the page's
     own clock; the page drew every frame it passed, none skipped."""
-    from app.playback import PlaySettings
+    from app.logic.playback import PlaySettings
 
     ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:

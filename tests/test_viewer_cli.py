@@ -138,7 +138,7 @@ STUCK_CLOSE = """
 import sys, threading
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import CorrectionStore
-from app import viewer
+from app.cli import viewer
 from helpers import scene
 data = scene(4, 3)
 store = CorrectionStore({path!r}, data)

@@ -1,4 +1,4 @@
-"""The Retrain tab: one tab's view of the server's Retrainer (app/retrainer.py): start, cancel, the
+"""The Retrain tab: one tab's view of the server's Retrainer (app/logic/retrainer.py): start, cancel, the
 progress and loss, the before/after on held-out frames, keep or discard, and the model version."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import viser
 import viser.uplot
 
-from .retrainer import SHIPPED, Retrainer
+from app.logic.retrainer import SHIPPED, Retrainer
 
 MODES = ("Fine-tune", "From scratch")
 

@@ -1,6 +1,6 @@
 """The server's one retraining, without viser: retrain the model layer on the labels in the
 background, follow its loss, compare before/after on held-out frames, keep or discard, and switch
-between model versions. Each tab's RetrainPanel (app/retrain_panel.py) shows it; what one tab does,
+between model versions. Each tab's RetrainPanel (app/page/retrain_panel.py) shows it; what one tab does,
 every tab sees.
 """
 
@@ -16,9 +16,8 @@ import numpy as np
 from annotators.dante_model import DanteAnnotator
 from annotators.human.retraining import RetrainJob, Versions, retrain
 from annotators.names import MODEL
+from app.logic.text import plain
 from dante.learn.checkpoint import DanteModel, ModelFamily
-
-from .text import plain
 
 SHIPPED = "shipped"
 
@@ -43,10 +42,10 @@ def early_stop_note(history: list[dict], epochs: int) -> str:
 class Retrainer:
     """The server's one retraining: its job, the loss so far, the outcome waiting for Keep or Discard."""
 
-    def __init__(self, app):
-        self.app = app
-        self.shipped = app.ws.layers[MODEL]
-        self.versions = Versions(app.store.path)
+    def __init__(self, work):
+        self.work = work  # app/logic/background.py: the dataset, store, workspace and redraw
+        self.shipped = work.ws.layers[MODEL]
+        self.versions = Versions(work.store.path)
         self.job = RetrainJob()
         self.outcome = None
         self.curve: list[tuple[float, float, float]] = []  # (epoch, train loss, val loss)
@@ -58,16 +57,16 @@ class Retrainer:
             self.use_version(self.versions.current())
 
     def changed(self) -> None:
-        self.app.each_tab(lambda tab: tab.retrain_panel.draw())
+        self.work.redraw("retrain")
 
     def use_version(self, name: str) -> None:
         if name == SHIPPED:
             annotator = self.shipped
         else:
             model = DanteModel.load(self.versions.path(name))
-            annotator = DanteAnnotator(ModelFamily({"all": model}), self.app.dataset.digest(), name=MODEL)
+            annotator = DanteAnnotator(ModelFamily({"all": model}), self.work.dataset.digest(), name=MODEL)
         self.versions.use(None if name == SHIPPED else name)
-        self.app.replace_layer(MODEL, annotator)
+        self.work.replace_layer(MODEL, annotator)
 
     def start(self, from_scratch: bool, epochs: int, client) -> bool:
         """Retrain in the background (False: one already runs); every tab is drawn as it starts, at each
@@ -75,7 +74,7 @@ class Retrainer:
         with self.lock:
             if self.job.running:
                 return False
-            current = self.app.ws.layers[MODEL]
+            current = self.work.ws.layers[MODEL]
             self.outcome, self.curve, self.progress, self.started = None, [], 0.0, time.perf_counter()
             self.status = "Retraining… the page stays usable."
             started = self.job.start(lambda stop: self._work(current, from_scratch, epochs, stop, client),
@@ -96,8 +95,8 @@ class Retrainer:
 
     def _work(self, current: DanteAnnotator, from_scratch: bool, epochs: int, should_stop, client) -> None:
         try:
-            outcome = retrain(self.app.dataset, self.app.store, current.fallback,
-                              lambda f: self.app.ws.groups(MODEL, f), from_scratch=from_scratch,
+            outcome = retrain(self.work.dataset, self.work.store, current.fallback,
+                              lambda f: self.work.ws.groups(MODEL, f), from_scratch=from_scratch,
                               epochs=epochs, progress=self._progress, should_stop=should_stop,
                               parent=self.versions.current() or SHIPPED)
         except InterruptedError:

@@ -7,12 +7,11 @@ import numpy as np
 
 from annotators.methods import title
 from annotators.names import MODEL
+from app.logic.review import wrong_group
+from app.logic.session import LABELS
+from app.page.base import PANEL_SHIFT
+from app.page.scene import SceneView
 from dante.frames import same_partition
-
-from .page import PANEL_SHIFT
-from .review import wrong_group
-from .scene import SceneView
-from .session import LABELS
 
 GAP = 1.0  # metres between the views
 

@@ -20,17 +20,16 @@ import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
+from app.logic.palette import legend_rows
+from app.logic.review import f1_line, wrong_group
+from app.logic.text import plain
+from app.page.base import App, Tab
+from app.page.scene import legend_html
 from dante.data.recording import Recorder
 from dante.frames import Frame, real_groups
 from dante.learn.temporal import CausalSmoother
 from dante.live.source import LiveSource
 from dante.metrics import frame_f1
-
-from .page import App, Tab
-from .palette import legend_rows
-from .review import f1_line, wrong_group
-from .scene import legend_html
-from .text import plain
 
 
 class LiveApp(App):

@@ -1,5 +1,5 @@
 """Accept and play, without viser: from the current frame, frames follow one another at a rate the
-person sets, each showing its suggestion as if the frames before it had been accepted (app/session.py's
+person sets, each showing its suggestion as if the frames before it had been accepted (app/logic/session.py's
 preview); the frames passed are accepted in one action.
 
 The person stops it (the play key or Esc): the frames shown within a reaction margin before the stop and
@@ -18,9 +18,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from app.logic.session import SUGGESTED, Session
 from dante.frames import Groups, same_partition, singletons
-
-from .session import SUGGESTED, Session
 
 # A pause where only the model sees a change costs the person a look and a key (about 1.6 s by the
 # keystroke-level model of benchmarks/correction_effort.py) when nothing changed, and saves a stop key and
@@ -46,7 +45,7 @@ class PlaySettings:
 
 
 class PageClock:
-    """What the page itself reported (app/overlays.py's script): when it drew each frame and when a stop
+    """What the page itself reported (app/page/overlays.py's script): when it drew each frame and when a stop
     key or button was pressed, in the page's own milliseconds. A stop then accepts only frames the page
     drew, and only those drawn more than the margin before the press, counted on the page's clock."""
 

@@ -11,8 +11,7 @@ import viser
 from annotators.human.project_file import CONSENSUS, INDEPENDENT
 from annotators.human.team import agreement, progress
 from annotators.names import MODEL
-
-from .text import plain
+from app.logic.text import plain
 
 REFRESH_SECONDS = 3.0  # the progress and agreement tables are read from the project at most this often
 PAGE_RESAMPLES = 200  # bootstrap resamples on the page (`dante agree` takes 1000)
@@ -30,7 +29,7 @@ class TeamPanel:
         self.gui_who = gui.add_markdown("")
         self.gui_mine = gui.add_button("Next unreviewed of my frames", icon=viser.Icon.ARROW_RIGHT,
                                        hint="the next frame assigned to you that you have not reviewed (R)")
-        self.gui_mine.on_click(guarded(lambda _: tab.review.next_unreviewed()))
+        self.gui_mine.on_click(guarded(lambda _: tab.next_unreviewed()))
         self.adopt_buttons: dict[str, viser.GuiButtonHandle] = {}
         if tab.ws.team:
             self.gui_next = gui.add_button("Next disagreement", icon=viser.Icon.ARROWS_SPLIT,
@@ -56,11 +55,11 @@ class TeamPanel:
                       "Every frame where the annotators differ is settled in the consensus.")
 
     def adopt(self, name: str) -> None:
-        picked = self.tab.review.play.range
+        picked = self.tab.play.range
         if picked is not None:
-            self.tab.review.play.range = None
+            self.tab.play.range = None
         first, last = picked or (None, None)
-        self.tab.relabel.act(lambda: self.session.adopt(name, first, last))
+        self.tab.act(lambda: self.session.adopt(name, first, last))
 
     def adopt_by_number(self, k: int) -> None:
         team = self.tab.ws.team
@@ -68,7 +67,7 @@ class TeamPanel:
             self.adopt(team[k - 1])
 
     def adopt_agreed(self) -> None:
-        self.tab.relabel.act(self.session.adopt_agreed)
+        self.tab.act(self.session.adopt_agreed)
 
     # -- drawing ----------------------------------------------------------------------------------
 
@@ -104,7 +103,7 @@ class TeamPanel:
         labels = {name: {f.key: g for f in frames if (g := ws.team_store(name).correction(f.key)) is not None}
                   for name in ws.team}
         model = None
-        if ws.model is not None and app.ready(MODEL):
+        if ws.model is not None and app.work.ready(MODEL):
             def model(chosen):
                 return {f.key: a.groups for f in chosen if (a := ws.annotation(MODEL, f)) is not None}
         report = agreement(app.dataset, labels, model, PAGE_RESAMPLES)

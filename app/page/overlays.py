@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .palette import SCALE_BAR, STRIP
+from app.logic.palette import SCALE_BAR, STRIP
 
 # The panel's own layout: every tab on one row at 1366 px (their names without icons, closer together),
 # and the frame line and the legend of a fixed height, so the buttons below do not move between frames.
@@ -28,7 +28,7 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
 #   press that button again instead of accepting);
 # - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
 #   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin);
-# - it tells the server (app/guard.py's REPORT_PATH) when it drew each frame and when a stop key or button
+# - it tells the server (app/page/guard.py's REPORT_PATH) when it drew each frame and when a stop key or button
 #   was pressed, on its own clock, so accept and play accepts only what the page showed long enough.
 PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
 document.addEventListener('keydown', function (e) { var t = e.target;

@@ -7,15 +7,16 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import viser
 import viser.uplot
 
-from .playback import STOPS, PageClock, Player, PlaySettings
-from .review import f1_line
-from .session import LABELS
-from .text import plain
+from app.logic.playback import STOPS, PageClock, Player, PlaySettings
+from app.logic.review import f1_line
+from app.logic.session import LABELS
+from app.logic.text import plain
 
 KEYS_HELP = ("B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
              "D take the model's groups · G new group · J join the group of the next click · X alone · "
@@ -32,9 +33,9 @@ class ReviewPanel:
         self.gui_accept = gui.add_button("Accept suggestion", icon=viser.Icon.CHECK, color="green",
                                          hint="the suggested labels become this frame's labels (Enter)")
         self.gui_accept.on_click(guarded(lambda _: self.accept()))
-        self.play = AcceptAndPlay(tab)
+        self.play = AcceptAndPlay(tab, self.take_model)
         moves = {"Previous frame": lambda: tab.step(-1), "Next frame": lambda: tab.step(1),
-                 "Next unreviewed": self.next_unreviewed, "Next uncertain": self.next_uncertain,
+                 "Next unreviewed": tab.next_unreviewed, "Next uncertain": self.next_uncertain,
                  "Previous mistake": lambda: self.mistake(-1), "Next mistake": lambda: self.mistake(1)}
         for label, options, hint in (
                 ("Step", ("Previous frame", "Next frame"), "B / N"),
@@ -66,16 +67,13 @@ class ReviewPanel:
 
     def accept(self) -> None:
         drawn = self.session.shown()  # before a pause's frames passed are accepted (which carries onto this one)
-        self.tab.relabel.act(lambda: self.session.accept(drawn))
+        self.tab.act(lambda: self.session.accept(drawn))
 
     def take_model(self) -> None:
         if self.session.ws.model is None:
             self.tab.notify("No model", "This page has no model layer.")
             return
-        self.tab.relabel.act(self.session.take_model)
-
-    def next_unreviewed(self) -> None:
-        self.tab.seek(self.session.next_unreviewed, "Every frame is reviewed.")
+        self.tab.act(self.session.take_model)
 
     def next_uncertain(self) -> None:
         self.tab.seek(self.session.next_uncertain, "Every frame is reviewed.")
@@ -95,7 +93,7 @@ class ReviewPanel:
         self.gui_review.content = (f"{reviewed} of {len(app.dataset)} frames reviewed · suggestions carried by the "
                                    f"**{app.ws.suggester.rule()}** rule (learnt from your reviews)")
         self.draw_scores()
-        curve = app.f1_curve(s.layer)
+        curve = app.work.f1_curve(s.layer)
         if curve is not None and curve is not self._curve:
             self._curve = curve
             self.gui_f1.data = (np.arange(1, len(app.dataset) + 1, dtype=float), curve)
@@ -108,7 +106,7 @@ class ReviewPanel:
         learnt = app.ws.learning_curve()
         if learnt and len(learnt) != len(self.gui_learning_curve.data[0]):
             self.gui_learning_curve.data = (np.arange(1, len(learnt) + 1, dtype=float), np.array(learnt))
-        self.gui_learning.content = app.learning_status()
+        self.gui_learning.content = app.work.learning_status()
 
     def draw_scores(self) -> None:
         s = self.session
@@ -119,7 +117,7 @@ class ReviewPanel:
         this = f1_line(ref, shown) if shown is not None and ref is not None else "no label for this frame"
         where = plain(self.tab.where) + "\n\n" if self.tab.where else ""
         self.gui_scores.content = (f"**{plain(s.layer)} vs the labels**\n\nThis frame: {this}\n\n"
-                                   f"{where}{self.tab.app.dataset_score(s.layer)}")
+                                   f"{where}{self.tab.app.work.dataset_score(s.layer)}")
 
 
 RANGE_MARKS = {"Starts here (I)": True, "Ends here (O)": False}
@@ -127,9 +125,9 @@ DRAW_WAIT = 3.0  # seconds playback waits for the page to draw a frame before it
 
 
 class AcceptAndPlay:
-    """Accept and play (app/playback.py), and a range of the timeline accepted or given this frame's groups."""
+    """Accept and play (app/logic/playback.py), and a range of the timeline accepted or given this frame's groups."""
 
-    def __init__(self, tab):
+    def __init__(self, tab, take_model: Callable[[], None]):
         self.tab = tab
         gui, guarded = tab.gui, tab.guarded
         self.page = PageClock()  # what this tab's page reports it drew (ViewerApp.hear_page)
@@ -143,7 +141,7 @@ class AcceptAndPlay:
                                          hint="frames shown this long before a stop are not accepted")
         self.gui_drawn = gui.add_markdown("", visible=False)  # the rate the page actually drew
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
-        self.gui_take_model.on_click(guarded(lambda _: tab.review.take_model()))
+        self.gui_take_model.on_click(guarded(lambda _: take_model()))
         self.gui_mark = gui.add_button_group("Range", list(RANGE_MARKS),
                                              hint="a range of frames: this frame starts (I) or ends (O) it; a "
                                                   "blue band over the timeline shows it")
@@ -227,7 +225,7 @@ class AcceptAndPlay:
             return
         s, (a, b) = self.tab.session, self.range
         self.settle()
-        self.tab.relabel.act(lambda: s.accept_range(a, b) if accept else s.give_range(a, b))
+        self.tab.act(lambda: s.accept_range(a, b) if accept else s.give_range(a, b))
         self.range = None
         self.draw()
 

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import viser
 
-from dante.errors import UserError
-
-from .text import plain
+from app.logic.text import plain
 
 
 class RelabelPanel:
@@ -27,9 +25,9 @@ class RelabelPanel:
         self.gui_clear = gui.add_button("Clear selection")
         self.gui_clear.on_click(guarded(lambda _: self.select([])))
         self.gui_undo = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, hint="Z")
-        self.gui_undo.on_click(guarded(lambda _: self.history(undo=True)))
+        self.gui_undo.on_click(guarded(lambda _: tab.history(undo=True)))
         self.gui_redo = gui.add_button("Redo", icon=viser.Icon.ARROW_FORWARD_UP, hint="Y")
-        self.gui_redo.on_click(guarded(lambda _: self.history(undo=False)))
+        self.gui_redo.on_click(guarded(lambda _: tab.history(undo=False)))
         self.gui_saved = gui.add_markdown("")
 
     def _all_ids(self) -> list[str]:
@@ -75,31 +73,7 @@ class RelabelPanel:
         if not self.session.selected:
             self.tab.notify("Nobody selected", "Click a person first (shift-click for several).")
             return
-        self.act(action)
-
-    def act(self, action) -> None:
-        """Run one saving action (after what accept-and-play passed is settled); a failed save says why and
-        leaves everything as it was."""
-        self.tab.review.play.settle()
-        try:
-            action()
-        except (OSError, UserError) as e:  # the store left everything as it was on disk
-            self.tab.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
-        self.tab.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
-
-    def history(self, undo: bool) -> None:
-        if undo and self.tab.review.play.discard():  # the press takes back what playback would accept
-            return
-        self.tab.review.play.halt()
-        try:
-            key = self.session.undo() if undo else self.session.redo()
-        except (OSError, UserError) as e:
-            self.tab.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
-            return
-        if key is None:
-            self.tab.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
-            return
-        self.tab.show(self.session.index)
+        self.tab.act(action)
 
     # -- drawing ----------------------------------------------------------------------------------
 

@@ -1,11 +1,11 @@
 """Figures and videos without a browser: the viewer's top-down picture drawn with OpenCV.
 
 Each panel shows one layer of one frame as the page does: people as discs coloured by group (the same
-colours over frames and layers, app/session.py), alone in grey, a dark head arrow and a lighter body
+colours over frames and layers, app/logic/session.py), alone in grey, a dark head arrow and a lighter body
 arrow, affinity edges whose width and darkness follow the affinity, a vermillion ring on each person
 whose group is wrong against the labels (ringed), the ids, a 1 m scale bar and a legend. Several panels make a grid
 (frames by rows, layers by columns); a range of frames makes an MP4 at the recorded speed. The colours,
-the legend's rows and whose group is wrong are the page's own (app/palette.py, app/review.py).
+the legend's rows and whose group is wrong are the page's own (app/logic/palette.py, app/logic/review.py).
 """
 
 from __future__ import annotations
@@ -17,12 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from app.logic.palette import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE, legend_rows
+from app.logic.review import wrong_group
+from app.logic.session import LABELS, Workspace
 from dante.errors import InputError
 from dante.frames import Groups, group_of
-
-from .palette import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE, legend_rows
-from .review import wrong_group
-from .session import LABELS, Workspace
 
 WHITE = (255, 255, 255)
 GRID, GRID_MAJOR, INK = (236, 236, 236), (212, 212, 212), (30, 30, 30)

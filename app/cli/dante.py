@@ -15,10 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from annotators.names import MODEL
-from dante.data import registry
-from dante.errors import InputError, MissingFileError
-
-from .options import (
+from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
     add_source_arguments,
@@ -30,6 +27,8 @@ from .options import (
     open_labels,
     run_command,
 )
+from dante.data import registry
+from dante.errors import InputError, MissingFileError
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
 
@@ -347,11 +346,10 @@ def _predict(p):
     add_json_argument(p)
 
     def run(args):
+        check_output(args.out)  # before any heavy import: a wrong --out is refused at once
+        check_output(args.affinities, "--affinities")
         from annotators.comparison import check_dataset
         from dante.data.dante_format import write_group_names
-
-        check_output(args.out)
-        check_output(args.affinities, "--affinities")
         from dante.learn.checkpoint import ModelFamily
         from dante.learn.predict import predict_frames
         from dante.resources import shipped_models
@@ -410,10 +408,10 @@ def _export(p):
     add_json_argument(p)
 
     def run(args):
+        check_output(args.out)
         from annotators.human.export import export_file
         from annotators.human.project_file import default_annotations_path
 
-        check_output(args.out)
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
         export_file(args.out, ds, store, args.format)
@@ -526,10 +524,9 @@ def _record(p):
     add_json_argument(p)
 
     def run(args):
+        check_output(args.out)
         from dante.data.kinect_body import load_offline_json
         from dante.data.recording import Recorder
-
-        check_output(args.out)
         from dante.live.agents import add_agents
 
         agents = agents_from(args)
@@ -615,18 +612,17 @@ def _render(p):
     add_json_argument(p)
 
     def run(args):
-        from annotators.human.project_file import default_annotations_path
-        from annotators.methods import page_layers
-        from dante.data.fileio import atomic_write_bytes
-
-        from .render import Renderer, Style, frame_range
-        from .session import Workspace
-
         check_output(args.out)
-        ds = dataset_from(args)
         out = Path(args.out)
         if out.suffix.lower() not in (".png", ".mp4", ".webm"):
             raise InputError(f"--out: expected a .png, .mp4 or .webm file, found {out.name!r}")
+        from annotators.human.project_file import default_annotations_path
+        from annotators.methods import page_layers
+        from app.logic.render import Renderer, Style, frame_range
+        from app.logic.session import Workspace
+        from dante.data.fileio import atomic_write_bytes
+
+        ds = dataset_from(args)
         fps = video_rate(args.fps)
         try:
             width, height = (int(v) for v in args.size.lower().split("x"))
@@ -669,6 +665,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def work():
         if args.command in INFERENCE_COMMANDS:
+            check_output(getattr(args, "out", None))  # a wrong --out is refused before torch is imported
             import torch
 
             torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores

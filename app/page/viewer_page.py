@@ -1,8 +1,8 @@
 """The viewer page: a dataset frame by frame, with suggestions, review, relabelling, retraining, export.
 
-The state and actions live in app/session.py and what is reported in app/review.py (no viser in
+The state and actions live in app/logic/session.py and what is reported in app/logic/review.py (no viser in
 either); this module keeps what every tab of a server shares (ViewerApp) and builds each tab
-(ViewerTab): the frame above the panel, one panel class per panel tab (app/*_panel.py), the keys, and
+(ViewerTab): the frame above the panel, one panel class per panel tab (app/page/*_panel.py), the keys, and
 the drawing. Every tab has its own frame, selection and layers; the corrections, the suggestions and the
 retraining are shared, and every tab sees a change at once.
 """
@@ -10,40 +10,32 @@ retraining are shared, and every tab sees a change at once.
 from __future__ import annotations
 
 import functools
-import sys
-import threading
-import time
-import traceback
 
 import numpy as np
 import viser
 
 from annotators.base import Annotator
-from annotators.cache import AnnotationCache
-from annotators.human.online import EVERY, Calibrated, OnlineLearner
 from annotators.human.store import CorrectionStore
-from annotators.names import MODEL
+from app.logic.background import PageWork
+from app.logic.deferred import Deferred
+from app.logic.palette import legend_rows
+from app.logic.review import must_move, where_each_belongs, wrong_group
+from app.logic.session import LABELS, SUGGESTED, Session, Workspace
+from app.page.base import App, Tab
+from app.page.compare_panel import ComparePanel
+from app.page.export_panel import ExportPanel
+from app.page.guard import tab_key
+from app.page.overlays import PanelTimeline, timeline_ticks
+from app.page.relabel_panel import RelabelPanel
+from app.page.retrain_panel import RetrainPanel
+from app.page.review_panel import PlaybackControls, ReviewPanel
+from app.page.scene import legend_html
+from app.page.team_panel import TeamPanel
+from dante.errors import UserError
 from dante.frames import Dataset
 
-from .compare_panel import ComparePanel
-from .deferred import Deferred
-from .export_panel import ExportPanel
-from .guard import tab_key
-from .overlays import PanelTimeline, timeline_ticks
-from .page import App, Tab
-from .palette import legend_rows
-from .relabel_panel import RelabelPanel
-from .retrain_panel import RetrainPanel
-from .retrainer import Retrainer
-from .review import LayerScores, must_move, where_each_belongs, wrong_group
-from .review_panel import PlaybackControls, ReviewPanel
-from .scene import legend_html
-from .session import LABELS, SUGGESTED, Session, Workspace
-from .team_panel import TeamPanel
-
 DEFAULT_LAYER = SUGGESTED
-POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
-PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
+REDRAWS = {"panel": "draw_panel", "scores": "draw_scores"}  # what PageWork's redraw names, per tab
 
 
 class ViewerApp(App):
@@ -54,28 +46,22 @@ class ViewerApp(App):
 
         self.dataset, self.store = dataset, store
         self.layer_notes = list(too_large(dataset).values())  # layers left out, and why
-        self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())
+        self.work = PageWork(dataset, layers, store, self.redraw)
+        self.ws = self.work.ws
         self.recorded_timing = recorded_timing
-        self.warmed: set[str] = set()  # layers annotated on every frame
-        # scored on what is known (the warm-up annotates every frame), never computing a model for it
-        self.scores = LayerScores(dataset, store.reference, lambda layer, f: self.ws.groups(layer, f, compute=False),
-                                  lambda: store.version, self.trained_on)
-        self._scored: dict[str, Deferred] = {}  # layer -> its (scores text, F1 curve), computed off the page
         super().__init__(server, self.ws.layers, title, robots)
-        self.learner: OnlineLearner | None = None
-        self.learning = threading.Lock()  # one fit at a time
-        self.last_action = time.monotonic()
-        if MODEL in self.ws.layers:
-            self._learn_on(self.ws.layers[MODEL])
-        self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
-        guard = getattr(server, "dante_guard", None)  # app/viewer.py's bind: the page's reports come through it
+        guard = getattr(server, "dante_guard", None)  # app/cli/viewer.py's bind: the page's reports come through it
         if guard is not None:
             guard.on_report = self.hear_page
         self.ws.listeners.append(lambda keys: self.each_tab(lambda tab: tab.on_data_changed(keys)))
-        self.ws.listeners.append(lambda keys: self.on_action() if keys else None)  # not a redraw alone
-        threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
-        threading.Thread(target=self._watch_pauses, daemon=True, name="pauses").start()
-        threading.Thread(target=self._watch_project, daemon=True, name="project").start()
+        self.work.start()
+
+    def redraw(self, what: str) -> None:
+        """Every tab redraws what the background work changed (PageWork's "panel", "scores", "retrain")."""
+        if what == "retrain":
+            self.each_tab(lambda tab: tab.retrain_panel.draw())
+        else:
+            self.each_tab(lambda tab: getattr(tab, REDRAWS[what])())
 
     def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
@@ -99,128 +85,7 @@ class ViewerApp(App):
         origin = f"tab {tab_key}"
         for tab in list(self.tabs.values()):
             if isinstance(tab, ViewerTab) and tab.session.origin == origin:
-                tab.review.play.page.report(kind, frame - 1, at)
-
-    # -- learning while the person annotates (annotators/human/online.py) ---------------------------
-
-    def _learn_on(self, model: Annotator) -> None:
-        """Recalibrate this network from the reviews from now on (a new version starts afresh)."""
-        self.learner = OnlineLearner(self.dataset, self.store, model, lambda f: self.ws.annotation_by(model, f))
-
-    def on_action(self) -> None:
-        self.last_action = time.monotonic()
-        self.learn()
-
-    def _watch_project(self) -> None:
-        """Other viewers' actions on the project reach every tab within POLL_SECONDS."""
-        while True:
-            time.sleep(POLL_SECONDS)
-            try:
-                self.ws.poll()
-                self.store.fold_when_idle()  # a burst of actions ended: the .sqlite alone holds them
-            except Exception:
-                traceback.print_exc(file=sys.stderr)
-
-    def _watch_pauses(self) -> None:
-        while True:
-            time.sleep(2.0)
-            if time.monotonic() - self.last_action > PAUSE_SECONDS:
-                self.learn(pausing=True)
-
-    def learn(self, pausing: bool = False) -> None:
-        """A fit in the background once enough reviews came in (or the person paused); adopted by its gate."""
-        learner = self.learner
-        if learner is None or not learner.due(pausing) or not self.learning.acquire(blocking=False):
-            return
-
-        def work():
-            try:
-                fit = learner.fit()
-                if fit is not None and fit.adopted and learner is self.learner:
-                    self.replace_layer(MODEL, learner.annotator())
-            except Exception:
-                traceback.print_exc(file=sys.stderr)
-            finally:
-                self.learning.release()
-                self.each_tab(lambda tab: tab.draw_panel())
-
-        threading.Thread(target=work, daemon=True, name="learning").start()
-
-    def learning_status(self) -> str:
-        learner = self.learner
-        if learner is None or not learner.history:
-            return (f"The model learns from your reviews after every {EVERY} of them (or when you pause), and "
-                    "keeps what it learns only where it needs no more edits on reviewed frames it did not learn from.")
-        kept = sum(f.adopted for f in learner.history)
-        last = learner.history[-1]
-        verdict = (f"{'kept' if last.adopted else 'refused'} (edits on held-out reviewed frames "
-                   f"{last.edits_before[1]} → {last.edits_after[1]})")
-        return f"The model learnt from your reviews {len(learner.history)} time(s), {kept} kept; the last {verdict}."
-
-    def replace_layer(self, name: str, annotator: Annotator) -> None:
-        """Swap the annotator behind a layer (a new model version), then annotate every frame again."""
-        if name == MODEL and not isinstance(annotator, Calibrated):
-            self._learn_on(annotator)
-        self.scores.forget(name)
-        self._scored.pop(name, None)
-        self.warmed.discard(name)
-        self.ws.replace_layer(name, annotator)
-        threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
-
-    def _warm_up(self) -> None:
-        """Annotate every frame with every layer in the background (read back from the disk cache where
-        it can be), then show dataset scores; the model layer first."""
-        done = threading.Event()
-
-        def tick():  # the count of frames annotated so far, once a second
-            while not done.wait(1.0):
-                self.each_tab(lambda tab: tab.draw_scores())
-
-        threading.Thread(target=tick, daemon=True, name="warm-up progress").start()
-        try:
-            names = sorted(self.ws.layers, key=lambda name: name != self.ws.model)
-            for name in names:
-                self.ws.warm(name)
-                self.warmed.add(name)
-                self.each_tab(lambda tab: tab.draw_panel())
-                if name == self.ws.model:
-                    self.ws.warm_uncertainty()
-        except Exception:
-            traceback.print_exc(file=sys.stderr)
-        finally:
-            done.set()
-
-    def trained_on(self, layer: str, frame) -> bool:
-        return layer in self.ws.layers and self.ws.layers[layer].trained_on(frame)
-
-    def ready(self, layer: str) -> bool:
-        """True once a layer is known on every frame (the labels and suggestions always are)."""
-        return layer not in self.ws.layers or layer in self.warmed
-
-    def _scores_of(self, layer: str) -> tuple[str, np.ndarray] | None:
-        """(the layer's scores over every labelled frame, its T=1 F1 per frame) as of the last change
-        they are known for; computed in the background on a long recording."""
-        scored = self._scored.get(layer)
-        if scored is None:
-            scored = self._scored[layer] = Deferred(
-                lambda _key: (self.scores.text(layer), self.scores.curve(layer)),
-                inline=self.ws.inline, name=f"scores of {layer}",
-                on_ready=lambda: self.each_tab(lambda tab: tab.draw_scores()))
-        model = self.ws.model
-        return scored.get((self.store.version, id(self.ws.layers.get(layer)), model and self.ready(model)))
-
-    def f1_curve(self, layer: str) -> np.ndarray | None:
-        """Per frame, the T=1 F1 of a layer against the labels (NaN without labels); None until the
-        layer is computed on every frame."""
-        known = self._scores_of(layer) if self.ready(layer) else None
-        return known[1] if known is not None else None
-
-    def dataset_score(self, layer: str) -> str:
-        if not self.ready(layer):
-            done, total = self.ws.progress.get(layer, (0, len(self.dataset)))
-            return f"All frames: computing… {done} of {total} frames"
-        known = self._scores_of(layer)
-        return known[0] if known is not None else f"All {len(self.dataset)} frames: scoring…"
+                tab.play.page.report(kind, frame - 1, at)
 
 
 class ViewerTab(Tab):
@@ -261,6 +126,7 @@ class ViewerTab(Tab):
         tabs = gui.add_tab_group()
         with tabs.add_tab("Review", viser.Icon.CHECKLIST):
             self.review = ReviewPanel(self)
+            self.play = self.review.play  # accept and play: the tab's keys and every panel's actions use it
         with tabs.add_tab("Relabel", viser.Icon.PENCIL):
             self.relabel = RelabelPanel(self)
         with tabs.add_tab("Layers", viser.Icon.STACK):
@@ -271,9 +137,9 @@ class ViewerTab(Tab):
         with tabs.add_tab("Compare", viser.Icon.LAYOUT_COLUMNS):
             self.compare = ComparePanel(self)
         self.retrain_panel = None
-        if self.app.retrainer is not None:
+        if self.app.work.retrainer is not None:
             with tabs.add_tab("Retrain", viser.Icon.REFRESH):
-                self.retrain_panel = RetrainPanel(self, self.app.retrainer)
+                self.retrain_panel = RetrainPanel(self, self.app.work.retrainer)
         with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
             self.export = ExportPanel(self)
         with tabs.add_tab("Team", viser.Icon.USERS):
@@ -285,22 +151,22 @@ class ViewerTab(Tab):
         for label, hotkey, modifier, handler in (
                 ("Previous frame", "B", None, lambda: self.step(-1)), ("Next frame", "N", None, lambda: self.step(1)),
                 ("Accept suggestion", "enter", None, review.accept),
-                ("Accept and play / stop", "P", None, review.play.toggle),
+                ("Accept and play / stop", "P", None, self.play.toggle),
                 ("Take the model's groups", "D", None, review.take_model),
-                ("Range starts here", "I", None, lambda: review.play.mark(first=True)),
-                ("Range ends here", "O", None, lambda: review.play.mark(first=False)),
+                ("Range starts here", "I", None, lambda: self.play.mark(first=True)),
+                ("Range ends here", "O", None, lambda: self.play.mark(first=False)),
                 ("New group", "G", None, lambda: relabel.edit(s.new_group)),
                 ("Join the group of the next click", "J", None, relabel.arm_join),
                 ("Make alone", "X", None, lambda: relabel.edit(s.alone)),
                 ("Stop playback, clear selection", "escape", None, self.escape),
-                ("Undo", "Z", None, lambda: relabel.history(undo=True)),
-                ("Redo", "Y", None, lambda: relabel.history(undo=False)),
-                ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda: relabel.history(undo=True)),
-                ("Redo (Ctrl+Y)", "Y", "cmd/ctrl", lambda: relabel.history(undo=False)),
-                ("Redo (Ctrl+Shift+Z)", "Z", "cmd/ctrl+shift", lambda: relabel.history(undo=False)),
+                ("Undo", "Z", None, lambda: self.history(undo=True)),
+                ("Redo", "Y", None, lambda: self.history(undo=False)),
+                ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda: self.history(undo=True)),
+                ("Redo (Ctrl+Y)", "Y", "cmd/ctrl", lambda: self.history(undo=False)),
+                ("Redo (Ctrl+Shift+Z)", "Z", "cmd/ctrl+shift", lambda: self.history(undo=False)),
                 ("Next mistake", "M", None, lambda: review.mistake(1)),
                 ("Previous mistake", "M", "shift", lambda: review.mistake(-1)),
-                ("Next unreviewed", "R", None, review.next_unreviewed),
+                ("Next unreviewed", "R", None, self.next_unreviewed),
                 ("Next uncertain", "U", None, review.next_uncertain),
                 ("Play / pause", "space", None, self.playback.toggle),
                 ("Reset view", "home", None, lambda: self.set_view(self.view_mode)),
@@ -320,6 +186,35 @@ class ViewerTab(Tab):
             keys.append((f"Adopt {name}'s labels", str(k), None, functools.partial(team.adopt_by_number, k)))
         return keys
 
+    # -- actions: every saving action of every panel goes through here ------------------------------
+
+    def act(self, action) -> None:
+        """Run one saving action (after what accept-and-play passed is settled); a failed save says why and
+        leaves everything as it was."""
+        self.play.settle()
+        try:
+            action()
+        except (OSError, UserError) as e:  # the store left everything as it was on disk
+            self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
+        self.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
+
+    def history(self, undo: bool) -> None:
+        if undo and self.play.discard():  # the press takes back what playback would accept
+            return
+        self.play.halt()
+        try:
+            key = self.session.undo() if undo else self.session.redo()
+        except (OSError, UserError) as e:
+            self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
+            return
+        if key is None:
+            self.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
+            return
+        self.show(self.session.index)
+
+    def next_unreviewed(self) -> None:
+        self.seek(self.session.next_unreviewed, "Every frame is reviewed.")
+
     # -- navigation -------------------------------------------------------------------------------
 
     def show(self, index: int, from_slider: bool = False) -> None:
@@ -332,22 +227,22 @@ class ViewerTab(Tab):
 
     def go(self, index: int) -> None:
         """The person moves to a frame (stopping accept-and-play first)."""
-        self.review.play.halt()
+        self.play.halt()
         self.show(index)
 
     def step(self, delta: int) -> None:
         self.go(self.session.index + delta)
 
     def escape(self) -> None:
-        if self.review.play.player.playing or self.review.play.player.paused:
-            self.review.play.halt()
+        if self.play.player.playing or self.play.player.paused:
+            self.play.halt()
         else:
-            self.review.play.range = None
+            self.play.range = None
             self.relabel.select([])
 
     def seek(self, move, nothing: str) -> None:
         """Go where `move()` went (None: nowhere, and the tab says `nothing`)."""
-        self.review.play.halt()
+        self.play.halt()
         if move() is None:
             self.notify("Nothing to go to", nothing)
             return
@@ -423,6 +318,6 @@ class ViewerTab(Tab):
             self.relabel.draw()
             self.team.draw()
             if known is not None:
-                self.timeline.draw(known[0], s.doubt(), self.review.play.range)
+                self.timeline.draw(known[0], s.doubt(), self.play.range)
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

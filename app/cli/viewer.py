@@ -15,9 +15,7 @@ import threading
 import time
 
 from annotators.human.project_file import MODES
-from dante.errors import InputError, UserError
-
-from .options import (
+from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
     add_source_arguments,
@@ -26,6 +24,7 @@ from .options import (
     floor_from,
     run_command,
 )
+from dante.errors import InputError, UserError
 
 LOOPBACK = "127.0.0.1"
 
@@ -123,9 +122,8 @@ def start(args) -> list[tuple]:
     agents = agents_from(args)
     robots = [a.id for a in agents]
     if args.live:
+        from app.page.live_page import LiveApp
         from dante.live.sources import open_source
-
-        from .live import LiveApp
 
         source = open_source(args.live, agents, floor=floor_from(args, live=True),
                              camera_height=args.camera_height)
@@ -135,7 +133,7 @@ def start(args) -> list[tuple]:
                        title=f"dante-viewer · live {source.name}", robots=robots)
         return [(server, page, f"live {source.name}")]
 
-    from .app import ViewerApp
+    from app.page.viewer_page import ViewerApp
 
     name = args.replay or args.dataset
     dataset = dataset_from(args, name)
@@ -185,9 +183,9 @@ def open_stores(args, dataset, name) -> list:
 
 def bind(args, viser, offset: int = 0, keep: str | None = None):
     """The viser server on --host and a free port from --port (+ `offset`), guarded by a launch token and
-    an Origin check (app/guard.py); its address, token included, is `server.page_url`. `keep`: what the
+    an Origin check (app/page/guard.py); its address, token included, is `server.page_url`. `keep`: what the
     page serves (a project and an annotator), whose token a restart keeps."""
-    from .guard import LOOPBACK_NAMES, Guard, guarded_serve, kept_token, reachable_host
+    from app.page.guard import LOOPBACK_NAMES, Guard, guarded_serve, kept_token, reachable_host
 
     if args.host not in (LOOPBACK, "localhost", "::1", *LOOPBACK_NAMES) and offset == 0:
         print(f"dante-viewer: warning: serving on {args.host}: anyone who can reach this machine and has the "

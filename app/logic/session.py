@@ -1,7 +1,7 @@
 """What a viewer page knows and does, without viser: the data and labels every tab shares (Workspace)
 and one tab's frame, selection, shown layer and actions (Session).
 
-The viser page (app/app.py) builds controls that call a Session's actions and draws what it reports;
+The viser page (app/page/viewer_page.py) builds controls that call a Session's actions and draws what it reports;
 the tests and benchmarks/correction_effort.py drive Sessions directly. Every user action (an edit, an
 accept, an undo) goes through the CorrectionStore as one saved action; every tab sees it at once.
 """
@@ -25,13 +25,12 @@ from annotators.human.suggestions import Suggester, carried
 from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, match, track
 from annotators.names import MODEL
+from app.logic.deferred import Deferred, Worker, small
+from app.logic.palette import PALETTE
 from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
-
-from .deferred import Deferred, Worker, small
-from .palette import PALETTE
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
@@ -60,7 +59,7 @@ class Workspace:
         self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
-        self.inline = small(dataset)  # answers about every frame at once (else in the background: app/deferred.py)
+        self.inline = small(dataset)  # answers about every frame at once (else in the background: deferred.py)
         self._tracks: Deferred[GroupTracks] = Deferred(self._track_all, inline=self.inline,
                                                        on_ready=lambda: self.changed(set()), name="group tracks")
         self._no_tracks = GroupTracks([{}] * len(dataset))  # colours before the first tracks are known
@@ -272,7 +271,7 @@ class Workspace:
                 self.suggester.learn(k)
 
     def poll(self) -> set[str]:
-        """Apply what other writers of the project saved since the last poll (app/app.py polls), the
+        """Apply what other writers of the project saved since the last poll (app/page/viewer_page.py polls), the
         annotators' whom this page adjudicates included."""
         keys = self.store.poll()
         if keys:
@@ -347,7 +346,7 @@ class Session:
     index: int = 0
     selected: list[str] = field(default_factory=list)
     pending_join: bool = False
-    preview: Groups | None = None  # what playback shows on the current frame (app/playback.py)
+    preview: Groups | None = None  # what playback shows on the current frame (app/logic/playback.py)
     # per-frame answers kept until what they depend on changes: (that version, the answer)
     _mistakes: tuple[tuple, list[int]] | None = field(default=None, init=False, repr=False)
     _states: tuple[tuple, list[str]] | None = field(default=None, init=False, repr=False)
@@ -380,7 +379,7 @@ class Session:
 
     def disagrees(self, index: int) -> bool:
         """The shown layer differs from the labels on a frame, as far as it is known (views of every frame
-        never wait for a model: app/app.py annotates in the background)."""
+        never wait for a model: app/page/viewer_page.py annotates in the background)."""
         shown, ref = self.shown(index, compute=False), self.reference(index)
         return shown is not None and ref is not None and not same_partition(shown, ref)
 

@@ -95,7 +95,7 @@ class Guard:
         self.token = token or secrets.token_urlsafe(18)
         self.host, self.port = host, port
         self.allowed_origins = {o.rstrip("/") for o in allowed_origins}  # e.g. a proxy's https://viewer.lab
-        # what the page tells the server (app/overlays.py's script): (tab key, what, frame, page time in ms)
+        # what the page tells the server (app/page/overlays.py's script): (tab key, what, frame, page time in ms)
         self.on_report: Callable[[str, str, int, float], None] | None = None
         self._own = own_names() if host in WILDCARDS else set()
 

@@ -1,5 +1,5 @@
 """The 3D scene of the viewer: floor, people, orientation arrows, ids, marks and affinity edges (what
-stays on screen whatever the camera does is app/overlays.py).
+stays on screen whatever the camera does is app/page/overlays.py).
 
 A SceneView draws into one scene (a tab's own, or the server's shared one for every tab); people,
 marks and edges are batched meshes (one draw call each, flat Python cost with crowd size), arrows are
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from .palette import (
+from app.logic.palette import (
     BODY,
     BODY_RADIUS,
     EDGE,
@@ -254,7 +254,7 @@ class SceneView:
 
 
 def legend_html(rows: Sequence[LegendRow]) -> str:
-    """The legend's rows (app/palette.py) as compact HTML for the panel."""
+    """The legend's rows (app/logic/palette.py) as compact HTML for the panel."""
     def dot(rgb, ring=False):
         fill = "transparent" if ring else f"rgb{tuple(int(v) for v in rgb)}"
         edge = f"rgb{tuple(int(v) for v in rgb)}" if ring else "#333"

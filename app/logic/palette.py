@@ -1,5 +1,5 @@
 """How people look in the page: their colours, their size and the legend as data, shared by the viser
-scene (app/scene.py) and `dante render` (app/render.py); importing this loads neither viser nor OpenCV."""
+scene (app/page/scene.py) and `dante render` (app/logic/render.py); importing this loads neither viser nor OpenCV."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ BODY_RADIUS = 0.18  # metres: a person's disc, in the page and in `dante render`
 # Group colours: six of the Okabe-Ito palette (distinct under the common colour-vision deficiencies:
 # all but its black and vermillion) and four of Paul Tol's muted ones (wine, olive, indigo, teal); none is
 # grey (alone) or vermillion (the wrong-group mark). The strongest come first, since a frame's first groups
-# take them; the light sky blue and yellow come last. All are sRGB: app/scene.py converts them for three.js.
+# take them; the light sky blue and yellow come last. All are sRGB: app/page/scene.py converts them for three.js.
 PALETTE = np.array([(230, 159, 0), (0, 114, 178), (0, 158, 115), (204, 121, 167), (136, 34, 85),
                     (153, 153, 51), (51, 34, 136), (68, 170, 153), (86, 180, 233), (240, 228, 66)], np.uint8)
 ALONE = (160, 160, 160)  # a neutral grey no group colour resembles

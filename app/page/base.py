@@ -21,13 +21,12 @@ import viser
 from annotators.base import Annotation, Annotator
 from annotators.human.store import CorrectionStore
 from annotators.names import MODEL
+from app.logic.palette import group_colours
+from app.logic.text import plain
+from app.page.overlays import PAGE_HTML, ScaleBar
+from app.page.scene import Drawing, SceneView, configure_lights
 from dante.errors import UserError
 from dante.frames import Frame, Groups
-
-from .overlays import PAGE_HTML, ScaleBar
-from .palette import group_colours
-from .scene import Drawing, SceneView, configure_lights
-from .text import plain
 
 NO_EDGES = "None"
 VIEWS = ("Top-down", "3D")

@@ -1,0 +1,1 @@
+"""The command lines: `dante` (app/cli/dante.py) and `dante-viewer` (app/cli/viewer.py)."""

@@ -1,0 +1,1 @@
+"""The page: what draws with viser (the scene, the panels, the tabs) and serves it safely."""

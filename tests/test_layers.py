@@ -1,0 +1,49 @@
+"""Imports point one way: app.cli -> app.page -> app.logic -> annotators -> dante (read from the source)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def imported(package: str) -> dict[str, set[str]]:
+    """For each module file under `package` (a dotted name), every module it imports, at any depth."""
+    found: dict[str, set[str]] = {}
+    for path in sorted((ROOT / package.replace(".", "/")).rglob("*.py")):
+        names: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module)
+                names.update(f"{node.module}.{alias.name}" for alias in node.names)
+        found[str(path.relative_to(ROOT))] = names
+    return found
+
+
+def offenders(package: str, forbidden: tuple[str, ...]) -> list[str]:
+    return [f"{file} imports {name}" for file, names in imported(package).items() for name in sorted(names)
+            if any(name == f or name.startswith(f + ".") for f in forbidden)]
+
+
+@pytest.mark.parametrize(("package", "forbidden"), [
+    ("dante", ("annotators", "app", "viser")),
+    ("annotators", ("app", "viser")),
+    ("app.logic", ("app.page", "app.cli", "viser")),
+    ("app.page", ("app.cli",)),
+])
+def test_a_layer_imports_nothing_above_it(package, forbidden):
+    """dante/ imports neither annotators/ nor app/; the page's logic imports no viser and nothing of the
+    page or the command line; the page imports nothing of the command line."""
+    assert offenders(package, forbidden) == []
+
+
+def test_relative_imports_stay_inside_their_package():
+    """app/ names its modules in full (app.logic.session), so a file's layer is read from its imports."""
+    relative = [str(path.relative_to(ROOT)) for path in (ROOT / "app").rglob("*.py")
+                if any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(ast.parse(path.read_text())))]
+    assert relative == []
