@@ -43,24 +43,23 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
+
+from annotators.base import Annotator
+from annotators.baselines import held_out_layer
+from annotators.dante_model import dante_annotator
+from annotators.human.edits import fewest_edits
+from annotators.human.online import OnlineLearner
+from annotators.human.project_file import history
+from annotators.human.store import CorrectionStore
+from annotators.names import MODEL
+from app.logic.playback import Player, PlaySettings
+from app.logic.session import SUGGESTED, Session, Workspace
+from dante import Dataset, load_dataset
+from dante.frames import Groups, same_partition
+from dante.provenance import machine
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))
-
-import torch  # noqa: E402
-
-from annotators.base import Annotator  # noqa: E402
-from annotators.baselines import held_out_layer  # noqa: E402
-from annotators.dante_model import dante_annotator  # noqa: E402
-from annotators.human.edits import fewest_edits  # noqa: E402
-from annotators.human.online import OnlineLearner  # noqa: E402
-from annotators.human.project_file import history  # noqa: E402
-from annotators.human.store import CorrectionStore  # noqa: E402
-from annotators.names import MODEL  # noqa: E402
-from app.logic.playback import Player, PlaySettings  # noqa: E402
-from app.logic.session import SUGGESTED, Session, Workspace  # noqa: E402
-from dante import Dataset, load_dataset  # noqa: E402
-from dante.frames import Groups, same_partition  # noqa: E402
-from dante.provenance import machine  # noqa: E402
 
 KEY, PERSON, DECISION = 0.28, 1.3, 1.35  # seconds: the keystroke-level model, fixed, never tuned
 MODES = ("frame", "assisted", "play", "online", "frame-online")

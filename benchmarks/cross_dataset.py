@@ -23,17 +23,15 @@ import sys
 import warnings
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from annotators.baselines import make  # noqa: E402
-from annotators.methods import tuned as tuned_methods  # noqa: E402
-from dante import SyntheticConfig, generate, load_dataset  # noqa: E402
-from dante.learn.checkpoint import DanteModel  # noqa: E402
-from dante.learn.folds import fold_split  # noqa: E402
-from dante.learn.pretraining import typical_people  # noqa: E402
-from dante.metrics import evaluate_groups  # noqa: E402
-from dante.provenance import machine  # noqa: E402
-from dante.resources import checkpoint_dir  # noqa: E402
+from annotators.baselines import make
+from annotators.methods import tuned as tuned_methods
+from dante import SyntheticConfig, generate, load_dataset
+from dante.learn.checkpoint import DanteModel
+from dante.learn.folds import fold_split
+from dante.learn.pretraining import typical_people
+from dante.metrics import evaluate_groups
+from dante.provenance import machine
+from dante.resources import checkpoint_dir
 
 FOLDS = 5
 

@@ -12,21 +12,15 @@ seconds of steady playing per window size and repeat, and the machine.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
+from app.page.headless import COUNT_FRAMES, Viewer, browser_page, drawn_rate, wait_until_idle
+from dante import load_dataset
+from dante.provenance import machine
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))
-sys.path.insert(0, str(HERE.parent / "tests"))
-
-from test_viewer_browser import COUNT_FRAMES, drawn_rate, wait_until_idle  # noqa: E402
-
-from dante import load_dataset  # noqa: E402
-from dante.provenance import machine  # noqa: E402
-
-from browser_support import Viewer, browser_page  # noqa: E402
 
 
 def measure(url: str, pid: int, size: tuple[int, int], rate: float, frames: int, seconds: float = 20.0) -> float:

@@ -13,18 +13,15 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from annotators.human.store import CorrectionStore  # noqa: E402
+from annotators.human.store import CorrectionStore
 from dante import load_dataset
-from dante.frames import singletons  # noqa: E402
-from dante.provenance import machine  # noqa: E402
+from dante.frames import singletons
+from dante.provenance import machine
 
 
 def main() -> None:

@@ -21,16 +21,14 @@ import time
 import warnings
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from annotators.dante_model import dante_annotator  # noqa: E402
-from annotators.human.project_file import INDEPENDENT  # noqa: E402
-from annotators.human.store import CorrectionStore  # noqa: E402
-from annotators.human.team import annotator_layers  # noqa: E402
-from app.logic.session import Session, Workspace  # noqa: E402
-from dante import load_dataset  # noqa: E402
-from dante.metrics import evaluate_groups  # noqa: E402
-from dante.provenance import machine  # noqa: E402
+from annotators.dante_model import dante_annotator
+from annotators.human.project_file import INDEPENDENT
+from annotators.human.store import CorrectionStore
+from annotators.human.team import annotator_layers
+from app.logic.session import Session, Workspace
+from dante import load_dataset
+from dante.metrics import evaluate_groups
+from dante.provenance import machine
 
 BLOCK = 10
 

@@ -21,19 +21,17 @@ import time
 from pathlib import Path
 
 import numpy as np
+import viser
+from _server_tab import ServerAsClient
+
+from annotators.human.store import CorrectionStore
+from annotators.methods import page_layers
+from app.logic.palette import ALONE, PALETTE
+from app.page.viewer_page import ViewerApp, ViewerTab
+from dante import load_dataset
+from dante.provenance import machine
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
-
-import viser  # noqa: E402
-from _server_tab import ServerAsClient  # noqa: E402
-
-from annotators.human.store import CorrectionStore  # noqa: E402
-from annotators.methods import page_layers  # noqa: E402
-from app.logic.palette import ALONE, PALETTE  # noqa: E402
-from app.page.viewer_page import ViewerApp, ViewerTab  # noqa: E402
-from dante import load_dataset  # noqa: E402
-from dante.provenance import machine  # noqa: E402
 
 
 def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
@@ -123,7 +121,7 @@ def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
 
 
 def first_frame_seconds(name: str) -> float:
-    from browser_support import Viewer, browser, coloured_pixels
+    from app.page.headless import Viewer, browser, coloured_pixels
 
     with tempfile.TemporaryDirectory() as tmp, browser() as context:
         start = time.perf_counter()

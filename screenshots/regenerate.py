@@ -13,19 +13,15 @@ accepted: corrections carried forward, the timeline painted on the Frame slider)
 from __future__ import annotations
 
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
+from annotators.human.store import CorrectionStore
+from app.page.headless import Viewer, browser_page, close_notifications, extent, panel_tab, script, top_down_pixel
+from dante import load_dataset
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
-
-from annotators.human.store import CorrectionStore  # noqa: E402
-from dante import load_dataset  # noqa: E402
-
-from browser_support import Viewer, browser_page, close_notifications, extent, panel_tab, top_down_pixel  # noqa: E402
-from conftest import script  # noqa: E402
 
 SIZE = (1366, 768)  # a laptop screen
 

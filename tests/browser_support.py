@@ -1,195 +1,32 @@
-"""Helpers for the browser tests: the real `dante-viewer` in a subprocess, Debian chromium via playwright."""
+"""The browser tests' helpers: app/page/headless.py (the viewer in a subprocess, Debian chromium via
+playwright), and the mark that skips them where chromium is not installed."""
 
 from __future__ import annotations
 
-import re
-import shutil
-import subprocess
-import tempfile
-import threading
-import time
-from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from app.page.base import camera_pose
-
-from conftest import script
-
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+from app.page.headless import (  # noqa: F401  # re-exported for the tests
+    CHROMIUM,
+    COUNT_FRAMES,
+    FIRST_FRAME_SHOWN,
+    FLAGS,
+    Viewer,
+    browser,
+    browser_page,
+    close_notifications,
+    coloured_pixels,
+    drawn_rate,
+    extent,
+    open_page,
+    panel_tab,
+    running,
+    screenshot_rgb,
+    settled,
+    top_down_pixel,
+    wait_for,
+    wait_until_idle,
+)
 
 needs_browser = pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
-
-
-class Viewer:
-    """`dante-viewer ARGS` running until stopped; `url` once it serves (`urls`: every page's, once
-    `pages` of them are printed)."""
-
-    def __init__(self, *args: str, pages: int = 1):
-        args = args if "--port" in args else (*args, "--port", "0")
-        self.proc = subprocess.Popen([script("dante-viewer"), *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
-        self.lines: list[str] = []
-        self.url = None
-        self.urls: list[str] = []
-        ready = threading.Event()
-
-        def read():
-            for line in self.proc.stdout:
-                self.lines.append(line)
-                m = re.search(r"at (http://\S+)$", line.strip())
-                if m:
-                    self.urls.append(m.group(1))
-                    self.url = self.urls[0]
-                    if len(self.urls) == pages:
-                        ready.set()
-            ready.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        ready.wait(120)
-        if self.url is None:
-            self.stop()
-            raise RuntimeError("dante-viewer did not start:\n" + "".join(self.lines))
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-
-    @property
-    def output(self) -> str:
-        return "".join(self.lines)
-
-
-@contextmanager
-def running(*args: str, pages: int = 1):
-    """A `dante-viewer ARGS` for the duration of a with-block."""
-    viewer = Viewer(*args, pages=pages)
-    try:
-        yield viewer
-    finally:
-        viewer.stop()
-
-
-@contextmanager
-def browser(width: int = 1280, height: int = 800):
-    """Debian chromium with a fresh profile; yields the playwright browser context (tabs share it)."""
-    from playwright.sync_api import sync_playwright
-
-    profile = tempfile.mkdtemp(prefix="dante-chromium-")
-    try:
-        with sync_playwright() as p:
-            context = p.chromium.launch_persistent_context(
-                profile, executable_path=CHROMIUM, headless=True, args=FLAGS,
-                viewport={"width": width, "height": height}, accept_downloads=True)
-            try:
-                yield context
-            finally:
-                context.close()
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
-
-
-# The first frame's readout is in the panel (a dataset's "Frame 1 / N", a live page's "... frames/s drawn · N people").
-FIRST_FRAME_SHOWN = """() => document.querySelector('.dante-frame-info b')
-  || /frames\\/s drawn · \\d+ people/.test(document.body.innerText)"""
-
-
-def open_page(context, url: str):
-    """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed."""
-    page = context.new_page()
-    page.goto(url + ("&" if "?" in url else "/?") + "fixedDpr=1")
-    page.wait_for_selector("canvas", timeout=30000)
-    page.get_by_role("tab").first.wait_for(timeout=30000)  # the control panel's tabs are built
-    page.wait_for_function(FIRST_FRAME_SHOWN, timeout=30000)
-    close_notifications(page)
-    settled(page)  # geometry fades in after the connection
-    return page
-
-
-def settled(page, timeout: float = 5.0, every: float = 0.25) -> bool:
-    """Wait until two screenshots of the canvas `every` seconds apart are the same (the scene has stopped
-    changing: faded in, redrawn); False where it still changes after `timeout` (a live source)."""
-    canvas = page.locator("canvas").first
-    end = time.time() + timeout
-    last = canvas.screenshot()
-    while time.time() < end:
-        time.sleep(every)
-        shot = canvas.screenshot()
-        if shot == last:
-            return True
-        last = shot
-    return False
-
-
-def close_notifications(page) -> None:
-    """Close the toasts (the client's 'Software WebGL rendering detected' among them)."""
-    for button in page.locator(".mantine-Notification-root button").all():
-        try:
-            button.click(timeout=1000)
-        except Exception:
-            pass
-
-
-@contextmanager
-def browser_page(url: str, width: int = 1280, height: int = 800):
-    """One tab of a fresh browser on `url`."""
-    with browser(width, height) as context:
-        yield open_page(context, url)
-
-
-def top_down_pixel(page, point, lo, hi, z: float = 0.6):
-    """Screen pixel of a point `z` metres above the floor in the viewer's top-down view of the box lo..hi
-    (the scene's 1st-99th percentile box)."""
-    box = page.locator("canvas").first.bounding_box()
-    position, look_at, fov = camera_pose(np.asarray(lo), np.asarray(hi), "Top-down")
-    half_v = np.tan(fov / 2)
-    aspect = box["width"] / box["height"]
-    distance = position[2] - z
-    u = 0.5 + 0.5 * (point[0] - look_at[0]) / (distance * half_v * aspect)
-    v = 0.5 - 0.5 * (point[1] - look_at[1]) / (distance * half_v)
-    return box["x"] + u * box["width"], box["y"] + v * box["height"]
-
-
-def panel_tab(page, name: str) -> None:
-    """Open one tab of the control panel (Review, Relabel, Layers, ...)."""
-    page.get_by_role("tab", name=name).first.click()
-
-
-def extent(dataset):
-    pts = np.concatenate([f.positions for f in dataset.frames])
-    return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
-
-
-def screenshot_rgb(png: bytes) -> np.ndarray:
-    """(H, W, 3) int RGB pixels of a screenshot."""
-    import cv2
-
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
-
-
-def coloured_pixels(png: bytes, colours) -> int:
-    """How many pixels of a screenshot are within a small distance of one of `colours` (RGB)."""
-    img = screenshot_rgb(png)
-    near = np.zeros(img.shape[:2], bool)
-    for c in colours:
-        near |= np.abs(img - np.asarray(c)).sum(-1) < 60
-    return int(near.sum())
-
-
-def wait_for(predicate, timeout: float = 10.0, every: float = 0.1):
-    """Poll until predicate() is truthy; returns its value or raises AssertionError."""
-    end = time.time() + timeout
-    while time.time() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError("condition not met in time")

@@ -3,20 +3,15 @@
 from __future__ import annotations
 
 import os
-import sys
 import warnings
 from pathlib import Path
 
 import pytest
 
+from app.page.headless import script  # noqa: F401  # the tests import it from here
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "datasets"
-
-
-def script(name: str) -> str:
-    """The console script installed beside this interpreter (the venv's), else the one on PATH."""
-    beside = Path(sys.executable).parent / name
-    return str(beside) if beside.exists() else name
 
 
 def data_dir() -> Path | None:

@@ -167,17 +167,19 @@ def test_ids_in_a_dense_scene_neither_touch_each_other_nor_cover_anyone(tmp_path
 
     from dante import load_dataset
 
-    from browser_support import extent, screenshot_rgb, top_down_pixel
+    from browser_support import extent, screenshot_rgb, settled, top_down_pixel
 
     name = "synthetic:people=18,frames=6,seed=4,density=1.2"
     scene = load_dataset(name)
     with running("--dataset", name, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
         with browser_page(viewer.url, *LAPTOP) as page:
             panel_tab(page, "Layers")
-            time.sleep(0.5)
+            settled(page)
+            before_canvas = page.locator("canvas").first.screenshot()
             with_ids = screenshot_rgb(page.screenshot())
             page.get_by_label("Show ids").uncheck()
-            time.sleep(1.5)
+            wait_for(lambda: page.locator("canvas").first.screenshot() != before_canvas)
+            settled(page)
             text = (np.abs(with_ids - screenshot_rgb(page.screenshot())).sum(-1) > 60).astype(np.uint8)
             text[:, page.get_by_role("tab").first.bounding_box()["x"] - 10:] = 0  # the panel's own change
             pieces = cv2.dilate(text, np.ones((3, 9), np.uint8))  # the letters of one id as one piece

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from types import SimpleNamespace
 
 import pytest
@@ -11,6 +10,7 @@ from annotators.dante_model import dante_annotator
 from annotators.human.store import CorrectionStore
 from annotators.names import MODEL
 from app.logic.retrainer import SHIPPED, Retrainer
+from app.page.headless import wait_for
 from dante import load_dataset
 
 SCENE = "synthetic:people=8,frames=60,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
@@ -46,10 +46,7 @@ def page(tmp_path):
 
 
 def wait_until_ended(retrainer: Retrainer, seconds: float = 120) -> None:
-    deadline = time.time() + seconds
-    while retrainer.job.running and time.time() < deadline:
-        time.sleep(0.05)
-    assert not retrainer.job.running
+    wait_for(lambda: not retrainer.job.running, timeout=seconds, every=0.05)
 
 
 class Client:
@@ -62,8 +59,8 @@ def test_a_finished_retraining_is_drawn_as_ended_and_can_be_kept(page):
     r = page.retrainer
     assert r.start(False, 1, Client()) and not r.start(False, 1, Client())  # one at a time
     wait_until_ended(r)
-    time.sleep(0.1)
-    assert page.drawn[-1] is False and r.outcome is not None and "held-out frames" in r.status
+    wait_for(lambda: page.drawn and page.drawn[-1] is False)  # the drawing after the run ended
+    assert r.outcome is not None and "held-out frames" in r.status
     assert r.keep() == "v1" and page.replaced == [MODEL] and r.versions.current() == "v1"
     r.use_version(SHIPPED)
     assert page.ws.layers[MODEL] is r.shipped and r.versions.current() is None
@@ -75,8 +72,8 @@ def test_a_cancelled_retraining_is_drawn_as_ended(page):
     assert r.start(True, 5, Client())
     r.job.cancel()
     wait_until_ended(r)
-    time.sleep(0.1)
-    assert page.drawn[-1] is False and r.status.startswith("Cancelled") and r.outcome is None
+    wait_for(lambda: page.drawn and page.drawn[-1] is False)
+    assert r.status.startswith("Cancelled") and r.outcome is None
     assert r.start(True, 1, Client())  # and it starts again
     r.job.cancel()
     wait_until_ended(r)

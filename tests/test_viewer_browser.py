@@ -22,6 +22,7 @@ from dante import load_dataset
 from dante.data.dante_format import read_group_names
 
 from browser_support import (
+    COUNT_FRAMES,
     browser,
     browser_page,
     coloured_pixels,
@@ -33,6 +34,7 @@ from browser_support import (
     screenshot_rgb,
     top_down_pixel,
     wait_for,
+    wait_until_idle,
 )
 from conftest import needs_data, script
 
@@ -93,8 +95,7 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
     with running("--dataset", "cocktail", "--annotations", str(tmp_path / "c.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             assert page.get_by_text("Frame 1 / 320").count() == 1
-            time.sleep(1.0)
-            png = page.screenshot()
+            png = page.screenshot()  # open_page waited for the scene to settle
             assert coloured_pixels(png, PALETTE.tolist() + [ALONE]) > 1500
             img = screenshot_rgb(png)
             swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> group \d+: (\d+) people",
@@ -425,47 +426,6 @@ def test_undo_follows_the_tab_across_a_reload(tmp_path, scene):
             a.keyboard.press("z")
             wait_for(lambda: scene.frames[1].key not in saved_frames(ann))
             assert saved_frames(ann)[scene.frames[0].key]["state"] == "reviewed"
-
-
-def wait_until_idle(pid: int, timeout: float = 120.0) -> None:
-    """Until the process uses under a fifth of a core over a second (its background work is done)."""
-    def cpu() -> float:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        before = cpu()
-        time.sleep(1.0)
-        if cpu() - before < 0.2:
-            return
-
-
-def drawn_rate(shown: list, window: float = 2000.0) -> float:
-    """Frames drawn per second over the best `window` ms of playing forward: each frame number the page
-    showed counts once (a frame it skipped was never drawn)."""
-    best = 0.0
-    for start, (t0, _) in enumerate(shown):
-        inside = [(t, k) for t, k in shown[start:] if t - t0 <= window]
-        frames = [k for _, k in inside]
-        steady = all(b > a for a, b in zip(frames, frames[1:]))
-        if len(inside) > 1 and steady and inside[-1][0] - t0 >= 0.9 * window:
-            best = max(best, (len(inside) - 1) / ((inside[-1][0] - t0) / 1000))
-    return best
-
-
-COUNT_FRAMES = """() => {
-  window.__shown = [];
-  let last = null;
-  const look = () => {
-    const node = document.evaluate("//div[@class='dante-frame-info']/b", document, null,
-                                   XPathResult.FIRST_ORDERED_NODE_TYPE, null).singleNodeValue;
-    const m = node && node.textContent.match(/^Frame (\\d+) \\/ 1145/);
-    if (m && m[1] !== last) { last = m[1]; window.__shown.push([performance.now(), +m[1]]); }
-    requestAnimationFrame(look);
-  };
-  look();
-}"""
 
 
 def play_salsa(page, viewer, seconds: float, throttle: float | None = None) -> None:
