@@ -12,7 +12,7 @@ import numpy as np
 from dante.frames import Dataset, Frame, Groups
 
 if TYPE_CHECKING:  # no torch or SQLite just to name them
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
     from dante.learn.checkpoint import ModelFamily
 
 
@@ -36,7 +36,7 @@ class Annotator(ABC):
     live: bool = False
     whole_sequence: bool = False
     family: ModelFamily | None = None
-    store: CorrectionStore | None = None
+    store: ProjectLabels | None = None
 
     @abstractmethod
     def annotate(self, frame: Frame) -> Annotation | None:

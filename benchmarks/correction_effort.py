@@ -51,7 +51,7 @@ from annotators.dante_model import dante_annotator
 from annotators.human.edits import fewest_edits
 from annotators.human.online import OnlineLearner
 from annotators.human.project_file import history
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.playback import Player, PlaySettings
 from app.logic.session import SUGGESTED, Session, Workspace
@@ -102,7 +102,7 @@ class SimulatedAnnotator:
         for p in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm"))):
             p.unlink(missing_ok=True)
         self.scenario, self.mode, self.settings = scenario, mode, settings
-        self.store = CorrectionStore(path, scenario.shown, user="simulated annotator")
+        self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
         self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"))
         self.session = Session(self.ws, layer=SUGGESTED)
         self.effort = Effort()
@@ -239,7 +239,7 @@ class SimulatedAnnotator:
 
     def check(self, path: Path) -> None:
         truth, frames = self.scenario.truth, self.scenario.shown.frames
-        saved = CorrectionStore(path, self.scenario.shown)
+        saved = ProjectLabels(path, self.scenario.shown)
         wrong = [f.key for f, t in zip(frames, truth.frames)
                  if t.groups is not None and not same_partition(saved.correction(f.key), t.groups)]
         entries = len(history(path))

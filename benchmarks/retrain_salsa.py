@@ -23,7 +23,7 @@ import torch
 
 from annotators.dante_model import dante_annotator
 from annotators.human.retraining import retrain
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante import load_dante_folder
 from dante.data import registry
 from dante.errors import DataWarning
@@ -42,7 +42,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         shutil.copy(folder / "features.txt", Path(tmp) / "features.txt")
         unlabelled = load_dante_folder(tmp, name="salsa-unlabelled")
-        store = CorrectionStore(Path(tmp) / "corrections.sqlite", unlabelled, user="benchmark")
+        store = ProjectLabels(Path(tmp) / "corrections.sqlite", unlabelled, user="benchmark")
         step = len(truth.frames) // args.frames
         picked = [f for f in truth.frames[::step] if f.labelled][: args.frames]
         for f in picked:

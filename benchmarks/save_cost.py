@@ -2,7 +2,7 @@
 
     python benchmarks/save_cost.py [--dataset salsa] [--actions 3200]
 
-One CorrectionStore on a fresh SQLite project in a temporary folder; every action changes one frame's
+One ProjectLabels on a fresh SQLite project in a temporary folder; every action changes one frame's
 labels (everyone alone, then back to the published labels, cycling through the labelled frames, so
 after one pass every frame has an entry) and is committed (WAL, synchronous FULL) before the next.
 Prints the median, mean and largest milliseconds per action over the first and the last 100 actions,
@@ -18,7 +18,7 @@ import time
 import warnings
 from pathlib import Path
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante import load_dataset
 from dante.frames import singletons
 from dante.provenance import machine
@@ -35,7 +35,7 @@ def main() -> None:
     frames = [f for f in ds.frames if f.labelled]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "corrections.sqlite"
-        store = CorrectionStore(path, ds, user="benchmark")
+        store = ProjectLabels(path, ds, user="benchmark")
         ms = []
         for k in range(args.actions):
             f = frames[k % len(frames)]

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from annotators.dante_model import dante_annotator
 from annotators.human.project_file import INDEPENDENT
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.human.team import annotator_layers
 from app.logic.session import Session, Workspace
 from dante import load_dataset
@@ -52,13 +52,13 @@ def main() -> None:
     model = dante_annotator(ds)
     predicted = {}
     model.annotate_frames(ds, ds.frames, lambda key, a: predicted.__setitem__(key, a.groups))
-    truth = CorrectionStore(project, ds, user="truth", mode=INDEPENDENT)
-    truth.assign("truth", [(0, last_a - 1)])
-    truth.assign("dante", [(first_b - 1, len(ds) - 1)])
+    truth = ProjectLabels(project, ds, user="truth", mode=INDEPENDENT)
+    truth.team.assign("truth", [(0, last_a - 1)])
+    truth.team.assign("dante", [(first_b - 1, len(ds) - 1)])
     for f in ds.frames[:last_a]:
         if f.groups is not None:  # an unlabelled frame has no truth to give
             truth.act(f, f.groups, "accept")
-    dante = CorrectionStore(project, ds, user="dante")
+    dante = ProjectLabels(project, ds, user="dante")
     for k, f in enumerate(ds.frames[first_b - 1:], first_b - 1):
         corrected = (k // BLOCK) % 2 == 0 and f.groups is not None
         dante.act(f, f.groups if corrected else predicted[f.key], "edit" if corrected else "accept")
@@ -71,7 +71,7 @@ def main() -> None:
     (out / f"{args.dataset}-agreement.json").write_text(json.dumps(report, indent=1) + "\n")
     text = subprocess.run([sys.executable, "-m", "app.cli.dante", "agree", "--dataset", args.dataset, "--annotations",
                            str(project)], capture_output=True, text=True).stdout
-    judge = CorrectionStore(project, ds, user="carol", label_set="consensus")
+    judge = ProjectLabels(project, ds, user="carol", label_set="consensus")
     ws = Workspace(ds, annotator_layers(project, ds), judge)
     s = Session(ws)
     keys = 1 if s.adopt_agreed() else 0

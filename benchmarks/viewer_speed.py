@@ -24,7 +24,7 @@ import numpy as np
 import viser
 from _server_tab import ServerAsClient
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.methods import page_layers
 from app.logic.palette import ALONE, PALETTE
 from app.page.viewer_page import ViewerApp, ViewerTab
@@ -41,7 +41,7 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
-            store = CorrectionStore(Path(tmp) / "c.sqlite", dataset)
+            store = ProjectLabels(Path(tmp) / "c.sqlite", dataset)
             app = ViewerApp(server, dataset, page_layers(dataset, None), store)
             tab = ViewerTab(app, ServerAsClient(server))
             app.tabs[0] = tab
@@ -75,7 +75,7 @@ def warm_up_seconds(name: str) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         def workspace():
-            return Workspace(dataset, page_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite", dataset),
+            return Workspace(dataset, page_layers(dataset, None), ProjectLabels(Path(tmp) / "c.sqlite", dataset),
                              disk=AnnotationCache(Path(tmp) / "cache"))
 
         for run in ("cold", "cached"):
@@ -105,7 +105,7 @@ def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
         loaded = time.perf_counter() - start
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
-            app = ViewerApp(server, dataset, page_layers(dataset, None), CorrectionStore(Path(tmp) / "c.sqlite",
+            app = ViewerApp(server, dataset, page_layers(dataset, None), ProjectLabels(Path(tmp) / "c.sqlite",
                                                                                          dataset))
             start = time.perf_counter()
             tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))

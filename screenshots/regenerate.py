@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.page.headless import Viewer, browser_page, close_notifications, extent, panel_tab, script, top_down_pixel
 from dante import load_dataset
 
@@ -100,7 +100,7 @@ def main() -> None:
         cocktail(Path(tmp))
         salsa(Path(tmp))
         empty = Path(tmp) / "render.sqlite"  # no corrections: the published labels
-        CorrectionStore(empty, load_dataset("cocktail")).claim()
+        ProjectLabels(empty, load_dataset("cocktail")).claim()
         subprocess.run([script("dante"), "render", "--dataset", "cocktail", "--frames", "40",
                         "--compare", "Labels,GCFF,DANTE", "--size", "640x500", "--out", str(HERE / "render.png"),
                         "--annotations", str(empty)], check=True)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from annotators.cache import AnnotationCache
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.proximity import Proximity
 from app.logic.session import Workspace
 
@@ -14,7 +14,7 @@ from helpers import scene
 
 
 def workspace(tmp_path, layer, data):
-    return Workspace(data, {"Proximity": layer}, CorrectionStore(tmp_path / "c.sqlite", data),
+    return Workspace(data, {"Proximity": layer}, ProjectLabels(tmp_path / "c.sqlite", data),
                      model="Proximity", disk=AnnotationCache(tmp_path / "cache"))
 
 

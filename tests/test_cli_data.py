@@ -98,7 +98,7 @@ def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
 def test_export_reads_the_viewer_corrections_by_default(tmp_path):
     """Without --annotations, `dante export` uses the corrections the viewer saved for this data."""
     from annotators.human.project_file import default_annotations_path
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
     from dante import load_dataset
 
     name = "synthetic:people=6,frames=4,seed=3"
@@ -106,7 +106,7 @@ def test_export_reads_the_viewer_corrections_by_default(tmp_path):
     os.environ["DANTE_USER_DIR"] = env["DANTE_USER_DIR"]
     try:
         ds = load_dataset(name)
-        store = CorrectionStore(default_annotations_path(ds, name), ds)
+        store = ProjectLabels(default_annotations_path(ds, name), ds)
         store.set(ds.frames[1], tuple((p,) for p in ds.frames[1].ids))
     finally:
         del os.environ["DANTE_USER_DIR"]

@@ -10,10 +10,9 @@ import pytest
 from dante.data.dante_format import read_group_names
 from dante.data.loading import load_dataset
 from dante.learn.checkpoint import DanteModel
-from dante.learn.crossval import CVConfig, reusable
+from dante.learn.config import CVConfig, PretrainConfig, TrainConfig
+from dante.learn.crossval import reusable
 from dante.learn.model import DanteConfig
-from dante.learn.pretraining import PretrainConfig
-from dante.learn.training import TrainConfig
 from dante.provenance import DatasetRef
 from dante.resources import checkpoint_dir
 
@@ -131,9 +130,10 @@ def test_pretraining_from_weights_changes_what_training_starts_from():
     training from fresh weights with the same seed."""
     import torch
 
+    from dante.learn.config import SYNTHETIC, TrainConfig
     from dante.learn.model import DanteConfig
-    from dante.learn.pretraining import SYNTHETIC, Pretrained, synthetic_frames
-    from dante.learn.training import PairSet, TrainConfig, train_model
+    from dante.learn.pretraining import Pretrained, synthetic_frames
+    from dante.learn.training import PairSet, train_model
 
     config = DanteConfig()
     cfg = TrainConfig(epochs=2, patience=2, batch_size=256)

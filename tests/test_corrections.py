@@ -10,7 +10,7 @@ import pytest
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.export import export_text
 from annotators.human.project_file import history, saved_frames
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
 
 from conftest import needs_data, script
@@ -34,12 +34,12 @@ def scene():
 def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
     """set() saves before returning; undo removes the correction; redo puts it back; the history has all three."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, scene, user="ann")
+    store = ProjectLabels(path, scene, user="ann")
     f = scene.frames[1]
     everyone_alone = tuple((p,) for p in f.ids)
     target = everyone_alone if f.groups != everyone_alone else (tuple(f.ids),)
     def on_disk():  # what a reader starting now finds
-        return CorrectionStore(path, scene).entries
+        return ProjectLabels(path, scene).entries
 
     assert store.set(f, target, "alone")
     assert on_disk()[f.key].by == "ann" and saved_frames(path)[f.key]["by"] == "ann"
@@ -52,17 +52,17 @@ def test_every_edit_is_on_disk_and_undo_redo_replay(tmp_path, scene):
 def test_a_restart_restores_every_correction(tmp_path, scene):
     """A new store on the same file sees the same reference labels."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, scene)
+    store = ProjectLabels(path, scene)
     for f in scene.frames[:3]:
         store.set(f, tuple((p,) for p in f.ids))
-    again = CorrectionStore(path, scene)
+    again = ProjectLabels(path, scene)
     assert again.edited_keys() == [f.key for f in scene.frames[:3]]
     assert all(again.reference(f) == tuple((p,) for p in f.ids) for f in scene.frames[:3])
 
 
 def test_editing_back_to_the_original_removes_the_correction(tmp_path, scene):
     """A frame edited back to its original label no longer counts as changed."""
-    store = CorrectionStore(tmp_path / "c.sqlite", scene)
+    store = ProjectLabels(tmp_path / "c.sqlite", scene)
     f = scene.frames[0]
     store.set(f, tuple((p,) for p in f.ids))
     store.set(f, f.groups)
@@ -74,19 +74,19 @@ def test_bad_corrections_file_names_the_problem(tmp_path, scene):
     path = tmp_path / "c.json"
     path.write_text(json.dumps({"format": "dante-corrections/1", "frames": {"nope": {"groups": []}}}))
     with pytest.raises(DataFormatError, match="frame 'nope' is not in dataset"):
-        CorrectionStore(path, scene)
+        ProjectLabels(path, scene)
     key = scene.frames[0].key
     path.write_text(json.dumps({"format": "dante-corrections/1", "frames": {key: {"groups": [["P001"]]}}}))
     with pytest.raises(DataFormatError, match="expected a partition"):
-        CorrectionStore(path, scene)
+        ProjectLabels(path, scene)
     path.write_text("{not json")
     with pytest.raises(DataFormatError, match="expected a JSON corrections file"):
-        CorrectionStore(path, scene)
+        ProjectLabels(path, scene)
 
 
 def test_exports_load_back_with_the_corrections(tmp_path, scene):
     """DANTE-layout and CSV exports load through the project's loaders with the corrected groups."""
-    store = CorrectionStore(tmp_path / "c.sqlite", scene)
+    store = ProjectLabels(tmp_path / "c.sqlite", scene)
     f = scene.frames[2]
     alone = tuple((p,) for p in f.ids)
     store.set(f, alone)
@@ -110,7 +110,7 @@ def test_dante_export_command(tmp_path):
     name = "synthetic:people=5,frames=4,seed=3"
     scene = generate(SyntheticConfig.parse(name))
     ann = tmp_path / "c.sqlite"
-    store = CorrectionStore(ann, scene)
+    store = ProjectLabels(ann, scene)
     store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
     out = tmp_path / "groups.txt"
     run = subprocess.run([script("dante"), "export", "--dataset", name, "--annotations", str(ann), "--format", "dante",
@@ -124,7 +124,7 @@ def test_dante_export_command(tmp_path):
 @needs_data
 def test_csv_export_of_head_only_data(cocktail, tmp_path):
     """Cocktail Party has head angles only: its CSV export has no body column and reads back whole."""
-    store = CorrectionStore(tmp_path / "c.sqlite", cocktail)
+    store = ProjectLabels(tmp_path / "c.sqlite", cocktail)
     (tmp_path / "out.csv").write_text(export_text(cocktail, store, "csv"))
     back = load_csv(tmp_path / "out.csv")
     assert back.angle_names == ("head",) and len(back) == len(cocktail)
@@ -147,7 +147,7 @@ def test_csv_export_of_the_users_own_file_changes_only_the_corrected_groups(tmp_
     path = tmp_path / "mine.csv"
     path.write_text(USERS_CSV)
     data = load_csv(path)
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     assert export_text(data, store, "csv") == USERS_CSV
     store.set(data.frames[1], (("anna",), ("ben", "cleo")))
     lines = export_text(data, store, "csv").splitlines()
@@ -161,7 +161,7 @@ def test_csv_export_adds_a_group_column_to_a_file_without_one(tmp_path):
     path = tmp_path / "nolabels.csv"
     path.write_text("frame,id,x,y,theta\n1,a,0,0,0\n1,b,1,0,3.14\n2,a,0,0,0\n2,b,1,0,3.14\n")
     data = load_csv(path)
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     store.set(data.frames[0], (("a", "b"),))
     assert export_text(data, store, "csv") == ("frame,id,x,y,theta,group\n1,a,0,0,0,g1\n1,b,1,0,3.14,g1\n"
                                                "2,a,0,0,0,\n2,b,1,0,3.14,\n")
@@ -171,14 +171,14 @@ def test_undo_history_survives_a_restart(tmp_path, scene):
     """After a restart, Undo takes back the last run's actions in order (redo too), never another
     annotator's."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, scene, user="ann")
+    store = ProjectLabels(path, scene, user="ann")
     a, b = scene.frames[0], scene.frames[1]
     store.set(a, tuple((p,) for p in a.ids))
     store.set(b, (tuple(b.ids),))
-    CorrectionStore(path, scene, user="bob").set(scene.frames[2], tuple((p,) for p in scene.frames[2].ids))
+    ProjectLabels(path, scene, user="bob").set(scene.frames[2], tuple((p,) for p in scene.frames[2].ids))
     store.undo()
     store.release()
-    again = CorrectionStore(path, scene, user="ann")
+    again = ProjectLabels(path, scene, user="ann")
     assert again.correction(b.key) is None and again.correction(a.key) is not None
     assert again.redo("tab 7") == b.key and again.correction(b.key) == (tuple(b.ids),)
     assert again.undo("tab 7") == b.key and again.undo("tab 7") == a.key and again.correction(a.key) is None
@@ -189,13 +189,13 @@ def test_after_a_restart_undo_takes_back_the_last_action_not_taken_back_with_two
     """Two tabs of one annotator interleave actions and one undo (tab A undoes its own first action after tab B
     acted); after a restart Undo takes back B's action, then nothing A undid, and is never refused."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, scene, user="ann")
+    store = ProjectLabels(path, scene, user="ann")
     a, b = scene.frames[0], scene.frames[1]
     store.act(a, tuple((p,) for p in a.ids), origin="A")
     store.act(b, (tuple(b.ids),), origin="B")
     assert store.undo("A") == a.key
     store.release()
-    again = CorrectionStore(path, scene, user="ann")
+    again = ProjectLabels(path, scene, user="ann")
     assert again.undo("tab 9") == b.key and again.correction(b.key) is None
     assert again.undo("tab 9") is None
 
@@ -204,5 +204,5 @@ def test_a_json_file_beside_a_new_project_is_not_imported(tmp_path, scene):
     """X.sqlite named with an unrelated X.json beside it: a new, empty project; the JSON is left alone."""
     data = scene
     (tmp_path / "X.json").write_text('{"not": "a corrections file"}')
-    store = CorrectionStore(tmp_path / "X.sqlite", data)
+    store = ProjectLabels(tmp_path / "X.sqlite", data)
     assert store.imported is None and store.actions == 0 and store.entry(data.frames[0].key) is None

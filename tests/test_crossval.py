@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from dante.learn.crossval import SMALL, choose_architecture
+from dante.learn.config import SMALL
+from dante.learn.crossval import choose_architecture
 from dante.learn.model import DanteConfig
 from dante.metrics import macro_f1
 

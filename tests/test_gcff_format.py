@@ -12,7 +12,7 @@ import pytest
 from scipy.io import loadmat, savemat
 
 from annotators.baselines import held_out_layer
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante import DataWarning, load_dataset
 from dante.data.gcff_format import read_groundtruth
 from dante.errors import DataFormatError, InputError
@@ -97,7 +97,7 @@ def test_groundtruth_exports_and_reads_back_losslessly(tmp_path):
     write_segment(tmp_path / "seg", [FRAME] * 3, [[[1, 2], [3]], [[1, 2], [3]], [[1, 2, 3]]])
     ds = load_dataset(str(tmp_path / "seg"))
     project = tmp_path / "p.sqlite"
-    CorrectionStore(project, ds).set(ds.frames[1], (("1",), ("2",), ("3",)))
+    ProjectLabels(project, ds).set(ds.frames[1], (("1",), ("2",), ("3",)))
     out = tmp_path / "groundtruth.mat"
     run = subprocess.run([script("dante"), "export", "--dataset", str(tmp_path / "seg"), "--annotations", str(project),
                           "--format", "gcff", "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
@@ -115,7 +115,7 @@ def test_non_numeric_ids_are_refused_for_gcff_export():
 
     scene = generate(SyntheticConfig(people=3, frames=2, seed=1))
     with pytest.raises(InputError, match="person id 'P001' is not a number"):
-        export_bytes(scene, CorrectionStore(None, scene), "gcff")
+        export_bytes(scene, ProjectLabels(None, scene), "gcff")
 
 
 ONE_GROUP = {"GTgroups": cells([cells([np.array([[1.0, 2.0]])])]), "GTtimestamp": np.array([[1.0]])}

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.session import Session, Workspace
 from dante.errors import UserError
 
@@ -26,11 +26,11 @@ SECONDS = 60.0
 OTHER_WRITER = """
 import sys, time, random
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.session import Session, Workspace
 from helpers import scene
 data = scene(8, 30, seed=4)
-s = Session(Workspace(data, {{}}, CorrectionStore({path!r}, data, user="bob"), carry=True), origin="bob")
+s = Session(Workspace(data, {{}}, ProjectLabels({path!r}, data, user="bob"), carry=True), origin="bob")
 rng = random.Random(1)
 end = time.time() + {seconds}
 while time.time() < end:
@@ -66,7 +66,7 @@ def test_two_tabs_the_poll_and_another_process_acting_at_once_never_freeze(tmp_p
     from all of them: no thread stops for long, and every thread ends."""
     data = scene(8, 30, seed=4)
     path = tmp_path / "c.sqlite"
-    ws = Workspace(data, {"DANTE": Fixed(data.frames[0].groups)}, CorrectionStore(path, data, user="ann"))
+    ws = Workspace(data, {"DANTE": Fixed(data.frames[0].groups)}, ProjectLabels(path, data, user="ann"))
     tabs = [Session(ws, origin=f"tab {k}") for k in range(2)]
     locks = [threading.RLock() for _ in tabs]
     beats: dict[str, float] = {}
@@ -111,5 +111,5 @@ def test_two_tabs_the_poll_and_another_process_acting_at_once_never_freeze(tmp_p
     assert "done" in out, err[-2000:]
     assert {"tab 0", "tab 1", "poll", "draws"} <= set(beats)
     ws.store.poll()
-    reopened = CorrectionStore(path, data)  # what both processes saved, as one project
+    reopened = ProjectLabels(path, data)  # what both processes saved, as one project
     assert reopened.actions == ws.store.actions > 100 and reopened.entries == ws.store.entries

@@ -4,10 +4,10 @@
 import pytest
 import torch
 
-from dante.learn.crossval import CVConfig, FoldTrainer
+from dante.learn.config import CVConfig, TrainConfig
+from dante.learn.crossval import FoldTrainer
 from dante.learn.folds import fold_split
 from dante.learn.model import DanteConfig
-from dante.learn.training import TrainConfig
 
 from helpers import scene
 

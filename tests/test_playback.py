@@ -8,7 +8,7 @@ import pytest
 
 from annotators.base import Annotation
 from annotators.human.online import Calibration, OnlineLearner
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.playback import Player, PlaySettings
 from app.logic.session import SUGGESTED, Session, Workspace
 from dante import Dataset, Frame
@@ -29,7 +29,7 @@ def frames_of(groups_by_frame) -> list[Frame]:
 
 def workspace(tmp_path, frames, model_groups=TRUTH) -> Workspace:
     ds = Dataset("still", frames, sha256={"still": "x"})
-    return Workspace(ds, {"DANTE": Fixed(model_groups)}, CorrectionStore(tmp_path / "c.sqlite", ds, user="tester"))
+    return Workspace(ds, {"DANTE": Fixed(model_groups)}, ProjectLabels(tmp_path / "c.sqlite", ds, user="tester"))
 
 
 class Clock:
@@ -157,7 +157,7 @@ def test_an_automatic_pause_draws_what_enter_saves(tmp_path):
     frames = frames_of([None] * 10)
     frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
     ds = Dataset("still", frames, sha256={"still": "x"})
-    ws = Workspace(ds, {"DANTE": Changing(TRUTH)}, CorrectionStore(tmp_path / "c.sqlite", ds, user="tester"))
+    ws = Workspace(ds, {"DANTE": Changing(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds, user="tester"))
     s, clock = Session(ws), Clock()
     player = Player(s, PlaySettings(), clock)
     player.start()
@@ -214,7 +214,7 @@ def test_the_gate_refuses_a_calibration_that_would_cost_edits_and_keeps_one_that
 
     frames = frames_of([None] * 40)
     ds = Dataset("still", frames, sha256={"still": "x"})
-    store = CorrectionStore(tmp_path / "c.sqlite", ds)
+    store = ProjectLabels(tmp_path / "c.sqlite", ds)
     for f in frames[:30]:
         store.set(f, TRUTH)
     model = Unsure(TRUTH)

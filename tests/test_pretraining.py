@@ -4,8 +4,9 @@ import pytest
 
 from dante.data.loading import load_dataset
 from dante.errors import InputError
+from dante.learn.config import OTHER, SYNTHETIC, PretrainConfig
 from dante.learn.model import DanteConfig
-from dante.learn.pretraining import OTHER, SYNTHETIC, PretrainConfig, source_frames, split_source
+from dante.learn.pretraining import source_frames, split_source
 
 HEAD = DanteConfig(angles=(0,))
 
@@ -47,10 +48,21 @@ def test_the_budget_options_help_states_the_budgets_defaults():
     import re
 
     from app.cli import dante as cli
-    from dante.learn.pretraining import BUDGET_OPTIONS
+    from dante.learn.config import BUDGET_OPTIONS
 
     train = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]
     helps = {o: a.help for a in train._actions for o in a.option_strings}
     for name, (option, _) in BUDGET_OPTIONS.items():
         stated = re.search(r"default (\d+)", helps[option])
         assert stated and int(stated.group(1)) == getattr(PretrainConfig(), name), option
+
+
+def test_dante_train_defaults_are_the_configs():
+    """`dante train` with no options trains with TrainConfig's and CVConfig's own defaults."""
+    from app.cli import dante as cli
+    from dante.learn.config import CVConfig, TrainConfig
+
+    args = cli.build_parser().parse_args(["train", "cocktail"])
+    assert (args.epochs, args.patience, args.lr, args.batch_size) == (
+        TrainConfig.epochs, TrainConfig.patience, TrainConfig.lr, TrainConfig.batch_size)
+    assert (args.members, args.search, args.seed) == (CVConfig.members, CVConfig.search, CVConfig.seed)

@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from annotators.human.project_file import backup, history, journal_of
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante.errors import InputError, UserError
 
 from conftest import script
@@ -22,10 +22,10 @@ from helpers import alone, scene, together
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from helpers import alone, scene, together
 data = scene(5, 30, seed=3)
-store = CorrectionStore({path!r}, data)
+store = ProjectLabels({path!r}, data)
 for k in range(100000):
     f = data.frames[k % 30]
     store.set(f, tuple((p,) for p in f.ids) if (k // 30) % 2 == 0 else (tuple(f.ids),))
@@ -49,26 +49,26 @@ def burst(store, data, n, start=0):
 def test_a_burst_of_actions_is_folded_into_the_file_once_it_ends(tmp_path, data, monkeypatch):
     """While actions come they sit in the journal; once none came for FOLD_AFTER seconds the .sqlite alone,
     copied without its journal, holds every one."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 40)
     assert not store.fold_when_idle()  # the burst has just ended
-    monkeypatch.setattr(CorrectionStore, "FOLD_AFTER", 0.0)
+    monkeypatch.setattr(ProjectLabels, "FOLD_AFTER", 0.0)
     assert store.fold_when_idle() and journal_of(store.path).stat().st_size == 0
     (tmp_path / "copy").mkdir()
     shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
-    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 40
+    assert ProjectLabels(tmp_path / "copy" / "c.sqlite", data).actions == 40
 
 
 def test_closing_folds_the_journal_into_the_file(tmp_path, data):
     """release() at exit leaves every action in the .sqlite, even where another viewer keeps its journal."""
-    other = CorrectionStore(tmp_path / "c.sqlite", data, user="bob")
+    other = ProjectLabels(tmp_path / "c.sqlite", data, user="bob")
     other.set(data.frames[0], alone(data.frames[0]))  # keeps the project (and so its journal) open
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 25)
     store.release()
     (tmp_path / "copy").mkdir()
     shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
-    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 26
+    assert ProjectLabels(tmp_path / "copy" / "c.sqlite", data).actions == 26
 
 
 def test_backup_copies_a_project_consistently_while_another_process_writes(tmp_path):
@@ -93,7 +93,7 @@ def test_backup_copies_a_project_consistently_while_another_process_writes(tmp_p
 
 def test_dante_backup_prints_what_it_copied(tmp_path, data):
     """`dante backup PROJECT OUT --json`: the project, the copy, its actions and bytes."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 5)
     run = subprocess.run([script("dante"), "backup", str(store.path), str(tmp_path / "b.sqlite"), "--json"],
                          capture_output=True, text=True, timeout=120)
@@ -106,7 +106,7 @@ def test_dante_backup_prints_what_it_copied(tmp_path, data):
 def test_a_project_pulled_from_under_a_viewer_takes_no_more_actions(tmp_path, data, fault):
     """The .sqlite deleted, replaced by another file or truncated while a store has it open: the next action
     is refused in one line, and so is every one after (none acknowledged that could never be reloaded)."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 3)
     if fault == "deleted":
         store.path.unlink()
@@ -123,19 +123,19 @@ def test_a_project_pulled_from_under_a_viewer_takes_no_more_actions(tmp_path, da
 
 def test_a_journal_deleted_under_a_viewer_loses_nothing_acknowledged(tmp_path, data):
     """Deleting the -wal while a store writes: its actions are folded into the file at once."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 3)
     journal_of(store.path).unlink()
     burst(store, data, 4, start=3)
     (tmp_path / "copy").mkdir()
     shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
-    assert CorrectionStore(tmp_path / "copy" / "c.sqlite", data).actions == 7
+    assert ProjectLabels(tmp_path / "copy" / "c.sqlite", data).actions == 7
 
 
 def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_path, data):
     """A hundred and fifty single-bit flips of a closed project: each opens with labels, or is refused with a
     UserError (damaged, or not a project); no other exception escapes."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 30)
     store.release()
     clean = store.path.read_bytes()
@@ -148,7 +148,7 @@ def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_pa
         path = tmp_path / f"flip{k}.sqlite"
         path.write_bytes(bytes(damaged))
         try:
-            CorrectionStore(path, data).release()
+            ProjectLabels(path, data).release()
             outcomes["opened"] += 1
         except UserError as e:
             assert "\n" not in str(e) and str(path) in str(e), e
@@ -178,18 +178,18 @@ def test_a_project_on_a_read_only_file_system_is_read_and_refuses_saving_in_one_
     from annotators.human.project_file import label_sets
 
     src, mnt = read_only_folder
-    store = CorrectionStore(src / "c.sqlite", data)
+    store = ProjectLabels(src / "c.sqlite", data)
     burst(store, data, 3)
     store.release()
     assert len(history(mnt / "c.sqlite")) == 3 and len(label_sets(mnt / "c.sqlite")["shared"]) == 3
     with pytest.raises(UserError, match="read-only file system") as raised:
-        CorrectionStore(mnt / "c.sqlite", data)
+        ProjectLabels(mnt / "c.sqlite", data)
     assert "damaged" not in str(raised.value)
 
 
 def test_an_action_after_the_project_closed_is_one_line(tmp_path, data):
     """An action caught by a stop (the store released under it) says so in one line, not sqlite3's error."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 1)
     store.release()
     with pytest.raises(UserError, match="the viewer is stopping"):

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.logic.render import Renderer, Style, frame_range
 from app.logic.session import LABELS, Workspace
@@ -23,7 +23,7 @@ from helpers import Fixed, scene
 
 def workspace(tmp_path, ds, model_groups=None):
     layers = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
-    return Workspace(ds, layers, CorrectionStore(tmp_path / "c.sqlite", ds))
+    return Workspace(ds, layers, ProjectLabels(tmp_path / "c.sqlite", ds))
 
 
 def bgr_at(img, floor, xy) -> tuple[int, int, int]:
@@ -74,7 +74,7 @@ def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
     on the terminal, at a watchable rate by default, the recorded rate on request; the test decodes it."""
     name = "synthetic:people=6,frames=12,seed=2"
     png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
-    CorrectionStore(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
+    ProjectLabels(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
     reports = []
     cases = ((png, "1:4", []), (mp4, "2:9", []), (tmp_path / "slow.webm", "2:9", ["--fps", "recorded"]))
     for out, frames, extra in cases:

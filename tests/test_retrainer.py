@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pytest
 
 from annotators.dante_model import dante_annotator
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.retrainer import SHIPPED, Retrainer
 from app.page.headless import wait_for
@@ -22,7 +22,7 @@ class Page:
 
     def __init__(self, tmp_path):
         self.dataset = load_dataset(SCENE)
-        self.store = CorrectionStore(tmp_path / "c.sqlite", self.dataset)
+        self.store = ProjectLabels(tmp_path / "c.sqlite", self.dataset)
         self.ws = SimpleNamespace(layers={MODEL: dante_annotator(self.dataset)},
                                   groups=lambda layer, f: self.ws.layers[layer].annotate(f).groups)
         self.drawn: list[bool] = []

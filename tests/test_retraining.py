@@ -9,13 +9,14 @@ import subprocess
 import pytest
 
 from annotators.human.retraining import RetrainSplit, Versions, retrain
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Frame
 from dante.learn.checkpoint import DanteModel
+from dante.learn.config import TrainConfig
 from dante.learn.model import DanteConfig
-from dante.learn.training import PairSet, TrainConfig, train_model
+from dante.learn.training import PairSet, train_model
 from dante.provenance import FrameSplit, ModelMeta
 
 from conftest import script
@@ -45,7 +46,7 @@ def setting(tmp_path_factory):
 def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
     """Held-out, validation and training frames never overlap and come in blocks of ten."""
     truth, corrupted, _, _ = setting
-    split = RetrainSplit.of(CorrectionStore(tmp_path / "c.sqlite", corrupted))
+    split = RetrainSplit.of(ProjectLabels(tmp_path / "c.sqlite", corrupted))
     keys = [set(f.key for f in part) for part in (split.train, split.val, split.held_out)]
     assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
     assert sum(map(len, keys)) == 100 and len(keys[2]) == 20
@@ -55,7 +56,7 @@ def test_split_is_contiguous_blocks_and_disjoint(setting, tmp_path):
 def test_correcting_the_corruption_and_retraining_raises_agreement(setting):
     """Fixing the missed pairs, then retraining, agrees better with the corrected labels on held-out frames."""
     truth, corrupted, current, folder = setting
-    store = CorrectionStore(folder / "fixed.sqlite", corrupted)
+    store = ProjectLabels(folder / "fixed.sqlite", corrupted)
     for bad, good in zip(corrupted.frames, truth.frames):
         store.set(bad, good.groups, "fix pairs")
     outcome = retrain(corrupted, store, current, current.groups, from_scratch=True, epochs=8)
@@ -67,7 +68,7 @@ def test_correcting_the_corruption_and_retraining_raises_agreement(setting):
 def test_cancel_leaves_nothing_behind(setting, tmp_path):
     """A cancelled retraining raises InterruptedError and saves no version."""
     truth, corrupted, current, _ = setting
-    store = CorrectionStore(tmp_path / "c.sqlite", corrupted)
+    store = ProjectLabels(tmp_path / "c.sqlite", corrupted)
     with pytest.raises(InterruptedError):
         retrain(corrupted, store, current, current.groups, epochs=5, should_stop=lambda: True)
     assert Versions(store.path).names() == []
@@ -91,7 +92,7 @@ def test_corrections_override_labels_and_label_new_frames(tmp_path):
     """The corrected dataset: corrections replace labels; a frame with no label but a correction is labelled."""
     scene = generate(SyntheticConfig(people=4, frames=3, seed=2))
     scene.frames[1] = scene.frames[1].with_groups(None)
-    store = CorrectionStore(tmp_path / "c.sqlite", scene)
+    store = ProjectLabels(tmp_path / "c.sqlite", scene)
     alone = tuple((p,) for p in scene.frames[1].ids)
     store.set(scene.frames[1], alone)
     fixed = store.corrected_dataset()
@@ -105,7 +106,7 @@ def test_retrain_command_compares_and_keeps(tmp_path):
     name = "synthetic:people=8,frames=60,seed=5"
     scene = generate(SyntheticConfig.parse(name))
     ann = tmp_path / "c.sqlite"
-    CorrectionStore(ann, scene).set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
+    ProjectLabels(ann, scene).set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
     out = subprocess.run([script("dante"), "retrain", "--dataset", name, "--annotations", str(ann), "--epochs", "2",
                           "--keep", "--json", "--quiet"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
@@ -133,11 +134,12 @@ def test_a_retrained_model_records_the_labels_it_trained_on(tmp_path):
     of the labels as they were split for training."""
     from annotators.human.retraining import retrain
     from dante.learn.checkpoint import DanteModel
+    from dante.learn.config import TrainConfig
     from dante.learn.model import DanteConfig
-    from dante.learn.training import PairSet, TrainConfig, train_model
+    from dante.learn.training import PairSet, train_model
 
     scene = generate(SyntheticConfig(people=5, frames=40, seed=2))
-    store = CorrectionStore(tmp_path / "c.sqlite", scene)
+    store = ProjectLabels(tmp_path / "c.sqlite", scene)
     store.set(scene.frames[0], tuple((p,) for p in scene.frames[0].ids))
     before = store.labels_digest()
     config = DanteConfig()

@@ -12,7 +12,7 @@ import pytest
 
 from annotators.base import Annotation
 from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.human.suggestions import MAX_CARRY
 from annotators.human.tracks import track
 from app.logic.session import LABELS, SUGGESTED, Session, Workspace
@@ -34,7 +34,7 @@ def workspace(tmp_path, frames, model_groups=TRUTH, carry=True):
     from dante import Dataset
 
     ds = Dataset("still", frames, sha256={"still": "x"})
-    store = CorrectionStore(tmp_path / "c.sqlite", ds, user="tester")
+    store = ProjectLabels(tmp_path / "c.sqlite", ds, user="tester")
     return Workspace(ds, {"DANTE": Fixed(model_groups)}, store, carry=carry)
 
 
@@ -92,13 +92,13 @@ def test_one_undo_reverts_an_action_with_everything_it_carried(tmp_path):
 
 
 def test_the_reviewed_state_survives_a_restart(tmp_path):
-    """Reviewed and carried frames come back as they were from the corrections file."""
+    """Reviewed and carried frames come back as they were from the annotation project."""
     frames = still_scene(5)
     ws = workspace(tmp_path, frames)
     s = Session(ws)
     s.go(2)
     s.accept()
-    again = CorrectionStore(tmp_path / "c.sqlite", ws.dataset)
+    again = ProjectLabels(tmp_path / "c.sqlite", ws.dataset)
     assert again.reviewed_keys() == [frames[2].key]
     assert [again.entry(f.key).state if again.entry(f.key) else None for f in frames] == [
         None, None, "reviewed", "carried", "carried"]
@@ -223,7 +223,7 @@ def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
     write_csv(tmp_path / "mine.csv", frames)
     for path in (tmp_path / "session.jsonl", tmp_path / "mine.csv"):
         ds = load_dataset(path)
-        store = CorrectionStore(tmp_path / f"{path.stem}.sqlite", ds, user="tester")
+        store = ProjectLabels(tmp_path / f"{path.stem}.sqlite", ds, user="tester")
         s = Session(Workspace(ds, {"DANTE": Fixed(TRUTH)}, store))
         s.select(["f"])
         s.arm_join()
@@ -247,7 +247,7 @@ def test_views_of_every_frame_never_wait_for_the_model(tmp_path):
             calls.append(frame.key)
             return super().annotate(frame)
 
-    ws = Workspace(ds, {"DANTE": Counting(singletons(ds.frames[0].ids))}, CorrectionStore(tmp_path / "c.sqlite", ds))
+    ws = Workspace(ds, {"DANTE": Counting(singletons(ds.frames[0].ids))}, ProjectLabels(tmp_path / "c.sqlite", ds))
     s = Session(ws)
     assert s.shown() is not None and calls == [ds.frames[0].key]  # the frame on screen is computed
     assert s.states().count("unreviewed") == 200 and s.mistake_position() == (0, 0)
@@ -281,7 +281,7 @@ def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path)
 
     ds = scene(8, 2, seed=1)
     f = ds.frames[0]
-    ws = Workspace(ds, {}, CorrectionStore(tmp_path / "c.sqlite", ds), carry=False)
+    ws = Workspace(ds, {}, ProjectLabels(tmp_path / "c.sqlite", ds), carry=False)
     suggestion = ws.suggestion
 
     def slow_suggestion(frame, compute=True):  # a page's base read takes a moment: the race window opens
@@ -314,7 +314,7 @@ def test_the_page_names_groups_with_the_ids_of_the_exports(tmp_path):
     from annotators.human.export import export_text
 
     ds = scene(8, 12, seed=2)
-    ws = Workspace(ds, {}, CorrectionStore(tmp_path / "c.sqlite", ds))
+    ws = Workspace(ds, {}, ProjectLabels(tmp_path / "c.sqlite", ds))
     exported = json.loads(export_text(ds, ws.store, "json"))["frames"]
     for k, f in enumerate(ds.frames):
         ids = ws.group_ids(k, f.groups)
@@ -330,8 +330,8 @@ def test_an_accept_over_another_annotators_unseen_edit_is_refused_naming_them(tm
 
     data = scene(6, 5, seed=2)
     path = tmp_path / "c.sqlite"
-    ann = Session(Workspace(data, {}, CorrectionStore(path, data, user="ann"), carry=False), origin="tab a")
-    bob = CorrectionStore(path, data, user="bob")
+    ann = Session(Workspace(data, {}, ProjectLabels(path, data, user="ann"), carry=False), origin="tab a")
+    bob = ProjectLabels(path, data, user="bob")
     f = data.frames[0]
     ann.saw()
     bob.set(f, singletons(f.ids))
@@ -345,7 +345,7 @@ def test_an_accept_over_another_annotators_unseen_edit_is_refused_naming_them(tm
 def test_an_accept_after_this_tabs_own_edit_is_not_refused(tmp_path):
     """The tab's own edit, not yet redrawn, is no one else's change: Enter accepts."""
     data = scene(6, 5, seed=2)
-    s = Session(Workspace(data, {}, CorrectionStore(tmp_path / "c.sqlite", data, user="ann"), carry=False),
+    s = Session(Workspace(data, {}, ProjectLabels(tmp_path / "c.sqlite", data, user="ann"), carry=False),
                 origin="tab a")
     s.saw()
     s.select([data.frames[0].ids[0]])

@@ -15,7 +15,7 @@ import warnings
 import pytest
 
 from annotators.human.project_file import INDEPENDENT, check_local, history, label_sets, saved_frames
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 
 from helpers import alone, scene, together
@@ -47,8 +47,8 @@ def until_full(store, frames):
 
 def test_two_stores_on_one_project_both_save_and_see_each_other(tmp_path, data):
     """Two writers of one project: both actions are kept, and each sees the other's once it polls."""
-    first = CorrectionStore(tmp_path / "c.sqlite", data, user="ann")
-    second = CorrectionStore(tmp_path / "c.sqlite", data, user="bob")
+    first = ProjectLabels(tmp_path / "c.sqlite", data, user="ann")
+    second = ProjectLabels(tmp_path / "c.sqlite", data, user="bob")
     assert first.set(data.frames[0], alone(data.frames[0]))
     assert second.set(data.frames[1], alone(data.frames[1]))  # it caught up with ann's before writing
     assert second.entry(data.frames[0].key).by == "ann"
@@ -58,13 +58,13 @@ def test_two_stores_on_one_project_both_save_and_see_each_other(tmp_path, data):
 
 def test_a_failed_commit_changes_nothing_and_says_why(tmp_path, data):
     """A full disk at the moment of saving: the action raises naming it, the store is as it was, undo still works."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     store.set(data.frames[0], alone(data.frames[0]))
     fill_disk(store)
     failed = until_full(store, data.frames[1:]) + 1
     saved = store.actions
     assert store.entry(data.frames[failed].key) is None
-    assert CorrectionStore(tmp_path / "c.sqlite", data).actions == saved
+    assert ProjectLabels(tmp_path / "c.sqlite", data).actions == saved
     store.conn.execute("PRAGMA max_page_count = 1000000")
     assert store.undo() is not None and store.actions == saved + 1
 
@@ -73,14 +73,14 @@ def test_a_first_action_on_a_full_disk_then_a_crash_leaves_no_half_history(tmp_p
     """(a) The first action fails on a full disk and the process dies: the project reloads empty and the next
     run's first action is action 1, once."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, data)
+    store = ProjectLabels(path, data)
     store.claim()
     fill_disk(store)
     with pytest.raises(UserError, match="disk is full"):  # every frame at once: more than the pages have room for
         store.act_span([(f, alone(f)) for f in data.frames], "accept range")
     assert store.entries == {}
     del store  # as good as a crash: nothing is closed
-    again = CorrectionStore(path, data)
+    again = ProjectLabels(path, data)
     assert again.entries == {} and again.actions == 0
     again.set(data.frames[0], alone(data.frames[0]))
     assert [a["number"] for a in history(path)] == [1]
@@ -89,7 +89,7 @@ def test_a_first_action_on_a_full_disk_then_a_crash_leaves_no_half_history(tmp_p
 def test_a_project_deleted_while_its_journal_stays_is_refused(tmp_path, data):
     """(b) Deleting only the database to start over would bring its journal's actions back: refused, naming both."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, data)
+    store = ProjectLabels(path, data)
     store.set(data.frames[0], alone(data.frames[0]))
     wal = tmp_path / "c.sqlite-wal"
     assert wal.exists() and wal.stat().st_size > 0
@@ -98,22 +98,22 @@ def test_a_project_deleted_while_its_journal_stays_is_refused(tmp_path, data):
     path.unlink()
     wal.write_bytes(kept)
     with pytest.raises(UserError, match="c.sqlite-wal is left from a project whose database c.sqlite is gone"):
-        CorrectionStore(path, data)
+        ProjectLabels(path, data)
 
 
 def test_restoring_a_backup_gives_the_backup(tmp_path, data):
     """(c) A copy of the project put back is what loads: nothing replays later actions over it."""
     path = tmp_path / "c.sqlite"
-    store = CorrectionStore(path, data)
+    store = ProjectLabels(path, data)
     store.set(data.frames[0], alone(data.frames[0]))
     store.release()
     shutil.copy(path, tmp_path / "backup.sqlite")
-    store = CorrectionStore(path, data)
+    store = ProjectLabels(path, data)
     store.set(data.frames[1], alone(data.frames[1]))
     store.set(data.frames[0], together(data.frames[0]))
     store.release()
     shutil.copy(tmp_path / "backup.sqlite", path)
-    back = CorrectionStore(path, data)
+    back = ProjectLabels(path, data)
     assert back.actions == 1 and back.correction(data.frames[0].key) == alone(data.frames[0])
     assert back.entry(data.frames[1].key) is None
 
@@ -122,7 +122,7 @@ def test_a_read_only_folder_fails_the_save_and_changes_nothing(tmp_path, data):
     """With the folder read-only the action raises a clear error and the project keeps what it had."""
     folder = tmp_path / "ro"
     folder.mkdir()
-    store = CorrectionStore(folder / "c.sqlite", data)
+    store = ProjectLabels(folder / "c.sqlite", data)
     store.set(data.frames[0], alone(data.frames[0]))
     store.release()
     os.chmod(folder, 0o500)
@@ -130,55 +130,55 @@ def test_a_read_only_folder_fails_the_save_and_changes_nothing(tmp_path, data):
         if os.access(folder, os.W_OK):
             pytest.skip("running as a user who may write anywhere")
         with pytest.raises(UserError, match="not writable"):
-            CorrectionStore(folder / "c.sqlite", data).claim()
+            ProjectLabels(folder / "c.sqlite", data).claim()
     finally:
         os.chmod(folder, 0o700)
-    assert CorrectionStore(folder / "c.sqlite", data).correction(data.frames[0].key) == alone(data.frames[0])
+    assert ProjectLabels(folder / "c.sqlite", data).correction(data.frames[0].key) == alone(data.frames[0])
 
 
 def test_read_only_files_are_refused(tmp_path, data):
     """A read-only project is refused up front."""
     ro = tmp_path / "ro.sqlite"
-    store = CorrectionStore(ro, data)
+    store = ProjectLabels(ro, data)
     store.set(data.frames[0], alone(data.frames[0]))
     store.release()
     os.chmod(ro, 0o444)
     if os.access(ro, os.W_OK):
         pytest.skip("running as a user who may write a read-only file")
     with pytest.raises(UserError, match="read-only"):
-        CorrectionStore(ro, data).claim()
+        ProjectLabels(ro, data).claim()
 
 
 def test_links_are_followed(tmp_path, data):
     """A symbolic link keeps pointing at the saved project."""
     target = tmp_path / "real.sqlite"
     link = tmp_path / "link.sqlite"
-    CorrectionStore(target, data).claim()
+    ProjectLabels(target, data).claim()
     link.symlink_to(target)
-    CorrectionStore(link, data).set(data.frames[2], alone(data.frames[2]))
+    ProjectLabels(link, data).set(data.frames[2], alone(data.frames[2]))
     assert link.is_symlink() and data.frames[2].key in saved_frames(target)
 
 
 def test_projects_of_other_data_are_refused_unless_retargeted(tmp_path, data):
     """A project made for another dataset (another digest) does not load silently."""
     path = tmp_path / "c.sqlite"
-    CorrectionStore(path, data).set(data.frames[0], alone(data.frames[0]))
+    ProjectLabels(path, data).set(data.frames[0], alone(data.frames[0]))
     other = scene(5, 30, seed=4)  # the same frame keys and ids, other positions
     assert [f.key for f in other.frames] == [f.key for f in data.frames] and other.digest() != data.digest()
     with pytest.raises(DataFormatError, match="made for other data.*--retarget-annotations"):
-        CorrectionStore(path, other)
-    assert CorrectionStore(path, other, retarget=True).correction(data.frames[0].key) is not None
+        ProjectLabels(path, other)
+    assert ProjectLabels(path, other, retarget=True).correction(data.frames[0].key) is not None
 
 
 def test_a_file_that_is_not_a_project_is_refused(tmp_path, data):
     (tmp_path / "c.sqlite").write_text("frames, groups\n")
     with pytest.raises(DataFormatError, match="not an SQLite database"):
-        CorrectionStore(tmp_path / "c.sqlite", data)
+        ProjectLabels(tmp_path / "c.sqlite", data)
 
 
 def test_a_folder_is_not_a_project(tmp_path, data):
     with pytest.raises(InputError, match="is a folder"):
-        CorrectionStore(tmp_path, data)
+        ProjectLabels(tmp_path, data)
 
 
 def test_a_network_file_system_is_warned_about(tmp_path):
@@ -194,7 +194,7 @@ def test_a_network_file_system_is_warned_about(tmp_path):
 def test_saving_costs_the_same_late_in_the_history(tmp_path, data):
     """A save after 600 actions makes SQLite do about the work one after 10 does (its virtual machine's
     instructions, counted: no scan grows with the history; benchmarks/save_cost.py times it)."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     frames = data.frames
     steps = [0]
 
@@ -222,10 +222,10 @@ def test_saving_costs_the_same_late_in_the_history(tmp_path, data):
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from helpers import alone, scene, together
 data = scene(5, 30, seed=3)
-store = CorrectionStore({path!r}, data)
+store = ProjectLabels({path!r}, data)
 k = 0
 while True:
     f = data.frames[k % 30]
@@ -251,7 +251,7 @@ def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, dat
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
         assert acknowledged >= 0
-        back = CorrectionStore(path, data)
+        back = ProjectLabels(path, data)
         f = data.frames[acknowledged % 30]
         wanted = alone(f) if (acknowledged // 30) % 2 == 0 else together(f)
         assert back.entry(f.key) is not None and back.entry(f.key).groups == wanted
@@ -264,11 +264,11 @@ def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, dat
 EDITOR = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.session import Session, Workspace
 from helpers import alone, scene, together
 data = scene(24, 3, seed=1)
-ws = Workspace(data, {{}}, CorrectionStore({path!r}, data, user={user!r}), carry=False)
+ws = Workspace(data, {{}}, ProjectLabels({path!r}, data, user={user!r}), carry=False)
 s = Session(ws)
 while time.time() < {start}:
     pass
@@ -286,7 +286,7 @@ def test_two_processes_editing_one_frame_at_once_lose_nothing(tmp_path):
     data = scene(24, 3, seed=1)
     path = tmp_path / "c.sqlite"
     f = data.frames[0]
-    CorrectionStore(path, data).set(f, together(f))
+    ProjectLabels(path, data).set(f, together(f))
     start = time.time() + 3.0
     halves = {"ann": list(f.ids[0::2]), "bob": list(f.ids[1::2])}
     procs = [subprocess.Popen([sys.executable, "-c", EDITOR.format(repo=REPO, path=str(path), user=user, start=start,
@@ -296,7 +296,7 @@ def test_two_processes_editing_one_frame_at_once_lose_nothing(tmp_path):
     for proc in procs:
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0 and "done" in out, err
-    final = CorrectionStore(path, data).correction(f.key)
+    final = ProjectLabels(path, data).correction(f.key)
     assert final == alone(f), final
     edits = [a for a in history(path) if a["number"] > 1]
     assert len(edits) == len(f.ids) - 1 and {a["by"] for a in edits} == {"ann", "bob"}
@@ -305,9 +305,9 @@ def test_two_processes_editing_one_frame_at_once_lose_nothing(tmp_path):
 def test_independent_projects_keep_each_annotators_labels_their_own(tmp_path, data):
     """In an independent project an annotator never sees another's labels; both sets are in the project."""
     path = tmp_path / "c.sqlite"
-    ann = CorrectionStore(path, data, user="ann", mode=INDEPENDENT)
+    ann = ProjectLabels(path, data, user="ann", mode=INDEPENDENT)
     ann.claim()  # the project is made, independent
-    bob = CorrectionStore(path, data, user="bob")
+    bob = ProjectLabels(path, data, user="bob")
     assert bob.mode == INDEPENDENT and bob.label_set == "bob"
     ann.set(data.frames[0], alone(data.frames[0]))
     bob.set(data.frames[1], together(data.frames[1]))
@@ -318,14 +318,14 @@ def test_independent_projects_keep_each_annotators_labels_their_own(tmp_path, da
 
 
 def test_a_project_keeps_its_mode(tmp_path, data):
-    CorrectionStore(tmp_path / "c.sqlite", data, mode="shared").claim()
+    ProjectLabels(tmp_path / "c.sqlite", data, mode="shared").claim()
     with pytest.raises(UserError, match="is a shared project; it cannot be opened as independent"):
-        CorrectionStore(tmp_path / "c.sqlite", data, mode="independent")
+        ProjectLabels(tmp_path / "c.sqlite", data, mode="independent")
 
 
 def test_each_origin_undoes_its_own_actions(tmp_path, data):
     """Tab A's undo takes back A's last action, not tab B's later one."""
-    store = CorrectionStore(tmp_path / "c.sqlite", data)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
     store.act(data.frames[0], alone(data.frames[0]), origin="A")
     store.act(data.frames[1], alone(data.frames[1]), origin="B")
     assert store.undo("A") == data.frames[0].key
@@ -335,14 +335,14 @@ def test_each_origin_undoes_its_own_actions(tmp_path, data):
 
 def test_undo_never_overwrites_someone_elses_later_change(tmp_path, data):
     """Undoing an action on a frame another writer has changed since is refused, naming who changed it."""
-    ann = CorrectionStore(tmp_path / "c.sqlite", data, user="ann")
-    bob = CorrectionStore(tmp_path / "c.sqlite", data, user="bob")
+    ann = ProjectLabels(tmp_path / "c.sqlite", data, user="ann")
+    bob = ProjectLabels(tmp_path / "c.sqlite", data, user="bob")
     f = data.frames[0]
     ann.set(f, alone(f))
     bob.set(f, together(f))
     with pytest.raises(UserError, match="changed by bob"):
         ann.undo()
-    assert CorrectionStore(tmp_path / "c.sqlite", data).correction(f.key) == together(f)
+    assert ProjectLabels(tmp_path / "c.sqlite", data).correction(f.key) == together(f)
 
 
 def old_file(tmp_path, data):
@@ -363,12 +363,12 @@ def test_an_old_json_file_is_imported_and_never_modified(tmp_path, data):
     """--annotations OLD.json: its snapshot and log become OLD.sqlite; the old files keep their bytes."""
     path = old_file(tmp_path, data)
     before = path.read_bytes(), (tmp_path / "old.json.log").read_bytes()
-    store = CorrectionStore(path, data)
+    store = ProjectLabels(path, data)
     assert store.path == tmp_path / "old.sqlite"
     assert store.correction(data.frames[0].key) == alone(data.frames[0])
     assert store.correction(data.frames[1].key) == together(data.frames[1])
     store.set(data.frames[2], alone(data.frames[2]))
-    again = CorrectionStore(path, data)  # opened again: the project, not a second import
+    again = ProjectLabels(path, data)  # opened again: the project, not a second import
     assert again.actions == 2 and again.correction(data.frames[2].key) == alone(data.frames[2])
     assert (path.read_bytes(), (tmp_path / "old.json.log").read_bytes()) == before
 
@@ -379,7 +379,7 @@ def test_malformed_old_files_name_the_field_and_leave_no_project(tmp_path, data,
     """An old file whose frames are not what they should be stops with one line naming them."""
     (tmp_path / "c.json").write_text(json.dumps({"format": "dante-corrections/2", "frames": frames}))
     with pytest.raises(DataFormatError, match=field):
-        CorrectionStore(tmp_path / "c.json", data)
+        ProjectLabels(tmp_path / "c.json", data)
     assert not (tmp_path / "c.sqlite").exists()
 
 
@@ -391,7 +391,7 @@ def test_malformed_old_files_name_the_field_and_leave_no_project(tmp_path, data,
 def test_old_files_with_bad_fields_are_refused(tmp_path, data, raw, field):
     (tmp_path / "c.json").write_text(json.dumps({"format": "dante-corrections/1", "frames": {}, **raw}))
     with pytest.raises(DataFormatError, match=field):
-        CorrectionStore(tmp_path / "c.json", data)
+        ProjectLabels(tmp_path / "c.json", data)
 
 
 def test_an_error_in_an_old_log_names_the_log_and_its_line(tmp_path, data):
@@ -401,7 +401,7 @@ def test_an_error_in_an_old_log_names_the_log_and_its_line(tmp_path, data):
     bad = {"action": 3, "entries": {data.frames[2].key: {"groups": [["nobody"]], "state": "reviewed"}}}
     log.write_text(log.read_text() + json.dumps(bad) + "\n" + json.dumps({"action": 4, "entries": {}}) + "\n")
     with pytest.raises(DataFormatError) as raised:
-        CorrectionStore(path, data)
+        ProjectLabels(path, data)
     assert raised.value.path == str(log) and raised.value.line == 3
 
 
@@ -410,10 +410,10 @@ def test_an_old_file_nested_too_deeply_and_a_log_that_is_a_folder_are_one_line(t
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100000 + "]" * 100000)
     with pytest.raises(DataFormatError, match="nested too deeply"):
-        CorrectionStore(deep, data)
+        ProjectLabels(deep, data)
     path = old_file(tmp_path, data)
     (tmp_path / "old.json.log").unlink()
     (tmp_path / "old.json.log").mkdir()
     with pytest.raises(DataFormatError, match="found a folder") as raised:
-        CorrectionStore(path, data)
+        ProjectLabels(path, data)
     assert raised.value.path.endswith("old.json.log")

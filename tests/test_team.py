@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from annotators.human.project_file import INDEPENDENT, history, label_sets
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.human.team import (
     agreement,
     annotator_layers,
@@ -107,16 +107,16 @@ def test_time_spent_caps_breaks():
 
 def independent_project(tmp_path, ds):
     path = tmp_path / "team.sqlite"
-    ann = CorrectionStore(path, ds, user="ann", mode=INDEPENDENT)
-    bob = CorrectionStore(path, ds, user="bob")
+    ann = ProjectLabels(path, ds, user="ann", mode=INDEPENDENT)
+    bob = ProjectLabels(path, ds, user="bob")
     return path, ann, bob
 
 
 def test_progress_counts_each_annotators_assigned_and_reviewed_frames(tmp_path):
     ds = generate(SyntheticConfig.parse(NAME))
     path, ann, bob = independent_project(tmp_path, ds)
-    ann.assign("ann", [(0, 3)])
-    ann.assign("bob", [(2, 5)])
+    ann.team.assign("ann", [(0, 3)])
+    ann.team.assign("bob", [(2, 5)])
     for f in ds.frames[:2]:
         ann.set(f, f.groups)
     bob.set(ds.frames[5], ds.frames[5].groups)
@@ -146,7 +146,7 @@ def test_adjudication_adopts_labels_and_agreed_frames_in_one_action_each(tmp_pat
         ann.set(f, f.groups)
         bob.set(f, f.groups)
     ann.set(frames[4], frames[4].groups)
-    judge = CorrectionStore(path, ds, user="carol", label_set="consensus")
+    judge = ProjectLabels(path, ds, user="carol", label_set="consensus")
     ws = Workspace(ds, annotator_layers(path, ds), judge)
     s = Session(ws)
     assert ws.team == ["ann", "bob"] and s.unsettled() == [0]
@@ -166,7 +166,7 @@ def test_label_files_of_any_format_compare_without_a_project(tmp_path):
     from annotators.human.export import export_text
 
     ds = generate(SyntheticConfig.parse(NAME))
-    store = CorrectionStore(tmp_path / "p.sqlite", ds)
+    store = ProjectLabels(tmp_path / "p.sqlite", ds)
     (tmp_path / "a.txt").write_text(export_text(ds, store, "dante"))
     store.set(ds.frames[1], tuple((p,) for p in ds.frames[1].ids))
     (tmp_path / "b.csv").write_text(export_text(ds, store, "csv"))

@@ -70,14 +70,14 @@ def test_two_viewers_of_one_project_see_each_others_actions(tmp_path):
 def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_path):
     """On frames two annotators labelled differently, the adjudication page's key 1 adopts the first one's
     labels into the consensus, which `dante export --label-set consensus` writes."""
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
 
     scene = load_dataset(SCENE)
     project = tmp_path / "team.sqlite"
     f = scene.frames[0]
-    ann = CorrectionStore(project, scene, user="ann", mode="independent")
+    ann = ProjectLabels(project, scene, user="ann", mode="independent")
     ann.set(f, tuple((p,) for p in f.ids))
-    CorrectionStore(project, scene, user="bob").set(f, f.groups)
+    ProjectLabels(project, scene, user="bob").set(f, f.groups)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
         wait_for(lambda: "the consensus" in viewer.output)  # the line after the address
         with browser() as context:
@@ -102,13 +102,13 @@ SCRIPTED_NAMES = ('<iframe srcdoc="<script>parent.__pwned=1</script>"></iframe>'
 def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_path):
     """Annotators named with HTML (a scripted iframe, an image with a remote address) are adjudicated and
     coloured by: their names show as written, no element is injected, no request leaves for another address."""
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
 
     scene = load_dataset(SCENE)
     project = tmp_path / "team.sqlite"
     f = scene.frames[0]
-    CorrectionStore(project, scene, user=SCRIPTED_NAMES[0], mode="independent").set(f, tuple((p,) for p in f.ids))
-    CorrectionStore(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.groups)
+    ProjectLabels(project, scene, user=SCRIPTED_NAMES[0], mode="independent").set(f, tuple((p,) for p in f.ids))
+    ProjectLabels(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.groups)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
         wait_for(lambda: "the consensus" in viewer.output)
         with browser() as context:

@@ -137,11 +137,11 @@ def test_a_model_that_cannot_read_the_data_is_refused_before_serving():
 STUCK_CLOSE = """
 import sys, threading
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.cli import viewer
 from helpers import scene
 data = scene(4, 3)
-store = CorrectionStore({path!r}, data)
+store = ProjectLabels({path!r}, data)
 store.set(data.frames[0], tuple((p,) for p in data.frames[0].ids))
 threading.Thread(target=store.lock.acquire, daemon=True).start()  # a thread that never lets the store go
 threading.Event().wait(0.2)
@@ -157,7 +157,7 @@ def test_a_close_that_hangs_still_ends_the_viewer_with_every_action_saved(tmp_pa
     every acknowledged action is in the project."""
     import sys
 
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
 
     from helpers import scene
 
@@ -165,4 +165,4 @@ def test_a_close_that_hangs_still_ends_the_viewer_with_every_action_saved(tmp_pa
     done = subprocess.run([sys.executable, "-c", STUCK_CLOSE.format(repo=repo, path=str(tmp_path / "a.sqlite"))],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "cut short); every action is saved" in done.stdout, done.stderr[-2000:]
-    assert CorrectionStore(tmp_path / "a.sqlite", scene(4, 3)).actions == 1
+    assert ProjectLabels(tmp_path / "a.sqlite", scene(4, 3)).actions == 1

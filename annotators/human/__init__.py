@@ -4,7 +4,7 @@ time, exports and retraining from the labels."""
 from dante.lazy import lazy_exports
 
 _WHERE = {
-    "CorrectionStore": "store", "default_annotations_path": "store",
+    "ProjectLabels": "store", "default_annotations_path": "store",
     "new_group": "edits", "join_group": "edits", "make_alone": "edits", "fewest_edits": "edits",
     "Suggester": "suggestions",
     "track": "tracks", "GroupTracks": "tracks",

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.human.tracks import track
 from dante.data.csv_format import dumps_csv, relabel_csv
 from dante.data.dante_format import format_group_line
@@ -23,7 +23,7 @@ FORMAT_HELP = {"dante": "DANTE's group_names.txt layout", "csv": "CSV, one row p
                "gcff": "GCFF's groundtruth.mat (MATLAB), numeric person ids"}
 
 
-def label_state(store: CorrectionStore, frame: Frame) -> str | None:
+def label_state(store: ProjectLabels, frame: Frame) -> str | None:
     """Where a frame's exported label comes from: reviewed, original, carried, or None (no label)."""
     entry = store.entry(frame.key)
     if entry is not None and entry.state == "reviewed":
@@ -41,7 +41,7 @@ def users_csv(dataset: Dataset) -> str | None:
     return read_text(path)
 
 
-def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
+def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
     if fmt not in FORMATS or fmt == "gcff":
         raise InputError(f"expected a text format among {', '.join(f for f in FORMATS if f != 'gcff')}, found {fmt!r}")
@@ -77,12 +77,12 @@ def export_text(dataset: Dataset, store: CorrectionStore, fmt: str) -> str:
     }, indent=1) + "\n"
 
 
-def export_bytes(dataset: Dataset, store: CorrectionStore, fmt: str) -> bytes:
+def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
     """The annotations as a file's bytes in any of FORMATS."""
     if fmt == "gcff":
         return groundtruth_bytes(store.corrected_dataset().frames)
     return export_text(dataset, store, fmt).encode("utf-8")
 
 
-def export_file(path: str | Path, dataset: Dataset, store: CorrectionStore, fmt: str) -> None:
+def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: str) -> None:
     atomic_write_bytes(path, export_bytes(dataset, store, fmt))

@@ -24,7 +24,7 @@ import numpy as np
 
 from annotators.base import Annotation, Annotator
 from annotators.human.edits import fewest_edits
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante.frames import Dataset, Frame, Groups, same_group_matrix
 from dante.learn.clustering import CLUSTERERS, cluster_groups, logit
 
@@ -105,7 +105,7 @@ class Fit:
 class OnlineLearner:
     """Recalibrates a dataset's model layer from the frames a person reviews."""
 
-    def __init__(self, dataset: Dataset, store: CorrectionStore, base: Annotator,
+    def __init__(self, dataset: Dataset, store: ProjectLabels, base: Annotator,
                  base_annotation: Callable[[Frame], Annotation | None], every: int = EVERY):
         self.dataset, self.store, self.base, self.base_annotation = dataset, store, base, base_annotation
         self.every = every

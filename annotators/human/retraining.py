@@ -19,15 +19,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante.data.fileio import atomic_write_text, read_text
 from dante.errors import DataFormatError, InputError
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel
+from dante.learn.config import TrainConfig
 from dante.learn.folds import block_split
 from dante.learn.selection import Evidence, select
 from dante.learn.temporal import NONE
-from dante.learn.training import PairSet, TrainConfig, affinities, train_model
+from dante.learn.training import PairSet, affinities, train_model
 from dante.metrics import evaluate_groups
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 
@@ -49,7 +50,7 @@ class RetrainSplit:
     labels_digest: str = ""  # the label set as it was when split (what the model trains on)
 
     @classmethod
-    def of(cls, store: CorrectionStore) -> "RetrainSplit":
+    def of(cls, store: ProjectLabels) -> "RetrainSplit":
         frames = [f for f in store.corrected_dataset().frames if f.labelled]
         if len(frames) < 3 * BLOCK:
             raise InputError(f"expected at least {3 * BLOCK} labelled or corrected frames to retrain, "
@@ -130,7 +131,7 @@ def score_on(frames: Sequence[Frame], annotate: Callable[[Frame], tuple]) -> dic
     return evaluate_groups(frames, [annotate(f) for f in frames])
 
 
-def retrain(dataset: Dataset, store: CorrectionStore, current: DanteModel,
+def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
             current_groups: Callable[[Frame], tuple], *, from_scratch: bool = False, epochs: int = 10,
             progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
             parent: str = "") -> Outcome:

@@ -31,7 +31,7 @@ import numpy as np
 
 from annotators.base import Annotation
 from annotators.human.edits import fewest_edits
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_matrix
 from dante.learn.clustering import cluster_groups, logit
 from dante.learn.temporal import sequence_runs
@@ -121,7 +121,7 @@ class Combiner:
 class Suggester:
     """Suggestions for the frames of a dataset from a model (frame -> Annotation) and the user's labels."""
 
-    def __init__(self, dataset: Dataset, store: CorrectionStore, model: Callable[[Frame], Annotation | None],
+    def __init__(self, dataset: Dataset, store: ProjectLabels, model: Callable[[Frame], Annotation | None],
                  window: int = WINDOW):
         self.dataset, self.store, self.model, self.window = dataset, store, model, window
         self.runs = sequence_runs(dataset.frames)

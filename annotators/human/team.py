@@ -20,7 +20,7 @@ from dante.frames import Dataset, Frame, Groups, canonical_groups
 from dante.metrics import EXACT, LENIENT, score
 
 from .project_file import CONSENSUS, INDEPENDENT, SHARED, history, label_sets, project_meta
-from .store import REVIEWED, CorrectionStore
+from .store import REVIEWED, ProjectLabels
 
 IDLE_SECONDS = 120.0  # a gap between one annotator's actions longer than this counts as this long: a break
 
@@ -50,11 +50,11 @@ def time_spent(stamps: Sequence[str]) -> float:
     return float(sum(min(b - a, IDLE_SECONDS) for a, b in zip(times, times[1:])))
 
 
-def progress(store: CorrectionStore) -> list[dict]:
+def progress(store: ProjectLabels) -> list[dict]:
     """Per annotator: frames assigned, reviewed (of those assigned, and in all), actions, time spent."""
     actions = history(store.path) if store.path.exists() else []
     reviewed = reviewed_labels(store.path, store.dataset) if store.path.exists() else {}
-    assigned = store.assignments()
+    assigned = store.team.ranges()
     names = sorted(set(assigned) | {a["by"] for a in actions if a["label_set"] != CONSENSUS} | set(reviewed))
     keys = [f.key for f in store.dataset.frames]
     rows = []
@@ -138,9 +138,9 @@ class AnnotatorLayer(Annotator):
     on every poll, so it follows their work)."""
 
     live = True  # not cached by the page: the annotator may still be working
-    store: CorrectionStore  # always: the labels it shows
+    store: ProjectLabels  # always: the labels it shows
 
-    def __init__(self, store: CorrectionStore):
+    def __init__(self, store: ProjectLabels):
         self.store = store
         self.name = store.label_set
 
@@ -155,4 +155,4 @@ def annotator_layers(path: Path, dataset: Dataset, retarget: bool = False) -> di
         raise InputError(f"{path} is a shared project: everyone edits one label set, so there is nothing to "
                          "adjudicate; adjudication needs a project made with --mode independent")
     names = sorted(n for n in label_sets(path) if n != CONSENSUS)
-    return {n: AnnotatorLayer(CorrectionStore(path, dataset, user=n, retarget=retarget, label_set=n)) for n in names}
+    return {n: AnnotatorLayer(ProjectLabels(path, dataset, user=n, retarget=retarget, label_set=n)) for n in names}

@@ -107,19 +107,21 @@ class EpochBars:
 
 @command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
 def _train(p):
+    from dante.learn.config import SEARCHES, CVConfig, PretrainConfig, TrainConfig
+
     add_dataset_argument(p)
     p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
     add_annotations_argument(p, "annotation project whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     members = p.add_mutually_exclusive_group()
-    members.add_argument("--members", type=int, default=3,
+    members.add_argument("--members", type=int, default=CVConfig.members,
                          help="the most networks per ensemble (validation chooses how many of them to use)")
     members.add_argument("--seeds", type=int, metavar="K",
                          help="a seed ensemble: every fold averages the affinities of exactly K networks of the "
                               "chosen architecture, trained with K seeds (validation does not choose how many)")
-    p.add_argument("--search", default="small", help="candidate architectures: small, light or none")
-    p.add_argument("--seed", type=int, default=0, help="the run's seed (the shipped models are seed 0)")
+    p.add_argument("--search", default=CVConfig.search, choices=list(SEARCHES), help="candidate architectures")
+    p.add_argument("--seed", type=int, default=CVConfig.seed, help="the run's seed (the shipped models are seed 0)")
     p.add_argument("--rule", default="auto", choices=["auto", "1se", "best"],
                    help="clusterer rule; auto: validation chooses by cross-fitting")
     p.add_argument("--arch-rule", default="auto", choices=["auto", "best", "1se"],
@@ -129,12 +131,12 @@ def _train(p):
                    help="retrain each fold on train + validation once the choices are made; auto: validation decides")
     p.add_argument("--temporal", default="auto", choices=["auto", "none"],
                    help="temporal context from neighbouring frames (auto: validation chooses, none among the options)")
-    p.add_argument("--epochs", type=int, default=150,
+    p.add_argument("--epochs", type=int, default=TrainConfig.epochs,
                    help="the most epochs per network (early stopping may end sooner)")
-    p.add_argument("--patience", type=int, default=30,
+    p.add_argument("--patience", type=int, default=TrainConfig.patience,
                    help="stop after this many epochs without a better validation loss")
-    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
-    p.add_argument("--batch-size", type=int, default=256, help="ordered pairs per training batch")
+    p.add_argument("--lr", type=float, default=TrainConfig.lr, help="Adam learning rate")
+    p.add_argument("--batch-size", type=int, default=TrainConfig.batch_size, help="ordered pairs per training batch")
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
     p.add_argument("--pretrain", default="none", metavar="auto|none|synthetic|other|A,B",
                    help="start each fold's networks from weights pretrained on synthetic scenes or on another "
@@ -143,15 +145,17 @@ def _train(p):
                    help="the other dataset to pretrain on (default: salsa for cocktail, cocktail for salsa)")
     p.add_argument("--pretrain-frames", type=int, metavar="N",
                    help="the most frames of the other dataset pretraining learns from, taken evenly (0: all; "
-                        "default 400)")
+                        f"default {PretrainConfig.other_frames})")
     p.add_argument("--pretrain-scenes", type=int, metavar="N",
-                   help="synthetic scenes pretraining learns from, the last one stopping it early (default 10)")
-    p.add_argument("--pretrain-scene-frames", type=int, metavar="N", help="frames per synthetic scene (default 60)")
+                   help="synthetic scenes pretraining learns from, the last one stopping it early "
+                        f"(default {PretrainConfig.scenes})")
+    p.add_argument("--pretrain-scene-frames", type=int, metavar="N",
+                   help=f"frames per synthetic scene (default {PretrainConfig.scene_frames})")
     p.add_argument("--pretrain-epochs", type=int, metavar="N",
-                   help="the most pretraining epochs, never more than --epochs (default 40)")
+                   help=f"the most pretraining epochs, never more than --epochs (default {PretrainConfig.epochs})")
     p.add_argument("--pretrain-patience", type=int, metavar="N",
                    help="stop pretraining after this many epochs without a better loss on its own source's frames, "
-                        "never later than --patience (default 8)")
+                        f"never later than --patience (default {PretrainConfig.patience})")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -160,10 +164,9 @@ def _train(p):
     def run(args):
         import torch
 
-        from dante.learn.crossval import CVConfig, cross_validate
+        from dante.learn.config import BUDGET_OPTIONS
+        from dante.learn.crossval import cross_validate
         from dante.learn.model import DanteConfig
-        from dante.learn.pretraining import BUDGET_OPTIONS, PretrainConfig
-        from dante.learn.training import TrainConfig
 
         if args.threads:
             torch.set_num_threads(args.threads)
@@ -175,7 +178,7 @@ def _train(p):
         if unknown:
             raise InputError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
-        auto = {"rule": ("1se", "best"), "arch_rule": ("best", "1se"), "refit": (False, True)}
+        auto = {"rule": CVConfig.rules, "arch_rule": CVConfig.arch_rules, "refit": CVConfig.refits}  # validation picks
         fixed = {"yes": True, "no": False}
         given = {name: getattr(args, option[2:].replace("-", "_")) for name, (option, _) in BUDGET_OPTIONS.items()}
         budget = PretrainConfig(**{name: value for name, value in given.items() if value is not None})
@@ -450,7 +453,7 @@ def _agree(p):
     add_json_argument(p)
 
     def run(args):
-        from annotators.human.store import CorrectionStore
+        from annotators.human.store import ProjectLabels
         from annotators.human.team import agreement, progress, read_label_file, reviewed_labels
 
         if bool(args.annotations) == bool(args.labels):
@@ -460,7 +463,7 @@ def _agree(p):
             labels = {Path(f).name: read_label_file(f, ds) for f in args.labels}
             rows = []
         else:
-            store = CorrectionStore(args.annotations, ds, retarget=args.retarget_annotations)
+            store = ProjectLabels(args.annotations, ds, retarget=args.retarget_annotations)
             if not store.path.exists():
                 raise InputError(f"{args.annotations}: no such annotation project")
             labels, rows = reviewed_labels(store.path, ds), progress(store)

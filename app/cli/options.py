@@ -64,15 +64,15 @@ def open_labels(args, ds, default=None, user: str | None = None):
     from pathlib import Path
 
     from annotators.human.project_file import INDEPENDENT, label_sets, project_path
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
 
     path = args.annotations or (default if default is not None and Path(default).exists() else None)
     if path is None:
-        return CorrectionStore(None, ds)
+        return ProjectLabels(None, ds)
     project, imported = project_path(path)
     if not project.exists() and imported is None:
         raise InputError(f"{path}: no such annotation project")
-    store = CorrectionStore(path, ds, user=user, retarget=args.retarget_annotations, label_set=args.label_set)
+    store = ProjectLabels(path, ds, user=user, retarget=args.retarget_annotations, label_set=args.label_set)
     if store.mode == INDEPENDENT and args.label_set is None and user is None:
         names = sorted(label_sets(store.path)) if store.path.exists() else []
         raise InputError(f"{store.path} is an independent project: each annotator's labels are their own; pass "

@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument("--live", metavar="SOURCE", help="synthetic[:people=18,fps=15,...] or kinect")
     add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
-    add_annotations_argument(p, "corrections file (default: next to your data, or in the user data folder)")
+    add_annotations_argument(p, "annotation project (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK,
                    help="interface to serve on (default: loopback only; 0.0.0.0: every interface, for a team)")
     p.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
@@ -163,7 +163,7 @@ def start(args) -> list[tuple]:
 def open_stores(args, dataset, name) -> list:
     """One store per annotator of the page(s), the project made and the assignments saved."""
     from annotators.human.project_file import CONSENSUS, default_annotations_path
-    from annotators.human.store import CorrectionStore
+    from annotators.human.store import ProjectLabels
 
     path = args.annotations or default_annotations_path(dataset, name)
     users = [u.strip() for u in args.annotators.split(",") if u.strip()] if args.annotators else [args.user]
@@ -171,13 +171,13 @@ def open_stores(args, dataset, name) -> list:
         raise InputError(f"--annotators {args.annotators}: expected each name once")
     stores = []
     for user in users:
-        store = CorrectionStore(path, dataset, user, retarget=args.retarget_annotations, mode=args.mode,
+        store = ProjectLabels(path, dataset, user, retarget=args.retarget_annotations, mode=args.mode,
                                 label_set=CONSENSUS if args.adjudicate else None)
         store.claim()  # made (with its mode) before the next one opens it; a place that cannot be written stops here
         stores.append(store)
     for text in args.assign:
         who, ranges = parse_assignment(text, len(dataset))
-        stores[0].assign(who, ranges)
+        stores[0].team.assign(who, ranges)
     return stores
 
 

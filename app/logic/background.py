@@ -19,7 +19,7 @@ import numpy as np
 from annotators.base import Annotator
 from annotators.cache import AnnotationCache
 from annotators.human.online import EVERY, Calibrated, OnlineLearner
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.deferred import Deferred
 from app.logic.retrainer import Retrainer
@@ -35,7 +35,7 @@ class PageWork:
     """The shared state behind every tab of a viewer (the workspace, the learner, the scores, the
     retrainer) and the threads that keep it current; `start()` runs them."""
 
-    def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: CorrectionStore,
+    def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: ProjectLabels,
                  redraw: Callable[[str], None]):
         self.dataset, self.store, self.redraw = dataset, store, redraw
         self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())

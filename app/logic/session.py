@@ -3,7 +3,7 @@ and one tab's frame, selection, shown layer and actions (Session).
 
 The viser page (app/page/viewer_page.py) builds controls that call a Session's actions and draws what it reports;
 the tests and benchmarks/correction_effort.py drive Sessions directly. Every user action (an edit, an
-accept, an undo) goes through the CorrectionStore as one saved action; every tab sees it at once.
+accept, an undo) goes through the ProjectLabels as one saved action; every tab sees it at once.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 from annotators.base import Annotation, Annotator
 from annotators.cache import AnnotationCache
 from annotators.human.edits import join_group, make_alone, new_group
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.human.suggestions import Suggester, carried
 from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, match, track
@@ -43,14 +43,14 @@ ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0
 class Workspace:
     """One dataset, its layers, its corrections and suggestions: shared by every tab of a server."""
 
-    def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: CorrectionStore,
+    def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: ProjectLabels,
                  model: str = MODEL, carry: bool = True, disk: AnnotationCache | None = None):
         self.dataset, self.layers, self.store = dataset, dict(layers), store
         self.disk = disk  # annotations of whole layers kept between launches (annotators/cache.py)
         self.progress: dict[str, tuple[int, int]] = {}  # layer -> (frames annotated, frames) while warming
         self.carry = carry  # carry each action's labels forward (annotators/suggestions.py)
         self.model = model if model in layers else None
-        # Locks are taken in one order: a tab's, its Session's, the store's (CorrectionStore.writing), then
+        # Locks are taken in one order: a tab's, its Session's, the store's (ProjectLabels.writing), then
         # this one or the suggester's, which are leaves (nothing else is taken under them, and nothing
         # slow runs under them). Listeners run on a thread of their own (`changed`), never under an action's locks.
         self.lock = threading.RLock()
@@ -304,7 +304,7 @@ class Workspace:
         """What the annotators' labels depend on: the actions their stores have seen."""
         return tuple(self.team_store(name).actions for name in self.team)
 
-    def team_store(self, name: str) -> CorrectionStore:
+    def team_store(self, name: str) -> ProjectLabels:
         """The labels an annotator's layer reads."""
         store = self.layers[name].store
         assert store is not None, f"{name} is not an annotator's layer"
@@ -458,7 +458,7 @@ class Session:
     def mine(self) -> list[int]:
         """The frames assigned to this page's annotator (none assigned: every frame)."""
         store = self.ws.store
-        ranges = store.assignments().get(store.user)
+        ranges = store.team.ranges().get(store.user)
         return [k for a, b in ranges for k in range(a, b + 1)] if ranges else list(range(len(self)))
 
     def mine_reviewed(self) -> int:

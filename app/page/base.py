@@ -19,7 +19,7 @@ import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.palette import group_colours
 from app.logic.text import plain
@@ -162,7 +162,7 @@ class Tab:
 class App:
     """What all tabs of one server share; makes a Tab for each client that connects."""
 
-    store: CorrectionStore | None = None  # the labels the page saves (a live page has none)
+    store: ProjectLabels | None = None  # the labels the page saves (a live page has none)
 
     def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
                  robots: Sequence[str] = (), model: str = MODEL):

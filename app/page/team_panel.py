@@ -80,7 +80,7 @@ class TeamPanel:
             how = "independent project: your labels are your own, hidden from the other annotators"
         else:
             how = "shared project: everyone edits one label set"
-        mine = store.assignments().get(store.user)
+        mine = store.team.ranges().get(store.user)
         assigned = (f" · your frames: {ranges_text(mine)}, {self.session.mine_reviewed()} of "
                     f"{len(self.session.mine())} reviewed" if mine else "")
         return f"**{plain(store.user)}** · {how}{assigned}"
@@ -89,7 +89,7 @@ class TeamPanel:
         rows = progress(self.tab.app.store)
         if not rows:
             return "No annotator has acted yet."
-        assigned = self.tab.app.store.assignments()
+        assigned = self.tab.app.store.team.ranges()
         lines = ["| annotator | assigned | reviewed there | reviewed | actions | time |", "|---|---|---|---|---|---|"]
         for r in rows:
             where = ranges_text(assigned.get(r["annotator"], [])) or "–"

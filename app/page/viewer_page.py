@@ -15,7 +15,7 @@ import numpy as np
 import viser
 
 from annotators.base import Annotator
-from annotators.human.store import CorrectionStore
+from annotators.human.store import ProjectLabels
 from app.logic.background import PageWork
 from app.logic.deferred import Deferred
 from app.logic.palette import legend_rows
@@ -39,9 +39,9 @@ REDRAWS = {"panel": "draw_panel", "scores": "draw_scores"}  # what PageWork's re
 
 
 class ViewerApp(App):
-    store: CorrectionStore  # always: the labels this page saves
+    store: ProjectLabels  # always: the labels this page saves
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
-                 store: CorrectionStore, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
+                 store: ProjectLabels, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
         from annotators.baselines import too_large
 
         self.dataset, self.store = dataset, store

@@ -5,8 +5,8 @@ from dante.lazy import lazy_exports
 
 _WHERE = {
     "Dante": "model", "DanteConfig": "model",
-    "TrainConfig": "training", "train_model": "training",
-    "CVConfig": "crossval", "cross_validate": "crossval",
+    "TrainConfig": "config", "train_model": "training",
+    "CVConfig": "config", "cross_validate": "crossval",
     "DanteModel": "checkpoint", "ModelFamily": "checkpoint",
     "cluster_groups": "clustering", "CLUSTERERS": "clustering",
     "fold_split": "folds",

@@ -25,7 +25,7 @@ import statistics
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +35,11 @@ from dante.errors import InputError
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel
 from dante.learn.clustering import CLUSTERERS
+from dante.learn.config import SEARCHES, CVConfig, TrainConfig
 from dante.learn.folds import fold_split
 from dante.learn.model import DanteConfig
 from dante.learn.pretraining import NONE as NO_PRETRAINING
-from dante.learn.pretraining import PretrainConfig, Pretrained
+from dante.learn.pretraining import Pretrained
 from dante.learn.selection import (
     THRESHOLDS,
     Evidence,
@@ -50,46 +51,14 @@ from dante.learn.selection import (
     select,
 )
 from dante.learn.temporal import NONE, OPTIONS
-from dante.learn.training import PairSet, TrainConfig, TrainResult, affinities, train_model
+from dante.learn.training import PairSet, TrainResult, affinities, train_model
 from dante.metrics import evaluate_groups, fold_row, fold_table, macro_f1
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now, plain
 
-SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
-SEARCHES: dict[str, list[dict]] = {
-    "none": [{}],
-    # two sizes of network
-    "small": [{**SMALL, "dropout": 0.2},
-              {"dyad": (32, 64), "context": (64, 128), "combine": (128, 32), "dropout": 0.1}],
-    # the smaller network with two dropouts: for crowds, where the context transform dominates the cost
-    "light": [{**SMALL, "dropout": 0.2}, {**SMALL, "dropout": 0.1}],
-}
-SEED_STRIDE = 1000  # member k of a run with seed s trains with seed SEED_STRIDE * s + k
 
-
-@dataclass
-class CVConfig:
-    folds: int = 5  # contiguous folds
-    members: int = 3  # the most networks per ensemble; validation chooses how many of them to use
-    all_members: bool = False  # a seed ensemble (`--seeds K`): always average all `members` networks
-    search: str = "small"  # candidate architectures, a key of SEARCHES
-    seed: int = 0  # the run's seed (member seeds follow from it)
-    rules: tuple[str, ...] = ("1se", "best")  # clusterer rules validation chooses from (ties: the first)
-    arch_rules: tuple[str, ...] = ("best", "1se")  # architecture rules validation chooses from
-    refits: tuple[bool, ...] = (False, True)  # retrain on train + validation: validation decides
-    temporal: bool = True  # offer temporal variants (dante/temporal.py) beside frame-by-frame groups
-    pretrain: tuple[str, ...] = (NO_PRETRAINING,)  # start from no weights or pretrained ones: validation chooses
-    pretraining: PretrainConfig = field(default_factory=PretrainConfig)  # how much the pretrained ones learn from
-    train: TrainConfig = field(default_factory=TrainConfig)
-
-    @property
-    def temporal_options(self):
-        return OPTIONS if self.temporal else (NONE,)
-
-    def member_seed(self, k: int) -> int:
-        return SEED_STRIDE * self.seed + k
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+def temporal_options(cv: CVConfig) -> tuple:
+    """The temporal variants validation may choose among (frame by frame alone where `temporal` is off)."""
+    return OPTIONS if cv.temporal else (NONE,)
 
 
 Progress = Callable[[str, dict], None]  # (label of the model being trained, epoch record)
@@ -183,7 +152,7 @@ class FoldTrainer:
         self.choices: dict[str, dict] = {}
 
     def _select(self, evidence: Evidence, rule: str) -> Callable[[np.ndarray], tuple[Evidence, Selection]]:
-        return lambda subset: (evidence, select(evidence, subset, rule, self.cv.temporal_options)[0])
+        return lambda subset: (evidence, select(evidence, subset, rule, temporal_options(self.cv))[0])
 
     # -- 1. architecture --------------------------------------------------------------------------
 
@@ -207,7 +176,7 @@ class FoldTrainer:
             arch_rule, rule = option
             table = []
             for row in search:
-                selection, f1 = select(row["evidence"], subset, rule, self.cv.temporal_options)
+                selection, f1 = select(row["evidence"], subset, rule, temporal_options(self.cv))
                 table.append({**row, "selection": selection, "val_f1": f1,
                               "rows": row["evidence"].rows(selection)[subset]})
             return choose_architecture(table, arch_rule)
@@ -224,7 +193,7 @@ class FoldTrainer:
         self.choices["architecture"] = {"rule": chosen[0], "clusterer_rule": chosen[1], "winner": index,
                                         "pretrain": best["pretrain"],
                                         "cross_fit_f1": evidence,
-                                        "val_f1": [select(r["evidence"], None, chosen[1], self.cv.temporal_options)[1]
+                                        "val_f1": [select(r["evidence"], None, chosen[1], temporal_options(self.cv))[1]
                                                    for r in search]}
         return search[index]
 
@@ -256,7 +225,7 @@ class FoldTrainer:
         no_refit, _ = cross_fit(self.n_val, self._select(evidence, rule))
         pooled = []
         for k, (choose_on, score_on) in enumerate(zip(halves(self.n_val), halves(self.n_val)[::-1])):
-            selection = select(evidence, choose_on, rule, self.cv.temporal_options)[0]
+            selection = select(evidence, choose_on, rule, temporal_options(self.cv))[0]
             frames = d.parts["train"] + [d.parts["val"][i] for i in choose_on]
             model, _ = refit(config, selection.method, selection.threshold, frames, epochs, members, self.cv,
                              f"fold {self.fold} refit check {k}", self.progress, init)
@@ -280,7 +249,7 @@ class FoldTrainer:
         config = winner["config"]
         results, evidence, (members, rule) = self.ensemble(winner)
         val = evidence[members]
-        sequence, sequence_f1 = select(val, None, rule, self.cv.temporal_options)
+        sequence, sequence_f1 = select(val, None, rule, temporal_options(self.cv))
         frame_by_frame, frame_f1 = select(val, None, rule, (NONE,))
         model = DanteModel(config, [r.model for r in results[:members]], frame_by_frame.method,
                            frame_by_frame.threshold, sequence=sequence).round_trip()

@@ -11,40 +11,17 @@ from __future__ import annotations
 import dataclasses
 import statistics
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from dante.data.synthetic import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
+from dante.learn.config import NO_PRETRAINING as NONE
+from dante.learn.config import OTHER, SOURCES, SYNTHETIC, PretrainConfig, TrainConfig
 from dante.learn.model import Dante, DanteConfig
-from dante.learn.training import PairSet, TrainConfig, train_model
+from dante.learn.training import PairSet, train_model
 
-NONE, SYNTHETIC, OTHER = "none", "synthetic", "other"
-SOURCES = (NONE, SYNTHETIC, OTHER)
 SYNTHETIC_SEED = 7000  # scene k has seed SYNTHETIC_SEED + k, whatever the training run's seed
 VALIDATION_SHARE = 0.1  # of the other dataset's labelled frames (its last ones) for early stopping
-
-
-@dataclass(frozen=True)
-class PretrainConfig:
-    """How much pretraining learns from (`dante train --pretrain-*`)."""
-    scenes: int = 10  # independent synthetic scenes (each its own seed); the last one validates
-    scene_frames: int = 60  # frames per synthetic scene, 2 s apart
-    other_frames: int = 400  # the most frames of the other dataset, taken evenly (neighbouring frames are
-    # alike); 0: all of them. SALSA's 1,143 frames of 18 people are 55 times the pairs of a Cocktail Party
-    # fold, and took over an hour per seed
-    epochs: int = 40  # at most (never more than the run's own --epochs) ...
-    patience: int = 8  # ... with early stopping after this many epochs without improvement (nor more than --patience)
-
-    def __post_init__(self):
-        for name, (option, least) in BUDGET_OPTIONS.items():
-            if getattr(self, name) < least:
-                raise InputError(f"{option}: expected at least {least}, found {getattr(self, name)}")
-
-
-BUDGET_OPTIONS = {"scenes": ("--pretrain-scenes", 2), "scene_frames": ("--pretrain-scene-frames", 1),
-                  "other_frames": ("--pretrain-frames", 0), "epochs": ("--pretrain-epochs", 1),
-                  "patience": ("--pretrain-patience", 1)}  # PretrainConfig's fields: the option, the least value
 
 
 def synthetic_frames(people: int, sequences: int = PretrainConfig.scenes,

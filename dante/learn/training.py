@@ -15,18 +15,9 @@ import torch
 from torch import nn
 
 from dante.frames import Frame
+from dante.learn.config import TrainConfig
 from dante.learn.geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
 from dante.learn.model import Dante, DanteConfig
-
-
-@dataclass
-class TrainConfig:
-    epochs: int = 150  # most epochs per model
-    patience: int = 30  # stop after this many epochs without a lower validation loss
-    lr: float = 1e-3  # Adam learning rate
-    weight_decay: float = 1e-5  # L2 penalty on all weights
-    batch_size: int = 256  # pairs per step
-    seed: int = 0  # model initialisation, batch order and mirroring
 
 
 @dataclass

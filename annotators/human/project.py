@@ -1,0 +1,278 @@
+"""The annotation project as a file: opening or creating it (made by the first save), the checks that it
+is a project for this data, its mode and label set, folding its journal, closing it, and importing an
+old JSON corrections file into a new one. What is saved in it is annotators/human/store.py's; who is to
+review which frames, annotators/human/assignments.py's; paths, checks and SQLite set-up,
+annotators/human/project_file.py's.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import dataclasses
+import getpass
+import json
+import os
+import sqlite3
+import threading
+import time
+import warnings
+from pathlib import Path
+
+from dante.errors import DataFormatError, DataWarning, InputError, UserError
+from dante.frames import Dataset
+from dante.provenance import DatasetRef, now
+
+from .entries import dumps_entry, parse_entry
+from .project_file import (
+    DAMAGED_ADVICE,
+    FORMAT,
+    INDEPENDENT,
+    MODES,
+    SCHEMA,
+    SHARED,
+    FileIdentity,
+    check_file,
+    check_local,
+    connect,
+    damaged,
+    fold,
+    open_project,
+    project_path,
+)
+
+
+class ProjectFile:
+    """An open annotation project (thread-safe through `lock`); `mode` and `label_set` say how it works and
+    which set of labels is edited through it."""
+
+    def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False,
+                 mode: str | None = None, label_set: str | None = None):
+        """`path` None: no file, the dataset's own labels only (nothing can be saved). `mode`: how a new
+        project works (default shared); given for an existing one, it must match. `label_set`: which set
+        is edited (default: ``shared``, or the user's own in an independent project)."""
+        self.dataset = dataset
+        self.user = user or getpass.getuser()
+        self.retarget = retarget  # accept a project made for other data (its frames must still match)
+        self.lock = threading.RLock()
+        self._depth = 0  # how deeply `writing` is entered (a subclass's): nothing is folded meanwhile
+        if mode is not None and mode not in MODES:
+            raise InputError(f"--mode must be one of {', '.join(MODES)}, not {mode!r}")
+        self._mode_wanted = mode
+        self._pending_create = False  # a new project's file is made by its first save (or claim)
+        self.identity: FileIdentity | None = None  # the files opened: an action checks they still are
+        self.lost: str | None = None  # why no more actions are taken (its file went away)
+        self._unfolded = 0.0  # when the first action not yet folded into the file was committed (0: none)
+        self.in_memory = path is None
+        if path is None:
+            self.path, self.imported = Path(os.devnull), None
+            self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+        else:
+            self.path, self.imported = project_path(path)
+            check_file(self.path)
+            if self.path.exists() or self.imported is not None:
+                self._open_file()
+            else:
+                self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+                self._pending_create = True
+        self._label_set_wanted = label_set
+        try:
+            self.conn.executescript(SCHEMA)
+            self._settle_mode()
+            self._check_dataset()
+            self._load()
+        except (sqlite3.DatabaseError, ValueError, KeyError, TypeError, AttributeError) as e:
+            if isinstance(e, UserError):
+                raise
+            raise damaged(self.path, e) from None
+        atexit.register(self.release)
+
+    def _load(self) -> None:
+        """Read what a subclass keeps of the project, once the file is open and checked."""
+
+    def _open_file(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        check_local(self.path.parent)
+        created = not self.path.exists()
+        try:
+            self.conn = connect(self.path) if created else open_project(self.path)
+            self.conn.executescript(SCHEMA)
+        except sqlite3.DatabaseError as e:
+            raise self._failure(e, "could not be opened") from None
+        self.identity = FileIdentity.of(self.path)
+        if self.imported is None:
+            return
+        if self._meta("format") is not None:
+            self._check_imported(self.imported)
+            return
+        try:
+            self._import(self.imported)
+        except BaseException:
+            if created:  # a failed import leaves no project behind
+                self.conn.close()
+                for p in (self.path, *(self.path.with_name(self.path.name + s) for s in ("-wal", "-shm"))):
+                    p.unlink(missing_ok=True)
+            raise
+
+    def _check_imported(self, source: Path) -> None:
+        """Warn when an old file changed after it was imported (the project is what counts now)."""
+        from .legacy_json import legacy_digests
+
+        before = json.loads(self._meta("imported_from") or "{}").get("sha256")
+        if before is not None and before != legacy_digests(source):
+            warnings.warn(f"{source} changed since it was imported into {self.path.name}; the project is used as "
+                          f"it is (to import the file again, move {self.path.name} away)", DataWarning, stacklevel=4)
+
+    def _in_transaction(self) -> bool:
+        """Whether a transaction is open (False on a connection already closed by a stop)."""
+        try:
+            return self.conn.in_transaction
+        except sqlite3.ProgrammingError:
+            return False
+
+    def _failure(self, e: Exception, what: str) -> UserError:
+        text = str(e)
+        hint = {"readonly": "the file, its folder or its file system is read-only; make it writable or pass "
+                            "--annotations with another file",
+                "read-only file system": "the file system is read-only; pass --annotations with a file elsewhere",
+                "unable to open": "the file or its folder cannot be opened for writing (a read-only file system, "
+                                  "or permissions); pass --annotations with a file elsewhere",
+                "full": "the disk is full; free some space and act again",
+                "locked": "another viewer held the project for too long; act again",
+                "closed database": "the viewer is stopping; this action came too late to be saved",
+                "not a database": f"the file is damaged or not a project: {DAMAGED_ADVICE}",
+                "malformed": f"the file is damaged: {DAMAGED_ADVICE}",
+                "disk i/o": "the disk failed to read or write; check it is still there and act again"}
+        advice = next((h for k, h in hint.items() if k in text.lower()), "check the disk and act again")
+        return UserError(f"{self.path}: {what} ({text}); nothing changed: {advice}")
+
+    def claim(self) -> None:
+        """Make sure this store can save (its file made, its folder writable), from the viewer to fail
+        early. Several processes may hold one project."""
+        if self.in_memory:
+            raise UserError("these labels have no project to save to; pass --annotations FILE")
+        folder = self.path.parent
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise UserError(f"cannot create {folder} for the annotations ({e.strerror}); pass --annotations "
+                            "with a writable place") from None
+        if not os.access(folder, os.W_OK):
+            raise UserError(f"{folder} is not writable, so labels could not be saved; pass --annotations "
+                            "with a writable place")
+        if self.path.exists() and not os.access(self.path, os.W_OK):
+            raise UserError(f"{self.path} is read-only; make it writable or pass --annotations with another file")
+        if self._pending_create:
+            self._create_file()
+
+    def _create_file(self) -> None:
+        """Write the project file (what this store set up in memory goes with it)."""
+        memory = self.conn
+        self._open_file()
+        try:
+            with self.conn:
+                self.conn.execute("BEGIN IMMEDIATE")
+                for key, value in memory.execute("SELECT key, value FROM meta"):
+                    self.conn.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, value))
+        except sqlite3.DatabaseError as e:
+            self.conn.close()
+            self.path.unlink(missing_ok=True)
+            self.conn = memory
+            raise self._failure(e, "could not be created") from None
+        memory.close()
+        self._pending_create = False
+        self._settle_mode()  # another writer may have made the project meanwhile: its mode counts
+
+    def release(self, wait: float = 2.0) -> None:
+        """Fold the journal into the project file and close it; a store another thread holds for longer
+        than `wait` seconds is left open (its actions are committed: nothing is lost)."""
+        if not self.lock.acquire(timeout=wait):
+            return
+        try:
+            if self._unfolded and self.lost is None:
+                self.fold_now()
+            with contextlib.suppress(sqlite3.Error):
+                self.conn.close()
+        finally:
+            self.lock.release()
+
+    FOLD_AFTER = 2.0  # seconds without an action after which the journal is folded into the file
+
+    def fold_when_idle(self) -> bool:
+        """Once a burst of actions has ended (none for FOLD_AFTER seconds), fold them into the project
+        file, so that a copy of the .sqlite alone holds every action (the viewer calls it as it polls).
+        True when something was folded."""
+        if not self._unfolded or time.monotonic() - self._unfolded < self.FOLD_AFTER:
+            return False
+        with self.lock:
+            return self.fold_now()
+
+    def fold_now(self) -> bool:
+        if self.in_memory or self._pending_create or self.lost is not None or self._depth:
+            return False
+        try:
+            if fold(self.conn):
+                self._unfolded = 0.0
+                return True
+        except sqlite3.Error:
+            pass  # busy: the next poll tries again
+        return False
+
+    def _settle_mode(self) -> None:
+        """The project's mode (a new one takes the mode asked for) and so the label set this store edits."""
+        mode = self._mode_wanted
+        self.mode = self._meta("mode") or (mode or SHARED)
+        if mode is not None and self.mode != mode:
+            raise UserError(f"{self.path} is a {self.mode} project; it cannot be opened as {mode} (start a new "
+                            "project for another way of working)")
+        self.label_set = self._label_set_wanted or (self.user if self.mode == INDEPENDENT else SHARED)
+
+    def _meta(self, key: str) -> str | None:
+        row = self.conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return row[0] if row else None
+
+    def _check_dataset(self) -> None:
+        """A new project records its data; an existing one must be for this data (or retargeted)."""
+        if self._meta("format") is None:
+            with self.conn:
+                self.conn.execute("BEGIN IMMEDIATE")
+                self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
+                    ("format", FORMAT), ("mode", self.mode), ("created", now()),
+                    ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict()))])
+            return
+        if self._meta("format") != FORMAT:
+            raise DataFormatError(self.path, 0, f"expected a {FORMAT} project, found {self._meta('format')!r}")
+        made_for = json.loads(self._meta("dataset") or "{}")
+        if made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
+            raise DataFormatError(self.path, 0, f"expected labels of {self.dataset.name} as loaded now, but the "
+                                                f"project was made for other data ({made_for.get('name', '?')}, digest "
+                                                f"{str(made_for.get('digest'))[:12]}...); pass --retarget-annotations "
+                                                "to use it for this data anyway")
+
+    def _import(self, source: Path) -> None:
+        """A new project from an old JSON corrections file (the file is only read)."""
+        from .legacy_json import read_legacy
+
+        old = read_legacy(source)
+        if old.made_for.get("digest") not in (None, self.dataset.digest()) and not self.retarget:
+            raise DataFormatError(source, 0, f"expected corrections of {self.dataset.name} as loaded now, but it was "
+                                             f"made for other data ({old.made_for.get('name', '?')}); pass "
+                                             "--retarget-annotations to use it for this data anyway")
+        entries = {key: parse_entry(self.dataset, key, entry, *old.origins[key]) for key, entry in old.frames.items()}
+        mode = self._mode_wanted or SHARED
+        label_set = self.user if mode == INDEPENDENT else SHARED
+        with self.conn:
+            self.conn.execute("BEGIN IMMEDIATE")
+            self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
+                ("format", FORMAT), ("mode", mode), ("created", now()),
+                ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict())),
+                ("imported_from", json.dumps({"path": str(source), "sha256": old.sha256}))])
+            if entries:
+                first = next(iter(entries))
+                self.conn.execute("INSERT INTO actions VALUES (1, ?, ?, ?, 'import', ?, NULL, ?, NULL)",
+                                  (label_set, self.user, now(), first, json.dumps(list(entries))))
+                for key, e in entries.items():
+                    e = dataclasses.replace(e, action=1)
+                    self.conn.execute("INSERT INTO changes VALUES (1, ?, NULL, ?)", (key, dumps_entry(e)))
+                    self.conn.execute("INSERT INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)",
+                                      (label_set, key, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, 1))
