@@ -146,6 +146,11 @@ class Frame:
     def labelled(self) -> bool:
         return self.groups is not None
 
+    @property
+    def has_body(self) -> bool:
+        """Whether each person has a body angle beside the head's (angles[:, 1])."""
+        return self.angles.shape[1] > 1
+
     def with_groups(self, groups: Iterable[Iterable[str]] | None) -> "Frame":
         """This frame with other ground truth groups (None: unlabelled)."""
         return dataclasses.replace(self, groups=as_groups(groups))
@@ -178,6 +183,11 @@ class Dataset:
 
     def __len__(self) -> int:
         return len(self.frames)
+
+    @property
+    def has_body(self) -> bool:
+        """Whether the data has a body angle beside the head's (angle_names "head", "body")."""
+        return len(self.angle_names) > 1
 
     @property
     def labelled_frames(self) -> list[Frame]:

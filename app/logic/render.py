@@ -110,7 +110,7 @@ class Renderer:
                 cv2.circle(img, centre, r + max(3, r // 2), bgr(MISTAKE), max(2, r // 3), cv2.LINE_AA)
             cv2.circle(img, centre, r, bgr(fill), -1, cv2.LINE_AA)
             cv2.circle(img, centre, r, bgr(INK), 1, cv2.LINE_AA)
-            if f.angles.shape[1] > 1:
+            if f.has_body:
                 self._arrow(img, f.positions[k], f.angles[k, 1], 0.38, BODY, max(1, r // 6))
             self._arrow(img, f.positions[k], f.angles[k, 0], 0.5, HEAD, max(1, r // 5))
             if style.ids:

@@ -159,7 +159,7 @@ class LiveTab(Tab):
         with tabs.add_tab("Layers", viser.Icon.STACK):
             names = list(app.layers)
             self.build_layers_gui(names, app.model if app.model in names else names[0],
-                                  has_body=len(getattr(app.source, "angle_names", ("head", "body"))) > 1)
+                                  has_body=app.source.has_body)
         self.draw_recording()
 
     def toggle_pause(self) -> None:
@@ -178,7 +178,7 @@ class LiveTab(Tab):
         wrong = np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
         self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
         order = {frozenset(g): k for k, g in enumerate(real_groups(groups))}  # as group_colours colours them
-        self.gui_legend.content = legend_html(legend_rows(groups, order, frame.angles.shape[1] > 1))
+        self.gui_legend.content = legend_html(legend_rows(groups, order, frame.has_body))
 
     def draw_status(self) -> None:
         app, f = self.app, self.app.frame

@@ -207,7 +207,7 @@ class SceneView:
             return np.stack([start, end], axis=1).astype(np.float32)
 
         self.heads.points = arrows(d.angles[:, 0], HEAD_Z, 0.55)
-        has_body = d.show_body and d.angles.shape[1] > 1
+        has_body = d.show_body and d.angles.shape[1] > 1  # d.angles: (N, 1 or 2), as Frame.has_body reads them
         self.torsos.visible = has_body
         if has_body:
             self.torsos.points = arrows(d.angles[:, 1], BODY_Z, 0.45)

@@ -132,7 +132,7 @@ class ViewerTab(Tab):
         with tabs.add_tab("Layers", viser.Icon.STACK):
             first = self.app.dataset.frames[0] if n else None
             self.build_layers_gui(self.ws.layer_names(), DEFAULT_LAYER, show_ids=first.n <= 60 if first else True,
-                                  has_body=len(self.app.dataset.angle_names) > 1)
+                                  has_body=self.app.dataset.has_body)
             self.playback = PlaybackControls(self)
         with tabs.add_tab("Compare", viser.Icon.LAYOUT_COLUMNS):
             self.compare = ComparePanel(self)
@@ -311,7 +311,7 @@ class ViewerTab(Tab):
             self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
                                            f"t = {since:.1f} s · {f.n} people · {state} · {mistake}</div>")
             shown = s.shown()
-            rows = legend_rows(shown, self.ws.colours(s.index, shown), f.angles.shape[1] > 1,
+            rows = legend_rows(shown, self.ws.colours(s.index, shown), f.has_body,
                                self.ws.group_ids(s.index, shown))
             self.gui_legend.content = legend_html(rows)
             self.review.draw()

@@ -217,7 +217,7 @@ def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
     """The CSV text of frames; groups as small integers per frame, empty for unlabelled frames; with
     `group_ids(frame index, person)`, a group_id column that follows groups over time (empty: alone)."""
     frames = list(frames)
-    has_body = len(angle_names) > 1 and all(f.angles.shape[1] > 1 for f in frames)
+    has_body = len(angle_names) > 1 and all(f.has_body for f in frames)
     has_velocity = bool(frames) and all(f.velocity is not None for f in frames)
     parts = []
     for k, f in enumerate(frames):

@@ -28,6 +28,11 @@ class LiveSource(ABC):
         self.finished = threading.Event()  # set when the stream has ended, for whatever reason
 
     @property
+    def has_body(self) -> bool:
+        """Whether its people have a body angle beside the head's (as Dataset.has_body)."""
+        return len(self.angle_names) > 1
+
+    @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The floor area (lower-left, upper-right corner) where people can appear."""
         return KINECT_BOUNDS
