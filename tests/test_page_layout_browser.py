@@ -10,7 +10,7 @@ import pytest
 
 from annotators.human.project_file import saved_frames
 
-from browser_support import browser_page, needs_browser, panel_tab, running, wait_for
+from browser_support import browser_page, needs_browser, panel_tab, running, settled, wait_for
 
 pytestmark = [pytest.mark.browser, needs_browser]
 DENSE = "synthetic:people=18,frames=40,seed=3"  # SALSA's crowd, small enough to load at once
@@ -67,8 +67,10 @@ def test_the_timeline_is_the_frame_slider_painted_with_the_frames_and_a_click_go
             wait_for(lambda: abs(frame_shown(page) - 30) <= 1)
             canvas = page.locator("canvas").first.bounding_box()
             page.mouse.move(canvas["x"] + 400, canvas["y"] + 300)
+            before_zoom = page.locator("canvas").first.screenshot()
             page.mouse.wheel(0, -900)
-            time.sleep(1.0)
+            wait_for(lambda: page.locator("canvas").first.screenshot() != before_zoom)  # the view zoomed
+            settled(page)
             assert track.bounding_box() == box
 
 
@@ -167,7 +169,7 @@ def test_ids_in_a_dense_scene_neither_touch_each_other_nor_cover_anyone(tmp_path
 
     from dante import load_dataset
 
-    from browser_support import extent, screenshot_rgb, settled, top_down_pixel
+    from browser_support import extent, screenshot_rgb, top_down_pixel
 
     name = "synthetic:people=18,frames=6,seed=4,density=1.2"
     scene = load_dataset(name)

@@ -319,7 +319,8 @@ def test_live_synthetic_page_draws_frames_and_records():
             page.get_by_text("wrong group").first.wait_for(timeout=5000)  # the legend, as on the dataset page
             button(page, "Record")
             page.get_by_text("Recording to").wait_for(timeout=5000)
-            time.sleep(2.0)
+            recorded = re.compile(r"recording \((\d+) frames\)")
+            wait_for(lambda: (m := recorded.search(page.content())) and int(m.group(1)) >= 10, timeout=20)
             button(page, "Stop recording")
             page.get_by_text("Recording saved").first.wait_for(timeout=5000)
     recordings = list((Path(os.environ["DANTE_USER_DIR"]) / "recordings").glob("*.jsonl"))

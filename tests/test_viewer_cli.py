@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from browser_support import running
+from browser_support import running, wait_for
 from conftest import needs_data, script
 
 pytestmark = pytest.mark.slow  # starts the viewer in a subprocess
@@ -47,14 +47,13 @@ def test_sigterm_and_sighup_close_the_project_cleanly(tmp_path, stop):
     """Ended by a signal, the viewer closes its project as on Ctrl-C: it says so, and SQLite's journal is
     folded into the file (no -wal left)."""
     import signal
-    import time
 
     project = tmp_path / "a.sqlite"
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(project)) as viewer:
         assert (tmp_path / "a.sqlite-wal").exists()
         viewer.proc.send_signal(getattr(signal, stop))
         code = viewer.proc.wait(20)
-        time.sleep(0.2)
+        wait_for(lambda: "every action is saved" in viewer.output)  # the reader thread has the last lines
         assert code == 0, viewer.output
         assert "stopped; every action is saved" in viewer.output
     assert project.exists() and not (tmp_path / "a.sqlite-wal").exists()
