@@ -84,13 +84,15 @@ def load_csv(path: str | Path, *, name: str | None = None, units: str = "m",
     bad = BadLines(path, skip_bad_lines)
     scale, turn = metres_per(units, px_per_m), radians_per(angle_units)
     text = read_text(path)
-    records = _records(path, text)
-    columns = _check_header(path, next(records, (1, None))[1])
+    first_line = text[:text.find("\n") + 1] if "\n" in text else text
+    columns = _check_header(path, next(_records(path, first_line), (1, None))[1])
     has_body, has_time = "theta_body" in columns, "time" in columns
     has_velocity = "vx" in columns and "vy" in columns
     numbers = ["x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
     table = _clean_table(text, columns, numbers + ["time"] * has_time) if '"' not in text else None
     if table is None:  # something to report (or quoted cells): row by row, naming each problem
+        records = _records(path, text)
+        next(records)  # the header, checked above
         table = _checked_table(records, columns, numbers, has_time, bad)
     frames = []
     angle_columns = ["theta"] + ["theta_body"] * has_body
@@ -125,8 +127,13 @@ def _clean_table(text: str, columns: list[str], numbers: list[str]) -> pd.DataFr
     values = df[numbers].to_numpy(np.float64)
     if not np.isfinite(values).all():
         return None
-    out = pd.DataFrame({"line": np.arange(2, len(df) + 2), "frame": df["frame"].str.strip(),
-                        "id": df["id"].str.strip(), "group": df["group"].str.strip() if "group" in df else ""})
+    padded = " " in text or "\t" in text  # else no cell has white space to strip (a fast scan of the text)
+
+    def cells(name: str) -> pd.Series:
+        return df[name].str.strip() if padded else df[name]
+
+    out = pd.DataFrame({"line": np.arange(2, len(df) + 2), "frame": cells("frame"), "id": cells("id"),
+                        "group": cells("group") if "group" in df else ""})
     if (out["frame"] == "").any() or (out["id"] == "").any() or out.duplicated(["frame", "id"]).any():
         return None
     for k, c in enumerate(numbers):
@@ -186,8 +193,11 @@ class _Columns:
                    table["time"].to_numpy(np.float64) if has_time else None)
 
     def frame(self, key: str, ordinal: int, rows: np.ndarray, scale: float) -> Frame:
-        ids = tuple(self.ids[rows])
-        labels = list(self.groups[rows])
+        first, last = int(rows[0]), int(rows[-1])
+        if last - first + 1 == len(rows):  # a frame's rows together, as files have them: a slice is faster
+            rows = slice(first, last + 1)  # type: ignore[assignment]
+        ids = tuple(self.ids[rows].tolist())
+        labels = self.groups[rows].tolist()
         groups = None
         if any(labels):
             if not all(labels):
@@ -207,9 +217,10 @@ class _Columns:
                 time = float(key)
             except ValueError:  # keys that are not times: frames one second apart
                 time = float(ordinal)
-        velocity = self.velocity[rows] if self.velocity is not None else None
+        velocity = self.velocity[rows].copy() if self.velocity is not None else None
         # each person once per frame (both readers refuse a second row), groups in frame order by first member
-        return Frame.unchecked(key, time, ids, self.xy[rows] * scale, self.angles[rows], as_groups(groups), velocity)
+        return Frame.unchecked(key, time, ids, self.xy[rows] * scale, self.angles[rows].copy(), as_groups(groups),
+                               velocity)
 
 
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
