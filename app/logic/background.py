@@ -29,6 +29,7 @@ from dante.frames import Dataset
 
 POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
 PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
+FIRST_DRAW_WAIT = 10.0  # seconds a large input's warm-up waits for a page to draw its first frame
 
 
 class PageWork:
@@ -47,13 +48,14 @@ class PageWork:
         self.learner: OnlineLearner | None = None
         self.learning = threading.Lock()  # one fit at a time
         self.last_action = time.monotonic()
+        self.page_drew = threading.Event()  # a page reported drawing a frame (ViewerApp.hear_page)
         if MODEL in self.ws.layers:
             self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
         self.ws.listeners.append(lambda keys: self.on_action() if keys else None)  # not a redraw alone
 
     def start(self) -> None:
-        threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
+        threading.Thread(target=self._first_warm_up, daemon=True, name="warm-up").start()
         threading.Thread(target=self._watch_pauses, daemon=True, name="pauses").start()
         threading.Thread(target=self._watch_project, daemon=True, name="project").start()
 
@@ -124,6 +126,13 @@ class PageWork:
         threading.Thread(target=self._warm_up, daemon=True, name="warm-up").start()
 
     # -- every frame, every layer -------------------------------------------------------------------
+
+    def _first_warm_up(self) -> None:
+        """On a large input, the warm-up (every layer on every frame, holding the interpreter and the cores)
+        waits until a page has drawn its first frame, so that the first frame goes out at once."""
+        if not self.ws.inline:
+            self.page_drew.wait(FIRST_DRAW_WAIT)
+        self._warm_up()
 
     def _warm_up(self) -> None:
         """Annotate every frame with every layer in the background (read back from the disk cache where
