@@ -37,6 +37,11 @@ def machine() -> str:
     torch = sys.modules.get("torch")  # never imported for this
     if torch is not None:
         text += f", {torch.get_num_threads()} torch threads, torch {torch.__version__}"
+        device = sys.modules.get("dante.learn.device")
+        if device is not None and device.current().type != "cpu":
+            gpu = device.current()
+            name = torch.cuda.get_device_name(gpu) if gpu.type == "cuda" else gpu.type
+            text += f", device {gpu.type} ({name})"
     return text
 
 

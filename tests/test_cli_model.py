@@ -228,3 +228,17 @@ def test_shipped_checkpoints_reproduce_their_results(name):
     report = json.loads(dante("evaluate", name, "--json").stdout)
     results = json.loads((folder / "results.json").read_text())
     assert report["overall"]["T=1 f1"] == pytest.approx(results["overall"]["T=1 f1"], abs=1e-9)
+
+
+def test_device_cpu_trains_the_same_weights_as_the_default(trained, tmp_path):
+    """`--device cpu` (and auto on a machine without a GPU) trains bit for bit the weights of the default run."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("auto picks the GPU here")
+    folder = tmp_path / "cpu"
+    dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2", "--members", "1",
+          "--search", "none", "--quiet", "--threads", "1", "--device", "cpu")
+    for name in ("fold0.pt", "all.pt"):
+        ours, default = (torch.load(f / name, map_location="cpu", weights_only=True) for f in (folder, trained))
+        assert all(torch.equal(ours["members"][0][k], default["members"][0][k]) for k in default["members"][0])

@@ -18,6 +18,7 @@ from annotators.names import MODEL
 from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
+    add_device_argument,
     add_source_arguments,
     agents_from,
     camera_up,
@@ -26,6 +27,7 @@ from app.cli.options import (
     floor_from,
     open_labels,
     run_command,
+    use_device_of,
 )
 from dante.data import registry
 from dante.errors import InputError, MissingFileError
@@ -159,6 +161,7 @@ def _train(p):
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -241,6 +244,7 @@ def _retrain(p):
     p.add_argument("--epochs", type=int, default=10, help="the most fine-tuning epochs (early stopping may end sooner)")
     p.add_argument("--keep", action="store_true", help="save the new model as the next version and use it")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -280,6 +284,7 @@ def _evaluate(p):
                    help="; ".join(f"{n}: {REGISTRY[n].help}" for n in scored()))
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -304,6 +309,7 @@ def _compare(p):
     p.add_argument("--methods", default=",".join(scored()), help="comma-separated, from " + ", ".join(scored()))
     p.add_argument("--out", help="also write the table as Markdown to this file")
     p.add_argument("--tuned-out", help="write the baselines' tuned parameters (for the viewer's layers) here")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -346,6 +352,7 @@ def _predict(p):
     p.add_argument("--affinities", help="also write the affinity matrices (.npz or .json)")
     p.add_argument("--frame-by-frame", action="store_true",
                    help="each frame on its own, without the temporal context that validation may have chosen")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -612,6 +619,7 @@ def _render(p):
     p.add_argument("--size", default="720x560", help="pixels of one panel, WIDTHxHEIGHT")
     p.add_argument("--no-ids", action="store_true", help="leave out the person ids")
     p.add_argument("--no-legend", action="store_true", help="leave out the legend")
+    add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
@@ -672,6 +680,7 @@ def main(argv: list[str] | None = None) -> int:
             import torch
 
             torch.set_num_threads(1)  # small batches: one thread is fastest, and never oversubscribes the cores
+        use_device_of(args)
         args.func(args)
 
     return run_command("dante", work)

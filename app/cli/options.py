@@ -119,6 +119,21 @@ def camera_up(args) -> tuple[float, float, float] | None:
     return tuple(FloorFrame.from_tilt(1.0, args.camera_tilt).rotation[2])
 
 
+def add_device_argument(p: argparse.ArgumentParser) -> None:
+    """--device: where the networks train and run (dante/learn/device.py)."""
+    p.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda", "mps"],
+                   help="where the networks train and run: auto (a GPU where torch sees one, else the CPU), "
+                        "cpu, cuda or mps; checkpoints load on any of them")
+
+
+def use_device_of(args: argparse.Namespace) -> None:
+    """Set the device a command asked for (--device) before it builds or loads a network."""
+    if getattr(args, "device", None) is not None:
+        from dante.learn.device import use_device
+
+        use_device(args.device)
+
+
 def check_output(path: str | None, flag: str = "--out") -> None:
     """Refuse, before any work, an output path that cannot be written: a folder, a path under a file,
     a folder without write permission."""

@@ -18,11 +18,13 @@ from annotators.human.project_file import MODES
 from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
+    add_device_argument,
     add_source_arguments,
     agents_from,
     dataset_from,
     floor_from,
     run_command,
+    use_device_of,
 )
 from dante.errors import InputError, UserError
 
@@ -36,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument("--live", metavar="SOURCE", help="synthetic[:people=18,fps=15,...] or kinect")
     add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
+    add_device_argument(p)
     add_annotations_argument(p, "annotation project (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK,
                    help="interface to serve on (default: loopback only; 0.0.0.0: every interface, for a team)")
@@ -208,6 +211,7 @@ def serve(args) -> None:
     import torch
 
     torch.set_num_threads(1)  # small batches: one thread is fastest and leaves a core to the page
+    use_device_of(args)
     pages = start(args)
     for stop in (signal.SIGTERM, signal.SIGHUP):  # a service manager or a closed terminal ends it as Ctrl-C does
         signal.signal(stop, end_quietly)

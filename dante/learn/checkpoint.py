@@ -21,6 +21,7 @@ from dante.data.fileio import atomic_write_bytes
 from dante.errors import InputError, MissingFileError
 from dante.frames import Frame, Groups
 from dante.learn.clustering import cluster_groups
+from dante.learn.device import current
 from dante.learn.geometry import features_seen_by_pairs, nearest_context, ordered_pairs, symmetric_affinities
 from dante.learn.model import Dante, DanteConfig
 from dante.learn.selection import Selection
@@ -111,7 +112,8 @@ class DanteModel:
 
     def to_state(self, half: bool = True) -> dict:
         def pack(sd):
-            return {k: (v.half() if half and v.is_floating_point() else v).clone() for k, v in sd.items()}
+            return {k: (v.half() if half and v.is_floating_point() else v).detach().cpu().clone()  # loads anywhere
+                    for k, v in sd.items()}
         return {"format": FORMAT, "config": self.config.to_dict(),
                 "members": [pack(m.state_dict()) for m in self.members],
                 "clusterer": {"method": self.method, "threshold": float(self.threshold),
@@ -139,7 +141,7 @@ class DanteModel:
                 m = Dante(config)
                 m.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in sd.items()})
                 m.eval()
-                members.append(m)
+                members.append(m.to(current()))  # dante/learn/device.py: the CPU unless --device said otherwise
             c = state["clusterer"]
             method, threshold = c["method"], float(c["threshold"])
             sequence = Selection.from_dict(c["sequence"]) if c.get("sequence") else None

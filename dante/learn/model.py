@@ -143,6 +143,10 @@ class Dante(nn.Module):
         self.invalidate_inference()
         return super().load_state_dict(*args, **kwargs)
 
+    def _apply(self, *args, **kwargs):  # .to(device) and the like: the folded copies stay where they were
+        self.invalidate_inference()
+        return super()._apply(*args, **kwargs)
+
     @torch.no_grad()
     def eval_logits(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """What forward() gives in eval mode, computed faster: batch norm folded into the linear layers,
@@ -169,16 +173,17 @@ class Dante(nn.Module):
                            rows: int = 2 ** 14) -> np.ndarray:
         """(B,) affinities of pairs x (B, N, F) in eval mode, averaged with the mirrored copy if configured;
         in chunks of about `rows` context people (cache-sized: twice as fast as one chunk for 50 people)."""
-        signs = torch.from_numpy(mirror_signs(x.shape[-1]))
+        device = self.out.weight.device  # the inputs go where the weights are (a GPU while training there)
+        signs = torch.from_numpy(mirror_signs(x.shape[-1])).to(device)
         chunk = max(1, rows // x.shape[1])
         out = []
         for start in range(0, len(x), chunk):
-            xb = x[start:start + chunk]
-            mb = None if mask is None else mask[start:start + chunk]
+            xb = x[start:start + chunk].to(device)
+            mb = None if mask is None else mask[start:start + chunk].to(device)
             if self.config.mirror_average:  # the pairs and their mirrored copies in one pass
                 mb = None if mb is None else torch.cat([mb, mb])
                 p = torch.sigmoid(self.eval_logits(torch.cat([xb, xb * signs]), mb)).view(2, -1).mean(0)
             else:
                 p = torch.sigmoid(self.eval_logits(xb, mb))
             out.append(p)
-        return torch.cat(out).numpy().astype(np.float64) if out else np.zeros(0)
+        return torch.cat(out).cpu().numpy().astype(np.float64) if out else np.zeros(0)

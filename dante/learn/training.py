@@ -16,6 +16,7 @@ from torch import nn
 
 from dante.frames import Frame
 from dante.learn.config import TrainConfig
+from dante.learn.device import current
 from dante.learn.geometry import mirror_signs, ordered_pairs, same_group_labels, symmetric_affinities
 from dante.learn.model import Dante, DanteConfig
 
@@ -79,8 +80,9 @@ class TrainResult:
 
 
 def _mirror_half(x: torch.Tensor, signs: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-    """Half the pairs, drawn at random, mirrored (y -> -y, θ -> -θ): the labels do not change."""
-    flip = torch.rand(len(x), generator=generator) < 0.5
+    """Half the pairs, drawn at random, mirrored (y -> -y, θ -> -θ): the labels do not change. The draw is
+    on the CPU whatever the device, so a run draws the same halves on any device."""
+    flip = (torch.rand(len(x), generator=generator) < 0.5).to(x.device)
     return torch.where(flip[:, None, None], x * signs, x)
 
 
@@ -104,10 +106,12 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
     start = time.perf_counter()
     torch.manual_seed(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
+    device = current()  # dante/learn/device.py: the CPU unless --device asked for a GPU
     model = copy.deepcopy(init) if init is not None else Dante(model_config)
+    model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = nn.BCEWithLogitsLoss()
-    signs = torch.from_numpy(mirror_signs(train.x.shape[-1]))
+    signs = torch.from_numpy(mirror_signs(train.x.shape[-1])).to(device)
     best_key, best_state, best_epoch, history = None, copy.deepcopy(model.state_dict()), 0, []
     epoch = 0
     for epoch in range(1, cfg.epochs + 1):
@@ -118,7 +122,7 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
             idx = order[start_i:start_i + cfg.batch_size]
             if len(idx) < 2:  # batch norm needs two samples
                 continue
-            xb, mb, yb = train.x[idx], train.mask[idx], train.y[idx]
+            xb, mb, yb = train.x[idx].to(device), train.mask[idx].to(device), train.y[idx].to(device)
             xb = _mirror_half(xb, signs, generator)
             loss = loss_fn(model(xb, mb), yb)
             optimizer.zero_grad()
@@ -142,4 +146,5 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
             break
     model.load_state_dict(best_state)
     model.eval()
+    model.to("cpu")  # what is trained is used and saved from the CPU (a device is for the heavy loops)
     return TrainResult(model, best_epoch, epoch, history, time.perf_counter() - start)
