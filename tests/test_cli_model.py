@@ -242,3 +242,30 @@ def test_device_cpu_trains_the_same_weights_as_the_default(trained, tmp_path):
     for name in ("fold0.pt", "all.pt"):
         ours, default = (torch.load(f / name, map_location="cpu", weights_only=True) for f in (folder, trained))
         assert all(torch.equal(ours["members"][0][k], default["members"][0][k]) for k in default["members"][0])
+
+
+def test_a_local_cluster_of_two_workers_trains_the_serial_runs_weights(trained, tmp_path):
+    """`--workers 2` trains each fold as a Dask task: every fold's weights, all.pt's and the scores equal the
+    serial run's, and each fold's checkpoint is written."""
+    import torch
+
+    folder = tmp_path / "cluster"
+    report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2",
+                              "--members", "1", "--search", "none", "--quiet", "--threads", "1", "--workers", "2",
+                              "--json").stdout)
+    serial = json.loads((trained / "results.json").read_text())
+    assert [f["T=1 f1"] for f in report["folds"]] == [f["T=1 f1"] for f in serial["folds"]]
+    for name in [f"fold{k}.pt" for k in range(5)] + ["all.pt"]:
+        ours, theirs = (torch.load(f / name, map_location="cpu", weights_only=True) for f in (folder, trained))
+        assert len(ours["members"]) == len(theirs["members"]), name
+        for a, b in zip(ours["members"], theirs["members"]):
+            assert all(torch.equal(a[k], b[k]) for k in b), name
+        assert ours["clusterer"] == theirs["clusterer"], name
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line(tmp_path):
+    """`--scheduler` at an address with no Dask scheduler stops with one line naming the address."""
+    run = subprocess.run([script("dante"), "train", SCENE, "--out", str(tmp_path / "x"), "--epochs", "1",
+                          "--quiet", "--scheduler", "tcp://127.0.0.1:9"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "--scheduler tcp://127.0.0.1:9: no Dask scheduler answered" in run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "x" / "fold0.pt").exists()

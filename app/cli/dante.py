@@ -107,6 +107,45 @@ class EpochBars:
             bar.close()
 
 
+class TaskBars:
+    """On a cluster: a bar counting the folds trained, and one line per running task (a fold, or the
+    all-frames model) with its current network's epochs, on stderr."""
+
+    def __init__(self, enabled: bool, folds: int):
+        from tqdm import tqdm
+
+        self.enabled = enabled
+        self.lines: dict[str, Any] = {}
+        self.folds = tqdm(total=folds, desc="folds trained", unit="fold", position=0, file=sys.stderr,
+                          disable=not enabled)
+
+    def __call__(self, label: str, record: dict) -> None:
+        from dante.learn.crossval import FOLDS_DONE
+
+        if label == FOLDS_DONE:
+            self.folds.update(record["done"] - self.folds.n)
+            return
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        task = label.partition(": ")[0]
+        bar = self.lines.get(task)
+        if bar is None:
+            bar = self.lines[task] = tqdm(total=record["epochs"], desc=label, unit="epoch", leave=False,
+                                          position=len(self.lines) + 1, file=sys.stderr)
+        if bar.desc != label:
+            bar.reset(total=record["epochs"])
+            bar.set_description(label)
+        bar.update(1)
+        bar.set_postfix(loss=f"{record['train_loss']:.3f}", val=f"{record.get('val_loss', float('nan')):.3f}",
+                        best=record["best_epoch"])
+
+    def close(self):
+        for bar in (*self.lines.values(), self.folds):
+            bar.close()
+
+
 @command("train", "cross-validated DANTE training: one checkpoint per fold plus one on all labelled frames")
 def _train(p):
     from dante.learn.config import SEARCHES, CVConfig, PretrainConfig, TrainConfig
@@ -161,10 +200,19 @@ def _train(p):
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="train the folds as tasks on a local Dask cluster of N processes (one thread each "
+                            "unless --threads; the weights are the serial run's with the same --threads)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="train the folds as tasks on a running Dask cluster, e.g. tcp://10.0.0.5:8786 "
+                            "(a Slurm one through dask-jobqueue: see the README)")
     add_device_argument(p)
     add_json_argument(p)
 
     def run(args):
+        import contextlib
+
         import torch
 
         from dante.learn.config import BUDGET_OPTIONS
@@ -199,9 +247,16 @@ def _train(p):
         out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")
         bars = EpochBars(not args.quiet)
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
+        cluster = None
+        if args.workers is not None or args.scheduler is not None:
+            from dante.learn.cluster import Cluster
+
+            cluster = Cluster(args.workers, args.scheduler, args.threads or 1)
+            bars = TaskBars(not args.quiet, cv.folds)
         try:
-            results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv),
-                                     resume=args.resume, pretraining=pretraining)
+            with cluster or contextlib.nullcontext():
+                results = cross_validate(ds, base, cv, out, progress=bars, log=log, command=" ".join(sys.argv),
+                                         resume=args.resume, pretraining=pretraining, cluster=cluster)
         finally:
             bars.close()
         emit(args, results, f"checkpoints and results.json written to {out}")

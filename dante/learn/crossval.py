@@ -302,12 +302,34 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
                pretrained: Pretrained | None = None) -> DanteModel:
     model = FoldTrainer(frames, fold, base, cv, progress, pretrained).run()
     model.meta.dataset = dataset
-    test, sequence = model.meta.scores["test"], model.meta.scores["test_sequence"]
-    log(f"fold {fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ {model.threshold:.2f}, "
-        f"pretrained: {pretrain_of(model)}), "
-        f"{sequence['T=1']['f1']:.3f} with {model.sequence_selection.label} "
-        f"in {model.meta.training.seconds:.0f} s")
+    log(fold_line(model))
     return model
+
+
+def fold_line(model: DanteModel) -> str:
+    """What a run prints when a fold is trained: its test scores and its choices."""
+    test, sequence = model.meta.scores["test"], model.meta.scores["test_sequence"]
+    return (f"fold {model.meta.fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ "
+            f"{model.threshold:.2f}, pretrained: {pretrain_of(model)}), {sequence['T=1']['f1']:.3f} with "
+            f"{model.sequence_selection.label} in {model.meta.training.seconds:.0f} s")
+
+
+FOLDS_DONE = "folds done"  # the progress label a cluster run counts its folds with ({"done", "folds"})
+
+
+def fold_task(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef,
+              pretraining: dict[str, list[Frame]], progress: Progress | None) -> DanteModel:
+    """One fold trained on its own (a cluster task, dante/learn/cluster.py): the pretraining it needs is
+    computed here, as the serial run computes it once for every fold (the same seeds: the same weights)."""
+    pretrained = Pretrained(pretraining, cv.train, cv.member_seed(0), progress, cv.pretraining)
+    return train_fold(frames, fold, base, cv, dataset, progress, lambda _line: None, pretrained)
+
+
+def all_task(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, dataset: DatasetRef,
+             pretraining: dict[str, list[Frame]], progress: Progress | None) -> DanteModel:
+    """The model on all labelled frames, as a cluster task."""
+    pretrained = Pretrained(pretraining, cv.train, cv.member_seed(0), progress, cv.pretraining)
+    return train_all(frames, fold_models, cv, dataset, progress, pretrained)
 
 
 def pretrain_of(model: DanteModel) -> str:
@@ -378,30 +400,50 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: Da
 def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path | None = None,
                    progress: Progress | None = None, log: Callable[[str], None] = print,
                    command: str = "", resume: bool = False,
-                   pretraining: dict[str, list[Frame]] | None = None) -> dict:
+                   pretraining: dict[str, list[Frame]] | None = None, cluster=None) -> dict:
     """Train and score every fold, then the all-frames model; write checkpoints and results.json.
 
     With `resume`, fold checkpoints already in `out` that were trained with the same data and settings
     are kept instead of trained again (an interrupted run goes on where it stopped). `pretraining`: the
-    frames of each pretraining source `cv.pretrain` offers (dante/learn/pretraining.py).
+    frames of each pretraining source `cv.pretrain` offers (dante/learn/pretraining.py). `cluster`: a
+    dante/learn/cluster.py Cluster that trains each fold as a task (else one after another, here).
     """
     start = time.perf_counter()
     frames = dataset.labelled_frames
     meta = DatasetRef.of(dataset)
-    fold_models, resumed = [], []
-    pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress, cv.pretraining)
-    for fold in range(cv.folds):
-        path = Path(out) / f"fold{fold}.pt" if out is not None else None
+    paths = {fold: Path(out) / f"fold{fold}.pt" if out is not None else None for fold in range(cv.folds)}
+    models: dict[int, DanteModel] = {}
+    for fold, path in paths.items():
         model = reusable(path, fold, base, cv, meta) if resume and path is not None else None
         if model is not None:
-            resumed.append(fold)
+            models[fold] = model
             log(f"fold {fold}: kept {path} (test T=1 F1 {model.meta.scores['test']['T=1']['f1']:.3f})")
-        else:
-            model = train_fold(frames, fold, base, cv, meta, progress, log, pretrained)
-            if path is not None:
-                model.save(path)
-        fold_models.append(model)
-    final = train_all(frames, fold_models, cv, meta, progress, pretrained)
+    resumed = sorted(models)
+
+    def trained(fold: int, model: DanteModel, line: bool = False) -> None:  # saved as it ends: --resume goes on
+        models[fold] = model
+        path = paths[fold]
+        if path is not None:
+            model.save(path)
+        if line:
+            log(fold_line(model))
+            if progress is not None:
+                progress(FOLDS_DONE, {"done": len(models), "folds": cv.folds})
+
+    todo = [fold for fold in range(cv.folds) if fold not in models]
+    if cluster is None:
+        pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress, cv.pretraining)
+        for fold in todo:
+            trained(fold, train_fold(frames, fold, base, cv, meta, progress, log, pretrained))
+        fold_models = [models[fold] for fold in range(cv.folds)]
+        final = train_all(frames, fold_models, cv, meta, progress, pretrained)
+    else:
+        cluster.run([(fold, fold_task, (frames, fold, base, cv, meta, pretraining or {},
+                                        cluster.progress(f"fold {fold}: "))) for fold in todo],
+                    lambda fold, model: trained(fold, model, line=True), progress)
+        fold_models = [models[fold] for fold in range(cv.folds)]
+        final = cluster.run([("all", all_task, (frames, fold_models, cv, meta, pretraining or {},
+                                                cluster.progress("all: ")))], lambda *_: None, progress)["all"]
     training_seconds = sum(m.meta.training.seconds for m in (*fold_models, final))
     results = {"dataset": meta.to_dict(), "variant": "DANTE" if base.use_context else "DANTE-NoContext",
                "command": command, "machine": machine(), "created": now(), "seed": cv.seed,
