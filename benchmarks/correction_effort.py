@@ -14,11 +14,19 @@ page (they are the annotator's knowledge only). Modes:
 - `assisted`: the review of the last round: Enter or edits, then Next unreviewed (R); each action
   carries its labels forward by the rule learnt from the annotator.
 - `play`: accept and play at PlaySettings' rate: the annotator looks at the frame playback stands on,
-  fixes it if wrong, presses Play; it stops playback one frame after the first wrong frame it is shown
-  (its reaction time, half a frame into the next one) and never accepts a frame that is wrong.
+  fixes it if wrong, presses Play; it presses stop `--reaction` seconds after the first wrong frame is
+  shown (default 1.0 s, a person's; the page's margin is 1.0 s too). What the stop accepted that was wrong
+  (a reaction slower than the margin) it steps back to (B, each press counted), fixes, and checks forward
+  frame by frame; frames the margin left unaccepted before the wrong one it accepts one by one (Enter, N).
+  A pause of playback by itself is looked at like any stop.
 - `online`: `play`, with the model layer recalibrated on the reviewed frames as the annotator works
   (annotators/human/online.py); `frame-online`: `frame` with the same learning, where the model's
   prediction is the only suggestion (its effect alone).
+
+Every run ends with every labelled frame equal to its truth, at any rate, reaction and margin. Each record
+also says how many wrong frames stops accepted (`wrong_accepted`), how many frames were stepped back over
+(`stepped_back`), and how many of the true changes (a frame whose true groups differ from the frame
+before's) playback paused at before passing them (`changes_caught` of `true_changes`).
 
 Time is estimated by a keystroke-level model whose constants are fixed here and never tuned: 0.28 s per
 key press, 1.3 s per person clicked, 1.35 s per decision (one per frame looked at while stopped, one per
@@ -79,6 +87,9 @@ class Effort:
     took_model: int = 0  # edits that took the model's groups for the frame (D), counted among the edits
     adopted: int = 0  # online: recalibrations adopted, of `fits`
     fits: int = 0
+    wrong_accepted: int = 0  # wrong frames a stop accepted (a reaction slower than the margin)
+    stepped_back: int = 0  # frames stepped back over to fix them (B presses, counted among the keys)
+    paused_at: set[int] = field(default_factory=set)  # frames playback paused at by itself
 
     @property
     def presses(self) -> int:
@@ -98,10 +109,10 @@ class Scenario:
 
 
 class SimulatedAnnotator:
-    def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings):
+    def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings, reaction: float = 1.0):
         for p in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm"))):
             p.unlink(missing_ok=True)
-        self.scenario, self.mode, self.settings = scenario, mode, settings
+        self.scenario, self.mode, self.settings, self.reaction = scenario, mode, settings, reaction
         self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
         self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"))
         self.session = Session(self.ws, layer=SUGGESTED)
@@ -207,6 +218,8 @@ class SimulatedAnnotator:
                 self.look_and_settle(accept=True)
                 self.step(k + 1)
                 continue
+            if known_wrong is not None and k > known_wrong:  # the stop accepted the wrong frame: back to it
+                self.step_back_and_fix(known_wrong, k)
             known_wrong = None
             self.player.settle()
             self.look_and_settle(accept=k == last)
@@ -216,26 +229,44 @@ class SimulatedAnnotator:
             self.player.start()
             known_wrong = self.watch()
 
+    def step_back_and_fix(self, wrong: int, resume: int) -> None:
+        """A stop accepted frames from `wrong` on, the first of them wrong: step back to it (B per frame),
+        fix it, and check each accepted frame after it (N), fixing what is wrong, back to `resume`."""
+        s, truth = self.session, self.scenario.truth.frames
+        self.effort.wrong_accepted += sum(t.groups is not None and not same_partition(
+            self.store.correction(s.ws.dataset.frames[j].key), t.groups) for j, t in
+            list(enumerate(truth))[wrong:resume])
+        self.effort.stepped_back += resume - wrong
+        for j in range(resume - 1, wrong - 1, -1):
+            self.step(j)
+        for j in range(wrong, resume):
+            self.look_and_settle(accept=False)
+            self.step(j + 1)
+
     def watch(self) -> int | None:
-        """Watch playback until it pauses or the annotator stops it; returns the wrong frame it stopped for."""
+        """Watch playback until it pauses or the annotator stops it, `reaction` seconds after it first
+        shows a wrong frame; returns that wrong frame."""
         p, e, rate = self.player, self.effort, self.settings.rate
         wrong: int | None = None
+        press = 0.0  # when the annotator's stop lands (a microsecond early: a reaction equal to the margin
+        # is within it, as the page's "shown longer than the margin" counts)
         while True:
+            if wrong is not None and self.now + 1.0 / rate > press:  # the stop lands before the next frame
+                self.now = press
+                e.keys, e.stops = e.keys + 1, e.stops + 1
+                p.stop()
+                return wrong
             self.now += 1.0 / rate
             reason = p.advance()
             if reason is not None:  # paused at a likely change: the annotator stops if it just saw a mistake
+                e.paused_at.add(self.session.index)
                 if wrong is not None:
                     e.keys, e.stops = e.keys + 1, e.stops + 1
                     p.stop()
                 return wrong
             e.passed += 1
-            if wrong is not None:  # one frame after the first wrong frame: stop, half a frame in
-                self.now += 0.5 / rate
-                e.keys, e.stops = e.keys + 1, e.stops + 1
-                p.stop()
-                return wrong
-            if not self.right():
-                wrong = self.session.index
+            if wrong is None and not self.right():
+                wrong, press = self.session.index, self.now + self.reaction - 1e-6
 
     def check(self, path: Path) -> None:
         truth, frames = self.scenario.truth, self.scenario.shown.frames
@@ -249,17 +280,29 @@ class SimulatedAnnotator:
                              f"{self.store.actions} actions")
 
 
-def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings | None = None) -> dict:
+def true_changes(truth: Dataset) -> list[int]:
+    """The frames whose true groups differ from the frame before's (both labelled)."""
+    frames = truth.frames
+    return [k for k in range(1, len(frames)) if frames[k].groups is not None and frames[k - 1].groups is not None
+            and not same_partition(frames[k].groups, frames[k - 1].groups)]
+
+
+def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings | None = None,
+             reaction: float = 1.0) -> dict:
     settings = settings or PlaySettings()
     start = time.perf_counter()
-    annotator = SimulatedAnnotator(scenario, path, mode, settings)
+    annotator = SimulatedAnnotator(scenario, path, mode, settings, reaction)
     effort = annotator.run()
     effort.accepts = annotator.store.actions - effort.edits  # Enter, and each span playback accepted
     annotator.check(path)
+    changes = true_changes(scenario.truth)
+    record = {k: v for k, v in dataclasses.asdict(effort).items() if k != "paused_at"}
     return {"scenario": scenario.name, "mode": mode, "presses": effort.presses, "edits": effort.edits,
             "accepts": effort.accepts, "estimated_seconds": round(effort.seconds(settings.rate), 1),
-            "frames": len(scenario.shown), "annotations": str(path), **dataclasses.asdict(effort),
-            "rate": settings.rate, "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
+            "frames": len(scenario.shown), "annotations": str(path), **record,
+            "rate": settings.rate, "margin": settings.margin, "reaction": reaction,
+            "true_changes": len(changes), "changes_caught": len(set(changes) & effort.paused_at),
+            "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
             "seconds": round(time.perf_counter() - start, 1)}
 
 
@@ -325,6 +368,8 @@ def main() -> None:
     p.add_argument("--rate", type=float, default=PlaySettings.rate, help="playback frames per second")
     p.add_argument("--margin", type=float, default=PlaySettings.margin,
                    help="seconds before a stop whose frames are not accepted (the page's reaction margin)")
+    p.add_argument("--reaction", type=float, default=1.0,
+                   help="seconds from the first wrong frame shown to the annotator's stop (a person's: 1.0)")
     p.add_argument("--stops", default=",".join(sorted(PlaySettings.stops)),
                    help="where playback pauses by itself: some of break, people, model (empty: only at the end)")
     p.add_argument("--json", action="store_true")
@@ -345,12 +390,13 @@ def main() -> None:
         for mode in modes:
             path = out / f"{name.replace('@', '-at-')}-{mode}.sqlite" if several else out
             stops = frozenset(x for x in args.stops.split(",") if x)
-            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, margin=args.margin, stops=stops))
+            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, margin=args.margin, stops=stops), args.reaction)
             records.append(r)
             print(f"{r['scenario']:22s} {r['mode']:8s} {r['presses']:6d} presses ({r['keys']} keys, {r['persons']} "
                   f"people), {r['edits']:5d} edits, {r['accepts']:5d} accepts, ~{r['estimated_seconds'] / 60:6.1f} min "
                   f"over {r['frames']} frames ({r['plays']} plays, {r['stops']} stops, {r['adopted']}/{r['fits']} "
-                  f"refits kept) [{r['seconds']:.0f} s]", file=sys.stderr)
+                  f"refits kept; {r['wrong_accepted']} wrong accepted, {r['stepped_back']} stepped back, "
+                  f"{r['changes_caught']}/{r['true_changes']} changes caught) [{r['seconds']:.0f} s]", file=sys.stderr)
     if args.json:
         print(json.dumps([{**r, "machine": machine()} for r in records], indent=2))
         return

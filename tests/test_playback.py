@@ -283,3 +283,25 @@ def test_replay_waits_as_long_as_the_recording_did():
     assert frame_wait(1.0, 61.0, speed=4.0, recorded=True) == 10.0
     assert frame_wait(9.0, 0.0, speed=4.0, recorded=True) == 0.25
     assert frame_wait(1.0, 1.2, speed=4.0, recorded=False) == 0.25
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", [1.0, 2.0, 5.0])
+@pytest.mark.parametrize("reaction", [0.3, 1.0, 1.5])
+def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_path, rate, reaction):
+    """The simulated annotator stops `reaction` s after a wrong frame, steps back to what a late stop
+    accepted and fixes it: every frame ends on its truth (the benchmark checks), every press counted."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from correction_effort import annotate, scenario
+
+    sc = scenario("synthetic:people=14,frames=60,seed=2024,fps=2", None)  # the demo model errs on a few frames
+    r = annotate(sc, tmp_path / "play.sqlite", "play", PlaySettings(rate=rate, margin=1.0), reaction)
+    assert (r["reaction"], r["margin"], r["rate"]) == (reaction, 1.0, rate) and r["edits"] > 0
+    assert r["true_changes"] >= r["changes_caught"] >= 0
+    if reaction <= 1.0:
+        assert r["wrong_accepted"] == 0  # within the margin: a wrong frame is never accepted
+    else:  # slower than the margin: each late stop accepted the wrong frame, and it was stepped back to
+        assert r["wrong_accepted"] > 0 and r["stepped_back"] >= r["wrong_accepted"]

@@ -40,7 +40,8 @@ STOPS = {
 @dataclass(frozen=True)
 class PlaySettings:
     rate: float = 5.0  # frames per second
-    margin: float = 0.4  # seconds before a stop whose frames are not accepted (the page's box sets it per tab)
+    margin: float = 1.0  # seconds before a stop whose frames are not accepted: a person's reaction (the page's
+    # box sets it per tab)
     stops: frozenset[str] = frozenset({"break", "people", "model"})  # where playback stops by itself
 
 

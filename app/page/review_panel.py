@@ -153,10 +153,12 @@ class AcceptAndPlay:
         self.gui_give_range.on_click(guarded(lambda _: self.on_range(accept=False)))
         self.range: tuple[int, int] | None = None
 
-    def toggle(self) -> None:
-        """P: start (or play on after a pause), or stop."""
+    def toggle(self, key: bool = False) -> None:
+        """P (`key`) or the button: start (or play on after a pause), or stop. The key pressed just after
+        playback paused by itself stops it (the person reacted to what was playing); a click on the button,
+        which then reads "Play on", plays on."""
         with self.tab.lock:
-            if self.player.press_stops():
+            if self.player.press_stops() if key else self.player.playing:
                 self.halt()
                 return
             self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=float(self.gui_margin.value))

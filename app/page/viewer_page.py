@@ -153,7 +153,7 @@ class ViewerTab(Tab):
         for label, hotkey, modifier, handler in (
                 ("Previous frame", "B", None, lambda: self.step(-1)), ("Next frame", "N", None, lambda: self.step(1)),
                 ("Accept suggestion", "enter", None, review.accept),
-                ("Accept and play / stop", "P", None, self.play.toggle),
+                ("Accept and play / stop", "P", None, lambda: self.play.toggle(key=True)),
                 ("Take the model's groups", "D", None, review.take_model),
                 ("Range starts here", "I", None, lambda: self.play.mark(first=True)),
                 ("Range ends here", "O", None, lambda: self.play.mark(first=False)),
