@@ -191,3 +191,54 @@ def test_ids_in_a_dense_scene_neither_touch_each_other_nor_cover_anyone(tmp_path
             lo, hi = extent(scene)
             for x, y in (top_down_pixel(page, p, lo, hi) for p in scene.frames[0].positions):
                 assert not any(s[0] <= x <= s[0] + s[2] and s[1] <= y <= s[1] + s[3] for s in ids), (x, y)
+
+
+def test_the_timeline_zooms_pans_and_its_readout_and_range_follow(tmp_path):
+    """On a long recording, the wheel over the timeline zooms about the frame under the pointer (its marks,
+    ends and readout in the zoomed frames), shift+wheel pans, shift+drag zooms to the frames dragged over,
+    a double click shows all; a picked range's band follows; the readout stays in the window and viser's
+    own value label never shows over it."""
+    name = "synthetic:people=6,frames=2000,seed=8"
+    with running("--dataset", name, "--annotations", str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            slider = page.get_by_role("slider").first
+            marks = page.locator(".mantine-Slider-root").first.locator(".mantine-Slider-markLabel")
+            ends = lambda: (int(slider.get_attribute("aria-valuemin")), int(slider.get_attribute("aria-valuemax")))  # noqa: E731
+            wait_for(lambda: page.locator(".dante-timeline-data").count())
+            assert ends() == (1, 2000)
+            track = page.locator(".mantine-Slider-track").first
+            box = track.bounding_box()
+            y = box["y"] + box["height"] / 2
+            page.mouse.move(box["x"] + 0.5 * box["width"], y)
+            for k in range(3):
+                page.mouse.wheel(0, -100)
+                wait_for(lambda k=k: ends()[1] - ends()[0] + 1 <= 2000 / 2 ** (k + 1) + 1)
+            first, last = ends()
+            assert first > 1 and last < 2000 and first <= 1000 <= last  # about the frame under the pointer
+            assert marks.first.inner_text() == str(first) and marks.last.inner_text() == str(last)
+            page.mouse.move(box["x"] + 0.25 * box["width"], y)
+            readout = page.locator(".dante-timeline-readout")
+            wait_for(lambda: readout.is_visible())
+            shown = int(re.match(r"Frames? (\d+)", readout.inner_text()).group(1))
+            assert abs(shown - (first + 0.25 * (last - first))) <= 3, (shown, first, last)
+            page.mouse.move(box["x"] + box["width"] - 1, y)  # the readout at the right end stays in the window
+            wait_for(lambda: readout.bounding_box()["x"] + readout.bounding_box()["width"] <= LAPTOP[0])
+            assert not page.locator(".mantine-Slider-label").filter(has_text=re.compile(r"\d")).is_visible()
+            page.keyboard.down("Shift")
+            page.mouse.wheel(0, 100)
+            page.keyboard.up("Shift")
+            wait_for(lambda: ends()[0] > first)  # panned later, the same length
+            assert ends()[1] - ends()[0] == last - first
+            page.mouse.dblclick(box["x"] + 0.5 * box["width"], y)
+            wait_for(lambda: ends() == (1, 2000))
+            here = frame_shown(page)  # the double click's clicks went to a frame, as a click does
+            page.keyboard.down("Shift")
+            page.mouse.move(box["x"] + 0.4 * box["width"], y)
+            page.mouse.down()
+            page.mouse.move(box["x"] + 0.6 * box["width"], y, steps=4)
+            page.mouse.up()
+            page.keyboard.up("Shift")
+            wait_for(lambda: ends() != (1, 2000))
+            a, b = ends()
+            assert abs(a - 800) <= 20 and abs(b - 1200) <= 20, (a, b)
+            assert frame_shown(page) == here  # the drag zoomed the view, it did not move the frame

@@ -119,10 +119,12 @@ def test_ids_in_a_dense_scene_neither_overlap_nor_hide_a_person():
 
 def test_the_timeline_is_numbered_in_round_steps():
     """The timeline's marks: the first and last frame and round steps between, readable at 1,145 frames."""
-    from app.page.overlays import timeline_ticks
+    from app.logic.timeline import timeline_ticks
 
-    assert timeline_ticks(1145) == [1, 200, 400, 600, 800, 1000, 1145]
-    assert timeline_ticks(320) == [1, 100, 200, 320] and timeline_ticks(2) == [1, 2] and timeline_ticks(0) == []
+    assert timeline_ticks(1, 1145) == [1, 200, 400, 600, 800, 1000, 1145]
+    assert timeline_ticks(1, 320) == [1, 100, 200, 320] and timeline_ticks(1, 2) == [1, 2]
+    assert timeline_ticks(1, 0) == []
+    assert timeline_ticks(301, 360) == [301, 310, 320, 330, 340, 350, 360]  # a zoomed span: round steps within
 
 
 def test_the_scale_bar_shows_a_round_length_of_a_readable_size():

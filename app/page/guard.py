@@ -136,7 +136,7 @@ class Guard:
             frame, at = int(query.get("frame", ["0"])[0]), float(query["at"][0])
         except (KeyError, ValueError, IndexError):
             return _no_content()
-        if self.on_report is not None and tab.isalnum() and kind in ("drawn", "stop"):
+        if self.on_report is not None and tab.isalnum() and kind in ("drawn", "stop", *TIMELINE_REPORTS):
             self.on_report(tab, kind, frame, at)
         return _no_content()
 
@@ -160,6 +160,7 @@ class Guard:
         return response
 
 
+TIMELINE_REPORTS = ("zoom", "pan", "span", "whole")  # the page's gestures over the timeline (ViewerTab.on_timeline)
 REPORT_PATH = "/dante/report"  # the page says which frame it drew and when, and when a stop key was pressed
 
 

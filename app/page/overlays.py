@@ -27,7 +27,10 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
 #   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would
 #   press that button again instead of accepting);
 # - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
-#   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin);
+#   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin), in
+#   the window whatever the pointer's side; the wheel over it zooms about that frame, shift+wheel pans,
+#   shift+drag zooms to the frames dragged over, a double click shows them all (reported to the server,
+#   which sets the slider's span: app/logic/timeline.py);
 # - it tells the server (app/page/guard.py's REPORT_PATH) when it drew each frame and when a stop key or button
 #   was pressed, on its own clock, so accept and play accepts only what the page showed long enough.
 PAGE_SCRIPT = """if (!window.danteHabits) { window.danteHabits = 1;
@@ -38,9 +41,10 @@ document.addEventListener('click', function (e) {
   var t = e.target && e.target.closest && e.target.closest('button, [role=tab]');
   if (t) setTimeout(function () { t.blur(); }, 0); }, true);
 var token = new window.URL(location.href).searchParams.get('token'), tabKey = sessionStorage.getItem('dante-tab');
-function report(kind, frame) { if (!token || !tabKey) return;
+function report(kind, frame, at) { if (!token || !tabKey) return;
   fetch('/dante/report?token=' + encodeURIComponent(token) + '&tab=' + tabKey + '&kind=' + kind + '&frame='
-        + frame + '&at=' + performance.now().toFixed(1), {cache: 'no-store'}).catch(function () {}); }
+        + frame + '&at=' + (at === undefined ? performance.now().toFixed(1) : at), {cache: 'no-store'})
+    .catch(function () {}); }
 var lastFrame = null;
 (function watch() { var node = document.querySelector('.dante-frame-info b');
   var m = node && node.textContent.match(/^Frame (\\d+) \\//);
@@ -58,22 +62,55 @@ tip.style.cssText = 'position:fixed;z-index:300;pointer-events:none;display:none
   + 'font:12px sans-serif;background:rgba(20,20,20,0.85);color:white;border-radius:3px;white-space:nowrap';
 document.body.appendChild(tip);
 var says = {u: 'not reviewed', c: 'carried forward', r: 'reviewed', d: 'the shown layer disagrees'};
-document.addEventListener('mousemove', function (e) {
-  var data = document.querySelector('.dante-timeline-data');
+function timeline() { var data = document.querySelector('.dante-timeline-data');
   var track = data && document.getElementById(data.dataset.slider);
   track = track && track.querySelector('.mantine-Slider-track');
-  var box = track && track.getBoundingClientRect();
-  if (!box || e.clientX < box.left || e.clientX > box.right || e.clientY < box.top - 4
-      || e.clientY > box.bottom + 4) { tip.style.display = 'none'; return; }
-  var bins = data.dataset.states.length, n = +data.dataset.frames;
-  var k = Math.min(bins - 1, Math.floor((e.clientX - box.left) / box.width * bins));
-  var first = Math.floor(k * n / bins) + 1, last = Math.max(Math.floor((k + 1) * n / bins), first);
+  return track ? {data: data, box: track.getBoundingClientRect()} : null; }
+function over(t, e) { return t && e.clientX >= t.box.left && e.clientX <= t.box.right && e.clientY >= t.box.top - 4
+  && e.clientY <= t.box.bottom + 4; }
+function frameAt(t, x) { var n = +t.data.dataset.frames, first = +t.data.dataset.first;
+  return first + Math.max(0, Math.min(n - 1, Math.floor((x - t.box.left) / t.box.width * n))); }
+document.addEventListener('mousemove', function (e) {
+  var t = timeline();
+  if (!over(t, e)) { tip.style.display = 'none'; return; }
+  var data = t.data, box = t.box, bins = data.dataset.states.length, n = +data.dataset.frames;
+  var k = Math.min(bins - 1, Math.floor((e.clientX - box.left) / box.width * bins)), base = +data.dataset.first;
+  var first = base + Math.floor(k * n / bins), last = Math.max(base + Math.floor((k + 1) * n / bins) - 1, first);
   var doubt = data.dataset.doubt.charAt(k);
   tip.textContent = (first === last ? 'Frame ' + first : 'Frames ' + first + '\u2013' + last) + ' \u00b7 '
     + says[data.dataset.states.charAt(k)]
     + (doubt && doubt !== '-' ? ' \u00b7 model certainty ' + Math.round(100 - 100 * (+doubt) / 9) + '%' : '');
-  tip.style.left = (e.clientX + 12) + 'px'; tip.style.top = (box.top - 26) + 'px';
-  tip.style.display = 'block'; }); }"""
+  tip.style.display = 'block';  // inside the window, whatever the pointer's side
+  var left = Math.min(e.clientX + 12, window.innerWidth - tip.offsetWidth - 4);
+  tip.style.left = Math.max(4, left) + 'px'; tip.style.top = Math.max(4, box.top - 26) + 'px'; });
+var lastWheel = 0;
+document.addEventListener('wheel', function (e) {  // zoom about the frame under the pointer; shift: pan
+  var t = timeline();
+  if (!over(t, e)) return;
+  e.preventDefault();
+  if (performance.now() - lastWheel < 80) return;  // a trackpad's burst: one step
+  lastWheel = performance.now();
+  var n = +t.data.dataset.frames, sideways = e.shiftKey || Math.abs(e.deltaX) > Math.abs(e.deltaY);
+  var delta = sideways ? (e.deltaX || e.deltaY) : e.deltaY;
+  if (sideways) report('pan', (delta > 0 ? 1 : -1) * Math.max(1, Math.round(n / 5)), 0);
+  else report('zoom', frameAt(t, e.clientX), (delta < 0 ? 1 : -1) * Math.round(t.box.width)); },
+  {passive: false, capture: true});
+var dragFrom = null;
+document.addEventListener('pointerdown', function (e) {  // shift+drag: zoom to the frames dragged over
+  var t = timeline();
+  if (!e.shiftKey || !over(t, e)) return;
+  e.preventDefault(); e.stopPropagation(); dragFrom = frameAt(t, e.clientX); }, true);
+document.addEventListener('pointerup', function (e) {
+  if (dragFrom === null) return;
+  var t = timeline(), to = t ? frameAt(t, e.clientX) : dragFrom;
+  e.preventDefault(); e.stopPropagation();
+  if (to !== dragFrom) report('span', dragFrom, to);
+  dragFrom = null; }, true);
+['mousedown', 'mousemove', 'mouseup', 'click'].forEach(function (type) {  // the slider's own (mouse) events: not
+  document.addEventListener(type, function (e) {                           // while shift+dragging a span
+    if (dragFrom !== null || (type === 'mousedown' && e.shiftKey && over(timeline(), e))) {
+      e.preventDefault(); e.stopPropagation(); } }, true); });
+document.addEventListener('dblclick', function (e) { if (over(timeline(), e)) report('whole', 0, 0); }, true); }"""
 # viser runs no script of its own here: an image that cannot load runs this one once.
 PAGE_HTML = PAGE_STYLE + f'<img alt="" src="data:," style="display:none" onerror="{html.escape(PAGE_SCRIPT)}">'
 STATE_LETTERS = {"unreviewed": "u", "carried": "c", "reviewed": "r", "disagrees": "d"}
@@ -160,19 +197,6 @@ def gradient(colours: Sequence[tuple[int, int, int]]) -> str:
     return f"linear-gradient(to right, {', '.join(stops)})"
 
 
-def timeline_ticks(n_frames: int, most: int = 7) -> list[int]:
-    """Frame numbers (1-based) to mark under the timeline: the first, the last and round steps between,
-    at most `most`, so that 1,145 frames read 1, 200, 400, ..., 1145."""
-    if n_frames <= 1:
-        return [1] if n_frames else []
-    raw = (n_frames - 1) / (most - 1)
-    step = next(m * 10 ** e for e in range(0, 9) for m in (1, 2, 5) if m * 10 ** e >= raw)
-    ticks = [1] + [t for t in range(step, n_frames, step) if t > 1]
-    if n_frames - ticks[-1] < step / 2 and len(ticks) > 1:
-        ticks.pop()  # too close to the last one to read apart
-    return ticks + [n_frames]
-
-
 class PanelTimeline:
     """The Frame slider as the timeline: its track shows each frame's state (STRIP's colours), a picked
     range as a blue band above them, the frame numbers as its marks; its thumb is the current frame."""
@@ -187,18 +211,24 @@ class PanelTimeline:
         self.inputs: tuple = ()
 
     def draw(self, states: Sequence[str], doubt: Sequence[float] | None = None,
-             picked: tuple[int, int] | None = None) -> None:
+             picked: tuple[int, int] | None = None, span: tuple[int, int] | None = None) -> None:
+        """Paint frames span[0]..span[1] (0-based, inclusive; default all) of `states`, with the picked
+        range (clipped to the span) as a band above them."""
         if not states:
             return
-        inputs = (id(states), id(doubt), picked)  # the answers are kept until they change: nothing to paint
+        first, last = span if span is not None else (0, len(states) - 1)
+        inputs = (id(states), id(doubt), picked, first, last)  # the answers are kept until they change
         if inputs == self.inputs:
             return
         self.inputs = inputs
+        states = list(states[first:last + 1])
+        doubt = list(doubt[first:last + 1]) if doubt is not None else None
         n = len(states)
         bins = min(n, self.MOST_BINS)
         layers = [gradient(strip_colours(states, doubt, bins))]
-        if picked is not None:
-            a, b = 100 * picked[0] / n, 100 * (picked[1] + 1) / n
+        if picked is not None and picked[1] >= first and picked[0] <= last:
+            a = 100 * (max(picked[0], first) - first) / n
+            b = 100 * (min(picked[1], last) + 1 - first) / n
             layers.insert(0, f"linear-gradient(to right, transparent {a:.3f}%, rgb(25,110,220) {a:.3f}% {b:.3f}%, "
                              f"transparent {b:.3f}%)")
         sizes = ", ".join(["100% 4px"] * (len(layers) - 1) + ["100% 100%"])
@@ -208,6 +238,7 @@ class PanelTimeline:
                f"{slider} .mantine-Slider-track::before{{background:transparent}}"
                f"{slider} .mantine-Slider-bar{{background:transparent}}"
                f"{slider} .mantine-Slider-mark{{display:none}}"
+               f"{slider} .mantine-Slider-label{{display:none}}"  # the readout (PAGE_SCRIPT) says the frame
                f"{slider} .mantine-Slider-markLabel{{margin-top:8px}}"
                f"{slider} .mantine-Slider-thumb{{height:20px !important;width:4px !important;"
                f"background:rgb{STRIP['current']} !important;border:1px solid white}}")
@@ -215,7 +246,7 @@ class PanelTimeline:
         letters = "".join(STATE_LETTERS[state] for state, _ in per_bin)
         doubts = "".join("-" if d is None else str(round(9 * d)) for _, d in per_bin)
         content = (f'<style data-dante-timeline="{n}">{css}</style><div class="dante-timeline-data" hidden '
-                   f'data-slider="{self.slider._impl.uuid}" data-frames="{n}" data-states="{letters}" '
-                   f'data-doubt="{doubts}"></div>')
+                   f'data-slider="{self.slider._impl.uuid}" data-first="{first + 1}" data-frames="{n}" '
+                   f'data-states="{letters}" data-doubt="{doubts}"></div>')
         if content != self.drawn:
             self.drawn = self.gui_style.content = content

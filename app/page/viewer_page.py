@@ -10,9 +10,11 @@ retraining are shared, and every tab sees a change at once.
 from __future__ import annotations
 
 import functools
+import threading
 
 import numpy as np
 import viser
+from viser._messages import GuiSliderMark
 
 from annotators.base import Annotator
 from annotators.human.store import ProjectLabels
@@ -21,11 +23,12 @@ from app.logic.deferred import Deferred
 from app.logic.palette import legend_rows
 from app.logic.review import must_move, where_each_belongs, wrong_group
 from app.logic.session import LABELS, SUGGESTED, Session, Workspace
+from app.logic.timeline import Span
 from app.page.base import App, Tab
 from app.page.compare_panel import ComparePanel
 from app.page.export_panel import ExportPanel
-from app.page.guard import tab_key
-from app.page.overlays import PanelTimeline, timeline_ticks
+from app.page.guard import TIMELINE_REPORTS, tab_key
+from app.page.overlays import PanelTimeline
 from app.page.relabel_panel import RelabelPanel
 from app.page.retrain_panel import RetrainPanel
 from app.page.review_panel import PlaybackControls, ReviewPanel
@@ -87,7 +90,11 @@ class ViewerApp(App):
         origin = f"tab {tab_key}"
         for tab in list(self.tabs.values()):
             if isinstance(tab, ViewerTab) and tab.session.origin == origin:
-                tab.play.page.report(kind, frame - 1, at)
+                if kind in TIMELINE_REPORTS:  # off the server's loop: the tab redraws its panel
+                    threading.Thread(target=tab.guarded(tab.on_timeline), args=(kind, frame, at), daemon=True,
+                                     name="timeline").start()
+                else:
+                    tab.play.page.report(kind, frame - 1, at)
 
 
 class ViewerTab(Tab):
@@ -114,11 +121,14 @@ class ViewerTab(Tab):
         gui, n = self.gui, len(self.app.dataset)
         self.gui_frame_info = gui.add_html("")
         self.gui_legend = gui.add_html("")
+        self.span = Span(n)  # the frames the timeline shows (zoomed by the wheel over it)
         self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2,
-                                        marks=tuple((t, str(t)) for t in timeline_ticks(n)) or None,
+                                        marks=tuple((t, str(t)) for t in self.span.ticks()) or None,
                                         hint="the timeline: grey not reviewed (darker where the model is less "
                                              "sure), light green carried, dark green reviewed, orange the shown "
-                                             "layer disagrees; a click goes to that frame")
+                                             "layer disagrees; a click goes to that frame; the wheel zooms, "
+                                             "shift+wheel pans, shift+drag zooms to a span, a double click "
+                                             "shows every frame")
         self.timeline = PanelTimeline(gui, self.gui_frame)
 
         @self.gui_frame.on_update
@@ -222,6 +232,8 @@ class ViewerTab(Tab):
     def show(self, index: int, from_slider: bool = False) -> None:
         with self.lock:
             self.session.go(index)
+            if self.span.follow(self.session.index):  # stepped or played past an end of the zoomed span
+                self.draw_span()
             if not from_slider and int(self.gui_frame.value) != self.session.index + 1:
                 self.gui_frame.value = self.session.index + 1  # type: ignore[misc]  # runs show() again (on_update)
                 return
@@ -249,6 +261,33 @@ class ViewerTab(Tab):
             self.notify("Nothing to go to", nothing)
             return
         self.show(self.session.index)
+
+    def on_timeline(self, kind: str, frame: int, at: float) -> None:
+        """The page's wheel, shift+drag or double click over the timeline (PAGE_SCRIPT): "zoom" about frame
+        `frame` (1-based) in where `at` > 0, out where < 0 (|at|: the track's pixels), "pan" by `frame`
+        frames, "span" frames `frame`..`at`, "whole" every frame."""
+        span = self.span
+        with self.lock:
+            if kind == "zoom":
+                changed = span.zoom(frame - 1, at > 0, abs(at))
+            elif kind == "pan":
+                changed = span.pan(frame)
+            elif kind == "span":
+                a, b = sorted((frame - 1, int(at) - 1))
+                changed = span.show(a, b)
+            else:
+                changed = span.show(0, span.n - 1)
+            if changed:
+                self.draw_span()
+                self.draw_panel()
+
+    def draw_span(self) -> None:
+        """The slider's ends and marks for the span shown (the painted states follow in draw_panel)."""
+        span = self.span
+        with self.client.atomic():
+            self.gui_frame.min, self.gui_frame.max = span.first + 1, max(span.last + 1, span.first + 2)
+            # viser 1.1.1 keeps the marks as a private prop of GuiSliderMark (add_slider builds them the same way)
+            self.gui_frame._marks = tuple(GuiSliderMark(value=float(t), label=str(t)) for t in span.ticks()) or None
 
     def on_person_click(self, index: int, modifier: str | None) -> None:
         self.relabel.on_person_click(index, modifier)
@@ -320,6 +359,6 @@ class ViewerTab(Tab):
             self.relabel.draw()
             self.team.draw()
             if known is not None:
-                self.timeline.draw(known[0], s.doubt(), self.play.range)
+                self.timeline.draw(known[0], s.doubt(), self.play.range, (self.span.first, self.span.last))
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()
