@@ -5,8 +5,8 @@
 One ProjectLabels on a fresh SQLite project in a temporary folder; every action changes one frame's
 labels (everyone alone, then back to the published labels, cycling through the labelled frames, so
 after one pass every frame has an entry) and is committed (WAL, synchronous FULL) before the next.
-Prints the median, mean and largest milliseconds per action over the first and the last 100 actions,
-and the size of the project.
+Prints the median, 95th percentile, mean and largest milliseconds per action over the first and the
+last 100 actions and over all of them, and the size of the project.
 """
 
 from __future__ import annotations
@@ -47,9 +47,11 @@ def main() -> None:
         sizes = f"project {path.stat().st_size // 1024} KB"
     print(f"machine: {machine()}")
     print(f"{args.dataset}: {args.actions} actions over {len(frames)} frames; {sizes}")
-    for name, part in (("first 100", ms[:100]), (f"last 100 (after {args.actions - 100})", ms[-100:])):
-        print(f"{name:>24}: median {statistics.median(part):.2f} ms, mean {statistics.mean(part):.2f} ms, "
-              f"largest {max(part):.1f} ms")
+    for name, part in (("first 100", ms[:100]), (f"last 100 (after {args.actions - 100})", ms[-100:]),
+                       ("every action", ms)):
+        p95 = statistics.quantiles(part, n=20)[-1] if len(part) > 1 else part[0]
+        print(f"{name:>24}: median {statistics.median(part):.2f} ms, 95th percentile {p95:.2f} ms, "
+              f"mean {statistics.mean(part):.2f} ms, largest {max(part):.1f} ms")
 
 
 if __name__ == "__main__":
