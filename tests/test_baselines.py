@@ -71,6 +71,7 @@ def test_baselines_cross_validate_on_cocktail(cocktail, method):
     assert held_out.by_key[first_test] is not held_out.fallback and held_out.annotate(f).groups
 
 
+@pytest.mark.slow  # tunes on a dataset
 def test_tuning_improves_on_the_default():
     """The coordinate search never ends worse than the published default on its own frames."""
     from annotators.baselines import f1_of

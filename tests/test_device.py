@@ -22,6 +22,7 @@ def test_auto_is_the_cpu_without_a_gpu():
 
 
 @no_gpu
+@pytest.mark.slow  # a subprocess that starts torch
 def test_cuda_without_a_gpu_is_one_line_naming_the_way_out():
     """`dante predict --device cuda` on a CPU build stops before any work with the option and what to use."""
     run = subprocess.run([script("dante"), "predict", "synthetic:people=4,frames=3", "--out", "/dev/null",

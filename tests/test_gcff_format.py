@@ -91,6 +91,7 @@ def test_pixel_units_are_converted_and_gcffs_own_settings_too(tmp_path):
         load_dataset(str(tmp_path / "seg"), units="px")
 
 
+@pytest.mark.slow
 def test_groundtruth_exports_and_reads_back_losslessly(tmp_path):
     """`dante export --format gcff`: groundtruth.mat in MATLAB's layout (cells as object arrays) whose groups
     read back as exported, corrections included."""

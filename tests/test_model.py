@@ -77,6 +77,7 @@ def test_fast_inference_equals_the_module_in_eval_mode(model, n, masked):
         assert torch.allclose(model.eval_logits(x, mask), model(x, mask), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_fast_inference_follows_weights_changed_after_it_ran(model):
     """The folded layers are rebuilt after training steps or a loaded state dict, never stale."""
     x = torch.randn(40, 5, model.config.n_features)

@@ -136,6 +136,7 @@ def test_a_subscriber_receives_every_frame_of_a_fast_source():
     assert steps == list(range(200))
 
 
+@pytest.mark.slow
 def test_record_fast_writes_every_simulated_frame(tmp_path):
     """`dante record --fast --frames 44` writes 44 consecutive frames of the simulation, none dropped."""
     out = tmp_path / "r.jsonl"

@@ -200,6 +200,7 @@ def test_agree_reports_a_project_with_dante_beside_each_annotator(tmp_path):
     assert "ann / bob" in text and "alpha" in text
 
 
+@pytest.mark.slow
 def test_a_reader_of_an_independent_project_names_the_label_set(tmp_path):
     """`dante export` of an independent project without --label-set says which sets there are."""
     ds = generate(SyntheticConfig.parse(NAME))
