@@ -49,7 +49,7 @@ def main() -> None:
     print(f"{args.dataset}: {args.actions} actions over {len(frames)} frames; {sizes}")
     for name, part in (("first 100", ms[:100]), (f"last 100 (after {args.actions - 100})", ms[-100:]),
                        ("every action", ms)):
-        p95 = statistics.quantiles(part, n=20)[-1] if len(part) > 1 else part[0]
+        p95 = statistics.quantiles(part, n=20, method="inclusive")[-1] if len(part) > 1 else part[0]
         print(f"{name:>24}: median {statistics.median(part):.2f} ms, 95th percentile {p95:.2f} ms, "
               f"mean {statistics.mean(part):.2f} ms, largest {max(part):.1f} ms")
 

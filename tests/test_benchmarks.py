@@ -36,6 +36,7 @@ def test_every_benchmark_has_a_tiny_case_here():
     ("live_rate.py", ("--people", "4", "--seconds", "1")),
     ("results_table.py", ("results/cocktail-s0",)),
     ("save_cost.py", ("--dataset", TINY, "--actions", "40")),
+    ("team_load.py", ("--dataset", TINY, "--annotators", "2", "--actions", "10")),
     ("viewer_speed.py", ("--switch", TINY, "--frames", "4", "--warm", "none", "--launch", "none")),
 ])
 def test_a_benchmark_runs_on_a_tiny_case(script, args):
