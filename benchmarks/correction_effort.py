@@ -232,10 +232,9 @@ class SimulatedAnnotator:
     def step_back_and_fix(self, wrong: int, resume: int) -> None:
         """A stop accepted frames from `wrong` on, the first of them wrong: step back to it (B per frame),
         fix it, and check each accepted frame after it (N), fixing what is wrong, back to `resume`."""
-        s, truth = self.session, self.scenario.truth.frames
-        self.effort.wrong_accepted += sum(t.groups is not None and not same_partition(
-            self.store.correction(s.ws.dataset.frames[j].key), t.groups) for j, t in
-            list(enumerate(truth))[wrong:resume])
+        truth, shown = self.scenario.truth.frames, self.scenario.shown.frames
+        self.effort.wrong_accepted += sum(truth[j].groups is not None and not same_partition(
+            self.store.correction(shown[j].key), truth[j].groups) for j in range(wrong, resume))
         self.effort.stepped_back += resume - wrong
         for j in range(resume - 1, wrong - 1, -1):
             self.step(j)

@@ -98,13 +98,18 @@ class EpochBars:
                 old.close()
             self.bars = {label: tqdm(total=record["epochs"], desc=label, unit="epoch", leave=False, file=sys.stderr)}
             bar = self.bars[label]
-        bar.update(1)
-        bar.set_postfix(loss=f"{record['train_loss']:.3f}", val=f"{record.get('val_loss', float('nan')):.3f}",
-                        best=record["best_epoch"])
+        epoch_done(bar, record)
 
     def close(self):
         for bar in self.bars.values():
             bar.close()
+
+
+def epoch_done(bar, record: dict) -> None:
+    """One more epoch on a model's bar, with its losses and best epoch so far."""
+    bar.update(1)
+    bar.set_postfix(loss=f"{record['train_loss']:.3f}", val=f"{record.get('val_loss', float('nan')):.3f}",
+                    best=record["best_epoch"])
 
 
 class TaskBars:
@@ -137,9 +142,7 @@ class TaskBars:
         if bar.desc != label:
             bar.reset(total=record["epochs"])
             bar.set_description(label)
-        bar.update(1)
-        bar.set_postfix(loss=f"{record['train_loss']:.3f}", val=f"{record.get('val_loss', float('nan')):.3f}",
-                        best=record["best_epoch"])
+        epoch_done(bar, record)
 
     def close(self):
         for bar in (*self.lines.values(), self.folds):
@@ -251,7 +254,7 @@ def _train(p):
         if args.workers is not None or args.scheduler is not None:
             from dante.learn.cluster import Cluster
 
-            cluster = Cluster(args.workers, args.scheduler, args.threads or 1)
+            cluster = Cluster(args.workers, args.scheduler, args.threads)
             bars = TaskBars(not args.quiet, cv.folds)
         try:
             with cluster or contextlib.nullcontext():
@@ -410,8 +413,7 @@ def _predict(p):
     add_device_argument(p)
     add_json_argument(p)
 
-    def run(args):
-        check_output(args.out)  # before any heavy import: a wrong --out is refused at once
+    def run(args):  # --out was checked before torch was imported (main)
         check_output(args.affinities, "--affinities")
         from annotators.comparison import check_dataset
         from dante.data.dante_format import write_group_names
@@ -677,8 +679,7 @@ def _render(p):
     add_device_argument(p)
     add_json_argument(p)
 
-    def run(args):
-        check_output(args.out)
+    def run(args):  # --out was checked before torch was imported (main)
         out = Path(args.out)
         if out.suffix.lower() not in (".png", ".mp4", ".webm"):
             raise InputError(f"--out: expected a .png, .mp4 or .webm file, found {out.name!r}")

@@ -207,7 +207,7 @@ class ViewerTab(Tab):
         try:
             action()
         except (OSError, UserError) as e:  # the store left everything as it was on disk
-            self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
+            self.not_saved(e)
         self.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
@@ -217,12 +217,15 @@ class ViewerTab(Tab):
         try:
             key = self.session.undo() if undo else self.session.redo()
         except (OSError, UserError) as e:
-            self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
+            self.not_saved(e)
             return
         if key is None:
             self.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
             return
         self.show(self.session.index)
+
+    def not_saved(self, e: Exception) -> None:
+        self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
 
     def next_unreviewed(self) -> None:
         self.seek(self.session.next_unreviewed, "Every frame is reviewed.")

@@ -19,13 +19,6 @@ from dante.errors import InputError
 POLL_SECONDS = 0.5  # how often the client looks for finished tasks and epoch records
 
 
-def _threads(threads: int) -> None:
-    import torch
-
-    if threads:
-        torch.set_num_threads(threads)
-
-
 class QueueProgress:
     """A progress callback that works on a worker: each epoch record goes to the client through a named
     Dask queue (picklable: the queue is found by its name where the task runs)."""
@@ -50,7 +43,9 @@ class QueueProgress:
 
 def run_task(threads: int, function: Callable, *args: Any) -> Any:
     """What a worker runs: `function(*args)` with the run's torch threads."""
-    _threads(threads)
+    import torch
+
+    torch.set_num_threads(threads)
     return function(*args)
 
 
@@ -63,7 +58,7 @@ class Cluster:
             raise InputError("expected --workers N or --scheduler ADDRESS")
         if workers is not None and workers < 1:
             raise InputError(f"--workers: expected at least 1 worker, found {workers}")
-        self.workers, self.scheduler, self.threads = workers, scheduler, threads or 1
+        self.workers, self.scheduler, self.threads = workers, scheduler, threads or 1  # 0: one per worker
         self.client: Any = None
         self._local: Any = None
         self.queue_name = f"dante-progress-{uuid.uuid4().hex}"

@@ -317,19 +317,23 @@ def fold_line(model: DanteModel) -> str:
 FOLDS_DONE = "folds done"  # the progress label a cluster run counts its folds with ({"done", "folds"})
 
 
+def run_pretrained(cv: CVConfig, pretraining: dict[str, list[Frame]] | None, progress: Progress | None) -> Pretrained:
+    """The pretrained networks of a run, trained on first use (the same seed wherever they are made)."""
+    return Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress, cv.pretraining)
+
+
 def fold_task(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef,
               pretraining: dict[str, list[Frame]], progress: Progress | None) -> DanteModel:
     """One fold trained on its own (a cluster task, dante/learn/cluster.py): the pretraining it needs is
     computed here, as the serial run computes it once for every fold (the same seeds: the same weights)."""
-    pretrained = Pretrained(pretraining, cv.train, cv.member_seed(0), progress, cv.pretraining)
-    return train_fold(frames, fold, base, cv, dataset, progress, lambda _line: None, pretrained)
+    return train_fold(frames, fold, base, cv, dataset, progress, lambda _line: None,
+                      run_pretrained(cv, pretraining, progress))
 
 
 def all_task(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, dataset: DatasetRef,
              pretraining: dict[str, list[Frame]], progress: Progress | None) -> DanteModel:
     """The model on all labelled frames, as a cluster task."""
-    pretrained = Pretrained(pretraining, cv.train, cv.member_seed(0), progress, cv.pretraining)
-    return train_all(frames, fold_models, cv, dataset, progress, pretrained)
+    return train_all(frames, fold_models, cv, dataset, progress, run_pretrained(cv, pretraining, progress))
 
 
 def pretrain_of(model: DanteModel) -> str:
@@ -432,7 +436,7 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
 
     todo = [fold for fold in range(cv.folds) if fold not in models]
     if cluster is None:
-        pretrained = Pretrained(pretraining or {}, cv.train, cv.member_seed(0), progress, cv.pretraining)
+        pretrained = run_pretrained(cv, pretraining, progress)
         for fold in todo:
             trained(fold, train_fold(frames, fold, base, cv, meta, progress, log, pretrained))
         fold_models = [models[fold] for fold in range(cv.folds)]
