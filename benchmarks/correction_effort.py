@@ -10,7 +10,9 @@ page (they are the annotator's knowledge only). Modes:
 
 - `frame`: every frame in time order (N to step), shown the suggestion with nothing carried: the
   data's own labels where it has them, else the model's; Enter where it is right, else the fewest
-  edits (new group, join, alone) that make it right, one at a time.
+  edits (new group, join, alone) that make it right, one at a time: it clicks the first person the edit
+  moves and, where one of the page's offered fixes for that person (annotators/human/fixes.py) puts them
+  in their true group, presses its number (one click, one key); else it makes the edit as planned.
 - `assisted`: the review of the last round: Enter or edits, then Next unreviewed (R); each action
   carries its labels forward by the rule learnt from the annotator.
 - `play`: accept and play at PlaySettings' rate: the annotator looks at the frame playback stands on,
@@ -61,15 +63,14 @@ from annotators.human.online import OnlineLearner
 from annotators.human.project_file import history
 from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
-from app.logic.playback import Player, PlaySettings
+from app.logic.playback import DECISION, KEY, PERSON, Player, PlaySettings
 from app.logic.session import SUGGESTED, Session, Workspace
 from dante import Dataset, load_dataset
-from dante.frames import Groups, same_partition
+from dante.frames import Groups, group_of, same_partition
 from dante.provenance import machine
 
 HERE = Path(__file__).resolve().parent
 
-KEY, PERSON, DECISION = 0.28, 1.3, 1.35  # seconds: the keystroke-level model, fixed, never tuned
 MODES = ("frame", "assisted", "play", "online", "frame-online")
 
 
@@ -89,6 +90,7 @@ class Effort:
     fits: int = 0
     wrong_accepted: int = 0  # wrong frames a stop accepted (a reaction slower than the margin)
     stepped_back: int = 0  # frames stepped back over to fix them (B presses, counted among the keys)
+    fixes_used: int = 0  # edits made with one of the fixes offered for the person clicked (one click, one key)
     paused_at: set[int] = field(default_factory=set)  # frames playback paused at by itself
 
     @property
@@ -148,10 +150,15 @@ class SimulatedAnnotator:
             edit = fewest_edits(s.frame.ids, s.shown(), true)[0]
             e = self.effort
             e.edits, e.decisions, e.keys = e.edits + 1, e.decisions + 1, e.keys + 1
-            e.persons += len(edit.people) + (edit.target is not None)
             s.select([])
-            for n, person in enumerate(edit.people):
-                s.click(person, shift=n > 0)
+            s.click(edit.people[0])  # the first person to move: the page offers their likeliest fixes
+            e.persons += 1
+            if self.offered_fix(edit.people[0], true):
+                self.learn()
+                continue
+            e.persons += len(edit.people) - 1 + (edit.target is not None)
+            for person in edit.people[1:]:
+                s.click(person, shift=True)
             if edit.kind == "new group":
                 s.new_group()
             elif edit.kind == "alone":
@@ -160,6 +167,17 @@ class SimulatedAnnotator:
                 s.arm_join()
                 s.click(edit.target)
             self.learn()
+
+    def offered_fix(self, person: str, true: Groups) -> bool:
+        """Press the number of the offered fix that puts `person` in their true group, if one does."""
+        s = self.session
+        wanted = group_of(true)[person]
+        for k, fix in enumerate(s.fixes(), 1):
+            if frozenset(fix.members) == wanted:
+                s.apply_fix(k)
+                self.effort.fixes_used += 1
+                return True
+        return False
 
     def accept(self) -> None:
         self.session.accept()

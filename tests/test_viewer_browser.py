@@ -178,6 +178,48 @@ def test_shift_click_and_new_group(tmp_path, scene):
             assert sorted([frame.ids[alone[0]], frame.ids[alone[1]]]) in [sorted(g) for g in saved["groups"]]
 
 
+def test_a_click_offers_fixes_and_a_number_key_applies_the_first(tmp_path, scene):
+    """A click on a grouped person (Review tab) shows their likeliest fixes on the panel's fixes line;
+    key 1 saves the first one: the person's group becomes exactly the one it names."""
+    ann = tmp_path / "ann.sqlite"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            frame = scene.frames[0]
+            k = grouped_person(frame)
+            click_person(page, scene, k)
+            line = page.locator(".dante-fixes")
+            wait_for(lambda: re.search(rf"{frame.ids[k]}: 1 (alone|with [^·]+)", line.inner_text()))
+            first = re.search(r": 1 (alone|with ([^·+]+?))\s*(·|$)", line.inner_text())
+            named = set() if first.group(1) == "alone" else {p.strip() for p in first.group(2).split(",")}
+            page.keyboard.press("1")
+            saved = wait_for(lambda: saved_frames(ann).get(frame.key))
+            group = next(set(g) for g in saved["groups"] if frame.ids[k] in g)
+            assert group == {frame.ids[k]} | named
+            assert history(ann)[-1]["kind"] == "fix"
+
+
+def test_dragging_a_person_onto_another_joins_their_group(tmp_path, scene):
+    """A left-drag from one person let go on another saves the first in the second one's group."""
+    ann = tmp_path / "ann.sqlite"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            frame = scene.frames[0]
+            alone = min((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
+                        key=lambda k: frame.positions[k, 0])
+            onto = grouped_person(frame)
+            lo, hi = extent(scene)
+            (ax, ay), (bx, by) = (top_down_pixel(page, frame.positions[j], lo, hi) for j in (alone, onto))
+            page.mouse.move(ax, ay)
+            page.mouse.down()
+            for t in np.linspace(0.1, 1.0, 10):
+                page.mouse.move(ax + t * (bx - ax), ay + t * (by - ay))
+                time.sleep(0.05)
+            page.mouse.up()
+            saved = wait_for(lambda: saved_frames(ann).get(frame.key))
+            target = next(set(g) for g in frame.groups if frame.ids[onto] in g)
+            assert next(set(g) for g in saved["groups"] if frame.ids[alone] in g) == target | {frame.ids[alone]}
+
+
 def test_export_download_and_restart_restore_corrections(tmp_path, scene):
     """The download holds the corrected labels (loadable); a restart with the same file shows them."""
     ann = tmp_path / "ann.sqlite"

@@ -21,13 +21,23 @@ from dataclasses import dataclass
 from app.logic.session import SUGGESTED, Session
 from dante.frames import Groups, same_partition, singletons
 
-# A pause where only the model sees a change costs the person a look and a key (about 1.6 s by the
-# keystroke-level model of benchmarks/correction_effort.py) when nothing changed, and saves a stop key and
-# a frame (about 0.5 s) when something did: it pays while at least 3 of 4 such pauses find a frame to fix.
-# The page counts, over the last MODEL_WINDOW of them, how many did, and pauses for the model only while
-# the share stays at MODEL_PRECISION or above.
-MODEL_PRECISION = 0.75
+# The keystroke-level model the effort benchmark counts time with (benchmarks/correction_effort.py), fixed
+# and never tuned: seconds per key press, per person clicked, per decision (a frame looked at, an edit).
+KEY, PERSON, DECISION = 0.28, 1.3, 1.35
+# A pause where only the model sees a change costs the person a look and a key when nothing changed, and
+# when something did it saves the stop key and the reaction the stop needed (the frames shown within the
+# margin, shown again once playback goes on): it pays while the share of such pauses that find a frame to
+# fix stays at model_precision(margin) or above (0.56 at a margin of 1 s). The page counts, over the last
+# MODEL_WINDOW of them, how many did, and pauses for the model only while the share stays there.
 MODEL_WINDOW = 20
+
+
+
+def model_precision(margin: float) -> float:
+    """The least share of pauses for the model that must find a frame to fix for them to save time."""
+    cost, saving = DECISION + KEY, KEY + margin
+    return cost / (cost + saving)
+
 
 STOPS = {
     "break": "a break in time",
@@ -185,7 +195,7 @@ class Player:
     def model_pauses_pay(self) -> bool:
         """Pausing where only the model sees a change has found frames to fix often enough lately."""
         recent = self.model_pauses[-MODEL_WINDOW:]
-        return len(recent) < 5 or sum(recent) >= MODEL_PRECISION * len(recent)
+        return len(recent) < 5 or sum(recent) >= model_precision(self.settings.margin) * len(recent)
 
     def _judge_model_pause(self) -> None:
         """Playing on after a pause for the model: was the frame it paused at fixed?"""

@@ -20,6 +20,7 @@ import numpy as np
 from annotators.base import Annotation, Annotator
 from annotators.cache import AnnotationCache
 from annotators.human.edits import join_group, make_alone, new_group
+from annotators.human.fixes import Fix, ranked_fixes
 from annotators.human.store import ProjectLabels
 from annotators.human.suggestions import Suggester, carried
 from annotators.human.team import AnnotatorLayer
@@ -546,6 +547,36 @@ class Session:
     def alone(self) -> bool:
         people = list(self.selected)
         return bool(people) and self._edit(lambda ids, g: make_alone(ids, g, people), "alone")
+
+    def fixes(self) -> list[Fix]:
+        """With one person selected, the few most likely fixes of their group (app/logic's keys 1..3):
+        ranked by the model's affinities and groups and the reviewed frames just before and after."""
+        with self.lock:
+            if len(self.selected) != 1:
+                return []
+            f, frames, store = self.frame, self.ws.dataset.frames, self.ws.store
+            model = self.ws.model_annotation(f)
+            neighbours = [store.correction(frames[k].key) for k in (self.index - 1, self.index + 1)
+                          if 0 <= k < len(frames) and store.is_reviewed(frames[k].key)]
+            return ranked_fixes(f.ids, self.shown(), self.selected[0],
+                                model.affinities if model is not None else None,
+                                model.groups if model is not None else None,
+                                [g for g in neighbours if g is not None], f.positions)
+
+    def apply_fix(self, number: int) -> bool:
+        """Fix `number` (1: the most likely) of the selected person's group: one saved action."""
+        offered = self.fixes()
+        if not 1 <= number <= len(offered):
+            return False
+        members = offered[number - 1].members
+        return self._edit(lambda ids, g: new_group(ids, g, members), "fix")
+
+    def drag_join(self, person: str, onto: str) -> bool:
+        """A person dragged onto another joins that one's group: one saved action."""
+        with self.lock:
+            if person == onto or {person, onto} - set(self.frame.ids):
+                return False
+            return self._edit(lambda ids, g: join_group(ids, g, [person], onto), "join")
 
     def saw(self) -> None:
         """The page drew the current frame: what it showed rests on the frame's labels as saved now."""

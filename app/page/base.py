@@ -56,7 +56,8 @@ class Tab:
         self.lock = threading.RLock()
         self.view_mode = VIEWS[0]
         self.view = SceneView(client, self.guarded(self.on_person_click),
-                              on_floor_click=self.guarded(self.on_floor_click))
+                              on_floor_click=self.guarded(self.on_floor_click),
+                              on_person_drop=self.guarded(self.on_person_drop) if self.takes_drops else None)
         lo, hi = app.extent()
         self.view.draw_floor(lo, hi)
         self.gui.configure_theme(control_width="large")
@@ -88,6 +89,11 @@ class Tab:
         raise NotImplementedError
 
     def on_person_click(self, index: int, modifier: str | None) -> None:
+        pass
+
+    takes_drops = False  # whether people can be dragged (a drag on a person then never turns the camera)
+
+    def on_person_drop(self, index: int, where: tuple[float, float]) -> None:
         pass
 
     # -- layers -----------------------------------------------------------------------------------

@@ -1,10 +1,15 @@
-"""The Relabel tab: select people (a click, shift-click, or by id), then new group, join the group of
-the next click, or alone; clear the selection; undo and redo. Each action is saved before it shows."""
+"""The Relabel tab: select people (a click, shift-click, or by id), then one of the selected person's
+likeliest fixes (keys 1..3, annotators/human/fixes.py), new group, join the group of the next click, or
+alone; a person dragged onto another joins their group; clear the selection; undo and redo. Each action is
+saved before it shows."""
 
 from __future__ import annotations
 
+import functools
+
 import viser
 
+from annotators.human.fixes import OFFERED, Fix
 from app.logic.text import plain
 
 
@@ -15,6 +20,13 @@ class RelabelPanel:
         self.gui_selection = gui.add_markdown("Click a person to select; shift-click adds more.")
         self.gui_pick = gui.add_dropdown("Select by id", ["-"] + self._all_ids(), initial_value="-")
         self.gui_pick.on_update(guarded(self.on_pick))
+        self.offered: list[Fix] = []  # the selected person's fixes as last drawn: what keys 1..3 apply
+        self.offered_most = OFFERED
+        self.gui_fixes = []
+        for k in range(1, OFFERED + 1):
+            button = gui.add_button(f"Fix {k}", visible=False, hint=f"the selected person's fix number {k} ({k})")
+            button.on_click(guarded(functools.partial(lambda k, _: self.fix(k), k)))
+            self.gui_fixes.append(button)
         self.gui_new_group = gui.add_button("New group", hint="the selected people form a new group (G)")
         self.gui_new_group.on_click(guarded(lambda _: self.edit(s.new_group)))
         self.gui_join = gui.add_button("Join group of next click",
@@ -69,6 +81,20 @@ class RelabelPanel:
 
     # -- actions ----------------------------------------------------------------------------------
 
+    def offer(self) -> None:
+        """The fixes of the one selected person (none unless exactly one is), for the keys and buttons."""
+        self.offered = self.session.fixes() if len(self.session.selected) == 1 else []
+
+    def fix(self, k: int) -> None:
+        """Fix number k as drawn: applied only while the page still offers that same fix."""
+        drawn = self.offered[k - 1].members if k <= len(self.offered) else None
+        now = self.session.fixes()
+        if drawn is None or k > len(now) or now[k - 1].members != drawn:
+            self.tab.notify("Nothing changed", "The fixes changed since they were drawn: look at them again.")
+            self.tab.draw()
+            return
+        self.tab.act(lambda: self.session.apply_fix(k))
+
     def edit(self, action) -> None:
         if not self.session.selected:
             self.tab.notify("Nobody selected", "Click a person first (shift-click for several).")
@@ -86,5 +112,10 @@ class RelabelPanel:
             if s.pending_join:
                 text += " — now click a person whose group they join."
         self.gui_selection.content = text
+        for k, button in enumerate(self.gui_fixes):
+            fix = self.offered[k] if k < len(self.offered) else None
+            button.visible = fix is not None
+            if fix is not None:
+                button.label = f"{k + 1} · {fix.label()}"
         self.gui_saved.content = (f"{len(store.edited_keys())} corrected frame(s), "
                                   f"{len(store.reviewed_keys())} reviewed, saved to {plain(store.path)}")

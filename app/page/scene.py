@@ -8,6 +8,7 @@ one node per kind, ids a pool of labels.
 
 from __future__ import annotations
 
+import html
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -113,12 +114,15 @@ class SceneView:
 
     def __init__(self, target, on_person_click: Callable[[int, str | None], None], prefix: str = "/main",
                  offset: tuple[float, float] = (0.0, 0.0), title: str = "",
-                 on_floor_click: Callable[[], None] | None = None):
+                 on_floor_click: Callable[[], None] | None = None,
+                 on_person_drop: Callable[[int, tuple[float, float]], None] | None = None):
         self.target = target
+        self.offset = offset
         self.scene = target.scene
         self.prefix = prefix
         self.on_person_click = on_person_click
         self.on_floor_click = on_floor_click  # a click that hits nobody (clears the selection)
+        self.on_person_drop = on_person_drop  # a person dragged and let go: their index, where on the floor
         self.n = -1
         self.n_edges = -1
         self.labels: list = []
@@ -164,6 +168,20 @@ class SceneView:
             plane.on_click(lambda _e: self.on_floor_click())
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
 
+    def _dragged(self, event) -> None:
+        """A person let go of after a drag: where the pointer's ray meets the floor plane at the grab point's
+        height (viser gives the pointer on a plane facing the camera, which tilts away in the 3D view)."""
+        if event.phase != "end" or event.instance_index is None or self.on_person_drop is None:
+            return
+        camera = np.asarray(event.client.camera.position, float)
+        grab, end = np.asarray(event.start_position, float), np.asarray(event.end_position, float)
+        ray = end - camera
+        if abs(ray[2]) < 1e-9:
+            return
+        floor = camera + (grab[2] - camera[2]) / ray[2] * ray
+        self.on_person_drop(int(event.instance_index), (float(floor[0] - self.offset[0]),
+                                                         float(floor[1] - self.offset[1])))
+
     def _rebuild(self, n: int) -> None:
         """(Re)create the per-person batched meshes for n people (names keep their place in the tree)."""
         zeros, ident = np.zeros((n, 3), np.float32), np.tile([1.0, 0, 0, 0], (n, 1))
@@ -172,6 +190,8 @@ class SceneView:
                                                            batched_colors=np.zeros((n, 3), np.uint8), lod="off")
         for modifier in (None, "shift"):  # a callback only hears clicks with its own modifier
             self.bodies.on_click(lambda e: self.on_person_click(int(e.instance_index), e.modifier), modifier=modifier)
+        if self.on_person_drop is not None:
+            self.bodies.on_drag("left")(self._dragged)
         v, f = ring_mesh(BODY_RADIUS + 0.05, BODY_RADIUS + 0.15)
         self.marks = self.scene.add_batched_meshes_simple(f"{self.prefix}/people/mistakes", v, f, ident, zeros,
                                                           batched_scales=np.zeros(n), batched_colors=scene_rgb(MISTAKE),
@@ -270,3 +290,17 @@ def legend_html(rows: Sequence[LegendRow]) -> str:
              "edges": lambda r: f"{bar(EDGE_LOW, 2)}{bar(r.rgb, 5)}"}
     items = [f"{marks[r.kind](r)} {r.text}" for r in rows]
     return '<div class="dante-legend" style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
+
+
+def fixes_html(selected: Sequence[str], fixes: Sequence) -> str:
+    """The selected person's likeliest fixes on one line of the panel, whichever tab is open: "ID_3: 1 with
+    A, B · 2 alone · 3 with C" (keys), or how to get them."""
+    if len(selected) == 1 and fixes:
+        text = f"{selected[0]}: " + " · ".join(f"{k} {f.label()}" for k, f in enumerate(fixes, 1))
+        shown = (f"<b>{html.escape(selected[0])}</b>: "
+                 + " · ".join(f"<b>{k}</b> {html.escape(f.label())}" for k, f in enumerate(fixes, 1)))
+    else:
+        text = (f"{len(selected)} selected: G new group, J join, X alone" if len(selected) > 1 else
+                "Click a person for their likeliest fixes (keys 1–3); drag one onto another to join them")
+        shown = html.escape(text) if selected else f'<span style="color:#777">{html.escape(text)}</span>'
+    return f'<div class="dante-fixes" title="{html.escape(text)}">{shown}</div>'

@@ -20,7 +20,7 @@ from annotators.base import Annotator
 from annotators.human.store import ProjectLabels
 from app.logic.background import PageWork
 from app.logic.deferred import Deferred
-from app.logic.palette import legend_rows
+from app.logic.palette import BODY_RADIUS, legend_rows
 from app.logic.review import must_move, where_each_belongs, wrong_group
 from app.logic.session import LABELS, SUGGESTED, Session, Workspace
 from app.logic.timeline import Span
@@ -32,12 +32,13 @@ from app.page.overlays import PanelTimeline
 from app.page.relabel_panel import RelabelPanel
 from app.page.retrain_panel import RetrainPanel
 from app.page.review_panel import PlaybackControls, ReviewPanel
-from app.page.scene import legend_html
+from app.page.scene import fixes_html, legend_html
 from app.page.team_panel import TeamPanel
 from dante.errors import UserError
 from dante.frames import Dataset
 
 DEFAULT_LAYER = SUGGESTED
+DROP_REACH = 3 * BODY_RADIUS  # metres: a person let go of this near another one's centre joins their group
 REDRAWS = {"panel": "draw_panel", "scores": "draw_scores"}  # what PageWork's redraw names, per tab
 
 
@@ -121,6 +122,7 @@ class ViewerTab(Tab):
         gui, n = self.gui, len(self.app.dataset)
         self.gui_frame_info = gui.add_html("")
         self.gui_legend = gui.add_html("")
+        self.gui_fixes = gui.add_html("")  # the selected person's likeliest fixes, keys 1..3, from every tab
         self.span = Span(n)  # the frames the timeline shows (zoomed by the wheel over it)
         self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2,
                                         marks=tuple((t, str(t)) for t in self.span.ticks()) or None,
@@ -182,21 +184,33 @@ class ViewerTab(Tab):
                 ("Next uncertain", "U", None, review.next_uncertain),
                 ("Play / pause", "space", None, self.playback.toggle),
                 ("Reset view", "home", None, lambda: self.set_view(self.view_mode)),
-                *self._team_keys()):
+                *self._digit_keys(), *self._team_keys()):
             command = self.gui.add_command(label, hotkey=hotkey, modifier=modifier)
             command.on_trigger(self.guarded(lambda e, handler=handler: handler()))
 
+    def _digit_keys(self) -> list[tuple]:
+        """1..9: the selected person's fix of that number where one is offered, else (adjudicating) adopt
+        that annotator's labels."""
+        most = max(len(self.ws.team[:9]), self.relabel.offered_most)
+        return [(f"Fix {k} of the selected person, or adopt annotator {k}'s labels" if self.ws.team else
+                 f"Fix {k} of the selected person", str(k), None, functools.partial(self.digit, k))
+                for k in range(1, most + 1)]
+
+    def digit(self, k: int) -> None:
+        if self.session.selected and k <= len(self.relabel.offered):
+            self.relabel.fix(k)
+        elif self.ws.team and k <= len(self.ws.team[:9]):
+            self.team.adopt_by_number(k)
+
     def _team_keys(self) -> list[tuple]:
-        """K next disagreement, 1-9 adopt an annotator's labels, A adopt wherever they agree (adjudication)."""
+        """K next disagreement, A adopt wherever they agree (adjudication; 1-9 adopt one annotator's labels:
+        `digit`)."""
         if not self.ws.team:
             return []
         team = self.team
-        keys = [("Next disagreement", "K", None, lambda: team.disagreement(1)),
+        return [("Next disagreement", "K", None, lambda: team.disagreement(1)),
                 ("Previous disagreement", "K", "shift", lambda: team.disagreement(-1)),
                 ("Adopt wherever the annotators agree", "A", None, team.adopt_agreed)]
-        for k, name in enumerate(self.ws.team[:9], 1):
-            keys.append((f"Adopt {name}'s labels", str(k), None, functools.partial(team.adopt_by_number, k)))
-        return keys
 
     # -- actions: every saving action of every panel goes through here ------------------------------
 
@@ -295,6 +309,21 @@ class ViewerTab(Tab):
     def on_person_click(self, index: int, modifier: str | None) -> None:
         self.relabel.on_person_click(index, modifier)
 
+    takes_drops = True
+
+    def on_person_drop(self, index: int, where: tuple[float, float]) -> None:
+        """A person dragged onto another joins that one's group; let go elsewhere, nothing changes."""
+        f = self.session.frame
+        if not 0 <= index < f.n:
+            return
+        distance = np.linalg.norm(f.positions - np.asarray(where), axis=1)
+        distance[index] = np.inf
+        onto = int(np.argmin(distance)) if f.n > 1 else None
+        if onto is None or distance[onto] > DROP_REACH:
+            self.notify("Nothing changed", f"Let go of {f.ids[index]} on another person to join their group.")
+            return
+        self.act(lambda: self.session.drag_join(f.ids[index], f.ids[onto]))
+
     def on_floor_click(self) -> None:
         """A click on empty floor clears the selection (as Esc does), in video annotation tools' habit."""
         if self.session.selected or self.session.pending_join:
@@ -358,6 +387,8 @@ class ViewerTab(Tab):
             rows = legend_rows(shown, self.ws.colours(s.index, shown), f.has_body,
                                self.ws.group_ids(s.index, shown))
             self.gui_legend.content = legend_html(rows)
+            self.relabel.offer()
+            self.gui_fixes.content = fixes_html(s.selected, self.relabel.offered)
             self.review.draw()
             self.relabel.draw()
             self.team.draw()
