@@ -58,7 +58,7 @@ import torch
 from annotators.base import Annotator
 from annotators.baselines import held_out_layer
 from annotators.dante_model import dante_annotator
-from annotators.human.edits import fewest_edits
+from annotators.human.edits import PlannedEdit, fewest_edits
 from annotators.human.online import OnlineLearner
 from annotators.human.project_file import history
 from annotators.human.store import ProjectLabels
@@ -153,7 +153,7 @@ class SimulatedAnnotator:
             s.select([])
             s.click(edit.people[0])  # the first person to move: the page offers their likeliest fixes
             e.persons += 1
-            if self.offered_fix(edit.people[0], true):
+            if self.offered_fix(edit, true):
                 self.learn()
                 continue
             e.persons += len(edit.people) - 1 + (edit.target is not None)
@@ -168,12 +168,16 @@ class SimulatedAnnotator:
                 s.click(edit.target)
             self.learn()
 
-    def offered_fix(self, person: str, true: Groups) -> bool:
-        """Press the number of the offered fix that puts `person` in their true group, if one does."""
-        s = self.session
+    def offered_fix(self, edit: PlannedEdit, true: Groups) -> bool:
+        """Press the number of an offered fix for the person clicked, where one puts them in their true
+        group and leaves no more edits to make than the planned one would (a fix moves one person's group;
+        an edit may free several people at once)."""
+        s, person = self.session, edit.people[0]
+        ids, shown = s.frame.ids, s.shown()
         wanted = group_of(true)[person]
+        left_after_edit = len(fewest_edits(ids, edit.apply(ids, shown), true))
         for k, fix in enumerate(s.fixes(), 1):
-            if frozenset(fix.members) == wanted:
+            if frozenset(fix.members) == wanted and len(fewest_edits(ids, fix.groups, true)) <= left_after_edit:
                 s.apply_fix(k)
                 self.effort.fixes_used += 1
                 return True

@@ -182,18 +182,9 @@ def test_the_edit_plan_is_the_fewest_and_works():
         plan = fewest_edits(ids, shown, truth)
         g = shown
         for edit in plan:
-            g = apply_edit(ids, g, edit)
+            g = edit.apply(ids, g)
         assert same_partition(g, truth)
         assert len(plan) == breadth_first(ids, shown, truth)
-
-
-def apply_edit(ids, groups, edit):
-    """What the page does when a person makes the planned edit."""
-    if edit.kind == "new group":
-        return new_group(ids, groups, edit.people)
-    if edit.kind == "join":
-        return join_group(ids, groups, edit.people, edit.target)
-    return make_alone(ids, groups, edit.people)
 
 
 def test_uncertain_frames_come_first(tmp_path):

@@ -41,6 +41,15 @@ class PlannedEdit:
     people: tuple[str, ...]  # who is selected
     target: str | None = None  # join: whose group they join
 
+    def apply(self, ids: Sequence[str], groups: Groups) -> Groups:
+        """The groups after this edit, as the page makes it."""
+        if self.kind == "new group":
+            return new_group(ids, groups, self.people)
+        if self.kind == "join":
+            assert self.target is not None
+            return join_group(ids, groups, self.people, self.target)
+        return make_alone(ids, groups, self.people)
+
     @property
     def clicks(self) -> int:
         """Clicks to make it: each person selected, the button, and for a join the person joined."""
