@@ -102,7 +102,8 @@ def test_corrections_override_labels_and_label_new_frames(tmp_path):
 
 @pytest.mark.slow
 def test_retrain_command_compares_and_keeps(tmp_path):
-    """`dante retrain --annotations FILE --keep --json` reports before/after and records the version."""
+    """`dante retrain --annotations FILE --keep --json` reports before/after, the way validation chose, and
+    records the version where it beats the current model on the held-out frames (else keeps none)."""
     name = "synthetic:people=8,frames=60,seed=5"
     scene = generate(SyntheticConfig.parse(name))
     ann = tmp_path / "c.sqlite"
@@ -112,9 +113,11 @@ def test_retrain_command_compares_and_keeps(tmp_path):
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     # 60 frames make six blocks of ten; the third of every five is held out: one block
-    assert report["kept"] == "v1" and report["split"]["held_out"]["frames"] == 10
-    assert set(report["after"]) == {"T=1", "T=2/3"}
-    assert Versions(ann).current() == "v1"
+    assert report["split"]["held_out"]["frames"] == 10 and set(report["after"]) == {"T=1", "T=2/3"}
+    assert report["better"] == (report["after"]["T=1"]["f1"] > report["before"]["T=1"]["f1"])
+    assert report["kept"] == ("v1" if report["better"] else None) and Versions(ann).current() == report["kept"]
+    assert report["way"] in report["ways_val_f1"] and max(report["ways_val_f1"].values()) == \
+        report["ways_val_f1"][report["way"]]
 
 
 @pytest.mark.parametrize("text", ["{not json", '{"current": null, "versions": "v1"}'])

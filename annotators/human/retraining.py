@@ -2,8 +2,14 @@
 
 The labelled frames (corrections override the original labels; frames labelled only by a correction
 count too) are split into contiguous blocks of ten: every fifth block is held out for the before/after
-comparison, every fifth of the others is validation for early stopping and the clusterer; the rest
-trains. Both the current model and the new one are scored on the held-out frames only.
+comparison, every fifth of the others is validation for early stopping, the clusterer and the way of
+retraining; the rest trains. The ways (CHOICES): fine-tune the current networks on the corrections;
+fine-tune them with the data they were trained on replayed beside the corrections (as many of its
+frames as corrections, taken evenly; where that data can be loaded here); fine-tune only their last
+layers (the combining MLP and the output); train new networks on the corrections; train new networks on
+the corrections and that data together. The one with the best T=1 F1 on the validation blocks is the new
+model; both it and the current model are scored on the held-out frames only, and it is worth keeping
+only where it scores higher there (`Outcome.better`).
 
 Each new model is a self-describing checkpoint in a versions folder beside the annotations file, with
 an index naming the version in use; shipped checkpoints are never written.
@@ -33,6 +39,10 @@ from dante.metrics import evaluate_groups
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 
 BLOCK = 10  # frames per contiguous block of the split
+FINE_TUNE, REPLAY, LAST_LAYERS, SCRATCH, JOINT = "fine-tune", "replay", "last layers", "from scratch", "joint"
+CHOICES = (FINE_TUNE, REPLAY, LAST_LAYERS, SCRATCH, JOINT)  # ties on validation: the first listed
+NEEDS_OLD_DATA = (REPLAY, JOINT)
+FROM_CURRENT = (FINE_TUNE, REPLAY, LAST_LAYERS)  # start from the current networks' weights
 
 
 def keys(frames: Sequence[Frame]) -> tuple[str, ...]:
@@ -73,6 +83,21 @@ class Outcome:
     split: dict
     history: list[dict] = field(default_factory=list)
     path: Path | None = None
+    chosen: str = FINE_TUNE  # the way of retraining validation chose
+    tried: dict[str, float] = field(default_factory=dict)  # each way tried -> its validation T=1 F1
+    left_out: dict[str, str] = field(default_factory=dict)  # ways not tried -> why
+
+    @property
+    def better(self) -> bool:
+        """The new model scores a higher T=1 F1 than the current one on the held-out frames."""
+        return self.after["T=1"]["f1"] > self.before["T=1"]["f1"]
+
+    def why(self) -> str:
+        """Which way validation chose, against the others, in one line."""
+        others = ", ".join(f"{k} {v:.3f}" for k, v in self.tried.items() if k != self.chosen)
+        skipped = "; ".join(f"{k}: {v}" for k, v in self.left_out.items())
+        return (f"{self.chosen} (validation T=1 F1 {self.tried[self.chosen]:.3f}"
+                + (f"; {others}" if others else "") + ")" + (f"; not tried: {skipped}" if skipped else ""))
 
 
 class Versions:
@@ -131,36 +156,85 @@ def score_on(frames: Sequence[Frame], annotate: Callable[[Frame], tuple]) -> dic
     return evaluate_groups(frames, [annotate(f) for f in frames])
 
 
+def old_training_frames(model: DanteModel) -> tuple[list[Frame] | None, str]:
+    """The labelled frames the model was trained on, where its dataset loads here (None, and why not)."""
+    from dante.data.loading import load_dataset  # the registry and its downloads only when asked
+
+    name, wanted = model.meta.dataset.name, set(model.meta.frames.train)
+    if not name or not wanted:
+        return None, "the model does not say what it was trained on"
+    try:
+        data = load_dataset(name, progress=False)
+    except (InputError, OSError) as e:
+        return None, f"its training data ({name}) does not load here: {e}"
+    if data.digest() != model.meta.dataset.digest:
+        return None, f"the {name} here is not the data it was trained on (another digest)"
+    frames = [f for f in data.frames if f.key in wanted and f.labelled]
+    return (frames, "") if frames else (None, f"none of its training frames are in {name}")
+
+
+def evenly(frames: Sequence[Frame], n: int) -> list[Frame]:
+    step = max(1, -(-len(frames) // max(n, 1)))
+    return list(frames[::step])[:n]
+
+
 def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
             current_groups: Callable[[Frame], tuple], *, from_scratch: bool = False, epochs: int = 10,
             progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
-            parent: str = "") -> Outcome:
-    """Train a new model on the corrected labels and score it and the current model on held-out frames.
+            parent: str = "", choices: Sequence[str] | None = None,
+            old_frames: Sequence[Frame] | None = None) -> Outcome:
+    """Retrain in each way of `choices` (default CHOICES; `from_scratch`: only from scratch), choose one
+    on the validation blocks, and score it and the current model on the held-out frames.
 
     `current_groups(frame)` gives the groups the current DANTE layer shows (the held-out fold
-    prediction where there is one). Raises InterruptedError when `should_stop` turns true.
+    prediction where there is one). `old_frames`: the data the current model trained on (default: found
+    from its checkpoint, `old_training_frames`). Raises InterruptedError when `should_stop` turns true.
     """
     start = time.perf_counter()
     split = RetrainSplit.of(store)
     config = current.config
-    train, val = PairSet.build(split.train, config), PairSet.build(split.val, config)
-    # one learning rate for both: a fine-tune at 3e-4 was still improving on validation after 20 epochs
+    wanted = tuple(choices or ((SCRATCH,) if from_scratch else CHOICES))
+    unknown = [c for c in wanted if c not in CHOICES]
+    if unknown:
+        raise InputError(f"unknown way of retraining {unknown[0]!r}; expected some of {', '.join(CHOICES)}")
+    left_out: dict[str, str] = {}
+    if old_frames is None and any(c in NEEDS_OLD_DATA for c in wanted):
+        old, why = old_training_frames(current)
+    else:
+        old, why = (list(old_frames) if old_frames else None), "no training data given"
+    if old is None:
+        left_out = {c: why for c in wanted if c in NEEDS_OLD_DATA}
+    ways = [c for c in wanted if c not in left_out]
+    val = PairSet.build(split.val, config)
+    # one learning rate for all: a fine-tune at 3e-4 was still improving on validation after 20 epochs
     # (100 corrected SALSA frames: validation loss 0.117, against 0.105 at 1e-3)
     cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=1e-3)
-    members, best_epochs, history = [], [], []
-    for k, member in enumerate(current.members):
-        def report(record, k=k):
-            record = {**record, "member": k, "members": len(current.members)}
-            history.append(record)
-            if progress:
-                progress(record)
-        result = train_model(config, train, val, dataclasses.replace(cfg, seed=k), progress=report,
-                             should_stop=should_stop, init=None if from_scratch else member)
-        members.append(result.model)
-        best_epochs.append(result.best_epoch)
-    model = DanteModel(config, members).round_trip()
-    choice, val_f1 = select(Evidence(split.val, affinities(model, val)), rule="1se", temporal=(NONE,))
-    model.method, model.threshold = choice.method, choice.threshold
+    history: list[dict] = []
+    results: dict[str, tuple] = {}
+    for n_way, way in enumerate(ways):
+        frames = split.train + (evenly(old or [], len(split.train)) if way == REPLAY else
+                                list(old or []) if way == JOINT else [])
+        train = PairSet.build(frames, config)
+        members, best_epochs = [], []
+        for k, member in enumerate(current.members):
+            def report(record, k=k, way=way, n_way=n_way):
+                record = {**record, "member": k, "members": len(current.members), "way": way,
+                          "ways": len(ways), "way_index": n_way}
+                history.append(record)
+                if progress:
+                    progress(record)
+            result = train_model(config, train, val, dataclasses.replace(cfg, seed=k), progress=report,
+                                 should_stop=should_stop, init=member if way in FROM_CURRENT else None,
+                                 trainable="last" if way == LAST_LAYERS else "all")
+            members.append(result.model)
+            best_epochs.append(result.best_epoch)
+        model = DanteModel(config, members).round_trip()
+        choice, val_f1 = select(Evidence(split.val, affinities(model, val)), rule="1se", temporal=(NONE,))
+        model.method, model.threshold = choice.method, choice.threshold
+        results[way] = (model, choice, val_f1, best_epochs)
+    tried = {way: r[2] for way, r in results.items()}
+    chosen = max(ways, key=lambda w: (tried[w], -ways.index(w)))
+    model, choice, val_f1, best_epochs = results[chosen]
     before = score_on(split.held_out, current_groups)
     after = score_on(split.held_out, model.groups)
     model.meta = ModelMeta(
@@ -170,10 +244,11 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
         frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
         clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
         scores={"held_out_before": before, "held_out_after": after, "split": split.counts()},
-        training=TrainingRecord(train_config=dataclasses.asdict(cfg), members=len(members),
+        training=TrainingRecord(train_config=dataclasses.asdict(cfg), members=len(model.members),
                                 best_epochs=tuple(best_epochs), seconds=time.perf_counter() - start,
-                                machine=machine(), extra={"from_scratch": from_scratch}))
-    return Outcome(model, before, after, split.counts(), history)
+                                machine=machine(), extra={"from_scratch": chosen in (SCRATCH, JOINT), "way": chosen,
+                                                          "ways_val_f1": tried, "not_tried": left_out}))
+    return Outcome(model, before, after, split.counts(), history, chosen=chosen, tried=tried, left_out=left_out)
 
 
 class RetrainJob:

@@ -14,7 +14,7 @@ import traceback
 import numpy as np
 
 from annotators.dante_model import DanteAnnotator
-from annotators.human.retraining import RetrainJob, Versions, retrain
+from annotators.human.retraining import FROM_CURRENT, RetrainJob, Versions, retrain
 from annotators.names import MODEL
 from app.logic.text import plain
 from dante.learn.checkpoint import DanteModel, ModelFamily
@@ -68,35 +68,38 @@ class Retrainer:
         self.versions.use(None if name == SHIPPED else name)
         self.work.replace_layer(MODEL, annotator)
 
-    def start(self, from_scratch: bool, epochs: int, client) -> bool:
-        """Retrain in the background (False: one already runs); every tab is drawn as it starts, at each
-        epoch and once it has ended, whatever the end."""
+    def start(self, choices: tuple[str, ...] | None, epochs: int, client) -> bool:
+        """Retrain in the background in the ways of `choices` (None: every way, validation choosing; False:
+        one already runs); every tab is drawn as it starts, at each epoch and once it has ended, whatever
+        the end."""
         with self.lock:
             if self.job.running:
                 return False
             current = self.work.ws.layers[MODEL]
             self.outcome, self.curve, self.progress, self.started = None, [], 0.0, time.perf_counter()
             self.status = "Retraining… the page stays usable."
-            started = self.job.start(lambda stop: self._work(current, from_scratch, epochs, stop, client),
+            started = self.job.start(lambda stop: self._work(current, choices, epochs, stop, client),
                                      ended=self.changed)
         self.changed()
         return started
 
     def _progress(self, record: dict) -> None:
-        done = record["member"] * record["epochs"] + record["epoch"]
-        total = record["members"] * record["epochs"]
+        per_way = record["members"] * record["epochs"]
+        done = record["way_index"] * per_way + record["member"] * record["epochs"] + record["epoch"]
+        total = record["ways"] * per_way
         self.progress = float(min(100.0, 100.0 * done / total))
         self.curve.append((len(self.curve) + 1, record["train_loss"], record.get("val_loss", np.nan)))
         elapsed = time.perf_counter() - self.started
         left = elapsed / done * (total - done) if done else 0.0
-        self.status = (f"Retraining: epoch {record['epoch']} of {record['epochs']}, network {record['member'] + 1} "
-                       f"of {record['members']} · about {left:.0f} s left")
+        self.status = (f"Retraining ({record['way']}, way {record['way_index'] + 1} of {record['ways']}): epoch "
+                       f"{record['epoch']} of {record['epochs']}, network {record['member'] + 1} of "
+                       f"{record['members']} · about {left:.0f} s left")
         self.changed()
 
-    def _work(self, current: DanteAnnotator, from_scratch: bool, epochs: int, should_stop, client) -> None:
+    def _work(self, current: DanteAnnotator, choices, epochs: int, should_stop, client) -> None:
         try:
             outcome = retrain(self.work.dataset, self.work.store, current.fallback,
-                              lambda f: self.work.ws.groups(MODEL, f), from_scratch=from_scratch,
+                              lambda f: self.work.ws.groups(MODEL, f), choices=choices,
                               epochs=epochs, progress=self._progress, should_stop=should_stop,
                               parent=self.versions.current() or SHIPPED)
         except InterruptedError:
@@ -113,16 +116,21 @@ class Retrainer:
         overlap = sum(k in seen for k in outcome.model.meta.frames.held_out)
         caveat = (f"\n\nThe starting model had trained or been chosen on {overlap} of the held-out frames (with "
                   "their original labels); start from scratch for a fully unseen comparison."
-                  if overlap and not from_scratch else "")
+                  if overlap and outcome.chosen in FROM_CURRENT else "")
+        chosen = [r for r in outcome.history if r.get("way") == outcome.chosen]
+        verdict = ("It scores higher than the current model there: keep it, or discard it." if outcome.better else
+                   "It scores no higher than the current model there, so it is not offered for keeping: "
+                   "the current model stays.")
         self.status = (f"On **{split['held_out']['frames']} held-out frames** ({split['held_out']['corrected']} "
                        f"corrected), trained on {split['train']['frames']} ({split['train']['corrected']} "
                        f"corrected) and validated on {split['val']['frames']} ({split['val']['corrected']} "
                        f"corrected):\n\n- before: {scores_line(outcome.before)}\n- after: "
-                       f"{scores_line(outcome.after)}{early_stop_note(outcome.history, epochs)}{caveat}")
+                       f"{scores_line(outcome.after)}\n\nChosen on the validation frames: {plain(outcome.why())}. "
+                       f"{verdict}{early_stop_note(chosen, epochs)}{caveat}")
 
     def keep(self) -> str | None:
         with self.lock:
-            if self.outcome is None:
+            if self.outcome is None or not self.outcome.better:
                 return None
             name = self.versions.add(self.outcome.model)
             self.outcome = None

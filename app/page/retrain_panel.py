@@ -7,9 +7,11 @@ import numpy as np
 import viser
 import viser.uplot
 
+from annotators.human.retraining import CHOICES
 from app.logic.retrainer import SHIPPED, Retrainer
 
-MODES = ("Fine-tune", "From scratch")
+BEST = "Best on validation"
+MODES = (BEST, *(c[0].upper() + c[1:] for c in CHOICES))  # every way, and validation choosing among them
 
 
 class RetrainPanel:
@@ -18,8 +20,11 @@ class RetrainPanel:
     def __init__(self, tab, retrainer: Retrainer):
         self.tab, self.r = tab, retrainer
         gui, guarded = tab.gui, tab.guarded
-        self.gui_mode = gui.add_dropdown("Start from", MODES, initial_value=MODES[0],
-                                         hint="fine-tune the current DANTE model, or train new networks")
+        self.gui_mode = gui.add_dropdown("How", MODES, initial_value=BEST,
+                                         hint="fine-tune the current DANTE model (with its own training data "
+                                              "replayed, or only its last layers), train new networks (on the "
+                                              "labels, or on them and that data), or each of these with the "
+                                              "validation blocks choosing")
         self.gui_epochs = gui.add_number("Epochs", 10, min=1, max=500, step=1)
         self.gui_start = gui.add_button("Retrain on the labels", icon=viser.Icon.PLAYER_PLAY)
         self.gui_start.on_click(guarded(self.on_start))
@@ -42,8 +47,9 @@ class RetrainPanel:
         self.gui_version.on_update(guarded(self.on_version))
 
     def on_start(self, _event) -> None:
-        from_scratch = self.gui_mode.value == MODES[1]
-        if not self.r.start(from_scratch, int(self.gui_epochs.value), self.tab.client):
+        mode = self.gui_mode.value
+        choices = None if mode == BEST else (CHOICES[MODES.index(mode) - 1],)
+        if not self.r.start(choices, int(self.gui_epochs.value), self.tab.client):
             self.tab.notify("Already retraining", "One retraining runs at a time; cancel it first.")
 
     def on_version(self, _event) -> None:
@@ -61,7 +67,8 @@ class RetrainPanel:
             self.gui_loss.data = (data[0], data[1], data[2])
         self.gui_loss.visible = bool(r.curve)
         self.gui_result.content = r.status
-        self.gui_keep.visible = self.gui_discard.visible = r.outcome is not None
+        self.gui_keep.visible = r.outcome is not None and r.outcome.better  # only what beats the current model
+        self.gui_discard.visible = r.outcome is not None
         names = [SHIPPED] + r.versions.names()
         if list(self.gui_version.options) != names:
             self.gui_version.options = names

@@ -94,14 +94,26 @@ def _bce(model: Dante, pairs: PairSet) -> tuple[float, np.ndarray]:
     return float(loss), p
 
 
+def _frozen(model: Dante, trainable: str) -> list[nn.Module]:
+    """The encoders that stay as they are ("last": the dyad and context MLPs), their weights frozen."""
+    if trainable not in ("all", "last"):
+        raise ValueError(f"trainable: expected 'all' or 'last', got {trainable!r}")
+    frozen: list[nn.Module] = [m for m in (model.dyad, model.context) if m is not None] if trainable == "last" else []
+    for module in frozen:
+        module.requires_grad_(False)
+    return frozen
+
+
 def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainConfig,
                 progress: Callable[[dict], None] | None = None,
-                should_stop: Callable[[], bool] | None = None, init: Dante | None = None) -> TrainResult:
+                should_stop: Callable[[], bool] | None = None, init: Dante | None = None,
+                trainable: str = "all") -> TrainResult:
     """Train with BCE and mirrored augmentation; keep the weights of the best validation epoch.
 
     `progress` gets a dict per epoch; `should_stop` is polled between batches (cancel);
-    `init` starts from a copy of that model's weights (fine-tuning). Without `val`, all `cfg.epochs`
-    run and the last weights are kept.
+    `init` starts from a copy of that model's weights (fine-tuning); `trainable` "last": only the
+    combining MLP and the output layer learn (the dyad and context encoders stay as they are, batch
+    norm statistics included). Without `val`, all `cfg.epochs` run and the last weights are kept.
     """
     start = time.perf_counter()
     torch.manual_seed(cfg.seed)
@@ -109,13 +121,17 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
     device = current()  # dante/learn/device.py: the CPU unless --device asked for a GPU
     model = copy.deepcopy(init) if init is not None else Dante(model_config)
     model.to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    frozen = _frozen(model, trainable)
+    learning = [q for q in model.parameters() if q.requires_grad]
+    optimizer = torch.optim.Adam(learning, lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = nn.BCEWithLogitsLoss()
     signs = torch.from_numpy(mirror_signs(train.x.shape[-1])).to(device)
     best_key, best_state, best_epoch, history = None, copy.deepcopy(model.state_dict()), 0, []
     epoch = 0
     for epoch in range(1, cfg.epochs + 1):
         model.train()
+        for module in frozen:
+            module.eval()
         order = torch.randperm(len(train), generator=generator)
         total, seen = 0.0, 0
         for start_i in range(0, len(order), cfg.batch_size):
@@ -145,6 +161,8 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
         if epoch - best_epoch >= cfg.patience:
             break
     model.load_state_dict(best_state)
+    for module in frozen:
+        module.requires_grad_(True)
     model.eval()
     model.to("cpu")  # what is trained is used and saved from the CPU (a device is for the heavy loops)
     return TrainResult(model, best_epoch, epoch, history, time.perf_counter() - start)
