@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import pytest
 
 from annotators.dante_model import dante_annotator
+from annotators.human.retraining import SCRATCH
 from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.retrainer import SHIPPED, Retrainer
@@ -55,12 +56,16 @@ class Client:
 
 
 def test_a_finished_retraining_is_drawn_as_ended_and_can_be_kept(page):
-    """After the run the tabs are drawn with nothing running; Keep saves v1 and makes it the model layer."""
+    """After the run the tabs are drawn with nothing running; Keep saves v1 and makes it the model layer
+    where it beats the current model on the held-out frames, and keeps nothing otherwise."""
     r = page.retrainer
-    assert r.start(False, 1, Client()) and not r.start(False, 1, Client())  # one at a time
+    assert r.start(None, 1, Client()) and not r.start(None, 1, Client())  # one at a time
     wait_until_ended(r)
     wait_for(lambda: page.drawn and page.drawn[-1] is False)  # the drawing after the run ended
-    assert r.outcome is not None and "held-out frames" in r.status
+    assert r.outcome is not None and "held-out frames" in r.status and "Chosen on the validation frames" in r.status
+    if not r.outcome.better:
+        assert r.keep() is None and "not offered for keeping" in r.status and r.versions.current() is None
+        r.outcome.after = {**r.outcome.after, "T=1": {**r.outcome.after["T=1"], "f1": 2.0}}  # as if it did
     assert r.keep() == "v1" and page.replaced == [MODEL] and r.versions.current() == "v1"
     r.use_version(SHIPPED)
     assert page.ws.layers[MODEL] is r.shipped and r.versions.current() is None
@@ -69,12 +74,12 @@ def test_a_finished_retraining_is_drawn_as_ended_and_can_be_kept(page):
 def test_a_cancelled_retraining_is_drawn_as_ended(page):
     """Cancel: the last drawing of every tab shows nothing running, so Retrain is enabled again."""
     r = page.retrainer
-    assert r.start(True, 5, Client())
+    assert r.start((SCRATCH,), 5, Client())
     r.job.cancel()
     wait_until_ended(r)
     wait_for(lambda: page.drawn and page.drawn[-1] is False)
     assert r.status.startswith("Cancelled") and r.outcome is None
-    assert r.start(True, 1, Client())  # and it starts again
+    assert r.start((SCRATCH,), 1, Client())  # and it starts again
     r.job.cancel()
     wait_until_ended(r)
 
@@ -94,7 +99,7 @@ def test_the_status_names_validation_frames_beside_training_ones(page):
     """'trained on N' beside 'M of these frames were seen': the status names the validation frames too,
     so the two counts add up."""
     r = page.retrainer
-    assert r.start(False, 1, Client())
+    assert r.start(None, 1, Client())
     wait_until_ended(r)
     split = r.outcome.split
     assert f"trained on {split['train']['frames']}" in r.status

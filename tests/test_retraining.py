@@ -8,14 +8,14 @@ import subprocess
 
 import pytest
 
-from annotators.human.retraining import RetrainSplit, Versions, retrain
+from annotators.human.retraining import REPLAY, SCRATCH, RetrainSplit, Versions, retrain
 from annotators.human.store import ProjectLabels
 from dante import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Frame
 from dante.learn.checkpoint import DanteModel
 from dante.learn.config import TrainConfig
-from dante.learn.model import DanteConfig
+from dante.learn.model import Dante, DanteConfig
 from dante.learn.training import PairSet, train_model
 from dante.provenance import FrameSplit, ModelMeta
 
@@ -156,3 +156,31 @@ def test_a_retrained_model_records_the_labels_it_trained_on(tmp_path):
     outcome = retrain(scene, store, current, current.groups, epochs=1, progress=meanwhile)
     assert store.labels_digest() != before
     assert outcome.model.meta.annotations["labels_sha256"] == before
+
+
+def test_last_layers_leave_the_encoders_as_they_were():
+    """train_model(trainable='last') changes the combining layers and output only."""
+    import torch
+
+    scene = generate(SyntheticConfig.parse("synthetic:people=6,frames=20,seed=3"))
+    config = DanteConfig()
+    pairs = PairSet.build(scene.frames, config)
+    start = Dante(config)
+    tuned = train_model(config, pairs, None, TrainConfig(epochs=2), init=start, trainable="last").model
+    before, after = start.state_dict(), tuned.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before if k.startswith(("dyad", "context")))
+    assert any(not torch.equal(before[k], after[k]) for k in before if k.startswith(("combine", "out")))
+    assert all(q.requires_grad for q in tuned.parameters())
+
+
+def test_an_unknown_way_of_retraining_is_refused_and_missing_old_data_is_said(tmp_path):
+    """A way not in CHOICES stops with the ones expected; replay and joint without the model's training
+    data are left out with the reason, the others tried."""
+    scene = generate(SyntheticConfig.parse("synthetic:people=6,frames=40,seed=4"))
+    store = ProjectLabels(tmp_path / "c.sqlite", scene)
+    current = DanteModel(DanteConfig(), [Dante(DanteConfig())])
+    with pytest.raises(InputError, match="expected some of"):
+        retrain(scene, store, current, current.groups, choices=["warm start"])
+    outcome = retrain(scene, store, current, current.groups, epochs=1, choices=[REPLAY, SCRATCH])
+    assert outcome.chosen == SCRATCH and set(outcome.tried) == {SCRATCH}
+    assert "does not say what it was trained on" in outcome.left_out[REPLAY]
