@@ -60,9 +60,10 @@ def test_the_cross_dataset_benchmark_is_run_by_test_cli_model():
 
 
 @needs_data
-def test_the_salsa_retraining_benchmark_runs_on_a_tiny_case():
-    out = run("retrain_salsa.py", "--frames", "40", "--epochs", "1")
-    assert "machine" in out
+def test_the_learning_curve_benchmark_runs_on_a_tiny_case():
+    out = run("learning_curve.py", "salsa@cocktail-model", "--sizes", "20", "--starts", "1", "--eval", "10",
+              "--frames", "40", "--epochs", "1")
+    assert "machine" in out and "N=  20" in out
 
 
 @pytest.mark.browser

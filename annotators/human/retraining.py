@@ -1,7 +1,8 @@
 """Corrections feed back into DANTE: retrain on the corrected labels, compare honestly, keep or discard.
 
 The labelled frames (corrections override the original labels; frames labelled only by a correction
-count too) are split into contiguous blocks of ten: every fifth block is held out for the before/after
+count too) are split into contiguous blocks of ten (a sixth of the frames where fewer than 60, at least
+three): every fifth block is held out for the before/after
 comparison, every fifth of the others is validation for early stopping, the clusterer and the way of
 retraining; the rest trains. The ways (CHOICES): fine-tune the current networks on the corrections;
 fine-tune them with the data they were trained on replayed beside the corrections (as many of its
@@ -38,7 +39,9 @@ from dante.learn.training import PairSet, affinities, train_model
 from dante.metrics import evaluate_groups
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 
-BLOCK = 10  # frames per contiguous block of the split
+BLOCK = 10  # frames per contiguous block of the split (fewer where fewer than BLOCKS_AT_LEAST blocks of ten)
+BLOCKS_AT_LEAST = 6  # the split needs six blocks for one of validation and one held out
+SMALLEST_BLOCK = 3
 FINE_TUNE, REPLAY, LAST_LAYERS, SCRATCH, JOINT = "fine-tune", "replay", "last layers", "from scratch", "joint"
 CHOICES = (FINE_TUNE, REPLAY, LAST_LAYERS, SCRATCH, JOINT)  # ties on validation: the first listed
 NEEDS_OLD_DATA = (REPLAY, JOINT)
@@ -62,10 +65,11 @@ class RetrainSplit:
     @classmethod
     def of(cls, store: ProjectLabels) -> "RetrainSplit":
         frames = [f for f in store.corrected_dataset().frames if f.labelled]
-        if len(frames) < 3 * BLOCK:
-            raise InputError(f"expected at least {3 * BLOCK} labelled or corrected frames to retrain, "
-                             f"found {len(frames)}")
-        split = block_split(len(frames), BLOCK)
+        block = min(BLOCK, len(frames) // BLOCKS_AT_LEAST)
+        if block < SMALLEST_BLOCK:
+            raise InputError(f"expected at least {SMALLEST_BLOCK * BLOCKS_AT_LEAST} labelled or corrected frames "
+                             f"to retrain, found {len(frames)}")
+        split = block_split(len(frames), block)
         train, val, held_out = ([frames[i] for i in idx] for idx in (split.train, split.val, split.test))
         return cls(train, val, held_out, set(store.edited_keys()), store.labels_digest())
 
