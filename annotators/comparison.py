@@ -25,7 +25,8 @@ def check_dataset(ds: Dataset, family: ModelFamily) -> None:
 
 def score_family(ds: Dataset, family: ModelFamily) -> dict:
     """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
-    frame, and in sequence with the temporal variant the fold's validation chose."""
+    frame, and in sequence with the temporal variant the fold's validation chose (which reads later
+    frames too), and that variant causally (past frames only, as live mode runs it)."""
     from dante.learn.crossval import summarise
     from dante.metrics import evaluate_groups
 
@@ -37,6 +38,7 @@ def score_family(ds: Dataset, family: ModelFamily) -> dict:
         matrices = [m.affinity_matrix(f) for f in frames]
         m.meta.scores["test"] = evaluate_groups(frames, [m.groups(f, A) for f, A in zip(frames, matrices)])
         m.meta.scores["test_sequence"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order))
+        m.meta.scores["test_causal"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order, causal=True))
     return summarise(family.folds)
 
 
@@ -78,7 +80,7 @@ def text_table(summary: dict) -> str:
         df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else ""
                            for c, t in zip(df["clusterer"], df["threshold"])]
     columns = ["fold"] + [c for c in ("clusterer", "temporal") if c in df] + [
-        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORE_KEYS] + [c for c in ("sequence T=1 f1",) if c in df]
+        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORE_KEYS] + [c for c in ("sequence T=1 f1", "causal T=1 f1") if c in df]
     return df[columns].fillna("").to_string(index=False, float_format=lambda v: f"{v:.3f}")
 
 

@@ -182,7 +182,11 @@ def test_evaluate_json_reproduces_the_training_scores(trained):
     report = json.loads(dante("evaluate", SCENE, "--model", str(trained), "--json").stdout)
     results = json.loads((trained / "results.json").read_text())
     assert [f["T=1 f1"] for f in report["folds"]] == pytest.approx([f["T=1 f1"] for f in results["folds"]])
-    assert set(report["overall"]) >= {"T=1 f1", "T=2/3 f1", "T=1 precision", "T=1 recall", "T=1 micro_f1"}
+    assert set(report["overall"]) >= {"T=1 f1", "T=2/3 f1", "T=1 precision", "T=1 recall", "T=1 micro_f1",
+                                      "sequence T=1 f1", "causal T=1 f1"}
+    for fold in report["folds"]:  # no temporal context: the causal variant is the frame-by-frame one
+        if fold["temporal"] == "none":
+            assert fold["causal T=1 f1"] == pytest.approx(fold["T=1 f1"])
 
 
 def test_predict_held_out_writes_loadable_groups_and_affinities(trained, tmp_path):

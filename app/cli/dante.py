@@ -421,6 +421,8 @@ def _predict(p):
     p.add_argument("--affinities", help="also write the affinity matrices (.npz or .json)")
     p.add_argument("--frame-by-frame", action="store_true",
                    help="each frame on its own, without the temporal context that validation may have chosen")
+    p.add_argument("--causal", action="store_true",
+                   help="the temporal context from earlier frames only (as live mode has them), not later ones")
     add_device_argument(p)
     add_json_argument(p)
 
@@ -444,7 +446,8 @@ def _predict(p):
         frames = ds.labelled_frames if args.held_out else ds.frames
         if not args.held_out and "all" not in family.models and len(family.models) > 1:
             raise MissingFileError(f"{folder}: expected all.pt in the model folder (or pass --held-out)")
-        predicted = predict_frames(ds, frames, family, args.held_out, temporal=not args.frame_by_frame)
+        predicted = predict_frames(ds, frames, family, args.held_out, temporal=not args.frame_by_frame,
+                                   causal=args.causal)
         write_group_names(args.out, [(f.key, predicted[f.key][0]) for f in frames])
         if args.affinities:
             write_affinities(args.affinities, {f.key: (f.ids, predicted[f.key][1]) for f in frames})

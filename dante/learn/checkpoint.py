@@ -101,12 +101,14 @@ class DanteModel:
         return cluster_groups(frame.ids, A, self.method, self.threshold)
 
     def sequence_groups(self, frames: Sequence[Frame], matrices: Sequence[np.ndarray] | None = None,
-                        order: Sequence[int] | None = None) -> list[Groups]:
+                        order: Sequence[int] | None = None, causal: bool = False) -> list[Groups]:
         """Groups of frames in time order under the sequence selection (its temporal variant reads the
-        neighbouring frames' affinities within each run; `order`: the frames' places in their dataset)."""
+        neighbouring frames' affinities within each run, later ones too unless `causal`; `order`: the
+        frames' places in their dataset)."""
         s = self.sequence_selection
         matrices = [self.affinity_matrix(f) for f in frames] if matrices is None else matrices
-        return smoothed_groups(frames, matrices, s.temporal, s.method, s.threshold, sequence_runs(frames, order))
+        return smoothed_groups(frames, matrices, s.temporal, s.method, s.threshold, sequence_runs(frames, order),
+                               causal=causal)
 
     # -- files ------------------------------------------------------------------------------------
 

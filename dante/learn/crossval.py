@@ -375,12 +375,15 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
     for m in fold_models:
         scores = m.meta.scores
         sequence = scores.get("test_sequence", scores["test"])
+        causal = {f"causal {k}": v for k, v in fold_row(0, scores["test_causal"]).items() if k.startswith("T=")} \
+            if "test_causal" in scores else {}
         rows.append(fold_row(m.meta.fold, scores["test"], clusterer=m.method, threshold=m.threshold,
                              temporal=m.sequence_selection.temporal.label,
                              network=m.config.to_dict(), members=len(m.members), refit=bool(m.meta.refit),
                              pretrain=pretrain_of(m),
                              choices=plain(m.meta.choices),
                              **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
+                             **causal,
                              **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
     return fold_table(rows)
 

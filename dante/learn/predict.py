@@ -14,11 +14,12 @@ from dante.learn.checkpoint import ModelFamily
 
 
 def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamily, held_out: bool,
-                   temporal: bool = True, progress: Callable[[int], None] = lambda done: None,
+                   temporal: bool = True, causal: bool = False, progress: Callable[[int], None] = lambda done: None,
                    each: Callable[[str, Groups, np.ndarray], None] = lambda key, groups, A: None,
                    ) -> dict[str, tuple[Groups, np.ndarray]]:
     """Frame key -> (groups, (N, N) affinities) for `frames` of `dataset`; with `temporal`, the groups
-    use the temporal context each model's validation chose (frame by frame without it). `progress`
+    use the temporal context each model's validation chose (frame by frame without it; `causal`: from
+    earlier frames only, as a live stream has them). `progress`
     hears the count of frames done, `each` every frame's answer as soon as it is final (frame by frame:
     at once; with temporal context: once its model's frames are done). A frame the model cannot read
     raises InputError before any work."""
@@ -40,7 +41,7 @@ def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamil
             progress(len(out) if not temporal else len(out) + len(matrices))
         if temporal:
             order = [dataset.index_of(f.key) for f in batch]
-            for f, A, g in zip(batch, matrices, model.sequence_groups(batch, matrices, order)):
+            for f, A, g in zip(batch, matrices, model.sequence_groups(batch, matrices, order, causal)):
                 out[f.key] = (g, A)
                 each(f.key, g, A)
     return out
