@@ -80,7 +80,8 @@ def text_table(summary: dict) -> str:
         df["clusterer"] = [f"{c} @ {t:.2f}" if isinstance(c, str) else ""
                            for c, t in zip(df["clusterer"], df["threshold"])]
     columns = ["fold"] + [c for c in ("clusterer", "temporal") if c in df] + [
-        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORE_KEYS] + [c for c in ("sequence T=1 f1", "causal T=1 f1") if c in df]
+        f"{T} {k}" for T in ("T=1", "T=2/3") for k in SCORE_KEYS] + [
+        c for c in ("sequence T=1 f1", "causal T=1 f1") if c in df]
     return df[columns].fillna("").to_string(index=False, float_format=lambda v: f"{v:.3f}")
 
 
