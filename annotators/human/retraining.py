@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from annotators.human.store import ProjectLabels
 from dante.data.fileio import atomic_write_text, read_text
@@ -39,6 +40,8 @@ from dante.learn.training import PairSet, affinities, train_model
 from dante.metrics import evaluate_groups
 from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 
+LEARNING_RATE = 1e-3  # for every way: a fine-tune at 3e-4 was still improving on validation after 20 epochs
+# (100 corrected SALSA frames: validation loss 0.117, against 0.105 at 1e-3)
 BLOCK = 10  # frames per contiguous block of the split (fewer where fewer than BLOCKS_AT_LEAST blocks of ten)
 BLOCKS_AT_LEAST = 6  # the split needs six blocks for one of validation and one held out
 SMALLEST_BLOCK = 3
@@ -65,13 +68,17 @@ class RetrainSplit:
     @classmethod
     def of(cls, store: ProjectLabels) -> "RetrainSplit":
         frames = [f for f in store.corrected_dataset().frames if f.labelled]
+        return cls.of_frames(frames, set(store.edited_keys()), store.labels_digest())
+
+    @classmethod
+    def of_frames(cls, frames: Sequence[Frame], corrected: set[str], labels_digest: str = "") -> "RetrainSplit":
         block = min(BLOCK, len(frames) // BLOCKS_AT_LEAST)
         if block < SMALLEST_BLOCK:
             raise InputError(f"expected at least {SMALLEST_BLOCK * BLOCKS_AT_LEAST} labelled or corrected frames "
                              f"to retrain, found {len(frames)}")
         split = block_split(len(frames), block)
         train, val, held_out = ([frames[i] for i in idx] for idx in (split.train, split.val, split.test))
-        return cls(train, val, held_out, set(store.edited_keys()), store.labels_digest())
+        return cls(train, val, held_out, corrected, labels_digest)
 
     def counts(self) -> dict:
         def c(frames):
@@ -196,8 +203,46 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
     """
     start = time.perf_counter()
     split = RetrainSplit.of(store)
-    config = current.config
     wanted = tuple(choices or ((SCRATCH,) if from_scratch else CHOICES))
+    cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=LEARNING_RATE)
+    trained = train_ways(split, current, wanted, cfg, progress, should_stop, old_frames)
+    model, choice, val_f1 = trained.model, trained.clusterer, trained.tried[trained.chosen]
+    before = score_on(split.held_out, current_groups)
+    after = score_on(split.held_out, model.groups)
+    model.meta = ModelMeta(
+        dataset=DatasetRef.of(dataset), parent=parent, created=now(),
+        annotations={"path": str(store.path), "label_set": store.label_set, "labels_sha256": split.labels_digest,
+                     "corrected_frames": len(split.corrected)},
+        frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
+        clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
+        scores={"held_out_before": before, "held_out_after": after, "split": split.counts()},
+        training=TrainingRecord(train_config=dataclasses.asdict(cfg), members=len(model.members),
+                                best_epochs=trained.best_epochs, seconds=time.perf_counter() - start,
+                                machine=machine(), extra={"from_scratch": trained.chosen in (SCRATCH, JOINT),
+                                                          "way": trained.chosen, "ways_val_f1": trained.tried,
+                                                          "not_tried": trained.left_out}))
+    return Outcome(model, before, after, split.counts(), trained.history, chosen=trained.chosen, tried=trained.tried,
+                   left_out=trained.left_out)
+
+
+@dataclass
+class Trained:
+    """The way validation chose, its model (clusterer set), and the evidence."""
+
+    model: DanteModel
+    clusterer: Any  # dante.learn.selection's choice for the model
+    chosen: str
+    tried: dict[str, float]  # way -> validation T=1 F1
+    left_out: dict[str, str]  # way -> why it was not tried
+    best_epochs: tuple[int, ...]
+    history: list[dict]
+
+
+def train_ways(split: RetrainSplit, current: DanteModel, wanted: Sequence[str], cfg: TrainConfig,
+               progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
+               old_frames: Sequence[Frame] | None = None) -> Trained:
+    """Train in each way of `wanted` on the split's train frames (early stopping and the clusterer on its
+    validation frames) and keep the way with the best validation T=1 F1 (ties: the first in CHOICES)."""
     unknown = [c for c in wanted if c not in CHOICES]
     if unknown:
         raise InputError(f"unknown way of retraining {unknown[0]!r}; expected some of {', '.join(CHOICES)}")
@@ -208,11 +253,9 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
         old, why = (list(old_frames) if old_frames else None), "no training data given"
     if old is None:
         left_out = {c: why for c in wanted if c in NEEDS_OLD_DATA}
-    ways = [c for c in wanted if c not in left_out]
+    ways = [c for c in CHOICES if c in wanted and c not in left_out]
+    config = current.config
     val = PairSet.build(split.val, config)
-    # one learning rate for all: a fine-tune at 3e-4 was still improving on validation after 20 epochs
-    # (100 corrected SALSA frames: validation loss 0.117, against 0.105 at 1e-3)
-    cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=1e-3)
     history: list[dict] = []
     results: dict[str, tuple] = {}
     for n_way, way in enumerate(ways):
@@ -235,24 +278,11 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
         model = DanteModel(config, members).round_trip()
         choice, val_f1 = select(Evidence(split.val, affinities(model, val)), rule="1se", temporal=(NONE,))
         model.method, model.threshold = choice.method, choice.threshold
-        results[way] = (model, choice, val_f1, best_epochs)
+        results[way] = (model, choice, val_f1, tuple(best_epochs))
     tried = {way: r[2] for way, r in results.items()}
     chosen = max(ways, key=lambda w: (tried[w], -ways.index(w)))
-    model, choice, val_f1, best_epochs = results[chosen]
-    before = score_on(split.held_out, current_groups)
-    after = score_on(split.held_out, model.groups)
-    model.meta = ModelMeta(
-        dataset=DatasetRef.of(dataset), parent=parent, created=now(),
-        annotations={"path": str(store.path), "label_set": store.label_set, "labels_sha256": split.labels_digest,
-                     "corrected_frames": len(split.corrected)},
-        frames=FrameSplit(train=keys(split.train), val=keys(split.val), held_out=keys(split.held_out)),
-        clusterer={**choice.to_dict(), "rule": "1se", "val_f1": val_f1},
-        scores={"held_out_before": before, "held_out_after": after, "split": split.counts()},
-        training=TrainingRecord(train_config=dataclasses.asdict(cfg), members=len(model.members),
-                                best_epochs=tuple(best_epochs), seconds=time.perf_counter() - start,
-                                machine=machine(), extra={"from_scratch": chosen in (SCRATCH, JOINT), "way": chosen,
-                                                          "ways_val_f1": tried, "not_tried": left_out}))
-    return Outcome(model, before, after, split.counts(), history, chosen=chosen, tried=tried, left_out=left_out)
+    model, choice, _, best_epochs = results[chosen]
+    return Trained(model, choice, chosen, tried, left_out, best_epochs, history)
 
 
 class RetrainJob:
