@@ -21,9 +21,10 @@ page (they are the annotator's knowledge only). Modes:
   (a reaction slower than the margin) it steps back to (B, each press counted), fixes, and checks forward
   frame by frame; frames the margin left unaccepted before the wrong one it accepts one by one (Enter, N).
   A pause of playback by itself is looked at like any stop.
-- `online`: `play`, with the model layer recalibrated on the reviewed frames as the annotator works
-  (annotators/human/online.py); `frame-online`: `frame` with the same learning, where the model's
-  prediction is the only suggestion (its effect alone).
+- `online`: `play`, with the model layer learning from the reviewed frames as the annotator works
+  (annotators/human/online.py: recalibrations and retrained networks, each judged on the reviews after
+  it); `frame-online`: `frame` with the same learning, where the model's prediction is the only
+  suggestion (its effect alone).
 
 Every run ends with every labelled frame equal to its truth, at any rate, reaction and margin. Each record
 also says how many wrong frames stops accepted (`wrong_accepted`), how many frames were stepped back over
@@ -86,7 +87,7 @@ class Effort:
     stops: int = 0  # playback stopped by the annotator
     passed: int = 0  # frames shown during playback
     took_model: int = 0  # edits that took the model's groups for the frame (D), counted among the edits
-    adopted: int = 0  # online: recalibrations adopted, of `fits`
+    adopted: int = 0  # online: candidates adopted (recalibrations and networks), of `fits`
     fits: int = 0
     wrong_accepted: int = 0  # wrong frames a stop accepted (a reaction slower than the margin)
     stepped_back: int = 0  # frames stepped back over to fix them (B presses, counted among the keys)
@@ -193,15 +194,15 @@ class SimulatedAnnotator:
         self.effort.keys, self.effort.steps = self.effort.keys + 1, self.effort.steps + 1
 
     def learn(self) -> None:
-        """Online: a fit after every few reviews, adopted by the gate (in the page it runs in the background)."""
-        if self.learner is None or not self.learner.due():
+        """Online: every review judges the learner's pending candidates (adopting or dropping one swaps the
+        layer), and a fit after every few reviews (in the page both run off the page's thread; here a fit's
+        candidates are judged from the next review on, though the page has them seconds later)."""
+        if self.learner is None:
             return
-        fit = self.learner.fit()
-        if fit is not None:
-            self.effort.fits += 1
-            if fit.adopted:
-                self.effort.adopted += 1
-                self.ws.replace_layer(MODEL, self.learner.annotator())
+        if self.learner.observe():
+            self.ws.replace_layer(MODEL, self.learner.annotator())
+        if self.learner.due():
+            self.learner.fit()
 
     # -- the modes --------------------------------------------------------------------------------
 
@@ -315,6 +316,9 @@ def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings |
     annotator = SimulatedAnnotator(scenario, path, mode, settings, reaction)
     effort = annotator.run()
     effort.accepts = annotator.store.actions - effort.edits  # Enter, and each span playback accepted
+    if annotator.learner is not None:
+        effort.fits = len(annotator.learner.history)
+        effort.adopted = sum(c.adopted for c in annotator.learner.history)
     annotator.check(path)
     changes = true_changes(scenario.truth)
     record = {k: v for k, v in dataclasses.asdict(effort).items() if k != "paused_at"}

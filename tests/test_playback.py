@@ -194,9 +194,12 @@ def test_the_learning_curve_scores_what_each_frame_suggested_against_the_labels_
     assert ws.learning_curve() == [1.0, 0.75]
 
 
-def test_the_gate_refuses_a_calibration_that_would_cost_edits_and_keeps_one_that_saves_them(tmp_path):
-    """Affinities that say 'apart' at 0.45 are fixed by a shift the reviews teach; a model already right
-    gains nothing and keeps its network as it came."""
+def test_a_candidate_is_adopted_by_the_edits_of_the_reviews_after_it_and_refused_when_it_saves_none(tmp_path):
+    """Affinities that say 'apart' at 0.45 are fixed by a shift the reviews teach: judged on the next
+    PREQUENTIAL reviewed frames it needs fewer edits, so it is adopted; for a model already right it saves
+    nothing and is refused, the network kept as it came."""
+    from annotators.human.online import PREQUENTIAL
+
     ids = IDS
     unsure = np.full((6, 6), 0.1)
     for g in TRUTH:
@@ -212,20 +215,48 @@ def test_the_gate_refuses_a_calibration_that_would_cost_edits_and_keeps_one_that
         def digest(self):
             return "unsure"
 
-    frames = frames_of([None] * 40)
+    frames = frames_of([None] * 50)
     ds = Dataset("still", frames, sha256={"still": "x"})
     store = ProjectLabels(tmp_path / "c.sqlite", ds)
     for f in frames[:30]:
         store.set(f, TRUTH)
-    model = Unsure(TRUTH)
-    learner = OnlineLearner(ds, store, model, model.annotate)
-    fit = learner.fit()
-    assert fit is not None and fit.adopted and fit.edits_after[1] < fit.edits_before[1]
-    assert same_partition(learner.annotator().annotate(frames[35]).groups, TRUTH)
-    right = Fixed(TRUTH)
-    refusing = OnlineLearner(ds, store, right, right.annotate)
-    fit = refusing.fit()
-    assert fit is not None and not fit.adopted and refusing.annotator() is right
+    model, right = Unsure(TRUTH), Fixed(TRUTH)
+    learner, refusing = OnlineLearner(ds, store, model, model.annotate), OnlineLearner(ds, store, right, right.annotate)
+    for each in (learner, refusing):
+        each.observe()  # the frames it learns from are not judged
+        assert [c.kind for c in each.fit()] == ["calibration"] and each.annotator() is each.base  # pending
+    for f in frames[30:30 + PREQUENTIAL - 1]:
+        store.set(f, TRUTH)
+    assert not learner.observe() and learner.history[0].verdict == "pending"
+    store.set(frames[30 + PREQUENTIAL - 1], TRUTH)
+    assert learner.observe() and learner.history[0].verdict == "adopted"
+    assert learner.history[0].edits_candidate < learner.history[0].edits_current
+    assert same_partition(learner.annotator().annotate(frames[45]).groups, TRUTH)
+    assert not refusing.observe() and refusing.history[0].verdict == "refused" and refusing.annotator() is right
+    for f in frames[40:40 + PREQUENTIAL]:  # the scene breaks up: the network as it came is right again
+        store.set(f, tuple((p,) for p in f.ids))
+    assert learner.observe() and learner.history[0].verdict == "dropped" and learner.annotator() is model
+
+
+@needs_data
+def test_a_retrained_network_is_a_candidate_of_a_dante_layer(tmp_path):
+    """Where the layer is a DANTE model, a fit also retrains its networks on the reviewed frames (a way
+    of NETWORK_WAYS, validation blocks choosing), judged like a calibration."""
+    from annotators.dante_model import dante_annotator
+    from annotators.human.online import NETWORK_WAYS
+    from dante import load_dataset
+    from dante.learn.checkpoint import DanteModel
+
+    scene = load_dataset("synthetic:people=6,frames=40,seed=8")
+    blind = Dataset(scene.name, [f.with_groups(None) for f in scene.frames], sha256=scene.sha256)
+    store = ProjectLabels(tmp_path / "c.sqlite", blind)
+    for f, t in zip(blind.frames[:24], scene.frames[:24]):
+        store.set(f, t.groups)
+    model = dante_annotator(blind)
+    learner = OnlineLearner(blind, store, model, model.annotate)
+    made = learner.fit()
+    assert [c.kind for c in made][0] == "calibration" and made[1].kind in NETWORK_WAYS
+    assert isinstance(made[1].learnt, DanteModel) and made[1].fitted_on == frozenset(f.key for f in blind.frames[:24])
 
 
 def test_calibration_rescales_logits():

@@ -1,22 +1,27 @@
-"""The model learns while a person annotates: after every few new reviews (or when the person pauses),
-the model layer is recalibrated on the reviewed frames in the background and adopted only when it needs
-no more edits on reviewed frames it was not fitted on.
+"""The model learns while a person annotates: after every few new reviews (or when the person pauses), new
+candidates for the model layer are fitted on the reviewed frames in the background, and each is judged
+prequentially: on every frame the person reviews after it was fitted, the edits its groups would have
+needed are counted beside the edits of the model in use (both from the frame alone, with weights fixed
+before that review). After PREQUENTIAL such frames a candidate that needed fewer edits is adopted, else it
+is refused; the model it replaced is then judged against it the same way, and takes its place back where
+it needs fewer edits (the adopted one is dropped). Unreviewed frames are annotated by the adopted model.
 
-What is learnt is cheap and cannot forget what the network knows: a rescaling of the network's
-affinities, a' = sigmoid(scale * logit(a) + shift), fitted by penalised logistic regression on the
-reviewed frames' pairs (together or not), and the clusterer and threshold that need the fewest edits on
-them (edits as the page counts them: annotators/human/edits.py). Each of the annotator's models (the
-fold models of held-out predictions, each on its own frames) learns from the frames it annotates only.
-Reviewed frames come in contiguous blocks of BLOCK; every HOLD_OUT-th block is held out. A candidate is
-adopted when it needs fewer edits than the current model on the frames it was fitted on, and at least
-MARGIN edits and MARGIN_SHARE fewer on the held-out blocks (a smaller gain is within what a change of
-scene undoes); else it is refused and the current model stays. Fitting reads the reviewed labels only,
-never a frame's own labels.
+Two kinds of candidate, for the model of the latest reviewed frame (each of the annotator's models, the
+fold models of held-out predictions, learns from the frames it annotates only):
+- a calibration, cheap and unable to forget what the network knows: a rescaling of the network's
+  affinities, a' = sigmoid(scale * logit(a) + shift), fitted by penalised logistic regression on the
+  reviewed frames' pairs (together or not), with the clusterer and threshold that need the fewest edits
+  on them (edits as the page counts them: annotators/human/edits.py);
+- a network: the model's networks retrained on the reviewed frames in the ways of NETWORK_WAYS, the
+  validation blocks of those frames choosing (annotators/human/retraining.py's train_ways, at most
+  NETWORK_EPOCHS epochs), where the layer is a DANTE model and at least 18 frames were reviewed.
+Fitting reads the reviewed labels only, never a frame's own labels.
 """
 
 from __future__ import annotations
 
 import hashlib
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -29,12 +34,14 @@ from dante.frames import Dataset, Frame, Groups, same_group_matrix
 from dante.learn.clustering import CLUSTERERS, cluster_groups, logit
 
 EVERY = 20  # new reviews between two fits
-BLOCK = 5  # reviewed frames per contiguous block
-HOLD_OUT = 3  # every third block is held out for the gate
+PREQUENTIAL = 10  # reviewed frames a candidate is judged on before it is adopted or refused
 MOST_FRAMES = 200  # the most recent reviewed frames a fit uses (the scene moves on)
+LEAST_FRAMES = 10  # reviewed frames of a model before it is calibrated
 THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7)
 L2 = 5.0  # pull of the rescaling towards the network's own affinities (scale 1, shift 0)
-MARGIN, MARGIN_SHARE = 2, 0.1  # a candidate must save at least 2 edits and a tenth on the held-out blocks
+NETWORK_EPOCHS = 5  # the most epochs of a network candidate (a retrain takes seconds, not minutes)
+CALIBRATION = "calibration"
+NETWORK_WAYS = ("fine-tune", "last layers", "from scratch")  # retraining.py's ways without old data to load
 
 
 @dataclass(frozen=True)
@@ -53,24 +60,20 @@ class Calibration:
         return cluster_groups(ids, self.affinities(A), self.method, self.threshold)
 
 
-class Calibrated(Annotator):
-    """A model annotator whose models' affinities are rescaled and clustered anew (networks untouched);
-    a model without a calibration annotates as it did."""
+class Learnt(Annotator):
+    """A model annotator whose models are replaced where the learner adopted something: a calibration
+    (the network's affinities rescaled and clustered anew) or a retrained network; a model without either
+    annotates as it did."""
 
     has_affinities = True
 
     def __init__(self, base: Annotator, base_annotation: Callable[[Frame], Annotation | None],
-                 calibrations: dict[str, Calibration], version: int):
-        self.base, self.base_annotation, self.calibrations, self.version = base, base_annotation, calibrations, version
+                 adopted: dict[str, object], version: int):
+        self.base, self.base_annotation, self.adopted, self.version = base, base_annotation, adopted, version
         self.name = base.name
 
     def annotate(self, frame: Frame) -> Annotation | None:
-        a = self.base_annotation(frame)
-        c = self.calibrations.get(self.base.model_key(frame))
-        if c is None or a is None or a.affinities is None or frame.n < 2:
-            return a
-        A = c.affinities(a.affinities)
-        return Annotation(cluster_groups(frame.ids, A, c.method, c.threshold), A)
+        return annotate_with(self.adopted.get(self.base.model_key(frame)), frame, self.base_annotation)
 
     def model_key(self, frame: Frame) -> str:
         return self.base.model_key(frame)
@@ -82,45 +85,73 @@ class Calibrated(Annotator):
         base = self.base.digest()
         if base is None:
             return None
-        return hashlib.sha256(f"{base}|{sorted(self.calibrations.items())}".encode()).hexdigest()
+        parts = sorted(f"{k}:{v if isinstance(v, Calibration) else id(v)}" for k, v in self.adopted.items())
+        return hashlib.sha256(f"{base}|{parts}|{self.version}".encode()).hexdigest()
+
+
+def annotate_with(learnt, frame: Frame, base_annotation: Callable[[Frame], Annotation | None]) -> Annotation | None:
+    """A frame's annotation under what was learnt for its model (None: the model as it came)."""
+    if learnt is None or frame.n < 2:
+        return base_annotation(frame)
+    if isinstance(learnt, Calibration):
+        a = base_annotation(frame)
+        if a is None or a.affinities is None:
+            return a
+        A = learnt.affinities(a.affinities)
+        return Annotation(cluster_groups(frame.ids, A, learnt.method, learnt.threshold), A)
+    A = learnt.affinity_matrix(frame)  # a retrained DanteModel
+    return Annotation(learnt.groups(frame, A), A)
 
 
 @dataclass
-class Fit:
-    """One fit and the gate's evidence: edits of the current model and of the candidate."""
+class Candidate:
+    """One fit and its prequential evidence: edits of the model in use and of the candidate on the frames
+    reviewed after the fit."""
 
-    candidate: Calibration
-    model: str  # which of the annotator's models it calibrates
-    train_frames: int
-    held_out_frames: int
-    edits_before: tuple[int, int]  # (fitted on, held out)
-    edits_after: tuple[int, int]
+    kind: str  # CALIBRATION, or the way a network was retrained (retraining.py's CHOICES)
+    model: str  # which of the annotator's models it would replace
+    learnt: object  # a Calibration or a DanteModel; None: the model as it came (judged to take its place back)
+    fitted_on: frozenset[str]  # the reviewed frames it learnt from
+    edits_current: int = 0
+    edits_candidate: int = 0
+    judged: int = 0
+    verdict: str = "pending"  # pending, adopted, refused, dropped (adopted, then replaced back)
+    note: str = ""
 
     @property
     def adopted(self) -> bool:
-        (fit, held), (fit_now, held_now) = self.edits_after, self.edits_before
-        return fit < fit_now and held <= held_now - max(MARGIN, MARGIN_SHARE * held_now)
+        return self.verdict in ("adopted", "dropped")
+
+    def line(self) -> str:
+        return (f"{self.kind} of {self.model}: {self.verdict} ({self.edits_current} → {self.edits_candidate} edits on "
+                f"{self.judged} frames reviewed after it)")
 
 
 class OnlineLearner:
-    """Recalibrates a dataset's model layer from the frames a person reviews."""
+    """Learns a dataset's model layer from the frames a person reviews: fits candidates, judges them on the
+    reviews that follow, adopts and drops them."""
 
     def __init__(self, dataset: Dataset, store: ProjectLabels, base: Annotator,
-                 base_annotation: Callable[[Frame], Annotation | None], every: int = EVERY):
+                 base_annotation: Callable[[Frame], Annotation | None], every: int = EVERY,
+                 networks: bool = True):
         self.dataset, self.store, self.base, self.base_annotation = dataset, store, base, base_annotation
-        self.every = every
+        self.every, self.networks = every, networks and base.family is not None
         self.fitted_at = 0  # reviewed frames at the last fit
-        self.history: list[Fit] = []
-        self.current: dict[str, Calibration] = {}  # model key -> its adopted calibration (none: as it came)
+        self.history: list[Candidate] = []
+        self.pending: list[Candidate] = []
+        self.current: dict[str, object] = {}  # model key -> what is adopted for it (none: as it came)
+        self.judged: set[str] = set()  # reviewed frames already counted for the pending candidates
+        self.version = 0
+        self.lock = threading.RLock()
 
     def due(self, pausing: bool = False) -> bool:
         """Enough new reviews for a fit (when the person pauses: any new ones)."""
         new = len(self.store.reviewed_keys()) - self.fitted_at
-        return new >= (1 if pausing else self.every) and len(self.store.reviewed_keys()) >= BLOCK * HOLD_OUT
+        return new >= (1 if pausing else self.every) and len(self.store.reviewed_keys()) >= LEAST_FRAMES
 
-    def _reviewed(self) -> list[Row]:
+    def _reviewed(self, keys: Sequence[str]) -> list[Row]:
         out = []
-        for key in self.store.reviewed_keys():
+        for key in keys:
             frame = self.dataset.frames[self.dataset.index_of(key)]
             a = self.base_annotation(frame)
             labels = self.store.correction(key)
@@ -128,35 +159,103 @@ class OnlineLearner:
                 out.append(Row(frame, labels, a.affinities, a.groups))
         return out
 
-    def fit(self) -> Fit | None:
-        """Fit a candidate for the model of the latest reviewed frame on the frames that model annotates,
-        and judge it; the caller adopts the learner's annotator when `adopted`."""
-        self.fitted_at = len(self.store.reviewed_keys())
-        rows = self._reviewed()
+    def fit(self, should_stop: Callable[[], bool] | None = None) -> list[Candidate]:
+        """New candidates for the model of the latest reviewed frame, from the frames that model annotates;
+        they wait for the reviews that follow (`observe`)."""
+        reviewed = self.store.reviewed_keys()
+        self.fitted_at = len(reviewed)
+        rows = self._reviewed(reviewed)
         if not rows:
-            return None
+            return []
         model = self.base.model_key(rows[-1].frame)
         rows = [r for r in rows if self.base.model_key(r.frame) == model][-MOST_FRAMES:]
-        if len(rows) < BLOCK * HOLD_OUT:
+        if len(rows) < LEAST_FRAMES:
+            return []
+        seen = frozenset(r.frame.key for r in rows)
+        scale, shift = rescaling(rows)
+        options = [Calibration(scale, shift, m, t) for m in CLUSTERERS for t in THRESHOLDS]
+        chosen = min(options, key=lambda c: edits(rows, c))
+        made = [Candidate(CALIBRATION, model, chosen, seen)]
+        network = self._network(rows, model, should_stop) if self.networks else None
+        if network is not None:
+            made.append(Candidate(network[0], model, network[1], seen))
+        with self.lock:
+            self.pending = [c for c in self.pending if c.model != model] + made  # the newer evidence wins
+            self.history.extend(made)
+        return made
+
+    def _network(self, rows: Sequence[Row], model: str, should_stop) -> tuple[str, object] | None:
+        """The model's networks retrained on the rows (validation blocks of them choosing the way)."""
+        from annotators.human.retraining import RetrainSplit, train_ways
+        from dante.errors import InputError
+        from dante.learn.config import TrainConfig
+
+        family = self.base.family
+        assert family is not None
+        start = self.current.get(model)
+        if not hasattr(start, "members"):  # a calibration or nothing adopted: from the network as it came
+            start = family.models.get(model) or family.all
+        frames = [r.frame.with_groups(r.labels) for r in rows]
+        try:
+            split = RetrainSplit.of_frames(frames, {f.key for f in frames})
+        except InputError:
             return None
-        held = [r for k, r in enumerate(rows) if (k // BLOCK) % HOLD_OUT == HOLD_OUT - 1]
-        train = [r for k, r in enumerate(rows) if (k // BLOCK) % HOLD_OUT != HOLD_OUT - 1]
-        scale, shift = rescaling(train)
-        candidates = [Calibration(scale, shift, m, t) for m in CLUSTERERS for t in THRESHOLDS]
-        current = self.current.get(model)
-        chosen = min(candidates, key=lambda c: (edits(train, c), c != current))
-        fit = Fit(chosen, model, len(train), len(held), (edits(train, current), edits(held, current)),
-                  (edits(train, chosen), edits(held, chosen)))
-        self.history.append(fit)
-        if fit.adopted:
-            self.current = {**self.current, model: chosen}
-        return fit
+        cfg = TrainConfig(epochs=NETWORK_EPOCHS, patience=3, lr=1e-3)
+        trained = train_ways(split, start, NETWORK_WAYS, cfg, should_stop=should_stop)  # type: ignore[arg-type]
+        return trained.chosen, trained.model
+
+    def observe(self) -> bool:
+        """Count the frames reviewed since the last call for every pending candidate; adopt, refuse or drop
+        those judged on PREQUENTIAL frames. True when what annotates changed."""
+        with self.lock:
+            new = [k for k in self.store.reviewed_keys() if k not in self.judged]
+            self.judged.update(new)
+            changed = False
+            for row in self._reviewed(new):
+                key = self.base.model_key(row.frame)
+                for c in [c for c in self.pending if c.model == key and row.frame.key not in c.fitted_on]:
+                    if c not in self.pending:  # settled by another's verdict on this very frame
+                        continue
+                    c.edits_current += self._edits(self.current.get(key), row)
+                    c.edits_candidate += self._edits(c.learnt, row)
+                    c.judged += 1
+                    if c.judged >= PREQUENTIAL:
+                        changed |= self._decide(c)
+            return changed
+
+    def _edits(self, learnt, row: Row) -> int:
+        a = annotate_with(learnt, row.frame, lambda _f: Annotation(row.base_groups, row.affinities))
+        return len(fewest_edits(row.frame.ids, a.groups if a is not None else row.base_groups, row.labels))
+
+    def _decide(self, c: Candidate) -> bool:
+        self.pending.remove(c)
+        if c.edits_candidate >= c.edits_current:
+            if c.verdict == "pending":
+                c.verdict = "refused"
+            return False
+        if c.note.startswith("back:"):  # the model replaced earlier takes its place back
+            for old in self.history:
+                if old.model == c.model and old.verdict == "adopted" and old.learnt is self.current.get(c.model):
+                    old.verdict = "dropped"
+        c.verdict = "adopted"
+        replaced = self.current.get(c.model)
+        self.current = {**{k: v for k, v in self.current.items() if k != c.model},
+                        **({c.model: c.learnt} if c.learnt is not None else {})}
+        self.version += 1
+        for p in self.pending:
+            if p.model == c.model and p.verdict == "pending":
+                p.verdict = "refused"  # judged against a model no longer in use
+        self.pending = [p for p in self.pending if p.model != c.model]
+        if not c.note.startswith("back:"):
+            self.pending.append(Candidate("the model before", c.model, replaced, c.fitted_on, note="back:"))
+        return True
 
     def annotator(self) -> Annotator:
-        """The model layer with the adopted calibration (the network as it came until one is adopted)."""
-        if not self.current:
-            return self.base
-        return Calibrated(self.base, self.base_annotation, dict(self.current), len(self.history))
+        """The model layer with what is adopted (the models as they came until something is)."""
+        with self.lock:
+            if not self.current:
+                return self.base
+            return Learnt(self.base, self.base_annotation, dict(self.current), self.version)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import numpy as np
 
 from annotators.base import Annotator
 from annotators.cache import AnnotationCache
-from annotators.human.online import EVERY, Calibrated, OnlineLearner
+from annotators.human.online import EVERY, PREQUENTIAL, Learnt, OnlineLearner
 from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.deferred import Deferred
@@ -67,6 +67,9 @@ class PageWork:
 
     def on_action(self) -> None:
         self.last_action = time.monotonic()
+        learner = self.learner
+        if learner is not None and learner.observe() and learner is self.learner:  # a candidate judged
+            self.replace_layer(MODEL, learner.annotator())
         self.learn()
 
     def _watch_project(self) -> None:
@@ -93,9 +96,7 @@ class PageWork:
 
         def work():
             try:
-                fit = learner.fit()
-                if fit is not None and fit.adopted and learner is self.learner:
-                    self.replace_layer(MODEL, learner.annotator())
+                learner.fit()  # its candidates are judged on the reviews that follow (on_action)
             except Exception:
                 traceback.print_exc(file=sys.stderr)
             finally:
@@ -107,17 +108,16 @@ class PageWork:
     def learning_status(self) -> str:
         learner = self.learner
         if learner is None or not learner.history:
-            return (f"The model learns from your reviews after every {EVERY} of them (or when you pause), and "
-                    "keeps what it learns only where it needs no more edits on reviewed frames it did not learn from.")
-        kept = sum(f.adopted for f in learner.history)
-        last = learner.history[-1]
-        verdict = (f"{'kept' if last.adopted else 'refused'} (edits on held-out reviewed frames "
-                   f"{last.edits_before[1]} → {last.edits_after[1]})")
-        return f"The model learnt from your reviews {len(learner.history)} time(s), {kept} kept; the last {verdict}."
+            return (f"The model learns from your reviews after every {EVERY} of them (or when you pause): a "
+                    f"recalibration and a retrained network, each kept only where it needs fewer edits than the "
+                    f"model in use on the next {PREQUENTIAL} frames you review.")
+        kept = sum(c.adopted for c in learner.history)
+        return (f"The model learnt from your reviews {len(learner.history)} time(s), {kept} kept; the last: "
+                f"{learner.history[-1].line()}.")
 
     def replace_layer(self, name: str, annotator: Annotator) -> None:
         """Swap the annotator behind a layer (a new model version), then annotate every frame again."""
-        if name == MODEL and not isinstance(annotator, Calibrated):
+        if name == MODEL and not isinstance(annotator, Learnt):
             self._learn_on(annotator)
         self.scores.forget(name)
         self._scored.pop(name, None)
