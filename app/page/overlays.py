@@ -21,9 +21,9 @@ from app.logic.palette import SCALE_BAR, STRIP
 PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
               "[role=tab]{padding-left:0.45em !important;padding-right:0.45em !important}"
               ".dante-frame-info{height:2.8em;overflow:hidden;font-size:14px;line-height:1.4em;padding:0 10px}"
-              ".dante-legend{height:5.4em;overflow-y:auto;padding:0 10px}"
-              ".dante-fixes{height:1.5em;overflow:hidden;white-space:nowrap;text-overflow:ellipsis;font-size:13px;"
-              "padding:0 10px}</style>")
+              ".dante-legend{height:4.6em;overflow-y:auto;padding:0 10px}"
+              ".dante-fixes{height:1.35em;line-height:1.35em;overflow:hidden;white-space:nowrap;text-overflow:ellipsis;"
+              "font-size:13px;padding:0 10px}</style>")
 # The page's two habits viser has no setting for, run once per page:
 # - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
 #   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would

@@ -289,7 +289,7 @@ def legend_html(rows: Sequence[LegendRow]) -> str:
              "arrow": lambda r: f"{bar(r.rgb, 3 if r.rgb == HEAD else 2)}&#9656;",
              "edges": lambda r: f"{bar(EDGE_LOW, 2)}{bar(r.rgb, 5)}"}
     items = [f"{marks[r.kind](r)} {r.text}" for r in rows]
-    return '<div class="dante-legend" style="font-size:12px;line-height:1.7">' + " &nbsp; ".join(items) + "</div>"
+    return '<div class="dante-legend" style="font-size:12px;line-height:1.5">' + " &nbsp; ".join(items) + "</div>"
 
 
 def fixes_html(selected: Sequence[str], fixes: Sequence) -> str:

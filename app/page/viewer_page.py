@@ -122,7 +122,6 @@ class ViewerTab(Tab):
         gui, n = self.gui, len(self.app.dataset)
         self.gui_frame_info = gui.add_html("")
         self.gui_legend = gui.add_html("")
-        self.gui_fixes = gui.add_html("")  # the selected person's likeliest fixes, keys 1..3, from every tab
         self.span = Span(n)  # the frames the timeline shows (zoomed by the wheel over it)
         self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2,
                                         marks=tuple((t, str(t)) for t in self.span.ticks()) or None,
@@ -386,9 +385,8 @@ class ViewerTab(Tab):
             shown = s.shown()
             rows = legend_rows(shown, self.ws.colours(s.index, shown), f.has_body,
                                self.ws.group_ids(s.index, shown))
-            self.gui_legend.content = legend_html(rows)
-            self.relabel.offer()
-            self.gui_fixes.content = fixes_html(s.selected, self.relabel.offered)
+            self.relabel.offer()  # the selected person's likeliest fixes, keys 1..3: under the legend, every tab
+            self.gui_legend.content = legend_html(rows) + fixes_html(s.selected, self.relabel.offered)
             self.review.draw()
             self.relabel.draw()
             self.team.draw()
