@@ -60,6 +60,12 @@ def test_the_cross_dataset_benchmark_is_run_by_test_cli_model():
 
 
 @needs_data
+def test_the_learner_speed_benchmark_runs_on_a_tiny_case():
+    out = run("learner_speed.py", "--dataset", "cocktail", "--frames", "20", "--repeats", "1")
+    assert "machine" in out and "one fit on 20 reviewed frames" in out
+
+
+@needs_data
 def test_the_learning_curve_benchmark_runs_on_a_tiny_case():
     out = run("learning_curve.py", "salsa@cocktail-model", "--sizes", "20", "--starts", "1", "--eval", "10",
               "--frames", "40", "--epochs", "1")
