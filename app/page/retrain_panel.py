@@ -11,7 +11,10 @@ from annotators.human.retraining import CHOICES
 from app.logic.retrainer import SHIPPED, Retrainer
 
 BEST = "Best on validation"
-MODES = (BEST, *(c[0].upper() + c[1:] for c in CHOICES))  # every way, and validation choosing among them
+WAY_NAMES = {"fine-tune": "Fine-tune", "replay": "Fine-tune, its training data replayed",
+             "last layers": "Fine-tune the last layers", "from scratch": "New networks",
+             "joint": "New networks, with its training data"}  # annotators/human/retraining.py's CHOICES
+MODES = (BEST, *(WAY_NAMES[c] for c in CHOICES))  # every way, and validation choosing among them
 
 
 class RetrainPanel:
