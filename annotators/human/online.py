@@ -85,8 +85,9 @@ class Learnt(Annotator):
         base = self.base.digest()
         if base is None:
             return None
-        parts = sorted(f"{k}:{v if isinstance(v, Calibration) else id(v)}" for k, v in self.adopted.items())
-        return hashlib.sha256(f"{base}|{parts}|{self.version}".encode()).hexdigest()
+        parts = sorted(f"{k}:{v if isinstance(v, Calibration) else v.digest()}"  # type: ignore[attr-defined]
+                       for k, v in self.adopted.items())
+        return hashlib.sha256(f"{base}|{parts}".encode()).hexdigest()
 
 
 def annotate_with(learnt, frame: Frame, base_annotation: Callable[[Frame], Annotation | None]) -> Annotation | None:
