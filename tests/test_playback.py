@@ -336,3 +336,38 @@ def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_pat
         assert r["wrong_accepted"] == 0  # within the margin: a wrong frame is never accepted
     else:  # slower than the margin: each late stop accepted the wrong frame, and it was stepped back to
         assert r["wrong_accepted"] > 0 and r["stepped_back"] >= r["wrong_accepted"]
+
+
+def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_path):
+    """PageWork (app/logic/background.py): a fit runs in the background once enough frames are reviewed;
+    the reviews after it judge its candidates, and the adopted one becomes the model layer."""
+    from annotators.human.online import EVERY, PREQUENTIAL, Learnt
+    from annotators.names import MODEL
+    from app.logic.background import PageWork
+    from app.page.headless import wait_for
+
+    unsure = np.full((6, 6), 0.1)
+    for g in TRUTH:
+        for p in g:
+            for q in g:
+                unsure[IDS.index(p), IDS.index(q)] = 0.45
+    np.fill_diagonal(unsure, 0)
+
+    class Unsure(Fixed):
+        def annotate(self, frame):
+            return Annotation(tuple((p,) for p in frame.ids), unsure.copy())
+
+        def digest(self):
+            return None
+
+    frames = frames_of([None] * (EVERY + PREQUENTIAL + 5))
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    work = PageWork(ds, {MODEL: Unsure(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds), lambda what: None)
+    for k in range(EVERY):
+        work.ws.act(k, TRUTH, "accept")
+    wait_for(lambda: work.learner.history and not work.learning.locked(), timeout=30)
+    assert work.learner.history[0].verdict == "pending"
+    for k in range(EVERY, EVERY + PREQUENTIAL):
+        work.ws.act(k, TRUTH, "accept")
+    assert work.learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)
+    assert same_partition(work.ws.groups(MODEL, frames[-1]), TRUTH)
