@@ -549,13 +549,14 @@ class Session:
         return bool(people) and self._edit(lambda ids, g: make_alone(ids, g, people), "alone")
 
     def fixes(self) -> list[Fix]:
-        """With one person selected, the few most likely fixes of their group (app/logic's keys 1..3):
-        ranked by the model's affinities and groups and the reviewed frames just before and after."""
+        """With one person selected, the few most likely fixes of their group (the page's keys 1..3):
+        ranked by the model's affinities and groups (where the model has annotated the frame) and the
+        reviewed frames just before and after."""
         with self.lock:
             if len(self.selected) != 1:
                 return []
             f, frames, store = self.frame, self.ws.dataset.frames, self.ws.store
-            model = self.ws.model_annotation(f)
+            model = self.ws.model_annotation(f, compute=False)  # never computed under the page's lock
             neighbours = [store.correction(frames[k].key) for k in (self.index - 1, self.index + 1)
                           if 0 <= k < len(frames) and store.is_reviewed(frames[k].key)]
             return ranked_fixes(f.ids, self.shown(), self.selected[0],
