@@ -29,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-from annotators.dante_model import dante_annotator
+from annotators.dante_model import DanteAnnotator, dante_annotator
 from annotators.human.retraining import retrain
 from annotators.human.store import ProjectLabels
 from dante import Dataset, load_dataset
@@ -57,8 +57,9 @@ def f1s(frames, groups) -> dict:
     return {"T=1": round(scores["T=1"]["f1"], 4), "T=2/3": round(scores["T=2/3"]["f1"], 4)}
 
 
-def one_run(truth: Dataset, blind: Dataset, start_ckpt: str | None, first: int, size: int, evaluated: int,
-            epochs: int, folder: Path) -> dict:
+def one_run(truth: Dataset, blind: Dataset, start_model: DanteAnnotator, own: DanteAnnotator, first: int,
+            size: int, evaluated: int, epochs: int, folder: Path) -> dict:
+    """One start and size: `start_model` annotates the target, `own` is the target's held-out fold models."""
     frames = truth.frames
     corrected, scored = frames[first:first + size], frames[first + size:first + size + evaluated]
     scored = [f for f in scored if f.labelled]
@@ -66,8 +67,6 @@ def one_run(truth: Dataset, blind: Dataset, start_ckpt: str | None, first: int, 
     for f in corrected:
         if f.labelled:
             store.set(blind.frames[blind.index_of(f.key)], f.groups, "corrected")
-    start_model = dante_annotator(blind, start_ckpt)
-    own = dante_annotator(blind)  # the target's held-out fold models
     shown = [blind.frames[blind.index_of(f.key)] for f in scored]
     row = {"size": size, "first": first, "evaluated": len(scored),
            "start": f1s(scored, [start_model.annotate(f).groups for f in shown]),
@@ -131,11 +130,12 @@ def main() -> None:
         truth = dataclasses.replace(truth, frames=truth.frames[:args.frames])
     blind = dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
     rows = []
+    start_model, own = dante_annotator(blind, ckpt), dante_annotator(blind)  # loaded once for every run
     with tempfile.TemporaryDirectory() as tmp:
         for size in (int(s) for s in args.sizes.split(",")):
             evaluated = min(args.eval, len(truth.frames) - size)
             for first in start_points(len(truth.frames), size, evaluated, args.starts):
-                row = one_run(truth, blind, ckpt, first, size, evaluated, args.epochs, Path(tmp))
+                row = one_run(truth, blind, start_model, own, first, size, evaluated, args.epochs, Path(tmp))
                 rows.append(row)
                 print(f"N={size:4d} from frame {first:4d}: start {row['start']['T=1']:.3f}, retrained "
                       f"{row['retrained']['T=1'] if row['retrained'] else float('nan'):.3f} ({row['way']}), kept "

@@ -194,26 +194,25 @@ def test_the_learning_curve_scores_what_each_frame_suggested_against_the_labels_
     assert ws.learning_curve() == [1.0, 0.75]
 
 
+class Unsure(Fixed):
+    """A model that leaves everyone alone, its affinities 0.45 within TRUTH's groups and 0.1 elsewhere:
+    'apart' everywhere, which a shift of the logits the reviews teach puts right."""
+
+    def annotate(self, frame):
+        together = np.array([[any(p in g and q in g for g in TRUTH) for q in frame.ids] for p in frame.ids])
+        A = np.where(together, 0.45, 0.1)
+        np.fill_diagonal(A, 0)
+        return Annotation(tuple((p,) for p in frame.ids), A)
+
+    def digest(self):
+        return None  # nothing of it is cached on disk
+
+
 def test_a_candidate_is_adopted_by_the_edits_of_the_reviews_after_it_and_refused_when_it_saves_none(tmp_path):
     """Affinities that say 'apart' at 0.45 are fixed by a shift the reviews teach: judged on the next
     PREQUENTIAL reviewed frames it needs fewer edits, so it is adopted; for a model already right it saves
     nothing and is refused, the network kept as it came."""
     from annotators.human.online import PREQUENTIAL
-
-    ids = IDS
-    unsure = np.full((6, 6), 0.1)
-    for g in TRUTH:
-        for p in g:
-            for q in g:
-                unsure[ids.index(p), ids.index(q)] = 0.45
-    np.fill_diagonal(unsure, 0)
-
-    class Unsure(Fixed):
-        def annotate(self, frame):
-            return Annotation(tuple((p,) for p in frame.ids), unsure.copy())
-
-        def digest(self):
-            return "unsure"
 
     frames = frames_of([None] * 50)
     ds = Dataset("still", frames, sha256={"still": "x"})
@@ -345,20 +344,6 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     from annotators.names import MODEL
     from app.logic.background import PageWork
     from app.page.headless import wait_for
-
-    unsure = np.full((6, 6), 0.1)
-    for g in TRUTH:
-        for p in g:
-            for q in g:
-                unsure[IDS.index(p), IDS.index(q)] = 0.45
-    np.fill_diagonal(unsure, 0)
-
-    class Unsure(Fixed):
-        def annotate(self, frame):
-            return Annotation(tuple((p,) for p in frame.ids), unsure.copy())
-
-        def digest(self):
-            return None
 
     frames = frames_of([None] * (EVERY + PREQUENTIAL + 5))
     ds = Dataset("still", frames, sha256={"still": "x"})

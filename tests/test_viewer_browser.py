@@ -53,6 +53,11 @@ def grouped_person(frame):
     return min(grouped, key=lambda k: frame.positions[k, 0])
 
 
+def alone_people(frame):
+    """Indices of the people of `frame` who stand alone, left-most first."""
+    return sorted((k for k, p in enumerate(frame.ids) if (p,) in frame.groups), key=lambda k: frame.positions[k, 0])
+
+
 def click_person(page, scene, k, modifier=None):
     lo, hi = extent(scene)
     x, y = top_down_pixel(page, scene.frames[0].positions[k], lo, hi)
@@ -167,8 +172,7 @@ def test_shift_click_and_new_group(tmp_path, scene):
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame = scene.frames[0]
-            alone = sorted((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
-                           key=lambda k: frame.positions[k, 0])[:2]
+            alone = alone_people(frame)[:2]
             panel_tab(page, "Relabel")
             click_person(page, scene, alone[0])
             click_person(page, scene, alone[1], modifier="Shift")
@@ -204,8 +208,7 @@ def test_dragging_a_person_onto_another_joins_their_group(tmp_path, scene):
     with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url) as page:
             frame = scene.frames[0]
-            alone = min((k for k, p in enumerate(frame.ids) if (p,) in frame.groups),
-                        key=lambda k: frame.positions[k, 0])
+            alone = alone_people(frame)[0]
             onto = grouped_person(frame)
             lo, hi = extent(scene)
             (ax, ay), (bx, by) = (top_down_pixel(page, frame.positions[j], lo, hi) for j in (alone, onto))

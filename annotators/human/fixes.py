@@ -20,6 +20,7 @@ import numpy as np
 
 from annotators.human.edits import new_group
 from dante.frames import Groups, group_of, same_group_matrix, singletons
+from dante.learn.clustering import logit
 
 OFFERED = 3  # fixes shown at once: keys 1..3
 CLIP = 0.01  # pair chances are kept within [CLIP, 1 - CLIP]: one source never makes a change impossible
@@ -97,9 +98,9 @@ def _pair_chances(ids: Sequence[str], affinities: np.ndarray | None,
 
 def _gain(chance: np.ndarray, before: np.ndarray, after: np.ndarray) -> float:
     """Log-odds gained by the pairs whose togetherness changes (each unordered pair once)."""
-    logit = np.log(chance) - np.log1p(-chance)
+    odds = logit(chance)
     changed = np.triu(before != after, 1)
-    return float(np.sum(np.where(after, logit, -logit)[changed]))
+    return float(np.sum(np.where(after, odds, -odds)[changed]))
 
 
 def _distance_to(ids: Sequence[str], person: str, positions: np.ndarray | None):

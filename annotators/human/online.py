@@ -117,7 +117,7 @@ class Candidate:
     edits_candidate: int = 0
     judged: int = 0
     verdict: str = "pending"  # pending, adopted, refused, dropped (adopted, then replaced back)
-    note: str = ""
+    reverts: bool = False  # the model an adopted candidate replaced, judged to take its place back
 
     @property
     def adopted(self) -> bool:
@@ -187,7 +187,7 @@ class OnlineLearner:
 
     def _network(self, rows: Sequence[Row], model: str, should_stop) -> tuple[str, object] | None:
         """The model's networks retrained on the rows (validation blocks of them choosing the way)."""
-        from annotators.human.retraining import RetrainSplit, train_ways
+        from annotators.human.retraining import LEARNING_RATE, RetrainSplit, train_ways
         from dante.errors import InputError
         from dante.learn.config import TrainConfig
 
@@ -201,7 +201,7 @@ class OnlineLearner:
             split = RetrainSplit.of_frames(frames, {f.key for f in frames})
         except InputError:
             return None
-        cfg = TrainConfig(epochs=NETWORK_EPOCHS, patience=3, lr=1e-3)
+        cfg = TrainConfig(epochs=NETWORK_EPOCHS, patience=3, lr=LEARNING_RATE)
         trained = train_ways(split, start, NETWORK_WAYS, cfg, should_stop=should_stop)  # type: ignore[arg-type]
         return trained.chosen, trained.model
 
@@ -234,7 +234,7 @@ class OnlineLearner:
             if c.verdict == "pending":
                 c.verdict = "refused"
             return False
-        if c.note.startswith("back:"):  # the model replaced earlier takes its place back
+        if c.reverts:  # the model replaced earlier takes its place back
             for old in self.history:
                 if old.model == c.model and old.verdict == "adopted" and old.learnt is self.current.get(c.model):
                     old.verdict = "dropped"
@@ -247,8 +247,8 @@ class OnlineLearner:
             if p.model == c.model and p.verdict == "pending":
                 p.verdict = "refused"  # judged against a model no longer in use
         self.pending = [p for p in self.pending if p.model != c.model]
-        if not c.note.startswith("back:"):
-            self.pending.append(Candidate("the model before", c.model, replaced, c.fitted_on, note="back:"))
+        if not c.reverts:
+            self.pending.append(Candidate("the model before", c.model, replaced, c.fitted_on, reverts=True))
         return True
 
     def annotator(self) -> Annotator:
