@@ -182,13 +182,15 @@ def _train(p):
     p.add_argument("--lr", type=float, default=TrainConfig.lr, help="Adam learning rate")
     p.add_argument("--batch-size", type=int, default=TrainConfig.batch_size, help="ordered pairs per training batch")
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
-    p.add_argument("--pretrain", default="none", metavar="auto|none|synthetic|other|A,B",
+    p.add_argument("--pretrain", default="none", metavar="auto|none|synthetic|other|joint|A,B",
                    help="start each fold's networks from weights pretrained on synthetic scenes or on another "
-                        "dataset (head angles); auto: validation chooses among none, synthetic and other")
+                        "dataset (head angles), or train them on the fold's and the other dataset's frames "
+                        "together (joint); A,B: validation chooses among those; auto: among none, synthetic "
+                        "and other")
     p.add_argument("--pretrain-on", metavar="NAME",
-                   help="the other dataset to pretrain on (default: salsa for cocktail, cocktail for salsa)")
+                   help="the other dataset to pretrain (or train jointly) on (default: salsa for cocktail, cocktail for salsa)")
     p.add_argument("--pretrain-frames", type=int, metavar="N",
-                   help="the most frames of the other dataset pretraining learns from, taken evenly (0: all; "
+                   help="the most frames of the other dataset pretraining (or joint training) learns from, taken evenly (0: all; "
                         f"default {PretrainConfig.other_frames})")
     p.add_argument("--pretrain-scenes", type=int, metavar="N",
                    help="synthetic scenes pretraining learns from, the last one stopping it early "
@@ -272,7 +274,7 @@ OTHER_DATASET = {"cocktail": "salsa", "salsa": "cocktail"}
 def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     """The pretraining options --pretrain offers validation, and the frames of each."""
     from dante.data.loading import load_dataset
-    from dante.learn.pretraining import NONE, OTHER, SOURCES, SYNTHETIC, source_frames
+    from dante.learn.pretraining import JOINT, NONE, OTHER, SOURCES, SYNTHETIC, source_frames
 
     head_only = base.angles == (0,)
     other_name = args.pretrain_on or OTHER_DATASET.get(args.dataset or args.name)
@@ -283,9 +285,10 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
         unknown = [s for s in sources if s not in SOURCES]
         if unknown:
             raise InputError(f"--pretrain: expected auto or some of {', '.join(SOURCES)}, found {', '.join(unknown)}")
-    if OTHER in sources and not other_name:
-        raise InputError("--pretrain other: name the dataset to pretrain on with --pretrain-on NAME")
-    other = load_dataset(other_name) if OTHER in sources and other_name else None
+    needs_other = [s for s in sources if s in (OTHER, JOINT)]
+    if needs_other and not other_name:
+        raise InputError(f"--pretrain {needs_other[0]}: name the other dataset with --pretrain-on NAME")
+    other = load_dataset(other_name) if needs_other and other_name else None
     if other is not None and other.digest() == ds.digest():
         raise InputError(f"--pretrain-on {other_name}: that is the dataset being trained; pretraining on it would "
                          "learn from its test folds too. Name another dataset")

@@ -10,7 +10,9 @@ from dataclasses import dataclass, field
 from dante.errors import InputError
 
 NO_PRETRAINING, SYNTHETIC, OTHER = "none", "synthetic", "other"  # where pretrained weights come from
-SOURCES = (NO_PRETRAINING, SYNTHETIC, OTHER)
+JOINT = "joint"  # no pretrained weights: every batch of the fold's pairs is trained beside as many of the other
+# dataset's pairs, drawn afresh each epoch (joint training, weighted half and half)
+SOURCES = (NO_PRETRAINING, SYNTHETIC, OTHER, JOINT)
 
 
 @dataclass

@@ -129,13 +129,14 @@ def _median_epochs(results: Sequence[TrainResult]) -> int:
 
 
 def refit(config: DanteConfig, method: str, threshold: float, frames: Sequence[Frame], epochs: int, members: int,
-          cv: CVConfig, label: str, progress: Progress | None = None, init=None) -> tuple[DanteModel, TrainConfig]:
-    """An ensemble of `config` trained on `frames` for `epochs` epochs, no validation (from `init`'s
-    weights where given)."""
+          cv: CVConfig, label: str, progress: Progress | None = None,
+          start: dict | None = None) -> tuple[DanteModel, TrainConfig]:
+    """An ensemble of `config` trained on `frames` for `epochs` epochs, no validation (from the start its
+    pretraining source gives: `Pretrained.start`)."""
     pairs = PairSet.build(frames, config)
     fixed = dataclasses.replace(cv.train, epochs=epochs)
     trained = [_train(config, pairs, None, fixed, cv.member_seed(k), f"{label} member {k}", progress,
-                      init=init).model for k in range(members)]
+                      **(start or {})).model for k in range(members)]
     return DanteModel(config, trained, method, threshold).round_trip(), fixed
 
 
@@ -161,11 +162,11 @@ class FoldTrainer:
         d, rows = self.data, []
         for k, config in enumerate(candidates(self.base, self.cv.search)):
             for source in self.cv.pretrain:
-                init = self.pretrained.init(config, source) if self.pretrained is not None else None
+                start = self.pretrained.start(config, source) if self.pretrained is not None else {}
                 result = _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(0),
-                                f"fold {self.fold} candidate {k} ({source})", self.progress, init=init)
+                                f"fold {self.fold} candidate {k} ({source})", self.progress, **start)
                 model = DanteModel(config, [result.model]).round_trip()
-                rows.append({"config": config, "pretrain": source, "init": init, "result": result,
+                rows.append({"config": config, "pretrain": source, "start": start, "result": result,
                              "evidence": d.evidence(model),
                              "val_loss": result.history[result.best_epoch - 1]["val_loss"],
                              "multiply_adds": config.multiply_adds(self.largest)})
@@ -203,7 +204,7 @@ class FoldTrainer:
         config, d = winner["config"], self.data
         results = [winner["result"]] + [
             _train(config, d.sets["train"], d.sets["val"], self.cv.train, self.cv.member_seed(k),
-                   f"fold {self.fold} member {k}", self.progress, init=winner["init"])
+                   f"fold {self.fold} member {k}", self.progress, **winner["start"])
             for k in range(1, self.cv.members)]
         counts = [self.cv.members] if self.cv.all_members else range(self.cv.members, 0, -1)
         evidence = {1: winner["evidence"]}
@@ -217,7 +218,7 @@ class FoldTrainer:
     # -- 3. refit ---------------------------------------------------------------------------------
 
     def refit_choice(self, config: DanteConfig, results: list[TrainResult], evidence: Evidence, rule: str,
-                     members: int, init=None) -> bool:
+                     members: int, start: dict | None = None) -> bool:
         if len(self.cv.refits) == 1:
             self.choices["refit"] = {"refit": self.cv.refits[0], "cross_fit_f1": {}}
             return self.cv.refits[0]
@@ -228,7 +229,7 @@ class FoldTrainer:
             selection = select(evidence, choose_on, rule, temporal_options(self.cv))[0]
             frames = d.parts["train"] + [d.parts["val"][i] for i in choose_on]
             model, _ = refit(config, selection.method, selection.threshold, frames, epochs, members, self.cv,
-                             f"fold {self.fold} refit check {k}", self.progress, init)
+                             f"fold {self.fold} refit check {k}", self.progress, start)
             held = [d.parts["val"][i] for i in score_on]
             pairs = PairSet.build(held, config)
             scored = Evidence(held, affinities(model, pairs), d.order["val"][score_on])
@@ -253,10 +254,10 @@ class FoldTrainer:
         frame_by_frame, frame_f1 = select(val, None, rule, (NONE,))
         model = DanteModel(config, [r.model for r in results[:members]], frame_by_frame.method,
                            frame_by_frame.threshold, sequence=sequence).round_trip()
-        if self.refit_choice(config, results, val, rule, members, winner["init"]):
+        if self.refit_choice(config, results, val, rule, members, winner["start"]):
             refitted, _ = refit(config, frame_by_frame.method, frame_by_frame.threshold,
                                 d.parts["train"] + d.parts["val"], _median_epochs(results[:members]), members,
-                                self.cv, f"fold {self.fold} refit", self.progress, winner["init"])
+                                self.cv, f"fold {self.fold} refit", self.progress, winner["start"])
             model.members = refitted.members
         test = d.evidence(model, "test")
         self.choices["selection"] = {"sequence": sequence.to_dict(), "sequence_val_f1": sequence_f1,
@@ -354,9 +355,9 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
     method, threshold = Counter((m.method, m.threshold) for m in fold_models).most_common(1)[0][0]
     sequence = Counter(m.sequence_selection for m in fold_models).most_common(1)[0][0]
     source = Counter(pretrain_of(m) for m in fold_models).most_common(1)[0][0]
-    init = pretrained.init(config, source) if pretrained is not None else None
+    begin = pretrained.start(config, source) if pretrained is not None else {}
     model, fixed = refit(config, method, threshold, frames, max(int(statistics.median(epochs)), 1), members, cv,
-                         "all", progress, init)
+                         "all", progress, begin)
     model.sequence = sequence
     model.meta = ModelMeta(
         dataset=dataset, folds=cv.folds, created=now(), frames=FrameSplit(train=tuple(_keys(frames))),

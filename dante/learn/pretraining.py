@@ -1,9 +1,11 @@
 """More to learn from than a dataset's few hundred frames: DANTE pretrained on synthetic scenes (the
-generator is unlimited) or on another dataset, then trained on each fold from those weights.
+generator is unlimited) or on another dataset, then trained on each fold from those weights; or trained
+on each fold's frames and another dataset's together (joint).
 
 Pretraining never sees the dataset being trained: its early stopping uses frames of its own source
 (the last synthetic sequences, or the other dataset's last tenth), so whether to pretrain, and on what,
-can be one more choice made on each fold's validation frames (dante/learn/crossval.py).
+can be one more choice made on each fold's validation frames (dante/learn/crossval.py). Joint training
+stops early on the fold's own validation frames, as training without other data does.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dante.data.synthetic import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
 from dante.learn.config import NO_PRETRAINING as NONE
-from dante.learn.config import OTHER, SOURCES, SYNTHETIC, PretrainConfig, TrainConfig
+from dante.learn.config import JOINT, OTHER, SOURCES, SYNTHETIC, PretrainConfig, TrainConfig
 from dante.learn.model import Dante, DanteConfig
 from dante.learn.training import PairSet, train_model
 
@@ -43,7 +45,7 @@ def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Datas
     """The frames pretraining on `source` learns from, for a network of `base`'s inputs on `dataset`."""
     if source == SYNTHETIC:
         return synthetic_frames(typical_people(dataset.labelled_frames), budget.scenes, budget.scene_frames)
-    if source == OTHER:
+    if source in (OTHER, JOINT):
         if other is None:
             raise InputError("pretraining on another dataset needs that dataset (--pretrain-on NAME)")
         needed = max(base.angles) + 1
@@ -76,16 +78,27 @@ def pretrain(config: DanteConfig, source: str, frames: Sequence[Frame], cfg: Tra
 
 
 class Pretrained:
-    """Pretrained networks of one run, trained once per (architecture, source) and shared by the folds."""
+    """What each source gives a run's networks to start from: pretrained networks (trained once per
+    (architecture, source) and shared by the folds), or the other dataset's pairs to learn beside."""
 
     def __init__(self, sources: dict[str, list[Frame]], cfg: TrainConfig, seed: int, progress=None,
                  budget: PretrainConfig = PretrainConfig()):
         self.sources, self.cfg, self.seed, self.progress, self.budget = sources, cfg, seed, progress, budget
         self.networks: dict[tuple[DanteConfig, str], Dante] = {}
+        self.pairs: dict[DanteConfig, PairSet] = {}
+
+    def start(self, config: DanteConfig, source: str) -> dict:
+        """`train_model`'s keywords for a network of `config` from `source` (none: {})."""
+        if source == JOINT:
+            if config not in self.pairs:
+                self.pairs[config] = PairSet.build(self.sources[JOINT], config)
+            return {"joint": self.pairs[config]}
+        init = self.init(config, source)
+        return {} if init is None else {"init": init}
 
     def init(self, config: DanteConfig, source: str) -> Dante | None:
         """The weights a network of `config` starts from (None: no pretraining)."""
-        if source == NONE:
+        if source in (NONE, JOINT):
             return None
         if (config, source) not in self.networks:
             report = (lambda record: self.progress(f"pretraining on {source}", record)) if self.progress else None

@@ -86,6 +86,22 @@ def _mirror_half(x: torch.Tensor, signs: torch.Tensor, generator: torch.Generato
     return torch.where(flip[:, None, None], x * signs, x)
 
 
+def _batch_loss(model: Dante, loss_fn: nn.Module, pairs: PairSet, idx: torch.Tensor, signs: torch.Tensor,
+                generator: torch.Generator, device: torch.device) -> torch.Tensor:
+    """The training loss of the pairs `idx` of `pairs`, half of them mirrored."""
+    xb, mb, yb = pairs.x[idx].to(device), pairs.mask[idx].to(device), pairs.y[idx].to(device)
+    return loss_fn(model(_mirror_half(xb, signs, generator), mb), yb)
+
+
+def _joint_order(joint: PairSet | None, count: int, generator: torch.Generator) -> torch.Tensor | None:
+    """This epoch's draw of `count` of the joint pairs (all of them, shuffled, where there are fewer),
+    repeated to `count` so that every training batch has its joint batch."""
+    if joint is None or len(joint) == 0:
+        return None
+    draw = torch.randperm(len(joint), generator=generator)[:count]
+    return draw.repeat(-(-count // len(draw)))[:count]
+
+
 def _bce(model: Dante, pairs: PairSet) -> tuple[float, np.ndarray]:
     p = model.pair_probabilities(pairs.x, pairs.mask)
     y = pairs.y.numpy()
@@ -107,13 +123,16 @@ def _frozen(model: Dante, trainable: str) -> list[nn.Module]:
 def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, cfg: TrainConfig,
                 progress: Callable[[dict], None] | None = None,
                 should_stop: Callable[[], bool] | None = None, init: Dante | None = None,
-                trainable: str = "all") -> TrainResult:
+                trainable: str = "all", joint: PairSet | None = None) -> TrainResult:
     """Train with BCE and mirrored augmentation; keep the weights of the best validation epoch.
 
     `progress` gets a dict per epoch; `should_stop` is polled between batches (cancel);
     `init` starts from a copy of that model's weights (fine-tuning); `trainable` "last": only the
     combining MLP and the output layer learn (the dyad and context encoders stay as they are, batch
-    norm statistics included). Without `val`, all `cfg.epochs` run and the last weights are kept.
+    norm statistics included). `joint`: pairs of other data learnt beside the training pairs, each batch
+    of `train` joined by a batch of as many of them (a fresh draw each epoch; the loss is the mean over
+    both, so each side weighs half however large `joint` is). Without `val`, all `cfg.epochs` run and the
+    last weights are kept.
     """
     start = time.perf_counter()
     torch.manual_seed(cfg.seed)
@@ -133,14 +152,17 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
         for module in frozen:
             module.eval()
         order = torch.randperm(len(train), generator=generator)
+        beside = _joint_order(joint, len(order), generator)
         total, seen = 0.0, 0
         for start_i in range(0, len(order), cfg.batch_size):
             idx = order[start_i:start_i + cfg.batch_size]
             if len(idx) < 2:  # batch norm needs two samples
                 continue
-            xb, mb, yb = train.x[idx].to(device), train.mask[idx].to(device), train.y[idx].to(device)
-            xb = _mirror_half(xb, signs, generator)
-            loss = loss_fn(model(xb, mb), yb)
+            loss = _batch_loss(model, loss_fn, train, idx, signs, generator, device)
+            if beside is not None and len(beside[start_i:start_i + cfg.batch_size]) >= 2:
+                other = _batch_loss(model, loss_fn, joint, beside[start_i:start_i + cfg.batch_size], signs,
+                                    generator, device)
+                loss = (loss + other) / 2
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
