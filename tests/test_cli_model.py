@@ -100,6 +100,19 @@ def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path)
     assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
 
 
+def test_joint_training_is_a_start_validation_chooses_with_refits(tmp_path):
+    """`--pretrain none,joint --pretrain-on OTHER --refit`: every fold trains a candidate beside the other
+    data's pairs, refits the chosen one, and the checkpoints record which start won."""
+    folder = tmp_path / "joint"
+    report = json.loads(dante("train", SCENE, "--out", str(folder), "--epochs", "3", "--patience", "2",
+                              "--members", "1", "--search", "none", "--quiet", "--threads", "1", "--refit",
+                              "--pretrain", "none,joint", "--pretrain-on", "synthetic:people=8,frames=12,seed=9",
+                              "--json").stdout)
+    assert all(f["pretrain"] in ("none", "joint") and f["refit"] for f in report["folds"])
+    fold = DanteModel.load(folder / "fold0.pt")
+    assert [c["pretrain"] for c in fold.meta.training.extra["candidates"]] == ["none", "joint"]
+
+
 def test_pretraining_on_the_dataset_being_trained_is_refused(tmp_path):
     """`--pretrain-on` naming the trained data itself is one line naming the option: it would see the test folds."""
     out = subprocess.run([script("dante"), "train", SCENE, "--out", str(tmp_path / "x"), "--pretrain", "other",

@@ -66,3 +66,31 @@ def test_dante_train_defaults_are_the_configs():
     assert (args.epochs, args.patience, args.lr, args.batch_size) == (
         TrainConfig.epochs, TrainConfig.patience, TrainConfig.lr, TrainConfig.batch_size)
     assert (args.members, args.search, args.seed) == (CVConfig.members, CVConfig.search, CVConfig.seed)
+
+
+def test_joint_training_learns_the_other_pairs_and_without_them_is_unchanged():
+    """`joint` pairs change what one epoch learns; an empty joint set trains exactly as none does."""
+    import torch
+
+    from dante.learn.config import TrainConfig
+    from dante.learn.training import PairSet, train_model
+
+    own = PairSet.build(load_dataset("synthetic:people=5,frames=8,seed=2").frames, HEAD)
+    other = PairSet.build(load_dataset("synthetic:people=9,frames=6,seed=3").frames, HEAD)
+    cfg = TrainConfig(epochs=1, patience=1, batch_size=64)
+    alone, empty, joint = (train_model(HEAD, own, None, cfg, joint=j).model.state_dict()
+                           for j in (None, PairSet.build([], HEAD), other))
+    assert all(torch.equal(alone[k], empty[k]) for k in alone)
+    assert not all(torch.equal(alone[k], joint[k]) for k in alone)
+
+
+def test_a_joint_start_gives_the_other_dataset_pairs_and_no_weights():
+    """Pretrained.start(config, joint): the source frames' pairs for that network, built once; no init."""
+    from dante.learn.config import JOINT, TrainConfig
+    from dante.learn.pretraining import Pretrained
+
+    frames = load_dataset("synthetic:people=4,frames=6,seed=1").labelled_frames
+    pretrained = Pretrained({JOINT: frames}, TrainConfig(epochs=1), seed=0)
+    start = pretrained.start(HEAD, JOINT)
+    assert set(start) == {"joint"} and len(start["joint"]) == sum(f.n * (f.n - 1) for f in frames)
+    assert pretrained.start(HEAD, JOINT)["joint"] is start["joint"] and pretrained.start(HEAD, "none") == {}
