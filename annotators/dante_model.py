@@ -9,7 +9,7 @@ from annotators.base import Annotation, Annotator
 from annotators.names import MODEL
 from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel, ModelFamily
-from dante.learn.predict import predict_frames
+from dante.learn.predict import stream_predictions
 from dante.resources import shipped_models
 
 
@@ -72,8 +72,9 @@ class DanteAnnotator(Annotator):
         """These frames through the one prediction path (dante/learn/predict.py): with the temporal context
         each model's validation chose (what RESULTS.md reports; a frame's groups read its neighbours'
         affinities), else frame by frame. A single frame (`annotate`) is always frame by frame."""
-        predict_frames(dataset, frames, self.family, held_out=self.same_data, temporal=self.temporal,
-                       each=lambda key, groups, A: each(key, Annotation(groups, A)))
+        for frame, groups, A in stream_predictions(dataset, frames, self.family, held_out=self.same_data,
+                                                   temporal=self.temporal):
+            each(frame.key, Annotation(groups, A))
 
 
 def dante_annotator(dataset: Dataset | None, model_path: str | Path | None = None,

@@ -107,7 +107,7 @@ def test_a_whole_sequence_layer_replaces_the_frames_shown_before_its_warm_up(tmp
 
 
 def test_the_dante_layer_uses_the_temporal_context_validation_chose(monkeypatch):
-    """The viewer's DANTE layer annotates a dataset through predict_frames with temporal context (the
+    """The viewer's DANTE layer annotates a dataset through stream_predictions with temporal context (the
     variant RESULTS.md reports), its single frames frame by frame, and caches the two apart."""
     import annotators.dante_model as dante_model
     from annotators.dante_model import dante_annotator
@@ -117,8 +117,9 @@ def test_the_dante_layer_uses_the_temporal_context_validation_chose(monkeypatch)
 
     def predict(*_args, temporal, **_kwargs):
         seen.append(temporal)
+        return iter(())
 
-    monkeypatch.setattr(dante_model, "predict_frames", predict)
+    monkeypatch.setattr(dante_model, "stream_predictions", predict)
     layer = dante_annotator(data)
     layer.annotate_frames(data, data.frames, lambda key, a: None)
     assert seen == [True] and layer.whole_sequence and "temporal" in layer.digest()

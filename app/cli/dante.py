@@ -188,9 +188,11 @@ def _train(p):
                         "together (joint); A,B: validation chooses among those; auto: among none, synthetic "
                         "and other")
     p.add_argument("--pretrain-on", metavar="NAME",
-                   help="the other dataset to pretrain (or train jointly) on (default: salsa for cocktail, cocktail for salsa)")
+                   help="the other dataset to pretrain (or train jointly) on "
+                        "(default: salsa for cocktail, cocktail for salsa)")
     p.add_argument("--pretrain-frames", type=int, metavar="N",
-                   help="the most frames of the other dataset pretraining (or joint training) learns from, taken evenly (0: all; "
+                   help="the most frames of the other dataset pretraining (or joint training) learns from, "
+                        "taken evenly (0: all; "
                         f"default {PretrainConfig.other_frames})")
     p.add_argument("--pretrain-scenes", type=int, metavar="N",
                    help="synthetic scenes pretraining learns from, the last one stopping it early "
@@ -432,9 +434,7 @@ def _predict(p):
     def run(args):  # --out was checked before torch was imported (main)
         check_output(args.affinities, "--affinities")
         from annotators.comparison import check_dataset
-        from dante.data.dante_format import write_group_names
         from dante.learn.checkpoint import ModelFamily
-        from dante.learn.predict import predict_frames
         from dante.resources import shipped_models
 
         ds = dataset_from(args)
@@ -449,34 +449,36 @@ def _predict(p):
         frames = ds.labelled_frames if args.held_out else ds.frames
         if not args.held_out and "all" not in family.models and len(family.models) > 1:
             raise MissingFileError(f"{folder}: expected all.pt in the model folder (or pass --held-out)")
-        predicted = predict_frames(ds, frames, family, args.held_out, temporal=not args.frame_by_frame,
-                                   causal=args.causal)
-        write_group_names(args.out, [(f.key, predicted[f.key][0]) for f in frames])
-        if args.affinities:
-            write_affinities(args.affinities, {f.key: (f.ids, predicted[f.key][1]) for f in frames})
+        write_predictions(args, ds, frames, family)
         emit(args, {"frames": len(frames), "out": args.out, "affinities": args.affinities},
              f"{len(frames)} frames of predicted groups written to {args.out}")
     p.set_defaults(func=run)
 
 
-def write_affinities(path: str, mats: dict) -> None:
-    """Affinity matrices by frame key: .npz (ids and matrix per frame) or JSON."""
-    import io
+def write_predictions(args, ds, frames, family) -> None:
+    """Each frame's groups (and affinities) written as it is predicted, with a progress bar: memory holds
+    a chunk of frames' matrices, not the recording's (dante/learn/predict.py)."""
+    import contextlib
 
-    import numpy as np
+    from tqdm import tqdm
 
-    from dante.data.fileio import atomic_write_bytes, atomic_write_text
+    from dante.data.affinity_files import affinity_writer
+    from dante.data.dante_format import format_group_line
+    from dante.data.fileio import atomic_file
+    from dante.learn.predict import stream_predictions
 
-    if path.endswith(".npz"):
-        buffer = io.BytesIO()
-        arrays: dict[str, Any] = {}
-        for k, (key, (ids, A)) in enumerate(mats.items()):
-            arrays[f"f{k}_key"], arrays[f"f{k}_ids"], arrays[f"f{k}_affinity"] = np.array(key), np.array(ids), A
-        np.savez_compressed(buffer, **arrays)
-        atomic_write_bytes(path, buffer.getvalue())
-    else:
-        atomic_write_text(path, json.dumps({key: {"ids": list(ids), "affinity": np.round(A, 5).tolist()}
-                                            for key, (ids, A) in mats.items()}))
+    predictions = stream_predictions(ds, frames, family, args.held_out, temporal=not args.frame_by_frame,
+                                     causal=args.causal)
+    with contextlib.ExitStack() as files:
+        groups_file = files.enter_context(atomic_file(args.out))
+        matrices = files.enter_context(affinity_writer(args.affinities)) if args.affinities else None
+        bar = files.enter_context(tqdm(total=len(frames), desc="frames predicted", unit="frame", file=sys.stderr,
+                                       disable=None, leave=False))
+        for frame, groups, A in predictions:
+            groups_file.write((format_group_line(frame.key, groups) + "\n").encode("utf-8"))
+            if matrices is not None:
+                matrices.add(frame.key, frame.ids, A)
+            bar.update()
 
 
 @command("export", "write the corrected annotations of every frame in one of the export formats (--format)")

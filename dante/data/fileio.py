@@ -4,12 +4,15 @@ UTF-8, numbers parsed strictly, and the unit factors and angle checks of the use
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import os
 import stat
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 from dante.errors import InputError, UserError
 
@@ -29,11 +32,19 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     symbolic link is followed (its target is replaced) and an existing file keeps its permissions. A FIFO
     or a character device is written into. A failure (a full or read-only disk, a place no file can be
     made) is a UserError naming the file, and nothing is left behind."""
+    with atomic_file(path) as f:
+        f.write(data)
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path) -> Iterator[BinaryIO]:
+    """A binary file to write `path` through piece by piece (a long output streamed), replaced at once
+    when the block ends without an error, as `atomic_write_bytes` does; an error leaves nothing behind."""
     path = Path(path)
     if is_stream(path):
         try:
             with open(path, "wb") as f:
-                f.write(data)
+                yield f
         except OSError as e:
             raise UserError(f"{path}: could not write ({e.strerror})") from None
         return
@@ -50,7 +61,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         mode = path.stat().st_mode & 0o777 if path.exists() else 0o666 & ~umask
         os.chmod(tmp, mode)  # mkstemp makes 0600
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

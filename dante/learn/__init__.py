@@ -10,7 +10,7 @@ _WHERE = {
     "DanteModel": "checkpoint", "ModelFamily": "checkpoint",
     "cluster_groups": "clustering", "CLUSTERERS": "clustering",
     "fold_split": "folds",
-    "predict_frames": "predict",
+    "predict_frames": "predict", "stream_predictions": "predict",
 }
 __getattr__ = lazy_exports(__name__, _WHERE)
 __all__ = sorted(_WHERE)

@@ -17,8 +17,8 @@ from collections.abc import Sequence
 from dante.data.synthetic import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
-from dante.learn.config import NO_PRETRAINING as NONE
 from dante.learn.config import JOINT, OTHER, SOURCES, SYNTHETIC, PretrainConfig, TrainConfig
+from dante.learn.config import NO_PRETRAINING as NONE
 from dante.learn.model import Dante, DanteConfig
 from dante.learn.training import PairSet, train_model
 

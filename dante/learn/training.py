@@ -159,9 +159,9 @@ def train_model(model_config: DanteConfig, train: PairSet, val: PairSet | None, 
             if len(idx) < 2:  # batch norm needs two samples
                 continue
             loss = _batch_loss(model, loss_fn, train, idx, signs, generator, device)
-            if beside is not None and len(beside[start_i:start_i + cfg.batch_size]) >= 2:
-                other = _batch_loss(model, loss_fn, joint, beside[start_i:start_i + cfg.batch_size], signs,
-                                    generator, device)
+            drawn = beside[start_i:start_i + cfg.batch_size] if beside is not None else None
+            if joint is not None and drawn is not None and len(drawn) >= 2:
+                other = _batch_loss(model, loss_fn, joint, drawn, signs, generator, device)
                 loss = (loss + other) / 2
             optimizer.zero_grad()
             loss.backward()
