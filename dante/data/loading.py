@@ -11,7 +11,8 @@ from dante.data.fileio import metres_per
 from dante.data.gcff_format import FEATURES_MAT, is_gcff_folder, load_gcff_folder
 from dante.data.kinect_body import FloorFrame, load_offline_json
 from dante.data.recording import load_recording
-from dante.data.synthetic import SyntheticConfig, generate, is_synthetic_spec
+from dante.data.synthetic import SyntheticConfig, is_synthetic_spec
+from dante.data.synthetic_cache import synthetic_dataset
 from dante.errors import InputError, MissingFileError
 from dante.frames import Dataset
 
@@ -35,7 +36,7 @@ def load_dataset(name: str | Path, *, skip_bad_lines: bool = False, units: str =
     """
     text = str(name)
     if is_synthetic_spec(text):
-        return generate(SyntheticConfig.parse(text), name="synthetic")
+        return synthetic_dataset(SyntheticConfig.parse(text), name="synthetic", progress=progress)
     if text in registry.registered():
         m = registry.manifest(text)
         folder = registry.fetch(text, progress=progress)

@@ -1,0 +1,98 @@
+"""Large synthetic scenes kept in the user's cache: the simulation steps every person every frame in
+Python (48 people x 50,000 frames take about two minutes), so a scene of CACHE_FROM person-frames or
+more is generated once, with a progress bar, and read back from a compressed .npz in about a second
+on every later launch. The file's name holds the scene's settings and the simulation's source code, so
+a changed simulation never reads an old scene; a damaged file is generated again."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from dante.data import synthetic
+from dante.data.fileio import atomic_write_bytes
+from dante.frames import Dataset, Frame, Groups
+
+CACHE_FROM = 200_000  # person-frames (people x frames) from which a scene is cached
+ANGLES = ("head", "body")
+
+
+def cache_path(config: synthetic.SyntheticConfig, folder: Path) -> Path:
+    code = Path(synthetic.__file__).read_bytes()
+    digest = hashlib.sha256(config.describe().encode() + b"\0" + code).hexdigest()[:20]
+    return folder / "synthetic" / f"people{config.people}-frames{config.frames}-{digest}.npz"
+
+
+def synthetic_dataset(config: synthetic.SyntheticConfig, name: str = "synthetic", folder: Path | None = None,
+                      progress: bool = True) -> Dataset:
+    """`synthetic.generate(config)`, read from the cache where it was generated before (large scenes)."""
+    if config.people * config.frames < CACHE_FROM:
+        return synthetic.generate(config, name)
+    if folder is None:
+        from dante.data.registry import cache_dir
+
+        folder = cache_dir()
+    path = cache_path(config, folder)
+    if path.exists():
+        try:
+            return read_scene(path, config, name)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+            pass  # damaged or cut short: generated again below
+    dataset = generate_with_bar(config, name, progress)
+    try:
+        write_scene(path, dataset)
+    except OSError:
+        pass  # a cache that cannot be written costs the next launch time, nothing else
+    return dataset
+
+
+def generate_with_bar(config: synthetic.SyntheticConfig, name: str, progress: bool) -> Dataset:
+    from tqdm import tqdm
+
+    sim = synthetic.SceneSimulator(config)
+    with tqdm(total=config.frames, desc=f"simulating {config.people} people", unit="frame", file=sys.stderr,
+              disable=None if progress else True, leave=False) as bar:
+        frames = []
+        for _ in range(config.frames):
+            frames.append(sim.step())
+            bar.update()
+    return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
+
+
+def write_scene(path: Path, dataset: Dataset) -> None:
+    frames = dataset.frames
+    ids = frames[0].ids if frames else ()
+    labels = np.array([[g for g, group in enumerate(f.groups or ()) for _ in group] for f in frames], np.int16)
+    order = np.array([[ids.index(p) for group in (f.groups or ()) for p in group] for f in frames], np.int32)
+    placed = np.zeros_like(labels)  # each person's group index, in id order
+    np.put_along_axis(placed, order, labels, axis=1)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, ids=np.array(ids), keys=np.array([f.key for f in frames]),
+                        times=np.array([f.time for f in frames]), positions=np.stack([f.positions for f in frames]),
+                        angles=np.stack([f.angles for f in frames]), velocity=np.stack([f.velocity for f in frames]),
+                        groups=placed)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def read_scene(path: Path, config: synthetic.SyntheticConfig, name: str) -> Dataset:
+    with np.load(path, allow_pickle=False) as z:
+        ids = tuple(str(i) for i in z["ids"])
+        keys, times = [str(k) for k in z["keys"]], z["times"].tolist()
+        positions, angles, velocity, labels = z["positions"], z["angles"], z["velocity"], z["groups"]
+    if len(keys) != config.frames or positions.shape != (config.frames, len(ids), 2):
+        raise ValueError(f"{path}: expected {config.frames} frames")
+    known: dict[bytes, Groups] = {}  # neighbouring frames mostly share their groups
+    frames = []
+    for k in range(len(keys)):
+        row = labels[k]
+        groups = known.get(row.tobytes())
+        if groups is None:
+            groups = known[row.tobytes()] = tuple(tuple(ids[i] for i in np.flatnonzero(row == g))
+                                                  for g in range(int(row.max()) + 1))
+        frames.append(Frame.unchecked(keys[k], times[k], ids, positions[k], angles[k], groups, velocity[k]))
+    return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
