@@ -11,7 +11,9 @@ folds as training uses, and the table gives the T=1 and T=2/3 F1 (mean and stand
 folds), frame by frame and with the model's temporal context. The synthetic target is a scene of the
 source's typical crowd (seed 99, 300 frames). Baselines on a target use the source's all-frames
 parameters (models/SOURCE/baselines.json). In-domain rows read the target's own held-out results.json.
-Nothing here is a choice: no number feeds back into training. Prints the machine.
+Nothing here is a choice: no number feeds back into training. Prints the machine. `--workers N` scores
+each (model, target) as one task on a local Dask cluster of N processes (`--scheduler ADDRESS`: a running
+one; dante/learn/cluster.py), with the serial run's numbers.
 """
 
 from __future__ import annotations
@@ -109,37 +111,56 @@ def fmt(cell: dict | None) -> str:
     return "–" if cell is None else f"{cell['T=1']['mean']:.3f} ± {cell['T=1']['sd']:.3f}"
 
 
+def table_row(name: str, path: str, target: str) -> dict:
+    """One model on one target (a cluster task where --workers asks)."""
+    warnings.simplefilter("ignore")
+    model, source = load_model(Path(path)), name.split("-")[0]
+    frames = load_target(target, source).labelled_frames
+    return {"model": name, "source": source, "target": target, "frames": len(frames),
+            "dante": model_row(model, frames), "baselines": baseline_rows(source, frames),
+            "in_domain": in_domain(target)}
+
+
+def row_line(row: dict) -> str:
+    dante = row["dante"] or {}
+    return (f"{row['model']:>12} -> {row['target']:<10} {row['frames']:5d} frames  DANTE "
+            f"{fmt(dante.get('frame by frame'))} (temporal {fmt(dante.get('temporal'))})  "
+            + "  ".join(f"{k} {fmt(v)}" for k, v in row["baselines"].items())
+            + (f"  | in-domain DANTE {fmt(row['in_domain']['temporal'])}" if row["in_domain"] else ""))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--models", default="cocktail=models/cocktail,salsa=models/salsa,salsa-head=runs/salsa-head",
                    help="NAME=PATH,... (NAME: the source dataset, with a suffix after '-' for variants)")
     p.add_argument("--targets", nargs="+", default=["cocktail", "salsa", "synthetic"])
     p.add_argument("--out", help="write the table as JSON")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="score on a local Dask cluster of N processes")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="score on a running Dask cluster")
     args = p.parse_args()
     warnings.simplefilter("ignore")
-    table = []
+    pairs = []
     for item in args.models.split(","):
         name, _, path = item.partition("=")
         if not Path(path).exists():
             print(f"{name}: {path} not found; left out", file=sys.stderr)
             continue
-        model = load_model(Path(path))
-        source = name.split("-")[0]
-        for target in args.targets:
-            if target == source:  # all.pt saw every frame: the in-domain numbers are the held-out ones below
-                continue
-            data = load_target(target, source)
-            frames = data.labelled_frames
-            row = {"model": name, "source": source, "target": target, "frames": len(frames),
-                   "dante": model_row(model, frames), "baselines": baseline_rows(source, frames),
-                   "in_domain": in_domain(target)}
-            table.append(row)
-            dante = row["dante"] or {}
-            print(f"{name:>12} -> {target:<10} {len(frames):5d} frames  DANTE {fmt(dante.get('frame by frame'))} "
-                  f"(temporal {fmt(dante.get('temporal'))})  "
-                  + "  ".join(f"{k} {fmt(v)}" for k, v in row["baselines"].items())
-                  + (f"  | in-domain DANTE {fmt(row['in_domain']['temporal'])}" if row["in_domain"] else ""),
-                  flush=True)
+        # all.pt saw every frame of its source: the in-domain numbers are the held-out ones in each row
+        pairs += [(name, path, target) for target in args.targets if target != name.split("-")[0]]
+    if args.workers is not None or args.scheduler is not None:
+        from dante.learn.cluster import Cluster
+
+        with Cluster(args.workers, args.scheduler, threads=1) as cluster:
+            done = cluster.run([(k, table_row, pair) for k, pair in enumerate(pairs)], lambda *_: None)
+        table = [done[k] for k in range(len(pairs))]
+        for row in table:
+            print(row_line(row), flush=True)
+    else:
+        table = []
+        for pair in pairs:
+            table.append(table_row(*pair))
+            print(row_line(table[-1]), flush=True)
     print(f"machine: {machine()}")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

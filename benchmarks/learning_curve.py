@@ -13,6 +13,10 @@ nested model (its held-out fold models, which trained on other folds of the targ
 T=2/3 F1, on the `--eval` frames right after the corrected ones, which neither the start model nor the
 retrained one saw. Fewer than 18 corrected frames do not retrain (the split needs six blocks of three):
 the start model is kept. Each row gives the mean and the spread (standard deviation) over the starts.
+
+`--workers N` runs each (size, start) as one task on a local Dask cluster of N processes, `--scheduler
+ADDRESS` on a running one (dante/learn/cluster.py); every task trains what the serial run trains, one
+torch thread each, so the rows are the serial run's.
 """
 
 from __future__ import annotations
@@ -84,6 +88,33 @@ def one_run(truth: Dataset, blind: Dataset, start_model: DanteAnnotator, own: Da
             "better": outcome.better, "seconds": round(time.perf_counter() - began, 1)}
 
 
+def curve_task(truth: Dataset, blind: Dataset, ckpt: str | None, first: int, size: int, evaluated: int,
+               epochs: int) -> dict:
+    """One run on its own (a cluster task): the two annotators loaded where it runs."""
+    with tempfile.TemporaryDirectory() as tmp:
+        return one_run(truth, blind, dante_annotator(blind, ckpt), dante_annotator(blind), first, size, evaluated,
+                       epochs, Path(tmp))
+
+
+def report_line(row: dict) -> str:
+    return (f"N={row['size']:4d} from frame {row['first']:4d}: start {row['start']['T=1']:.3f}, retrained "
+            f"{row['retrained']['T=1'] if row['retrained'] else float('nan'):.3f} ({row['way']}), kept "
+            f"{row['kept']['T=1']:.3f}, own nested {row['own_nested']['T=1']:.3f} on {row['evaluated']} "
+            f"frames [{row.get('seconds', 0):.0f} s]")
+
+
+def run_on_cluster(args, runs: list[tuple[int, int, int]], truth: Dataset, blind: Dataset,
+                   ckpt: str | None) -> list[dict]:
+    """Every (size, first, evaluated) as one task; the rows in the serial run's order."""
+    from dante.learn.cluster import Cluster
+
+    tasks = [((size, first), curve_task, (truth, blind, ckpt, first, size, evaluated, args.epochs))
+             for size, first, evaluated in runs]
+    with Cluster(args.workers, args.scheduler, threads=1) as cluster:
+        done = cluster.run(tasks, lambda key, row: print(report_line(row), file=sys.stderr))
+    return [done[(size, first)] for size, first, _ in runs]
+
+
 def summary(rows: list[dict]) -> list[dict]:
     """Mean and spread over the starts, per size, of each model's T=1 F1."""
     out = []
@@ -123,24 +154,28 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=10, help="the most retraining epochs (as the Retrain tab)")
     p.add_argument("--frames", type=int, help="use only the first FRAMES frames of the target (a quick check)")
     p.add_argument("--json", action="store_true")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="run the runs as tasks on a local Dask cluster")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run the runs as tasks on a running Dask cluster")
     args = p.parse_args()
     torch.set_num_threads(1)
     truth, ckpt = setting(args.direction, args.salsa_head_model)
     if args.frames:
         truth = dataclasses.replace(truth, frames=truth.frames[:args.frames])
     blind = dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
-    rows = []
-    start_model, own = dante_annotator(blind, ckpt), dante_annotator(blind)  # loaded once for every run
-    with tempfile.TemporaryDirectory() as tmp:
-        for size in (int(s) for s in args.sizes.split(",")):
-            evaluated = min(args.eval, len(truth.frames) - size)
-            for first in start_points(len(truth.frames), size, evaluated, args.starts):
-                row = one_run(truth, blind, start_model, own, first, size, evaluated, args.epochs, Path(tmp))
-                rows.append(row)
-                print(f"N={size:4d} from frame {first:4d}: start {row['start']['T=1']:.3f}, retrained "
-                      f"{row['retrained']['T=1'] if row['retrained'] else float('nan'):.3f} ({row['way']}), kept "
-                      f"{row['kept']['T=1']:.3f}, own nested {row['own_nested']['T=1']:.3f} on {row['evaluated']} "
-                      f"frames [{row.get('seconds', 0):.0f} s]", file=sys.stderr)
+    runs = []
+    for size in (int(s) for s in args.sizes.split(",")):
+        evaluated = min(args.eval, len(truth.frames) - size)
+        runs += [(size, first, evaluated) for first in start_points(len(truth.frames), size, evaluated, args.starts)]
+    if args.workers is not None or args.scheduler is not None:
+        rows = run_on_cluster(args, runs, truth, blind, ckpt)
+    else:
+        rows = []
+        start_model, own = dante_annotator(blind, ckpt), dante_annotator(blind)  # loaded once for every run
+        with tempfile.TemporaryDirectory() as tmp:
+            for size, first, evaluated in runs:
+                rows.append(one_run(truth, blind, start_model, own, first, size, evaluated, args.epochs, Path(tmp)))
+                print(report_line(rows[-1]), file=sys.stderr)
     result = {"direction": args.direction, "start_model": ckpt, "epochs": args.epochs, "rows": rows,
               "summary": summary(rows), "machine": machine()}
     if args.json:

@@ -3,6 +3,7 @@ themselves are the benchmarks' business, not the suite's)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -17,11 +18,12 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 TINY = "synthetic:people=6,frames=30,seed=3"
 
 
-def run(script: str, *args: str, timeout: float = 600) -> str:
+def run(script: str, *args: str, timeout: float = 600, stdout: bool = False) -> str:
+    """The script's output (stdout and stderr; only stdout with `stdout`, a --json answer)."""
     done = subprocess.run([sys.executable, str(BENCHMARKS / script), *args], capture_output=True, text=True,
                           timeout=timeout, cwd=BENCHMARKS.parent)
     assert done.returncode == 0, done.stderr[-3000:]
-    return done.stdout + done.stderr
+    return done.stdout if stdout else done.stdout + done.stderr
 
 
 def test_every_benchmark_has_a_tiny_case_here():
@@ -70,6 +72,17 @@ def test_the_learning_curve_benchmark_runs_on_a_tiny_case():
     out = run("learning_curve.py", "salsa@cocktail-model", "--sizes", "20", "--starts", "1", "--eval", "10",
               "--frames", "40", "--epochs", "1")
     assert "machine" in out and "N=  20" in out
+
+
+@needs_data
+def test_the_learning_curve_on_a_local_cluster_gives_the_serial_rows():
+    """--workers 2: each (size, start) is a Dask task, and the rows are the serial run's (times aside)."""
+    tiny = ("learning_curve.py", "salsa@cocktail-model", "--sizes", "20", "--starts", "2", "--eval", "10",
+            "--frames", "50", "--epochs", "1", "--json")
+    serial, cluster = (json.loads(run(*tiny, *extra, stdout=True)) for extra in ((), ("--workers", "2")))
+    assert [{k: v for k, v in r.items() if k != "seconds"} for r in serial["rows"]] == \
+        [{k: v for k, v in r.items() if k != "seconds"} for r in cluster["rows"]]
+    assert len(serial["rows"]) == 2 and serial["summary"] == cluster["summary"]
 
 
 @pytest.mark.browser

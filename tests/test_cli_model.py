@@ -67,7 +67,7 @@ def test_resume_keeps_matching_folds_and_trains_the_missing_one(trained, tmp_pat
 
 def test_the_cross_dataset_table_runs_on_a_tiny_case(trained, tmp_path):
     """benchmarks/cross_dataset.py scores a model on data it never saw: per target, the mean and spread over
-    five folds, frame by frame and with temporal context."""
+    five folds, frame by frame and with temporal context; on a local Dask cluster, the same table."""
     import sys
 
     from conftest import REPO
@@ -80,6 +80,12 @@ def test_the_cross_dataset_table_runs_on_a_tiny_case(trained, tmp_path):
     row = json.loads(out.read_text())["rows"][0]
     assert row["frames"] == 30 and 0 <= row["dante"]["frame by frame"]["T=1"]["mean"] <= 1
     assert row["dante"]["temporal"]["T=1"]["sd"] >= 0 and "machine" in run.stdout
+    on_cluster = tmp_path / "cross-cluster.json"
+    run = subprocess.run([sys.executable, str(REPO / "benchmarks" / "cross_dataset.py"), "--models",
+                          f"synthetic={trained}", "--targets", "synthetic:people=5,frames=30,seed=4",
+                          "--out", str(on_cluster), "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(on_cluster.read_text())["rows"] == json.loads(out.read_text())["rows"]  # --workers: the same
 
 
 def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path):

@@ -79,6 +79,14 @@ def write_scene(path: Path, dataset: Dataset) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
+def groups_of(ids: tuple[str, ...], labels: list[int]) -> Groups:
+    """The canonical groups of one frame from each person's group index (groups numbered in their order)."""
+    members: list[list[str]] = [[] for _ in range(max(labels) + 1)]
+    for pid, g in zip(ids, labels):
+        members[g].append(pid)
+    return tuple(tuple(m) for m in members)
+
+
 def read_scene(path: Path, config: synthetic.SyntheticConfig, name: str) -> Dataset:
     with np.load(path, allow_pickle=False) as z:
         ids = tuple(str(i) for i in z["ids"])
@@ -86,13 +94,12 @@ def read_scene(path: Path, config: synthetic.SyntheticConfig, name: str) -> Data
         positions, angles, velocity, labels = z["positions"], z["angles"], z["velocity"], z["groups"]
     if len(keys) != config.frames or positions.shape != (config.frames, len(ids), 2):
         raise ValueError(f"{path}: expected {config.frames} frames")
-    known: dict[bytes, Groups] = {}  # neighbouring frames mostly share their groups
+    known: dict[bytes, Groups] = {}  # neighbouring frames often share their groups
     frames = []
     for k in range(len(keys)):
         row = labels[k]
         groups = known.get(row.tobytes())
         if groups is None:
-            groups = known[row.tobytes()] = tuple(tuple(ids[i] for i in np.flatnonzero(row == g))
-                                                  for g in range(int(row.max()) + 1))
+            groups = known[row.tobytes()] = groups_of(ids, row.tolist())
         frames.append(Frame.unchecked(keys[k], times[k], ids, positions[k], angles[k], groups, velocity[k]))
     return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
