@@ -167,7 +167,11 @@ def main() -> None:
                                                               "in a browser, ';'-separated (none: skip)")
     p.add_argument("--big", action="store_true", help="first frame, a step and an accept on 3 x 2,000 people and on "
                                                       "1e6 CSV rows (50,000 frames)")
-    p.add_argument("--no-browser", action="store_true", help="with --big: the server-side times only")
+    p.add_argument("--scale", metavar="A;B", help="long recordings (e.g. synthetic:people=48,frames=50000): "
+                                                  "load, first frame, a step and an accept, then launch to the "
+                                                  "first frame drawn in a browser (a synthetic scene's first load "
+                                                  "simulates it into the user's cache)")
+    p.add_argument("--no-browser", action="store_true", help="with --big or --scale: the server-side times only")
     args = p.parse_args()
     print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
     if args.big:  # launch to first frame on inputs of extreme size
@@ -178,6 +182,14 @@ def main() -> None:
             print(f"{label}, server side (slowest of 3 steps and accepts): {times}")
             if not args.no_browser:
                 print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
+        return
+    if args.scale:
+        for name in names(args.scale):
+            for attempt in ("first load", "again"):  # a synthetic scene is simulated once, then read back
+                times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(name).items())
+                print(f"{name} ({attempt}), server side (slowest of 3 steps and accepts): {times}", flush=True)
+            if not args.no_browser:
+                print(f"launch to first drawn frame, {name}: {first_frame_seconds(name):.1f} s", flush=True)
         return
     for name in names(args.switch):
         median, p95, edges = switch_times(name, args.frames)

@@ -40,6 +40,7 @@ def test_every_benchmark_has_a_tiny_case_here():
     ("save_cost.py", ("--dataset", TINY, "--actions", "40")),
     ("team_load.py", ("--dataset", TINY, "--annotators", "2", "--actions", "10")),
     ("viewer_speed.py", ("--switch", TINY, "--frames", "4", "--warm", "none", "--launch", "none")),
+    ("viewer_speed.py", ("--scale", TINY, "--no-browser")),
 ])
 def test_a_benchmark_runs_on_a_tiny_case(script, args):
     out = run(script, *args)
