@@ -206,3 +206,23 @@ def test_a_json_file_beside_a_new_project_is_not_imported(tmp_path, scene):
     (tmp_path / "X.json").write_text('{"not": "a corrections file"}')
     store = ProjectLabels(tmp_path / "X.sqlite", data)
     assert store.imported is None and store.actions == 0 and store.entry(data.frames[0].key) is None
+
+
+def test_a_streamed_export_is_the_whole_text_in_pieces(monkeypatch, tmp_path):
+    """CSV pieces of two frames, JSON row by row: the file holds what one piece would, and reads back."""
+    from annotators.human.export import export_chunks, export_file
+    from dante.data import csv_format
+
+    scene = generate(SyntheticConfig(people=5, frames=7, seed=2))
+    store = ProjectLabels(tmp_path / "p.sqlite", scene)
+    store.set(scene.frames[3], [tuple(scene.frames[3].ids)], "corrected")
+    whole = export_text(scene, store, "csv")
+    monkeypatch.setattr(csv_format, "CSV_CHUNK", 2)
+    pieces = list(export_chunks(scene, store, "csv"))
+    assert len(pieces) == 4 and [done for _, done in pieces] == [2, 4, 6, 7]
+    assert "".join(text for text, _ in pieces) == whole
+    seen: list[int] = []
+    export_file(tmp_path / "a.json", scene, store, "json", progress=seen.append)
+    rows = json.loads((tmp_path / "a.json").read_text())["frames"]
+    assert len(rows) == 7 and rows[3]["edited"] and rows[3]["groups"] == [list(scene.frames[3].ids)]
+    assert seen[-1] == 7 and seen == sorted(seen)

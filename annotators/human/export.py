@@ -4,13 +4,14 @@ with a group id that follows each group over time (dante/group_tracks.py)."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from annotators.human.store import ProjectLabels
 from annotators.human.tracks import track
-from dante.data.csv_format import dumps_csv, relabel_csv
+from dante.data.csv_format import csv_chunks, relabel_csv
 from dante.data.dante_format import format_group_line
-from dante.data.fileio import atomic_write_bytes, read_text, sha256_file
+from dante.data.fileio import atomic_file, atomic_write_bytes, read_text, sha256_file
 from dante.data.gcff_format import groundtruth_bytes
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -41,40 +42,56 @@ def users_csv(dataset: Dataset) -> str | None:
     return read_text(path)
 
 
-def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
-    """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
+def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[tuple[str, int]]:
+    """The annotations as text in the DANTE group_names.txt layout, CSV or JSON, piece by piece, each
+    with the count of frames written so far: a long recording is written without its whole text (or a
+    corrected copy of its frames) in memory. The labels are read at the start, all at once."""
     if fmt not in FORMATS or fmt == "gcff":
         raise InputError(f"expected a text format among {', '.join(f for f in FORMATS if f != 'gcff')}, found {fmt!r}")
-    frames = store.corrected_dataset().frames
+    frames = dataset.frames
+    with store.lock:  # one moment's labels, even while others edit
+        labels = [store.reference(f) for f in frames]
+        states = [label_state(store, f) for f in frames]
+        entries = [store.entry(f.key) for f in frames]
+        edited = set(store.edited_keys())
+        reviewed = len(store.reviewed_keys())
     if fmt == "dante":
-        return "".join(format_group_line(f.key, f.groups) + "\n" for f in frames if f.groups is not None)
-    tracks = track([f.groups for f in frames], palette=1)
+        for k, (f, groups) in enumerate(zip(frames, labels)):
+            if groups is not None:
+                yield format_group_line(f.key, groups) + "\n", k + 1
+        return
     if fmt == "csv":
         own = users_csv(dataset)
         if own is not None:  # the user's file: only the corrected frames' groups change
-            return relabel_csv(own, {k: store.entries[k].groups for k in store.edited_keys()})
-        return dumps_csv(frames, dataset.angle_names, group_ids=tracks.id_of)
-    edited = set(store.edited_keys())
-    rows = []
-    for k, (f, original) in enumerate(zip(frames, dataset.frames)):
-        entry = store.entry(f.key)
-        groups = f.groups
-        row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
-               "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
-               "state": label_state(store, original), "edited": f.key in edited}
-        if entry is not None and entry.state == "reviewed":  # carried labels were nobody's edit
-            row.update(edited_by=entry.by, edited_at=entry.at)
-        rows.append(row)
-    return json.dumps({
+            yield relabel_csv(own, {k: store.entries[k].groups for k in edited}), len(frames)
+            return
+        tracks = track(labels, palette=1)
+        yield from csv_chunks(frames, dataset.angle_names, group_ids=tracks.id_of, groups=labels)
+        return
+    tracks = track(labels, palette=1)
+    head = json.dumps({
         "format": "dante-annotations/2",
         "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
         "corrections_file": None if store.in_memory else str(store.path),
         "label_set": None if store.in_memory else store.label_set,
-        "changed_frames": [f.key for f in dataset.frames if f.key in edited],
-        "reviewed_frames": len(store.reviewed_keys()),
-        "frames": rows,
-    }, indent=1) + "\n"
+        "changed_frames": [f.key for f in frames if f.key in edited],
+        "reviewed_frames": reviewed,
+    }, indent=1)
+    yield head[:-2] + ',\n "frames": [\n', 0
+    for k, (f, groups, state, entry) in enumerate(zip(frames, labels, states, entries)):
+        row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
+               "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
+               "state": state, "edited": f.key in edited}
+        if entry is not None and entry.state == "reviewed":  # carried labels were nobody's edit
+            row.update(edited_by=entry.by, edited_at=entry.at)
+        yield ("  " if k == 0 else ",\n  ") + json.dumps(row), k + 1
+    yield "\n ]\n}\n", len(frames)
+
+
+def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
+    """The annotations as text in the DANTE group_names.txt layout, CSV or JSON."""
+    return "".join(piece for piece, _ in export_chunks(dataset, store, fmt))
 
 
 def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
@@ -84,5 +101,15 @@ def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
     return export_text(dataset, store, fmt).encode("utf-8")
 
 
-def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: str) -> None:
-    atomic_write_bytes(path, export_bytes(dataset, store, fmt))
+def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: str,
+                progress: Callable[[int], None] = lambda done: None) -> None:
+    """The annotations written to `path` as they are made (atomically: whole or not at all); `progress`
+    hears the count of frames written."""
+    if fmt == "gcff":
+        atomic_write_bytes(path, export_bytes(dataset, store, fmt))
+        progress(len(dataset.frames))
+        return
+    with atomic_file(path) as f:
+        for piece, done in export_chunks(dataset, store, fmt):
+            f.write(piece.encode("utf-8"))
+            progress(done)

@@ -500,7 +500,11 @@ def _export(p):
 
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
-        export_file(args.out, ds, store, args.format)
+        from tqdm import tqdm
+
+        with tqdm(total=len(ds), desc="frames exported", unit="frame", file=sys.stderr, disable=None,
+                  leave=False) as bar:
+            export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n))
         edited = store.edited_keys()
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
                     "annotations": None if store.in_memory else str(store.path)},

@@ -15,7 +15,7 @@ import io
 import itertools
 import math
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -223,31 +223,47 @@ class _Columns:
                                velocity)
 
 
+CSV_CHUNK = 2000  # frames per piece of a streamed CSV
+
+
 def dumps_csv(frames: Iterable[Frame], angle_names: Sequence[str] = ("head",),
               group_ids: Callable[[int, str], int | None] | None = None) -> str:
     """The CSV text of frames; groups as small integers per frame, empty for unlabelled frames; with
     `group_ids(frame index, person)`, a group_id column that follows groups over time (empty: alone)."""
-    frames = list(frames)
+    return "".join(piece for piece, _ in csv_chunks(list(frames), angle_names, group_ids))
+
+
+def csv_chunks(frames: Sequence[Frame], angle_names: Sequence[str] = ("head",),
+               group_ids: Callable[[int, str], int | None] | None = None,
+               groups: Sequence[Groups | None] | None = None) -> Iterator[tuple[str, int]]:
+    """`dumps_csv`'s text in pieces of CSV_CHUNK frames (the header with the first), each with the count
+    of frames written so far, so that a long recording is written without its whole table in memory;
+    `groups` in place of the frames' own."""
     has_body = len(angle_names) > 1 and all(f.has_body for f in frames)
     has_velocity = bool(frames) and all(f.velocity is not None for f in frames)
-    parts = []
-    for k, f in enumerate(frames):
-        part = {"frame": f.key, "time": f.time, "id": list(f.ids), "x": f.positions[:, 0], "y": f.positions[:, 1],
-                "theta": f.angles[:, 0]}
-        if has_body:
-            part["theta_body"] = f.angles[:, 1]
-        if has_velocity and f.velocity is not None:
-            part["vx"], part["vy"] = f.velocity[:, 0], f.velocity[:, 1]
-        part["group"] = [str(g) for g in groups_to_labels(f.ids, f.groups)] if f.groups is not None else [""] * f.n
-        if group_ids is not None:
-            part["group_id"] = [_text(group_ids(k, p)) for p in f.ids]
-        parts.append(pd.DataFrame(part))
     columns = ["frame", "time", "id", "x", "y", "theta"] + ["theta_body"] * has_body + ["vx", "vy"] * has_velocity
     labels = ["group"] + ["group_id"] * (group_ids is not None)
-    table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + labels)
     floats = [c for c in columns if c not in ("frame", "id")]
-    table[floats] = table[floats].astype(object).map(lambda v: repr(float(v)))  # every digit, read back exactly
-    return table.to_csv(index=False, lineterminator="\n")
+    if not frames:
+        yield pd.DataFrame(columns=columns + labels).to_csv(index=False, lineterminator="\n"), 0
+    for lo in range(0, len(frames), CSV_CHUNK):
+        parts = []
+        for k in range(lo, min(lo + CSV_CHUNK, len(frames))):
+            f = frames[k]
+            own = f.groups if groups is None else groups[k]
+            part = {"frame": f.key, "time": f.time, "id": list(f.ids), "x": f.positions[:, 0],
+                    "y": f.positions[:, 1], "theta": f.angles[:, 0]}
+            if has_body:
+                part["theta_body"] = f.angles[:, 1]
+            if has_velocity and f.velocity is not None:
+                part["vx"], part["vy"] = f.velocity[:, 0], f.velocity[:, 1]
+            part["group"] = [str(g) for g in groups_to_labels(f.ids, own)] if own is not None else [""] * f.n
+            if group_ids is not None:
+                part["group_id"] = [_text(group_ids(k, pid)) for pid in f.ids]
+            parts.append(pd.DataFrame(part))
+        table = pd.concat(parts, ignore_index=True)
+        table[floats] = table[floats].astype(object).map(lambda v: repr(float(v)))  # every digit, read back exactly
+        yield table.to_csv(index=False, header=lo == 0, lineterminator="\n"), min(lo + CSV_CHUNK, len(frames))
 
 
 def relabel_csv(text: str, labels: Mapping[str, Groups]) -> str:

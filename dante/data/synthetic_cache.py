@@ -74,8 +74,8 @@ def write_scene(path: Path, dataset: Dataset) -> None:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, ids=np.array(ids), keys=np.array([f.key for f in frames]),
                         times=np.array([f.time for f in frames]), positions=np.stack([f.positions for f in frames]),
-                        angles=np.stack([f.angles for f in frames]), velocity=np.stack([f.velocity for f in frames]),
-                        groups=placed)
+                        angles=np.stack([f.angles for f in frames]),
+                        velocity=np.stack([np.asarray(f.velocity) for f in frames]), groups=placed)
     atomic_write_bytes(path, buffer.getvalue())
 
 
