@@ -216,7 +216,24 @@ class Dataset:
         """sha256 of the frames as loaded (ids, positions, angles, velocities, labels): what anything
         computed from them depends on, however the files were read (units, angle units, agents added,
         the floor of a camera, load options)."""
+        return self._kept("frames_digest", self._hash_frames)
+
+    def person_ids(self) -> tuple[str, ...]:
+        """Every person id of the frames, in the order they first appear."""
+        return self._kept("person_ids", lambda: tuple(dict.fromkeys(pid for f in self.frames for pid in f.ids)))
+
+    def _kept(self, name: str, compute):
+        """`compute()`, kept until the list holds other frames (frames are frozen: the same frame objects
+        are the same data), so asking again costs a pass over the frames' identities only."""
+        same = tuple(map(id, self.frames))
+        kept = self.__dict__.setdefault("_kept_values", {}).get(name)
+        if kept is None or kept[0] != same:
+            kept = self.__dict__["_kept_values"][name] = (same, compute())
+        return kept[1]
+
+    def _hash_frames(self) -> str:
         h = hashlib.sha256()
+        texts: dict[int, bytes] = {}  # groups objects shared by several frames are written out once
         for f in self.frames:
             h.update(f.key.encode())
             h.update("\x00".join(f.ids).encode())
@@ -224,7 +241,10 @@ class Dataset:
             h.update(np.ascontiguousarray(f.angles).tobytes())
             if f.velocity is not None:
                 h.update(np.ascontiguousarray(f.velocity).tobytes())
-            h.update(repr(f.groups).encode())
+            text = texts.get(id(f.groups))
+            if text is None:
+                text = texts[id(f.groups)] = repr(f.groups).encode()
+            h.update(text)
         return h.hexdigest()
 
     def summary(self) -> dict:

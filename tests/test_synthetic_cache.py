@@ -47,3 +47,15 @@ def test_small_scenes_and_other_settings_are_not_read_from_a_file(tmp_path):
     assert not (tmp_path / "synthetic").exists()
     other = SyntheticConfig(people=7, frames=40, seed=6)
     assert synthetic_cache.cache_path(other, tmp_path) != synthetic_cache.cache_path(CONFIG, tmp_path)
+
+
+def test_the_frames_digest_is_kept_until_a_frame_changes():
+    """Asked twice, the same digest; another frame in the list (even with the same key), another digest."""
+    scene = generate(SyntheticConfig(people=4, frames=6, seed=1))
+    first = scene.frames_digest()
+    assert scene.frames_digest() == first
+    moved = scene.frames[2]
+    scene.frames[2] = type(moved)(moved.key, moved.time, moved.ids, moved.positions + 0.01, moved.angles, moved.groups)
+    assert scene.frames_digest() != first
+    scene.frames[2] = moved
+    assert scene.frames_digest() == first

@@ -43,10 +43,7 @@ class RelabelPanel:
         self.gui_saved = gui.add_markdown("")
 
     def _all_ids(self) -> list[str]:
-        seen: dict[str, None] = {}
-        for f in self.tab.app.dataset.frames:
-            seen.update(dict.fromkeys(f.ids))
-        return list(seen)
+        return list(self.tab.app.dataset.person_ids())
 
     # -- selection --------------------------------------------------------------------------------
 

@@ -49,6 +49,7 @@ class ViewerApp(App):
         from annotators.baselines import too_large
 
         self.dataset, self.store = dataset, store
+        self._extent: tuple[np.ndarray, np.ndarray] | None = None
         self.layer_notes = list(too_large(dataset).values())  # layers left out, and why
         self.work = PageWork(dataset, layers, store, self.redraw)
         self.ws = self.work.ws
@@ -68,8 +69,11 @@ class ViewerApp(App):
             self.each_tab(lambda tab: getattr(tab, REDRAWS[what])())
 
     def data_extent(self) -> tuple[np.ndarray, np.ndarray]:
-        pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
-        return np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+        """The box of the people's positions (1st to 99th percentile), worked out once per page."""
+        if self._extent is None:
+            pts = np.concatenate([f.positions for f in self.dataset.frames if f.n] or [np.zeros((1, 2))])
+            self._extent = np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+        return self._extent
 
     def extent(self, tab: Tab | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The box the camera frames: the people's, and the side-by-side views' (with their titles above)

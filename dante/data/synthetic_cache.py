@@ -1,6 +1,6 @@
 """Large synthetic scenes kept in the user's cache: the simulation steps every person every frame in
 Python (48 people x 50,000 frames take about two minutes), so a scene of CACHE_FROM person-frames or
-more is generated once, with a progress bar, and read back from a compressed .npz in about a second
+more is generated once, with a progress bar, and read back from an .npz in about a second
 on every later launch. The file's name holds the scene's settings and the simulation's source code, so
 a changed simulation never reads an old scene; a damaged file is generated again."""
 
@@ -65,41 +65,42 @@ def generate_with_bar(config: synthetic.SyntheticConfig, name: str, progress: bo
 
 
 def write_scene(path: Path, dataset: Dataset) -> None:
+    """The frames as arrays (uncompressed: reading is what must be quick), each frame's groups as numbers
+    into a table of the distinct groups."""
     frames = dataset.frames
     ids = frames[0].ids if frames else ()
-    labels = np.array([[g for g, group in enumerate(f.groups or ()) for _ in group] for f in frames], np.int16)
-    order = np.array([[ids.index(p) for group in (f.groups or ()) for p in group] for f in frames], np.int32)
-    placed = np.zeros_like(labels)  # each person's group index, in id order
-    np.put_along_axis(placed, order, labels, axis=1)
+    place = {pid: i for i, pid in enumerate(ids)}
+    table: dict[tuple[str, ...], int] = {}
+    rows = np.full((len(frames), len(ids)), -1, np.int32)  # group numbers of each frame, in its order
+    for k, f in enumerate(frames):
+        numbers = [table.setdefault(g, len(table)) for g in f.groups or ()]
+        rows[k, :len(numbers)] = numbers
+    members = [place[pid] for g in table for pid in g]
+    offsets = np.cumsum([0] + [len(g) for g in table])
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, ids=np.array(ids), keys=np.array([f.key for f in frames]),
-                        times=np.array([f.time for f in frames]), positions=np.stack([f.positions for f in frames]),
-                        angles=np.stack([f.angles for f in frames]),
-                        velocity=np.stack([np.asarray(f.velocity) for f in frames]), groups=placed)
+    np.savez(buffer, ids=np.array(ids), keys=np.array([f.key for f in frames]),
+             times=np.array([f.time for f in frames]), positions=np.stack([f.positions for f in frames]),
+             angles=np.stack([f.angles for f in frames]),
+             velocity=np.stack([np.asarray(f.velocity) for f in frames]), groups=rows,
+             members=np.array(members, np.int32), offsets=offsets)
     atomic_write_bytes(path, buffer.getvalue())
-
-
-def groups_of(ids: tuple[str, ...], labels: list[int]) -> Groups:
-    """The canonical groups of one frame from each person's group index (groups numbered in their order)."""
-    members: list[list[str]] = [[] for _ in range(max(labels) + 1)]
-    for pid, g in zip(ids, labels):
-        members[g].append(pid)
-    return tuple(tuple(m) for m in members)
 
 
 def read_scene(path: Path, config: synthetic.SyntheticConfig, name: str) -> Dataset:
     with np.load(path, allow_pickle=False) as z:
         ids = tuple(str(i) for i in z["ids"])
         keys, times = [str(k) for k in z["keys"]], z["times"].tolist()
-        positions, angles, velocity, labels = z["positions"], z["angles"], z["velocity"], z["groups"]
+        positions, angles, velocity, rows = z["positions"], z["angles"], z["velocity"], z["groups"]
+        members, offsets = z["members"].tolist(), z["offsets"].tolist()
     if len(keys) != config.frames or positions.shape != (config.frames, len(ids), 2):
         raise ValueError(f"{path}: expected {config.frames} frames")
+    table = [tuple(ids[i] for i in members[a:b]) for a, b in zip(offsets[:-1], offsets[1:])]
     known: dict[bytes, Groups] = {}  # neighbouring frames often share their groups
     frames = []
     for k in range(len(keys)):
-        row = labels[k]
+        row = rows[k]
         groups = known.get(row.tobytes())
         if groups is None:
-            groups = known[row.tobytes()] = groups_of(ids, row.tolist())
+            groups = known[row.tobytes()] = tuple(table[g] for g in row.tolist() if g >= 0)
         frames.append(Frame.unchecked(keys[k], times[k], ids, positions[k], angles[k], groups, velocity[k]))
     return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
