@@ -220,7 +220,15 @@ class Dataset:
 
     def person_ids(self) -> tuple[str, ...]:
         """Every person id of the frames, in the order they first appear."""
-        return self._kept("person_ids", lambda: tuple(dict.fromkeys(pid for f in self.frames for pid in f.ids)))
+        def first_seen() -> tuple[str, ...]:
+            seen: dict[str, None] = {}
+            last = None
+            for f in self.frames:
+                if f.ids is not last:  # frames of one recording often share one ids tuple
+                    seen.update(dict.fromkeys(f.ids))
+                    last = f.ids
+            return tuple(seen)
+        return self._kept("person_ids", first_seen)
 
     def _kept(self, name: str, compute):
         """`compute()`, kept until the list holds other frames (frames are frozen: the same frame objects

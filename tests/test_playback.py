@@ -354,5 +354,6 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     assert work.learner.history[0].verdict == "pending"
     for k in range(EVERY, EVERY + PREQUENTIAL):
         work.ws.act(k, TRUTH, "accept")
+    wait_for(lambda: work.learner.history[0].verdict != "pending" and not work.learning.locked(), timeout=30)
     assert work.learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)
     assert same_partition(work.ws.groups(MODEL, frames[-1]), TRUTH)

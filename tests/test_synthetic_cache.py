@@ -59,3 +59,11 @@ def test_the_frames_digest_is_kept_until_a_frame_changes():
     assert scene.frames_digest() != first
     scene.frames[2] = moved
     assert scene.frames_digest() == first
+
+
+def test_person_ids_come_in_the_order_they_first_appear():
+    """Person ids over frames of different people: each once, first appearance first."""
+    scene = generate(SyntheticConfig(people=3, frames=2, seed=1))
+    a, b = scene.frames
+    scene.frames = [a.subset([2, 0]), b, a.subset([1])]
+    assert scene.person_ids() == (a.ids[2], a.ids[0], a.ids[1])

@@ -23,6 +23,7 @@ from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.palette import group_colours
 from app.logic.text import plain
+from app.page.icons import share_icon_zip
 from app.page.overlays import PAGE_HTML, ScaleBar
 from app.page.scene import Drawing, SceneView, configure_lights
 from dante.errors import UserError
@@ -172,6 +173,7 @@ class App:
 
     def __init__(self, server: viser.ViserServer, layers: dict[str, Annotator], title: str,
                  robots: Sequence[str] = (), model: str = MODEL):
+        share_icon_zip()  # before any button is made
         self.server, self.layers, self.title = server, layers, title
         self.robots, self.model = set(robots), model
         self.tabs: dict[int, Any] = {}  # the subclass's own Tab subclass
