@@ -96,20 +96,23 @@ def warm_up_seconds(name: str) -> dict:
 
 
 def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
-    """Server-side seconds, in one tab drawing into the shared scene, from the dataset loaded to the first
-    frame drawn, and the slowest of `repeats` steps (N) and accepts (Enter), while the layers warm up
-    in the background as they do in a real page."""
+    """Server-side seconds, in one tab drawing into the shared scene: loading the dataset, making the page
+    (its layers, project and panels), its first frame drawn, and the slowest of `repeats` steps (N) and
+    accepts (Enter), while the layers warm up in the background as they do in a real page."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         dataset = load_dataset(name)
         loaded = time.perf_counter() - start
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         try:
+            start = time.perf_counter()
             app = ViewerApp(server, dataset, page_layers(dataset, None), ProjectLabels(Path(tmp) / "c.sqlite",
                                                                                          dataset))
+            made = time.perf_counter() - start
             start = time.perf_counter()
             tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))
-            out = {"load": loaded, "first frame": time.perf_counter() - start, "step": 0.0, "accept": 0.0}
+            out = {"load": loaded, "page": made, "first frame": time.perf_counter() - start, "step": 0.0,
+                   "accept": 0.0}
             for _ in range(repeats):
                 for what, act in (("step", lambda: tab.step(1)), ("accept", tab.review.accept)):
                     start = time.perf_counter()

@@ -30,6 +30,16 @@ def test_a_deferred_answer_hands_out_the_last_one_known_while_the_new_one_is_com
     assert ready.wait(10) and d.get(2) == "answer 2"
 
 
+def test_a_first_answer_waits_for_the_pages_first_draw():
+    """Given a first-draw event, the first background answer is computed only once a page has drawn."""
+    drawn, ready = threading.Event(), threading.Event()
+    calls = []
+    d = Deferred(lambda key: calls.append(key) or key, inline=False, on_ready=ready.set, first_draw=drawn)
+    assert d.get(1) is None and not ready.wait(0.5) and calls == []
+    drawn.set()
+    assert ready.wait(10) and d.get(1) == 1 and calls == [1]
+
+
 def test_an_inline_answer_is_computed_at_once_and_kept_per_key():
     calls = []
     d = Deferred(lambda key: calls.append(key) or key * 2, inline=True)

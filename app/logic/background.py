@@ -21,7 +21,7 @@ from annotators.cache import AnnotationCache
 from annotators.human.online import EVERY, PREQUENTIAL, Learnt, OnlineLearner
 from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
-from app.logic.deferred import Deferred
+from app.logic.deferred import FIRST_DRAW_WAIT, Deferred
 from app.logic.retrainer import Retrainer
 from app.logic.review import LayerScores
 from app.logic.session import Workspace
@@ -29,7 +29,6 @@ from dante.frames import Dataset
 
 POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
 PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
-FIRST_DRAW_WAIT = 10.0  # seconds a large input's warm-up waits for a page to draw its first frame
 
 
 class PageWork:
@@ -48,7 +47,7 @@ class PageWork:
         self.learner: OnlineLearner | None = None
         self.learning = threading.Lock()  # one fit at a time
         self.last_action = time.monotonic()
-        self.page_drew = threading.Event()  # a page reported drawing a frame (ViewerApp.hear_page)
+        self.page_drew = self.ws.page_drew  # a page reported drawing a frame (ViewerApp.hear_page)
         if MODEL in self.ws.layers:
             self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
@@ -131,7 +130,7 @@ class PageWork:
         """On a large input, the warm-up (every layer on every frame, holding the interpreter and the cores)
         waits until a page has drawn its first frame, so that the first frame goes out at once."""
         if not self.ws.inline:
-            self.page_drew.wait(FIRST_DRAW_WAIT)
+            self.page_drew.wait(FIRST_DRAW_WAIT)  # at most as long as the answers about every frame wait
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -173,7 +172,8 @@ class PageWork:
         if scored is None:
             scored = self._scored[layer] = Deferred(
                 lambda _key: (self.scores.text(layer), self.scores.curve(layer)),
-                inline=self.ws.inline, name=f"scores of {layer}", on_ready=lambda: self.redraw("scores"))
+                inline=self.ws.inline, name=f"scores of {layer}", on_ready=lambda: self.redraw("scores"),
+                first_draw=self.page_drew)
         model = self.ws.model
         return scored.get((self.store.version, id(self.ws.layers.get(layer)), model and self.ready(model)))
 

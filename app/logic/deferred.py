@@ -19,7 +19,8 @@ from collections.abc import Callable, Hashable
 from typing import Generic, TypeVar
 
 INLINE_WORK = 1_000_000  # up to this many person pairs over all frames an answer is computed at once
-FIRST_DELAY = 3.0  # seconds a first background answer waits: the page's first frame and panel go out first
+FIRST_DELAY = 3.0  # seconds a first background answer waits: the page's first frame and panel go out first ...
+FIRST_DRAW_WAIT = 10.0  # ... or, given a page's first-draw event, until a page has drawn (at most this long)
 
 
 def small(dataset) -> bool:
@@ -35,8 +36,9 @@ class Deferred(Generic[T]):
     `inline`); `on_ready()` runs after each background answer."""
 
     def __init__(self, compute: Callable[[Hashable], T], inline: bool, on_ready: Callable[[], None] | None = None,
-                 name: str = "deferred"):
+                 name: str = "deferred", first_draw: threading.Event | None = None):
         self.compute, self.inline, self.on_ready, self.name = compute, inline, on_ready, name
+        self.first_draw = first_draw  # set once a page has drawn its first frame: the first answer waits for it
         self.lock = threading.Lock()
         self.key: Hashable = None  # the key of `value`
         self.value: T | None = None
@@ -66,7 +68,10 @@ class Deferred(Generic[T]):
 
     def _work(self) -> None:
         if self.value is None:  # pure Python over every frame holds the interpreter: let the first frame out
-            time.sleep(FIRST_DELAY)
+            if self.first_draw is not None:
+                self.first_draw.wait(FIRST_DRAW_WAIT)
+            else:
+                time.sleep(FIRST_DELAY)
         while True:
             with self.lock:
                 key = self.wanted

@@ -61,8 +61,10 @@ class Workspace:
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
         self.inline = small(dataset)  # answers about every frame at once (else in the background: deferred.py)
+        self.page_drew = threading.Event()  # a page drew its first frame: work over every frame may start
         self._tracks: Deferred[GroupTracks] = Deferred(self._track_all, inline=self.inline,
-                                                       on_ready=lambda: self.changed(set()), name="group tracks")
+                                                       on_ready=lambda: self.changed(set()), name="group tracks",
+                                                       first_draw=self.page_drew)
         self._no_tracks = GroupTracks([{}] * len(dataset))  # colours before the first tracks are known
         self._learner: Worker[list[int]] = Worker(self._learn_batch, "rules")
         self._notifier: Worker[set[str]] = Worker(self._notify, "changes")

@@ -110,7 +110,7 @@ class ViewerTab(Tab):
         # the timeline's states and the mistakes, off the page on a long recording
         self.summary: Deferred[tuple[list[str], list[int]]] = Deferred(
             lambda _key: (self.session.states(), self.session.mistakes()),
-            inline=app.ws.inline, on_ready=lambda: self.draw_panel(), name="timeline")
+            inline=app.ws.inline, on_ready=lambda: self.draw_panel(), name="timeline", first_draw=app.ws.page_drew)
         self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
         super().__init__(app, client)
         self._build_gui()
