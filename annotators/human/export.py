@@ -7,6 +7,7 @@ import json
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from annotators.human.entries import Entry
 from annotators.human.store import ProjectLabels
 from annotators.human.tracks import track
 from dante.data.csv_format import csv_chunks, relabel_csv
@@ -24,9 +25,9 @@ FORMAT_HELP = {"dante": "DANTE's group_names.txt layout", "csv": "CSV, one row p
                "gcff": "GCFF's groundtruth.mat (MATLAB), numeric person ids"}
 
 
-def label_state(store: ProjectLabels, frame: Frame) -> str | None:
-    """Where a frame's exported label comes from: reviewed, original, carried, or None (no label)."""
-    entry = store.entry(frame.key)
+def label_state(entry: Entry | None, frame: Frame) -> str | None:
+    """Where a frame's exported label comes from (`entry`: its entry in the project): reviewed, original,
+    carried, or None (no label)."""
     if entry is not None and entry.state == "reviewed":
         return "reviewed"
     if frame.groups is not None:
@@ -51,7 +52,6 @@ def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[
     frames = dataset.frames
     with store.lock:  # one moment's labels, even while others edit
         labels = [store.reference(f) for f in frames]
-        states = [label_state(store, f) for f in frames]
         entries = [store.entry(f.key) for f in frames]
         edited = set(store.edited_keys())
         reviewed = len(store.reviewed_keys())
@@ -79,10 +79,10 @@ def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[
         "reviewed_frames": reviewed,
     }, indent=1)
     yield head[:-2] + ',\n "frames": [\n', 0
-    for k, (f, groups, state, entry) in enumerate(zip(frames, labels, states, entries)):
+    for k, (f, groups, entry) in enumerate(zip(frames, labels, entries)):
         row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
                "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
-               "state": state, "edited": f.key in edited}
+               "state": label_state(entry, f), "edited": f.key in edited}
         if entry is not None and entry.state == "reviewed":  # carried labels were nobody's edit
             row.update(edited_by=entry.by, edited_at=entry.at)
         yield ("  " if k == 0 else ",\n  ") + json.dumps(row), k + 1

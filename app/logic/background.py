@@ -47,7 +47,6 @@ class PageWork:
         self.learner: OnlineLearner | None = None
         self.learning = threading.Lock()  # one fit at a time
         self.last_action = time.monotonic()
-        self.page_drew = self.ws.page_drew  # a page reported drawing a frame (ViewerApp.hear_page)
         if MODEL in self.ws.layers:
             self._learn_on(self.ws.layers[MODEL])
         self.retrainer = Retrainer(self) if MODEL in self.ws.layers else None
@@ -130,7 +129,7 @@ class PageWork:
         """On a large input, the warm-up (every layer on every frame, holding the interpreter and the cores)
         waits until a page has drawn its first frame, so that the first frame goes out at once."""
         if not self.ws.inline:
-            self.page_drew.wait(FIRST_DRAW_WAIT)  # at most as long as the answers about every frame wait
+            self.ws.page_drew.wait(FIRST_DRAW_WAIT)  # at most as long as the answers about every frame wait
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -173,7 +172,7 @@ class PageWork:
             scored = self._scored[layer] = Deferred(
                 lambda _key: (self.scores.text(layer), self.scores.curve(layer)),
                 inline=self.ws.inline, name=f"scores of {layer}", on_ready=lambda: self.redraw("scores"),
-                first_draw=self.page_drew)
+                first_draw=self.ws.page_drew)
         model = self.ws.model
         return scored.get((self.store.version, id(self.ws.layers.get(layer)), model and self.ready(model)))
 

@@ -61,7 +61,8 @@ class Workspace:
         self.suggester = Suggester(dataset, store, self.model_annotation)
         self.listeners: list[Callable[[set[str]], None]] = []
         self.inline = small(dataset)  # answers about every frame at once (else in the background: deferred.py)
-        self.page_drew = threading.Event()  # a page drew its first frame: work over every frame may start
+        self.page_drew = threading.Event()  # a page drew its first frame (ViewerApp.hear_page): work over
+        # every frame may start
         self._tracks: Deferred[GroupTracks] = Deferred(self._track_all, inline=self.inline,
                                                        on_ready=lambda: self.changed(set()), name="group tracks",
                                                        first_draw=self.page_drew)

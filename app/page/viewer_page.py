@@ -91,7 +91,7 @@ class ViewerApp(App):
         """A page reports it drew frame `frame` (1-based, as it shows it), or saw a stop pressed, at its own
         time `at` (ms): the tab whose key it is takes it for accept and play."""
         if kind == "drawn":
-            self.work.page_drew.set()
+            self.ws.page_drew.set()
         origin = f"tab {tab_key}"
         for tab in list(self.tabs.values()):
             if isinstance(tab, ViewerTab) and tab.session.origin == origin:

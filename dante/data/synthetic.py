@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +23,7 @@ from dante.errors import InputError
 from dante.frames import Dataset, Frame, as_groups, wrap_angle
 
 PAIR_KINDS = ("vis-a-vis", "L-shape", "side-by-side")
+ANGLE_NAMES = ("head", "body")  # every simulated person has both
 MEMBER, ALONE, WALKER, TRANSIT = range(4)
 
 
@@ -362,12 +364,22 @@ class SceneSimulator:
         return frame
 
 
-def generate(config: SyntheticConfig | None = None, name: str = "synthetic") -> Dataset:
-    """A sequence of `config.frames` frames with ground truth from the simulation."""
+def generate(config: SyntheticConfig | None = None, name: str = "synthetic",
+             stepped: Callable[[], None] = lambda: None) -> Dataset:
+    """A sequence of `config.frames` frames with ground truth from the simulation; `stepped()` after each
+    frame (a progress bar)."""
     config = config or SyntheticConfig()
     sim = SceneSimulator(config)
-    frames = [sim.step() for _ in range(config.frames)]
-    return Dataset(name=name, frames=frames, angle_names=("head", "body"), units="m", source=config.describe())
+    frames = []
+    for _ in range(config.frames):
+        frames.append(sim.step())
+        stepped()
+    return scene_dataset(config, frames, name)
+
+
+def scene_dataset(config: SyntheticConfig, frames: list[Frame], name: str = "synthetic") -> Dataset:
+    """The Dataset of a simulated scene's frames."""
+    return Dataset(name=name, frames=frames, angle_names=ANGLE_NAMES, units="m", source=config.describe())
 
 
 def is_synthetic_spec(name: str) -> bool:

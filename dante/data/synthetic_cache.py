@@ -19,7 +19,6 @@ from dante.data.fileio import atomic_write_bytes
 from dante.frames import Dataset, Frame, Groups
 
 CACHE_FROM = 200_000  # person-frames (people x frames) from which a scene is cached
-ANGLES = ("head", "body")
 
 
 def cache_path(config: synthetic.SyntheticConfig, folder: Path) -> Path:
@@ -54,14 +53,9 @@ def synthetic_dataset(config: synthetic.SyntheticConfig, name: str = "synthetic"
 def generate_with_bar(config: synthetic.SyntheticConfig, name: str, progress: bool) -> Dataset:
     from tqdm import tqdm
 
-    sim = synthetic.SceneSimulator(config)
     with tqdm(total=config.frames, desc=f"simulating {config.people} people", unit="frame", file=sys.stderr,
               disable=None if progress else True, leave=False) as bar:
-        frames = []
-        for _ in range(config.frames):
-            frames.append(sim.step())
-            bar.update()
-    return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
+        return synthetic.generate(config, name, stepped=bar.update)
 
 
 def write_scene(path: Path, dataset: Dataset) -> None:
@@ -103,4 +97,4 @@ def read_scene(path: Path, config: synthetic.SyntheticConfig, name: str) -> Data
         if groups is None:
             groups = known[row.tobytes()] = tuple(table[g] for g in row.tolist() if g >= 0)
         frames.append(Frame.unchecked(keys[k], times[k], ids, positions[k], angles[k], groups, velocity[k]))
-    return Dataset(name=name, frames=frames, angle_names=ANGLES, units="m", source=config.describe())
+    return synthetic.scene_dataset(config, frames, name)

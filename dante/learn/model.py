@@ -42,6 +42,11 @@ class DanteConfig:
         sigmoid_inputs = self.combine[-1] if self.combine else self.n_combine
         return 2 * mlp(self.n_features, self.dyad) + context + mlp(self.n_combine, self.combine) + sigmoid_inputs
 
+    @property
+    def inputs(self) -> tuple:
+        """What `pair_features` reads of this config: networks with the same inputs read the same features."""
+        return self.angles, self.velocity
+
     def pair_features(self, frame: Frame, pairs=None) -> np.ndarray:
         """(P, N, F) features of a frame's ordered pairs as this model reads them."""
         return pair_features(frame.positions, frame.angles[:, list(self.angles)],

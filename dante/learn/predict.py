@@ -10,7 +10,7 @@ and every frame's groups are those the whole sequence at once would give (the ru
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -63,14 +63,7 @@ def _model_stream(dataset: Dataset, batch: list[Frame], model: DanteModel, tempo
 
 
 def predict_frames(dataset: Dataset, frames: Sequence[Frame], family: ModelFamily, held_out: bool,
-                   temporal: bool = True, causal: bool = False, progress: Callable[[int], None] = lambda done: None,
-                   each: Callable[[str, Groups, np.ndarray], None] = lambda key, groups, A: None,
-                   ) -> dict[str, tuple[Groups, np.ndarray]]:
-    """Frame key -> (groups, (N, N) affinities) of `stream_predictions`, kept in memory; `progress` hears
-    the count of frames done, `each` every frame's answer as soon as it is final."""
-    out: dict[str, tuple[Groups, np.ndarray]] = {}
-    for f, groups, A in stream_predictions(dataset, frames, family, held_out, temporal, causal):
-        out[f.key] = (groups, A)
-        each(f.key, groups, A)
-        progress(len(out))
-    return out
+                   temporal: bool = True, causal: bool = False) -> dict[str, tuple[Groups, np.ndarray]]:
+    """Frame key -> (groups, (N, N) affinities) of `stream_predictions`, all kept in memory."""
+    return {f.key: (groups, A) for f, groups, A in stream_predictions(dataset, frames, family, held_out, temporal,
+                                                                       causal)}

@@ -85,14 +85,14 @@ class Pretrained:
                  budget: PretrainConfig = PretrainConfig()):
         self.sources, self.cfg, self.seed, self.progress, self.budget = sources, cfg, seed, progress, budget
         self.networks: dict[tuple[DanteConfig, str], Dante] = {}
-        self.pairs: dict[DanteConfig, PairSet] = {}
+        self.pairs: dict[tuple, PairSet] = {}  # by the inputs a network reads (its pair features)
 
     def start(self, config: DanteConfig, source: str) -> dict:
         """`train_model`'s keywords for a network of `config` from `source` (none: {})."""
         if source == JOINT:
-            if config not in self.pairs:
-                self.pairs[config] = PairSet.build(self.sources[JOINT], config)
-            return {"joint": self.pairs[config]}
+            if config.inputs not in self.pairs:  # the candidate architectures of a run share one set
+                self.pairs[config.inputs] = PairSet.build(self.sources[JOINT], config)
+            return {"joint": self.pairs[config.inputs]}
         init = self.init(config, source)
         return {} if init is None else {"init": init}
 
