@@ -95,10 +95,12 @@ def warm_up_seconds(name: str) -> dict:
     return out
 
 
-def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
+def action_seconds(name: str, repeats: int = 3, layer: str | None = None) -> dict[str, float]:
     """Server-side seconds, in one tab drawing into the shared scene: loading the dataset, making the page
-    (its layers, project and panels), its first frame drawn, and the slowest of `repeats` steps (N) and
-    accepts (Enter), while the layers warm up in the background as they do in a real page."""
+    (its layers, project and panels), its first frame drawn, and the slowest of `repeats` steps (N), waits
+    from a step until the frame shows its groups (a crowd's follow from the tab's worker) and accepts
+    (Enter, once they show), while the layers warm up in the background as they do in a real page.
+    `layer`: the layer the frames are coloured by (default the page's, the suggestions)."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         dataset = load_dataset(name)
@@ -111,16 +113,31 @@ def action_seconds(name: str, repeats: int = 3) -> dict[str, float]:
             made = time.perf_counter() - start
             start = time.perf_counter()
             tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))
+            if layer is not None:
+                tab.gui_layer.value = layer
+                tab.on_layer()
             out = {"load": loaded, "page": made, "first frame": time.perf_counter() - start, "step": 0.0,
-                   "accept": 0.0}
+                   "groups drawn": groups_drawn(tab), "accept": 0.0}
             for _ in range(repeats):
-                for what, act in (("step", lambda: tab.step(1)), ("accept", tab.review.accept)):
-                    start = time.perf_counter()
-                    act()
-                    out[what] = max(out[what], time.perf_counter() - start)
+                start = time.perf_counter()
+                tab.step(1)
+                out["step"] = max(out["step"], time.perf_counter() - start)
+                out["groups drawn"] = max(out["groups drawn"], groups_drawn(tab) + out["step"])
+                start = time.perf_counter()
+                tab.review.accept()  # what the page drew, as a person presses Enter once they see it
+                out["accept"] = max(out["accept"], time.perf_counter() - start)
             return out
         finally:
             server.stop()
+
+
+def groups_drawn(tab, limit: float = 120.0) -> float:
+    """Seconds until the tab's frame is drawn with its groups (a crowd too large for a handler is drawn at
+    once and again when its tab's worker has annotated it: app/page/viewer_page.py annotate_later)."""
+    start = time.perf_counter()
+    while tab.session.drawn_pending == tab.session.index and time.perf_counter() - start < limit:
+        time.sleep(0.01)
+    return time.perf_counter() - start
 
 
 def first_frame_seconds(name: str) -> float:
@@ -181,8 +198,11 @@ def main() -> None:
         folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
         folder.mkdir(exist_ok=True)
         for label, path in big_inputs(folder).items():
-            times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path)).items())
-            print(f"{label}, server side (slowest of 3 steps and accepts): {times}")
+            for layer in (None, "DANTE"):  # the data's own groups shown, or the model's (an unlabelled recording)
+                times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path), 3,
+                                                                                             layer).items())
+                print(f"{label}, coloured by {layer or 'the suggestions'}, server side (slowest of 3 steps, "
+                      f"groups drawn and accepts): {times}", flush=True)
             if not args.no_browser:
                 print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
         return
@@ -190,7 +210,8 @@ def main() -> None:
         for name in names(args.scale):
             for attempt in ("first load", "again"):  # a synthetic scene is simulated once, then read back
                 times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(name).items())
-                print(f"{name} ({attempt}), server side (slowest of 3 steps and accepts): {times}", flush=True)
+                print(f"{name} ({attempt}), server side (slowest of 3 steps, groups drawn and accepts): {times}",
+                      flush=True)
             if not args.no_browser:
                 print(f"launch to first drawn frame, {name}: {first_frame_seconds(name):.1f} s", flush=True)
         return

@@ -345,3 +345,38 @@ def test_an_accept_after_this_tabs_own_edit_is_not_refused(tmp_path):
     s.saw()
     s.go(0)
     assert s.accept() is False  # reviewed already by the edit; nothing refused
+
+
+def test_a_crowd_too_large_for_a_handler_is_shown_before_the_model_annotates_it(tmp_path, monkeypatch):
+    """Beyond FRAME_INLINE_PEOPLE a frame's model groups are not computed by showing it: the frame is
+    pending, and known once the model has annotated it."""
+    import app.logic.session as session
+
+    monkeypatch.setattr(session, "FRAME_INLINE_PEOPLE", 5)  # the still scene's 6 people count as a crowd
+    ws = workspace(tmp_path, still_scene(3))
+    s = Session(ws)
+    assert s.shown() is None and s.pending() and not ws.known(SUGGESTED, s.frame)
+    ws.annotation("DANTE", s.frame)  # what the tab's worker does
+    assert not s.pending() and same_partition(s.shown(), TRUTH)
+
+
+def test_accept_is_refused_while_a_crowds_groups_are_being_computed(tmp_path, monkeypatch):
+    """An accept on a frame drawn without its groups saves nothing and says why; once drawn it saves them."""
+    import app.logic.session as session
+    from dante.errors import UserError
+
+    monkeypatch.setattr(session, "FRAME_INLINE_PEOPLE", 5)
+    ws = workspace(tmp_path, still_scene(3))
+    s = Session(ws)
+    with pytest.raises(UserError, match="still being computed"):
+        s.accept(s.shown())
+    assert not s.reviewed() and ws.store.version == 0
+    ws.annotation("DANTE", s.frame)
+    assert s.accept(s.shown()) and same_partition(ws.store.correction(s.frame.key), TRUTH)
+
+
+def test_a_crowd_within_the_limit_is_annotated_when_shown(tmp_path):
+    """Up to FRAME_INLINE_PEOPLE the shown groups are computed at once: nothing is pending."""
+    ws = workspace(tmp_path, still_scene(3))
+    s = Session(ws)
+    assert not s.pending() and same_partition(s.shown(), TRUTH)

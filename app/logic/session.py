@@ -37,6 +37,8 @@ SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else th
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
 PALETTE_SIZE = len(PALETTE)  # group colours the page can tell apart
 LEARNING_WINDOW = 50  # reviews the learning curve averages over
+FRAME_INLINE_PEOPLE = 1000  # frames of up to this many people are annotated inside a handler (DANTE ~0.3 s
+# here); a larger frame is drawn at once and its model's answer follows from the tab's background worker
 ALTERNATIVES = (("log-odds", 0.5), ("average-linkage", 0.5), ("dominant-sets", 0.6), ("log-odds", 0.3),
                 ("log-odds", 0.7))  # other clusterings of a frame's affinities, for its uncertainty
 
@@ -113,6 +115,23 @@ class Workspace:
             a = self.model_annotation(frame, compute=False)
             return a.groups if a is not None else None
         return self.suggester.suggestion(frame)
+
+    @staticmethod
+    def waits_for(frame: Frame) -> bool:
+        """Whether a handler may run the models on this frame (a crowd beyond FRAME_INLINE_PEOPLE takes
+        seconds: the page draws it first and a tab's worker annotates it)."""
+        return frame.n <= FRAME_INLINE_PEOPLE
+
+    def known(self, layer: str, frame: Frame) -> bool:
+        """Whether a layer's groups and affinities on a frame are at hand without running a model."""
+        if layer == SUGGESTED:
+            return (self.store.entry(frame.key) is not None or frame.groups is not None or self.model is None
+                    or self.known(self.model, frame))
+        if layer not in self.layers:  # the labels
+            return True
+        with self.lock:
+            annotator, cache = self.layers[layer], self.cache[layer]
+        return annotator.live or frame.key in cache
 
     def groups(self, layer: str, frame: Frame, compute: bool = True) -> Groups | None:
         """The groups a layer shows on a frame (`compute` False: None where a model has not annotated it
@@ -357,6 +376,7 @@ class Session:
     _doubt: tuple[tuple | None, list[float]] | None = field(default=None, init=False, repr=False)
     # frame index -> the saved action behind its labels when this tab last drew it (`saw`)
     seen: dict[int, int] = field(default_factory=dict, init=False, repr=False)
+    drawn_pending: int | None = field(default=None, init=False, repr=False)  # frame last drawn without its groups
 
     def __post_init__(self):
         self.lock = threading.RLock()
@@ -370,13 +390,19 @@ class Session:
 
     # -- what is shown ----------------------------------------------------------------------------
 
-    def shown(self, index: int | None = None, compute: bool = True) -> Groups | None:
+    def shown(self, index: int | None = None, compute: bool | None = None) -> Groups | None:
         """What a frame shows: the playback's preview on the current frame while it plays, else the shown
-        layer's groups (`compute` False: None where its model has not annotated the frame yet)."""
+        layer's groups (`compute` False: None where its model has not annotated the frame yet; None: False
+        on a crowd too large to annotate inside a handler, Workspace.waits_for)."""
         if self.preview is not None and index in (None, self.index):
             return self.preview
         f = self.ws.dataset.frames[self.index if index is None else index]
-        return self.ws.groups(self.layer, f, compute)
+        return self.ws.groups(self.layer, f, self.ws.waits_for(f) if compute is None else compute)
+
+    def pending(self) -> bool:
+        """The current frame is drawn without its shown layer's groups: a model is still annotating it."""
+        f = self.frame
+        return self.preview is None and not self.ws.waits_for(f) and not self.ws.known(self.layer, f)
 
     def reference(self, index: int | None = None) -> Groups | None:
         return self.ws.store.reference(self.ws.dataset.frames[self.index if index is None else index])
@@ -582,9 +608,11 @@ class Session:
                 return False
             return self._edit(lambda ids, g: join_group(ids, g, [person], onto), "join")
 
-    def saw(self) -> None:
-        """The page drew the current frame: what it showed rests on the frame's labels as saved now."""
+    def saw(self, pending: bool = False) -> None:
+        """The page drew the current frame: what it showed rests on the frame's labels as saved now
+        (`pending`: drawn without its groups, which a model is still computing)."""
         self.seen[self.index] = self.ws.store.action_of(self.frame.key)
+        self.drawn_pending = self.index if pending else None
 
     def _check_unchanged_since_seen(self) -> None:
         """Refuse to save what the page showed when someone else changed the frame's labels after it was
@@ -606,6 +634,9 @@ class Session:
         passed were accepted), default what it shows now."""
         with self.lock, self.ws.store.writing():
             self._check_unchanged_since_seen()
+            if self.drawn_pending == self.index or (drawn is None and self.pending()):
+                raise UserError(f"the {self.layer} groups of frame {self.index + 1} ({self.frame.n} people) are still "
+                                "being computed; nothing accepted: accept once they are drawn")
             shown = drawn or self.shown() or singletons(self.frame.ids)
             self.selected, self.pending_join = [], False
             return self.ws.act(self.index, shown, "accept", shown=shown, origin=self.origin)

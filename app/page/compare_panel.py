@@ -72,7 +72,7 @@ class ComparePanel:
         tab = self.tab
         tab.view.title.text = tab.gui_layer.value
         for view, layer in zip(self.views, (self.gui_compare_a.value, self.gui_compare_b.value)):
-            groups = tab.ws.groups(layer, f)
+            groups = tab.ws.groups(layer, f, tab.ws.waits_for(f))  # a large crowd's follow (annotate_later)
             view.title.text = layer
             view.title.visible = True
             movers = set() if layer == LABELS else wrong_group(f.ids, groups, reference)
@@ -84,7 +84,8 @@ class ComparePanel:
         ws, frames = self.tab.ws, self.tab.app.dataset.frames
 
         def differ(k: int) -> bool:
-            x, y = ws.groups(a, frames[k]), ws.groups(b, frames[k])
+            f = frames[k]  # frames of a crowd too large for a handler count where they are annotated already
+            x, y = ws.groups(a, f, ws.waits_for(f)), ws.groups(b, f, ws.waits_for(f))
             return x is not None and y is not None and not same_partition(x, y)
 
         self.tab.seek(lambda: self.tab.session.seek_where(differ), f"{a} and {b} agree on every frame.")

@@ -19,10 +19,11 @@ from viser._messages import GuiSliderMark
 from annotators.base import Annotator
 from annotators.human.store import ProjectLabels
 from app.logic.background import PageWork
-from app.logic.deferred import Deferred
+from app.logic.deferred import Deferred, Worker
 from app.logic.palette import BODY_RADIUS, legend_rows
 from app.logic.review import must_move, where_each_belongs, wrong_group
 from app.logic.session import LABELS, SUGGESTED, Session, Workspace
+from app.logic.text import plain
 from app.logic.timeline import Span
 from app.page.base import App, Tab
 from app.page.compare_panel import ComparePanel
@@ -112,6 +113,7 @@ class ViewerTab(Tab):
             lambda _key: (self.session.states(), self.session.mistakes()),
             inline=app.ws.inline, on_ready=lambda: self.draw_panel(), name="timeline", first_draw=app.ws.page_drew)
         self.where = ""  # the fewest-edits plan on the shown frame: where each person who must move belongs
+        self._annotator: Worker[int] = Worker(self._annotate_shown, "frame")  # crowds too large for a handler
         super().__init__(app, client)
         self._build_gui()
         self.show(0)
@@ -344,17 +346,42 @@ class ViewerTab(Tab):
 
     def edge_annotation(self, frame):
         source = self.gui_edges.value
-        return self.ws.annotation(source, frame) if source in self.ws.layers else None
+        return self.ws.annotation(source, frame, self.ws.waits_for(frame)) if source in self.ws.layers else None
+
+    def drawn_layers(self) -> list[str]:
+        """The layers whose groups or affinities the shown frame is drawn with."""
+        compared = [self.compare.gui_compare_a.value, self.compare.gui_compare_b.value] if self.compare.on else []
+        return [self.session.layer, self.gui_edges.value, *compared]
+
+    def annotate_later(self, f) -> None:
+        """A crowd too large to annotate inside a handler: the worker annotates it with the layers it is
+        drawn with, then the frame is drawn again (the page shows it meanwhile without them)."""
+        if not self.ws.waits_for(f) and not all(self.ws.known(layer, f) for layer in self.drawn_layers()):
+            self._annotator.put(self.session.index)
+
+    def _annotate_shown(self, wanted: list[int]) -> None:
+        index = wanted[-1]  # the frame shown last: frames passed meanwhile are not annotated for it
+        if index != self.session.index:
+            return
+        f = self.app.dataset.frames[index]
+        for layer in self.drawn_layers():
+            if layer in self.ws.layers:
+                self.ws.annotation(layer, f)
+            elif layer == SUGGESTED:
+                self.ws.suggestion(f)
+        if self.session.index == index:
+            self.draw()
 
     def draw(self) -> None:
         with self.lock:
             s, f = self.session, self.session.frame
-            s.saw()  # before what is shown is read: a change saved after it counts as unseen
+            s.saw(s.pending())  # before what is shown is read: a change saved after it counts as unseen
             shown, reference = s.shown(), s.reference()
             movers = set() if s.layer == LABELS else must_move(f.ids, shown, reference)
             self.where = where_each_belongs(f.ids, movers, reference)
             wrong = set() if s.layer == LABELS else wrong_group(f.ids, shown, reference)
             edges = self.edge_annotation(f)
+            self.annotate_later(f)
             self.draw_frame(f, shown, self.marks(f, wrong), edges, s.selected, palette=self.ws.colours(s.index, shown))
             if self.compare.on:
                 self.compare.draw(f, reference, edges)
@@ -384,8 +411,9 @@ class ViewerTab(Tab):
                 k, total = s.mistake_position(known[1])
                 mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
             since = f.time - self.app.dataset.frames[0].time
+            waiting = f" · computing {plain(s.layer)}'s groups…" if s.pending() else ""
             self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
-                                           f"t = {since:.1f} s · {f.n} people · {state} · {mistake}</div>")
+                                           f"t = {since:.1f} s · {f.n} people · {state} · {mistake}{waiting}</div>")
             shown = s.shown()
             rows = legend_rows(shown, self.ws.colours(s.index, shown), f.has_body,
                                self.ws.group_ids(s.index, shown))
