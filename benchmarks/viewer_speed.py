@@ -177,6 +177,21 @@ def names(text: str) -> list[str]:
     return [] if text == "none" else text.split(";")
 
 
+def big(no_browser: bool) -> None:
+    """First frame, steps and accepts on 3 x 2,000 people and 1e6 CSV rows, coloured by the suggestions and
+    by DANTE, then (unless `no_browser`) launch to the first frame drawn."""
+    folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
+    folder.mkdir(exist_ok=True)
+    for label, path in big_inputs(folder).items():
+        for layer in (None, "DANTE"):  # the data's own groups shown, or the model's (an unlabelled recording)
+            times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path), 3,
+                                                                                         layer).items())
+            print(f"{label}, coloured by {layer or 'the suggestions'}, server side (slowest of 3 steps, "
+                  f"groups drawn and accepts): {times}", flush=True)
+        if not no_browser:
+            print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--switch", default="salsa;synthetic:people=200,frames=61",
@@ -195,16 +210,7 @@ def main() -> None:
     args = p.parse_args()
     print(f"machine: {machine()}, python {platform.python_version()}, viser {viser.__version__}")
     if args.big:  # launch to first frame on inputs of extreme size
-        folder = Path(tempfile.gettempdir()) / "dante-big-inputs"
-        folder.mkdir(exist_ok=True)
-        for label, path in big_inputs(folder).items():
-            for layer in (None, "DANTE"):  # the data's own groups shown, or the model's (an unlabelled recording)
-                times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path), 3,
-                                                                                             layer).items())
-                print(f"{label}, coloured by {layer or 'the suggestions'}, server side (slowest of 3 steps, "
-                      f"groups drawn and accepts): {times}", flush=True)
-            if not args.no_browser:
-                print(f"launch to first drawn frame, {label}: {first_frame_seconds(str(path)):.1f} s")
+        big(args.no_browser)
         return
     if args.scale:
         for name in names(args.scale):

@@ -102,7 +102,7 @@ def test_pretraining_is_a_choice_validation_makes_and_the_folds_record(tmp_path)
     fold = DanteModel.load(folder / "fold0.pt")
     assert [c["pretrain"] for c in fold.meta.training.extra["candidates"]] == ["none", "synthetic"]
     assert fold.meta.training.extra["cv"]["pretraining"] == {"scenes": 3, "scene_frames": 12, "other_frames": 400,
-                                                              "epochs": 2, "patience": 8}
+                                                              "epochs": 2, "patience": 8, "body_as_head": False}
     assert DanteModel.load(folder / "all.pt").meta.training.extra["pretrain"] in ("none", "synthetic")
 
 

@@ -65,3 +65,20 @@ def test_multiply_adds_count_every_layer_and_the_context_people():
     assert config.multiply_adds(6) == 2 * dyad + 4 * context + combine + 64
     nocontext = DanteConfig(**SMALL, use_context=False)
     assert nocontext.multiply_adds(6) == nocontext.multiply_adds(50) == 2 * dyad + 64 * 64 + 64
+
+
+def test_settings_added_since_a_fold_was_recorded_take_their_defaults_at_any_depth():
+    """A fold recorded before `pretraining.body_as_head` existed counts as trained with its default; a
+    recorded setting that differs still differs."""
+    import copy
+    import json
+
+    from dante.learn.config import CVConfig
+    from dante.learn.crossval import with_defaults
+
+    defaults = json.loads(json.dumps(CVConfig().to_dict()))
+    older = copy.deepcopy(defaults)
+    del older["pretraining"]["body_as_head"]
+    assert with_defaults(older, defaults) == defaults
+    older["pretraining"]["epochs"] += 1
+    assert with_defaults(older, defaults) != defaults

@@ -13,6 +13,7 @@ import viser
 
 from annotators.human.store import ProjectLabels
 from annotators.methods import page_layers
+
 from conftest import needs_data
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

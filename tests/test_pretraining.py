@@ -94,3 +94,29 @@ def test_a_joint_start_gives_the_other_dataset_pairs_and_no_weights():
     start = pretrained.start(HEAD, JOINT)
     assert set(start) == {"joint"} and len(start["joint"]) == sum(f.n * (f.n - 1) for f in frames)
     assert pretrained.start(HEAD, JOINT)["joint"] is start["joint"] and pretrained.start(HEAD, "none") == {}
+
+
+def head_only(dataset):
+    """The dataset with its people's head angles alone (as Cocktail Party has)."""
+    import dataclasses
+
+    from dante.frames import Dataset
+
+    frames = [dataclasses.replace(f, angles=f.angles[:, :1]) for f in dataset.frames]
+    return Dataset("head-only", frames, sha256={"head-only": "x"}, angle_names=("head",))
+
+
+def test_head_only_data_for_a_body_reading_network_is_refused_naming_the_option():
+    """A two-angle network cannot learn from head-only data unless asked: the error names --pretrain-body-as-head."""
+    other = head_only(load_dataset("synthetic:people=4,frames=6,seed=1"))
+    with pytest.raises(InputError, match="--pretrain-body-as-head"):
+        source_frames(OTHER, load_dataset("synthetic:people=5,frames=10"), DanteConfig(angles=(0, 1)), other)
+
+
+def test_with_body_as_head_each_persons_body_angle_is_their_head_angle():
+    """--pretrain-body-as-head gives the other dataset's frames a second angle equal to the first."""
+    other = head_only(load_dataset("synthetic:people=4,frames=6,seed=1"))
+    frames = source_frames(OTHER, load_dataset("synthetic:people=5,frames=10"), DanteConfig(angles=(0, 1)), other,
+                           PretrainConfig(other_frames=0, body_as_head=True))
+    assert len(frames) == 6 and all(f.angles.shape == (f.n, 2) for f in frames)
+    assert all((f.angles[:, 1] == g.angles[:, 0]).all() for f, g in zip(frames, other.labelled_frames))

@@ -204,6 +204,9 @@ def _train(p):
     p.add_argument("--pretrain-patience", type=int, metavar="N",
                    help="stop pretraining after this many epochs without a better loss on its own source's frames, "
                         f"never later than --patience (default {PretrainConfig.patience})")
+    p.add_argument("--pretrain-body-as-head", action="store_true",
+                   help="where the other dataset has head angles only (Cocktail Party) and this network reads body "
+                        "angles too (SALSA), take each of its people's body angle to be their head angle")
     p.add_argument("--resume", action="store_true",
                    help="keep fold checkpoints in --out trained with the same data and settings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -239,7 +242,8 @@ def _train(p):
         auto = {"rule": CVConfig.rules, "arch_rule": CVConfig.arch_rules, "refit": CVConfig.refits}  # validation picks
         fixed = {"yes": True, "no": False}
         given = {name: getattr(args, option[2:].replace("-", "_")) for name, (option, _) in BUDGET_OPTIONS.items()}
-        budget = PretrainConfig(**{name: value for name, value in given.items() if value is not None})
+        budget = PretrainConfig(**{name: value for name, value in given.items() if value is not None},
+                                body_as_head=args.pretrain_body_as_head)
         sources, pretraining = pretraining_sources(args, ds, base, budget)
         if args.seeds is not None and args.seeds < 1:
             raise InputError(f"--seeds: expected at least 1 network, found {args.seeds}")
@@ -281,7 +285,7 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     head_only = base.angles == (0,)
     other_name = args.pretrain_on or OTHER_DATASET.get(args.dataset or args.name)
     if args.pretrain == "auto":
-        sources = (NONE, SYNTHETIC) + ((OTHER,) if head_only and other_name else ())
+        sources = (NONE, SYNTHETIC) + ((OTHER,) if (head_only or budget.body_as_head) and other_name else ())
     else:
         sources = tuple(s.strip() for s in args.pretrain.split(","))
         unknown = [s for s in sources if s not in SOURCES]

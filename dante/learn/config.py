@@ -35,6 +35,8 @@ class PretrainConfig:
     # fold, and took over an hour per seed
     epochs: int = 40  # at most (never more than the run's own --epochs) ...
     patience: int = 8  # ... with early stopping after this many epochs without improvement (nor more than --patience)
+    body_as_head: bool = False  # a network reading body angles may learn from head-only data (Cocktail Party
+    # for SALSA), each person's body taken to face where they look; else such data is refused
 
     def __post_init__(self):
         for name, (option, least) in BUDGET_OPTIONS.items():

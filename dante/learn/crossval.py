@@ -389,6 +389,14 @@ def summarise(fold_models: Sequence[DanteModel]) -> dict:
     return fold_table(rows)
 
 
+def with_defaults(recorded: dict, defaults: dict) -> dict:
+    """Recorded settings with those added since (at any depth) taking their defaults."""
+    out = {k: v for k, v in defaults.items() if k not in recorded}
+    for k, v in recorded.items():
+        out[k] = with_defaults(v, defaults[k]) if isinstance(v, dict) and isinstance(defaults.get(k), dict) else v
+    return out
+
+
 def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: DatasetRef) -> DanteModel | None:
     """The fold checkpoint at `path` if it was trained exactly as this run would train it, else None."""
     if not path.exists():
@@ -398,7 +406,7 @@ def reusable(path: Path, fold: int, base: DanteConfig, cv: CVConfig, dataset: Da
     defaults = json.loads(json.dumps(CVConfig().to_dict()))  # settings added since take their defaults
     recorded = model.meta.training.extra.get("cv")
     if recorded is not None:
-        recorded = {**{k: defaults[k] for k in expected if k not in recorded}, **recorded}
+        recorded = with_defaults(recorded, defaults)
     same = (model.meta.fold == fold and model.meta.dataset.digest == dataset.digest
             and recorded == expected
             and model.config.angles == base.angles and model.config.use_context == base.use_context)

@@ -14,6 +14,8 @@ import dataclasses
 import statistics
 from collections.abc import Sequence
 
+import numpy as np
+
 from dante.data.synthetic import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -49,14 +51,24 @@ def source_frames(source: str, dataset: Dataset, base: DanteConfig, other: Datas
         if other is None:
             raise InputError("pretraining on another dataset needs that dataset (--pretrain-on NAME)")
         needed = max(base.angles) + 1
-        if other.frames and other.frames[0].angles.shape[1] < needed:
+        has = other.frames[0].angles.shape[1] if other.frames else needed
+        if has < needed and not budget.body_as_head:
             raise InputError(f"pretraining on {other.name}: this network reads {needed} angle(s) per person, "
-                             f"{other.name} has {other.frames[0].angles.shape[1]}; pretrain a head-only network "
-                             "(--angles head) on it")
+                             f"{other.name} has {has}; pretrain a head-only network (--angles head) on it, or "
+                             "take its people's body angles to be their head angles (--pretrain-body-as-head)")
         frames = other.labelled_frames
         step = max(1, -(-len(frames) // budget.other_frames)) if budget.other_frames else 1
-        return frames[::step]
+        return [with_angles(f, needed) for f in frames[::step]]
     raise InputError(f"unknown pretraining source {source!r}; expected one of {', '.join(SOURCES)}")
+
+
+def with_angles(frame: Frame, needed: int) -> Frame:
+    """A frame with at least `needed` angles per person, each missing one (the body's) its head angle."""
+    missing = needed - frame.angles.shape[1]
+    if missing <= 0:
+        return frame
+    body = np.repeat(frame.angles[:, :1], missing, axis=1)
+    return dataclasses.replace(frame, angles=np.concatenate([frame.angles, body], axis=1))
 
 
 def split_source(source: str, frames: Sequence[Frame],
