@@ -40,7 +40,9 @@ Scenarios (`--scenarios`): in domain (cocktail and salsa, the held-out fold mode
 (SALSA from the model trained on all Cocktail Party frames; Cocktail Party from a SALSA model on head
 angles only, `--salsa-head-model`); imported labels (the data's labels replaced by GCFF's held-out
 groups, the truth hidden: a person correcting another tool's output); a synthetic recording that played
-no part in designing any of this.
+no part in designing any of this. `NAME@perfect-model` (not in `all`) gives the page the true groups as its
+model's, with certain affinities: the edits left are what the way of working needs whatever the model,
+the bound that no learning while annotating can pass.
 """
 
 from __future__ import annotations
@@ -54,9 +56,10 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from annotators.base import Annotator
+from annotators.base import Annotation, Annotator
 from annotators.baselines import held_out_layer
 from annotators.dante_model import dante_annotator
 from annotators.human.edits import PlannedEdit, fewest_edits
@@ -67,7 +70,7 @@ from annotators.names import MODEL
 from app.logic.playback import DECISION, KEY, PERSON, Player, PlaySettings
 from app.logic.session import SUGGESTED, Session, Workspace
 from dante import Dataset, load_dataset
-from dante.frames import Groups, group_of, same_partition
+from dante.frames import Frame, Groups, group_of, same_group_matrix, same_partition
 from dante.provenance import machine
 
 HERE = Path(__file__).resolve().parent
@@ -349,6 +352,23 @@ def imported(truth: Dataset) -> Dataset:
     return dataclasses.replace(truth, frames=[f.with_groups(gcff.annotate(f).groups) for f in truth.frames])
 
 
+class PerfectModel(Annotator):
+    """The true groups as the model's, each pair's affinity 1 within a group and 0 across."""
+
+    name, has_affinities = MODEL, True
+
+    def __init__(self, truth: Dataset):
+        self.truth = {f.key: f.groups for f in truth.frames}
+
+    def annotate(self, frame: Frame) -> Annotation | None:
+        groups = self.truth.get(frame.key)
+        if groups is None:
+            return None
+        affinities = same_group_matrix(frame.ids, groups).astype(float)
+        np.fill_diagonal(affinities, 0.0)
+        return Annotation(groups, affinities)
+
+
 def scenario(name: str, salsa_head: str | None) -> Scenario:
     """A scenario by name: NAME (in domain), NAME@imported, salsa@cocktail-model, cocktail@salsa-head,
     synthetic-recording, or any dataset NAME the loader takes (in domain: the shipped or demo models)."""
@@ -369,6 +389,10 @@ def scenario(name: str, salsa_head: str | None) -> Scenario:
         shown = blind(truth)
         return Scenario(name, truth, shown, dante_annotator(shown, salsa_head),
                         [f"SALSA head-angle model {salsa_head}"])
+    if name.endswith("@perfect-model"):
+        truth = quietly(load_dataset, name.split("@")[0])
+        shown = blind(truth)
+        return Scenario(name, truth, shown, PerfectModel(truth), ["the true groups as the model's (a bound)"])
     if name.endswith("@imported"):
         truth = quietly(load_dataset, name.split("@")[0])
         shown = imported(truth)

@@ -52,6 +52,14 @@ def test_the_correction_effort_benchmark_runs_on_a_tiny_case(tmp_path):
     assert "presses" in out and "machine" in out
 
 
+def test_with_the_true_groups_as_its_model_the_annotator_accepts_every_frame_without_an_edit(tmp_path):
+    """NAME@perfect-model, frame by frame: the model is never wrong, so nothing is edited."""
+    out = run("correction_effort.py", TINY + "@perfect-model", "--annotations", str(tmp_path / "effort.sqlite"),
+              "--mode", "frame", "--json", stdout=True)
+    record = json.loads(out)[0]
+    assert record["edits"] == 0 and record["accepts"] == 30
+
+
 def test_the_team_agreement_benchmark_runs_on_a_tiny_case(tmp_path):
     out = run("team_agreement.py", "--dataset", TINY, "--split", "18,12", "--out", str(tmp_path))
     assert "machine" in out.lower()
