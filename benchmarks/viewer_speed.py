@@ -13,6 +13,7 @@ from starting `dante-viewer` to the first screenshot showing people, in headless
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import platform
 import sys
@@ -177,6 +178,26 @@ def names(text: str) -> list[str]:
     return [] if text == "none" else text.split(";")
 
 
+def in_fresh_process(fn, *args):
+    """fn(*args) in a Python of its own: a page's background threads (its warm-up) end with it instead of
+    slowing the next measurement."""
+    context = multiprocessing.get_context("spawn")
+    here, there = context.Pipe(duplex=False)
+    child = context.Process(target=_answer, args=(there, fn, args))
+    child.start()
+    there.close()
+    try:
+        return here.recv()
+    finally:
+        child.join()
+
+
+def _answer(pipe, fn, args) -> None:
+    pipe.send(fn(*args))
+    pipe.close()
+    os._exit(0)  # the page's threads may be inside torch: tearing the interpreter down under them aborts
+
+
 def big(no_browser: bool) -> None:
     """First frame, steps and accepts on 3 x 2,000 people and 1e6 CSV rows, coloured by the suggestions and
     by DANTE, then (unless `no_browser`) launch to the first frame drawn."""
@@ -184,8 +205,8 @@ def big(no_browser: bool) -> None:
     folder.mkdir(exist_ok=True)
     for label, path in big_inputs(folder).items():
         for layer in (None, "DANTE"):  # the data's own groups shown, or the model's (an unlabelled recording)
-            times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in action_seconds(str(path), 3,
-                                                                                         layer).items())
+            measured = in_fresh_process(action_seconds, str(path), 3, layer)
+            times = ", ".join(f"{what} {seconds:.2f} s" for what, seconds in measured.items())
             print(f"{label}, coloured by {layer or 'the suggestions'}, server side (slowest of 3 steps, "
                   f"groups drawn and accepts): {times}", flush=True)
         if not no_browser:
