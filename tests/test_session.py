@@ -201,6 +201,17 @@ def test_uncertain_frames_come_first(tmp_path):
     assert Session(ws).uncertain_order()[0] == 2
 
 
+def test_on_a_large_input_next_uncertain_ranks_only_what_the_warm_up_worked_out(tmp_path):
+    """Before the background warm-up, a large input's uncertainty is not computed by the key: nothing is
+    ranked; once warmed, every unreviewed frame is."""
+    ws = workspace(tmp_path, still_scene(4))
+    ws.inline = False  # as on data beyond INLINE_WORK person pairs
+    s = Session(ws)
+    assert s.uncertain_order() == [] and not ws.cache["DANTE"]
+    ws.warm_uncertainty()
+    assert sorted(s.uncertain_order()) == [0, 1, 2, 3]
+
+
 def test_assisted_review_works_on_a_recording_and_on_a_users_csv(tmp_path):
     """Loaded as the viewer loads them, a recording and a CSV file carry an edit forward and accept it."""
     from dante import load_dataset
@@ -373,6 +384,21 @@ def test_accept_is_refused_while_a_crowds_groups_are_being_computed(tmp_path, mo
     assert not s.reviewed() and ws.store.version == 0
     ws.annotation("DANTE", s.frame)
     assert s.accept(s.shown()) and same_partition(ws.store.correction(s.frame.key), TRUTH)
+
+
+def test_taking_the_models_groups_is_refused_while_a_crowds_are_being_computed(tmp_path, monkeypatch):
+    """D on a crowd the model has not annotated yet saves nothing and says why (the page has not shown them)."""
+    import app.logic.session as session
+    from dante.errors import UserError
+
+    monkeypatch.setattr(session, "FRAME_INLINE_PEOPLE", 5)
+    ws = workspace(tmp_path, still_scene(3))
+    s = Session(ws, layer=LABELS)
+    with pytest.raises(UserError, match="still being computed"):
+        s.take_model()
+    assert not s.reviewed()
+    ws.annotation("DANTE", s.frame)
+    assert s.take_model() and same_partition(ws.store.correction(s.frame.key), TRUTH)
 
 
 def test_a_crowd_within_the_limit_is_annotated_when_shown(tmp_path):

@@ -212,14 +212,17 @@ class Workspace:
 
     # -- the model's uncertainty ------------------------------------------------------------------
 
-    def uncertainty(self, frame: Frame) -> tuple[int, float]:
+    def uncertainty(self, frame: Frame, compute: bool = True) -> tuple[int, float] | None:
         """(how many other clusterings of its affinities disagree with the model's groups, summed pair
-        uncertainty 4a(1-a)): frames ranked by it hold more of the model's mistakes."""
+        uncertainty 4a(1-a)): frames ranked by it hold more of the model's mistakes (`compute` False: None
+        where it is not known yet)."""
+        cache = self._uncertainty
+        known = cache.get(frame.key)
+        if known is None and not compute:
+            return None
         a = self.model_annotation(frame)
         if a is None or a.affinities is None or frame.n < 2:
             return (0, 0.0)
-        cache = self._uncertainty
-        known = cache.get(frame.key)
         if known is None:  # clustered outside the lock: a large frame takes seconds
             others = sum(not same_partition(cluster_groups(frame.ids, a.affinities, m, t), a.groups)
                          for m, t in ALTERNATIVES)
@@ -500,10 +503,13 @@ class Session:
         return self.seek_where(lambda k: k in mine and not self.reviewed(k))
 
     def uncertain_order(self) -> list[int]:
-        """Unreviewed frames, the most uncertain first (ties: in time order)."""
-        frames = self.ws.dataset.frames
-        keys = [(self.ws.uncertainty(frames[k]), k) for k in range(len(self)) if not self.reviewed(k)]
-        return [k for _, k in sorted(keys, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
+        """Unreviewed frames, the most uncertain first (ties: in time order); on a large input, among those
+        whose uncertainty the background warm-up has worked out so far (never computed in a handler)."""
+        ws, frames = self.ws, self.ws.dataset.frames
+        compute = ws.inline or ws.uncertainty_ready
+        known = [(u, k) for k in range(len(self)) if not self.reviewed(k)
+                 and (u := ws.uncertainty(frames[k], compute)) is not None]
+        return [k for _, k in sorted(known, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
 
     def doubt(self) -> list[float] | None:
         """Per frame, how unsure the model is, in [0, 1]: the share of other clusterings of its affinities
@@ -514,7 +520,7 @@ class Session:
             return None
         key = self._version(ws.model)[2:] if ws.model else None
         if self._doubt is None or self._doubt[0] != key:
-            values = [ws.uncertainty(f)[0] / len(ALTERNATIVES) for f in ws.dataset.frames]
+            values = [ws.uncertainty(f)[0] / len(ALTERNATIVES) for f in ws.dataset.frames]  # type: ignore[index]
             self._doubt = (key, values)
         return self._doubt[1]
 
@@ -674,7 +680,11 @@ class Session:
         suggestion's colours): one key where they need fewer edits than what is shown."""
         with self.lock, self.ws.store.writing():
             self._check_unchanged_since_seen()
-            a = self.ws.model_annotation(self.frame)
+            f, model = self.frame, self.ws.model
+            if model is not None and not self.ws.waits_for(f) and not self.ws.known(model, f):
+                raise UserError(f"the {model} groups of frame {self.index + 1} ({f.n} people) are still being "
+                                "computed; nothing changed: take them once they are drawn")
+            a = self.ws.model_annotation(f)
             if a is None:
                 return False
             shown = self.shown()
