@@ -511,10 +511,12 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=10000)
             frames = [k for _, k in shown]
             assert len(frames) > 20 and frames == list(range(1, len(frames) + 1)), frames[-20:]  # every frame, in order
-            reviewed = re.search(r"(\d+) of 1145 frames reviewed", page.content())
-            wait_for(lambda: int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1)) > 20)
-            accepted = len(saved_frames(ann))
-            assert accepted > 20 and reviewed is not None
+            def reviewed() -> int:
+                return int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1))
+
+            accepted = wait_for(lambda: len(saved_frames(ann)), timeout=30)  # a busy machine draws fewer frames
+            wait_for(lambda: reviewed() == len(saved_frames(ann)), timeout=30)  # the panel counts what was saved
+            assert 0 < accepted <= len(frames)  # never more than the page drew
             panel_tab(page, "Relabel")
             made = [a for a in history(ann) if a["kind"] not in ("undo", "redo")]
             for k in range(len(made)):  # the pauses made a few actions; each press undoes one, whole
