@@ -56,7 +56,6 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from annotators.base import Annotation, Annotator
@@ -364,9 +363,7 @@ class PerfectModel(Annotator):
         groups = self.truth.get(frame.key)
         if groups is None:
             return None
-        affinities = same_group_matrix(frame.ids, groups).astype(float)
-        np.fill_diagonal(affinities, 0.0)
-        return Annotation(groups, affinities)
+        return Annotation(groups, same_group_matrix(frame.ids, groups).astype(float))  # its diagonal is 0
 
 
 def scenario(name: str, salsa_head: str | None) -> Scenario:

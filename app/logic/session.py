@@ -133,6 +133,11 @@ class Workspace:
             annotator, cache = self.layers[layer], self.cache[layer]
         return annotator.live or frame.key in cache
 
+    def computing(self, layer: str, frame: Frame) -> bool:
+        """Whether a layer's answer on a crowd too large for a handler is not at hand yet (a tab's worker
+        computes it: app/page/viewer_page.py annotate_later)."""
+        return not self.waits_for(frame) and not self.known(layer, frame)
+
     def groups(self, layer: str, frame: Frame, compute: bool = True) -> Groups | None:
         """The groups a layer shows on a frame (`compute` False: None where a model has not annotated it
         yet)."""
@@ -404,8 +409,7 @@ class Session:
 
     def pending(self) -> bool:
         """The current frame is drawn without its shown layer's groups: a model is still annotating it."""
-        f = self.frame
-        return self.preview is None and not self.ws.waits_for(f) and not self.ws.known(self.layer, f)
+        return self.preview is None and self.ws.computing(self.layer, self.frame)
 
     def reference(self, index: int | None = None) -> Groups | None:
         return self.ws.store.reference(self.ws.dataset.frames[self.index if index is None else index])
@@ -681,7 +685,7 @@ class Session:
         with self.lock, self.ws.store.writing():
             self._check_unchanged_since_seen()
             f, model = self.frame, self.ws.model
-            if model is not None and not self.ws.waits_for(f) and not self.ws.known(model, f):
+            if model is not None and self.ws.computing(model, f):
                 raise UserError(f"the {model} groups of frame {self.index + 1} ({f.n} people) are still being "
                                 "computed; nothing changed: take them once they are drawn")
             a = self.ws.model_annotation(f)

@@ -356,7 +356,7 @@ class ViewerTab(Tab):
     def annotate_later(self, f) -> None:
         """A crowd too large to annotate inside a handler: the worker annotates it with the layers it is
         drawn with, then the frame is drawn again (the page shows it meanwhile without them)."""
-        if not self.ws.waits_for(f) and not all(self.ws.known(layer, f) for layer in self.drawn_layers()):
+        if any(self.ws.computing(layer, f) for layer in self.drawn_layers()):
             self._annotator.put(self.session.index)
 
     def _annotate_shown(self, wanted: list[int]) -> None:
@@ -411,7 +411,7 @@ class ViewerTab(Tab):
                 k, total = s.mistake_position(known[1])
                 mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
             since = f.time - self.app.dataset.frames[0].time
-            waiting = f" · computing {plain(s.layer)}'s groups…" if s.pending() else ""
+            waiting = f" · computing {plain(s.layer)}'s groups…" if s.drawn_pending == s.index else ""
             self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
                                            f"t = {since:.1f} s · {f.n} people · {state} · {mistake}{waiting}</div>")
             shown = s.shown()
