@@ -237,6 +237,63 @@ def test_a_candidate_is_adopted_by_the_edits_of_the_reviews_after_it_and_refused
     assert learner.observe() and learner.history[0].verdict == "dropped" and learner.annotator() is model
 
 
+class Near(Fixed):
+    """A model that leaves everyone alone, its affinities 0.45 for people within 1.2 m and 0.1 farther:
+    right, once the reviews teach a shift of its logits, whichever way the people stand."""
+
+    def annotate(self, frame):
+        d = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=2)
+        A = np.where(d < 1.2, 0.45, 0.1)
+        np.fill_diagonal(A, 0)
+        return Annotation(tuple((p,) for p in frame.ids), A)
+
+    def digest(self):
+        return None
+
+
+XY_LATER = np.array([[0, 0], [0.8, 0], [8, -8], [4, 0], [4.8, 0], [4.4, 0.7]], float)  # LATER's groups
+
+
+def judged_with_carrying(tmp_path, changing: bool):
+    """A learner judging by the carried suggestion (rule: carry) on 40 reviewed frames of a scene that
+    stands still (TRUTH) or switches between TRUTH and LATER on every frame; its first candidate."""
+    from annotators.human.online import PREQUENTIAL
+    from annotators.human.suggestions import Suggester
+
+    layouts = [(XY, TRUTH), (XY_LATER, LATER)] if changing else [(XY, TRUTH)]
+    frames = [Frame(f"{t:.1f}", float(t), IDS, layouts[t % len(layouts)][0], np.zeros((6, 1)))
+              for t in range(30 + PREQUENTIAL)]
+    truth = [layouts[t % len(layouts)][1] for t in range(len(frames))]
+    ds = Dataset("moving" if changing else "still", frames, sha256={"x": "x"})
+    store, model = ProjectLabels(tmp_path / "c.sqlite", ds), Near(TRUTH)
+    learner = OnlineLearner(ds, store, model, model.annotate, networks=False,
+                            suggester=Suggester(ds, store, model.annotate))
+    for f, g in list(zip(frames, truth))[:30]:
+        store.set(f, g)
+    learner.observe()
+    assert [c.kind for c in learner.fit()] == ["calibration"]
+    for f, g in list(zip(frames, truth))[30:]:
+        store.set(f, g)
+    learner.observe()
+    return learner.history[0]
+
+
+def test_where_carrying_is_right_a_better_model_saves_no_edit_and_is_refused(tmp_path):
+    """Judged by what the page suggests: in a still scene the carried labels need no edit with either
+    model, so the calibration that puts the model right is refused."""
+    c = judged_with_carrying(tmp_path, changing=False)
+    assert (c.verdict, c.edits_current, c.edits_candidate) == ("refused", 0, 0)
+
+
+def test_where_carrying_is_wrong_the_model_taken_with_d_judges_the_candidate(tmp_path):
+    """Where the groups change on every frame the carried labels need two edits, the model as it came
+    three after D, the calibrated one none after D: one edit a frame saved, so it is adopted."""
+    from annotators.human.online import PREQUENTIAL
+
+    c = judged_with_carrying(tmp_path, changing=True)
+    assert (c.verdict, c.edits_current, c.edits_candidate) == ("adopted", 2 * PREQUENTIAL, PREQUENTIAL)
+
+
 @needs_data
 def test_a_retrained_network_is_a_candidate_of_a_dante_layer(tmp_path):
     """Where the layer is a DANTE model, a fit also retrains its networks on the reviewed frames (a way
@@ -339,20 +396,21 @@ def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_pat
 
 def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_path):
     """PageWork (app/logic/background.py): a fit runs in the background once enough frames are reviewed;
-    the reviews after it judge its candidates, and the adopted one becomes the model layer."""
+    the reviews after it judge its candidates, and the adopted one becomes the model layer (every other
+    frame reviewed: nothing carries into them, so each is judged by the model's groups alone)."""
     from annotators.human.online import EVERY, PREQUENTIAL, Learnt
     from annotators.names import MODEL
     from app.logic.background import PageWork
     from app.page.headless import wait_for
 
-    frames = frames_of([None] * (EVERY + PREQUENTIAL + 5))
+    frames = frames_of([None] * (2 * (EVERY + PREQUENTIAL) + 5))
     ds = Dataset("still", frames, sha256={"still": "x"})
     work = PageWork(ds, {MODEL: Unsure(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds), lambda what: None)
-    for k in range(EVERY):
+    for k in range(0, 2 * EVERY, 2):
         work.ws.act(k, TRUTH, "accept")
     wait_for(lambda: work.learner.history and not work.learning.locked(), timeout=30)
     assert work.learner.history[0].verdict == "pending"
-    for k in range(EVERY, EVERY + PREQUENTIAL):
+    for k in range(2 * EVERY, 2 * (EVERY + PREQUENTIAL), 2):
         work.ws.act(k, TRUTH, "accept")
     wait_for(lambda: work.learner.history[0].verdict != "pending" and not work.learning.locked(), timeout=30)
     assert work.learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)

@@ -1,10 +1,14 @@
 """The model learns while a person annotates: after every few new reviews (or when the person pauses), new
 candidates for the model layer are fitted on the reviewed frames in the background, and each is judged
-prequentially: on every frame the person reviews after it was fitted, the edits its groups would have
-needed are counted beside the edits of the model in use (both from the frame alone, with weights fixed
-before that review). After PREQUENTIAL such frames a candidate that needed fewer edits is adopted, else it
-is refused; the model it replaced is then judged against it the same way, and takes its place back where
-it needs fewer edits (the adopted one is dropped). Unreviewed frames are annotated by the adopted model.
+prequentially: on every frame the person reviews after it was fitted, the edits its suggestion would have
+needed are counted beside the edits of the suggestion of the model in use, both with weights fixed before
+that review. Where the frame directly follows a reviewed one and labels are carried (a Suggester given),
+the suggestion is what the carrying rule makes of the frame before's labels with that model (so a model
+that only differs where carrying is right saves nothing), or the model's own groups taken with one key
+(D) where those need fewer edits; elsewhere it is the model's groups from the frame alone. After
+PREQUENTIAL such frames a candidate that needed fewer edits is adopted, else it is refused; the model it
+replaced is then judged against it the same way, and takes its place back where it needs fewer edits (the
+adopted one is dropped). Unreviewed frames are annotated by the adopted model.
 
 Two kinds of candidate, for the model of the latest reviewed frame (each of the annotator's models, the
 fold models of held-out predictions, learns from the frames it annotates only):
@@ -24,6 +28,7 @@ import hashlib
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +37,9 @@ from annotators.human.edits import fewest_edits
 from annotators.human.store import ProjectLabels
 from dante.frames import Dataset, Frame, Groups, same_group_matrix
 from dante.learn.clustering import CLUSTERERS, cluster_groups, logit
+
+if TYPE_CHECKING:
+    from annotators.human.suggestions import Suggester
 
 EVERY = 20  # new reviews between two fits
 PREQUENTIAL = 10  # reviewed frames a candidate is judged on before it is adopted or refused
@@ -134,8 +142,9 @@ class OnlineLearner:
 
     def __init__(self, dataset: Dataset, store: ProjectLabels, base: Annotator,
                  base_annotation: Callable[[Frame], Annotation | None], every: int = EVERY,
-                 networks: bool = True):
+                 networks: bool = True, suggester: Suggester | None = None):
         self.dataset, self.store, self.base, self.base_annotation = dataset, store, base, base_annotation
+        self.suggester = suggester  # the page's carrying rules (None: nothing is carried, the model is shown)
         self.every, self.networks = every, networks and base.family is not None
         self.fitted_at = 0  # reviewed frames at the last fit
         self.history: list[Candidate] = []
@@ -153,12 +162,21 @@ class OnlineLearner:
     def _reviewed(self, keys: Sequence[str]) -> list[Row]:
         out = []
         for key in keys:
-            frame = self.dataset.frames[self.dataset.index_of(key)]
+            k = self.dataset.index_of(key)
+            frame = self.dataset.frames[k]
             a = self.base_annotation(frame)
             labels = self.store.correction(key)
             if a is not None and a.affinities is not None and frame.n >= 2 and labels is not None:
-                out.append(Row(frame, labels, a.affinities, a.groups))
+                out.append(Row(frame, labels, a.affinities, a.groups, self._before(k)))
         return out
+
+    def _before(self, k: int) -> tuple[Frame, Groups] | None:
+        """The frame before frame k and its reviewed labels, where labels carry into k from them."""
+        if self.suggester is None or not self.suggester.follows(k):
+            return None
+        previous = self.dataset.frames[k - 1]
+        labels = self.store.correction(previous.key)
+        return (previous, labels) if labels is not None else None
 
     def fit(self, should_stop: Callable[[], bool] | None = None) -> list[Candidate]:
         """New candidates for the model of the latest reviewed frame, from the frames that model annotates;
@@ -225,8 +243,19 @@ class OnlineLearner:
             return changed
 
     def _edits(self, learnt, row: Row) -> int:
-        a = annotate_with(learnt, row.frame, lambda _f: Annotation(row.base_groups, row.affinities))
-        return len(fewest_edits(row.frame.ids, a.groups if a is not None else row.base_groups, row.labels))
+        """Edits from what `learnt` (None: the model as it came) would have suggested on a reviewed frame."""
+        def model(frame: Frame) -> Annotation | None:
+            if frame.key == row.frame.key:
+                return annotate_with(learnt, frame, lambda _f: Annotation(row.base_groups, row.affinities))
+            return annotate_with(learnt, frame, self.base_annotation)
+
+        a = model(row.frame)
+        alone = len(fewest_edits(row.frame.ids, a.groups if a is not None else row.base_groups, row.labels))
+        if row.before is None or self.suggester is None:
+            return alone
+        previous, labels = row.before
+        shown = self.suggester.propose(self.suggester.rule_for(row.frame), previous, labels, row.frame, model)
+        return min(len(fewest_edits(row.frame.ids, shown, row.labels)), 1 + alone)  # 1: the D key
 
     def _decide(self, c: Candidate) -> bool:
         self.pending.remove(c)
@@ -267,6 +296,7 @@ class Row:
     labels: Groups
     affinities: np.ndarray
     base_groups: Groups
+    before: tuple[Frame, Groups] | None = None  # the frame before and its reviewed labels, where they carry
 
 
 def edits(rows: Sequence[Row], c: Calibration | None) -> int:

@@ -159,23 +159,26 @@ class Suggester:
         reviewed = self.store.correction(frame.key)
         return reviewed if reviewed is not None else self.propose(self.rule_for(frame), previous, labels, frame)
 
-    def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame) -> Groups:
-        """The labels `rule` carries from `labels` at the frame before to `frame`."""
+    def propose(self, rule: str, previous: Frame, labels: Groups, frame: Frame,
+                model: Callable[[Frame], Annotation | None] | None = None) -> Groups:
+        """The labels `rule` carries from `labels` at the frame before to `frame` (with `model`'s
+        annotations in place of the model layer's: a candidate the learner judges)."""
+        model = model or self.model
         if rule == "labels" and frame.groups is not None:
             return frame.groups
         if rule in ("carry", "labels"):  # no model needed (on a crowd of thousands it takes seconds)
             return carried(labels, frame)
-        now = self.model(frame)
+        now = model(frame)
         if now is None:
             return carried(labels, frame)
         if rule == "model":
             return now.groups
-        before = self.model(previous)
+        before = model(previous)
         return self.combiner.groups(previous, labels, before, frame, now) if before is not None else now.groups
 
     # -- learning from reviews --------------------------------------------------------------------
 
-    def _follows(self, index: int) -> bool:
+    def follows(self, index: int) -> bool:
         """True when frame `index` directly follows a frame of the same run."""
         return index > 0 and self.runs[index] == self.runs[index - 1]
 
@@ -183,7 +186,7 @@ class Suggester:
         """Score the rules on the transitions into and out of frame `index` where both ends are reviewed
         (or forget them where one no longer is)."""
         for k in (index, index + 1):
-            if 0 <= k < len(self.dataset) and self._follows(k):
+            if 0 <= k < len(self.dataset) and self.follows(k):
                 self._transition(k)
         with self.lock:
             if len(self.examples) - self._fitted >= REFIT_EVERY:
