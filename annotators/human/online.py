@@ -232,14 +232,10 @@ class OnlineLearner:
             changed = False
             for row in self._reviewed(new):
                 key = self.base.model_key(row.frame)
-                judging = [c for c in self.pending if c.model == key and row.frame.key not in c.fitted_on]
-                if not judging:
-                    continue
-                current = self._edits(self.current.get(key), row)  # an adoption below settles the rest
-                for c in judging:
+                for c in [c for c in self.pending if c.model == key and row.frame.key not in c.fitted_on]:
                     if c not in self.pending:  # settled by another's verdict on this very frame
                         continue
-                    c.edits_current += current
+                    c.edits_current += self._edits(self.current.get(key), row)
                     c.edits_candidate += self._edits(c.learnt, row)
                     c.judged += 1
                     if c.judged >= PREQUENTIAL:
@@ -248,11 +244,12 @@ class OnlineLearner:
 
     def _edits(self, learnt, row: Row) -> int:
         """Edits from what `learnt` (None: the model as it came) would have suggested on a reviewed frame."""
-        a = annotate_with(learnt, row.frame, lambda _f: Annotation(row.base_groups, row.affinities))
+        def model(frame: Frame) -> Annotation | None:
+            if frame.key == row.frame.key:
+                return annotate_with(learnt, frame, lambda _f: Annotation(row.base_groups, row.affinities))
+            return annotate_with(learnt, frame, self.base_annotation)
 
-        def model(frame: Frame) -> Annotation | None:  # the rule asks for this frame again: not run twice
-            return a if frame.key == row.frame.key else annotate_with(learnt, frame, self.base_annotation)
-
+        a = model(row.frame)
         alone = len(fewest_edits(row.frame.ids, a.groups if a is not None else row.base_groups, row.labels))
         if row.before is None or self.suggester is None:
             return alone
