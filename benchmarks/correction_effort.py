@@ -126,7 +126,7 @@ class SimulatedAnnotator:
         self.player = Player(self.session, settings, clock=lambda: self.now)
         self.learner = (OnlineLearner(scenario.shown, self.store, scenario.model,
                                       lambda f: self.ws.annotation_by(scenario.model, f),
-                                      suggester=self.ws.suggester if self.ws.carry else None)
+                                      suggester=self.ws.carrying())
                         if mode.endswith("online") else None)
 
     # -- what the annotator knows and does --------------------------------------------------------

@@ -232,10 +232,14 @@ class OnlineLearner:
             changed = False
             for row in self._reviewed(new):
                 key = self.base.model_key(row.frame)
-                for c in [c for c in self.pending if c.model == key and row.frame.key not in c.fitted_on]:
+                judging = [c for c in self.pending if c.model == key and row.frame.key not in c.fitted_on]
+                if not judging:
+                    continue
+                current = self._edits(self.current.get(key), row)  # an adoption below settles the rest
+                for c in judging:
                     if c not in self.pending:  # settled by another's verdict on this very frame
                         continue
-                    c.edits_current += self._edits(self.current.get(key), row)
+                    c.edits_current += current
                     c.edits_candidate += self._edits(c.learnt, row)
                     c.judged += 1
                     if c.judged >= PREQUENTIAL:
@@ -244,12 +248,11 @@ class OnlineLearner:
 
     def _edits(self, learnt, row: Row) -> int:
         """Edits from what `learnt` (None: the model as it came) would have suggested on a reviewed frame."""
-        def model(frame: Frame) -> Annotation | None:
-            if frame.key == row.frame.key:
-                return annotate_with(learnt, frame, lambda _f: Annotation(row.base_groups, row.affinities))
-            return annotate_with(learnt, frame, self.base_annotation)
+        a = annotate_with(learnt, row.frame, lambda _f: Annotation(row.base_groups, row.affinities))
 
-        a = model(row.frame)
+        def model(frame: Frame) -> Annotation | None:  # the rule asks for this frame again: not run twice
+            return a if frame.key == row.frame.key else annotate_with(learnt, frame, self.base_annotation)
+
         alone = len(fewest_edits(row.frame.ids, a.groups if a is not None else row.base_groups, row.labels))
         if row.before is None or self.suggester is None:
             return alone

@@ -62,7 +62,7 @@ class PageWork:
     def _learn_on(self, model: Annotator) -> None:
         """Recalibrate this network from the reviews from now on (a new version starts afresh)."""
         self.learner = OnlineLearner(self.dataset, self.store, model, lambda f: self.ws.annotation_by(model, f),
-                                     suggester=self.ws.suggester if self.ws.carry else None)
+                                     suggester=self.ws.carrying())
 
     def on_action(self) -> None:
         self.last_action = time.monotonic()

@@ -102,6 +102,11 @@ class Workspace:
             cache[frame.key] = annotator.annotate(frame)
         return cache[frame.key]
 
+    def carrying(self) -> Suggester | None:
+        """The suggester whose rules carry labels from frame to frame, where this workspace carries them
+        (what the learner judges its candidates by: annotators/human/online.py)."""
+        return self.suggester if self.carry else None
+
     def model_annotation(self, frame: Frame, compute: bool = True) -> Annotation | None:
         return self.annotation(self.model, frame, compute) if self.model else None
 

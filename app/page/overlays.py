@@ -27,7 +27,8 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
 # The page's two habits viser has no setting for, run once per page:
 # - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
 #   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would
-#   press that button again instead of accepting);
+#   press that button again instead of accepting): at once, as the browser may hand a key that follows
+#   the click to the page before any timer runs, and once more after the click's own handlers ran;
 # - the timeline reads out the frame under the pointer (a bin of frames in long sequences): its number, its
 #   state and the model's certainty (from the data PanelTimeline keeps beside its stylesheet, per bin), in
 #   the window whatever the pointer's side; the wheel over it zooms about that frame, shift+wheel pans,
@@ -41,7 +42,7 @@ document.addEventListener('keydown', function (e) { var t = e.target;
     setTimeout(function () { t.blur(); }, 0); }, true);
 document.addEventListener('click', function (e) {
   var t = e.target && e.target.closest && e.target.closest('button, [role=tab]');
-  if (t) setTimeout(function () { t.blur(); }, 0); }, true);
+  if (t) { t.blur(); setTimeout(function () { t.blur(); }, 0); } }, true);
 var token = new window.URL(location.href).searchParams.get('token'), tabKey = sessionStorage.getItem('dante-tab');
 function report(kind, frame, at) { if (!token || !tabKey) return;
   fetch('/dante/report?token=' + encodeURIComponent(token) + '&tab=' + tabKey + '&kind=' + kind + '&frame='
