@@ -33,12 +33,14 @@ from .project_file import (
     SHARED,
     FileIdentity,
     check_file,
+    check_is_project,
     check_local,
     connect,
     damaged,
     fold,
     open_project,
     project_path,
+    read_project,
 )
 
 
@@ -47,11 +49,14 @@ class ProjectFile:
     which set of labels is edited through it."""
 
     def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False,
-                 mode: str | None = None, label_set: str | None = None):
+                 mode: str | None = None, label_set: str | None = None, readonly: bool = False):
         """`path` None: no file, the dataset's own labels only (nothing can be saved). `mode`: how a new
         project works (default shared); given for an existing one, it must match. `label_set`: which set
-        is edited (default: ``shared``, or the user's own in an independent project)."""
+        is edited (default: ``shared``, or the user's own in an independent project). `readonly`: for
+        reports (export, render, agree, training): the file is opened read-only, never created or
+        changed, and refused unless it is a project (an old JSON file is imported in memory)."""
         self.dataset = dataset
+        self.readonly = readonly
         self.user = user or getpass.getuser()
         self.retarget = retarget  # accept a project made for other data (its frames must still match)
         self.lock = threading.RLock()
@@ -70,14 +75,22 @@ class ProjectFile:
         else:
             self.path, self.imported = project_path(path)
             check_file(self.path)
-            if self.path.exists() or self.imported is not None:
+            if readonly and self.path.exists():
+                self.conn = read_project(self.path)
+            elif readonly:  # nothing on disk to read but an old file, imported below
+                self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+                self.in_memory = self.imported is None
+            elif self.path.exists() or self.imported is not None:
                 self._open_file()
             else:
                 self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
                 self._pending_create = True
         self._label_set_wanted = label_set
         try:
-            self.conn.executescript(SCHEMA)
+            if not (readonly and self.path.exists()):
+                self.conn.executescript(SCHEMA)
+            if readonly and not self.path.exists() and self.imported is not None:
+                self._import(self.imported)
             self._settle_mode()
             self._check_dataset()
             self._load()
@@ -96,6 +109,7 @@ class ProjectFile:
         created = not self.path.exists()
         try:
             self.conn = connect(self.path) if created else open_project(self.path)
+            check_is_project(self.path, self.conn, new_allowed=True)
             self.conn.executescript(SCHEMA)
         except sqlite3.DatabaseError as e:
             raise self._failure(e, "could not be opened") from None
@@ -151,6 +165,8 @@ class ProjectFile:
         early. Several processes may hold one project."""
         if self.in_memory:
             raise UserError("these labels have no project to save to; pass --annotations FILE")
+        if self.readonly:
+            raise UserError(f"{self.path} was opened read-only (for a report); nothing can be saved to it here")
         folder = self.path.parent
         try:
             folder.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
+import stat
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -121,10 +122,22 @@ def connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
 def check_file(path: Path) -> None:
     """Refuse what is not a project, and a database file gone while its journal stays (deleting only
     the file to start over, or restoring a copy while another's journal is beside it, would mix the two)."""
-    if path.exists():
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        st = None
+    except OSError as e:
+        raise InputError(f"{path}: cannot be read ({e.strerror}); expected an annotation project file") from None
+    if st is not None:
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a pipe, socket or device)"
+            raise InputError(f"{path} is {kind}; expected an annotation project file ({SUFFIX})")
+        if st.st_size == 0:
+            raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is empty "
+                                           "(0 bytes): delete it to start a new project, or restore a copy")
         with open(path, "rb") as f:
             head = f.read(len(SQLITE_HEADER))
-        if head and head != SQLITE_HEADER:
+        if head != SQLITE_HEADER:
             raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is not an "
                                            "SQLite database (an old JSON corrections file is imported when its name "
                                            "ends in .json)")
@@ -146,9 +159,29 @@ def damaged(path: Path, detail: object) -> UserError:
 
 
 def integrity_problem(conn: sqlite3.Connection) -> str | None:
-    """What SQLite's quick check finds wrong with a project (None: sound)."""
-    rows = [r[0] for r in conn.execute("PRAGMA quick_check(3)").fetchall()]
+    """What SQLite's full integrity check finds wrong with a project (None: sound). A project holds
+    thousands of actions, not millions: the full check takes milliseconds and catches what the quick
+    one does not (index entries that disagree with their rows)."""
+    rows = [r[0] for r in conn.execute("PRAGMA integrity_check(3)").fetchall()]
     return None if rows == ["ok"] else "; ".join(rows)
+
+
+PROJECT_TABLES = {"meta", "actions", "changes", "labels", "assignments"}
+
+
+def check_is_project(path: Path, conn: sqlite3.Connection, new_allowed: bool) -> None:
+    """Refuse an SQLite database that is not a dante project (other tables, or no format recorded);
+    an empty database is a new project where `new_allowed`."""
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    other = sorted(tables - PROJECT_TABLES)
+    row = conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone() if "meta" in tables else None
+    if row is not None and not other:
+        return
+    if not tables and new_allowed:
+        return
+    found = f"tables {', '.join(other or sorted(tables))}" if tables else "no tables"
+    raise DataFormatError(path, 0, f"expected a dante annotation project ({FORMAT}); this SQLite database is "
+                                   f"another program's ({found}), so it is neither read nor written")
 
 
 def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
@@ -257,7 +290,7 @@ def backup(source: str | Path, out: str | Path) -> dict:
         raise InputError(f"{out} is a folder; expected the copy's file name (e.g. {out / source.name})")
     if out.exists():
         raise InputError(f"{out} exists; the copy is never written over a file (move it away or name another)")
-    conn = open_project(source, readonly=True)
+    conn = read_project(source)
     partial = out.with_name(f".{out.name}.partial")
     try:
         target = sqlite3.connect(partial, isolation_level=None)
@@ -282,11 +315,17 @@ def backup(source: str | Path, out: str | Path) -> dict:
 
 
 def read_project(path: str | Path) -> sqlite3.Connection:
-    """A read-only connection to an existing project (for reports and scripts)."""
+    """A read-only connection to an existing project (for reports and scripts), refused unless it is one."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path} does not exist; expected an annotation project ({SUFFIX}) the viewer made")
-    return open_project(path, readonly=True)
+    conn = open_project(path, readonly=True)
+    try:
+        check_is_project(path, conn, new_allowed=False)
+    except (UserError, sqlite3.DatabaseError) as e:
+        conn.close()
+        raise e if isinstance(e, UserError) else damaged(path, e) from None
+    return conn
 
 
 def label_sets(path: str | Path) -> dict[str, dict[str, dict]]:
@@ -299,6 +338,8 @@ def label_sets(path: str | Path) -> dict[str, dict[str, dict]]:
             out.setdefault(label_set, {})[frame] = {"groups": json.loads(groups), "state": state, "by": by, "at": at,
                                                     "action": action}
         return out
+    except (sqlite3.DatabaseError, ValueError, TypeError) as e:
+        raise damaged(Path(path), e) from None
     finally:
         conn.close()
 

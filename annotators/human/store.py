@@ -48,8 +48,9 @@ class ProjectLabels(ProjectFile):
     actions that save them, catching up with other writers, and per-tab undo."""
 
     def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False,
-                 mode: str | None = None, label_set: str | None = None):
-        """As ProjectFile: `path` None keeps no file; `mode` and `label_set` as a project is opened."""
+                 mode: str | None = None, label_set: str | None = None, readonly: bool = False):
+        """As ProjectFile: `path` None keeps no file; `mode`, `label_set` and `readonly` as a project is
+        opened."""
         self.entries: dict[str, Entry] = {}
         self.actions = 0  # the project's last action number this store has seen (numbered from 1)
         self.undo_stacks: dict[str, list[Action]] = {}  # per origin (a page's tab): its own actions
@@ -58,7 +59,7 @@ class ProjectLabels(ProjectFile):
         self.version = 0  # bumped at every change, so readers can cache
         self._others: set[str] = set()  # frames other writers changed since the last poll
         self.team = Assignments(self)
-        super().__init__(path, dataset, user, retarget, mode, label_set)
+        super().__init__(path, dataset, user, retarget, mode, label_set, readonly)
         self._opened_at = self.actions  # the last run's history ends here (restored at the first undo or redo)
         self._restored = False
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from annotators.names import MODEL
+from app.cli.apart import check_apart, outputs_of, project_files, refuse_overwrite
 from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
@@ -325,7 +326,7 @@ def _retrain(p):
         from annotators.human.retraining import Versions, retrain
 
         ds = dataset_from(args)
-        store = open_labels(args, ds)
+        store = open_labels(args, ds, readonly=False)
         versions = Versions(store.path)
         model_path = args.model or (versions.path(versions.current()) if versions.current() else None)
         current = dante_annotator(ds, model_path)
@@ -504,6 +505,8 @@ def _export(p):
 
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
+        if not store.in_memory:
+            refuse_overwrite(outputs_of(args), dict.fromkeys(project_files(str(store.path)), "the project read"))
         from tqdm import tqdm
 
         with tqdm(total=len(ds), desc="frames exported", unit="frame", file=sys.stderr, disable=None,
@@ -554,7 +557,7 @@ def _agree(p):
             labels = {Path(f).name: read_label_file(f, ds) for f in args.labels}
             rows = []
         else:
-            store = ProjectLabels(args.annotations, ds, retarget=args.retarget_annotations)
+            store = ProjectLabels(args.annotations, ds, retarget=args.retarget_annotations, readonly=True)
             if not store.path.exists():
                 raise InputError(f"{args.annotations}: no such annotation project")
             labels, rows = reviewed_labels(store.path, ds), progress(store)
@@ -758,6 +761,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
 
     def work():
+        check_apart(args)
         if args.command in INFERENCE_COMMANDS:
             check_output(getattr(args, "out", None))  # a wrong --out is refused before torch is imported
             import torch

@@ -57,10 +57,10 @@ def add_annotations_argument(p: argparse.ArgumentParser, help: str, required: bo
                    help="use a project made for other data (another digest) with this data")
 
 
-def open_labels(args, ds, default=None, user: str | None = None):
+def open_labels(args, ds, default=None, user: str | None = None, readonly: bool = True):
     """The label set the arguments name: --annotations (it must exist), else the `default` project where
     it exists, else none (the dataset's own labels). An independent project has no shared labels, so a
-    reader names the set it wants."""
+    reader names the set it wants. A report's reads open the file read-only (`readonly`)."""
     from pathlib import Path
 
     from annotators.human.project_file import INDEPENDENT, label_sets, project_path
@@ -72,7 +72,8 @@ def open_labels(args, ds, default=None, user: str | None = None):
     project, imported = project_path(path)
     if not project.exists() and imported is None:
         raise InputError(f"{path}: no such annotation project")
-    store = ProjectLabels(path, ds, user=user, retarget=args.retarget_annotations, label_set=args.label_set)
+    store = ProjectLabels(path, ds, user=user, retarget=args.retarget_annotations, label_set=args.label_set,
+                          readonly=readonly)
     if store.mode == INDEPENDENT and args.label_set is None and user is None:
         names = sorted(label_sets(store.path)) if store.path.exists() else []
         raise InputError(f"{store.path} is an independent project: each annotator's labels are their own; pass "
@@ -147,6 +148,10 @@ def check_output(path: str | None, flag: str = "--out") -> None:
     target = Path(path).expanduser()
     if is_stream(target):
         return  # a pipe or a device (/dev/stdout): written into as it is
+    try:
+        target.resolve()
+    except (RuntimeError, OSError):
+        raise InputError(f"{flag} {path}: is a loop of symbolic links; expected a file to write") from None
     if target.exists() and not target.is_file() and not target.is_dir():
         raise InputError(f"{flag} {path}: is neither a file nor a pipe (a socket or a block device); expected a file "
                          "to write")

@@ -15,6 +15,7 @@ import threading
 import time
 
 from annotators.human.project_file import MODES
+from app.cli.apart import check_apart
 from app.cli.options import (
     add_annotations_argument,
     add_dataset_argument,
@@ -44,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="interface to serve on (default: loopback only; 0.0.0.0: every interface, for a team)")
     p.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
                    help="another origin the page may be opened from, e.g. a proxy's https://viewer.lab (repeatable)")
-    p.add_argument("--port", type=int, default=8080, help="port (the next free one if busy)")
+    p.add_argument("--port", type=port_number, default=8080, help="port (the next free one if busy)")
     p.add_argument("--user", help="the annotator: recorded with each action (default: the login name)")
     p.add_argument("--new-token", action="store_true",
                    help="a new launch token (by default a project's page keeps its token, so open tabs reconnect)")
@@ -262,9 +263,24 @@ def stop_anyway() -> None:
     os._exit(0)
 
 
+def port_number(text: str) -> int:
+    """--port: a TCP port, 1 to 65535 (argparse says so in one line otherwise)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number from 1 to 65535, found {text!r}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return run_command("dante-viewer", lambda: serve(args))
+    def work():
+        check_apart(args, writes=("annotations",))  # the project is written: never over the data or model
+        serve(args)
+
+    return run_command("dante-viewer", work)
 
 
 if __name__ == "__main__":
