@@ -52,6 +52,7 @@ def test_export_over_its_data_file_through_a_link_is_refused(data, capsys):
 
 def test_the_journal_of_the_project_is_part_of_it(data, capsys):
     """--out PROJECT-wal is refused like the project."""
+    assert (data / "p.sqlite").exists()
     assert dante(["export", "--dataset", "d.csv", "--annotations", "p.sqlite", "--out", "p.sqlite-wal"]) == 2
     assert "p.sqlite-wal" in capsys.readouterr().err
 
