@@ -156,6 +156,10 @@ def _train(p):
 
     add_dataset_argument(p)
     p.add_argument("--no-context", action="store_true", help="DANTE-NoContext (no context transform)")
+    p.add_argument("--transition", action="store_true",
+                   help="the transition model instead: each frame's groups given the last reviewed frame's "
+                        "(dante/learn/transition.py); writes fold0.pt ... all.pt and results.json to --out "
+                        "(default runs/NAME-transition)")
     add_annotations_argument(p, "annotation project whose labels override the dataset's, frame by frame")
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
@@ -235,6 +239,8 @@ def _train(p):
         ds = dataset_from(args)
         if args.annotations:
             ds = open_labels(args, ds).corrected_dataset()
+        if args.transition:
+            return train_transition_models(args, ds)
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
         unknown = [n for n in names if n not in ds.angle_names]
         if unknown:
@@ -273,6 +279,21 @@ def _train(p):
             bars.close()
         emit(args, results, f"checkpoints and results.json written to {out}")
     p.set_defaults(func=run)
+
+
+def train_transition_models(args, ds) -> None:
+    """`dante train NAME --transition`: the five fold models and all.pt, with their scores."""
+    from dante.learn.transition import TransitionConfig
+    from dante.learn.transition_cv import cross_validate_transition
+
+    out = Path(args.out or f"runs/{ds.name}-transition")
+    log = (lambda m: print(m, file=sys.stderr)) if args.json or args.quiet else print
+    config = TransitionConfig(seed=args.seed)  # its own epochs, patience and rate: a small network on pairs
+    results = cross_validate_transition(ds, config, out, log=log, command=" ".join(sys.argv))
+    o = results["overall"]["from_reviewed"]
+    emit(args, results, f"transition checkpoints and results.json written to {out}: from reviewed T=1 F1 "
+                        f"{o['T=1 f1']['mean']:.3f} +- {o['T=1 f1']['sd']:.3f}, exact at changes "
+                        f"{o['exact_at_change']['mean']:.3f}, elsewhere {o['exact_elsewhere']['mean']:.3f}")
 
 
 OTHER_DATASET = {"cocktail": "salsa", "salsa": "cocktail"}
