@@ -145,11 +145,20 @@ def _baseline_scores(name: str) -> Callable[[Dataset, str | None, Log], dict]:
     return scores
 
 
+def _transition_scores(dataset: Dataset, model_path: str | None, log: Log) -> dict:
+    from annotators.from_reviewed import transition_scores
+
+    return transition_scores(dataset, model_path, log)
+
+
 STRIDES = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
 register(Method("dante", MODEL, _dante_layer, _model_scores(no_context=False),
                 help="the trained fold checkpoints (shipped, or --model DIR)"))
 register(Method("dante-nocontext", "DANTE-NoContext", None, _model_scores(no_context=True),
                 help="DANTE without the context network"))
+register(Method("transition", "Transition", None, _transition_scores,
+                help="the transition model (dante train --transition): each frame given the frame before reviewed "
+                     "with its true labels (shipped, or --model DIR)"))
 register(Method("ground-truth", GROUND_TRUTH, _ground_truth_layer))
 register(Method("gcff", GCFF.name, _baseline_layer("gcff"), _baseline_scores("gcff"),
                 Tuning(GCFF, GCFFParams, {"stride": STRIDES, "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}, 300),

@@ -42,6 +42,12 @@ def shipped_models(dataset: str | None = None, no_context: bool = False, fallbac
     return checkpoint_dir() / f"{DEMO_FAMILY}{'-nocontext' if no_context else ''}"
 
 
+def shipped_transition(dataset: str | None = None) -> Path:
+    """The folder of shipped transition checkpoints trained on `dataset` (the demo's where there are none)."""
+    folder = checkpoint_dir() / f"{dataset or DEMO_FAMILY}-transition"
+    return folder if (folder / "all.pt").exists() else checkpoint_dir() / f"{DEMO_FAMILY}-transition"
+
+
 USER_DIR_ENV = "DANTE_USER_DIR"
 
 

@@ -384,6 +384,7 @@ def _evaluate(p):
                    help="; ".join(f"{n}: {REGISTRY[n].help}" for n in scored()))
     p.add_argument("--model", help="folder of checkpoints (default: the shipped models for NAME)")
     p.add_argument("--no-context", action="store_true", help="same as --method dante-nocontext")
+    add_from_reviewed_arguments(p)
     add_device_argument(p)
     add_json_argument(p)
 
@@ -391,6 +392,11 @@ def _evaluate(p):
         from annotators.comparison import method_table, text_table
 
         ds = dataset_from(args)
+        if args.from_reviewed:
+            from annotators import from_reviewed
+
+            report = from_reviewed.from_reviewed_table(ds, args.model, args.transition_model)
+            return emit(args, report, from_reviewed.text_table(report))
         method = "dante-nocontext" if args.no_context else args.method
         summary = method_table(ds, method, args.model)
         report = {"dataset": ds.name, "method": method, **{k: v for k, v in summary.items() if k != "tuned"}}
@@ -454,11 +460,14 @@ def _predict(p):
                    help="each frame on its own, without the temporal context that validation may have chosen")
     p.add_argument("--causal", action="store_true",
                    help="the temporal context from earlier frames only (as live mode has them), not later ones")
+    add_from_reviewed_arguments(p)
     add_device_argument(p)
     add_json_argument(p)
 
     def run(args):  # --out was checked before torch was imported (main)
         check_output(args.affinities, "--affinities")
+        if args.from_reviewed:
+            return write_from_reviewed(args)
         from annotators.comparison import check_dataset
         from dante.learn.checkpoint import ModelFamily
         from dante.resources import shipped_models
@@ -479,6 +488,37 @@ def _predict(p):
         emit(args, {"frames": len(frames), "out": args.out, "affinities": args.affinities},
              f"{len(frames)} frames of predicted groups written to {args.out}")
     p.set_defaults(func=run)
+
+
+def add_from_reviewed_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--from-reviewed", action="store_true",
+                   help="each labelled frame given the frame before it reviewed with its true labels, as the page "
+                        "suggests after a review: the transition model's groups (evaluate: beside DANTE's and "
+                        "carrying's, with exact shares at changes and elsewhere and edits per frame)")
+    p.add_argument("--transition-model", metavar="DIR",
+                   help="folder of transition checkpoints (default: the shipped ones for NAME)")
+
+
+def write_from_reviewed(args) -> None:
+    """`dante predict NAME --from-reviewed`: the transition model's groups, one line per frame."""
+    from annotators.from_reviewed import predictions, transition_family
+    from dante.data.dante_format import format_group_line
+    from dante.data.fileio import atomic_file
+
+    if args.affinities:
+        raise InputError("--affinities: the transition model writes groups only; leave out --affinities")
+    ds = dataset_from(args)
+    family = transition_family(ds, args.transition_model)
+    if args.held_out and not family.trained_on(ds.digest()):
+        raise InputError(f"--held-out: the transition checkpoints in {family.folder} were trained on other data "
+                         f"than {ds.name}; leave out --held-out")
+    count = 0
+    with atomic_file(args.out) as out:
+        for frame, groups in predictions(ds, family, args.held_out):
+            out.write((format_group_line(frame.key, groups) + "\n").encode("utf-8"))
+            count += 1
+    emit(args, {"frames": count, "out": args.out, "affinities": None, "from_reviewed": True},
+         f"{count} frames of groups given the frame before reviewed written to {args.out}")
 
 
 def write_predictions(args, ds, frames, family) -> None:

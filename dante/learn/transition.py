@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +35,7 @@ from dante.errors import InputError, MissingFileError
 from dante.frames import Frame, Groups, canonical_groups, groups_to_labels, labels_to_groups, same_partition
 
 FORMAT = "dante-transition/1"
+Indices = Iterable[int]  # positions in a list of labelled frames (a list or a numpy array)
 FEATURES = ("together before", "i new", "j new", "i alone before", "j alone before", "i's group size",
             "log gap", "distance", "distance before", "distance change", "i faces j", "j faces i",
             "i faced j", "j faced i", "i moved", "j moved", "i turned", "j turned", "j's rank among i's nearest",
@@ -45,12 +46,12 @@ BIASES = tuple(np.round(np.arange(-3.0, 3.01, 0.25), 2))  # the decision offsets
 @dataclass(frozen=True)
 class TransitionConfig:
     hidden: int = 64  # width of each of the two hidden layers
-    epochs: int = 60  # the most training epochs (early stopping may end sooner)
-    patience: int = 8  # stop after this many epochs without a better validation loss
+    epochs: int = 40  # the most training epochs (early stopping may end sooner)
+    patience: int = 5  # stop after this many epochs without a better validation loss
     lr: float = 3e-3  # Adam learning rate
-    batch_size: int = 4096  # ordered pairs per batch
-    gaps: tuple[int, ...] = (1, 1, 2, 4)  # how far back the reference frame of each training copy is
-    corrupted: int = 2  # corrupted copies of each training example (besides the clean one)
+    batch_size: int = 8192  # ordered pairs per batch
+    gaps: tuple[int, ...] = (1, 3)  # how far back the reference frame of each training copy is
+    corrupted: int = 1  # corrupted copies of each training example (besides the clean one)
     seed: int = 0  # the run's seed
 
 
@@ -61,6 +62,8 @@ class TransitionNet(nn.Module):
         super().__init__()
         h = config.hidden
         self.mlp = nn.Sequential(nn.Linear(len(FEATURES), h), nn.ReLU(), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, 1))
+        self.mean: torch.Tensor
+        self.std: torch.Tensor
         self.register_buffer("mean", torch.zeros(len(FEATURES)))  # feature standardisation, from training
         self.register_buffer("std", torch.ones(len(FEATURES)))
 
@@ -79,7 +82,7 @@ def _facing(positions: np.ndarray, heading: np.ndarray, targets: np.ndarray) -> 
     return np.where(norm > 1e-6, cos, 0.0)
 
 
-def pair_features(frame: Frame, reference: Frame, groups: Groups, gap: int) -> np.ndarray:
+def pair_features(frame: Frame, reference: Frame, groups: Groups | None, gap: int) -> np.ndarray:
     """(N, N, F) features of every ordered pair of `frame` given `reference` (gap frames back) and its
     groups `groups` (a partition of the reference's people)."""
     n = frame.n
@@ -89,7 +92,7 @@ def pair_features(frame: Frame, reference: Frame, groups: Groups, gap: int) -> n
     idx = np.array([where.get(p, 0) for p in frame.ids])
     pos_r = np.where(seen[:, None], reference.positions[idx], pos)
     head_r = np.where(seen, reference.angles[idx, 0], head)
-    label_r = groups_to_labels(reference.ids, groups)[idx] if reference.n else np.zeros(n, int)
+    label_r = groups_to_labels(reference.ids, groups or ())[idx] if reference.n else np.zeros(n, int)
     label = np.where(seen, label_r, -1 - np.arange(n))  # newcomers: each in a group of their own
     together = (label[:, None] == label[None, :]) & ~np.eye(n, dtype=bool)
     size = together.sum(1) + 1
@@ -126,10 +129,10 @@ def pair_features(frame: Frame, reference: Frame, groups: Groups, gap: int) -> n
     return x
 
 
-def carried(frame: Frame, groups: Groups, reference: Frame) -> Groups:
+def carried(frame: Frame, groups: Groups | None) -> Groups:
     """The reference's groups on this frame's people: who left is dropped, newcomers stand alone."""
     present = set(frame.ids)
-    kept = [[p for p in g if p in present] for g in groups]
+    kept = [[p for p in g if p in present] for g in groups or ()]
     known = {p for g in kept for p in g}
     return canonical_groups(frame.ids, [g for g in kept if g] + [[p] for p in frame.ids if p not in known])
 
@@ -187,7 +190,7 @@ class TransitionModel:
     bias: float = 0.0
     meta: dict = field(default_factory=dict)  # where it came from: data, split, scores, machine
 
-    def chances(self, frame: Frame, reference: Frame, groups: Groups, gap: int = 1) -> np.ndarray:
+    def chances(self, frame: Frame, reference: Frame, groups: Groups | None, gap: int = 1) -> np.ndarray:
         """(N, N) symmetric chances that each pair is together at `frame`."""
         if frame.n < 2:
             return np.zeros((frame.n, frame.n))
@@ -198,10 +201,10 @@ class TransitionModel:
         np.fill_diagonal(p, 0.0)
         return p
 
-    def groups(self, frame: Frame, reference: Frame, groups: Groups, gap: int = 1,
+    def groups(self, frame: Frame, reference: Frame, groups: Groups | None, gap: int = 1,
                bias: float | None = None) -> Groups:
         """The frame's groups given the reference frame's."""
-        start = carried(frame, groups, reference)
+        start = carried(frame, groups)
         if frame.n < 2:
             return start
         p = np.clip(self.chances(frame, reference, groups, gap), 1e-6, 1 - 1e-6)
@@ -232,7 +235,8 @@ class TransitionModel:
                              f"{blob.get('format') if isinstance(blob, dict) else type(blob).__name__!r}")
         if list(blob["features"]) != list(FEATURES):
             raise InputError(f"{path}: trained on other features than this version reads; train it again")
-        config = TransitionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in blob["config"].items()})
+        given: dict = {k: tuple(v) if isinstance(v, list) else v for k, v in blob["config"].items()}
+        config = TransitionConfig(**given)
         net = TransitionNet(config)
         net.load_state_dict(blob["model"])
         net.eval()
@@ -252,12 +256,14 @@ def _plain(value):
 
 # -- training ----------------------------------------------------------------------------------------
 
-Step = tuple[Frame, Frame, Groups, int]  # (frame, reference frame, reference groups, gap)
+Step = tuple[Frame, Frame, Groups | None, int]  # (frame, reference frame, reference groups, gap)
 
 
-def corrupt(reference: Frame, groups: Groups, rng: np.random.Generator) -> Groups:
+def corrupt(reference: Frame, groups: Groups | None, rng: np.random.Generator) -> Groups | None:
     """The reference groups gone wrong as carried labels do: one person alone (a carried newcomer), or
     one person left in a group they are not in."""
+    if reference.n < 2 or groups is None:
+        return groups
     labels = groups_to_labels(reference.ids, groups)
     if reference.n < 2:
         return groups
@@ -272,7 +278,7 @@ def corrupt(reference: Frame, groups: Groups, rng: np.random.Generator) -> Group
     return labels_to_groups(reference.ids, labels)
 
 
-def training_steps(frames: Sequence[Frame], indices: Sequence[int], config: TransitionConfig,
+def training_steps(frames: Sequence[Frame], indices: Indices, config: TransitionConfig,
                    rng: np.random.Generator) -> list[Step]:
     """Clean and corrupted steps to each of `indices` (into `frames`, labelled, in time order) from a
     reference `gap` frames back that is also among `indices`."""
@@ -289,7 +295,7 @@ def training_steps(frames: Sequence[Frame], indices: Sequence[int], config: Tran
     return steps
 
 
-def review_steps(frames: Sequence[Frame], indices: Sequence[int], readable: Sequence[int] | None = None) -> list[Step]:
+def review_steps(frames: Sequence[Frame], indices: Indices, readable: Indices | None = None) -> list[Step]:
     """Each of `indices` from the frame just before it, reviewed with its true labels (gap 1); only
     where that frame is among `readable` (default: any), so that validation never reads a test label."""
     allowed = None if readable is None else set(int(i) for i in readable)
@@ -303,7 +309,7 @@ def _tensors(steps: Sequence[Step]) -> tuple[torch.Tensor, torch.Tensor]:
         if frame.n < 2:
             continue
         x = pair_features(frame, ref, groups, gap)
-        labels = groups_to_labels(frame.ids, frame.groups)
+        labels = groups_to_labels(frame.ids, frame.groups or ())
         off = ~np.eye(frame.n, dtype=bool)
         xs.append(x[off])
         ys.append((labels[:, None] == labels[None, :])[off].astype(np.float32))
@@ -317,7 +323,7 @@ def exact_share(model: TransitionModel, steps: Sequence[Step], bias: float) -> f
     return float(np.mean([same_partition(model.groups(f, r, g, gap, bias), f.groups) for f, r, g, gap in steps]))
 
 
-def train_transition(frames: Sequence[Frame], train: Sequence[int], val: Sequence[int],
+def train_transition(frames: Sequence[Frame], train: Indices, val: Indices,
                      config: TransitionConfig = TransitionConfig(),
                      progress: Callable[[dict], None] | None = None) -> TransitionModel:
     """A transition model trained on steps into the `train` frames (indices into the labelled, time-ordered
@@ -325,15 +331,16 @@ def train_transition(frames: Sequence[Frame], train: Sequence[int], val: Sequenc
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     x, y = _tensors(training_steps(frames, train, config, rng))
-    readable = list(train) + list(val)
-    val_steps = review_steps(frames, val, readable) + training_steps(frames, val, dataclasses.replace(config, corrupted=1),
-                                                           rng)
+    train, val = [int(i) for i in train], [int(i) for i in val]
+    readable = train + val
+    once = dataclasses.replace(config, corrupted=1)
+    val_steps = review_steps(frames, val, readable) + training_steps(frames, val, once, rng)
     vx, vy = _tensors(val_steps)
     net = TransitionNet(config)
     net.mean.copy_(x.mean(0))
     net.std.copy_(x.std(0).clamp_min(1e-3))
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
-    loss_of = nn.BCEWithLogitsLoss()
+    loss_of: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = nn.BCEWithLogitsLoss()
     best, best_state, waited = math.inf, None, 0
     for epoch in range(config.epochs):
         net.train()

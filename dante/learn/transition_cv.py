@@ -23,25 +23,32 @@ import numpy as np
 from dante.data.fileio import atomic_write_text
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.folds import fold_split
-from dante.learn.transition import TransitionConfig, TransitionModel, carried, review_steps, train_transition
+from dante.learn.transition import (
+    Indices,
+    TransitionConfig,
+    TransitionModel,
+    carried,
+    review_steps,
+    train_transition,
+)
 from dante.metrics import evaluate_groups, fold_row
 from dante.provenance import machine, now, plain
 
 FOLDS = 5
 
 
-def change_mask(frames: Sequence[Frame], indices: Sequence[int]) -> list[bool]:
+def change_mask(frames: Sequence[Frame], indices: Indices) -> list[bool]:
     """For each index (from the frame before it): whether its true groups differ from the carried ones."""
-    return [not same_partition(carried(frames[t], frames[t - 1].groups, frames[t - 1]), frames[t].groups)
+    return [not same_partition(carried(frames[t], frames[t - 1].groups), frames[t].groups)
             for t in indices]
 
 
-def scored_indices(frames: Sequence[Frame], test: Sequence[int]) -> list[int]:
+def scored_indices(test: Indices) -> list[int]:
     """The test frames with a labelled frame before them (all but the very first labelled frame)."""
     return [int(t) for t in test if t >= 1]
 
 
-def exact_rates(frames: Sequence[Frame], indices: Sequence[int], predicted: Sequence[Groups]) -> dict:
+def exact_rates(frames: Sequence[Frame], indices: list[int], predicted: Sequence[Groups]) -> dict:
     """Exactly right at changes, elsewhere and overall, with the counts."""
     change = change_mask(frames, indices)
     right = [same_partition(g, frames[t].groups) for t, g in zip(indices, predicted)]
@@ -53,16 +60,16 @@ def exact_rates(frames: Sequence[Frame], indices: Sequence[int], predicted: Sequ
             "exact": float(np.mean(right)) if right else None}
 
 
-def from_reviewed(model: TransitionModel, frames: Sequence[Frame], indices: Sequence[int]) -> list[Groups]:
+def from_reviewed(model: TransitionModel, frames: Sequence[Frame], indices: Indices) -> list[Groups]:
     """Each frame's groups given the frame before reviewed with its true labels."""
     return [model.groups(f, r, g, gap) for f, r, g, gap in review_steps(frames, indices)]
 
 
-def chain(model: TransitionModel, frames: Sequence[Frame], indices: Sequence[int]) -> list[Groups]:
+def chain(model: TransitionModel, frames: Sequence[Frame], indices: Indices) -> list[Groups]:
     """Each frame's groups given the model's own groups of the frame before (causal, no person): the
     first frame starts from everyone alone, as a stream that has seen nothing."""
     out: list[Groups] = []
-    previous: tuple[Frame, Groups] | None = None
+    previous: tuple[Frame, Groups | None] | None = None
     prev_index = -2
     for t in indices:
         f = frames[t]
@@ -75,9 +82,9 @@ def chain(model: TransitionModel, frames: Sequence[Frame], indices: Sequence[int
     return out
 
 
-def fold_scores(model: TransitionModel, frames: Sequence[Frame], test: Sequence[int]) -> dict:
+def fold_scores(model: TransitionModel, frames: Sequence[Frame], test: Indices) -> dict:
     """The from-reviewed and chain scores of one fold's model on its test frames."""
-    indices = scored_indices(frames, test)
+    indices = scored_indices(test)
     reviewed = from_reviewed(model, frames, indices)
     chained = chain(model, frames, indices)
     scored = [frames[t] for t in indices]
