@@ -78,7 +78,7 @@ def main() -> None:
     for k in s.unsettled():
         s.go(k)
         keys += s.adopt("truth")
-    consensus = judge.corrected_dataset()
+    consensus = judge.corrected_dataset(with_carried=True)
     labelled = [k for k, f in enumerate(ds.frames) if f.groups is not None]
     scored = evaluate_groups([ds.frames[k] for k in labelled], [consensus.frames[k].groups for k in labelled])
     print(f"machine: {machine()}")

@@ -184,3 +184,21 @@ def test_an_unknown_way_of_retraining_is_refused_and_missing_old_data_is_said(tm
     outcome = retrain(scene, store, current, current.groups, epochs=1, choices=[REPLAY, SCRATCH])
     assert outcome.chosen == SCRATCH and set(outcome.tried) == {SCRATCH}
     assert "does not say what it was trained on" in outcome.left_out[REPLAY]
+
+
+def test_carried_labels_are_left_out_of_retraining_unless_asked(tmp_path):
+    """On unlabelled data, 2 reviews carrying into 38 frames give 2 frames to learn from, 40 with_carried."""
+    from helpers import scene
+
+    blind = scene(6, 40, seed=9).frames
+    data = dataclasses.replace(scene(6, 40, seed=9), frames=[f.with_groups(None) for f in blind])
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
+    first = data.frames[0]
+    store.act(first, blind[0].groups, carry=[(f.key, blind[0].groups) for f in data.frames[1:20]])
+    store.act(data.frames[20], blind[20].groups, carry=[(f.key, blind[20].groups) for f in data.frames[21:]])
+    assert sum(f.labelled for f in store.corrected_dataset().frames) == 2
+    assert sum(f.labelled for f in store.corrected_dataset(with_carried=True).frames) == 40
+    assert store.carried_count() == 38
+    with pytest.raises(InputError, match="found 2"):
+        RetrainSplit.of(store)
+    assert len(RetrainSplit.of(store, with_carried=True).held_out) > 0

@@ -97,7 +97,7 @@ def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
 def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
     """The annotations as a file's bytes in any of FORMATS."""
     if fmt == "gcff":
-        return groundtruth_bytes(store.corrected_dataset().frames)
+        return groundtruth_bytes(store.corrected_dataset(with_carried=True).frames)
     return export_text(dataset, store, fmt).encode("utf-8")
 
 

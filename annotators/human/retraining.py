@@ -66,8 +66,9 @@ class RetrainSplit:
     labels_digest: str = ""  # the label set as it was when split (what the model trains on)
 
     @classmethod
-    def of(cls, store: ProjectLabels) -> "RetrainSplit":
-        frames = [f for f in store.corrected_dataset().frames if f.labelled]
+    def of(cls, store: ProjectLabels, with_carried: bool = False) -> "RetrainSplit":
+        """Reviewed frames and those that came with labels; carried ones too only `with_carried`."""
+        frames = [f for f in store.corrected_dataset(with_carried).frames if f.labelled]
         return cls.of_frames(frames, set(store.edited_keys()), store.labels_digest())
 
     @classmethod
@@ -193,7 +194,7 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
             current_groups: Callable[[Frame], tuple], *, from_scratch: bool = False, epochs: int = 10,
             progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
             parent: str = "", choices: Sequence[str] | None = None,
-            old_frames: Sequence[Frame] | None = None) -> Outcome:
+            old_frames: Sequence[Frame] | None = None, with_carried: bool = False) -> Outcome:
     """Retrain in each way of `choices` (default CHOICES; `from_scratch`: only from scratch), choose one
     on the validation blocks, and score it and the current model on the held-out frames.
 
@@ -202,7 +203,7 @@ def retrain(dataset: Dataset, store: ProjectLabels, current: DanteModel,
     from its checkpoint, `old_training_frames`). Raises InterruptedError when `should_stop` turns true.
     """
     start = time.perf_counter()
-    split = RetrainSplit.of(store)
+    split = RetrainSplit.of(store, with_carried)
     wanted = tuple(choices or ((SCRATCH,) if from_scratch else CHOICES))
     cfg = TrainConfig(epochs=epochs, patience=max(3, epochs // 3), lr=LEARNING_RATE)
     trained = train_ways(split, current, wanted, cfg, progress, should_stop, old_frames)

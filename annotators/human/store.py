@@ -185,10 +185,25 @@ class ProjectLabels(ProjectFile):
         """Where these labels are: the project and, unless it is the shared one, the label set."""
         return str(self.path) if self.label_set == SHARED else f"{self.path} ({self.label_set}'s labels)"
 
-    def corrected_dataset(self) -> Dataset:
-        """The dataset with every frame's reference label; the label set counts among its files."""
+    def training_labels(self, frame: Frame, with_carried: bool = False) -> Groups | None:
+        """What training may learn from: the frame's reviewed labels, else the labels it came with; its
+        carried labels (a suggestion nobody reviewed) only `with_carried`."""
+        e = self.entry(frame.key)
+        if e is not None and e.state == REVIEWED:
+            return e.groups
+        return frame.groups or (e.groups if with_carried and e is not None else None)
+
+    def carried_count(self) -> int:
+        """Frames whose only labels are carried ones (left out of training unless asked for)."""
         with self.lock:
-            frames = [f.with_groups(self.reference(f)) for f in self.dataset.frames]
+            return sum(e.state != REVIEWED and not self.dataset.frames[self.dataset.index_of(k)].labelled
+                       for k, e in self.entries.items())
+
+    def corrected_dataset(self, with_carried: bool = False) -> Dataset:
+        """The dataset with the labels training may learn from (`training_labels`); the label set counts
+        among its files."""
+        with self.lock:
+            frames = [f.with_groups(self.training_labels(f, with_carried)) for f in self.dataset.frames]
             notes = self.dataset.notes + [f"{len(self.edited_keys())} frame(s) corrected in {self.describe()}"]
             sha = dict(self.dataset.sha256)
             if not self.in_memory:

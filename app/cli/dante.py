@@ -161,6 +161,7 @@ def _train(p):
                         "(dante/learn/transition.py); writes fold0.pt ... all.pt and results.json to --out "
                         "(default runs/NAME-transition)")
     add_annotations_argument(p, "annotation project whose labels override the dataset's, frame by frame")
+    add_with_carried_argument(p)
     p.add_argument("--out", help="folder for fold0.pt ... all.pt and results.json (default runs/NAME[-nocontext])")
     p.add_argument("--angles", help="comma-separated angle names to use (default: all the data has)")
     members = p.add_mutually_exclusive_group()
@@ -238,7 +239,12 @@ def _train(p):
             torch.set_num_threads(args.threads)
         ds = dataset_from(args)
         if args.annotations:
-            ds = open_labels(args, ds).corrected_dataset()
+            store = open_labels(args, ds)
+            ds = store.corrected_dataset(args.with_carried)
+            carried = store.carried_count()
+            print(f"training on reviewed labels and the data's own; {carried} frame(s) with carried labels only "
+                  + ("included (--with-carried)" if args.with_carried else "left out (--with-carried includes them)"),
+                  file=sys.stderr)
         if args.transition:
             return train_transition_models(args, ds)
         names = args.angles.split(",") if args.angles else list(ds.angle_names)
@@ -323,6 +329,12 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     return sources, {s: source_frames(s, ds, base, other, budget) for s in sources if s != NONE}
 
 
+def add_with_carried_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--with-carried", action="store_true",
+                   help="also learn from frames whose only labels were carried forward from a reviewed frame "
+                        "(suggestions nobody reviewed; by default only reviewed frames and the data's own labels)")
+
+
 @command("retrain", "retrain DANTE on corrected labels; compare before/after on held-out frames; keep or discard")
 def _retrain(p):
     add_dataset_argument(p, flag=True)
@@ -335,6 +347,7 @@ def _retrain(p):
                    help="a way of retraining to try (repeatable; default every one, validation choosing): "
                         "fine-tune, replay, 'last layers', 'from scratch', joint")
     p.add_argument("--epochs", type=int, default=10, help="the most fine-tuning epochs (early stopping may end sooner)")
+    add_with_carried_argument(p)
     p.add_argument("--keep", action="store_true",
                    help="save the new model as the next version and use it, where it beats the current model on "
                         "the held-out frames")
@@ -355,7 +368,7 @@ def _retrain(p):
         outcome = retrain(ds, store, current.fallback, lambda f: current.annotate(f).groups,
                           from_scratch=args.from_scratch, epochs=args.epochs, choices=args.way,
                           progress=lambda r: bars(f"{r['way']}, member {r['member']}", r),
-                          parent=str(model_path or "shipped"))
+                          parent=str(model_path or "shipped"), with_carried=args.with_carried)
         bars.close()
         kept = versions.add(outcome.model) if args.keep and outcome.better else None
         if kept:
@@ -364,7 +377,10 @@ def _retrain(p):
                   "versions": str(versions.folder), "way": outcome.chosen, "ways_val_f1": outcome.tried,
                   "not_tried": outcome.left_out, "better": outcome.better}
         h = outcome.split["held_out"]
-        lines = [f"held-out frames: {h['frames']} ({h['corrected']} corrected)"]
+        report["carried_frames"] = store.carried_count()
+        report["with_carried"] = args.with_carried
+        lines = [f"held-out frames: {h['frames']} ({h['corrected']} corrected); {report['carried_frames']} frame(s) "
+                 f"with carried labels only {'included' if args.with_carried else 'left out'}"]
         for name, s in (("before", outcome.before), ("after ", outcome.after)):
             lines.append(f"{name}: T=1 F1 {s['T=1']['f1']:.3f}, T=2/3 {s['T=2/3']['f1']:.3f}")
         lines.append(f"chosen on validation: {outcome.why()}")

@@ -204,13 +204,18 @@ class TransitionModel:
     def groups(self, frame: Frame, reference: Frame, groups: Groups | None, gap: int = 1,
                bias: float | None = None) -> Groups:
         """The frame's groups given the reference frame's."""
+        if frame.n < 2:
+            return carried(frame, groups)
+        return self.decoded(frame, groups, self.chances(frame, reference, groups, gap), bias)
+
+    def decoded(self, frame: Frame, groups: Groups | None, chances: np.ndarray, bias: float | None = None) -> Groups:
+        """The groups that the pair `chances` favour, searched from the carried partition."""
         start = carried(frame, groups)
         if frame.n < 2:
             return start
-        p = np.clip(self.chances(frame, reference, groups, gap), 1e-6, 1 - 1e-6)
+        p = np.clip(chances, 1e-6, 1 - 1e-6)
         weights = np.log(p / (1 - p)) - (self.bias if bias is None else bias)
-        labels = decode(weights, groups_to_labels(frame.ids, start))
-        return labels_to_groups(frame.ids, labels)
+        return labels_to_groups(frame.ids, decode(weights, groups_to_labels(frame.ids, start)))
 
     def save(self, path: str | Path) -> None:
         state = {k: v.detach().cpu() for k, v in self.net.state_dict().items()}
@@ -318,9 +323,12 @@ def _tensors(steps: Sequence[Step]) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.from_numpy(np.concatenate(xs)), torch.from_numpy(np.concatenate(ys))
 
 
-def exact_share(model: TransitionModel, steps: Sequence[Step], bias: float) -> float:
-    """Share of steps whose groups the model gets exactly right."""
-    return float(np.mean([same_partition(model.groups(f, r, g, gap, bias), f.groups) for f, r, g, gap in steps]))
+def exact_shares(model: TransitionModel, steps: Sequence[Step], biases: Sequence[float]) -> dict[float, float]:
+    """bias -> share of steps whose groups the model gets exactly right with it (the chances are the
+    same for every bias: computed once per step)."""
+    chances = [model.chances(f, r, g, gap) for f, r, g, gap in steps]
+    return {b: float(np.mean([same_partition(model.decoded(f, g, c, b), f.groups)
+                              for (f, _, g, _), c in zip(steps, chances)])) for b in biases}
 
 
 def train_transition(frames: Sequence[Frame], train: Indices, val: Indices,
@@ -366,7 +374,7 @@ def train_transition(frames: Sequence[Frame], train: Indices, val: Indices,
     net.load_state_dict(best_state)
     net.eval()
     model = TransitionModel(config, net)
-    shares = {b: exact_share(model, review_steps(frames, val, readable), b) for b in BIASES}
+    shares = exact_shares(model, review_steps(frames, val, readable), BIASES)
     model.bias = max(shares, key=lambda b: (shares[b], -abs(b)))
     model.meta = {"val_loss": best, "val_exact": shares[model.bias], "bias_choices": len(BIASES)}
     return model
