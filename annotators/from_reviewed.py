@@ -104,8 +104,11 @@ def _cell(figure: dict) -> str:
 
 
 def text_table(report: dict) -> str:
+    held = report["held_out"]
     lines = [f"{report['dataset']}: each frame given the frame before reviewed with its true labels "
              "(test folds; mean +- sd over folds)",
+             f"DANTE: {report['dante_model']} (held out: {str(held['dante']).lower()}); transition: "
+             f"{report['transition_model']} (held out: {str(held['transition']).lower()})",
              f"{'method':<11} {'T=1 F1':>14} {'exact at changes':>17} {'exact elsewhere':>16} {'edits/frame':>14}"]
     for m in METHODS:
         o = report["overall"][m]
