@@ -33,6 +33,7 @@ from torch import nn
 from dante.data.fileio import atomic_write_bytes
 from dante.errors import InputError, MissingFileError
 from dante.frames import Frame, Groups, canonical_groups, groups_to_labels, labels_to_groups, same_partition
+from dante.provenance import plain
 
 FORMAT = "dante-transition/1"
 Indices = Iterable[int]  # positions in a list of labelled frames (a list or a numpy array)
@@ -219,8 +220,8 @@ class TransitionModel:
 
     def save(self, path: str | Path) -> None:
         state = {k: v.detach().cpu() for k, v in self.net.state_dict().items()}
-        blob = {"format": FORMAT, "config": _plain(dataclasses.asdict(self.config)), "model": state,
-                "bias": float(self.bias), "features": list(FEATURES), "meta": _plain(self.meta)}
+        blob = {"format": FORMAT, "config": plain(dataclasses.asdict(self.config)), "model": state,
+                "bias": float(self.bias), "features": list(FEATURES), "meta": plain(self.meta)}
         buffer = io.BytesIO()
         torch.save(blob, buffer)
         atomic_write_bytes(path, buffer.getvalue())
@@ -247,16 +248,6 @@ class TransitionModel:
         net.eval()
         return cls(config, net, float(blob["bias"]), dict(blob["meta"]))
 
-
-def _plain(value):
-    """JSON-like values only (what weights_only loading accepts)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 # -- training ----------------------------------------------------------------------------------------
