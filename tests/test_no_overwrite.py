@@ -136,4 +136,4 @@ def test_a_port_out_of_range_is_one_line(capsys):
     with pytest.raises(SystemExit) as stop:
         viewer(["--dataset", "synthetic", "--port", "70000"])
     assert stop.value.code == 2
-    assert "expected a port number from 1 to 65535" in capsys.readouterr().err
+    assert "expected a port number from 0 (any free one) to 65535" in capsys.readouterr().err

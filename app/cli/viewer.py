@@ -264,13 +264,13 @@ def stop_anyway() -> None:
 
 
 def port_number(text: str) -> int:
-    """--port: a TCP port, 1 to 65535 (argparse says so in one line otherwise)."""
+    """--port: a TCP port, 0 (any free one) to 65535 (argparse says so in one line otherwise)."""
     try:
         value = int(text)
     except ValueError:
         value = -1
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number from 1 to 65535, found {text!r}")
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number from 0 (any free one) to 65535, found {text!r}")
     return value
 
 
