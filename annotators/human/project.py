@@ -69,13 +69,15 @@ class ProjectFile:
         self.lost: str | None = None  # why no more actions are taken (its file went away)
         self._unfolded = 0.0  # when the first action not yet folded into the file was committed (0: none)
         self.in_memory = path is None
+        reads_file = False  # a report reading the project file itself (read-only, its tables as they are)
         if path is None:
             self.path, self.imported = Path(os.devnull), None
             self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
         else:
             self.path, self.imported = project_path(path)
             check_file(self.path)
-            if readonly and self.path.exists():
+            reads_file = readonly and self.path.exists()  # else it reads an old JSON file, or nothing
+            if reads_file:
                 self.conn = read_project(self.path)
             elif readonly:  # nothing on disk to read but an old file, imported below
                 self.conn = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
@@ -87,9 +89,9 @@ class ProjectFile:
                 self._pending_create = True
         self._label_set_wanted = label_set
         try:
-            if not (readonly and self.path.exists()):
+            if not reads_file:
                 self.conn.executescript(SCHEMA)
-            if readonly and not self.path.exists() and self.imported is not None:
+            if readonly and not reads_file and self.imported is not None:
                 self._import(self.imported)
             self._settle_mode()
             self._check_dataset()

@@ -158,10 +158,7 @@ class ProjectLabels(ProjectFile):
 
     def reference(self, frame: Frame) -> Groups | None:
         """The frame's reviewed labels, else the labels it came with, else its carried labels."""
-        e = self.entry(frame.key)
-        if e is not None and e.state == REVIEWED:
-            return e.groups
-        return frame.groups or (e.groups if e is not None else None)
+        return self.training_labels(frame, with_carried=True)
 
     def reviewed_keys(self) -> list[str]:
         """The reviewed frames in time order (from the entries: a long recording's frames are not walked)."""

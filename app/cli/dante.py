@@ -241,9 +241,7 @@ def _train(p):
         if args.annotations:
             store = open_labels(args, ds)
             ds = store.corrected_dataset(args.with_carried)
-            carried = store.carried_count()
-            print(f"training on reviewed labels and the data's own; {carried} frame(s) with carried labels only "
-                  + ("included (--with-carried)" if args.with_carried else "left out (--with-carried includes them)"),
+            print(f"training on reviewed labels and the data's own; {carried_note(store, args.with_carried)}",
                   file=sys.stderr)
         if args.transition:
             return train_transition_models(args, ds)
@@ -329,6 +327,12 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
     return sources, {s: source_frames(s, ds, base, other, budget) for s in sources if s != NONE}
 
 
+def carried_note(store, with_carried: bool) -> str:
+    """How many frames have carried labels only, and whether training learns from them."""
+    return (f"{store.carried_count()} frame(s) with carried labels only "
+            + ("included (--with-carried)" if with_carried else "left out (--with-carried includes them)"))
+
+
 def add_with_carried_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--with-carried", action="store_true",
                    help="also learn from frames whose only labels were carried forward from a reviewed frame "
@@ -379,8 +383,8 @@ def _retrain(p):
         h = outcome.split["held_out"]
         report["carried_frames"] = store.carried_count()
         report["with_carried"] = args.with_carried
-        lines = [f"held-out frames: {h['frames']} ({h['corrected']} corrected); {report['carried_frames']} frame(s) "
-                 f"with carried labels only {'included' if args.with_carried else 'left out'}"]
+        lines = [f"held-out frames: {h['frames']} ({h['corrected']} corrected); "
+                 f"{carried_note(store, args.with_carried)}"]
         for name, s in (("before", outcome.before), ("after ", outcome.after)):
             lines.append(f"{name}: T=1 F1 {s['T=1']['f1']:.3f}, T=2/3 {s['T=2/3']['f1']:.3f}")
         lines.append(f"chosen on validation: {outcome.why()}")

@@ -117,14 +117,14 @@ def pair_features(frame: Frame, reference: Frame, groups: Groups | None, gap: in
     own = np.where(size > 1, (dist * mates).sum(1) / np.maximum(size - 1, 1), 0.0)
     own_r = np.where(size > 1, (dist_r * mates).sum(1) / np.maximum(size - 1, 1), 0.0)
     body = frame.angles[:, 1] if frame.has_body else head
+    faces, faced = _facing(pos, head, pos), _facing(pos_r, head_r, pos_r)
 
     rows = lambda v: np.broadcast_to(v[:, None], (n, n))  # noqa: E731  # a per-person value, as person i
     cols = lambda v: np.broadcast_to(v[None, :], (n, n))  # noqa: E731  # ... and as person j
     x = np.stack([
         together, rows(~seen), cols(~seen), rows(size == 1), cols(size == 1), rows(np.minimum(size, 10) / 10),
         np.full((n, n), math.log1p(gap)), dist, dist_r, dist - dist_r,
-        _facing(pos, head, pos), _facing(pos, head, pos).T, _facing(pos_r, head_r, pos_r),
-        _facing(pos_r, head_r, pos_r).T, rows(moved), cols(moved), rows(turned), cols(turned),
+        faces, faces.T, faced, faced.T, rows(moved), cols(moved), rows(turned), cols(turned),
         np.minimum(rank, 8) / 8, to_group, cos_group, rows(own), rows(own_r), _facing(pos, body, pos),
     ], axis=-1).astype(np.float32)
     return x
@@ -261,8 +261,6 @@ def corrupt(reference: Frame, groups: Groups | None, rng: np.random.Generator) -
     if reference.n < 2 or groups is None:
         return groups
     labels = groups_to_labels(reference.ids, groups)
-    if reference.n < 2:
-        return groups
     k = int(rng.integers(reference.n))
     if rng.random() < 0.5:
         labels[k] = labels.max() + 1

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from dante.data.fileio import atomic_write_text
+from dante.errors import MissingFileError
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.folds import fold_split
 from dante.learn.transition import (
@@ -158,8 +159,6 @@ class TransitionFamily:
     """A folder of transition checkpoints: the fold models (each held its test fold out) and all.pt."""
 
     def __init__(self, folder: Path):
-        from dante.errors import MissingFileError
-
         self.folder = Path(folder)
         self.models: dict[str, TransitionModel] = {}
         for path in sorted(self.folder.glob("*.pt")):
