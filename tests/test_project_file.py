@@ -1,6 +1,6 @@
 """The project is one sound file a user can copy: the journal folded in once a burst of actions ends and
-at exit, a consistent copy while viewers write, files pulled from under a viewer refused, damaged files
-refused in one line."""
+at exit, a consistent copy while viewers write, damaged files refused in one line (files changed under
+a running viewer: tests/test_changed_under_viewer.py)."""
 
 from __future__ import annotations
 
@@ -100,36 +100,6 @@ def test_dante_backup_prints_what_it_copied(tmp_path, data):
     assert run.returncode == 0, run.stderr
     report = json.loads(run.stdout)
     assert report["actions"] == 5 and report["copy"] == str(tmp_path / "b.sqlite") and report["bytes"] > 0
-
-
-@pytest.mark.parametrize("fault", ["deleted", "replaced", "truncated"])
-def test_a_project_pulled_from_under_a_viewer_takes_no_more_actions(tmp_path, data, fault):
-    """The .sqlite deleted, replaced by another file or truncated while a store has it open: the next action
-    is refused in one line, and so is every one after (none acknowledged that could never be reloaded)."""
-    store = ProjectLabels(tmp_path / "c.sqlite", data)
-    burst(store, data, 3)
-    if fault == "deleted":
-        store.path.unlink()
-    elif fault == "replaced":
-        shutil.copy(store.path, tmp_path / "other.sqlite")
-        shutil.move(tmp_path / "other.sqlite", store.path)
-    else:
-        with open(store.path, "r+b") as f:
-            f.truncate(0)
-    for _ in range(2):
-        with pytest.raises(UserError, match="this action was not saved"):
-            store.set(data.frames[5], alone(data.frames[5]))
-
-
-def test_a_journal_deleted_under_a_viewer_loses_nothing_acknowledged(tmp_path, data):
-    """Deleting the -wal while a store writes: its actions are folded into the file at once."""
-    store = ProjectLabels(tmp_path / "c.sqlite", data)
-    burst(store, data, 3)
-    journal_of(store.path).unlink()
-    burst(store, data, 4, start=3)
-    (tmp_path / "copy").mkdir()
-    shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
-    assert ProjectLabels(tmp_path / "copy" / "c.sqlite", data).actions == 7
 
 
 def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_path, data):

@@ -202,6 +202,22 @@ def test_a_click_offers_fixes_and_a_number_key_applies_the_first(tmp_path, scene
             assert history(ann)[-1]["kind"] == "fix"
 
 
+def test_a_project_changed_under_the_page_is_said_and_its_actions_go_beside_it(tmp_path, scene):
+    """Its journal deleted under a running viewer, the next action (an undo) goes to ann.rescued-1.sqlite,
+    and the page says so in a notification that stays and on the Relabel panel's saved line."""
+    ann = tmp_path / "ann.sqlite"
+    with running("--dataset", SCENE, "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url) as page:
+            make_someone_alone(page, scene, ann)
+            (tmp_path / "ann.sqlite-wal").unlink()
+            page.keyboard.press("Control+Z")
+            page.get_by_text("The project changed under this viewer").wait_for(timeout=10000)
+            rescue = tmp_path / "ann.rescued-1.sqlite"
+            assert [a["kind"] for a in wait_for(lambda: len(history(rescue)) == 2 and history(rescue))] == [
+                "rescue", "undo"]
+            page.get_by_text(f"Not saved to {ann} any more").wait_for(timeout=10000)
+
+
 def test_dragging_a_person_onto_another_joins_their_group(tmp_path, scene):
     """A left-drag from one person let go on another saves the first in the second one's group."""
     ann = tmp_path / "ann.sqlite"

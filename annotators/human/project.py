@@ -24,6 +24,7 @@ from dante.frames import Dataset
 from dante.provenance import DatasetRef, now
 
 from .entries import dumps_entry, parse_entry
+from .file_marks import Watched
 from .project_file import (
     DAMAGED_ADVICE,
     FORMAT,
@@ -31,7 +32,6 @@ from .project_file import (
     MODES,
     SCHEMA,
     SHARED,
-    FileIdentity,
     check_file,
     check_is_project,
     check_local,
@@ -65,8 +65,8 @@ class ProjectFile:
             raise InputError(f"--mode must be one of {', '.join(MODES)}, not {mode!r}")
         self._mode_wanted = mode
         self._pending_create = False  # a new project's file is made by its first save (or claim)
-        self.identity: FileIdentity | None = None  # the files opened: an action checks they still are
-        self.lost: str | None = None  # why no more actions are taken (its file went away)
+        self.files: Watched | None = None  # the files opened: an action checks they still are
+        self.lost: str | None = None  # why nothing more is saved to the file opened (it changed under this store)
         self._unfolded = 0.0  # when the first action not yet folded into the file was committed (0: none)
         self.in_memory = path is None
         reads_file = False  # a report reading the project file itself (read-only, its tables as they are)
@@ -115,7 +115,9 @@ class ProjectFile:
             self.conn.executescript(SCHEMA)
         except sqlite3.DatabaseError as e:
             raise self._failure(e, "could not be opened") from None
-        self.identity = FileIdentity.of(self.path)
+        self.files = Watched.of(self.path)
+        if self.files is None:
+            raise UserError(f"{self.path} is gone just after it was opened; open it again")
         if self.imported is None:
             return
         if self._meta("format") is not None:
@@ -207,10 +209,12 @@ class ProjectFile:
         if not self.lock.acquire(timeout=wait):
             return
         try:
-            if self._unfolded and self.lost is None:
+            if self._unfolded:
                 self.fold_now()
             with contextlib.suppress(sqlite3.Error):
                 self.conn.close()
+            if self.files is not None:
+                self.files.release()
         finally:
             self.lock.release()
 
@@ -226,7 +230,7 @@ class ProjectFile:
             return self.fold_now()
 
     def fold_now(self) -> bool:
-        if self.in_memory or self._pending_create or self.lost is not None or self._depth:
+        if self.in_memory or self._pending_create or self._depth:
             return False
         try:
             if fold(self.conn):

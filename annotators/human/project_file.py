@@ -3,10 +3,10 @@
 A project is one SQLite file (WAL journal, synchronous FULL). This module knows the file and nothing of
 the labels in it (annotators/human/store.py): its default place and the old JSON files beside it, the
 file systems SQLite cannot lock on, the connection, the check that it is a sound project (opening runs
-SQLite's quick check; a damaged file is refused in one line), that it is still the file a store opened
-(`FileIdentity`: moved, deleted, replaced or truncated under a running viewer, it takes no more
-actions), folding the journal into the file (`fold`: the .sqlite alone then holds every action), a
-consistent copy while viewers run (`backup`, SQLite's online backup), and read-only views for reports.
+SQLite's full integrity check; a damaged file is refused in one line), folding the journal into the
+file (`fold`: the .sqlite alone then holds every action), a consistent copy while viewers run
+(`backup`, SQLite's online backup), and read-only views for reports. Whether the files are still the
+ones a store wrote: annotators/human/file_marks.py.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ import os
 import sqlite3
 import stat
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 from dante.frames import Dataset
 from dante.resources import user_data_dir
+
+from .file_marks import SQLITE_HEADER, read_head
 
 FORMAT = "dante-project/1"
 SUFFIX = ".sqlite"
@@ -29,7 +30,6 @@ SHARED, INDEPENDENT = "shared", "independent"  # the two ways a team works on a 
 MODES = (SHARED, INDEPENDENT)
 CONSENSUS = "consensus"  # the label set adjudication writes
 BUSY_SECONDS = 10.0  # how long a write waits for another process's write to finish
-SQLITE_HEADER = b"SQLite format 3\x00"
 NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "afs", "9p", "ceph", "glusterfs", "lustre", "gpfs",
                        "fuse.sshfs", "fuse.glusterfs", "fuse.davfs2", "davfs", "fuse.rclone"}
 
@@ -132,12 +132,11 @@ def check_file(path: Path) -> None:
         if not stat.S_ISREG(st.st_mode):
             kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a pipe, socket or device)"
             raise InputError(f"{path} is {kind}; expected an annotation project file ({SUFFIX})")
-        if st.st_size == 0:
+        if st.st_size == 0 and not _holds_actions(journal_of(path)):  # a new project's are all in its journal
             raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is empty "
                                            "(0 bytes): delete it to start a new project, or restore a copy")
-        with open(path, "rb") as f:
-            head = f.read(len(SQLITE_HEADER))
-        if head != SQLITE_HEADER:
+        head = read_head(path, len(SQLITE_HEADER))
+        if head != SQLITE_HEADER and st.st_size:
             raise DataFormatError(path, 0, f"expected an SQLite annotation project ({FORMAT}); this file is not an "
                                            "SQLite database (an old JSON corrections file is imported when its name "
                                            "ends in .json)")
@@ -147,6 +146,13 @@ def check_file(path: Path) -> None:
             raise UserError(f"{journal} is left from a project whose database {path.name} is gone; it would bring "
                             f"back that project's actions. Restore {path.name}, or delete {journal.name} (and "
                             f"{path.name}-shm) too to start afresh")
+
+
+def _holds_actions(journal: Path) -> bool:
+    try:
+        return journal.stat().st_size > 0
+    except OSError:
+        return False
 
 
 DAMAGED_ADVICE = ("restore a copy (`dante backup PROJECT COPY.sqlite` makes one while viewers run), or move it "
@@ -185,7 +191,7 @@ def check_is_project(path: Path, conn: sqlite3.Connection, new_allowed: bool) ->
 
 
 def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
-    """A connection to an existing project file that passed the quick check (else one line naming backup).
+    """A connection to an existing project file that passed the integrity check (else one line naming backup).
     Read-only, a project on a read-only file system opens as immutable (nobody can write it there)."""
     check_file(path)
     try:
@@ -203,7 +209,7 @@ def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
 
 
 def _checked(path: Path, conn: sqlite3.Connection) -> sqlite3.Connection:
-    """`conn` once SQLite's quick check passes; closed and refused in one line otherwise."""
+    """`conn` once SQLite's integrity check passes; closed and refused in one line otherwise."""
     problem = integrity_problem(conn)
     if problem is not None:
         conn.close()
@@ -233,42 +239,6 @@ def _immutable(path: Path) -> sqlite3.Connection:
 
 def journal_of(path: Path) -> Path:
     return path.with_name(path.name + "-wal")
-
-
-@dataclass(frozen=True)
-class FileIdentity:
-    """Which file (device and inode) a project was when a store opened it."""
-
-    path: Path
-    file: tuple[int, int]
-
-    @staticmethod
-    def _of(path: Path) -> tuple[int, int] | None:
-        try:
-            st = os.stat(path)
-        except OSError:
-            return None
-        return (st.st_dev, st.st_ino)
-
-    @classmethod
-    def of(cls, path: Path) -> FileIdentity:
-        file = cls._of(path)
-        if file is None:
-            raise UserError(f"{path} is gone just after it was opened; open it again")
-        return cls(path, file)
-
-    def problem(self) -> str | None:
-        """Why the files are no longer the ones opened (None: they are)."""
-        if self._of(self.path) != self.file:
-            return f"{self.path} was deleted, moved or replaced since this viewer opened it"
-        try:
-            with open(self.path, "rb") as f:
-                head = f.read(100)
-        except OSError as e:
-            return f"{self.path} can no longer be read ({e.strerror})"
-        if len(head) < 100 or not head.startswith(SQLITE_HEADER):
-            return f"{self.path} was truncated or overwritten since this viewer opened it"
-        return None
 
 
 def fold(conn: sqlite3.Connection) -> bool:

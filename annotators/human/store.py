@@ -10,7 +10,9 @@ it and by which action. One user action (an edit or an accept, with whatever it 
 one row of ``actions`` and one row of ``changes`` per frame it changed (before and after), committed
 in one transaction before it counts: a kill at any moment loses no acknowledged action and a failed
 commit changes nothing. A `ProjectLabels` is one label set of a project as one page edits it; it sees
-other processes' actions when it next writes or polls (the viewer polls every half second).
+other processes' actions when it next writes or polls (the viewer polls every half second). Before each
+action it checks the file is still the one it wrote (annotators/human/file_marks.py); if not, it saves
+nothing more there and goes on in a project beside it (annotators/human/rescue.py).
 
 The reference label of a frame is its reviewed label, else the label it came with, else its carried
 label. Old JSON corrections files (``NAME.json`` and ``NAME.json.log``) are imported into
@@ -34,8 +36,10 @@ from dante.provenance import now
 
 from .assignments import Assignments
 from .entries import CARRIED, REVIEWED, Action, Entry, dumps_entry, parse_entry
+from .file_marks import VERIFY, FileMarks, Watched
 from .project import ProjectFile
-from .project_file import SHARED, fold, journal_of
+from .project_file import SHARED
+from .rescue import abandon, write_rescue
 
 __all__ = ["CARRIED", "REVIEWED", "Action", "ProjectLabels", "Entry"]
 
@@ -59,12 +63,25 @@ class ProjectLabels(ProjectFile):
         self.version = 0  # bumped at every change, so readers can cache
         self._others: set[str] = set()  # frames other writers changed since the last poll
         self.team = Assignments(self)
+        self._ledger = hashlib.blake2b(digest_size=16)  # every action row this store has seen, in order
+        self._marks: FileMarks | None = None  # the files as this store last held them for writing
+        self.rescued_from: Path | None = None  # the project this store stopped saving to (see _rescue)
+        self.notice = ""  # why, and where its actions go now (shown by the page)
         super().__init__(path, dataset, user, retarget, mode, label_set, readonly)
         self._opened_at = self.actions  # the last run's history ends here (restored at the first undo or redo)
         self._restored = False
 
     def _load(self) -> None:
         self._catch_up()
+        if self.files is not None:  # the file as it is now, before anyone else changes it
+            with self.writing():
+                pass
+
+    ACTION_COLUMNS = "number, label_set, by, at, kind, frame, groups, carried, reverts"
+
+    def _chain(self, rows: Iterable[tuple]) -> None:
+        for row in rows:
+            self._ledger.update(repr(tuple(row)).encode())
 
     # -- reading ----------------------------------------------------------------------------------
 
@@ -73,6 +90,8 @@ class ProjectLabels(ProjectFile):
         last = self.conn.execute("SELECT COALESCE(MAX(number), 0) FROM actions").fetchone()[0]
         if last <= self.actions:
             return set()
+        self._chain(self.conn.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions WHERE number > ? AND number <= ? "
+                                      "ORDER BY number", (self.actions, last)))
         rows = self.conn.execute(
             "SELECT c.frame, c.after FROM changes c JOIN actions a ON a.number = c.action "
             "WHERE c.action > ? AND a.label_set = ? ORDER BY c.action", (self.actions, self.label_set)).fetchall()
@@ -230,24 +249,72 @@ class ProjectLabels(ProjectFile):
             raise UserError("these labels have no project to save to; pass --annotations FILE")
         if self._pending_create:
             self.claim()
-        self._check_still_open()
+        if self.lost is None and self.files is not None and (gone := self.files.problem()) is not None:
+            self._rescue(gone)
         try:
             self.conn.execute("BEGIN IMMEDIATE")
+            if self.lost is None and (changed := self._files_changed()) is not None:
+                self.conn.rollback()
+                self._rescue(changed)
+                self.conn.execute("BEGIN IMMEDIATE")
             self._catch_up()
         except sqlite3.Error as e:
             if self._in_transaction():
                 self.conn.rollback()
             raise self._failure(e, "this action was not saved") from None
 
-    def _check_still_open(self) -> None:
-        """Refuse to act on a project whose files are no longer the ones opened: an action committed to a
-        deleted or replaced file would be acknowledged and never reloaded."""
-        if self.lost is None and self.identity is not None:
-            self.lost = self.identity.problem()
-        if self.lost is not None:
-            raise UserError(f"{self.lost}; this action was not saved, nor will any more be: put the file back, or "
-                            "restart the viewer on the project (every action acknowledged before is in it, or in "
-                            "a copy made with `dante backup`)")
+    # -- a file changed under this store ------------------------------------------------------------
+
+    def _files_changed(self) -> str | None:
+        """Why the project's files are no longer the ones this store wrote (None: they are), holding the
+        write lock: SQLite's markers first (annotators/human/file_marks.py), then, where they show a
+        legitimate change that may hide another, what the file holds against what this store knows."""
+        if self.files is None:
+            return None
+        now = FileMarks.of(self.files, self.conn)
+        before, self._marks = self._marks, now
+        change = VERIFY if before is None else before.change(now)
+        return self._content_differs() if change == VERIFY else change
+
+    def _content_differs(self) -> str | None:
+        """Every action this store saw is in the file as it saw it, and its label set there is what it holds
+        (another program's writes change labels without an action). Read afresh: this store's connection
+        may hold pages of the file as it was before a copy was put over it."""
+        fresh = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, isolation_level=None)
+        try:
+            ledger = hashlib.blake2b(digest_size=16)
+            for row in fresh.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions WHERE number <= ? ORDER BY number",
+                                     (self.actions,)):
+                ledger.update(repr(tuple(row)).encode())
+            if ledger.digest() != self._ledger.digest():
+                return "the project file no longer holds the actions this viewer saved (an older copy put over it?)"
+            self._catch_up()
+            saved = {k: (json.loads(g), s) for k, g, s in fresh.execute(
+                "SELECT frame, groups, state FROM labels WHERE label_set = ?", (self.label_set,))}
+        except sqlite3.DatabaseError as e:
+            return f"the project file can no longer be read as it was ({e})"
+        finally:
+            fresh.close()
+        held = {k: ([list(g) for g in e.groups], e.state) for k, e in self.entries.items()}
+        return None if saved == held else "the project's labels were changed without an action (by another program?)"
+
+    def _rescue(self, why: str) -> None:
+        """Save nothing more to a file that changed under this store: its labels as it holds them, and every
+        action from now on, go to a new project beside it (annotators/human/rescue.py)."""
+        self.entries = {k: dataclasses.replace(e, action=1) for k, e in self.entries.items()}
+        out, conn = write_rescue(self.path, self.dataset, self.mode, self.label_set, self.user, self.entries, why)
+        abandon(self.conn)
+        if self.files is not None:
+            self.files.release()
+        self.rescued_from, self.lost = self.path, why
+        self.notice = (f"{self.path}: {why}. Nothing more is saved to it: the {len(self.entries)} frame(s) this "
+                       f"viewer had labelled, and every action from now on, are saved in {out}")
+        self.path, self.conn, self.actions, self._restored = out, conn, 1 if self.entries else 0, True
+        self.files = Watched.of(out)
+        self._ledger = hashlib.blake2b(digest_size=16)
+        self._chain(conn.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions ORDER BY number"))
+        self._marks = None  # taken at the next action, holding the rescue's write lock
+        self.version += 1
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None], reverts: int | None = None) -> Action:
         """Save one action (inside `writing`); the entries change here only once it is committed."""
@@ -258,10 +325,10 @@ class ProjectLabels(ProjectFile):
         before = {k: self.entries.get(k) for k in after}
         done = after.get(key)
         try:
-            self.conn.execute("INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", (
-                number, self.label_set, self.user, now(), kind, key,
-                None if done is None else json.dumps([list(g) for g in done.groups]),
-                json.dumps([k for k in after if k != key]), reverts))
+            row = (number, self.label_set, self.user, now(), kind, key,
+                   None if done is None else json.dumps([list(g) for g in done.groups]),
+                   json.dumps([k for k in after if k != key]), reverts)
+            self.conn.execute("INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", row)
             self.conn.executemany("INSERT INTO changes VALUES (?, ?, ?, ?)",
                                   [(number, k, dumps_entry(before[k]), dumps_entry(e)) for k, e in after.items()])
             for k, e in after.items():
@@ -276,9 +343,7 @@ class ProjectLabels(ProjectFile):
                 self.conn.rollback()
             raise self._failure(error, "this action was not saved") from None
         self._unfolded = self._unfolded or time.monotonic()
-        if self.identity is not None and not journal_of(self.path).exists():  # deleted under this viewer: SQLite
-            with contextlib.suppress(sqlite3.Error):  # still holds it open, so its actions go into the file now
-                fold(self.conn)
+        self._chain([row])
         for k, e in after.items():
             if e is None:
                 self.entries.pop(k, None)

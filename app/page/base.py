@@ -68,8 +68,10 @@ class Tab:
 
     # -- errors never reach the page as tracebacks ------------------------------------------------
 
-    def notify(self, title: str, body: str, color: str = "blue") -> None:
-        self.client.add_notification(title, body, auto_close_seconds=6.0, color=color)  # type: ignore[call-overload]
+    def notify(self, title: str, body: str, color: str = "blue", stays: bool = False) -> None:
+        """A notification that closes after 6 s, or `stays` until the user closes it."""
+        self.client.add_notification(title, body, auto_close_seconds=None if stays else 6.0,  # type: ignore[call-overload]
+                                     color=color)
 
     def guarded(self, fn: Callable) -> Callable:
         """Wrap a callback: any error becomes a notification naming it; the server keeps running."""

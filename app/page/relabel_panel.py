@@ -115,4 +115,6 @@ class RelabelPanel:
             if fix is not None:
                 button.label = f"{k + 1} · {fix.label()}"
         self.gui_saved.content = (f"{len(store.edited_keys())} corrected frame(s), "
-                                  f"{len(store.reviewed_keys())} reviewed, saved to {plain(store.path)}")
+                                  f"{len(store.reviewed_keys())} reviewed, saved to {plain(store.path)}"
+                                  + (f"\n\n**Not saved to {plain(store.rescued_from)} any more:** {plain(store.lost)}"
+                                     if store.rescued_from is not None else ""))

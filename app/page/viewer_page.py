@@ -223,25 +223,35 @@ class ViewerTab(Tab):
         """Run one saving action (after what accept-and-play passed is settled); a failed save says why and
         leaves everything as it was."""
         self.play.settle()
+        notice = self.app.store.notice
         try:
             action()
         except (OSError, UserError) as e:  # the store left everything as it was on disk
             self.not_saved(e)
+        self.tell_if_rescued(notice)
         self.draw()  # this tab at once (the others redraw on the change; this one may not be listed yet)
 
     def history(self, undo: bool) -> None:
         if undo and self.play.discard():  # the press takes back what playback would accept
             return
         self.play.halt()
+        notice = self.app.store.notice
         try:
             key = self.session.undo() if undo else self.session.redo()
         except (OSError, UserError) as e:
             self.not_saved(e)
             return
+        self.tell_if_rescued(notice)
         if key is None:
             self.notify("Nothing to do", f"There is no action to {'undo' if undo else 'redo'}.")
             return
         self.show(self.session.index)
+
+    def tell_if_rescued(self, notice_before: str) -> None:
+        """The project changed under this viewer during the action: say where its actions go now (the
+        panel's saved line keeps saying it)."""
+        if self.app.store.notice != notice_before:
+            self.notify("The project changed under this viewer", self.app.store.notice, "red", stays=True)
 
     def not_saved(self, e: Exception) -> None:
         self.notify("Not saved", str(e) if "nothing changed" in str(e) else f"{e} — nothing changed.", "red")
