@@ -292,3 +292,15 @@ def test_a_scheduler_that_does_not_answer_is_one_line(tmp_path):
                           "--quiet", "--scheduler", "tcp://127.0.0.1:9"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and "--scheduler tcp://127.0.0.1:9: no Dask scheduler answered" in run.stderr
     assert "Traceback" not in run.stderr and not (tmp_path / "x" / "fold0.pt").exists()
+
+
+@pytest.mark.parametrize("pretrain", ["none", "synthetic"])
+def test_pretrain_on_that_nothing_uses_is_refused(tmp_path, capsys, pretrain):
+    """`--pretrain-on NAME` where --pretrain learns from no other dataset is one line, not silently ignored."""
+    from app.cli.dante import main
+
+    code = main(["train", SCENE, "--out", str(tmp_path / "x"), "--pretrain", pretrain, "--pretrain-on",
+                 "synthetic:people=8,frames=12,seed=9", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--pretrain-on synthetic:people=8,frames=12,seed=9 would be ignored" in err
+    assert not (tmp_path / "x").exists()

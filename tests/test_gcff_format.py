@@ -17,7 +17,7 @@ from dante import DataWarning, load_dataset
 from dante.data.gcff_format import read_groundtruth
 from dante.errors import DataFormatError, InputError
 
-from conftest import script
+from conftest import needs_data, script
 
 PX_PER_M = 100.0
 
@@ -110,13 +110,44 @@ def test_groundtruth_exports_and_reads_back_losslessly(tmp_path):
     assert back == {0: [["1", "2"], ["3"]], 1: [["1"], ["2"], ["3"]], 2: [["1", "2", "3"]]}
 
 
-def test_non_numeric_ids_are_refused_for_gcff_export():
-    from annotators.human.export import export_bytes
+def test_ids_that_are_not_numbers_are_numbered_and_read_back(tmp_path):
+    """`dante export --format gcff` of data whose ids are words: the segment's .mat files hold 1, 2, ...,
+    ids.csv names them, and the folder loads back with the same people, places and groups."""
     from dante import SyntheticConfig, generate
+    from dante.data.gcff_format import segment_files
 
-    scene = generate(SyntheticConfig(people=3, frames=2, seed=1))
-    with pytest.raises(InputError, match="person id 'P001' is not a number"):
-        export_bytes(scene, ProjectLabels(None, scene), "gcff")
+    scene = generate(SyntheticConfig(people=5, frames=4, seed=1))
+    files = segment_files(ProjectLabels(None, scene).corrected_dataset(with_carried=True).frames)
+    assert files["ids.csv"].decode().splitlines()[:2] == ["number,id", "1,P001"]
+    (tmp_path / "seg").mkdir()
+    for name, data in files.items():
+        (tmp_path / "seg" / name).write_bytes(data)
+    back = load_dataset(str(tmp_path / "seg"))
+    assert [f.ids for f in back.frames] == [f.ids for f in scene.frames]
+    assert [f.groups for f in back.frames] == [f.groups for f in scene.frames]
+    assert np.allclose(back.frames[2].positions, scene.frames[2].positions)
+
+
+@needs_data
+@pytest.mark.parametrize("name", ["cocktail", "salsa"])
+def test_gcff_export_of_the_bundled_datasets_loads_back_with_their_labels(tmp_path, name):
+    """Both bundled datasets (ids such as ID_001) export as a GCFF segment and load back label for label."""
+    out = tmp_path / name / "groundtruth.mat"
+    out.parent.mkdir()
+    run = subprocess.run([script("dante"), "export", "--dataset", name, "--format", "gcff", "--out", str(out),
+                          "--json"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    original, back = load_dataset(name), load_dataset(str(out.parent))
+    assert len(back) == len(original) and (out.parent / "ids.csv").is_file()
+    assert [f.groups for f in back.frames] == [f.groups for f in original.frames]
+
+
+def test_a_broken_id_map_names_its_line(tmp_path):
+    """ids.csv with a row that is not 'number,id' is refused naming the file and the line."""
+    write_segment(tmp_path / "seg", [FRAME], [[[1, 2], [3]]])
+    (tmp_path / "seg" / "ids.csv").write_text("number,id\n1,ann\ntwo,bob\n")
+    with pytest.raises(DataFormatError, match=r"ids.csv.*line 3.*expected 'number,id'"):
+        load_dataset(str(tmp_path / "seg"))
 
 
 ONE_GROUP = {"GTgroups": cells([cells([np.array([[1.0, 2.0]])])]), "GTtimestamp": np.array([[1.0]])}

@@ -95,3 +95,12 @@ def test_spec_parsing_and_errors():
     assert (c.people, c.seed, c.fps) == (7, 3, 2.5)
     with pytest.raises(ValueError, match="people"):
         SyntheticConfig.parse("synthetic:crowd=7")
+
+
+def test_a_scene_too_big_for_memory_is_refused_in_one_line():
+    """`synthetic:frames=1000000000` says how much memory it would take and how many frames fit."""
+    from dante.errors import InputError
+
+    with pytest.raises(InputError, match=r"1,000,000,000 frames of 24 people would take about .* GB.*ask for at most"):
+        SyntheticConfig.parse("synthetic:frames=1000000000")
+    assert SyntheticConfig.parse("synthetic:frames=50000").frames == 50000

@@ -161,6 +161,22 @@ def test_adjudication_adopts_labels_and_agreed_frames_in_one_action_each(tmp_pat
     assert sorted(sets) == ["ann", "bob", "consensus"] and len(sets["consensus"]) == 5
 
 
+def test_export_of_a_consensus_counts_its_reviewed_frames(tmp_path, capsys):
+    """`dante export --label-set consensus`: the line says how many frames the consensus reviewed, not
+    '0 corrected' where the adjudicated labels equal the data's own."""
+    from app.cli.dante import main
+
+    ds = generate(SyntheticConfig.parse(NAME))
+    path, ann, bob = independent_project(tmp_path, ds)
+    judge = ProjectLabels(path, ds, user="carol", label_set="consensus")
+    for f in ds.frames[:3]:
+        judge.set(f, f.groups)
+    judge.release()
+    assert main(["export", "--dataset", NAME, "--annotations", str(path), "--label-set", "consensus",
+                 "--out", str(tmp_path / "c.json"), "--format", "json"]) == 0
+    assert "3 reviewed of " in capsys.readouterr().out
+
+
 def test_label_files_of_any_format_compare_without_a_project(tmp_path):
     """`dante agree --labels A.txt B.csv`: two annotators from files, scored with each other."""
     from annotators.human.export import export_text

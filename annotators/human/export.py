@@ -3,7 +3,9 @@ with a group id that follows each group over time (dante/group_tracks.py)."""
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -13,16 +15,17 @@ from annotators.human.tracks import track
 from dante.data.csv_format import csv_chunks, relabel_csv
 from dante.data.dante_format import format_group_line
 from dante.data.fileio import atomic_file, atomic_write_bytes, read_text, sha256_file
-from dante.data.gcff_format import groundtruth_bytes
+from dante.data.gcff_format import GROUNDTRUTH_MAT, segment_files
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
 from dante.provenance import DatasetRef, now
 
 FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json",
-           "gcff": "groundtruth.mat"}  # each format's file name; the last one binary: GCFF's MATLAB layout
+           "gcff": "gcff.zip"}  # each format's file name as the page downloads it; the last: GCFF's MATLAB segment
 FORMAT_HELP = {"dante": "DANTE's group_names.txt layout", "csv": "CSV, one row per person and frame, with group ids "
                "that follow each group over time", "json": "JSON, each frame's groups and state",
-               "gcff": "GCFF's groundtruth.mat (MATLAB), numeric person ids"}
+               "gcff": "GCFF's MATLAB segment: groundtruth.mat at --out, features.mat and timestamps.mat beside it, "
+                       "and ids.csv when person ids are not numbers (they are numbered; it loads back with its ids)"}
 
 
 def label_state(entry: Entry | None, frame: Frame) -> str | None:
@@ -94,10 +97,19 @@ def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
     return "".join(piece for piece, _ in export_chunks(dataset, store, fmt))
 
 
+def gcff_segment(store: ProjectLabels) -> dict[str, bytes]:
+    """The labelled data as a GCFF segment (dante/data/gcff_format.py): file name -> bytes."""
+    return segment_files(store.corrected_dataset(with_carried=True).frames)
+
+
 def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
-    """The annotations as a file's bytes in any of FORMATS."""
+    """The annotations as a file's bytes in any of FORMATS (GCFF's segment as a zip of its files)."""
     if fmt == "gcff":
-        return groundtruth_bytes(store.corrected_dataset(with_carried=True).frames)
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as z:
+            for name, data in gcff_segment(store).items():
+                z.writestr(name, data)
+        return buffer.getvalue()
     return export_text(dataset, store, fmt).encode("utf-8")
 
 
@@ -105,8 +117,9 @@ def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: s
                 progress: Callable[[int], None] = lambda done: None) -> None:
     """The annotations written to `path` as they are made (atomically: whole or not at all); `progress`
     hears the count of frames written."""
-    if fmt == "gcff":
-        atomic_write_bytes(path, export_bytes(dataset, store, fmt))
+    if fmt == "gcff":  # groundtruth.mat at `path`, the segment's other files beside it
+        for name, data in gcff_segment(store).items():
+            atomic_write_bytes(path if name == GROUNDTRUTH_MAT else Path(path).with_name(name), data)
         progress(len(dataset.frames))
         return
     with atomic_file(path) as f:

@@ -318,6 +318,12 @@ def pretraining_sources(args, ds, base, budget) -> tuple[tuple[str, ...], dict]:
         if unknown:
             raise InputError(f"--pretrain: expected auto or some of {', '.join(SOURCES)}, found {', '.join(unknown)}")
     needs_other = [s for s in sources if s in (OTHER, JOINT)]
+    if args.pretrain_on and not needs_other:
+        angles = ", ".join(ds.angle_names)
+        why = (f"--pretrain auto leaves the other dataset out for data with a body angle ({angles}): add "
+               "--pretrain-body-as-head" if args.pretrain == "auto" else
+               f"--pretrain {args.pretrain} learns from no other dataset: add {OTHER} or {JOINT} to --pretrain")
+        raise InputError(f"--pretrain-on {args.pretrain_on} would be ignored; {why}")
     if needs_other and not other_name:
         raise InputError(f"--pretrain {needs_other[0]}: name the other dataset with --pretrain-on NAME")
     other = load_dataset(other_name) if needs_other and other_name else None
@@ -593,10 +599,13 @@ def _export(p):
         with tqdm(total=len(ds), desc="frames exported", unit="frame", file=sys.stderr, disable=None,
                   leave=False) as bar:
             export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n))
-        edited = store.edited_keys()
+        edited, reviewed = store.edited_keys(), store.reviewed_keys()
+        where = "" if store.in_memory else f" of {store.describe()}"
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
-                    "annotations": None if store.in_memory else str(store.path)},
-             f"{len(ds)} frames ({len(edited)} corrected) written to {args.out} as {args.format}")
+                    "reviewed_frames": len(reviewed), "annotations": None if store.in_memory else str(store.path),
+                    "label_set": None if store.in_memory else store.label_set},
+             f"{len(ds)} frames ({len(reviewed)} reviewed{where}, {len(edited)} of them changed from the data's "
+             f"own labels) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
 
 

@@ -5,8 +5,10 @@ A segment is a folder holding ``features.mat`` (``features``: a 1 x T cell array
 wider matrix of rows ``[id, x, y, orientation]``, orientation in radians) and, optionally,
 ``groundtruth.mat`` (``GTgroups``: a 1 x G cell array whose cell g is a cell array of id vectors;
 ``GTtimestamp``: the 1-based features frame each labels), ``settings.mat`` (``params``: GCFF's
-``radius``, ``stride``, ``mdl`` ...) and ``timestamps.mat`` (``timestamps``: seconds per frame). A
-folder of such segment folders loads as one dataset with a break in time between segments. Frames
+``radius``, ``stride``, ``mdl`` ...), ``timestamps.mat`` (``timestamps``: seconds per frame) and
+``ids.csv`` (``number,id`` rows: the person ids the numbers stand for, which this project writes when
+it exports people whose ids are not numbers, and reads back).
+A folder of such segment folders loads as one dataset with a break in time between segments. Frames
 without ground truth are unlabelled. Read with ``scipy.io.loadmat``.
 """
 
@@ -14,16 +16,18 @@ from __future__ import annotations
 
 import io
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from dante.data.fileio import angle_spread, radians_per, sha256_file
+from dante.data.fileio import angle_spread, radians_per, read_text, sha256_file
 from dante.errors import DataFormatError, DataWarning, InputError
 from dante.frames import Dataset, Frame, Groups, canonical_groups
 
 FEATURES_MAT, GROUNDTRUTH_MAT, SETTINGS_MAT, TIMESTAMPS_MAT = ("features.mat", "groundtruth.mat", "settings.mat",
                                                                "timestamps.mat")
+IDS_CSV = "ids.csv"  # number,id: what each number of the .mat files stands for (ids that are not numbers)
 SEGMENT_GAP = 60.0  # seconds of break in time put between segments of one folder
 
 
@@ -209,6 +213,10 @@ def load_segment(folder: Path, scale: float, turn: float, prefix: str = "", offs
     features = read_features(folder / FEATURES_MAT, scale, turn)
     gt_path = folder / GROUNDTRUTH_MAT
     groups = read_groundtruth(gt_path, len(features)) if gt_path.is_file() else {}
+    names = read_id_map(folder / IDS_CSV)
+    if names:
+        features = [(tuple(names.get(i, i) for i in ids), xy, a) for ids, xy, a in features]
+        groups = {t: [[names.get(i, i) for i in g] for g in written] for t, written in groups.items()}
     stamps = read_timestamps(folder / TIMESTAMPS_MAT, len(features))
     times = stamps - stamps[0] + offset if stamps is not None and len(stamps) else offset + np.arange(len(features))
     frames = []
@@ -216,7 +224,7 @@ def load_segment(folder: Path, scale: float, turn: float, prefix: str = "", offs
         key = f"{prefix}{t + 1}"
         labels = _partition(ids, groups[t], key, unknown) if t in groups else None
         frames.append(Frame(key, float(times[t]), ids, positions, angles, labels))
-    files = [folder / n for n in (FEATURES_MAT, GROUNDTRUTH_MAT, SETTINGS_MAT, TIMESTAMPS_MAT)]
+    files = [folder / n for n in (FEATURES_MAT, GROUNDTRUTH_MAT, SETTINGS_MAT, TIMESTAMPS_MAT, IDS_CSV)]
     sha = {f"{prefix}{p.name}": sha256_file(p) for p in files if p.is_file()}
     return frames, sha, read_settings(folder / SETTINGS_MAT)
 
@@ -259,28 +267,86 @@ def gcff_params(settings: dict[str, float], scale: float) -> dict[str, dict[str,
     return {"gcff": out} if out else {}
 
 
-def groundtruth_bytes(frames: list[Frame]) -> bytes:
-    """GCFF's groundtruth.mat of the labelled frames: GTgroups (cells of id row vectors) and GTtimestamp
-    (each one's 1-based frame index), as MATLAB reads them (cells as object arrays). Ids must be numbers."""
+def read_id_map(path: Path) -> dict[str, str]:
+    """number (as the .mat files' ids read) -> person id, from ids.csv ({}: no such file)."""
+    if not path.is_file():
+        return {}
+    out: dict[str, str] = {}
+    for line_number, line in enumerate(read_text(path).splitlines(), 1):
+        if line_number == 1 and line.strip() == "number,id" or not line.strip():
+            continue
+        number, sep, pid = line.partition(",")
+        try:
+            key = _id_text(float(number))
+        except ValueError:
+            key = ""
+        if not sep or not key or not pid:
+            raise DataFormatError(path, line_number, f"expected 'number,id' (a number, then the person id it stands "
+                                                     f"for), found {line[:60]!r}")
+        if key in out:
+            raise DataFormatError(path, line_number, f"number {key} is given twice; expected one id per number")
+        out[key] = pid
+    return out
+
+
+def id_numbers(frames: list[Frame]) -> dict[str, float] | None:
+    """Each person id's number in GCFF's numeric files: None when every id is a number already, else 1, 2,
+    ... in order of first appearance (written to ids.csv)."""
+    ids = dict.fromkeys(p for f in frames for p in f.ids)
+    try:
+        [float(p) for p in ids]
+        return None
+    except ValueError:
+        return {p: float(k) for k, p in enumerate(ids, 1)}
+
+
+def segment_files(frames: list[Frame]) -> dict[str, bytes]:
+    """A GCFF segment of these frames, file name -> bytes: features.mat (metres, the first angle in
+    radians), timestamps.mat, groundtruth.mat of the labelled frames and, when some id is not a number,
+    ids.csv naming what each number stands for."""
+    numbers = id_numbers(frames)
+    number = float if numbers is None else numbers.__getitem__
+    features: np.ndarray = np.empty((1, len(frames)), dtype=object)
+    for t, f in enumerate(frames):
+        ids = np.array([[number(p)] for p in f.ids], dtype=np.float64).reshape(f.n, 1)
+        features[0, t] = np.hstack([ids, f.positions, f.angles[:, :1]])
+    files = {FEATURES_MAT: _mat({"features": features}),
+             TIMESTAMPS_MAT: _mat({"timestamps": np.array([[f.time for f in frames]], dtype=np.float64)}),
+             GROUNDTRUTH_MAT: groundtruth_bytes(frames, number)}
+    if numbers is not None:
+        rows = "".join(f"{int(n)},{p}\n" for p, n in numbers.items())
+        files[IDS_CSV] = ("number,id\n" + rows).encode("utf-8")
+    return files
+
+
+def _mat(variables: dict) -> bytes:
     from scipy.io import savemat
 
+    buffer = io.BytesIO()
+    savemat(buffer, variables, do_compression=True)
+    return buffer.getvalue()
+
+
+def groundtruth_bytes(frames: list[Frame], number: Callable[[str], float] | None = None) -> bytes:
+    """GCFF's groundtruth.mat of the labelled frames: GTgroups (cells of id row vectors) and GTtimestamp
+    (each one's 1-based frame index), as MATLAB reads them (cells as object arrays). `number`: each id's
+    number (default: the ids are numbers; see `id_numbers`)."""
+    number = number or (lambda p: _numeric_id(p))
     labelled = [(k, f) for k, f in enumerate(frames) if f.groups is not None]
     cells: np.ndarray = np.empty((1, len(labelled)), dtype=object)
     for c, (_, f) in enumerate(labelled):
         written = f.groups or ()
         groups: np.ndarray = np.empty((1, len(written)), dtype=object)
         for g, group in enumerate(written):
-            groups[0, g] = np.array([[_numeric_id(p, f.key) for p in group]], dtype=np.float64)
+            groups[0, g] = np.array([[number(p) for p in group]], dtype=np.float64)
         cells[0, c] = groups
     stamps = np.array([[k + 1 for k, _ in labelled]], dtype=np.float64)
-    buffer = io.BytesIO()
-    savemat(buffer, {"GTgroups": cells, "GTtimestamp": stamps}, do_compression=True)
-    return buffer.getvalue()
+    return _mat({"GTgroups": cells, "GTtimestamp": stamps})
 
 
-def _numeric_id(pid: str, key: str) -> float:
+def _numeric_id(pid: str) -> float:
     try:
         return float(pid)
     except ValueError:
-        raise InputError(f"frame {key!r}: person id {pid!r} is not a number; GCFF's groundtruth.mat holds numeric ids "
-                         "(export CSV or the DANTE layout instead)") from None
+        raise InputError(f"person id {pid!r} is not a number; GCFF's .mat files hold numeric ids: export the whole "
+                         "segment (`segment_files`), whose ids.csv names what each number stands for") from None

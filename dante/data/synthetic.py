@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -64,7 +65,27 @@ class SyntheticConfig:
                 raise InputError(f"expected a number for {key!r}, found {value!r}") from None
         if config.people < 0 or config.frames < 1 or config.fps <= 0:
             raise InputError("expected people >= 0, frames >= 1 and fps > 0")
+        config.check_fits(spec)
         return config
+
+    BYTES_PER_FRAME, BYTES_PER_PERSON = 600, 120  # a frame in memory, measured (tracemalloc, 24 and 200 people)
+
+    def memory_estimate(self) -> int:
+        """Bytes the generated frames take in memory (about)."""
+        return self.frames * (self.BYTES_PER_FRAME + self.BYTES_PER_PERSON * self.people)
+
+    def check_fits(self, spec: str = "synthetic") -> None:
+        """Refuse a scene whose frames would take more than half of this machine's memory."""
+        try:
+            memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            return
+        need = self.memory_estimate()
+        if need > memory / 2:
+            most = int(memory / 2 / (self.BYTES_PER_FRAME + self.BYTES_PER_PERSON * self.people))
+            raise InputError(f"{spec}: {self.frames:,} frames of {self.people} people would take about "
+                             f"{need / 1e9:,.1f} GB, more than half of this machine's {memory / 1e9:.0f} GB; ask for "
+                             f"at most {most:,} frames (or fewer people)")
 
     def describe(self) -> str:
         fields_ = ",".join(f"{f.name}={getattr(self, f.name)}" for f in dataclasses.fields(self))
@@ -369,6 +390,7 @@ def generate(config: SyntheticConfig | None = None, name: str = "synthetic",
     """A sequence of `config.frames` frames with ground truth from the simulation; `stepped()` after each
     frame (a progress bar)."""
     config = config or SyntheticConfig()
+    config.check_fits()
     sim = SceneSimulator(config)
     frames = []
     for _ in range(config.frames):
