@@ -17,9 +17,11 @@ page (they are the annotator's knowledge only). Modes:
   carries its labels forward by the rule learnt from the annotator.
 - `play`: accept and play at PlaySettings' rate: the annotator looks at the frame playback stands on,
   fixes it if wrong, presses Play; it presses stop `--reaction` seconds after the first wrong frame is
-  shown (default 1.0 s, a person's; the page's margin is 1.0 s too). What the stop accepted that was wrong
-  (a reaction slower than the margin) it steps back to (B, each press counted), fixes, and checks forward
-  frame by frame; frames the margin left unaccepted before the wrong one it accepts one by one (Enter, N).
+  shown (default 1.0 s, a person's; the page's margin is 1.0 s too; `--reaction-spread S` draws each
+  stop's from reaction +- S, and `--learn-margin` lets the page's margin follow them). What the stop
+  accepted that was wrong (a reaction slower than the margin) it steps back to (B, each press counted),
+  fixes, and checks forward frame by frame; frames the margin left unaccepted before the wrong one it
+  accepts one by one (Enter, N).
   A pause of playback by itself is looked at like any stop.
 - `online`: `play`, with the model layer learning from the reviewed frames as the annotator works
   (annotators/human/online.py: recalibrations and retrained networks, each judged on the reviews after
@@ -50,17 +52,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import random
 import sys
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+from _effort_scenarios import ALL_SCENARIOS, Scenario, scenario
 
-from annotators.base import Annotation, Annotator
-from annotators.baselines import held_out_layer
-from annotators.dante_model import dante_annotator
 from annotators.human.edits import PlannedEdit, fewest_edits
 from annotators.human.online import OnlineLearner
 from annotators.human.project_file import history
@@ -68,11 +68,9 @@ from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.playback import DECISION, KEY, PERSON, Player, PlaySettings
 from app.logic.session import SUGGESTED, Session, Workspace
-from dante import Dataset, load_dataset
-from dante.frames import Frame, Groups, group_of, same_group_matrix, same_partition
+from dante import Dataset
+from dante.frames import Groups, group_of, same_partition
 from dante.provenance import machine
-
-HERE = Path(__file__).resolve().parent
 
 MODES = ("frame", "assisted", "play", "online", "frame-online")
 
@@ -104,20 +102,14 @@ class Effort:
         return KEY * self.keys + PERSON * self.persons + DECISION * self.decisions + self.passed / rate
 
 
-@dataclass
-class Scenario:
-    name: str
-    truth: Dataset  # the annotator's knowledge
-    shown: Dataset  # what the page loads: no labels, or another tool's
-    model: Annotator
-    notes: list[str] = field(default_factory=list)
-
-
 class SimulatedAnnotator:
-    def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings, reaction: float = 1.0):
+    def __init__(self, scenario: Scenario, path: Path, mode: str, settings: PlaySettings, reaction: float = 1.0,
+                 spread: float = 0.0, seed: int = 0):
+        """`reaction` +- `spread`: each stop's reaction drawn uniformly from that interval (seeded)."""
         for p in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm"))):
             p.unlink(missing_ok=True)
         self.scenario, self.mode, self.settings, self.reaction = scenario, mode, settings, reaction
+        self.spread, self.rng, self.reactions = spread, random.Random(seed), []  # the reactions drawn
         self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
         self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"))
         self.session = Session(self.ws, layer=SUGGESTED)
@@ -291,7 +283,13 @@ class SimulatedAnnotator:
                 return wrong
             e.passed += 1
             if wrong is None and not self.right():
-                wrong, press = self.session.index, self.now + self.reaction - 1e-6
+                wrong, press = self.session.index, self.now + self.next_reaction() - 1e-6
+
+    def next_reaction(self) -> float:
+        """Seconds from a wrong frame shown to this stop: the person's reaction, varying by +- spread."""
+        r = self.reaction + (self.rng.uniform(-self.spread, self.spread) if self.spread else 0.0)
+        self.reactions.append(r)
+        return r
 
     def check(self, path: Path) -> None:
         truth, frames = self.scenario.truth, self.scenario.shown.frames
@@ -313,10 +311,10 @@ def true_changes(truth: Dataset) -> list[int]:
 
 
 def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings | None = None,
-             reaction: float = 1.0) -> dict:
+             reaction: float = 1.0, spread: float = 0.0, seed: int = 0) -> dict:
     settings = settings or PlaySettings()
     start = time.perf_counter()
-    annotator = SimulatedAnnotator(scenario, path, mode, settings, reaction)
+    annotator = SimulatedAnnotator(scenario, path, mode, settings, reaction, spread, seed)
     effort = annotator.run()
     effort.accepts = annotator.store.actions - effort.edits  # Enter, and each span playback accepted
     if annotator.learner is not None:
@@ -328,80 +326,12 @@ def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings |
     return {"scenario": scenario.name, "mode": mode, "presses": effort.presses, "edits": effort.edits,
             "accepts": effort.accepts, "estimated_seconds": round(effort.seconds(settings.rate), 1),
             "frames": len(scenario.shown), "annotations": str(path), **record,
-            "rate": settings.rate, "margin": settings.margin, "reaction": reaction,
+            "rate": settings.rate, "margin": settings.margin, "reaction": reaction, "reaction_spread": spread,
+            "seed": seed, "learn_margin": settings.learn_margin, "margin_at_end": round(annotator.player.margin, 3),
+            "reactions_drawn": len(annotator.reactions),
             "true_changes": len(changes), "changes_caught": len(set(changes) & effort.paused_at),
             "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
             "seconds": round(time.perf_counter() - start, 1)}
-
-
-# -- scenarios ------------------------------------------------------------------------------------
-
-def quietly(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return fn(*args, **kwargs)
-
-
-def blind(truth: Dataset) -> Dataset:
-    return dataclasses.replace(truth, frames=[f.with_groups(None) for f in truth.frames])
-
-
-def imported(truth: Dataset) -> Dataset:
-    """The data with GCFF's held-out groups as its own labels (per-fold parameters tuned without the frame)."""
-    gcff = held_out_layer(truth, "gcff")
-    return dataclasses.replace(truth, frames=[f.with_groups(gcff.annotate(f).groups) for f in truth.frames])
-
-
-class PerfectModel(Annotator):
-    """The true groups as the model's, each pair's affinity 1 within a group and 0 across."""
-
-    name, has_affinities = MODEL, True
-
-    def __init__(self, truth: Dataset):
-        self.truth = {f.key: f.groups for f in truth.frames}
-
-    def annotate(self, frame: Frame) -> Annotation | None:
-        groups = self.truth.get(frame.key)
-        if groups is None:
-            return None
-        return Annotation(groups, same_group_matrix(frame.ids, groups).astype(float))  # its diagonal is 0
-
-
-def scenario(name: str, salsa_head: str | None) -> Scenario:
-    """A scenario by name: NAME (in domain), NAME@imported, salsa@cocktail-model, cocktail@salsa-head,
-    synthetic-recording, or any dataset NAME the loader takes (in domain: the shipped or demo models)."""
-    if name == "synthetic-recording":
-        truth = quietly(load_dataset, "synthetic:people=14,frames=300,seed=2024,fps=2")
-        shown = blind(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown), ["demo model (all Cocktail Party frames)"])
-    if name == "salsa@cocktail-model":
-        truth = quietly(load_dataset, "salsa")
-        shown = blind(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown, HERE.parent / "models" / "cocktail" / "all.pt"),
-                        ["the model trained on all Cocktail Party frames"])
-    if name == "cocktail@salsa-head":
-        if not salsa_head:
-            raise SystemExit("cocktail@salsa-head needs --salsa-head-model (a SALSA model on head angles: "
-                             "dante train salsa --angles head ...)")
-        truth = quietly(load_dataset, "cocktail")
-        shown = blind(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown, salsa_head),
-                        [f"SALSA head-angle model {salsa_head}"])
-    if name.endswith("@perfect-model"):
-        truth = quietly(load_dataset, name.split("@")[0])
-        shown = blind(truth)
-        return Scenario(name, truth, shown, PerfectModel(truth), ["the true groups as the model's (a bound)"])
-    if name.endswith("@imported"):
-        truth = quietly(load_dataset, name.split("@")[0])
-        shown = imported(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown), ["the data's labels are GCFF's held-out groups"])
-    truth = quietly(load_dataset, name)
-    shown = blind(truth)
-    return Scenario(name, truth, shown, dante_annotator(shown), ["held-out fold models where shipped for the data"])
-
-
-ALL_SCENARIOS = ("cocktail", "salsa", "salsa@cocktail-model", "cocktail@salsa-head", "cocktail@imported",
-                 "salsa@imported", "synthetic-recording")
 
 
 def main() -> None:
@@ -417,6 +347,11 @@ def main() -> None:
                    help="seconds before a stop whose frames are not accepted (the page's reaction margin)")
     p.add_argument("--reaction", type=float, default=1.0,
                    help="seconds from the first wrong frame shown to the annotator's stop (a person's: 1.0)")
+    p.add_argument("--reaction-spread", type=float, default=0.0, metavar="S",
+                   help="each stop's reaction drawn uniformly from reaction +- S (seeded by --seed; recorded)")
+    p.add_argument("--seed", type=int, default=0, help="the seed of the reactions drawn")
+    p.add_argument("--learn-margin", action="store_true",
+                   help="the page's margin follows the annotator's reactions (app/logic/playback.py Reactions)")
     p.add_argument("--stops", default=",".join(sorted(PlaySettings.stops)),
                    help="where playback pauses by itself: some of break, people, model (empty: only at the end)")
     p.add_argument("--json", action="store_true")
@@ -437,7 +372,8 @@ def main() -> None:
         for mode in modes:
             path = out / f"{name.replace('@', '-at-')}-{mode}.sqlite" if several else out
             stops = frozenset(x for x in args.stops.split(",") if x)
-            r = annotate(sc, path, mode, PlaySettings(rate=args.rate, margin=args.margin, stops=stops), args.reaction)
+            settings = PlaySettings(rate=args.rate, margin=args.margin, stops=stops, learn_margin=args.learn_margin)
+            r = annotate(sc, path, mode, settings, args.reaction, args.reaction_spread, args.seed)
             records.append(r)
             print(f"{r['scenario']:22s} {r['mode']:8s} {r['presses']:6d} presses ({r['keys']} keys, {r['persons']} "
                   f"people), {r['edits']:5d} edits, {r['accepts']:5d} accepts, ~{r['estimated_seconds'] / 60:6.1f} min "

@@ -95,6 +95,54 @@ def test_accept_and_play_accepts_what_passed_and_one_undo_reverts_it(tmp_path):
     assert not any(ws.store.is_reviewed(f.key) for f in ws.dataset.frames)
 
 
+def stop_after(player, s, clock, reaction: float) -> int:
+    """Play on from the current frame; the next frame is wrong and the person stops `reaction` s after it
+    shows, then fixes it (an edit): returns that frame."""
+    player.start()
+    clock.now += 0.2
+    player.advance()
+    wrong, shown = s.index, clock.now
+    while clock.now + 0.2 < shown + reaction:
+        clock.now += 0.2
+        player.advance()
+    clock.now = shown + reaction
+    player.stop()
+    s.go(wrong)
+    s.select(["f"])
+    s.new_group()  # the edit that tells the page which frame the person reacted to
+    s.go(wrong + 8)
+    return wrong
+
+
+@pytest.mark.parametrize("learn", [True, False])
+def test_the_margin_follows_the_reactions_the_fixes_after_stops_show(tmp_path, learn):
+    """Three stops 0.6, 0.9 and 0.7 s after the wrong frame showed, each followed by a fix of that frame:
+    learning, the margin becomes their 90th percentile (0.9 s); not learning, it stays as set."""
+    ws = workspace(tmp_path, frames_of([None] * 40))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4, learn_margin=learn), clock)
+    assert player.margin == 0.4
+    for reaction in (0.6, 0.9, 0.7):
+        stop_after(player, s, clock, reaction)
+    assert player.reactions.seconds == pytest.approx([0.6, 0.9, 0.7])
+    assert player.margin == (pytest.approx(0.9) if learn else 0.4)
+
+
+def test_an_accept_after_a_stop_teaches_the_margin_nothing(tmp_path):
+    """Enter on a frame after a stop is no reaction: only the first edit after a stop counts."""
+    ws = workspace(tmp_path, frames_of([None] * 20))
+    s, clock = Session(ws), Clock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4, learn_margin=True), clock)
+    player.start()
+    for _ in range(4):
+        clock.now += 0.2
+        player.advance()
+    player.stop()
+    s.accept()
+    player.start()
+    assert player.reactions.seconds == []
+
+
 def test_undo_during_playback_stops_it_and_accepts_nothing(tmp_path):
     """Undo while playing (or paused) ends playback with nothing accepted: no action is made, so the
     press is never spent accepting frames only to take them back."""
@@ -392,6 +440,24 @@ def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_pat
         assert r["wrong_accepted"] == 0  # within the margin: a wrong frame is never accepted
     else:  # slower than the margin: each late stop accepted the wrong frame, and it was stepped back to
         assert r["wrong_accepted"] > 0 and r["stepped_back"] >= r["wrong_accepted"]
+
+
+def test_the_effort_benchmark_draws_reactions_within_the_spread_and_ends_on_the_truth(tmp_path):
+    """`--reaction-spread 0.4 --learn-margin`: the reactions drawn vary (seeded: the same twice), the run
+    ends on the truth, and the margin at the end is one the person's reactions gave."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from correction_effort import annotate, scenario
+
+    sc = scenario("synthetic:people=14,frames=60,seed=2024,fps=2", None)
+    settings = PlaySettings(rate=5.0, margin=1.0, learn_margin=True)
+    runs = [annotate(sc, tmp_path / f"p{k}.sqlite", "play", settings, 1.0, 0.4, seed=3) for k in range(2)]
+    assert runs[0]["reactions_drawn"] > 0 and runs[0]["reaction_spread"] == 0.4
+    assert {k: v for k, v in runs[0].items() if k not in ("annotations", "seconds")} == {
+        k: v for k, v in runs[1].items() if k not in ("annotations", "seconds")}
+    assert 0.6 <= runs[0]["margin_at_end"] <= 1.4
 
 
 def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_path):

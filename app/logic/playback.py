@@ -53,6 +53,43 @@ class PlaySettings:
     margin: float = 1.0  # seconds before a stop whose frames are not accepted: a person's reaction (the page's
     # box sets it per tab)
     stops: frozenset[str] = frozenset({"break", "people", "model"})  # where playback stops by itself
+    learn_margin: bool = False  # the margin follows the person's reactions (see Reactions) once it knows a few
+
+
+class Reactions:
+    """A person's reaction times, learnt from their stops: after a stop the first frame they fix is the
+    wrong frame they reacted to, so the time from its showing to the stop is one reaction. The margin
+    that follows them is about the 90th percentile of the last WINDOW (a stop after a slower reaction
+    accepts a wrong frame, which they step back to)."""
+
+    WINDOW, LEAST, SHARE = 10, 3, 0.9  # reactions kept; needed before the margin follows; the percentile
+    LONGEST = 5.0  # seconds: a longer gap between showing and stop is not a reaction (they looked away)
+
+    def __init__(self) -> None:
+        self.seconds: list[float] = []
+        self._last_stop: tuple[float, dict[int, float]] | None = None  # when, and when each frame was shown
+
+    def stopped(self, at: float, shown: dict[int, float]) -> None:
+        self._last_stop = (at, shown)
+
+    def fixed(self, index: int) -> None:
+        """The person fixes frame `index`: the first fix after a stop of a frame it showed is a reaction."""
+        if self._last_stop is None:
+            return
+        at, shown = self._last_stop
+        self._last_stop = None
+        if index in shown and 0.0 <= at - shown[index] <= self.LONGEST:
+            self.seconds.append(at - shown[index])
+
+    def forget_stop(self) -> None:
+        self._last_stop = None
+
+    def margin(self, otherwise: float) -> float:
+        """The margin that follows the person (`otherwise` until they stopped LEAST times)."""
+        recent = sorted(self.seconds[-self.WINDOW:])
+        if len(recent) < self.LEAST:
+            return otherwise
+        return recent[min(len(recent) - 1, int(self.SHARE * len(recent)))]
 
 
 class PageClock:
@@ -125,6 +162,14 @@ class Player:
         self.stopped_by: str | None = None  # why it paused, last time
         self.paused_on: tuple[int, Groups] | None = None  # where the last pause for the model was, and what it showed
         self.model_pauses: list[bool] = []  # per pause for the model: did the person fix the frame?
+        self.reactions = Reactions()
+        session.on_edit = self.reactions.fixed
+
+    @property
+    def margin(self) -> float:
+        """Seconds before a stop whose frames are not accepted: the setting, or what the person's reactions
+        say where the margin learns them."""
+        return self.reactions.margin(self.settings.margin) if self.settings.learn_margin else self.settings.margin
 
     @property
     def playing(self) -> bool:
@@ -139,6 +184,7 @@ class Player:
         accepted first)."""
         self.settle()
         self._judge_model_pause()
+        self.reactions.forget_stop()
         s = self.session
         s.layer, s.preview = SUGGESTED, None
         shown = s.shown() or singletons(s.frame.ids)
@@ -150,7 +196,7 @@ class Player:
         playback paused by itself (the person meant to stop what they saw playing, not to play on)."""
         if self.playing:
             return True
-        return self.paused_at is not None and self.clock() - self.paused_at < self.settings.margin
+        return self.paused_at is not None and self.clock() - self.paused_at < self.margin
 
     def change(self, index: int, groups: Groups) -> str | None:
         """Why frame `index`, about to show `groups` after the frame before it, is where a change is likely."""
@@ -195,7 +241,7 @@ class Player:
     def model_pauses_pay(self) -> bool:
         """Pausing where only the model sees a change has found frames to fix often enough lately."""
         recent = self.model_pauses[-MODEL_WINDOW:]
-        return len(recent) < 5 or sum(recent) >= model_precision(self.settings.margin) * len(recent)
+        return len(recent) < 5 or sum(recent) >= model_precision(self.margin) * len(recent)
 
     def _judge_model_pause(self) -> None:
         """Playing on after a pause for the model: was the frame it paused at fixed?"""
@@ -229,7 +275,7 @@ class Player:
         """The frames passed that the person saw for longer than the margin before stopping, in order up to
         the first that was not: on the page's clock where the page reports what it drew (a frame it never
         drew is never accepted), else on the server's."""
-        page, margin = self.page, self.settings.margin
+        page, margin = self.page, self.margin
         stop = None
         if page is not None and page.reporting and len(self.passed) > 1:  # a stop pressed once playback moved on
             stop = page.stop_time(after=page.drawn_times().get(self.passed[1].index, 0.0), timeout=1.0)
@@ -240,9 +286,14 @@ class Player:
             # drawn in this playback (not on an earlier visit), and long enough before the stop
             ok = [p for k, p in enumerate(before) if (t := drawn.get(p.index)) is not None and t <= limit
                   and (k == 0 or t >= start)]
+            if self.paused_at is None:  # a stop after a pause says when the pause came, not the reaction
+                self.reactions.stopped(at / 1000, {p.index: drawn[p.index] / 1000 for p in self.passed
+                                                   if drawn.get(p.index, -1.0) >= start})
         else:
             at = self.paused_at if self.paused_at is not None else self.clock()
             ok = [p for p in before if p.shown_at <= at - margin]
+            if self.paused_at is None:
+                self.reactions.stopped(at, {p.index: p.shown_at for p in self.passed})
         kept = []
         for p, q in zip(before, ok + [None] * len(before)):
             if p is not q:

@@ -390,6 +390,8 @@ class Session:
     # frame index -> the saved action behind its labels when this tab last drew it (`saw`)
     seen: dict[int, int] = field(default_factory=dict, init=False, repr=False)
     drawn_pending: int | None = field(default=None, init=False, repr=False)  # frame last drawn without its groups
+    # told the frame index of each edit before it is made (playback learns the person's reactions from it)
+    on_edit: Callable[[int], None] = field(default=lambda index: None, init=False, repr=False)
 
     def __post_init__(self):
         self.lock = threading.RLock()
@@ -573,6 +575,7 @@ class Session:
     # -- actions: each one is one saved user action ------------------------------------------------
 
     def _edit(self, change: Callable[[Sequence[str], Groups], Groups], kind: str) -> bool:
+        self.on_edit(self.index)
         with self.lock, self.ws.store.writing():  # the base as saved now, with any other writer's last action
             f = self.frame
             base = self.shown() or singletons(f.ids)  # an edit starts from what the person sees
@@ -687,6 +690,7 @@ class Session:
     def take_model(self) -> bool:
         """The model's groups become the frame's reviewed labels (its edges show them beside the
         suggestion's colours): one key where they need fewer edits than what is shown."""
+        self.on_edit(self.index)
         with self.lock, self.ws.store.writing():
             self._check_unchanged_since_seen()
             f, model = self.frame, self.ws.model

@@ -139,6 +139,11 @@ class AcceptAndPlay:
                                        step=1.0)
         self.gui_margin = gui.add_number("Reaction margin (s)", PlaySettings.margin, min=0.0, max=5.0, step=0.1,
                                          hint="frames shown this long before a stop are not accepted")
+        self.gui_learn_margin = gui.add_checkbox("Margin follows my reactions", PlaySettings.learn_margin,
+                                                 hint="after each stop, the first frame you fix tells how long you "
+                                                      "took to react; the margin becomes about the 90th percentile "
+                                                      "of your last 10 reactions")
+        self.gui_learnt = gui.add_markdown("", visible=False)  # the margin as learnt
         self.gui_drawn = gui.add_markdown("", visible=False)  # the rate the page actually drew
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: take_model()))
@@ -161,7 +166,8 @@ class AcceptAndPlay:
             if self.player.press_stops() if key else self.player.playing:
                 self.halt()
                 return
-            self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=float(self.gui_margin.value))
+            self.player.settings = PlaySettings(rate=float(self.gui_rate.value), margin=float(self.gui_margin.value),
+                                                learn_margin=bool(self.gui_learn_margin.value))
             self.player.start()
         threading.Thread(target=self._run, daemon=True, name="accept-and-play").start()
         self.tab.draw()
@@ -239,6 +245,12 @@ class AcceptAndPlay:
         self.gui_drawn.visible = rate is not None
         if rate is not None:
             self.gui_drawn.content = f"Drawn at {rate:.1f} frames/s (asked {p.settings.rate:g}): it never skips a frame"
+        known, set_margin = p.reactions.seconds[-p.reactions.WINDOW:], float(self.gui_margin.value)
+        self.gui_learnt.visible = bool(self.gui_learn_margin.value)
+        self.gui_learnt.content = (f"Margin **{p.reactions.margin(set_margin):.2f} s** from your last {len(known)} "
+                                   f"reactions ({min(known):.2f}–{max(known):.2f} s)" if len(known) >= p.reactions.LEAST
+                                   else f"Margin {set_margin:g} s until {p.reactions.LEAST} stops are known "
+                                        f"({len(known)} so far)")
         if self.range is not None:
             self.gui_range.content = f"Range: frames **{self.range[0] + 1}–{self.range[1] + 1}** (Esc forgets it)"
         self.gui_range.visible = self.gui_accept_range.visible = self.gui_give_range.visible = self.range is not None
