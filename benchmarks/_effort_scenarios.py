@@ -12,6 +12,7 @@ from annotators.base import Annotation, Annotator
 from annotators.baselines import held_out_layer
 from annotators.dante_model import dante_annotator
 from annotators.names import MODEL
+from annotators.transition_suggestions import TransitionSuggestions
 from dante import Dataset, load_dataset
 from dante.frames import Frame, same_group_matrix
 
@@ -25,6 +26,13 @@ class Scenario:
     shown: Dataset  # what the page loads: no labels, or another tool's
     model: Annotator
     notes: list[str] = field(default_factory=list)
+    transition: TransitionSuggestions | None = None  # what the page's transition rule and pauses use
+
+    def with_transition(self, folder: Path | None = None) -> Scenario:
+        """This scenario with the transition model the page would load for its data (or `folder`'s)."""
+        found = TransitionSuggestions.for_dataset(self.shown, folder)
+        note = [f"transition model {found.describe()}"] if found is not None else []
+        return dataclasses.replace(self, transition=found, notes=self.notes + note)
 
 
 def quietly(fn, *args, **kwargs):
@@ -64,12 +72,14 @@ def scenario(name: str, salsa_head: str | None) -> Scenario:
     if name == "synthetic-recording":
         truth = quietly(load_dataset, "synthetic:people=14,frames=300,seed=2024,fps=2")
         shown = blind(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown), ["demo model (all Cocktail Party frames)"])
+        return Scenario(name, truth, shown, dante_annotator(shown),
+                        ["demo model (all Cocktail Party frames)"]).with_transition()
     if name == "salsa@cocktail-model":
         truth = quietly(load_dataset, "salsa")
         shown = blind(truth)
         return Scenario(name, truth, shown, dante_annotator(shown, HERE.parent / "models" / "cocktail" / "all.pt"),
-                        ["the model trained on all Cocktail Party frames"])
+                        ["the model trained on all Cocktail Party frames"]).with_transition(
+            HERE.parent / "models" / "cocktail-transition")
     if name == "cocktail@salsa-head":
         if not salsa_head:
             raise SystemExit("cocktail@salsa-head needs --salsa-head-model (a SALSA model on head angles: "
@@ -77,7 +87,8 @@ def scenario(name: str, salsa_head: str | None) -> Scenario:
         truth = quietly(load_dataset, "cocktail")
         shown = blind(truth)
         return Scenario(name, truth, shown, dante_annotator(shown, salsa_head),
-                        [f"SALSA head-angle model {salsa_head}"])
+                        [f"SALSA head-angle model {salsa_head}"]).with_transition(HERE.parent / "models" /
+                                                                                   "salsa-transition")
     if name.endswith("@perfect-model"):
         truth = quietly(load_dataset, name.split("@")[0])
         shown = blind(truth)
@@ -85,10 +96,12 @@ def scenario(name: str, salsa_head: str | None) -> Scenario:
     if name.endswith("@imported"):
         truth = quietly(load_dataset, name.split("@")[0])
         shown = imported(truth)
-        return Scenario(name, truth, shown, dante_annotator(shown), ["the data's labels are GCFF's held-out groups"])
+        return Scenario(name, truth, shown, dante_annotator(shown),
+                        ["the data's labels are GCFF's held-out groups"]).with_transition()
     truth = quietly(load_dataset, name)
     shown = blind(truth)
-    return Scenario(name, truth, shown, dante_annotator(shown), ["held-out fold models where shipped for the data"])
+    return Scenario(name, truth, shown, dante_annotator(shown),
+                    ["held-out fold models where shipped for the data"]).with_transition()
 
 
 ALL_SCENARIOS = ("cocktail", "salsa", "salsa@cocktail-model", "cocktail@salsa-head", "cocktail@imported",

@@ -93,6 +93,7 @@ class Effort:
     stepped_back: int = 0  # frames stepped back over to fix them (B presses, counted among the keys)
     fixes_used: int = 0  # edits made with one of the fixes offered for the person clicked (one click, one key)
     paused_at: set[int] = field(default_factory=set)  # frames playback paused at by itself
+    paused_for: dict[int, str] = field(default_factory=dict)  # frame -> why playback paused there (the last time)
 
     @property
     def presses(self) -> int:
@@ -111,7 +112,8 @@ class SimulatedAnnotator:
         self.scenario, self.mode, self.settings, self.reaction = scenario, mode, settings, reaction
         self.spread, self.rng, self.reactions = spread, random.Random(seed), []  # the reactions drawn
         self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
-        self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"))
+        self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"),
+                            transition=scenario.transition)
         self.session = Session(self.ws, layer=SUGGESTED)
         self.effort = Effort()
         self.now = 0.0  # the simulated clock of playback
@@ -277,6 +279,7 @@ class SimulatedAnnotator:
             reason = p.advance()
             if reason is not None:  # paused at a likely change: the annotator stops if it just saw a mistake
                 e.paused_at.add(self.session.index)
+                e.paused_for[self.session.index] = reason
                 if wrong is not None:
                     e.keys, e.stops = e.keys + 1, e.stops + 1
                     p.stop()
@@ -322,7 +325,8 @@ def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings |
         effort.adopted = sum(c.adopted for c in annotator.learner.history)
     annotator.check(path)
     changes = true_changes(scenario.truth)
-    record = {k: v for k, v in dataclasses.asdict(effort).items() if k != "paused_at"}
+    record = {k: v for k, v in dataclasses.asdict(effort).items() if k not in ("paused_at", "paused_for")}
+    for_change = [k for k, why in effort.paused_for.items() if why in ("change", "model")]
     return {"scenario": scenario.name, "mode": mode, "presses": effort.presses, "edits": effort.edits,
             "accepts": effort.accepts, "estimated_seconds": round(effort.seconds(settings.rate), 1),
             "frames": len(scenario.shown), "annotations": str(path), **record,
@@ -330,6 +334,8 @@ def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings |
             "seed": seed, "learn_margin": settings.learn_margin, "margin_at_end": round(annotator.player.margin, 3),
             "reactions_drawn": len(annotator.reactions),
             "true_changes": len(changes), "changes_caught": len(set(changes) & effort.paused_at),
+            "pauses_for_change": len(for_change), "pauses_at_a_change": len(set(for_change) & set(changes)),
+            "transition": scenario.transition is not None,
             "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
             "seconds": round(time.perf_counter() - start, 1)}
 
@@ -352,6 +358,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0, help="the seed of the reactions drawn")
     p.add_argument("--learn-margin", action="store_true",
                    help="the page's margin follows the annotator's reactions (app/logic/playback.py Reactions)")
+    p.add_argument("--no-transition", action="store_true", help="the page without a transition model")
     p.add_argument("--stops", default=",".join(sorted(PlaySettings.stops)),
                    help="where playback pauses by itself: some of break, people, model (empty: only at the end)")
     p.add_argument("--json", action="store_true")
@@ -369,6 +376,7 @@ def main() -> None:
     records = []
     for name in names:
         sc = scenario(name, args.salsa_head_model)
+        sc = dataclasses.replace(sc, transition=None) if args.no_transition else sc
         for mode in modes:
             path = out / f"{name.replace('@', '-at-')}-{mode}.sqlite" if several else out
             stops = frozenset(x for x in args.stops.split(",") if x)

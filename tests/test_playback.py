@@ -481,3 +481,60 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     wait_for(lambda: work.learner.history[0].verdict != "pending" and not work.learning.locked(), timeout=30)
     assert work.learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)
     assert same_partition(work.ws.groups(MODEL, frames[-1]), TRUTH)
+
+
+class ChangesAt:
+    """A transition model that predicts LATER from frame `at` on and carries elsewhere (chances: its groups)."""
+
+    def __init__(self, at: int):
+        self.at = at
+
+    def annotate(self, previous, labels, frame):
+        from annotators.human.suggestions import carried
+
+        groups = LATER if float(frame.key) >= self.at else carried(labels, frame)
+        A = np.array([[float(any(p in g and q in g for g in groups)) for q in frame.ids] for p in frame.ids])
+        np.fill_diagonal(A, 0)
+        return Annotation(groups, A)
+
+
+def transition_workspace(tmp_path, frames, at: int) -> Workspace:
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    return Workspace(ds, {"DANTE": Fixed(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds, user="tester"),
+                     transition=ChangesAt(at))
+
+
+def test_the_transition_rule_carries_where_it_learnt_to_and_its_chances_become_the_edges(tmp_path):
+    """Reviews where the groups change at frame 5 as the transition model says: it becomes the rule (its
+    suggestions needed no edit), its groups are what a review carries, and the model layer's edges on a
+    frame it carries to are its chances given the frame before."""
+    frames = frames_of([TRUTH] * 5 + [LATER] * 15)
+    frames = [f.with_groups(None) for f in frames]
+    ws = transition_workspace(tmp_path, frames, at=5)
+    s = Session(ws)
+    for k in range(8):
+        s.go(k)
+        ws.store.set(frames[k], TRUTH if k < 5 else LATER)
+        ws.suggester.learn(k)
+    assert "transition" in ws.suggester.rules and ws.suggester.rule() == "transition"
+    assert ws.suggester.propose("transition", frames[4], TRUTH, frames[5]) == LATER
+    edges = ws.edge_annotation("DANTE", frames[9])
+    assert edges is not None and edges.groups == LATER and edges.affinities[0, 1] == 1.0
+
+
+def test_playback_pauses_where_the_transition_model_sees_a_change_the_suggestion_does_not(tmp_path):
+    """Carrying TRUTH, playback pauses at frame 4 where the transition model predicts LATER; the pause is
+    judged once the frame is reviewed (fixed: it paid)."""
+    ws = transition_workspace(tmp_path, frames_of([None] * 10), at=4)
+    s, clock = Session(ws), Clock()
+    ws.store.set(ws.dataset.frames[0], TRUTH)
+    player = Player(s, PlaySettings(stops=frozenset({"change"})), clock)
+    s.go(1)
+    player.start()
+    reasons = []
+    for _ in range(3):
+        clock.now += 0.2
+        reasons.append(player.advance())
+    assert reasons == [None, None, "change"] and s.index == 4 and s.preview == TRUTH
+    ws.store.set(ws.dataset.frames[4], LATER)
+    assert player.model_pauses_pay("change") and player.model_pauses["change"] == [True]

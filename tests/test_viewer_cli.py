@@ -122,6 +122,13 @@ def test_live_kinect_asks_for_the_camera_height():
     assert "give --camera-height" in viewer_fails("--live", "kinect", "--floor", "imu")
 
 
+def test_a_transition_folder_without_checkpoints_is_refused_before_serving(tmp_path):
+    """`--transition-model DIR` naming a folder with no transition checkpoints ends with one line."""
+    (tmp_path / "empty").mkdir()
+    assert "no transition checkpoints there" in viewer_fails("--dataset", "synthetic:people=6,frames=4",
+                                                             "--transition-model", str(tmp_path / "empty"))
+
+
 @needs_data
 def test_a_model_that_cannot_read_the_data_is_refused_before_serving():
     """A two-angle SALSA model on Cocktail Party (head only) ends with one line, and nothing is served."""

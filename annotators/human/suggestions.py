@@ -11,7 +11,10 @@ from one frame to the next:
   in the previous frame, the model's affinity and groups now and then (and whether the model was right
   then), and how far they and their distance moved: a logistic regression refit from the user's own
   reviewed frames. It carries the labels where the scene holds still and follows the model where it
-  changes, as far as the model has earned it.
+  changes, as far as the model has earned it;
+- ``transition``: the transition model's groups given the frame before's labels (where the page has
+  one: annotators/transition_suggestions.py), trained offline on consecutive frames to carry where
+  nothing changed and to make the change where something did.
 
 Which rule carries is learnt from the user as they go: after each review, every rule's suggestion for
 that frame (from the frame before it, when that was reviewed too) is scored by the fewest edits it
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,8 +40,12 @@ from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_ma
 from dante.learn.clustering import cluster_groups, logit
 from dante.learn.temporal import sequence_runs
 
+if TYPE_CHECKING:
+    from annotators.transition_suggestions import TransitionSuggestions
+
 RULES = ("carry", "model", "combiner")  # on frames without labels of their own
 LABELLED_RULES = ("labels", *RULES)  # on frames that came with labels: theirs first
+TRANSITION = "transition"  # the rule after those, where the page has a transition model
 WINDOW = 20  # reviewed frames over which the rules are compared
 MAX_CARRY = 60  # frames a review carries forward at most
 REFIT_EVERY = 10  # reviewed frames between two fits of the combiner
@@ -122,8 +130,11 @@ class Suggester:
     """Suggestions for the frames of a dataset from a model (frame -> Annotation) and the user's labels."""
 
     def __init__(self, dataset: Dataset, store: ProjectLabels, model: Callable[[Frame], Annotation | None],
-                 window: int = WINDOW):
+                 window: int = WINDOW, transition: TransitionSuggestions | None = None):
         self.dataset, self.store, self.model, self.window = dataset, store, model, window
+        self.transition = transition
+        extra = (TRANSITION,) if transition is not None else ()
+        self.rules, self.labelled_rules = RULES + extra, LABELLED_RULES + extra
         self.runs = sequence_runs(dataset.frames)
         self.combiner = Combiner()
         self.lock = threading.RLock()  # a leaf: nothing else (the store's lock above all) is taken under it
@@ -144,7 +155,7 @@ class Suggester:
     def rule(self, labelled: bool = False) -> str:
         """The rule with the fewest edits over the last `window` reviewed frames that had a reviewed
         frame before them: among frames that came with labels (`labelled`), else among all."""
-        rules = LABELLED_RULES if labelled else RULES
+        rules = self.labelled_rules if labelled else self.rules
         with self.lock:
             seen = [e for key, e in self.evidence.items() if not labelled or key in self.labelled]
         recent = sorted(seen, key=lambda e: e[0])[-self.window:]
@@ -168,6 +179,8 @@ class Suggester:
             return frame.groups
         if rule in ("carry", "labels"):  # no model needed (on a crowd of thousands it takes seconds)
             return carried(labels, frame)
+        if rule == TRANSITION and self.transition is not None:
+            return self.transition.annotate(previous, labels, frame).groups
         now = model(frame)
         if now is None:
             return carried(labels, frame)
@@ -203,7 +216,7 @@ class Suggester:
             self.examples.pop(frame.key, None)
         if before is None or after is None:
             return
-        rules = LABELLED_RULES if frame.groups is not None else RULES
+        rules = self.labelled_rules if frame.groups is not None else self.rules
         edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in rules}
         then, now = self.model(previous), self.model(frame)
         found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None

@@ -39,6 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument("--live", metavar="SOURCE", help="synthetic[:people=18,fps=15,...] or kinect")
     add_dataset_argument(p, flag=True, default="cocktail")
     p.add_argument("--model", help="DANTE checkpoint (.pt) or folder of fold checkpoints (default: shipped models)")
+    p.add_argument("--transition-model", metavar="DIR",
+                   help="folder of transition checkpoints (dante train NAME --transition) the suggestion rules and "
+                        "the automatic pause may use (default: the shipped ones for the data, else the demo's)")
+    p.add_argument("--no-transition", action="store_true",
+                   help="no transition model: the suggestion rules are carry, model and combiner")
     add_device_argument(p)
     add_annotations_argument(p, "annotation project (default: next to your data, or in the user data folder)")
     p.add_argument("--host", default=LOOPBACK,
@@ -154,12 +159,20 @@ def start(args) -> list[tuple]:
     layers = page_layers(dataset, args.model)
     check_model(layers, dataset, args.model)
     layers.update(team)
+    transition = None
+    if not args.no_transition:
+        from annotators.transition_suggestions import TransitionSuggestions
+
+        transition = TransitionSuggestions.for_dataset(dataset, args.transition_model)
+        if transition is None and args.transition_model:
+            raise InputError(f"--transition-model {args.transition_model}: no transition checkpoints there; train "
+                             "them with `dante train NAME --transition --out DIR`")
     pages: list[tuple] = []
     for k, store in enumerate(stores):
         server = bind(args, viser, offset=k, keep=f"{store.path.resolve()}#{store.user}#{store.label_set}")
         who = f" · {store.user}" if len(stores) > 1 or args.adjudicate or store.mode != "shared" else ""
         viewer = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}",
-                           robots=robots, recorded_timing=bool(args.replay))
+                           robots=robots, recorded_timing=bool(args.replay), transition=transition)
         pages.append((server, viewer, f"{dataset.name} ({len(dataset)} frames)"))
     return pages
 

@@ -13,6 +13,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from app.logic.review import LayerScores
 from app.logic.session import Workspace
 from dante.frames import Dataset
 
+if TYPE_CHECKING:
+    from annotators.transition_suggestions import TransitionSuggestions
+
 POLL_SECONDS = 0.5  # how often the project is read for other viewers' actions
 PAUSE_SECONDS = 8.0  # without an action for this long, the person has paused: the model may learn
 
@@ -36,9 +40,9 @@ class PageWork:
     retrainer) and the threads that keep it current; `start()` runs them."""
 
     def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: ProjectLabels,
-                 redraw: Callable[[str], None]):
+                 redraw: Callable[[str], None], transition: TransitionSuggestions | None = None):
         self.dataset, self.store, self.redraw = dataset, store, redraw
-        self.ws = Workspace(dataset, layers, store, disk=AnnotationCache())
+        self.ws = Workspace(dataset, layers, store, disk=AnnotationCache(), transition=transition)
         self.warmed: set[str] = set()  # layers annotated on every frame
         # scored on what is known (the warm-up annotates every frame), never computing a model for it
         self.scores = LayerScores(dataset, store.reference, lambda layer, f: self.ws.groups(layer, f, compute=False),

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from annotators.human.suggestions import carried
 from app.logic.session import SUGGESTED, Session
 from dante.frames import Groups, same_partition, singletons
 
@@ -42,6 +43,7 @@ def model_precision(margin: float) -> float:
 STOPS = {
     "break": "a break in time",
     "people": "people arrived or left",
+    "change": "the transition model sees a change the suggestion does not",
     "model": "the model sees a change the suggestion does not",
     "end": "the last frame",
 }
@@ -52,7 +54,7 @@ class PlaySettings:
     rate: float = 5.0  # frames per second
     margin: float = 1.0  # seconds before a stop whose frames are not accepted: a person's reaction (the page's
     # box sets it per tab)
-    stops: frozenset[str] = frozenset({"break", "people", "model"})  # where playback stops by itself
+    stops: frozenset[str] = frozenset({"break", "people", "change", "model"})  # where playback stops by itself
     learn_margin: bool = False  # the margin follows the person's reactions (see Reactions) once it knows a few
 
 
@@ -160,8 +162,9 @@ class Player:
         self.passed: list[Passed] = []  # playing: every frame shown, the current one last; paused: those before it
         self.paused_at: float | None = None  # when it paused by itself
         self.stopped_by: str | None = None  # why it paused, last time
-        self.paused_on: tuple[int, Groups] | None = None  # where the last pause for the model was, and what it showed
-        self.model_pauses: list[bool] = []  # per pause for the model: did the person fix the frame?
+        # pauses for a model not judged yet (their frame not reviewed yet): where, what it showed, which model
+        self.paused_on: list[tuple[int, Groups, str]] = []
+        self.model_pauses: dict[str, list[bool]] = {"model": [], "change": []}  # per pause: was the frame fixed?
         self.reactions = Reactions()
         session.on_edit = self.reactions.fixed
 
@@ -183,7 +186,6 @@ class Player:
         """Play from the current frame, which shows its suggestion (after a pause: the frames passed are
         accepted first)."""
         self.settle()
-        self._judge_model_pause()
         self.reactions.forget_stop()
         s = self.session
         s.layer, s.preview = SUGGESTED, None
@@ -208,7 +210,14 @@ class Player:
             return "break"
         if "people" in stops and set(frames[index].ids) != set(frames[index - 1].ids):
             return "people"
-        if "model" in stops and self.model_pauses_pay():
+        transition = ws.suggester.transition
+        if "change" in stops and transition is not None and self.model_pauses_pay("change"):
+            previous = self.passed[-1]
+            expected = transition.annotate(frames[previous.index], previous.groups, frames[index]).groups
+            if not same_partition(expected, groups) and not same_partition(expected, carried(previous.groups,
+                                                                                                  frames[index])):
+                return "change"
+        if "model" in stops and self.model_pauses_pay("model"):
             now, before = ws.model_annotation(frames[index]), ws.model_annotation(frames[index - 1])
             if (now is not None and before is not None and not same_partition(now.groups, groups)
                     and not same_partition(now.groups, before.groups)):
@@ -227,7 +236,8 @@ class Player:
         reason = self.change(index, groups)
         if reason is not None:
             self.stopped_by, self.paused_at = reason, self.clock()
-            self.paused_on = (index, groups) if reason == "model" else None
+            if reason in self.model_pauses:
+                self.paused_on.append((index, groups, reason))
             if index >= len(frames):  # the last frame stays shown, waiting with the others
                 index = self.passed.pop().index
             s.go(index)
@@ -238,19 +248,25 @@ class Player:
         self.passed.append(Passed(index, groups, self.clock()))
         return None
 
-    def model_pauses_pay(self) -> bool:
-        """Pausing where only the model sees a change has found frames to fix often enough lately."""
-        recent = self.model_pauses[-MODEL_WINDOW:]
+    def model_pauses_pay(self, reason: str = "model") -> bool:
+        """Pausing where only a model (DANTE: "model"; the transition model: "change") sees a change has
+        found frames to fix often enough lately; each model's pauses are judged on their own."""
+        self._judge_model_pauses()
+        recent = self.model_pauses[reason][-MODEL_WINDOW:]
         return len(recent) < 5 or sum(recent) >= model_precision(self.margin) * len(recent)
 
-    def _judge_model_pause(self) -> None:
-        """Playing on after a pause for the model: was the frame it paused at fixed?"""
-        if self.paused_on is None:
-            return
-        index, shown = self.paused_on
-        self.paused_on = None
-        given = self.session.ws.store.correction(self.session.ws.dataset.frames[index].key)
-        self.model_pauses.append(given is not None and not same_partition(given, shown))
+    def _judge_model_pauses(self) -> None:
+        """Each pause for a model whose frame is reviewed now: did the person fix what it showed? (Judged
+        once the frame is reviewed, whenever: after a stop the person may come back to it later.)"""
+        store, frames = self.session.ws.store, self.session.ws.dataset.frames
+        waiting = []
+        for index, shown, reason in self.paused_on:
+            given = store.correction(frames[index].key)
+            if given is None:
+                waiting.append((index, shown, reason))
+            else:
+                self.model_pauses[reason].append(not same_partition(given, shown))
+        self.paused_on = waiting[-MODEL_WINDOW:]
 
     def settle(self) -> int:
         """After a pause, the person acts on the frame it shows: the frames passed are accepted."""

@@ -14,6 +14,7 @@ import threading
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from annotators.cache import AnnotationCache
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.fixes import Fix, ranked_fixes
 from annotators.human.store import ProjectLabels
-from annotators.human.suggestions import Suggester, carried
+from annotators.human.suggestions import TRANSITION, Suggester, carried
 from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, match, track
 from annotators.names import MODEL
@@ -32,6 +33,9 @@ from dante.errors import UserError
 from dante.frames import Dataset, Frame, Groups, same_partition, singletons
 from dante.learn.clustering import cluster_groups
 from dante.metrics import frame_f1
+
+if TYPE_CHECKING:
+    from annotators.transition_suggestions import TransitionSuggestions
 
 SUGGESTED = "Suggested"  # reviewed, else carried, else the frame's own, else the model's labels
 LABELS = "Labels"  # reviewed, else the frame's own, else carried labels: what layers are scored against
@@ -47,7 +51,9 @@ class Workspace:
     """One dataset, its layers, its corrections and suggestions: shared by every tab of a server."""
 
     def __init__(self, dataset: Dataset, layers: dict[str, Annotator], store: ProjectLabels,
-                 model: str = MODEL, carry: bool = True, disk: AnnotationCache | None = None):
+                 model: str = MODEL, carry: bool = True, disk: AnnotationCache | None = None,
+                 transition: TransitionSuggestions | None = None):
+        """`transition`: the transition model the suggestion rules, playback's pauses and the edges may use."""
         self.dataset, self.layers, self.store = dataset, dict(layers), store
         self.disk = disk  # annotations of whole layers kept between launches (annotators/cache.py)
         self.progress: dict[str, tuple[int, int]] = {}  # layer -> (frames annotated, frames) while warming
@@ -60,7 +66,7 @@ class Workspace:
         self._by_digest: dict[str, dict[str, Annotation | None]] = {}  # annotations of every version seen
         self._warmed: set[int] = set()  # caches (by id) that hold every frame as warm() annotates them
         self.cache: dict[str, dict[str, Annotation | None]] = {name: self._cache_for(a) for name, a in layers.items()}
-        self.suggester = Suggester(dataset, store, self.model_annotation)
+        self.suggester = Suggester(dataset, store, self.model_annotation, transition=transition)
         self.listeners: list[Callable[[set[str]], None]] = []
         self.inline = small(dataset)  # answers about every frame at once (else in the background: deferred.py)
         self.page_drew = threading.Event()  # a page drew its first frame (ViewerApp.hear_page): work over
@@ -109,6 +115,18 @@ class Workspace:
 
     def model_annotation(self, frame: Frame, compute: bool = True) -> Annotation | None:
         return self.annotation(self.model, frame, compute) if self.model else None
+
+    def edge_annotation(self, layer: str, frame: Frame, compute: bool = True) -> Annotation | None:
+        """The annotation whose affinities a layer's edges draw: the model layer's own, except where the
+        frame's suggestions come from the transition rule: its chances given the frame before's labels."""
+        transition, index = self.suggester.transition, self.dataset.index_of(frame.key)
+        if (layer == self.model and transition is not None and index > 0 and self.suggester.follows(index)
+                and self.suggester.rule_for(frame) == TRANSITION):
+            previous = self.dataset.frames[index - 1]
+            labels = self.suggestion(previous, compute)
+            if labels is not None:
+                return transition.annotate(previous, labels, frame)
+        return self.annotation(layer, frame, compute)
 
     def suggestion(self, frame: Frame, compute: bool = True) -> Groups | None:
         entry = self.store.entry(frame.key)
@@ -391,7 +409,7 @@ class Session:
     seen: dict[int, int] = field(default_factory=dict, init=False, repr=False)
     drawn_pending: int | None = field(default=None, init=False, repr=False)  # frame last drawn without its groups
     # told the frame index of each edit before it is made (playback learns the person's reactions from it)
-    on_edit: Callable[[int], None] = field(default=lambda index: None, init=False, repr=False)
+    on_edit: Callable[[int], None] = field(default_factory=lambda: lambda index: None, init=False, repr=False)
 
     def __post_init__(self):
         self.lock = threading.RLock()

@@ -46,13 +46,16 @@ REDRAWS = {"panel": "draw_panel", "scores": "draw_scores"}  # what PageWork's re
 class ViewerApp(App):
     store: ProjectLabels  # always: the labels this page saves
     def __init__(self, server: viser.ViserServer, dataset: Dataset, layers: dict[str, Annotator],
-                 store: ProjectLabels, title: str = "dante-viewer", robots=(), recorded_timing: bool = False):
+                 store: ProjectLabels, title: str = "dante-viewer", robots=(), recorded_timing: bool = False,
+                 transition=None):
+        """`transition`: the transition model the suggestions and accept and play may use
+        (annotators/transition_suggestions.py)."""
         from annotators.baselines import too_large
 
         self.dataset, self.store = dataset, store
         self._extent: tuple[np.ndarray, np.ndarray] | None = None
         self.layer_notes = list(too_large(dataset).values())  # layers left out, and why
-        self.work = PageWork(dataset, layers, store, self.redraw)
+        self.work = PageWork(dataset, layers, store, self.redraw, transition)
         self.ws = self.work.ws
         self.recorded_timing = recorded_timing
         super().__init__(server, self.ws.layers, title, robots)
@@ -356,7 +359,7 @@ class ViewerTab(Tab):
 
     def edge_annotation(self, frame):
         source = self.gui_edges.value
-        return self.ws.annotation(source, frame, self.ws.waits_for(frame)) if source in self.ws.layers else None
+        return self.ws.edge_annotation(source, frame, self.ws.waits_for(frame)) if source in self.ws.layers else None
 
     def drawn_layers(self) -> list[str]:
         """The layers whose groups or affinities the shown frame is drawn with."""
