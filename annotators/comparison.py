@@ -27,7 +27,7 @@ def score_family(ds: Dataset, family: ModelFamily) -> dict:
     """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
     frame, and in sequence with the temporal variant the fold's validation chose (which reads later
     frames too), and that variant causally (past frames only, as live mode runs it)."""
-    from dante.learn.crossval import summarise
+    from dante.learn.cv_report import summarise
     from dante.metrics import evaluate_groups
 
     if not family.folds:

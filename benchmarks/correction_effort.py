@@ -67,7 +67,8 @@ from annotators.human.project_file import history
 from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.playback import DECISION, KEY, PERSON, Player, PlaySettings
-from app.logic.session import SUGGESTED, Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import SUGGESTED, Workspace
 from dante import Dataset
 from dante.frames import Groups, group_of, same_partition
 from dante.provenance import machine

@@ -25,7 +25,8 @@ from annotators.dante_model import dante_annotator
 from annotators.human.project_file import INDEPENDENT
 from annotators.human.store import ProjectLabels
 from annotators.human.team import annotator_layers
-from app.logic.session import Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import Workspace
 from dante import load_dataset
 from dante.metrics import evaluate_groups
 from dante.provenance import machine

@@ -69,7 +69,7 @@ def warm_up_seconds(name: str) -> dict:
     the disk cache at a second launch, and switching the DANTE layer to another model version and back."""
     from annotators.cache import AnnotationCache
     from annotators.dante_model import DanteAnnotator
-    from app.logic.session import Workspace
+    from app.logic.workspace import Workspace
     from dante.learn.checkpoint import ModelFamily
 
     dataset = load_dataset(name)

@@ -8,7 +8,7 @@ import pytest
 from annotators.cache import AnnotationCache
 from annotators.human.store import ProjectLabels
 from annotators.proximity import Proximity
-from app.logic.session import Workspace
+from app.logic.workspace import Workspace
 
 from helpers import scene
 

@@ -1,4 +1,5 @@
-"""Imports point one way: app.cli -> app.page -> app.logic -> annotators -> dante (read from the source)."""
+"""Imports point one way: app.cli -> app.page -> app.logic -> annotators -> dante (read from the source);
+no module holds more than one job (its length)."""
 
 from __future__ import annotations
 
@@ -47,3 +48,13 @@ def test_relative_imports_stay_inside_their_package():
     relative = [str(path.relative_to(ROOT)) for path in (ROOT / "app").rglob("*.py")
                 if any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(ast.parse(path.read_text())))]
     assert relative == []
+
+
+MOST_LINES = 450  # a module longer than this holds more than one job: split it by job
+
+
+def test_no_module_is_longer_than_one_job():
+    """No module of app/, annotators/, dante/ or benchmarks/ is over MOST_LINES lines."""
+    long = {str(p.relative_to(ROOT)): n for folder in ("app", "annotators", "dante", "benchmarks")
+            for p in sorted((ROOT / folder).rglob("*.py")) if (n := len(p.read_text().splitlines())) > MOST_LINES}
+    assert long == {}

@@ -1,5 +1,5 @@
 """No freeze: two tabs, the project's poll, the suggester's learning and a second process act on one project
-at once, and every thread keeps going (the locks are taken in one order: app/logic/session.py, Workspace)."""
+at once, and every thread keeps going (the locks are taken in one order: app/logic/workspace.py)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from annotators.human.store import ProjectLabels
-from app.logic.session import Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import Workspace
 from dante.errors import UserError
 
 from helpers import Fixed, scene
@@ -27,7 +28,8 @@ OTHER_WRITER = """
 import sys, time, random
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import ProjectLabels
-from app.logic.session import Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import Workspace
 from helpers import scene
 data = scene(8, 30, seed=4)
 s = Session(Workspace(data, {{}}, ProjectLabels({path!r}, data, user="bob"), carry=True), origin="bob")

@@ -10,7 +10,8 @@ from annotators.base import Annotation
 from annotators.human.online import Calibration, OnlineLearner
 from annotators.human.store import ProjectLabels
 from app.logic.playback import Player, PlaySettings
-from app.logic.session import SUGGESTED, Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import SUGGESTED, Workspace
 from dante import Dataset, Frame
 from dante.frames import same_partition
 
@@ -489,7 +490,7 @@ class ChangesAt:
     def __init__(self, at: int):
         self.at = at
 
-    def annotate(self, previous, labels, frame):
+    def annotate(self, _previous, labels, frame):
         from annotators.human.suggestions import carried
 
         groups = LATER if float(frame.key) >= self.at else carried(labels, frame)

@@ -13,7 +13,7 @@ import pytest
 from annotators.human.store import ProjectLabels
 from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.logic.render import Renderer, Style, frame_range
-from app.logic.session import LABELS, Workspace
+from app.logic.workspace import LABELS, Workspace
 from dante import SyntheticConfig, generate
 from dante.errors import InputError
 

@@ -265,7 +265,8 @@ EDITOR = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import ProjectLabels
-from app.logic.session import Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import Workspace
 from helpers import alone, scene, together
 data = scene(24, 3, seed=1)
 ws = Workspace(data, {{}}, ProjectLabels({path!r}, data, user={user!r}), carry=False)

@@ -20,7 +20,8 @@ from annotators.human.team import (
     time_spent,
 )
 from app.cli.viewer import parse_assignment
-from app.logic.session import Session, Workspace
+from app.logic.session import Session
+from app.logic.workspace import Workspace
 from dante import SyntheticConfig, generate
 from dante.agreement import alpha_of, bootstrap_interval, disagreement, frame_counts, interval_note
 from dante.errors import InputError

@@ -25,7 +25,7 @@ from annotators.names import MODEL
 from app.logic.deferred import FIRST_DRAW_WAIT, Deferred
 from app.logic.retrainer import Retrainer
 from app.logic.review import LayerScores
-from app.logic.session import Workspace
+from app.logic.workspace import Workspace
 from dante.frames import Dataset
 
 if TYPE_CHECKING:

@@ -19,7 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from annotators.human.suggestions import carried
-from app.logic.session import SUGGESTED, Session
+from app.logic.session import Session
+from app.logic.workspace import SUGGESTED
 from dante.frames import Groups, same_partition, singletons
 
 # The keystroke-level model the effort benchmark counts time with (benchmarks/correction_effort.py), fixed

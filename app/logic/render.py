@@ -1,7 +1,7 @@
 """Figures and videos without a browser: the viewer's top-down picture drawn with OpenCV.
 
 Each panel shows one layer of one frame as the page does: people as discs coloured by group (the same
-colours over frames and layers, app/logic/session.py), alone in grey, a dark head arrow and a lighter body
+colours over frames and layers, app/logic/workspace.py), alone in grey, a dark head arrow and a lighter body
 arrow, affinity edges whose width and darkness follow the affinity, a vermillion ring on each person
 whose group is wrong against the labels (ringed), the ids, a 1 m scale bar and a legend. Several panels make a grid
 (frames by rows, layers by columns); a range of frames makes an MP4 at the recorded speed. The colours,
@@ -19,7 +19,7 @@ import numpy as np
 
 from app.logic.palette import ALONE, BODY, BODY_RADIUS, HEAD, MISTAKE, PALETTE, legend_rows
 from app.logic.review import wrong_group
-from app.logic.session import LABELS, Workspace
+from app.logic.workspace import LABELS, Workspace
 from dante.errors import InputError
 from dante.frames import Groups, group_of
 

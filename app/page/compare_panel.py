@@ -8,7 +8,7 @@ import numpy as np
 from annotators.methods import title
 from annotators.names import MODEL
 from app.logic.review import wrong_group
-from app.logic.session import LABELS
+from app.logic.workspace import LABELS
 from app.page.base import PANEL_SHIFT
 from app.page.scene import SceneView
 from dante.frames import same_partition

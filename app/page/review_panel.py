@@ -15,8 +15,8 @@ import viser.uplot
 
 from app.logic.playback import STOPS, PageClock, Player, PlaySettings
 from app.logic.review import f1_line
-from app.logic.session import LABELS
 from app.logic.text import plain
+from app.logic.workspace import LABELS
 
 KEYS_HELP = ("B / N previous / next frame · Enter accept · P accept and play (P or Esc stops) · "
              "D take the model's groups · G new group · J join the group of the next click · X alone · "

@@ -1,10 +1,10 @@
 """The viewer page: a dataset frame by frame, with suggestions, review, relabelling, retraining, export.
 
-The state and actions live in app/logic/session.py and what is reported in app/logic/review.py (no viser in
-either); this module keeps what every tab of a server shares (ViewerApp) and builds each tab
-(ViewerTab): the frame above the panel, one panel class per panel tab (app/page/*_panel.py), the keys, and
-the drawing. Every tab has its own frame, selection and layers; the corrections, the suggestions and the
-retraining are shared, and every tab sees a change at once.
+The state and actions live in app/logic/workspace.py and app/logic/session.py, and what is reported in
+app/logic/review.py (no viser in them); this module keeps what every tab of a server shares (ViewerApp)
+and builds each tab (ViewerTab): the frame above the panel, one panel class per panel tab
+(app/page/*_panel.py), the keys, and the drawing. Every tab has its own frame, selection and layers; the
+corrections, the suggestions and the retraining are shared, and every tab sees a change at once.
 """
 
 from __future__ import annotations
@@ -22,9 +22,10 @@ from app.logic.background import PageWork
 from app.logic.deferred import Deferred, Worker
 from app.logic.palette import BODY_RADIUS, legend_rows
 from app.logic.review import must_move, where_each_belongs, wrong_group
-from app.logic.session import LABELS, SUGGESTED, Session, Workspace
+from app.logic.session import Session
 from app.logic.text import plain
 from app.logic.timeline import Span
+from app.logic.workspace import LABELS, SUGGESTED, Workspace
 from app.page.base import App, Tab
 from app.page.compare_panel import ComparePanel
 from app.page.export_panel import ExportPanel

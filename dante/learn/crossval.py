@@ -36,9 +36,9 @@ from dante.frames import Dataset, Frame
 from dante.learn.checkpoint import DanteModel
 from dante.learn.clustering import CLUSTERERS
 from dante.learn.config import SEARCHES, CVConfig, TrainConfig
+from dante.learn.cv_report import fold_line, pretrain_of, summarise
 from dante.learn.folds import fold_split
 from dante.learn.model import DanteConfig
-from dante.learn.pretraining import NONE as NO_PRETRAINING
 from dante.learn.pretraining import Pretrained
 from dante.learn.selection import (
     THRESHOLDS,
@@ -52,8 +52,8 @@ from dante.learn.selection import (
 )
 from dante.learn.temporal import NONE, OPTIONS
 from dante.learn.training import PairSet, TrainResult, affinities, train_model
-from dante.metrics import evaluate_groups, fold_row, fold_table, macro_f1
-from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now, plain
+from dante.metrics import evaluate_groups, macro_f1
+from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
 
 
 def temporal_options(cv: CVConfig) -> tuple:
@@ -307,14 +307,6 @@ def train_fold(frames: Sequence[Frame], fold: int, base: DanteConfig, cv: CVConf
     return model
 
 
-def fold_line(model: DanteModel) -> str:
-    """What a run prints when a fold is trained: its test scores and its choices."""
-    test, sequence = model.meta.scores["test"], model.meta.scores["test_sequence"]
-    return (f"fold {model.meta.fold}: test T=1 F1 {test['T=1']['f1']:.3f} frame by frame ({model.method} @ "
-            f"{model.threshold:.2f}, pretrained: {pretrain_of(model)}), {sequence['T=1']['f1']:.3f} with "
-            f"{model.sequence_selection.label} in {model.meta.training.seconds:.0f} s")
-
-
 FOLDS_DONE = "folds done"  # the progress label a cluster run counts its folds with ({"done", "folds"})
 
 
@@ -335,11 +327,6 @@ def all_task(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVC
              pretraining: dict[str, list[Frame]], progress: Progress | None) -> DanteModel:
     """The model on all labelled frames, as a cluster task."""
     return train_all(frames, fold_models, cv, dataset, progress, run_pretrained(cv, pretraining, progress))
-
-
-def pretrain_of(model: DanteModel) -> str:
-    """Which pretrained weights a fold model started from (none for models of earlier versions)."""
-    return str(model.meta.training.extra.get("pretrain", NO_PRETRAINING))
 
 
 def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CVConfig, dataset: DatasetRef,
@@ -367,26 +354,6 @@ def train_all(frames: Sequence[Frame], fold_models: Sequence[DanteModel], cv: CV
                                 seconds=time.perf_counter() - start, machine=machine(),
                                 extra={"cv": cv.to_dict(), "pretrain": source}))
     return model
-
-
-def summarise(fold_models: Sequence[DanteModel]) -> dict:
-    """Per-fold and overall (mean over folds) test scores of fold checkpoints: frame by frame, and with
-    the temporal variant that validation chose ("sequence"); with each fold's choices and their evidence."""
-    rows = []
-    for m in fold_models:
-        scores = m.meta.scores
-        sequence = scores.get("test_sequence", scores["test"])
-        causal = {f"causal {k}": v for k, v in fold_row(0, scores["test_causal"]).items() if k.startswith("T=")} \
-            if "test_causal" in scores else {}
-        rows.append(fold_row(m.meta.fold, scores["test"], clusterer=m.method, threshold=m.threshold,
-                             temporal=m.sequence_selection.temporal.label,
-                             network=m.config.to_dict(), members=len(m.members), refit=bool(m.meta.refit),
-                             pretrain=pretrain_of(m),
-                             choices=plain(m.meta.choices),
-                             **{f"sequence {k}": v for k, v in fold_row(0, sequence).items() if k.startswith("T=")},
-                             **causal,
-                             **{f"T=1 f1 {c}": scores["test_by_clusterer"][c]["test_f1"] for c in CLUSTERERS}))
-    return fold_table(rows)
 
 
 def with_defaults(recorded: dict, defaults: dict) -> dict:

@@ -57,7 +57,7 @@ def _render(p):
         from annotators.human.project_file import default_annotations_path
         from annotators.methods import page_layers
         from app.logic.render import Renderer, Style, frame_range
-        from app.logic.session import Workspace
+        from app.logic.workspace import Workspace
         from dante.data.fileio import atomic_write_bytes
 
         ds = dataset_from(args)
