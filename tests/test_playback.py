@@ -410,6 +410,46 @@ def test_a_stop_accepts_only_frames_the_page_drew_long_enough_before_it(tmp_path
     assert s.index == 5  # back to the first frame not accepted
 
 
+def paused_with_page(tmp_path, undrawn: set[int]):
+    """Playback from frame 0 on a page reporting what it draws (every 200 ms, but not `undrawn`), paused by
+    itself at frame 4 where a newcomer appears; the page draws the pause (unless 4 is undrawn)."""
+    from app.logic.playback import PageClock
+
+    frames = frames_of([None] * 10)
+    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
+    ws = workspace(tmp_path, frames)
+    s, clock, page = Session(ws), Clock(), PageClock()
+    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock, page)
+    page.report("drawn", 0, 1000.0)
+    player.start()
+    for k in range(1, 5):
+        clock.now += 0.2
+        player.advance()
+        if k not in undrawn:
+            page.report("drawn", k, 1000.0 + 200 * k)
+    assert player.paused and s.index == 4
+    return ws, s, page, player
+
+
+def test_playing_on_after_a_pause_accepts_only_the_frames_the_page_drew(tmp_path):
+    """Frame 2 never drawn (the page fell behind): acting on the pause accepts frames 0-1 only and goes back
+    to frame 2, which was never shown."""
+    ws, s, page, player = paused_with_page(tmp_path, undrawn={2})
+    assert player.settle() == 2
+    assert [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)] == [0, 1] and s.index == 2
+
+
+@pytest.mark.parametrize(("undrawn", "after_ms", "stops"), [(set(), 300, True), (set(), 600, False),
+                                                             ({4}, 300, True), ({4}, 5000, True)])
+def test_the_margin_after_a_pause_starts_when_the_page_drew_it(tmp_path, undrawn, after_ms, stops):
+    """P within the margin (0.4 s) of the page drawing the pause stops, after it plays on; a pause the page
+    has not drawn yet cannot have been seen, so P stops whenever it comes."""
+    ws, s, page, player = paused_with_page(tmp_path, undrawn)
+    drawn_pause = page.drawn_times().get(4, 1000.0 + 200 * 3)
+    page.report("stop", 0, drawn_pause + after_ms)
+    assert player.press_stops() is stops
+
+
 def test_replay_waits_as_long_as_the_recording_did():
     """At recorded speed the wait between frames is their time apart (at most 10 s); otherwise, and when
     playback wraps to the start, one frame at the chosen rate."""

@@ -134,6 +134,12 @@ class PageClock:
                 return later[0]
             return max(self.drawn.values()) if self.drawn else None
 
+    def pressed_after(self, after: float, timeout: float) -> float | None:
+        """When the page saw a stop pressed after `after` (waiting up to `timeout` s for its report), else None."""
+        with self.lock:
+            self.lock.wait_for(lambda: any(t > after for t in self.stops), timeout)
+            return next((t for t in self.stops if t > after), None)
+
     def drawn_times(self) -> dict[int, float]:
         """A copy of when each frame was last drawn (reports keep arriving on the server's own thread)."""
         with self.lock:
@@ -196,10 +202,30 @@ class Player:
 
     def press_stops(self) -> bool:
         """Whether the play key, pressed now, stops: while playing, and within the reaction margin after
-        playback paused by itself (the person meant to stop what they saw playing, not to play on)."""
+        playback paused by itself (the person meant to stop what they saw playing, not to play on). Where
+        the page reports what it draws, the margin starts when it drew the pause (on its clock; a pause
+        it has not drawn yet is one the person cannot have seen: the press stops)."""
         if self.playing:
             return True
-        return self.paused_at is not None and self.clock() - self.paused_at < self.margin
+        if self.paused_at is None:
+            return False
+        drawn = self._drawn_in_this_playback()
+        if drawn is not None:
+            shown = drawn.get(self.session.index)
+            if shown is None:
+                return True
+            pressed = self.page.pressed_after(shown, timeout=0.5)  # type: ignore[union-attr]
+            return pressed is None or pressed - shown < 1000 * self.margin
+        return self.clock() - self.paused_at < self.margin
+
+    def _drawn_in_this_playback(self) -> dict[int, float] | None:
+        """When the page drew each frame since this playback's first (page ms); None where it reports nothing."""
+        page = self.page
+        if page is None or not page.reporting or not self.passed:
+            return None
+        drawn = page.drawn_times()
+        start = drawn.get(self.passed[0].index, 0.0)
+        return {k: t for k, t in drawn.items() if t >= start}
 
     def change(self, index: int, groups: Groups) -> str | None:
         """Why frame `index`, about to show `groups` after the frame before it, is where a change is likely."""
@@ -270,10 +296,19 @@ class Player:
         self.paused_on = waiting[-MODEL_WINDOW:]
 
     def settle(self) -> int:
-        """After a pause, the person acts on the frame it shows: the frames passed are accepted."""
+        """After a pause, the person acts on the frame it shows: the frames passed are accepted, up to the
+        first the page never drew (where it reports what it draws); the view then goes back to that one."""
         if not self.paused:
             return 0
-        return self._accept(self.passed)
+        drawn = self._drawn_in_this_playback()
+        kept = self.passed
+        if drawn is not None:
+            kept = self.passed[:next((k for k, p in enumerate(self.passed) if p.index not in drawn), len(self.passed))]
+        first = self.passed[len(kept)].index if len(kept) < len(self.passed) else None
+        accepted = self._accept(kept)
+        if first is not None:
+            self.session.go(first)
+        return accepted
 
     def stop(self) -> int:
         """The person stopped: accept what was passed before the reaction margin (never the frame shown

@@ -244,7 +244,8 @@ class AcceptAndPlay:
         rate = self.page.drawn_rate() if p.playing else None
         self.gui_drawn.visible = rate is not None
         if rate is not None:
-            self.gui_drawn.content = f"Drawn at {rate:.1f} frames/s (asked {p.settings.rate:g}): it never skips a frame"
+            self.gui_drawn.content = (f"Drawn at {rate:.1f} frames/s (asked {p.settings.rate:g}); only frames "
+                                      "drawn are accepted")
         known, set_margin = p.reactions.seconds[-p.reactions.WINDOW:], float(self.gui_margin.value)
         self.gui_learnt.visible = bool(self.gui_learn_margin.value)
         self.gui_learnt.content = (f"Margin **{p.reactions.margin(set_margin):.2f} s** from your last {len(known)} "
