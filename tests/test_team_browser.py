@@ -96,12 +96,14 @@ def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_
 
 
 SCRIPTED_NAMES = ('<iframe srcdoc="<script>parent.__pwned=1</script>"></iframe>',
-                  '<img src="http://127.0.0.1:9/x.png" onerror="window.__pwned=2">')
+                  '<img src="http://127.0.0.1:9/x.png" onerror="window.__pwned=2">',
+                  'https://evil.example/next')  # Markdown would make a link of it
 
 
 def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_path):
-    """Annotators named with HTML (a scripted iframe, an image with a remote address) are adjudicated and
-    coloured by: their names show as written, no element is injected, no request leaves for another address."""
+    """Annotators named with HTML (a scripted iframe, an image with a remote address) or a URL are adjudicated
+    and coloured by: their names show as written, no element or link is made of them, no request leaves for
+    another address."""
     from annotators.human.store import ProjectLabels
 
     scene = load_dataset(SCENE)
@@ -109,6 +111,7 @@ def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_p
     f = scene.frames[0]
     ProjectLabels(project, scene, user=SCRIPTED_NAMES[0], mode="independent").set(f, tuple((p,) for p in f.ids))
     ProjectLabels(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.groups)
+    ProjectLabels(project, scene, user=SCRIPTED_NAMES[2]).set(f, f.groups)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
         wait_for(lambda: "the consensus" in viewer.output)
         with browser() as context:
@@ -127,7 +130,8 @@ def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_p
             assert page.get_by_text(SCRIPTED_NAMES[0], exact=False).count() > 0  # shown as written
             injected = page.evaluate("""() => ({pwned: window.__pwned ?? null,
                 iframes: document.querySelectorAll('iframe').length,
-                images: [...document.querySelectorAll('img')].filter(i => i.src.includes(':9/')).length})""")
-    assert injected == {"pwned": None, "iframes": 0, "images": 0}
+                images: [...document.querySelectorAll('img')].filter(i => i.src.includes(':9/')).length,
+                links: [...document.querySelectorAll('a')].filter(a => a.href.includes('evil.example')).length})""")
+    assert injected == {"pwned": None, "iframes": 0, "images": 0, "links": 0}
     origin = viewer.url.split("/?")[0]
     assert [u for u in requests if not u.startswith((origin, f"blob:{origin}", "data:"))] == []

@@ -4,6 +4,7 @@ disagreements one key away, and keys that adopt one annotator's labels into the 
 
 from __future__ import annotations
 
+import threading
 import time
 
 import viser
@@ -26,6 +27,7 @@ class TeamPanel:
         self.tab, self.session = tab, tab.session
         gui, guarded = tab.gui, tab.guarded
         self._drawn_at = 0.0
+        self._catching_up = False  # a redraw of the tables is due once REFRESH_SECONDS have passed
         self.gui_who = gui.add_markdown("")
         self.gui_mine = gui.add_button("Next unreviewed of my frames", icon=viser.Icon.ARROW_RIGHT,
                                        hint="the next frame assigned to you that you have not reviewed (R)")
@@ -47,6 +49,11 @@ class TeamPanel:
         self.gui_progress = gui.add_markdown("")
         self.gui_refresh = gui.add_button("Refresh the tables")
         self.gui_refresh.on_click(guarded(lambda _: self.draw(force=True)))
+
+    def _catch_up(self) -> None:
+        self._catching_up = False
+        with self.tab.lock:
+            self.tab.guarded(self.draw)(force=True)
 
     # -- actions ----------------------------------------------------------------------------------
 
@@ -122,8 +129,16 @@ class TeamPanel:
         return "\n".join(lines)
 
     def draw(self, force: bool = False) -> None:
+        """The tables at most every REFRESH_SECONDS; a change within that time is drawn once it has passed
+        (never left stale until the next click)."""
         self.gui_who.content = self.who_text()
-        if not force and time.monotonic() - self._drawn_at < REFRESH_SECONDS:
+        wait = REFRESH_SECONDS - (time.monotonic() - self._drawn_at)
+        if not force and wait > 0:
+            if not self._catching_up:
+                self._catching_up = True
+                timer = threading.Timer(wait, self._catch_up)
+                timer.daemon = True  # never holds up a stopping viewer
+                timer.start()
             return
         self._drawn_at = time.monotonic()
         self.gui_progress.content = self.progress_text()
