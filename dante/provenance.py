@@ -168,5 +168,5 @@ class ModelMeta(Record):
 
     @classmethod
     def _read(cls, key, value):
-        kinds = {"dataset": DatasetRef, "frames": FrameSplit, "training": TrainingRecord}
+        kinds: dict[str, Any] = {"dataset": DatasetRef, "frames": FrameSplit, "training": TrainingRecord}
         return kinds[key].from_dict(value) if key in kinds else value

@@ -58,3 +58,18 @@ def test_no_module_is_longer_than_one_job():
     long = {str(p.relative_to(ROOT)): n for folder in ("app", "annotators", "dante", "benchmarks")
             for p in sorted((ROOT / folder).rglob("*.py")) if (n := len(p.read_text().splitlines())) > MOST_LINES}
     assert long == {}
+
+
+@pytest.mark.parametrize("package", ["dante", "dante.data", "dante.learn", "dante.live", "annotators.human"])
+def test_every_lazy_export_of_a_package_is_there(package):
+    """Each name a package exports lazily (dante/lazy.py) resolves to the object its module defines."""
+    import importlib
+
+    module = importlib.import_module(package)
+    missing = []
+    for name in module.__all__:
+        try:
+            getattr(module, name)
+        except (AttributeError, ImportError) as e:
+            missing.append(f"{name}: {e}")
+    assert missing == []

@@ -53,8 +53,8 @@ class Retrainer:
         self.status = "Correct some frames, then retrain."
         self.started = 0.0
         self.lock = threading.Lock()
-        if self.versions.current():
-            self.use_version(self.versions.current())
+        if (current := self.versions.current()) is not None:
+            self.use_version(current)
 
     def changed(self) -> None:
         self.work.redraw("retrain")

@@ -42,7 +42,7 @@ class Viewer:
         ready = threading.Event()
 
         def read():
-            for line in self.proc.stdout:
+            for line in self.proc.stdout or ():
                 self.lines.append(line)
                 m = re.search(r"at (http://\S+)$", line.strip())
                 if m:

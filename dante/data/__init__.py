@@ -1,7 +1,18 @@
 """Data formats and loading: the DANTE text layout, CSV, recordings, Kinect offline JSON, the dataset
 registry, plausibility checks and the synthetic scene generator."""
 
+from typing import TYPE_CHECKING
+
 from dante.lazy import lazy_exports
+
+if TYPE_CHECKING:  # the lazy exports as types for mypy; nothing is imported when the package loads
+    from dante.data.csv_format import load_csv, write_csv
+    from dante.data.dante_format import load_dante_folder, write_features, write_group_names
+    from dante.data.kinect_body import FloorFrame, load_offline_json
+    from dante.data.loading import describe_sources, load_dataset
+    from dante.data.recording import Recorder, load_recording
+    from dante.data.registry import fetch, registered
+    from dante.data.synthetic import SceneSimulator, SyntheticConfig, generate
 
 _WHERE = {
     "load_dataset": "loading", "describe_sources": "loading",

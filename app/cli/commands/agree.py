@@ -57,7 +57,7 @@ def model_labels(ds, model_path):
     annotator = dante_annotator(ds, model_path)
 
     def predict(frames):
-        out = {}
+        out: dict[str, object] = {}
         annotator.annotate_frames(ds, frames, lambda key, a: out.__setitem__(key, a.groups) if a else None)
         return out
     return predict

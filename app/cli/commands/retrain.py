@@ -42,7 +42,8 @@ def _retrain(p):
         ds = dataset_from(args)
         store = open_labels(args, ds, readonly=False)
         versions = Versions(store.path)
-        model_path = args.model or (versions.path(versions.current()) if versions.current() else None)
+        current_version = versions.current()
+        model_path = args.model or (versions.path(current_version) if current_version else None)
         current = dante_annotator(ds, model_path)
         bars = EpochBars(not args.quiet)
         outcome = retrain(ds, store, current.fallback, lambda f: current.annotate(f).groups,

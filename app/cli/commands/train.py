@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from app.cli.commands.progress import EpochBars, TaskBars
 from app.cli.commands.registry import add_json_argument, command, emit
@@ -119,7 +120,8 @@ def _train(p):
         if unknown:
             raise InputError(f"--angles: {', '.join(unknown)} not in this data ({', '.join(ds.angle_names)})")
         base = DanteConfig(angles=tuple(ds.angle_names.index(n) for n in names), use_context=not args.no_context)
-        auto = {"rule": CVConfig.rules, "arch_rule": CVConfig.arch_rules, "refit": CVConfig.refits}  # validation picks
+        auto: dict[str, tuple[Any, ...]] = {"rule": CVConfig.rules, "arch_rule": CVConfig.arch_rules,
+                                            "refit": CVConfig.refits}  # validation picks among these
         fixed = {"yes": True, "no": False}
         given = {name: getattr(args, option[2:].replace("-", "_")) for name, (option, _) in BUDGET_OPTIONS.items()}
         budget = PretrainConfig(**{name: value for name, value in given.items() if value is not None},
@@ -136,7 +138,7 @@ def _train(p):
                       train=TrainConfig(epochs=args.epochs, patience=args.patience, lr=args.lr,
                                         batch_size=args.batch_size))
         out = Path(args.out or f"runs/{ds.name}{'-nocontext' if args.no_context else ''}")
-        bars = EpochBars(not args.quiet)
+        bars: EpochBars | TaskBars = EpochBars(not args.quiet)
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
         cluster = None
         if args.workers is not None or args.scheduler is not None:
