@@ -164,3 +164,21 @@ def test_an_action_after_the_project_closed_is_one_line(tmp_path, data):
     store.release()
     with pytest.raises(UserError, match="the viewer is stopping"):
         store.set(data.frames[3], alone(data.frames[3]))
+
+
+def test_a_project_whose_labels_differ_from_its_actions_is_refused_in_one_line(tmp_path, data):
+    """A label row changed while the project was closed (a flipped bit, another program) no longer matches
+    the actions that wrote it: opening refuses it as damaged, naming the file, and writes nothing."""
+    import sqlite3
+
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
+    burst(store, data, 4)
+    store.release()
+    with sqlite3.connect(store.path) as other:
+        other.execute("UPDATE labels SET state = 'carried' WHERE frame = ?", (data.frames[2].key,))
+    other.close()
+    before = store.path.read_bytes()
+    with pytest.raises(UserError, match="damaged.*changed without an action") as raised:
+        ProjectLabels(tmp_path / "c.sqlite", data)
+    assert str(store.path) in str(raised.value) and "\n" not in str(raised.value)
+    assert store.path.read_bytes() == before

@@ -38,7 +38,7 @@ from .assignments import Assignments
 from .entries import CARRIED, REVIEWED, Action, Entry, dumps_entry, parse_entry
 from .file_marks import VERIFY, FileMarks, Watched
 from .project import ProjectFile
-from .project_file import SHARED
+from .project_file import SHARED, damaged
 from .rescue import abandon, write_rescue
 
 __all__ = ["CARRIED", "REVIEWED", "Action", "ProjectLabels", "Entry"]
@@ -73,7 +73,10 @@ class ProjectLabels(ProjectFile):
 
     def _load(self) -> None:
         self._catch_up()
-        if self.files is not None:  # the file as it is now, before anyone else changes it
+        if self.files is not None:  # its labels are what its actions made (a flipped bit in a label row is
+            problem = self._content_differs()  # damage the integrity check does not see), and the files as
+            if problem is not None:  # they are now are what later actions are checked against
+                raise damaged(self.path, problem)
             with self.writing():
                 pass
 
@@ -273,7 +276,9 @@ class ProjectLabels(ProjectFile):
             return None
         now = FileMarks.of(self.files, self.conn)
         before, self._marks = self._marks, now
-        change = VERIFY if before is None else before.change(now)
+        if before is None:  # the first look (its content was checked as it opened): the baseline
+            return None
+        change = before.change(now)
         return self._content_differs() if change == VERIFY else change
 
     def _content_differs(self) -> str | None:
