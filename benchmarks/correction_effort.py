@@ -314,6 +314,14 @@ def true_changes(truth: Dataset) -> list[int]:
             and not same_partition(frames[k].groups, frames[k - 1].groups)]
 
 
+def transition_learning(transition) -> dict:
+    """What the transition model learnt while the annotator worked: candidate biases judged, adopted, the last."""
+    if transition is None:
+        return {}
+    return {"transition_fits": len(transition.history), "transition_adopted": sum(a for _, a in transition.history),
+            "transition_bias": transition.bias}
+
+
 def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings | None = None,
              reaction: float = 1.0, spread: float = 0.0, seed: int = 0) -> dict:
     settings = settings or PlaySettings()
@@ -336,7 +344,7 @@ def annotate(scenario: Scenario, path: Path, mode: str, settings: PlaySettings |
             "reactions_drawn": len(annotator.reactions),
             "true_changes": len(changes), "changes_caught": len(set(changes) & effort.paused_at),
             "pauses_for_change": len(for_change), "pauses_at_a_change": len(set(for_change) & set(changes)),
-            "transition": scenario.transition is not None,
+            "transition": scenario.transition is not None, **transition_learning(annotator.ws.suggester.transition),
             "rule": annotator.ws.suggester.rule(), "notes": scenario.notes,
             "seconds": round(time.perf_counter() - start, 1)}
 

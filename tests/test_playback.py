@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from annotators.base import Annotation
 from annotators.human.online import Calibration, OnlineLearner
@@ -579,3 +580,39 @@ def test_playback_pauses_where_the_transition_model_sees_a_change_the_suggestion
     assert reasons == [None, None, "change"] and s.index == 4 and s.preview == TRUTH
     ws.store.set(ws.dataset.frames[4], LATER)
     assert player.model_pauses_pay("change") and player.model_pauses["change"] == [True]
+
+
+def test_the_transition_model_learns_a_bias_that_needs_fewer_edits_and_adopts_it_only_then():
+    """Reviews where every frame keeps its groups, on a model whose own bias makes changes: a candidate
+    bias is fitted after EVERY reviews, judged on the next PREQUENTIAL, and adopted for needing fewer edits."""
+    from annotators import transition_suggestions as ts
+    from annotators.transition_suggestions import TransitionSuggestions
+    from dante.learn.transition import TransitionConfig, TransitionModel, TransitionNet
+
+    class Family:  # one hand-set model: logit 1.5 for pairs together before, -0.5 apart; its own bias 2 splits all
+        folder = "x"
+
+        def __init__(self):
+            net = TransitionNet(TransitionConfig(hidden=4))
+            with torch.no_grad():
+                for layer in net.mlp:
+                    if hasattr(layer, "weight"):
+                        layer.weight.zero_()
+                        layer.bias.zero_()
+                net.mlp[0].weight[0, 0] = net.mlp[2].weight[0, 0] = 1.0  # "together before" passes through
+                net.mlp[4].weight[0, 0], net.mlp[4].bias[0] = 2.0, -0.5
+            self.model = TransitionModel(TransitionConfig(hidden=4), net, bias=2.0)
+
+        def trained_on(self, _digest):
+            return False
+
+        def model_for(self, _key, _held_out):
+            return self.model
+
+    frames = frames_of([TRUTH] * (ts.EVERY + ts.PREQUENTIAL + 1))
+    learner = TransitionSuggestions(Dataset("still", frames, sha256={"still": "x"}), Family())
+    assert len(learner.annotate(frames[0], TRUTH, frames[1]).groups) == 6  # its own bias leaves everyone alone
+    for k in range(1, len(frames)):
+        learner.observe(frames[k - 1], TRUTH, frames[k], TRUTH)
+    assert learner.history == [(1.0, True)] and learner.bias == 1.0
+    assert learner.annotate(frames[0], TRUTH, frames[1]).groups == TRUTH

@@ -218,6 +218,8 @@ class Suggester:
             return
         rules = self.labelled_rules if frame.groups is not None else self.rules
         edits = {r: len(fewest_edits(frame.ids, self.propose(r, previous, before, frame), after)) for r in rules}
+        if self.transition is not None:
+            self.transition.observe(previous, before, frame, after)  # it learns from the reviews too
         then, now = self.model(previous), self.model(frame)
         found = pair_features(previous, before, then, frame, now) if then is not None and now is not None else None
         action = self.store.action_of(frame.key)  # read before taking this lock: never the store's under it
