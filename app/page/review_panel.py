@@ -62,6 +62,7 @@ class ReviewPanel:
                  viser.uplot.Series(label="T=1 F1", stroke="#009e73", width=1.5)),
                 scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(range=(0.0, 1.0))},
                 title="Suggestion vs your labels, last 50 reviews", aspect=2.4)
+        self.play.add_margin_learning(gui)
 
     # -- actions ----------------------------------------------------------------------------------
 
@@ -139,11 +140,6 @@ class AcceptAndPlay:
                                        step=1.0)
         self.gui_margin = gui.add_number("Reaction margin (s)", PlaySettings.margin, min=0.0, max=5.0, step=0.1,
                                          hint="frames shown this long before a stop are not accepted")
-        self.gui_learn_margin = gui.add_checkbox("Margin follows my reactions", PlaySettings.learn_margin,
-                                                 hint="after each stop, the first frame you fix tells how long you "
-                                                      "took to react; the margin becomes about the 90th percentile "
-                                                      "of your last 10 reactions")
-        self.gui_learnt = gui.add_markdown("", visible=False)  # the margin as learnt
         self.gui_drawn = gui.add_markdown("", visible=False)  # the rate the page actually drew
         self.gui_take_model = gui.add_button("Take the model's groups", hint="for this frame (D)")
         self.gui_take_model.on_click(guarded(lambda _: take_model()))
@@ -157,6 +153,14 @@ class AcceptAndPlay:
         self.gui_give_range = gui.add_button("Give the range this frame's groups", visible=False)
         self.gui_give_range.on_click(guarded(lambda _: self.on_range(accept=False)))
         self.range: tuple[int, int] | None = None
+
+    def add_margin_learning(self, gui) -> None:
+        """The margin that follows the person (below the plots: the review tools keep their place)."""
+        self.gui_learn_margin = gui.add_checkbox("Margin follows my reactions", PlaySettings.learn_margin,
+                                                 hint="after each stop, the first frame you fix tells how long you "
+                                                      "took to react; the margin becomes about the 90th percentile "
+                                                      "of your last 10 reactions")
+        self.gui_learnt = gui.add_markdown("", visible=False)  # the margin as learnt
 
     def toggle(self, key: bool = False) -> None:
         """P (`key`) or the button: start (or play on after a pause), or stop. The key pressed just after
