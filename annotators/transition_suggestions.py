@@ -34,7 +34,7 @@ Example = tuple[Frame, Groups, Frame, Groups]  # (frame before, its labels, the 
 
 class TransitionSuggestions:
     def __init__(self, dataset: Dataset, family: TransitionFamily):
-        self.family = family
+        self.family, self._dataset = family, dataset
         self.held_out = family.trained_on(dataset.digest())
         self._answers: OrderedDict[tuple, Annotation] = OrderedDict()
         self._lock = threading.Lock()
@@ -58,6 +58,10 @@ class TransitionSuggestions:
             return cls(dataset, TransitionFamily(path))
         except MissingFileError:
             return None
+
+    def fresh(self) -> TransitionSuggestions:
+        """The same models with nothing learnt yet (a new annotation session's)."""
+        return TransitionSuggestions(self._dataset, self.family)
 
     def annotate(self, previous: Frame, labels: Groups, frame: Frame) -> Annotation:
         """`frame`'s groups and (N, N) pair chances given that `previous` holds `labels`."""

@@ -114,7 +114,7 @@ class SimulatedAnnotator:
         self.spread, self.rng, self.reactions = spread, random.Random(seed), []  # the reactions drawn
         self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
         self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"),
-                            transition=scenario.transition)
+                            transition=scenario.transition.fresh() if scenario.transition else None)
         self.session = Session(self.ws, layer=SUGGESTED)
         self.effort = Effort()
         self.now = 0.0  # the simulated clock of playback

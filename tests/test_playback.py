@@ -539,6 +539,9 @@ class ChangesAt:
         np.fill_diagonal(A, 0)
         return Annotation(groups, A)
 
+    def observe(self, *_example):
+        """It learns nothing from the reviews."""
+
 
 def transition_workspace(tmp_path, frames, at: int) -> Workspace:
     ds = Dataset("still", frames, sha256={"still": "x"})

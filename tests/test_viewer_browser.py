@@ -546,15 +546,15 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
 
 @needs_data
 def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(tmp_path):
-    """SALSA plays at 12 frames/s on a page slowed fourfold (Chrome's CPU throttling): when Esc stops it,
-    every frame accepted was drawn by the page, and more than the margin before the stop, on the page's
-    own clock; the page drew every frame it passed, none skipped."""
+    """SALSA plays at 12 frames/s on a page slowed sixfold (Chrome's CPU throttling), playing on at each pause:
+    when Esc stops it, every frame accepted (at a Play on or at the stop) was drawn by the page, those of the
+    stop more than the margin before it, on the page's own clock; the page drew every frame it passed."""
     from app.logic.playback import PlaySettings
 
     ann = tmp_path / "salsa.sqlite"
     with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
         with browser_page(viewer.url, 1366, 768) as page:
-            play_salsa(page, viewer, seconds=12, throttle=4)
+            play_salsa(page, viewer, seconds=12, throttle=6)
             stop_at = page.evaluate("performance.now()")
             page.keyboard.press("Escape")
             page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=20000)

@@ -172,7 +172,8 @@ def start(args) -> list[tuple]:
         server = bind(args, viser, offset=k, keep=f"{store.path.resolve()}#{store.user}#{store.label_set}")
         who = f" · {store.user}" if len(stores) > 1 or args.adjudicate or store.mode != "shared" else ""
         viewer = ViewerApp(server, dataset, layers, store, title=f"dante-viewer · {dataset.name}{who}",
-                           robots=robots, recorded_timing=bool(args.replay), transition=transition)
+                           robots=robots, recorded_timing=bool(args.replay),
+                           transition=transition.fresh() if transition else None)  # each annotator's own learning
         pages.append((server, viewer, f"{dataset.name} ({len(dataset)} frames)"))
     return pages
 
