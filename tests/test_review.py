@@ -162,6 +162,15 @@ def test_text_from_data_is_shown_as_written_in_markdown():
     assert plain("ID_*1*") == r"ID\_\*1\*" and plain("ann") == "ann"
 
 
+def test_a_name_that_looks_like_a_link_is_never_one():
+    """A URL, www. or an e-mail address shows as written with an invisible word joiner where a link would
+    be found; a path keeps its dots."""
+    from app.logic.text import JOINER, plain
+
+    assert plain("https://x.org/a") == f"https:{JOINER}//x.org/a" and plain("WWW.x.org") == f"WWW{JOINER}.x.org"
+    assert plain("a@b.c") == f"a{JOINER}@b.c" and plain("/tmp/ann.sqlite") == "/tmp/ann.sqlite"
+
+
 def test_side_by_side_takes_the_layout_that_draws_the_views_larger():
     """A SALSA-wide floor on a 1366x768 laptop: the third view goes below the first (larger than a row
     of three); a narrow, deep floor on a wide screen keeps the paper's row."""

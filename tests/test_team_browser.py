@@ -100,6 +100,12 @@ SCRIPTED_NAMES = ('<iframe srcdoc="<script>parent.__pwned=1</script>"></iframe>'
                   'https://evil.example/next')  # Markdown would make a link of it
 
 
+def as_shown(text: str) -> re.Pattern:
+    """The text as the page shows it, which may hold invisible word joiners where a link would be found
+    (app/logic/text.py)."""
+    return re.compile("^" + "\u2060?".join(map(re.escape, text)) + "$")
+
+
 def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_path):
     """Annotators named with HTML (a scripted iframe, an image with a remote address) or a URL are adjudicated
     and coloured by: their names show as written, no element or link is made of them, no request leaves for
@@ -125,7 +131,7 @@ def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_p
                 page.get_by_label("Colour by").first.click()
                 page.get_by_role("option", name=name, exact=True).click()
                 panel_tab(page, "Review")
-                page.get_by_text(f"{name} vs the labels", exact=True).wait_for(timeout=10000)
+                page.get_by_text(as_shown(f"{name} vs the labels")).wait_for(timeout=10000)
             panel_tab(page, "Team")
             assert page.get_by_text(SCRIPTED_NAMES[0], exact=False).count() > 0  # shown as written
             injected = page.evaluate("""() => ({pwned: window.__pwned ?? null,
