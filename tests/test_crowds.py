@@ -41,11 +41,11 @@ def crowded_tab(cocktail, tmp_path, monkeypatch):
 
 
 def settled(tab, seconds: float = 60.0) -> bool:
-    """Whether the tab's shown frame gets its groups within `seconds`."""
+    """Whether the tab's shown frame gets its groups, and is drawn again with them, within `seconds`."""
     end = time.monotonic() + seconds
-    while tab.session.pending() and time.monotonic() < end:
+    while ((tab.session.pending() or "computing" in tab.gui_frame_info.content)
+           and time.monotonic() < end):
         time.sleep(0.05)
-    time.sleep(0.2)  # the worker's redraw after it annotated
     return not tab.session.pending()
 
 

@@ -134,11 +134,13 @@ def settled(page, timeout: float = 5.0, every: float = 0.25) -> bool:
 
 def close_notifications(page) -> None:
     """Close the toasts (the client's 'Software WebGL rendering detected' among them)."""
+    from playwright.sync_api import Error as PlaywrightError
+
     for button in page.locator(".mantine-Notification-root button").all():
         try:
             button.click(timeout=1000)
-        except Exception:
-            pass
+        except PlaywrightError:
+            continue  # the toast closed itself meanwhile (or is closing): nothing left to click
 
 
 @contextmanager

@@ -10,6 +10,7 @@ serial run: the cluster packages are the optional `cluster` extra.
 
 from __future__ import annotations
 
+import sys
 import uuid
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -117,7 +118,9 @@ class Cluster:
     def _drain(queue, progress) -> None:
         try:
             records = queue.get(batch=True)
-        except Exception:
+        except Exception as e:  # the cluster going away as the run ends: the bars miss its last epochs
+            print(f"dante: warning: training progress from the cluster was lost ({type(e).__name__}: {e})",
+                  file=sys.stderr)
             return
         for label, record in records:
             if progress is not None:
