@@ -11,10 +11,12 @@ import dataclasses
 import json
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from annotators.base import Annotation, Annotator
-from annotators.methods import Tuning, method, title, tuned
+from annotators.gcff import GCFF, GCFFParams
+from annotators.heuristic import DSHeuristic, HeuristicParams
 from dante.data.fileio import atomic_write_text
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
@@ -23,17 +25,41 @@ from dante.metrics import EXACT, evaluate_groups, fold_row, fold_table, score
 from dante.provenance import DatasetRef
 
 MAX_TUNING_FRAMES = 300  # longer sets are subsampled evenly for tuning (neighbouring frames are alike)
-# Each baseline's largest frame shown in the viewer (Tuning.max_people, annotators/methods.py): beyond it
+# Each baseline's largest frame shown in the viewer (Tuning.max_people): beyond it
 # a frame takes seconds to minutes (this 2-core Xeon: GCFF 0.09 s at 100 people, 2.5 s at 300, 155 s at
 # 2000; the DS heuristic 0.1 s at 300, 39 s at 2000), and whole-dataset warm-up of pure Python would
 # hold the page.
 
 
+@dataclass(frozen=True)
+class Tuning:
+    """How a baseline's parameters are chosen: a coordinate search from the published setting over each
+    parameter's values, on each fold's training and validation frames (below)."""
+
+    annotator: type[Annotator]  # the annotator class, built from one params instance
+    params: type  # the parameters' dataclass; its defaults are the published setting
+    space: dict[str, list]  # the values the search tries per parameter
+    max_people: int  # the largest frame it is shown for in the page (beyond it a frame takes minutes)
+
+
+STRIDES = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+TUNINGS = {  # the tuned baselines (registered as methods in annotators/methods.py), by method name
+    "gcff": Tuning(GCFF, GCFFParams, {"stride": STRIDES, "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}, 300),
+    "ds-heuristic": Tuning(DSHeuristic, HeuristicParams,
+                           {"stride": STRIDES, "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
+                            "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}, 1000),
+}
+
+
 def tuning_of(name: str) -> Tuning:
-    tuning = method(name).tuning
-    if tuning is None:
-        raise InputError(f"{name} is not a tuned baseline; expected one of {', '.join(m.name for m in tuned())}")
-    return tuning
+    if name not in TUNINGS:
+        raise InputError(f"{name} is not a tuned baseline; expected one of {', '.join(TUNINGS)}")
+    return TUNINGS[name]
+
+
+def title(name: str) -> str:
+    """A baseline's title (in the page and the tables): its annotator's name."""
+    return tuning_of(name).annotator.name
 
 
 def make(name: str, params) -> Annotator:
@@ -142,9 +168,9 @@ def save_tuned(path: str | Path, dataset: Dataset, results: dict[str, dict]) -> 
 def too_large(dataset: Dataset | None) -> dict[str, str]:
     """Baselines too slow for this data's largest frame: title -> why (they are left out of the viewer)."""
     largest = max((f.n for f in dataset.frames), default=0) if dataset is not None else 0
-    return {m.title: f"{m.title} is off: frames of up to {largest} people, and it is built for up to "
-                     f"{m.tuning.max_people} (a frame would take minutes)"
-            for m in tuned() if m.tuning is not None and largest > m.tuning.max_people}
+    return {t.annotator.name: f"{t.annotator.name} is off: frames of up to {largest} people, and it is built for "
+                              f"up to {t.max_people} (a frame would take minutes)"
+            for t in TUNINGS.values() if largest > t.max_people}
 
 
 def held_out_layer(dataset: Dataset | None, name: str) -> Annotator:

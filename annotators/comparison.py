@@ -3,67 +3,25 @@ recomputed from the data), the baselines tuned per fold on training + validation
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
 
-from dante.errors import DataWarning, InputError, MissingFileError
+from annotators.methods import method as method_named
+from annotators.methods import scored, title
+from dante.errors import InputError
 from dante.frames import Dataset
-from dante.learn.checkpoint import ModelFamily
 from dante.metrics import SCORE_KEYS
-from dante.resources import shipped_models
-
-
-def check_dataset(ds: Dataset, family: ModelFamily) -> None:
-    """Warn when the checkpoints were trained on other data than this."""
-    if not family.trained_on(ds.digest()):
-        warnings.warn(f"these checkpoints were trained on other data than {ds.name} as loaded now "
-                      f"(dataset digest differs); scores may not be comparable", DataWarning, stacklevel=2)
-
-
-def score_family(ds: Dataset, family: ModelFamily) -> dict:
-    """Test scores of each fold checkpoint on its own test frames, recomputed from the data: frame by
-    frame, and in sequence with the temporal variant the fold's validation chose (which reads later
-    frames too), and that variant causally (past frames only, as live mode runs it)."""
-    from dante.learn.cv_report import summarise
-    from dante.metrics import evaluate_groups
-
-    if not family.folds:
-        raise MissingFileError("expected fold checkpoints (fold0.pt ...) in the model folder; found none")
-    for m in family.folds:
-        order = [ds.index_of(k) for k in m.meta.frames.test]
-        frames = [ds.frames[i] for i in order]
-        matrices = [m.affinity_matrix(f) for f in frames]
-        m.meta.scores["test"] = evaluate_groups(frames, [m.groups(f, A) for f, A in zip(frames, matrices)])
-        m.meta.scores["test_sequence"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order))
-        m.meta.scores["test_causal"] = evaluate_groups(frames, m.sequence_groups(frames, matrices, order, causal=True))
-    return summarise(family.folds)
 
 
 def method_table(ds: Dataset, method: str, model: str | Path | None = None,
                  log: Callable[[str], None] = lambda m: None) -> dict:
     """Per-fold and overall test scores of one method (annotators/methods.py) on the same five folds."""
-    from annotators.methods import method as method_named
-    from annotators.methods import scored
-
     m = method_named(method)
     if m.scores is None:
         raise InputError(f"{method} has no scores on the folds; expected one of {', '.join(scored())}")
     return m.scores(ds, None if model is None else str(model), log)
-
-
-def model_scores(ds: Dataset, no_context: bool, model: str | Path | None = None) -> dict:
-    """A DANTE variant's fold checkpoints (the shipped ones, or `model`) scored on their test folds."""
-    folder = Path(model) if model else shipped_models(ds.name, no_context, fallback=False)
-    if not model and not folder.is_dir():  # a path given that is not there: ModelFamily.load says so
-        flag = " --no-context" if no_context else ""
-        raise MissingFileError(f"no trained models in {folder}: train them with `dante train {ds.name}{flag} "
-                               "--out DIR` and pass --model DIR")
-    family = ModelFamily.load(folder)
-    check_dataset(ds, family)
-    return {"model": str(folder), **score_family(ds, family)}
 
 
 def fold_frame(summary: dict) -> pd.DataFrame:
@@ -98,8 +56,6 @@ def markdown(df: pd.DataFrame, bold: str | None = None) -> str:
 
 def comparison_frame(results: dict[str, dict], seconds: dict[str, float]) -> pd.DataFrame:
     """Methods by rows: each fold's T=1 F1, the mean T=1 and T=2/3 scores, and the time it took."""
-    from annotators.methods import title
-
     rows = []
     for method, r in results.items():
         o = r["overall"]

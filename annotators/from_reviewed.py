@@ -46,7 +46,7 @@ def predictions(ds: Dataset, family: TransitionFamily, held_out: bool = True) ->
 def from_reviewed_table(ds: Dataset, dante_folder: str | Path | None = None,
                         transition_folder: str | Path | None = None) -> dict:
     """Per fold and overall (mean and standard deviation over folds) figures of each method."""
-    from annotators.comparison import check_dataset
+    from annotators.model_scores import check_dataset
     from dante.learn.checkpoint import ModelFamily
     from dante.learn.predict import stream_predictions
     from dante.resources import shipped_models

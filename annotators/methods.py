@@ -14,24 +14,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from annotators.base import Annotator
-from annotators.gcff import GCFF, GCFFParams
-from annotators.heuristic import DSHeuristic, HeuristicParams
+from annotators.baselines import TUNINGS, Tuning, cross_validate_baseline, held_out_layer, too_large
+from annotators.gcff import GCFF
+from annotators.heuristic import DSHeuristic
 from annotators.names import GROUND_TRUTH, MODEL, PROXIMITY
 from dante.errors import DataWarning, InputError
 from dante.frames import Dataset
 
 Log = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class Tuning:
-    """How a baseline's parameters are chosen: a coordinate search from the published setting over each
-    parameter's values, on each fold's training and validation frames (annotators/baselines.py)."""
-
-    annotator: type[Annotator]  # the annotator class, built from one params instance
-    params: type  # the parameters' dataclass; its defaults are the published setting
-    space: dict[str, list]  # the values the search tries per parameter
-    max_people: int  # the largest frame it is shown for in the page (beyond it a frame takes minutes)
 
 
 @dataclass(frozen=True)
@@ -111,8 +101,6 @@ def _ground_truth_layer(dataset: Dataset | None, _model_path: str | None) -> Ann
 
 def _baseline_layer(name: str) -> Callable[[Dataset | None, str | None], Annotator | None]:
     def build(dataset: Dataset | None, _model_path: str | None) -> Annotator | None:
-        from annotators.baselines import held_out_layer, too_large
-
         why = too_large(dataset).get(title(name))
         if why is not None:
             warnings.warn(why, DataWarning, stacklevel=3)
@@ -131,7 +119,7 @@ def _proximity_layer(_dataset: Dataset | None, _model_path: str | None) -> Annot
 
 def _model_scores(no_context: bool) -> Callable[[Dataset, str | None, Log], dict]:
     def scores(dataset: Dataset, model_path: str | None, _log: Log) -> dict:
-        from annotators.comparison import model_scores
+        from annotators.model_scores import model_scores
 
         return model_scores(dataset, no_context, model_path)
     return scores
@@ -139,8 +127,6 @@ def _model_scores(no_context: bool) -> Callable[[Dataset, str | None, Log], dict
 
 def _baseline_scores(name: str) -> Callable[[Dataset, str | None, Log], dict]:
     def scores(dataset: Dataset, _model_path: str | None, log: Log) -> dict:
-        from annotators.baselines import cross_validate_baseline
-
         return cross_validate_baseline(dataset, name, log=log)
     return scores
 
@@ -151,7 +137,6 @@ def _transition_scores(dataset: Dataset, model_path: str | None, log: Log) -> di
     return transition_scores(dataset, model_path, log)
 
 
-STRIDES = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
 register(Method("dante", MODEL, _dante_layer, _model_scores(no_context=False),
                 help="the trained fold checkpoints (shipped, or --model DIR)"))
 register(Method("dante-nocontext", "DANTE-NoContext", None, _model_scores(no_context=True),
@@ -161,11 +146,9 @@ register(Method("transition", "Transition", None, _transition_scores,
                      "with its true labels (shipped, or --model DIR)"))
 register(Method("ground-truth", GROUND_TRUTH, _ground_truth_layer))
 register(Method("gcff", GCFF.name, _baseline_layer("gcff"), _baseline_scores("gcff"),
-                Tuning(GCFF, GCFFParams, {"stride": STRIDES, "mdl": [0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]}, 300),
+                TUNINGS["gcff"],
                 help="graph cuts for F-formations, tuned per fold"))
 register(Method("ds-heuristic", DSHeuristic.name, _baseline_layer("ds-heuristic"), _baseline_scores("ds-heuristic"),
-                Tuning(DSHeuristic, HeuristicParams,
-                       {"stride": STRIDES, "sigma": [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0],
-                        "threshold": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]}, 1000),
+                TUNINGS["ds-heuristic"],
                 help="dominant sets on a hand-made affinity, tuned per fold"))
 register(Method("proximity", PROXIMITY, _proximity_layer))

@@ -73,3 +73,39 @@ def test_every_lazy_export_of_a_package_is_there(package):
         except (AttributeError, ImportError) as e:
             missing.append(f"{name}: {e}")
     assert missing == []
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the project's modules it imports (deferred imports included; a package's __init__, which
+    only names its lazy exports, left out)."""
+    graph = {}
+    for package in ("annotators", "app", "dante"):
+        for file, names in imported(package).items():
+            if not file.endswith("__init__.py"):
+                graph[file[:-3].replace("/", ".")] = names
+
+    def module_of(name: str) -> str:
+        while name and name not in graph:
+            name = name.rpartition(".")[0]
+        return name
+
+    return {m: {module_of(n) for n in names} - {"", m} for m, names in graph.items()}
+
+
+def test_no_two_modules_import_each_other_at_any_depth():
+    """No import cycle, not even one hidden by an import inside a function (methods <-> baselines was)."""
+    graph, cycles = import_graph(), []
+
+    def walk(module, path):
+        for nxt in sorted(graph.get(module, ())):
+            if nxt in path:
+                cycles.append(path[path.index(nxt):] + [nxt])
+            elif nxt not in done:
+                walk(nxt, path + [nxt])
+        done.add(module)
+
+    done: set[str] = set()
+    for module in sorted(graph):
+        if module not in done:
+            walk(module, [module])
+    assert cycles == []

@@ -39,7 +39,7 @@ def _predict(p):
         check_output(args.affinities, "--affinities")
         if args.from_reviewed:
             return write_from_reviewed(args)
-        from annotators.comparison import check_dataset
+        from annotators.model_scores import check_dataset
         from dante.learn.checkpoint import ModelFamily
         from dante.resources import shipped_models
 
