@@ -37,8 +37,7 @@ def measure(url: str, pid: int, size: tuple[int, int], rate: float, frames: int,
                 play_on.click()
                 time.sleep(0.5)
             time.sleep(0.2)
-        if page.get_by_role("button", name="Stop (P)", exact=True).count():
-            page.get_by_role("button", name="Stop (P)", exact=True).click()
+        page.keyboard.press("Escape")  # stops it if it still plays (it may have reached the end meanwhile)
         return drawn_rate(page.evaluate("window.__shown"))
 
 
