@@ -3,7 +3,9 @@ annotation project stores them (annotators/human/store.py)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +43,26 @@ class Action:
 
 def dumps_entry(entry: Entry | None) -> str | None:
     return None if entry is None else json.dumps(entry.to_dict())
+
+
+def dumps_groups(groups: Groups) -> str:
+    """A partition as its labels row and its action row hold it."""
+    return json.dumps([list(g) for g in groups])
+
+
+def write_first_action(conn: sqlite3.Connection, label_set: str, user: str, at: str, kind: str,
+                       entries: dict[str, Entry], carried: list[str]) -> None:
+    """Action 1 of a new project setting `entries` (an import, a rescue): its row, one change per frame
+    and the frames' labels (nothing where there are no entries)."""
+    if not entries:
+        return
+    conn.execute("INSERT INTO actions VALUES (1, ?, ?, ?, ?, ?, NULL, ?, NULL)",
+                 (label_set, user, at, kind, next(iter(entries)), json.dumps(carried)))
+    for key, e in entries.items():
+        e = dataclasses.replace(e, action=1)
+        conn.execute("INSERT INTO changes VALUES (1, ?, NULL, ?)", (key, dumps_entry(e)))
+        conn.execute("INSERT INTO labels VALUES (?, ?, ?, ?, ?, ?, 1)",
+                     (label_set, key, dumps_groups(e.groups), e.state, e.by, e.at))
 
 
 def parse_entry(dataset: Dataset, key: str, entry, where: Path, line: int = 0) -> Entry:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import dataclasses
 import getpass
 import json
 import os
@@ -21,9 +20,9 @@ from pathlib import Path
 
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 from dante.frames import Dataset
-from dante.provenance import DatasetRef, now
+from dante.provenance import now
 
-from .entries import dumps_entry, parse_entry
+from .entries import parse_entry, write_first_action
 from .file_marks import Watched
 from .project_file import (
     DAMAGED_ADVICE,
@@ -37,6 +36,7 @@ from .project_file import (
     check_local,
     connect,
     damaged,
+    first_meta,
     fold,
     open_project,
     project_path,
@@ -258,9 +258,8 @@ class ProjectFile:
         if self._meta("format") is None:
             with self.conn:
                 self.conn.execute("BEGIN IMMEDIATE")
-                self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
-                    ("format", FORMAT), ("mode", self.mode), ("created", now()),
-                    ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict()))])
+                self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)",
+                                      first_meta(self.dataset, self.mode, now()))
             return
         if self._meta("format") != FORMAT:
             raise DataFormatError(self.path, 0, f"expected a {FORMAT} project, found {self._meta('format')!r}")
@@ -283,18 +282,9 @@ class ProjectFile:
         entries = {key: parse_entry(self.dataset, key, entry, *old.origins[key]) for key, entry in old.frames.items()}
         mode = self._mode_wanted or SHARED
         label_set = self.user if mode == INDEPENDENT else SHARED
+        stamp = now()
         with self.conn:
             self.conn.execute("BEGIN IMMEDIATE")
-            self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", [
-                ("format", FORMAT), ("mode", mode), ("created", now()),
-                ("dataset", json.dumps(DatasetRef.of(self.dataset).to_dict())),
+            self.conn.executemany("INSERT OR IGNORE INTO meta VALUES (?, ?)", first_meta(self.dataset, mode, stamp) + [
                 ("imported_from", json.dumps({"path": str(source), "sha256": old.sha256}))])
-            if entries:
-                first = next(iter(entries))
-                self.conn.execute("INSERT INTO actions VALUES (1, ?, ?, ?, 'import', ?, NULL, ?, NULL)",
-                                  (label_set, self.user, now(), first, json.dumps(list(entries))))
-                for key, e in entries.items():
-                    e = dataclasses.replace(e, action=1)
-                    self.conn.execute("INSERT INTO changes VALUES (1, ?, NULL, ?)", (key, dumps_entry(e)))
-                    self.conn.execute("INSERT INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)",
-                                      (label_set, key, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, 1))
+            write_first_action(self.conn, label_set, self.user, stamp, "import", entries, list(entries))

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 from dante.frames import Dataset
+from dante.provenance import DatasetRef
 from dante.resources import user_data_dir
 
 from .file_marks import SQLITE_HEADER, read_head
@@ -47,6 +48,12 @@ CREATE TABLE IF NOT EXISTS labels (
 CREATE TABLE IF NOT EXISTS assignments (
     annotator TEXT NOT NULL, first INTEGER NOT NULL, last INTEGER NOT NULL, PRIMARY KEY (annotator, first));
 """
+
+
+def first_meta(dataset: Dataset, mode: str, created: str) -> list[tuple[str, str]]:
+    """The meta rows a new project starts with: its format, mode, when it was made and its data."""
+    return [("format", FORMAT), ("mode", mode), ("created", created),
+            ("dataset", json.dumps(DatasetRef.of(dataset).to_dict()))]
 
 
 def default_annotations_path(dataset: Dataset, source: str) -> Path:

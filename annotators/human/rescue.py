@@ -14,10 +14,10 @@ import sqlite3
 from pathlib import Path
 
 from dante.frames import Dataset
-from dante.provenance import DatasetRef, now
+from dante.provenance import now
 
-from .entries import Entry, dumps_entry
-from .project_file import FORMAT, SCHEMA, SUFFIX, connect
+from .entries import Entry, write_first_action
+from .project_file import SCHEMA, SUFFIX, connect, first_meta
 
 
 def rescue_path(path: Path) -> Path:
@@ -43,18 +43,9 @@ def write_rescue(path: Path, dataset: Dataset, mode: str, label_set: str, user: 
     conn = connect(out)
     conn.executescript(SCHEMA)
     stamp = now()
-    keys = list(entries)
     with conn:
         conn.execute("BEGIN IMMEDIATE")
-        conn.executemany("INSERT INTO meta VALUES (?, ?)", [
-            ("format", FORMAT), ("mode", mode), ("created", stamp),
-            ("dataset", json.dumps(DatasetRef.of(dataset).to_dict())),
+        conn.executemany("INSERT INTO meta VALUES (?, ?)", first_meta(dataset, mode, stamp) + [
             ("rescued_from", json.dumps({"path": str(path), "why": reason, "at": stamp}))])
-        if keys:
-            conn.execute("INSERT INTO actions VALUES (1, ?, ?, ?, 'rescue', ?, NULL, ?, NULL)",
-                         (label_set, user, stamp, keys[0], json.dumps(keys[1:])))
-            for key, e in entries.items():
-                conn.execute("INSERT INTO changes VALUES (1, ?, NULL, ?)", (key, dumps_entry(e)))
-                conn.execute("INSERT INTO labels VALUES (?, ?, ?, ?, ?, ?, 1)",
-                             (label_set, key, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at))
+        write_first_action(conn, label_set, user, stamp, "rescue", entries, list(entries)[1:])
     return out, conn

@@ -35,7 +35,7 @@ from dante.frames import Dataset, Frame, Groups, canonical_groups
 from dante.provenance import now
 
 from .assignments import Assignments
-from .entries import CARRIED, REVIEWED, Action, Entry, dumps_entry, parse_entry
+from .entries import CARRIED, REVIEWED, Action, Entry, dumps_entry, dumps_groups, parse_entry
 from .file_marks import VERIFY, FileMarks, Watched
 from .project import ProjectFile
 from .project_file import SHARED, damaged
@@ -45,6 +45,11 @@ __all__ = ["CARRIED", "REVIEWED", "Action", "ProjectLabels", "Entry"]
 
 RESTORED = "restored"  # the undo history a restart found (a tab takes it back once its own is empty)
 RESTORED_DEPTH = 200  # actions of it kept: a long history would cost the start for steps nobody takes back
+
+
+def new_ledger():
+    """An empty digest of action rows (a store's, or one read afresh to compare with it)."""
+    return hashlib.blake2b(digest_size=16)
 
 
 class ProjectLabels(ProjectFile):
@@ -63,7 +68,7 @@ class ProjectLabels(ProjectFile):
         self.version = 0  # bumped at every change, so readers can cache
         self._others: set[str] = set()  # frames other writers changed since the last poll
         self.team = Assignments(self)
-        self._ledger = hashlib.blake2b(digest_size=16)  # every action row this store has seen, in order
+        self._ledger = new_ledger()  # every action row this store has seen, in order
         self._marks: FileMarks | None = None  # the files as this store last held them for writing
         self.rescued_from: Path | None = None  # the project this store stopped saving to (see _rescue)
         self.notice = ""  # why, and where its actions go now (shown by the page)
@@ -82,9 +87,12 @@ class ProjectLabels(ProjectFile):
 
     ACTION_COLUMNS = "number, label_set, by, at, kind, frame, groups, carried, reverts"
 
-    def _chain(self, rows: Iterable[tuple]) -> None:
+    def _chain(self, rows: Iterable[tuple], ledger=None):
+        """`ledger` (default: this store's, of every action row it has seen) updated with `rows` in order."""
+        ledger = self._ledger if ledger is None else ledger
         for row in rows:
-            self._ledger.update(repr(tuple(row)).encode())
+            ledger.update(repr(tuple(row)).encode())
+        return ledger
 
     # -- reading ----------------------------------------------------------------------------------
 
@@ -287,10 +295,8 @@ class ProjectLabels(ProjectFile):
         may hold pages of the file as it was before a copy was put over it."""
         fresh = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, isolation_level=None)
         try:
-            ledger = hashlib.blake2b(digest_size=16)
-            for row in fresh.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions WHERE number <= ? ORDER BY number",
-                                     (self.actions,)):
-                ledger.update(repr(tuple(row)).encode())
+            ledger = self._chain(fresh.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions WHERE number <= ? "
+                                               "ORDER BY number", (self.actions,)), new_ledger())
             if ledger.digest() != self._ledger.digest():
                 return "the project file no longer holds the actions this viewer saved (an older copy put over it?)"
             self._catch_up()
@@ -316,7 +322,7 @@ class ProjectLabels(ProjectFile):
                        f"viewer had labelled, and every action from now on, are saved in {out}")
         self.path, self.conn, self.actions, self._restored = out, conn, 1 if self.entries else 0, True
         self.files = Watched.of(out)
-        self._ledger = hashlib.blake2b(digest_size=16)
+        self._ledger = new_ledger()
         self._chain(conn.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions ORDER BY number"))
         self._marks = None  # taken at the next action, holding the rescue's write lock
         self.version += 1
@@ -331,7 +337,7 @@ class ProjectLabels(ProjectFile):
         done = after.get(key)
         try:
             row = (number, self.label_set, self.user, now(), kind, key,
-                   None if done is None else json.dumps([list(g) for g in done.groups]),
+                   None if done is None else dumps_groups(done.groups),
                    json.dumps([k for k in after if k != key]), reverts)
             self.conn.execute("INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", row)
             self.conn.executemany("INSERT INTO changes VALUES (?, ?, ?, ?)",
@@ -341,7 +347,7 @@ class ProjectLabels(ProjectFile):
                     self.conn.execute("DELETE FROM labels WHERE label_set = ? AND frame = ?", (self.label_set, k))
                 else:
                     self.conn.execute("INSERT OR REPLACE INTO labels VALUES (?, ?, ?, ?, ?, ?, ?)", (
-                        self.label_set, k, json.dumps([list(g) for g in e.groups]), e.state, e.by, e.at, number))
+                        self.label_set, k, dumps_groups(e.groups), e.state, e.by, e.at, number))
             self.conn.commit()
         except sqlite3.Error as error:
             if self._in_transaction():
