@@ -331,16 +331,14 @@ class Player:
         stop = None
         if page is not None and page.reporting and len(self.passed) > 1:  # a stop pressed once playback moved on
             stop = page.stop_time(after=page.drawn_times().get(self.passed[1].index, 0.0), timeout=1.0)
-        if page is not None and stop is not None:
-            drawn = page.drawn_times()
+        drawn = self._drawn_in_this_playback() if stop is not None else None
+        if stop is not None and drawn:
             at = stop if self.paused_at is None else min(stop, max(drawn.values()))
-            limit, start = at - 1000 * margin, drawn.get(self.passed[0].index, 0.0)
             # drawn in this playback (not on an earlier visit), and long enough before the stop
-            ok = [p for k, p in enumerate(before) if (t := drawn.get(p.index)) is not None and t <= limit
-                  and (k == 0 or t >= start)]
+            ok = [p for p in before if (t := drawn.get(p.index)) is not None and t <= at - 1000 * margin]
             if self.paused_at is None:  # a stop after a pause says when the pause came, not the reaction
                 self.reactions.stopped(at / 1000, {p.index: drawn[p.index] / 1000 for p in self.passed
-                                                   if drawn.get(p.index, -1.0) >= start})
+                                                   if p.index in drawn})
         else:
             at = self.paused_at if self.paused_at is not None else self.clock()
             ok = [p for p in before if p.shown_at <= at - margin]
