@@ -79,3 +79,10 @@ class Fixed(Annotator):
         here = [[p for p in g if p in frame.ids] for g in self.groups]
         known = {p for g in self.groups for p in g}
         return Annotation(canonical_groups(frame.ids, here + [[p] for p in frame.ids if p not in known]), A)
+
+
+def burst(store, data, n: int, start: int = 0) -> None:
+    """n saved actions, each changing a frame: every frame together, then every frame alone, and so on."""
+    for k in range(start, start + n):
+        f = data.frames[k % len(data)]
+        assert store.set(f, together(f) if (k // len(data)) % 2 == 0 else alone(f))

@@ -17,7 +17,7 @@ import pytest
 from annotators.human.project_file import journal_of
 from annotators.human.store import ProjectLabels
 
-from helpers import alone, scene, together
+from helpers import alone, burst, scene, together
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -25,12 +25,6 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture
 def data():
     return scene(5, 30, seed=3)
-
-
-def burst(store, data, n, start=0):
-    for k in range(start, start + n):
-        f = data.frames[k % len(data)]
-        assert store.set(f, together(f) if (k // len(data)) % 2 == 0 else alone(f))
 
 
 def shm_of(path: Path) -> Path:
@@ -121,7 +115,7 @@ WRITER = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import ProjectLabels
-from helpers import alone, scene, together
+from helpers import alone, burst, scene, together
 data = scene(5, 30, seed=3)
 store = ProjectLabels({path!r}, data, user="bob")
 for k in range(100000):

@@ -10,7 +10,7 @@ import torch
 from annotators.base import Annotation
 from annotators.human.online import Calibration, OnlineLearner
 from annotators.human.store import ProjectLabels
-from app.logic.playback import Player, PlaySettings
+from app.logic.playback import PageClock, Player, PlaySettings
 from app.logic.session import Session
 from app.logic.workspace import SUGGESTED, Workspace
 from dante import Dataset, Frame
@@ -393,41 +393,36 @@ def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_fra
 def test_a_stop_accepts_only_frames_the_page_drew_long_enough_before_it(tmp_path):
     """With the page reporting on its own clock: frames drawn more than the margin before the stop press are
     accepted, a frame the page never drew is not (nor any after it), whatever the server's clock says."""
-    from app.logic.playback import PageClock
-
     ws = workspace(tmp_path, frames_of([None] * 20))
-    s, clock, page = Session(ws), Clock(), PageClock()
-    player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock, page)
-    page.report("drawn", 0, 1000.0)
-    player.start()
-    for k in range(1, 8):
-        clock.now += 0.2
-        player.advance()
-        if k != 5:  # the page never drew frame 5 (it fell behind)
-            page.report("drawn", k, 1000.0 + 200 * k)
+    s, page, player = play_on_a_page(ws, 7, undrawn={5})  # the page never drew frame 5 (it fell behind)
     page.report("stop", 0, 1000.0 + 200 * 7 + 100)
     assert player.stop() == 5 and [k for k, f in enumerate(ws.dataset.frames) if ws.store.is_reviewed(f.key)] == \
         [0, 1, 2, 3, 4]
     assert s.index == 5  # back to the first frame not accepted
 
 
-def paused_with_page(tmp_path, undrawn: set[int]):
-    """Playback from frame 0 on a page reporting what it draws (every 200 ms, but not `undrawn`), paused by
-    itself at frame 4 where a newcomer appears; the page draws the pause (unless 4 is undrawn)."""
-    from app.logic.playback import PageClock
-
-    frames = frames_of([None] * 10)
-    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
-    ws = workspace(tmp_path, frames)
+def play_on_a_page(ws, steps: int, undrawn: set[int]):
+    """Accept and play from frame 0 at 5 frames/s, margin 0.4 s, `steps` frames on, on a page that reports
+    drawing each frame 200 ms after the one before (frame 0 at 1000 ms), except those in `undrawn`."""
     s, clock, page = Session(ws), Clock(), PageClock()
     player = Player(s, PlaySettings(rate=5.0, margin=0.4), clock, page)
     page.report("drawn", 0, 1000.0)
     player.start()
-    for k in range(1, 5):
+    for k in range(1, steps + 1):
         clock.now += 0.2
         player.advance()
         if k not in undrawn:
             page.report("drawn", k, 1000.0 + 200 * k)
+    return s, page, player
+
+
+def paused_with_page(tmp_path, undrawn: set[int]):
+    """Playback from frame 0 on a page reporting what it draws (but not `undrawn`), paused by itself at
+    frame 4 where a newcomer appears; the page draws the pause (unless 4 is undrawn)."""
+    frames = frames_of([None] * 10)
+    frames[4] = Frame(frames[4].key, 4.0, IDS[:5], XY[:5], np.zeros((5, 1)))
+    ws = workspace(tmp_path, frames)
+    s, page, player = play_on_a_page(ws, 4, undrawn)
     assert player.paused and s.index == 4
     return ws, s, page, player
 

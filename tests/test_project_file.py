@@ -17,13 +17,13 @@ from annotators.human.store import ProjectLabels
 from dante.errors import InputError, UserError
 
 from conftest import script
-from helpers import alone, scene, together
+from helpers import alone, burst, scene
 
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
 from annotators.human.store import ProjectLabels
-from helpers import alone, scene, together
+from helpers import alone, burst, scene, together
 data = scene(5, 30, seed=3)
 store = ProjectLabels({path!r}, data)
 for k in range(100000):
@@ -37,13 +37,6 @@ for k in range(100000):
 @pytest.fixture
 def data():
     return scene(5, 30, seed=3)
-
-
-def burst(store, data, n, start=0):
-    """n actions, each changing a frame: every frame together, then every frame alone, and so on."""
-    for k in range(start, start + n):
-        f = data.frames[k % len(data)]
-        assert store.set(f, together(f) if (k // len(data)) % 2 == 0 else alone(f))
 
 
 def test_a_burst_of_actions_is_folded_into_the_file_once_it_ends(tmp_path, data, monkeypatch):
