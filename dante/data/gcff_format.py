@@ -293,11 +293,15 @@ def id_numbers(frames: list[Frame]) -> dict[str, float] | None:
     """Each person id's number in GCFF's numeric files: None when every id is a number already, else 1, 2,
     ... in order of first appearance (written to ids.csv)."""
     ids = dict.fromkeys(p for f in frames for p in f.ids)
+    return None if all(_is_number(p) for p in ids) else {p: float(k) for k, p in enumerate(ids, 1)}
+
+
+def _is_number(text: str) -> bool:
     try:
-        [float(p) for p in ids]
-        return None
+        float(text)
     except ValueError:
-        return {p: float(k) for k, p in enumerate(ids, 1)}
+        return False
+    return True
 
 
 def segment_files(frames: list[Frame]) -> dict[str, bytes]:
@@ -331,7 +335,7 @@ def groundtruth_bytes(frames: list[Frame], number: Callable[[str], float] | None
     """GCFF's groundtruth.mat of the labelled frames: GTgroups (cells of id row vectors) and GTtimestamp
     (each one's 1-based frame index), as MATLAB reads them (cells as object arrays). `number`: each id's
     number (default: the ids are numbers; see `id_numbers`)."""
-    number = number or (lambda p: _numeric_id(p))
+    number = number or _numeric_id
     labelled = [(k, f) for k, f in enumerate(frames) if f.groups is not None]
     cells: np.ndarray = np.empty((1, len(labelled)), dtype=object)
     for c, (_, f) in enumerate(labelled):
