@@ -60,13 +60,28 @@ def test_small_frames():
     assert pair_features(np.array([[0, 0], [1, 0.0]]), np.zeros((2, 1))).shape == (2, 2, 4)
 
 
-def test_nearest_context_in_blocks_is_the_same_as_at_once(monkeypatch):
-    """Pairs taken a few at a time (bounded memory for crowds) pick the same context people."""
+def test_nearest_context_is_each_midpoints_nearest_others():
+    """The k-d tree's context of each pair is the k people nearest its midpoint, i and j left out, nearest first."""
     import dante.learn.geometry as geometry
 
     rng = np.random.default_rng(4)
     positions = rng.uniform(0, 20, (60, 2))
     pairs = geometry.ordered_pairs(60)
-    whole = geometry.nearest_context(positions, pairs, 16)
-    monkeypatch.setattr(geometry, "NEAREST_BLOCK", 60 * 7)  # seven pairs per block
-    assert np.array_equal(geometry.nearest_context(positions, pairs, 16), whole)
+    order = geometry.nearest_context(positions, pairs, 16)
+    for row in rng.choice(len(pairs[0]), 50, replace=False):
+        i, j = pairs[0][row], pairs[1][row]
+        d = np.linalg.norm(positions - (positions[i] + positions[j]) / 2, axis=1)
+        expected = [k for k in np.argsort(d) if k not in (i, j)][:16]
+        assert order[row].tolist() == [i, j, *expected]
+
+
+def test_near_pairs_are_the_ordered_pairs_closer_than_the_radius():
+    """Every ordered pair closer than the radius, none further, i-major as ordered_pairs gives them."""
+    import dante.learn.geometry as geometry
+
+    positions = np.random.default_rng(5).uniform(0, 10, (80, 2))
+    d = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+    i, j = geometry.near_pairs(positions, 2.0)
+    expected = np.nonzero((d < 2.0) & ~np.eye(80, dtype=bool))
+    assert len(i) > 0 and np.array_equal(i, expected[0]) and np.array_equal(j, expected[1])
+

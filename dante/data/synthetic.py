@@ -26,6 +26,7 @@ from dante.frames import Dataset, Frame, as_groups, wrap_angle
 PAIR_KINDS = ("vis-a-vis", "L-shape", "side-by-side")
 ANGLE_NAMES = ("head", "body")  # every simulated person has both
 MEMBER, ALONE, WALKER, TRANSIT = range(4)
+VERSION = 2  # of the simulation: raised when one seed gives another scene (2: vectorised, random draws reordered)
 
 
 @dataclass
@@ -214,12 +215,13 @@ class SceneSimulator:
         """A point of the room at least a metre clear of every formation and alone person."""
         best: np.ndarray | None = None
         best_gap = -np.inf
-        others = [(f.centre, f.radius + 0.6) for f in self.formations]
-        others += [(self.spot[p], 0.4) for p in np.flatnonzero(self.role == ALONE)]
+        alone = np.flatnonzero(self.role == ALONE)
+        anchors = np.array([f.centre for f in self.formations] + list(self.spot[alone])).reshape(-1, 2)
+        reach = np.array([f.radius + 0.6 for f in self.formations] + [0.4] * len(alone)) + radius
         margin = min(radius + 0.3, self.side / 2)
         for _ in range(60):
             point = self.rng.uniform(margin, self.side - margin, 2)
-            gap = float(min((np.linalg.norm(point - q) - r - radius for q, r in others), default=np.inf))
+            gap = float((np.linalg.norm(anchors - point, axis=1) - reach).min()) if len(anchors) else np.inf
             if gap > 1.0:
                 return point
             if gap > best_gap:
@@ -260,10 +262,13 @@ class SceneSimulator:
         self._assign_slots(f)
 
     def _events(self) -> None:
+        """Each person in a random order leaves, joins or sets off with chance change_rate per second (three
+        times that for people alone); one draw per person, decided against their role when their turn comes."""
         rate = self.config.change_rate * self.dt
-        for p in self.rng.permutation(self.config.people):
-            p = int(p)
-            if self.rng.random() >= rate * (3 if self.role[p] == ALONE else 1):
+        order = self.rng.permutation(self.config.people)
+        draws = self.rng.random(self.config.people)
+        for p, draw in zip(order[draws < 3 * rate].tolist(), draws[draws < 3 * rate].tolist()):
+            if draw >= rate * (3 if self.role[p] == ALONE else 1):
                 continue
             if self.role[p] == MEMBER and self.arrived[p]:
                 self._leave(p)
@@ -288,19 +293,25 @@ class SceneSimulator:
 
     # -- motion -----------------------------------------------------------------------------------
 
-    def _move(self, p: int, target: np.ndarray, speed: float) -> float:
-        """Step p towards target; returns the distance left."""
-        d = target - self.pos[p]
-        dist = float(np.linalg.norm(d))
-        step = min(dist, speed * self.dt)
-        self.vel[p] = d / dist * step / self.dt if dist > 1e-9 else 0.0
-        self.pos[p] += self.vel[p] * self.dt
+    def _move(self, people: np.ndarray, targets: np.ndarray, speeds: np.ndarray) -> np.ndarray:
+        """Step each of `people` towards its target at its speed; (K,) distances left."""
+        d = targets - self.pos[people]  # (K, 2)
+        dist = np.linalg.norm(d, axis=1)
+        step = np.minimum(dist, speeds * self.dt)
+        moving = dist > 1e-9
+        self.vel[people] = np.where(moving[:, None], d / np.where(moving, dist, 1.0)[:, None] * (step / self.dt)[:, None],
+                                    0.0)
+        self.pos[people] += self.vel[people] * self.dt
         return dist - step
 
-    def _turn(self, angles: np.ndarray, p: int, target: float, rate: float) -> None:
-        delta = float(wrap_angle(target - angles[p]))
+    def _turn(self, angles: np.ndarray, people: np.ndarray, targets: np.ndarray, rate: float) -> None:
+        """Turn each of `people` towards its target angle by at most `rate` radians per second."""
+        delta = wrap_angle(targets - angles[people])
         limit = rate * self.dt
-        angles[p] = float(wrap_angle(angles[p] + max(-limit, min(limit, delta))))
+        angles[people] = wrap_angle(angles[people] + np.clip(delta, -limit, limit))
+
+    def _heading(self, people: np.ndarray) -> np.ndarray:
+        return np.arctan2(self.vel[people, 1], self.vel[people, 0])
 
     def _keep_apart(self) -> None:
         """Push drifting formations and alone people's spots apart where they came within a metre."""
@@ -319,40 +330,58 @@ class SceneSimulator:
         self.spot[alone] = anchors[len(self.formations):]
 
     def _motion(self) -> None:
-        c = self.config
-        for f in self.formations:
-            f.drift = 0.9 * f.drift + self.rng.normal(0, 0.01, 2)
-            f.centre = np.clip(f.centre + f.drift * self.dt, 1.0, self.side - 1.0)
-            if f.speaker not in f.members or self.rng.random() < 0.2 * self.dt:
-                f.speaker = f.members[int(self.rng.integers(len(f.members)))]
+        if self.formations:
+            drift = 0.9 * np.array([f.drift for f in self.formations]) + self.rng.normal(0, 0.01, (len(self.formations), 2))
+            centres = np.clip(np.array([f.centre for f in self.formations]) + drift * self.dt, 1.0, self.side - 1.0)
+            new_speaker = self.rng.random(len(self.formations)) < 0.2 * self.dt
+            for f, f_drift, centre, new in zip(self.formations, drift, centres, new_speaker.tolist()):
+                f.drift, f.centre = f_drift, centre
+                if new or f.speaker not in f.members:
+                    f.speaker = f.members[int(self.rng.integers(len(f.members)))]
         self._keep_apart()
-        for p in range(c.people):
-            role = self.role[p]
-            if role == MEMBER:
-                f = self.formation_of[p]
-                left = self._move(p, f.place(p), c.step_speed if self.arrived[p] else c.walk_speed)
-                self.arrived[p] |= left < 0.3
-                facing = self._facing(p, f) if left < 0.8 else math.atan2(*self.vel[p][::-1])
-                self._turn(self.body, p, facing, 3.0)
-                look = self.pos[f.speaker] - self.pos[p] if f.speaker != p else f.centre - self.pos[p]
-                head = math.atan2(look[1], look[0]) if left < 0.8 else facing
-                head = self.body[p] + max(-1.2, min(1.2, float(wrap_angle(head - self.body[p]))))
-                self._turn(self.head, p, head, 4.0)
-            elif role == ALONE:
-                self._move(p, self.spot[p], c.step_speed)
-                if self.rng.random() < 0.1 * self.dt:
-                    self.body[p] = float(wrap_angle(self.body[p] + self.rng.normal(0, 1.0)))
-                self._turn(self.head, p, self.body[p] + self.rng.normal(0, 0.4), 3.0)
-            else:
-                left = self._move(p, self.spot[p], c.walk_speed)
-                heading = math.atan2(*self.vel[p][::-1]) if left > 0 else self.body[p]
-                self._turn(self.body, p, heading, 3.0)
-                self._turn(self.head, p, heading, 3.0)
-                if left <= 0:
-                    if role == WALKER:
-                        self.spot[p] = self.rng.uniform(0, self.side, 2)
-                    else:
-                        self.role[p] = ALONE
+        self._members_move()
+        self._alone_move()
+        self._walkers_move()
+
+    def _members_move(self) -> None:
+        """Members walk to their place (at step speed once arrived), face the o-space and look at the speaker."""
+        c = self.config
+        rows = [(p, *f.centre, f.radius, f.slots[p], f.speaker) for f in self.formations for p in f.members]
+        if not rows:
+            return
+        table = np.array(rows)
+        people, centres, speakers = table[:, 0].astype(int), table[:, 1:3], table[:, 5].astype(int)
+        places = centres + table[:, 3:4] * np.stack([np.cos(table[:, 4]), np.sin(table[:, 4])], axis=1)
+        left = self._move(people, places, np.where(self.arrived[people], c.step_speed, c.walk_speed))
+        self.arrived[people] |= left < 0.3
+        near = left < 0.8
+        to_centre = centres - self.pos[people]
+        facing = np.where(near, np.arctan2(to_centre[:, 1], to_centre[:, 0]), self._heading(people))
+        self._turn(self.body, people, facing, 3.0)
+        look = np.where((speakers != people)[:, None], self.pos[speakers] - self.pos[people], to_centre)
+        head = np.where(near, np.arctan2(look[:, 1], look[:, 0]), facing)
+        head = self.body[people] + np.clip(wrap_angle(head - self.body[people]), -1.2, 1.2)
+        self._turn(self.head, people, head, 4.0)
+
+    def _alone_move(self) -> None:
+        """People alone keep to their spot, now and then turn their body, and glance about."""
+        people = np.flatnonzero(self.role == ALONE)
+        self._move(people, self.spot[people], np.full(len(people), self.config.step_speed))
+        turns = self.rng.random(len(people)) < 0.1 * self.dt
+        self.body[people] = wrap_angle(self.body[people] + np.where(turns, self.rng.normal(0, 1.0, len(people)), 0.0))
+        self._turn(self.head, people, self.body[people] + self.rng.normal(0, 0.4, len(people)), 3.0)
+
+    def _walkers_move(self) -> None:
+        """Walkers and people changing group walk to their spot; walkers then pick another, the others stay."""
+        people = np.flatnonzero((self.role == WALKER) | (self.role == TRANSIT))
+        left = self._move(people, self.spot[people], np.full(len(people), self.config.walk_speed))
+        heading = np.where(left > 0, self._heading(people), self.body[people])
+        self._turn(self.body, people, heading, 3.0)
+        self._turn(self.head, people, heading, 3.0)
+        there = people[left <= 0]
+        walkers = there[self.role[there] == WALKER]
+        self.spot[walkers] = self.rng.uniform(0, self.side, (len(walkers), 2))
+        self.role[there[self.role[there] == TRANSIT]] = ALONE
 
     # -- output -----------------------------------------------------------------------------------
 

@@ -1,8 +1,9 @@
-"""Large synthetic scenes kept in the user's cache: the simulation steps every person every frame in
-Python (48 people x 50,000 frames take about two minutes), so a scene of CACHE_FROM person-frames or
-more is generated once, with a progress bar, and read back from an .npz in about a second
-on every later launch. The file's name holds the scene's settings and the simulation's source code, so
-a changed simulation never reads an old scene; a damaged file is generated again."""
+"""Large synthetic scenes kept in the user's cache: the simulation steps the room one time step after
+another (vectorised over people: 48 people x 50,000 frames take about 20 s on a 2-core machine), so a
+scene of CACHE_FROM person-frames or more is generated once, with a progress bar, and read back from an
+.npz in about a second on every later launch. The file's name holds the scene's settings, the
+simulation's VERSION and its source code, so a changed simulation never reads an old scene; a damaged
+file is generated again."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ CACHE_FROM = 200_000  # person-frames (people x frames) from which a scene is ca
 
 def cache_path(config: synthetic.SyntheticConfig, folder: Path) -> Path:
     code = Path(synthetic.__file__).read_bytes()
-    digest = hashlib.sha256(config.describe().encode() + b"\0" + code).hexdigest()[:20]
+    digest = hashlib.sha256(f"{config.describe()}\0{synthetic.VERSION}\0".encode() + code).hexdigest()[:20]
     return folder / "synthetic" / f"people{config.people}-frames{config.frames}-{digest}.npz"
 
 

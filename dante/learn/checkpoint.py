@@ -22,7 +22,8 @@ from dante.errors import InputError, MissingFileError
 from dante.frames import Frame, Groups
 from dante.learn.clustering import cluster_groups
 from dante.learn.device import current
-from dante.learn.geometry import features_seen_by_pairs, nearest_context, ordered_pairs, symmetric_affinities
+from dante.learn.geometry import (features_seen_by_pairs, near_pairs, nearest_context, ordered_pairs,
+                                  symmetric_affinities)
 from dante.learn.model import Dante, DanteConfig
 from dante.learn.selection import Selection
 from dante.learn.temporal import sequence_runs, smoothed_groups
@@ -74,12 +75,7 @@ class DanteModel:
     def crowd_affinities(self, frame: Frame) -> np.ndarray:
         """(N, N) affinities with each pair's CONTEXT nearest others as its context, of every pair (up to
         CROWD people) or of the pairs closer than PAIR_RADIUS (0 for the others)."""
-        if frame.n > CROWD:
-            distance = np.linalg.norm(frame.positions[:, None] - frame.positions[None], axis=-1)
-            i, j = np.nonzero((distance < PAIR_RADIUS) & ~np.eye(frame.n, dtype=bool))
-            pairs = (i, j)
-        else:
-            pairs = ordered_pairs(frame.n)
+        pairs = near_pairs(frame.positions, PAIR_RADIUS) if frame.n > CROWD else ordered_pairs(frame.n)
         if not len(pairs[0]):
             return np.zeros((frame.n, frame.n))
         order = nearest_context(frame.positions, pairs, CONTEXT)

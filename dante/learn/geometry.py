@@ -44,29 +44,39 @@ def pair_features(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarra
     return features_seen_by_pairs(positions, angles, velocity, _person_order(n, i, j))
 
 
-NEAREST_BLOCK = 1 << 21  # pair-to-person distances computed at a time (16 MB of float64): memory stays bounded
+def near_pairs(positions: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) i and (P,) j of the ordered pairs closer than `radius`, i-major: a k-d tree finds them without
+    an (N, N) matrix."""
+    from scipy.spatial import cKDTree
+
+    found = cKDTree(positions).query_pairs(radius, output_type="ndarray")  # (Q, 2), i < j, distance <= radius
+    closer = np.hypot(*(positions[found[:, 0]] - positions[found[:, 1]]).T) < radius  # strictly, as documented
+    a, b = found[closer, 0], found[closer, 1]
+    i, j = np.concatenate([a, b]), np.concatenate([b, a])
+    order = np.lexsort((j, i))
+    return i[order].astype(np.int64), j[order].astype(np.int64)
 
 
 def nearest_context(positions: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], k: int) -> np.ndarray:
     """(P, 2 + k) people of each pair: i, j, then the k others nearest to the pair's midpoint (-1 where
-    the frame has fewer), nearest first. Pairs go in blocks, so a crowd of thousands needs no (P, N)
-    matrix at once."""
+    the frame has fewer), nearest first. A k-d tree gives each midpoint's k + 2 nearest people, i and j
+    among them or not, so a crowd of thousands needs no (P, N) matrix."""
+    from scipy.spatial import cKDTree
+
     i, j = pairs
     n = len(positions)
     k_eff = min(k, n - 2)
-    step = max(1, NEAREST_BLOCK // max(n, 1))
-    blocks = [np.zeros((0, k_eff), np.int64)]
-    for start in range(0, len(i), step):
-        bi, bj = i[start:start + step], j[start:start + step]
-        mid = (positions[bi] + positions[bj]) / 2  # (B, 2)
-        d = np.hypot(mid[:, 0:1] - positions[None, :, 0], mid[:, 1:2] - positions[None, :, 1])  # (B, N)
-        rows = np.arange(len(bi))
-        d[rows, bi] = d[rows, bj] = np.inf
-        near = np.argpartition(d, k_eff - 1, axis=1)[:, :k_eff] if k_eff > 0 else np.zeros((len(bi), 0), np.int64)
-        blocks.append(np.take_along_axis(near, np.argsort(np.take_along_axis(d, near, axis=1), axis=1), axis=1))
-    near = np.concatenate(blocks)
     pad = np.full((len(i), k - k_eff), -1, np.int64)
-    return np.concatenate([i[:, None], j[:, None], near, pad], axis=1)
+    if k_eff <= 0 or not len(i):
+        return np.concatenate([i[:, None], j[:, None], np.zeros((len(i), max(k_eff, 0)), np.int64), pad], axis=1)
+    mid = (positions[i] + positions[j]) / 2  # (P, 2)
+    _, near = cKDTree(positions).query(mid, k=k_eff + 2)  # (P, k + 2) nearest first
+    near = near.reshape(len(i), k_eff + 2).astype(np.int64)
+    others = (near != i[:, None]) & (near != j[:, None])
+    rank = np.cumsum(others, axis=1)  # the kth other person of each row sits where rank reaches k
+    keep = others & (rank <= k_eff)
+    context = near[keep].reshape(len(i), k_eff)  # at least k of the k + 2 are neither i nor j
+    return np.concatenate([i[:, None], j[:, None], context, pad], axis=1)
 
 
 def features_seen_by_pairs(positions: np.ndarray, angles: np.ndarray, velocity: np.ndarray | None,
