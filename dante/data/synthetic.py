@@ -299,8 +299,8 @@ class SceneSimulator:
         dist = np.linalg.norm(d, axis=1)
         step = np.minimum(dist, speeds * self.dt)
         moving = dist > 1e-9
-        self.vel[people] = np.where(moving[:, None], d / np.where(moving, dist, 1.0)[:, None] * (step / self.dt)[:, None],
-                                    0.0)
+        speed = np.where(moving, step / self.dt / np.where(moving, dist, 1.0), 0.0)  # (K,) per metre left
+        self.vel[people] = d * speed[:, None]
         self.pos[people] += self.vel[people] * self.dt
         return dist - step
 
@@ -331,9 +331,10 @@ class SceneSimulator:
 
     def _motion(self) -> None:
         if self.formations:
-            drift = 0.9 * np.array([f.drift for f in self.formations]) + self.rng.normal(0, 0.01, (len(self.formations), 2))
+            count = len(self.formations)
+            drift = 0.9 * np.array([f.drift for f in self.formations]) + self.rng.normal(0, 0.01, (count, 2))
             centres = np.clip(np.array([f.centre for f in self.formations]) + drift * self.dt, 1.0, self.side - 1.0)
-            new_speaker = self.rng.random(len(self.formations)) < 0.2 * self.dt
+            new_speaker = self.rng.random(count) < 0.2 * self.dt
             for f, f_drift, centre, new in zip(self.formations, drift, centres, new_speaker.tolist()):
                 f.drift, f.centre = f_drift, centre
                 if new or f.speaker not in f.members:
