@@ -22,8 +22,13 @@ from dante.errors import InputError, MissingFileError
 from dante.frames import Frame, Groups
 from dante.learn.clustering import cluster_groups
 from dante.learn.device import current
-from dante.learn.geometry import features_seen_by_pairs, near_pairs, nearest_context, ordered_pairs
-from dante.learn.geometry import symmetric_affinities
+from dante.learn.geometry import (
+    features_seen_by_pairs,
+    near_pairs,
+    nearest_context,
+    ordered_pairs,
+    symmetric_affinities,
+)
 from dante.learn.model import Dante, DanteConfig
 from dante.learn.selection import Selection
 from dante.learn.temporal import sequence_runs, smoothed_groups
