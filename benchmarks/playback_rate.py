@@ -6,7 +6,8 @@ Runs `dante-viewer --dataset salsa` (the data from DANTE_DATA_DIR or the cache),
 headless chromium (software GL, as on the machines without a GPU), waits for the background warm-up to
 finish, presses Accept and play at the given rate (playing on after the pauses the page makes at first),
 and counts, with requestAnimationFrame in the page, each frame number it shows; prints the best two
-seconds of steady playing per window size and repeat, and the machine.
+seconds of steady playing per window size and repeat, and the machine. `--dpr auto` (the default) leaves
+the canvas's resolution to the page, as a person gets it; `--dpr 1` pins it (the worst case).
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ from dante.provenance import machine
 HERE = Path(__file__).resolve().parent
 
 
-def measure(url: str, pid: int, size: tuple[int, int], rate: float, frames: int, seconds: float = 20.0) -> float:
-    with browser_page(url, *size) as page:
+def measure(url: str, pid: int, size: tuple[int, int], rate: float, frames: int, seconds: float = 20.0,
+            dpr: str | None = None) -> float:
+    with browser_page(url, *size, dpr=dpr) as page:
         page.get_by_text(f"Frame 1 / {frames}").wait_for(timeout=60000)
         wait_until_idle(pid)
         page.get_by_label("Accept and play rate (frames/s)").fill(f"{rate:g}")
@@ -48,9 +50,11 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--dataset", default="salsa", help="what plays (SALSA from DANTE_DATA_DIR or the cache)")
     p.add_argument("--seconds", type=float, default=20.0, help="how long each run plays")
+    p.add_argument("--dpr", default="auto", help="the canvas's device pixel ratio: 'auto' (the page's default: viser "
+                                                  "lowers it to 0.75 while drawing is slow) or a number such as 1")
     args = p.parse_args()
     frames = len(load_dataset(args.dataset))
-    print(f"machine: {machine()}; asked for {args.rate:g} frames/s")
+    print(f"machine: {machine()}; asked for {args.rate:g} frames/s; device pixel ratio {args.dpr}")
     for size in args.sizes.split(","):
         width, height = (int(v) for v in size.split("x"))
         rates = []
@@ -59,7 +63,7 @@ def main() -> None:
                 viewer = Viewer("--dataset", args.dataset, "--annotations", str(Path(tmp) / "play.sqlite"))
                 try:
                     rates.append(measure(viewer.url, viewer.proc.pid, (width, height), args.rate, frames,
-                                         args.seconds))
+                                         args.seconds, None if args.dpr == "auto" else args.dpr))
                 finally:
                     viewer.stop()
         print(f"{size}: {', '.join(f'{r:.1f}' for r in rates)} frames drawn per second (best 2 s of each run)")

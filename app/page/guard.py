@@ -202,12 +202,15 @@ def tab_key(server, client_id: int) -> str | None:
 
 
 def with_script(response) -> None:
-    """Put WEBSOCKET_SCRIPT first in the page's head (before viser's client reads its address)."""
+    """Put WEBSOCKET_SCRIPT first in the page's head (before viser's client reads its address), and the
+    page's set-up of its canvas (app/page/overlays.py) before viser makes it."""
     import gzip
+
+    from app.page.overlays import CANVAS_SCRIPT
 
     zipped = response.headers.get("Content-Encoding") == "gzip"
     page = gzip.decompress(response.body) if zipped else response.body
-    page = page.replace(b"<head>", b"<head>" + WEBSOCKET_SCRIPT, 1)
+    page = page.replace(b"<head>", b"<head>" + WEBSOCKET_SCRIPT + CANVAS_SCRIPT, 1)
     response.body = gzip.compress(page) if zipped else page
     del response.headers["Content-Length"]  # websockets' Headers keeps every value set: replace, not add
     response.headers["Content-Length"] = str(len(response.body))

@@ -105,10 +105,11 @@ FIRST_FRAME_SHOWN = """() => document.querySelector('.dante-frame-info b')
   || /frames\\/s drawn · \\d+ people/.test(document.body.innerText)"""
 
 
-def open_page(context, url: str):
-    """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed."""
+def open_page(context, url: str, dpr: str | None = "1"):
+    """A new tab on `url`, connected, with the scene drawn and the software-GL toast closed; its canvas at
+    device pixel ratio `dpr` (None: viser's own, which lowers it while the page draws slowly)."""
     page = context.new_page()
-    page.goto(url + ("&" if "?" in url else "/?") + "fixedDpr=1")
+    page.goto(url + (("&" if "?" in url else "/?") + f"fixedDpr={dpr}" if dpr else ""))
     page.wait_for_selector("canvas", timeout=30000)
     page.get_by_role("tab").first.wait_for(timeout=30000)  # the control panel's tabs are built
     page.wait_for_function(FIRST_FRAME_SHOWN, timeout=30000)
@@ -144,10 +145,10 @@ def close_notifications(page) -> None:
 
 
 @contextmanager
-def browser_page(url: str, width: int = 1280, height: int = 800):
-    """One tab of a fresh browser on `url`."""
+def browser_page(url: str, width: int = 1280, height: int = 800, dpr: str | None = "1"):
+    """One tab of a fresh browser on `url` (`dpr` as open_page takes it)."""
     with browser(width, height) as context:
-        yield open_page(context, url)
+        yield open_page(context, url, dpr)
 
 
 def top_down_pixel(page, point, lo, hi, z: float = 0.6):

@@ -24,6 +24,43 @@ PAGE_STYLE = ("<style>[role=tab]>div:first-child{display:none !important}"
               ".dante-legend{height:4.6em;overflow-y:auto;padding:0 10px}"
               ".dante-fixes{height:1.35em;line-height:1.35em;overflow:hidden;white-space:nowrap;text-overflow:ellipsis;"
               "font-size:13px;padding:0 10px}</style>")
+# The page's canvas, set up in the page's head (app/page/guard.py puts this first there) before viser makes
+# its WebGL context:
+# - software GL (SwiftShader, llvmpipe: machines without a GPU) draws it without multisampling, which such a
+#   browser pays for at every render (RESULTS.md, "The page's speed"); a GPU keeps antialiasing;
+# - each render of the scene is noted (its start: three.js clears the canvas first), so that the page says a
+#   frame was drawn only once a render that began after the frame reached the page has ended (PAGE_SCRIPT).
+CANVAS_SCRIPT = b"""<script>(() => {
+  const getContext = HTMLCanvasElement.prototype.getContext;
+  let software = null;
+  window.danteRenderStart = -1;
+  function isSoftware() {
+    if (software !== null) return software;
+    software = false;
+    try {
+      const probe = getContext.call(document.createElement('canvas'), 'webgl');
+      const info = probe && probe.getExtension('WEBGL_debug_renderer_info');
+      const renderer = info ? String(probe.getParameter(info.UNMASKED_RENDERER_WEBGL)) : '';
+      software = /swiftshader|llvmpipe|softpipe|software/i.test(renderer);
+      const lose = probe && probe.getExtension('WEBGL_lose_context');
+      if (lose) lose.loseContext();
+    } catch (e) {}
+    window.danteSoftwareGL = software;
+    return software;
+  }
+  HTMLCanvasElement.prototype.getContext = function (kind, options) {
+    const webgl = kind === 'webgl2' || kind === 'webgl';
+    if (webgl && isSoftware()) options = Object.assign({}, options, {antialias: false});
+    const context = getContext.call(this, kind, options);
+    if (webgl && context && !context.danteClear) {
+      context.danteClear = context.clear;
+      context.clear = function (mask) {
+        if (this.getParameter(this.FRAMEBUFFER_BINDING) === null) window.danteRenderStart = performance.now();
+        return this.danteClear(mask); };
+    }
+    return context;
+  };
+})();</script>"""
 # The page's two habits viser has no setting for, run once per page:
 # - Enter in a text or number box (the Frame box above all) ends the typing: the box lets go of the focus,
 #   so the next key is a shortcut again; a clicked button or panel tab lets go of it too (else Enter would
@@ -48,11 +85,13 @@ function report(kind, frame, at) { if (!token || !tabKey) return;
   fetch('/dante/report?token=' + encodeURIComponent(token) + '&tab=' + tabKey + '&kind=' + kind + '&frame='
         + frame + '&at=' + (at === undefined ? performance.now().toFixed(1) : at), {cache: 'no-store'})
     .catch(function () {}); }
-var lastFrame = null;
+var lastFrame = null, waiting = null;  // waiting: [frame, when it reached the page]
+function drawnYet() {  // after a frame's tasks: a render that began once the frame was here has ended
+  if (waiting && window.danteRenderStart > waiting[1]) { report('drawn', waiting[0]); waiting = null; } }
 (function watch() { var node = document.querySelector('.dante-frame-info b');
   var m = node && node.textContent.match(/^Frame (\\d+) \\//);
-  if (m && m[1] !== lastFrame) { lastFrame = m[1]; var f = +m[1];
-    requestAnimationFrame(function () { report('drawn', f); }); }
+  if (m && m[1] !== lastFrame) { lastFrame = m[1]; waiting = [+m[1], performance.now()]; }
+  if (waiting) setTimeout(drawnYet, 0);
   requestAnimationFrame(watch); })();
 document.addEventListener('keydown', function (e) { var t = e.target;
   if (t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA')) return;

@@ -59,6 +59,26 @@ def cylinder_mesh(radius: float, height: float, segments: int = 20) -> tuple[np.
     return vertices, faces.astype(np.int32)
 
 
+def ray_meets_body(origin, direction, positions: np.ndarray, size: float = 1.0, margin: float = 0.05) -> bool:
+    """Whether a ray (world frame) meets one of the upright bodies standing at `positions` (N, 2), each
+    BODY_RADIUS wide and BODY_HEIGHT tall times `size`, give or take `margin` metres: it does exactly
+    when the part of the ray between the bodies' top and the floor passes that close to a centre."""
+    o, d = np.asarray(origin, float), np.asarray(direction, float)
+    if not len(positions):
+        return False
+    top = BODY_HEIGHT * size
+    if abs(d[2]) > 1e-9:
+        t = np.sort([(top - o[2]) / d[2], -o[2] / d[2]])
+    else:  # level: the whole ray where it runs at body height, else nowhere
+        t = np.array([0.0, 1e4]) if 0 <= o[2] <= top else np.array([-1.0, -1.0])
+    t = np.clip(t, 0.0, None)
+    a, b = o[:2] + t[0] * d[:2], o[:2] + t[1] * d[:2]  # the ray's stretch at body height, seen from above
+    ab = b - a
+    along = np.clip((positions - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    nearest = a + along[:, None] * ab
+    return bool((np.linalg.norm(positions - nearest, axis=1) <= BODY_RADIUS * size + margin).any())
+
+
 def ring_mesh(inner: float, outer: float, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
     """A flat annulus on z = 0, visible from above."""
     a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
@@ -131,6 +151,9 @@ class SceneView:
         self.marks: Any = None
         self.selection: Any = None
         self.edges: Any = None
+        self.drawn = (np.zeros((0, 2)), 1.0)  # the people's floor positions in this view and their size, as drawn
+        if on_floor_click is not None:  # a click on the canvas that meets nobody's body is a click on the floor
+            self.scene.on_click()(self._clicked)
         self.root = self.scene.add_frame(prefix, show_axes=False, position=(offset[0], offset[1], 0.0))
         self.heads = self.scene.add_arrows(f"{prefix}/people/heads", np.zeros((0, 2, 3)), scene_rgb(HEAD),
                                            shaft_radius=0.03, head_radius=0.075, head_length=0.14)
@@ -161,12 +184,16 @@ class SceneView:
             self.scene.add_line_segments(f"{self.prefix}/floor/{name}", np.array(lines, np.float32),
                                          colour,  # lines take sRGB as it is (meshes need scene_rgb)
                                          thickness=1.5 if step == 1.0 else 1.0, thickness_units="screen")
-        if self.on_floor_click is not None:  # an invisible plane under the people catches clicks on empty floor
-            plane = self.scene.add_box(f"{self.prefix}/floor/plane", color=(255, 255, 255),
-                                       dimensions=(float(x1 - x0), float(y1 - y0), 0.001),
-                                       position=(float(x0 + x1) / 2, float(y0 + y1) / 2, -0.02), opacity=0.0)
-            plane.on_click(lambda _e: self.on_floor_click())
         self.title.position = (float(centre[0]), float(hi[1]) + 0.8, 0.0)
+
+    def _clicked(self, event) -> None:
+        """Any plain click on the canvas (viser sends it after a person's own click): the floor's where the
+        pointer's ray passes by every body. (A transparent plane under the people used to catch these:
+        software GL shaded it over the whole canvas at every render, most of each frame's cost.)"""
+        positions, size = self.drawn
+        world = positions + np.asarray(self.offset)
+        if self.on_floor_click is not None and not ray_meets_body(event.ray_origin, event.ray_direction, world, size):
+            self.on_floor_click()
 
     def _dragged(self, event) -> None:
         """A person let go of after a drag: where the pointer's ray meets the floor plane at the grab point's
@@ -206,6 +233,7 @@ class SceneView:
         n = len(d.ids)
         if n != self.n:
             self._rebuild(n)
+        self.drawn = (np.asarray(d.positions, float).copy(), float(d.marker))
         z = np.zeros((n, 1), np.float32)
         self.bodies.batched_positions = np.c_[d.positions, z].astype(np.float32)
         self.bodies.batched_scales = np.full(n, d.marker, np.float32)
