@@ -28,6 +28,7 @@ from _server_tab import ServerAsClient
 from annotators.human.store import ProjectLabels
 from annotators.methods import page_layers
 from app.logic.palette import ALONE, PALETTE
+from app.page.headless import arm, armed
 from app.page.viewer_page import ViewerApp, ViewerTab
 from dante import load_dataset
 from dante.provenance import machine
@@ -159,6 +160,62 @@ def first_frame_seconds(name: str) -> float:
             viewer.stop()
 
 
+# In the page: when the timeline's span (its first frame and count) next differs from `was`: page clock, ms.
+SPAN_DRAWN = """(was) => new Promise((done) => {
+  (function look() { const d = document.querySelector('.dante-timeline-data');
+    const now = d ? d.dataset.first + '/' + d.dataset.frames : was;
+    if (now !== was) { done([now, performance.now()]); return; }
+    requestAnimationFrame(look); })(); })"""
+SPAN = """() => { const d = document.querySelector('.dante-timeline-data');
+  return d.dataset.first + '/' + d.dataset.frames; }"""
+
+
+def timed_in_page(page, act, wait: str, arg) -> float:
+    """Seconds from `act()` (a key, a wheel or a click, sent now on the page's clock) to what `wait` waits for."""
+    arm(page, wait, arg)
+    start = page.evaluate("performance.now()")
+    act()
+    answer = armed(page)
+    return float("nan") if answer is None else (answer[1] - start) / 1000  # nan: never drawn within 30 s
+
+
+def browser_step_seconds(name: str, repeats: int = 3) -> dict[str, list[float]]:
+    """In a browser at 1366x768 on `name` (a long recording): seconds from N to the next frame drawn, from a
+    wheel step over the timeline to its new span shown, and from a click on the timeline to that frame drawn."""
+    from app.page.headless import (
+        READOUT_DRAWN,
+        SHOWN,
+        Viewer,
+        browser,
+        frame_other_than,
+        open_page,
+        wait_until_idle,
+    )
+
+    out: dict[str, list[float]] = {"step (N)": [], "timeline zoom (wheel)": [], "timeline click": []}
+    with tempfile.TemporaryDirectory() as tmp, browser(1366, 768) as context:
+        viewer = Viewer("--dataset", name, "--annotations", str(Path(tmp) / "c.sqlite"))
+        try:
+            page = open_page(context, viewer.url, dpr=None)
+            wait_until_idle(viewer.proc.pid)
+            page.mouse.click(900, 400)  # on the canvas: the keys go to the page
+            track = page.locator(".mantine-Slider-track").first.bounding_box()
+            for k in range(repeats):
+                out["step (N)"].append(timed_in_page(page, lambda: page.keyboard.press("n"), READOUT_DRAWN,
+                                                     frame_other_than(page.evaluate(SHOWN))))
+                page.mouse.move(track["x"] + track["width"] * (0.3 + 0.2 * k), track["y"] + track["height"] / 2)
+                out["timeline zoom (wheel)"].append(timed_in_page(page, lambda: page.mouse.wheel(0, -120), SPAN_DRAWN,
+                                                                  page.evaluate(SPAN)))
+                time.sleep(0.3)  # past the page's wheel burst guard
+            for k in range(repeats):
+                x, y = track["x"] + track["width"] * (0.2 + 0.25 * k), track["y"] + track["height"] / 2
+                out["timeline click"].append(timed_in_page(page, lambda x=x, y=y: page.mouse.click(x, y),
+                                                           READOUT_DRAWN, frame_other_than(page.evaluate(SHOWN))))
+        finally:
+            viewer.stop()
+    return out
+
+
 def big_inputs(folder: Path) -> dict[str, Path]:
     """Two CSVs the viewer must stay responsive on: 3 frames of 2,000 people, 50,000 frames of 20."""
     from dante import SyntheticConfig, generate
@@ -241,6 +298,9 @@ def main() -> None:
                       flush=True)
             if not args.no_browser:
                 print(f"launch to first drawn frame, {name}: {first_frame_seconds(name):.1f} s", flush=True)
+                for what, seconds in browser_step_seconds(name).items():
+                    print(f"in the browser at 1366x768, {name}, {what}: {', '.join(f'{t:.2f}' for t in seconds)} s "
+                          f"(input to drawn)", flush=True)
         return
     for name in names(args.switch):
         median, p95, edges = switch_times(name, args.frames)

@@ -101,3 +101,22 @@ def test_the_playback_rate_benchmark_runs_on_a_tiny_case():
     out = run("playback_rate.py", "--dataset", "synthetic:people=6,frames=60,seed=3", "--sizes", "640x400",
               "--repeats", "1", "--seconds", "3")
     assert "frames drawn per second" in out
+
+
+@pytest.mark.browser
+@needs_browser
+def test_the_long_recording_benchmark_times_steps_zooms_and_clicks_in_a_browser():
+    """viewer_speed.py --scale measures each input to its drawing in the page (three times each)."""
+    out = run("viewer_speed.py", "--scale", "synthetic:people=6,frames=400,seed=3")
+    for what in ("step (N)", "timeline zoom (wheel)", "timeline click"):
+        line = next(x for x in out.splitlines() if what in x)
+        assert len(line.split(": ")[-1].split(",")) == 3 and "nan" not in line, line
+
+
+@pytest.mark.browser
+@needs_browser
+def test_the_many_pages_benchmark_times_every_press_and_finds_nothing_lost():
+    """pages_load.py on two pages of a tiny scene: both kinds of press timed, every accepted frame kept."""
+    out = run("pages_load.py", "--dataset", TINY, "--pages", "2", "--rounds", "2", "--size", "800x500")
+    assert "step (N) to drawn: median" in out and "accept (Enter) to drawn: median" in out, out[-2000:]
+    assert "frames accepted: 4; in the project after the viewer stopped: 4 (none lost)" in out, out[-2000:]

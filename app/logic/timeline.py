@@ -10,20 +10,28 @@ FRAME_PIXELS = 10  # the most a frame may be widened to on the track
 ZOOM = 0.5  # one wheel step in halves the frames shown (out: doubles them)
 
 
-def timeline_ticks(first: int, last: int, most: int = 7) -> list[int]:
+TRACK_DIGITS = 36  # the timeline's width at 1366x768 in digits of its labels (measured: 256 px, 7 px a digit)
+
+
+def timeline_ticks(first: int, last: int, most: int = 7, width: float = TRACK_DIGITS) -> list[int]:
     """Frame numbers (1-based, first..last) to mark under the timeline: both ends and round steps between,
-    at most `most`, so that 1..1,145 reads 1, 200, 400, ..., 1145."""
+    at most `most`, so that 1..1,145 reads 1, 200, 400, ..., 1145; a mark is left out where its label
+    would come within a digit of its neighbour's on a track `width` digits wide."""
     if last < first:
         return []
     if last == first:
         return [first]
     raw = (last - first) / (most - 1)
     step = next(m * 10 ** e for e in range(0, 9) for m in (1, 2, 5) if m * 10 ** e >= raw)
-    ticks = [first] + [t for t in range((first // step + 1) * step, last, step) if t > first]
-    if len(ticks) > 1 and ticks[1] - first < step / 2:
-        ticks.pop(1)  # too close to the first one to read apart
-    if last - ticks[-1] < step / 2 and len(ticks) > 1:
-        ticks.pop()  # ... or to the last one
+    between = [t for t in range((first // step + 1) * step, last, step) if t > first]
+
+    def apart(a: int, b: int) -> bool:  # labels centred on their marks, a digit between them
+        return (b - a) / (last - first) * width >= (len(str(a)) + len(str(b))) / 2 + 1
+
+    ticks = [first]
+    for t in between:
+        if apart(ticks[-1], t) and apart(t, last):
+            ticks.append(t)
     return ticks + [last]
 
 

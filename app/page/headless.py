@@ -245,3 +245,36 @@ COUNT_FRAMES = """() => {
   };
   look();
 }"""
+
+
+# In the page: once the frame readout (its text) matches the regular expression `re`, the frame's number and
+# when a render of the canvas that began after that had ended (app/page/overlays.py notes each render's start),
+# on the page's clock (ms). A step to another frame: frame_other_than(k); an accept: reviewed_at(k).
+READOUT_DRAWN = """(re) => new Promise((done) => {
+  let seen = null;
+  (function look() { const box = document.querySelector('.dante-frame-info');
+    const text = box ? box.textContent : '', m = text.match(/^Frame (\\d+) \\//);
+    if (!seen && m && new RegExp(re).test(text)) seen = [+m[1], performance.now()];
+    if (seen && window.danteRenderStart > seen[1]) { setTimeout(() => done([seen[0], performance.now()]), 0); return; }
+    requestAnimationFrame(look); })(); })"""
+SHOWN = """() => +document.querySelector('.dante-frame-info b').textContent.match(/^Frame (\\d+) \\//)[1]"""
+
+
+def frame_other_than(k: int) -> str:
+    return rf"^Frame (?!{k} /)\d+ /"
+
+
+def reviewed_at(k: int) -> str:
+    return rf"^Frame {k} /.* · reviewed ·"
+
+
+def arm(page, waiter: str, arg) -> None:
+    """Start `waiter` (JavaScript: a function of one argument giving a promise, as READOUT_DRAWN) in the page
+    now, before the input it waits on; `armed(page)` then gives what it resolved to."""
+    page.evaluate(f"(a) => {{ window.__until = ({waiter})(a); }}", arg)
+
+
+def armed(page, timeout: float = 30.0):
+    """What the waiter `arm` started resolved to, or None where it did not within `timeout` seconds."""
+    return page.evaluate("(ms) => Promise.race([window.__until, new Promise((r) => setTimeout(() => r(null), ms))])",
+                         timeout * 1000)
