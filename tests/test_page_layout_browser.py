@@ -242,3 +242,29 @@ def test_the_timeline_zooms_pans_and_its_readout_and_range_follow(tmp_path):
             a, b = ends()
             assert abs(a - 800) <= 20 and abs(b - 1200) <= 20, (a, b)
             assert frame_shown(page) == here  # the drag zoomed the view, it did not move the frame
+
+
+LAYOUT = """() => {
+  const box = (s) => document.querySelector(s).getBoundingClientRect();
+  const info = document.querySelector('.dante-frame-info'), fixes = document.querySelector('.dante-fixes');
+  const items = [...document.querySelectorAll('.dante-legend > span')];
+  const marks = [...document.querySelector('.mantine-Slider-root').querySelectorAll('.mantine-Slider-markLabel')]
+    .map((m) => m.getBoundingClientRect()).sort((a, b) => a.left - b.left);
+  return {infoClipped: info.scrollHeight > info.clientHeight + 1, fixesCut: fixes.scrollWidth > fixes.clientWidth + 1,
+          itemsSplit: items.filter((s) => s.getClientRects().length > 1).length, items: items.length,
+          legendIntoFixes: box('.dante-legend').bottom > box('.dante-fixes').top + 1,
+          marksOverlap: marks.slice(1).filter((m, k) => m.left < marks[k].right).length, marks: marks.length};
+}"""
+
+
+def test_at_1366x768_with_a_dozen_groups_nothing_in_the_panel_is_cut_or_overlaps(tmp_path):
+    """The frame readout fits its box, the fixes hint is whole, no legend item is split over two lines and
+    the legend scrolls in its own box above the fixes line, and the timeline's numbers never overlap."""
+    with running("--dataset", "synthetic:people=44,frames=1200,seed=5", "--annotations",
+                 str(tmp_path / "a.sqlite")) as viewer:
+        with browser_page(viewer.url, *LAPTOP) as page:
+            wait_for(lambda: page.locator(".dante-legend > span").count() >= 12)
+            layout = page.evaluate(LAYOUT)
+            assert layout["items"] >= 12 and layout["marks"] >= 3, layout
+            assert not (layout["infoClipped"] or layout["fixesCut"] or layout["legendIntoFixes"]), layout
+            assert layout["itemsSplit"] == 0 and layout["marksOverlap"] == 0, layout

@@ -121,10 +121,20 @@ def test_the_timeline_is_numbered_in_round_steps():
     """The timeline's marks: the first and last frame and round steps between, readable at 1,145 frames."""
     from app.logic.timeline import timeline_ticks
 
-    assert timeline_ticks(1, 1145) == [1, 200, 400, 600, 800, 1000, 1145]
+    assert timeline_ticks(1, 1145) == [1, 200, 400, 600, 800, 1145]  # 1000 would touch 1145's label
     assert timeline_ticks(1, 320) == [1, 100, 200, 320] and timeline_ticks(1, 2) == [1, 2]
     assert timeline_ticks(1, 0) == []
     assert timeline_ticks(301, 360) == [301, 310, 320, 330, 340, 350, 360]  # a zoomed span: round steps within
+
+
+def test_timeline_marks_leave_a_digit_between_their_labels():
+    """However zoomed, no two marks' labels (centred, one digit wide per digit) come within a digit."""
+    from app.logic.timeline import TRACK_DIGITS, timeline_ticks
+
+    for first, last in ((1, 1145), (24404, 25404), (1, 50000), (99, 131), (1000, 1145), (1, 9)):
+        ticks = timeline_ticks(first, last)
+        for a, b in zip(ticks, ticks[1:]):
+            assert (b - a) / (last - first) * TRACK_DIGITS >= (len(str(a)) + len(str(b))) / 2 + 1, (first, last, ticks)
 
 
 def test_the_scale_bar_shows_a_round_length_of_a_readable_size():

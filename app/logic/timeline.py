@@ -10,7 +10,7 @@ FRAME_PIXELS = 10  # the most a frame may be widened to on the track
 ZOOM = 0.5  # one wheel step in halves the frames shown (out: doubles them)
 
 
-TRACK_DIGITS = 36  # the timeline's width at 1366x768 in digits of its labels (measured: 256 px, 7 px a digit)
+TRACK_DIGITS = 39  # the timeline's width at 1366x768 in digits of its marks (measured: 197 px, 5 px a digit at 8.9 px)
 
 
 def timeline_ticks(first: int, last: int, most: int = 7, width: float = TRACK_DIGITS) -> list[int]:

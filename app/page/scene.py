@@ -316,7 +316,7 @@ def legend_html(rows: Sequence[LegendRow]) -> str:
     marks = {"swatch": lambda r: dot(r.rgb), "ring": lambda r: dot(r.rgb, ring=True),
              "arrow": lambda r: f"{bar(r.rgb, 3 if r.rgb == HEAD else 2)}&#9656;",
              "edges": lambda r: f"{bar(EDGE_LOW, 2)}{bar(r.rgb, 5)}"}
-    items = [f"{marks[r.kind](r)} {r.text}" for r in rows]
+    items = [f'<span style="white-space:nowrap">{marks[r.kind](r)} {r.text}</span>' for r in rows]  # never split
     return '<div class="dante-legend" style="font-size:12px;line-height:1.5">' + " &nbsp; ".join(items) + "</div>"
 
 
@@ -329,6 +329,6 @@ def fixes_html(selected: Sequence[str], fixes: Sequence) -> str:
                  + " · ".join(f"<b>{k}</b> {html.escape(f.label())}" for k, f in enumerate(fixes, 1)))
     else:
         text = (f"{len(selected)} selected: G new group, J join, X alone" if len(selected) > 1 else
-                "Click a person for their likeliest fixes (keys 1–3); drag one onto another to join them")
+                "Click a person for fixes (1–3); drag onto another to join")
         shown = html.escape(text) if selected else f'<span style="color:#777">{html.escape(text)}</span>'
     return f'<div class="dante-fixes" title="{html.escape(text)}">{shown}</div>'

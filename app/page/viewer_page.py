@@ -136,7 +136,7 @@ class ViewerTab(Tab):
         self.gui_frame = gui.add_slider("Frame", 1, max(n, 1), 1, 1, disabled=n < 2,
                                         marks=tuple((t, str(t)) for t in self.span.ticks()) or None,
                                         hint="the timeline: grey not reviewed (darker where the model is less "
-                                             "sure), light green carried, dark green reviewed, orange the shown "
+                                             "sure), light green carried, dark green reviewed, vermillion the shown "
                                              "layer disagrees; a click goes to that frame; the wheel zooms, "
                                              "shift+wheel pans, shift+drag zooms to a span, a double click "
                                              "shows every frame")
@@ -423,11 +423,13 @@ class ViewerTab(Tab):
                 mistake = "counting mistakes…"
             else:
                 k, total = s.mistake_position(known[1])
-                mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame(s)"
+                mistake = f"mistake {k} of {total}" if k else f"{total} mistake frame{'' if total == 1 else 's'}"
             since = f.time - self.app.dataset.frames[0].time
             waiting = f" · computing {plain(s.layer)}'s groups…" if s.drawn_pending == s.index else ""
+            parts = [f"t = {since:.1f} s", f"{f.n} people", state, mistake]  # the lines break between parts only
             self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {s.index + 1} / {n}</b> · '
-                                           f"t = {since:.1f} s · {f.n} people · {state} · {mistake}{waiting}</div>")
+                                           + " · ".join(f'<span style="white-space:nowrap">{x}</span>' for x in parts)
+                                           + f"{waiting}</div>")
             shown = s.shown()
             rows = legend_rows(shown, self.ws.colours(s.index, shown), f.has_body,
                                self.ws.group_ids(s.index, shown))
