@@ -100,9 +100,8 @@ def browser(width: int = 1280, height: int = 800):
         shutil.rmtree(profile, ignore_errors=True)
 
 
-# The first frame's readout is in the panel (a dataset's "Frame 1 / N", a live page's "... frames/s drawn · N people").
-FIRST_FRAME_SHOWN = """() => document.querySelector('.dante-frame-info b')
-  || /frames\\/s drawn · \\d+ people/.test(document.body.innerText)"""
+# The first frame's readout is in the panel: a dataset's "Frame 1 / N", a live page's "Frame 1 / live".
+FIRST_FRAME_SHOWN = """() => document.querySelector('.dante-frame-info b')"""
 
 
 def open_page(context, url: str, dpr: str | None = "1"):

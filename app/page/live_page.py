@@ -24,6 +24,7 @@ from app.logic.palette import legend_rows
 from app.logic.review import f1_line, wrong_group
 from app.logic.text import plain
 from app.page.base import App, Tab
+from app.page.guard import tab_key
 from app.page.scene import legend_html
 from dante.data.recording import Recorder
 from dante.frames import Frame, real_groups
@@ -45,6 +46,9 @@ class LiveApp(App):
         self.recent_f1: deque[float] = deque(maxlen=100)  # T=1 F1 of recent frames against the stream's own truth
         self.running = True
         super().__init__(server, layers, title, robots)
+        guard = getattr(server, "dante_guard", None)  # app/cli/viewer.py's bind: each page says what it drew
+        if guard is not None:
+            guard.on_report = self.hear_page
         self.smoother = self._smoother()
         self.loop = threading.Thread(target=self._loop, daemon=True, name="live")
         self.loop.start()
@@ -101,8 +105,16 @@ class LiveApp(App):
         self.drawn.append(time.perf_counter())
         self.frames_drawn += 1
 
+    def hear_page(self, tab_key: str, kind: str, frame: int, at: float) -> None:  # noqa: ARG002 (its frame number)
+        """A page drew a frame (the readout's number, app/page/overlays.py) at its own time `at` (ms)."""
+        if kind == "drawn":
+            for tab in list(self.tabs.values()):
+                if isinstance(tab, LiveTab) and tab.key == tab_key:
+                    tab.page_drawn.append(at)
+
     def rate(self) -> float:
-        """Frames drawn per second over the last few seconds."""
+        """Frames sent to the pages per second over the last few seconds (each page draws what it can of them:
+        LiveTab.page_rate)."""
         if len(self.drawn) < 2 or self.drawn[-1] - self.drawn[0] <= 0:
             return 0.0
         return (len(self.drawn) - 1) / (self.drawn[-1] - self.drawn[0])
@@ -144,8 +156,11 @@ class LiveTab(Tab):
     app: LiveApp
     def __init__(self, app: LiveApp, client: viser.ClientHandle):
         self.paused = False
+        self.key = tab_key(app.server, client.client_id)  # as this tab's page signs its reports
+        self.page_drawn: deque[float] = deque(maxlen=30)  # when its page drew its latest frames (page clock, ms)
         super().__init__(app, client)
         gui = self.gui
+        self.gui_frame_info = gui.add_html("")  # the frame's number: the page reports each one it draws
         self.gui_status = gui.add_markdown("Waiting for the first frame…")
         self.gui_legend = gui.add_html("")
         tabs = gui.add_tab_group()
@@ -177,12 +192,21 @@ class LiveTab(Tab):
         movers = wrong_group(frame.ids, groups, frame.groups)
         wrong = np.array([p in movers for p in frame.ids], bool).reshape(frame.n)
         self.draw_frame(frame, groups, wrong, app.annotations.get(self.gui_edges.value))
+        self.gui_frame_info.content = (f'<div class="dante-frame-info"><b>Frame {app.frames_drawn + 1} / live</b> · '
+                                       f"t = {frame.time:.1f} s · {frame.n} people</div>")
         order = {frozenset(g): k for k, g in enumerate(real_groups(groups))}  # as group_colours colours them
         self.gui_legend.content = legend_html(legend_rows(groups, order, frame.has_body))
 
+    def page_rate(self) -> float | None:
+        """Frames this tab's page drew per second, by its own reports over its last 30 frames (None: none yet)."""
+        times = list(self.page_drawn)
+        return (len(times) - 1) / ((times[-1] - times[0]) / 1000) if len(times) > 2 and times[-1] > times[0] else None
+
     def draw_status(self) -> None:
         app, f = self.app, self.app.frame
-        text = f"**{app.rate():.1f} frames/s** drawn · {f.n if f else 0} people · frame t = {f.time if f else 0:.1f} s"
+        drawn = self.page_rate()
+        rate = f"**{drawn:.1f} frames/s** drawn" if drawn is not None else f"**{app.rate():.1f} frames/s** sent"
+        text = f"{rate} · {f.n if f else 0} people · frame t = {f.time if f else 0:.1f} s"
         if self.paused:
             text += " · paused"
         if app.recorder is not None:
