@@ -3,21 +3,17 @@ model's groups follow from the tab's worker (the viewer on a server, its scene s
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 import viser
+from _server_tab import ServerAsClient
 
 from annotators.human.store import ProjectLabels
 from annotators.methods import page_layers
 
 from conftest import needs_data
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from _server_tab import ServerAsClient  # noqa: E402
 
 
 @pytest.fixture

@@ -377,10 +377,6 @@ def test_calibration_rescales_logits():
 def test_on_cocktail_party_accept_and_play_needs_fewer_presses_than_frame_by_frame(tmp_path):
     """The simulated annotator of the benchmark, on the real data: every frame ends equal to its truth
     with one log entry per action, and playing costs far fewer presses and less time."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from correction_effort import annotate, scenario
 
     sc = scenario("cocktail", None)
@@ -463,10 +459,6 @@ def test_replay_waits_as_long_as_the_recording_did():
 def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_path, rate, reaction):
     """The simulated annotator stops `reaction` s after a wrong frame, steps back to what a late stop
     accepted and fixes it: every frame ends on its truth (the benchmark checks), every press counted."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from correction_effort import annotate, scenario
 
     sc = scenario("synthetic:people=14,frames=60,seed=2024,fps=2", None)  # the demo model errs on a few frames
@@ -482,10 +474,6 @@ def test_the_effort_benchmark_ends_on_the_truth_at_any_rate_and_reaction(tmp_pat
 def test_the_effort_benchmark_draws_reactions_within_the_spread_and_ends_on_the_truth(tmp_path):
     """`--reaction-spread 0.4 --learn-margin`: the reactions drawn vary (seeded: the same twice), the run
     ends on the truth, and the margin at the end is one the person's reactions gave."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from correction_effort import annotate, scenario
 
     sc = scenario("synthetic:people=14,frames=60,seed=2024,fps=2", None)
