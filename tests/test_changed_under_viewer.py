@@ -161,3 +161,31 @@ def test_another_process_writing_and_folding_is_not_taken_for_a_change(tmp_path,
     finally:
         writer.kill()
         writer.wait(10)
+
+
+def test_another_connections_checkpoint_while_the_marks_are_read_is_not_taken_for_a_change(tmp_path, data,
+                                                                                           monkeypatch):
+    """A checkpoint takes no write lock: another process may copy journal frames into the file while this
+    store, holding the write lock, reads its marks. Run one just then: no rescue, the action is saved there."""
+    import annotators.human.file_marks as file_marks
+
+    path = tmp_path / "c.sqlite"
+    store = ProjectLabels(path, data)
+    other = ProjectLabels(path, data, user="bob")
+    burst(store, data, 3)
+    burst(other, data, 3, start=3)  # frames in the journal that nobody copied into the file yet
+    digest = file_marks._digest_held
+    ran = []
+
+    def checkpoint_first(key):  # between the store's first read of the -shm and its digest of the file
+        if not ran:
+            with sqlite3.connect(path) as conn:
+                ran.append(conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone())
+            conn.close()
+        return digest(key)
+
+    monkeypatch.setattr(file_marks, "_digest_held", checkpoint_first)
+    burst(store, data, 1, start=6)
+    assert ran and ran[0][0] == 0 and ran[0][2] > 0, ran  # it ran, and copied frames into the file
+    assert store.lost is None and store.path == path
+    assert ProjectLabels(path, data).actions == store.actions == 7

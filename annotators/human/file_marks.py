@@ -170,12 +170,17 @@ class FileMarks:
     page_size: int  # the wal-index's page size
     salts: bytes  # the wal-index's salts (those of the -wal it describes)
     backfilled: int  # the checkpoint information: frames copied into the .sqlite (nBackfill)
+    attempted: int  # ... and those a checkpoint set out to copy (nBackfillAttempted, set before it writes)
+    checkpointing: bool  # a checkpoint ran while these marks were read (another process may run one at any time)
 
     @classmethod
     def of(cls, files: Watched, conn: sqlite3.Connection) -> FileMarks:
-        """Read in this order (data_version, -shm, -wal, .sqlite): whatever changes between two reads then
-        shows as a change at the next look, never as a false alarm. Only the -wal is opened here (SQLite
-        locks none of its bytes)."""
+        """Read in this order (data_version, -shm, -wal, .sqlite, the -shm's checkpoint information again):
+        whatever changes between two reads then shows as a change at the next look, never as a false alarm.
+        The write lock keeps other writers out, but not another process's checkpoint, which writes the
+        .sqlite while it runs: one under way (nBackfillAttempted ahead of nBackfill) or begun or ended
+        between the two reads of the -shm marks these as read during a checkpoint. Only the -wal is opened
+        here (SQLite locks none of its bytes)."""
         version = conn.execute("PRAGMA data_version").fetchone()[0]
         shm_st = _stat(files.shm_path)
         if files.shm is None and shm_st is not None:
@@ -188,17 +193,21 @@ class FileMarks:
         if wal_st is not None and wal_st.st_size >= WAL_HEADER:
             with open(files.wal_path, "rb") as f:
                 wal_salts = f.read(WAL_HEADER)[16:24]
-        frames = page_size = backfilled = 0
+        frames = page_size = 0
         salts = b""
         if len(head) == SHM_HEADER:
             raw_page_size, frames = struct.unpack("=HI", head[14:20])
             page_size = 65536 if raw_page_size == 1 else raw_page_size
             salts = head[32:40]
-            backfilled = struct.unpack("=I", head[96:100])[0]
         db_st = _stat(files.path)
         same_db = db_st is not None and (db_st.st_dev, db_st.st_ino) == files.db
-        return cls(version, _identity(db_st), _digest_held(files.db) if same_db else b"", _identity(wal_st), wal_salts,
-                   _identity(shm_st), frames, page_size, salts, backfilled)
+        digest = _digest_held(files.db) if same_db else b""
+        after = _read_held(files.shm, SHM_HEADER) if len(head) == SHM_HEADER and files.shm is not None else b""
+        backfilled, attempted = _checkpoint_info(head)
+        now = _checkpoint_info(after) if len(after) == SHM_HEADER else (backfilled, attempted)
+        checkpointing = now != (backfilled, attempted) or attempted != backfilled or now[0] != now[1]
+        return cls(version, _identity(db_st), digest, _identity(wal_st), wal_salts, _identity(shm_st), frames,
+                   page_size, salts, now[0], now[1], checkpointing)
 
     def change(self, now: FileMarks) -> str | None:
         """What happened since these marks: None (nothing but this store's own actions, or other writers'
@@ -215,7 +224,8 @@ class FileMarks:
             return f"{name}'s -wal file (its journal) was replaced"
         if now.frames and (now.wal is None or now.wal_salts != now.salts or now.wal[2] < self._wal_needs(now)):
             return f"{name}'s -wal file (its journal) was truncated or overwritten: actions saved in it are gone"
-        checkpointed = (now.salts, now.backfilled) != (self.salts, self.backfilled)
+        checkpointed = ((now.salts, now.backfilled, now.attempted) != (self.salts, self.backfilled, self.attempted)
+                        or now.checkpointing or self.checkpointing)
         if not checkpointed:
             if now.db_digest != self.db_digest:
                 return f"{name} file was overwritten in place (a copy put over it?)"
@@ -226,3 +236,10 @@ class FileMarks:
     @staticmethod
     def _wal_needs(now: FileMarks) -> int:
         return WAL_HEADER + now.frames * (FRAME_HEADER + now.page_size)
+
+
+def _checkpoint_info(head: bytes) -> tuple[int, int]:
+    """(nBackfill, nBackfillAttempted) of a -shm's first SHM_HEADER bytes ((0, 0) without them)."""
+    if len(head) < SHM_HEADER:
+        return 0, 0
+    return struct.unpack("=I", head[96:100])[0], struct.unpack("=I", head[128:132])[0]
