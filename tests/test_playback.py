@@ -568,6 +568,34 @@ def test_playback_pauses_where_the_transition_model_sees_a_change_the_suggestion
     assert player.model_pauses_pay("change") and player.model_pauses["change"] == [True]
 
 
+def test_what_the_pauses_found_outlives_the_tab_for_that_project_and_annotator(tmp_path):
+    """A pause judged, and one not judged yet, are there for a new tab (a reload) of the same project and
+    annotator, which judges the second once its frame is reviewed; another annotator starts afresh."""
+    from app.logic.pause_memory import PauseMemory
+
+    ws = transition_workspace(tmp_path, frames_of([None] * 12), at=4)
+    s, clock = Session(ws), Clock()
+    ws.store.set(ws.dataset.frames[0], TRUTH)
+    memory = PauseMemory.of(ws.store.path, ws.store.user)
+    player = Player(s, PlaySettings(stops=frozenset({"change"})), clock, memory=memory)
+    s.go(1)
+    player.start()
+    while player.advance() is None:
+        clock.now += 0.2
+    ws.store.set(ws.dataset.frames[4], LATER)
+    player.model_pauses_pay("change")
+    player.paused_on.append((9, TRUTH, "change"))  # a later pause, its frame not reviewed yet
+    player.memory.save(player.model_pauses, player.paused_on)
+    again = Player(Session(ws), PlaySettings(stops=frozenset({"change"})), clock,
+                   memory=PauseMemory.of(ws.store.path, ws.store.user))
+    assert again.model_pauses["change"] == [True] and [p[0] for p in again.paused_on] == [9]
+    ws.store.set(ws.dataset.frames[9], TRUTH)  # reviewed as shown: that pause did not pay
+    again.model_pauses_pay("change")
+    assert again.model_pauses["change"] == [True, False] and again.paused_on == []
+    other = PauseMemory.of(ws.store.path, "someone else").load(("model", "change"))
+    assert other == ({"model": [], "change": []}, [])
+
+
 def test_the_transition_model_learns_a_bias_that_needs_fewer_edits_and_adopts_it_only_then():
     """Reviews where every frame keeps its groups, on a model whose own bias makes changes: a candidate
     bias is fitted after EVERY reviews, judged on the next PREQUENTIAL, and adopted for needing fewer edits."""

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from annotators.human.suggestions import carried
+from app.logic.pause_memory import PauseMemory
 from app.logic.session import Session
 from app.logic.workspace import SUGGESTED
 from dante.frames import Groups, same_partition, singletons
@@ -163,15 +164,17 @@ class Player:
     """One tab's accept-and-play: idle, playing, or paused where a change is likely."""
 
     def __init__(self, session: Session, settings: PlaySettings = PlaySettings(),
-                 clock: Callable[[], float] = time.monotonic, page: PageClock | None = None):
+                 clock: Callable[[], float] = time.monotonic, page: PageClock | None = None,
+                 memory: PauseMemory | None = None):
         self.session, self.settings, self.clock = session, settings, clock
         self.page = page  # what the browser drew and when (None: only the server's clock)
         self.passed: list[Passed] = []  # playing: every frame shown, the current one last; paused: those before it
         self.paused_at: float | None = None  # when it paused by itself
         self.stopped_by: str | None = None  # why it paused, last time
         # pauses for a model not judged yet (their frame not reviewed yet): where, what it showed, which model
-        self.paused_on: list[tuple[int, Groups, str]] = []
-        self.model_pauses: dict[str, list[bool]] = {"model": [], "change": []}  # per pause: was the frame fixed?
+        # ... and per model, per pause judged: was the frame fixed? (Kept per project and annotator by `memory`.)
+        self.memory = memory or PauseMemory(None)
+        self.model_pauses, self.paused_on = self.memory.load(("model", "change"))
         self.reactions = Reactions()
         session.on_edit = self.reactions.fixed
 
@@ -265,6 +268,7 @@ class Player:
             self.stopped_by, self.paused_at = reason, self.clock()
             if reason in self.model_pauses:
                 self.paused_on.append((index, groups, reason))
+                self.memory.save(self.model_pauses, self.paused_on)
             if index >= len(frames):  # the last frame stays shown, waiting with the others
                 index = self.passed.pop().index
             s.go(index)
@@ -288,12 +292,15 @@ class Player:
         store, frames = self.session.ws.store, self.session.ws.dataset.frames
         waiting = []
         for index, shown, reason in self.paused_on:
-            given = store.correction(frames[index].key)
+            given = store.correction(frames[index].key) if index < len(frames) else None
             if given is None:
                 waiting.append((index, shown, reason))
             else:
                 self.model_pauses[reason].append(not same_partition(given, shown))
+        judged = len(waiting) < len(self.paused_on)
         self.paused_on = waiting[-MODEL_WINDOW:]
+        if judged:
+            self.memory.save(self.model_pauses, self.paused_on)
 
     def settle(self) -> int:
         """After a pause, the person acts on the frame it shows: the frames passed are accepted, up to the

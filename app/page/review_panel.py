@@ -13,6 +13,7 @@ import numpy as np
 import viser
 import viser.uplot
 
+from app.logic.pause_memory import PauseMemory
 from app.logic.playback import STOPS, PageClock, Player, PlaySettings
 from app.logic.review import f1_line
 from app.logic.text import plain
@@ -132,7 +133,9 @@ class AcceptAndPlay:
         self.tab = tab
         gui, guarded = tab.gui, tab.guarded
         self.page = PageClock()  # what this tab's page reports it drew (ViewerApp.hear_page)
-        self.player = Player(tab.session, page=self.page)
+        store = tab.session.ws.store  # what this person's pauses found, kept for the project and them
+        memory = PauseMemory.of(None if store.in_memory else store.path, store.user)
+        self.player = Player(tab.session, page=self.page, memory=memory)
         self.gui_play = gui.add_button("Accept and play", icon=viser.Icon.PLAYER_PLAY, color="green",
                                        hint="play from here, accepting the frames passed; P or Esc stops (P)")
         self.gui_play.on_click(guarded(lambda _: self.toggle()))
