@@ -12,6 +12,7 @@ from app.page.headless import (  # noqa: F401  # re-exported for the tests
     COUNT_FRAMES,
     FIRST_FRAME_SHOWN,
     FLAGS,
+    SHOWN,
     Viewer,
     browser,
     browser_page,

@@ -23,6 +23,7 @@ from dante.data.dante_format import read_group_names
 
 from browser_support import (
     COUNT_FRAMES,
+    SHOWN,
     browser,
     browser_page,
     coloured_pixels,
@@ -568,3 +569,25 @@ def test_accept_and_play_on_a_slow_page_accepts_only_frames_it_drew_long_enough(
     assert not late, (late, stop_at)
     frames = [k for _, k in before_stop]
     assert frames == list(range(frames[0], frames[0] + len(frames))), frames  # no frame skipped
+
+
+@needs_data
+def test_on_a_slow_page_p_pressed_just_after_a_pause_stops_instead_of_playing_on(tmp_path):
+    """SALSA plays on a page slowed sixfold; P pressed as soon as the page shows an automatic pause (well within
+    the 1 s margin, counted from when the page drew the pause) stops playback: it does not play on."""
+    ann = tmp_path / "salsa.sqlite"
+    with running("--dataset", "salsa", "--annotations", str(ann)) as viewer:
+        with browser_page(viewer.url, 1366, 768) as page:
+            page.get_by_text("Frame 1 / 1145").wait_for(timeout=60000)
+            wait_until_idle(viewer.proc.pid)
+            page.context.new_cdp_session(page).send("Emulation.setCPUThrottlingRate", {"rate": 6})
+            page.get_by_label("Accept and play rate (frames/s)").fill("12")
+            button(page, "Accept and play")
+            play_on = page.get_by_role("button", name="Play on (P)", exact=True)
+            play_on.wait_for(timeout=90000)  # the first automatic pause, drawn
+            page.keyboard.press("p")
+            page.get_by_role("button", name="Accept and play", exact=True).wait_for(timeout=20000)
+            paused_at = page.evaluate(SHOWN)
+            time.sleep(2.0)
+            assert not page.get_by_role("button", name="Stop (P)", exact=True).count()
+            assert page.evaluate(SHOWN) <= paused_at  # nothing played on (a stop may go back to a frame not accepted)
