@@ -167,8 +167,8 @@ def test_a_missing_file_or_checkpoint_says_no_such():
 
 
 def test_the_export_formats_come_from_one_registry():
-    """`dante export --format` offers exactly annotators/human/export.py's FORMATS, each with its help, and
-    the README's command table and the page's Export tab name the same ones."""
+    """`dante export --format` offers exactly the writable formats of dante/data/formats.py, each with its
+    help, and the README's command table and the page's Export tab name the same ones."""
     from annotators.human.export import FORMAT_HELP, FORMATS
     from app.cli.dante import build_parser
 
@@ -180,3 +180,15 @@ def test_the_export_formats_come_from_one_registry():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     row = next(line for line in readme.splitlines() if line.startswith("| `dante export"))
     assert row.split("--format ")[1].split(" ")[0].replace("\\", "").split("|") == list(FORMATS)
+
+
+def test_every_writable_format_is_written_and_every_readable_one_loads():
+    """The registry's writable formats are exactly those the export writes (one file piece by piece, or
+    several), and each readable one says how a path is recognised and how it loads."""
+    from annotators.human.export import TEXT_WRITERS, several_files
+    from dante.data.formats import EXPORTS, readable, writable
+
+    written = {f.name for f in writable()}
+    assert written == set(EXPORTS) == set(TEXT_WRITERS) | {f.name for f in writable() if several_files(f.name)}
+    assert all(f.export_name for f in writable()) and all(f.load is not None for f in readable())
+    assert [f.name for f in readable()][:2] == ["gcff", "dante"]  # a GCFF segment is a folder: recognised first

@@ -7,6 +7,7 @@ import io
 import json
 import zipfile
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 from annotators.human.entries import Entry
@@ -15,17 +16,15 @@ from annotators.human.tracks import track
 from dante.data.csv_format import csv_chunks, relabel_csv
 from dante.data.dante_format import format_group_line
 from dante.data.fileio import atomic_file, atomic_write_bytes, read_text, sha256_file
+from dante.data.formats import writable
 from dante.data.gcff_format import GROUNDTRUTH_MAT, segment_files
 from dante.errors import InputError
 from dante.frames import Dataset, Frame
 from dante.provenance import DatasetRef, now
 
-FORMATS = {"dante": "group_names.txt", "csv": "annotations.csv", "json": "annotations.json",
-           "gcff": "gcff.zip"}  # each format's file name as the page downloads it; the last: GCFF's MATLAB segment
-FORMAT_HELP = {"dante": "DANTE's group_names.txt layout", "csv": "CSV, one row per person and frame, with group ids "
-               "that follow each group over time", "json": "JSON, each frame's groups and state",
-               "gcff": "GCFF's MATLAB segment: groundtruth.mat at --out, features.mat and timestamps.mat beside it, "
-                       "and ids.csv when person ids are not numbers (they are numbered; it loads back with its ids)"}
+WRITABLE = {f.name: f for f in writable()}
+FORMATS = {name: f.export_name for name, f in WRITABLE.items()}  # each format's file name as the page downloads it
+FORMAT_HELP = {f.name: f.help for f in writable()}
 
 
 def label_state(entry: Entry | None, frame: Frame) -> str | None:
@@ -50,46 +49,66 @@ def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON, piece by piece, each
     with the count of frames written so far: a long recording is written without its whole text (or a
     corrected copy of its frames) in memory. The labels are read at the start, all at once."""
-    if fmt not in FORMATS or fmt == "gcff":
-        raise InputError(f"expected a text format among {', '.join(f for f in FORMATS if f != 'gcff')}, found {fmt!r}")
+    if fmt not in TEXT_WRITERS:
+        raise InputError(f"expected a text format among {', '.join(TEXT_WRITERS)}, found {fmt!r}")
     frames = dataset.frames
     with store.lock:  # one moment's labels, even while others edit
-        labels = [store.reference(f) for f in frames]
-        entries = [store.entry(f.key) for f in frames]
-        edited = set(store.edited_keys())
-        reviewed = len(store.reviewed_keys())
-    if fmt == "dante":
-        for k, (f, groups) in enumerate(zip(frames, labels)):
-            if groups is not None:
-                yield format_group_line(f.key, groups) + "\n", k + 1
+        read = Read([store.reference(f) for f in frames], [store.entry(f.key) for f in frames],
+                    set(store.edited_keys()), len(store.reviewed_keys()))
+    yield from TEXT_WRITERS[fmt](dataset, store, read)
+
+
+@dataclass
+class Read:
+    """The labels of every frame as one moment held them."""
+
+    labels: list
+    entries: list
+    edited: set[str]
+    reviewed: int
+
+
+def _dante_chunks(dataset: Dataset, _store: ProjectLabels, read: Read) -> Iterator[tuple[str, int]]:
+    for k, (f, groups) in enumerate(zip(dataset.frames, read.labels)):
+        if groups is not None:
+            yield format_group_line(f.key, groups) + "\n", k + 1
+
+
+def _csv_chunks(dataset: Dataset, store: ProjectLabels, read: Read) -> Iterator[tuple[str, int]]:
+    own = users_csv(dataset)
+    if own is not None:  # the user's file: only the corrected frames' groups change
+        yield relabel_csv(own, {k: store.entries[k].groups for k in read.edited}), len(dataset.frames)
         return
-    if fmt == "csv":
-        own = users_csv(dataset)
-        if own is not None:  # the user's file: only the corrected frames' groups change
-            yield relabel_csv(own, {k: store.entries[k].groups for k in edited}), len(frames)
-            return
-        tracks = track(labels, palette=1)
-        yield from csv_chunks(frames, dataset.angle_names, group_ids=tracks.id_of, groups=labels)
-        return
-    tracks = track(labels, palette=1)
+    tracks = track(read.labels, palette=1)
+    yield from csv_chunks(dataset.frames, dataset.angle_names, group_ids=tracks.id_of, groups=read.labels)
+
+
+def _json_chunks(dataset: Dataset, store: ProjectLabels, read: Read) -> Iterator[tuple[str, int]]:
+    frames = dataset.frames
+    tracks = track(read.labels, palette=1)
     head = json.dumps({
         "format": "dante-annotations/2",
         "dataset": DatasetRef.of(dataset).to_dict(),
         "exported": now(),
         "corrections_file": None if store.in_memory else str(store.path),
         "label_set": None if store.in_memory else store.label_set,
-        "changed_frames": [f.key for f in frames if f.key in edited],
-        "reviewed_frames": reviewed,
+        "changed_frames": [f.key for f in frames if f.key in read.edited],
+        "reviewed_frames": read.reviewed,
     }, indent=1)
     yield head[:-2] + ',\n "frames": [\n', 0
-    for k, (f, groups, entry) in enumerate(zip(frames, labels, entries)):
+    for k, (f, groups, entry) in enumerate(zip(frames, read.labels, read.entries)):
         row = {"key": f.key, "time": f.time, "groups": [list(g) for g in groups] if groups is not None else None,
                "group_ids": [tracks.ids[k].get(frozenset(g)) for g in groups] if groups is not None else None,
-               "state": label_state(entry, f), "edited": f.key in edited}
+               "state": label_state(entry, f), "edited": f.key in read.edited}
         if entry is not None and entry.state == "reviewed":  # carried labels were nobody's edit
             row.update(edited_by=entry.by, edited_at=entry.at)
         yield ("  " if k == 0 else ",\n  ") + json.dumps(row), k + 1
     yield "\n ]\n}\n", len(frames)
+
+
+# the writable formats of one file, written piece by piece (dante/data/formats.py); GCFF's several files below
+TEXT_WRITERS: dict[str, Callable[[Dataset, ProjectLabels, Read], Iterator[tuple[str, int]]]] = {
+    "dante": _dante_chunks, "csv": _csv_chunks, "json": _json_chunks}
 
 
 def export_text(dataset: Dataset, store: ProjectLabels, fmt: str) -> str:
@@ -102,9 +121,16 @@ def gcff_segment(store: ProjectLabels) -> dict[str, bytes]:
     return segment_files(store.corrected_dataset(with_carried=True).frames)
 
 
+def several_files(fmt: str) -> bool:
+    """Whether the writable format `fmt` is several files (else one, of TEXT_WRITERS)."""
+    if fmt not in FORMATS:
+        raise InputError(f"expected a format among {', '.join(FORMATS)}, found {fmt!r}")
+    return WRITABLE[fmt].several_files
+
+
 def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
     """The annotations as a file's bytes in any of FORMATS (GCFF's segment as a zip of its files)."""
-    if fmt == "gcff":
+    if several_files(fmt):  # GCFF's segment: one zip
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as z:
             for name, data in gcff_segment(store).items():
@@ -117,7 +143,7 @@ def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: s
                 progress: Callable[[int], None] = lambda done: None) -> None:
     """The annotations written to `path` as they are made (atomically: whole or not at all); `progress`
     hears the count of frames written."""
-    if fmt == "gcff":  # groundtruth.mat at `path`, the segment's other files beside it
+    if several_files(fmt):  # GCFF's segment: groundtruth.mat at `path`, its other files beside it
         for name, data in gcff_segment(store).items():
             atomic_write_bytes(path if name == GROUNDTRUTH_MAT else Path(path).with_name(name), data)
         progress(len(dataset.frames))

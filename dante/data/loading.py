@@ -5,12 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from dante.data import plausibility, registry
-from dante.data.csv_format import load_csv
 from dante.data.dante_format import FEATURES, load_dante_folder
-from dante.data.fileio import metres_per
-from dante.data.gcff_format import FEATURES_MAT, is_gcff_folder, load_gcff_folder
-from dante.data.kinect_body import FloorFrame, load_offline_json
-from dante.data.recording import load_recording
+from dante.data.formats import LoadOptions, readable
+from dante.data.gcff_format import FEATURES_MAT
+from dante.data.kinect_body import FloorFrame
 from dante.data.synthetic import SyntheticConfig, is_synthetic_spec
 from dante.data.synthetic_cache import synthetic_dataset
 from dante.errors import InputError, MissingFileError
@@ -53,17 +51,10 @@ def _load_file(text: str, skip_bad_lines: bool, units: str, angle_units: str, fl
     path = Path(text).expanduser()
     if path.is_file() and path.name == FEATURES:
         path = path.parent
-    if path.is_dir() and is_gcff_folder(path):
-        return load_gcff_folder(path, scale=metres_per(units, px_per_m), angle_units=angle_units)
-    if path.is_dir():
-        return load_dante_folder(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units,
-                                 px_per_m=px_per_m)
-    if path.is_file() and path.suffix.lower() == ".csv":
-        return load_csv(path, units=units, skip_bad_lines=skip_bad_lines, angle_units=angle_units, px_per_m=px_per_m)
-    if path.is_file() and path.suffix.lower() == ".jsonl":
-        return load_recording(path)
-    if path.is_file() and path.suffix.lower() == ".json":
-        return load_offline_json(path, floor, up)
+    options = LoadOptions(skip_bad_lines, units, angle_units, floor, up, px_per_m)
+    for fmt in readable():  # the registry's order: the first that recognises the path reads it
+        if fmt.reads is not None and fmt.load is not None and fmt.reads(path):
+            return fmt.load(path, options)
     if path.is_file():
         raise InputError(f"{path}: expected {describe_sources()}; this file is neither")
     if path.suffix or len(path.parts) > 1:
