@@ -199,3 +199,16 @@ def test_a_long_timeline_sends_one_letter_per_bin_whatever_its_length():
     states[5_000] = "disagrees"
     per_bin = binned(states, None, PanelTimeline.MOST_BINS)
     assert len(per_bin) == 600 and per_bin[30] == ("disagrees", None) and per_bin[31] == ("reviewed", None)
+
+
+def test_a_crowds_legend_shows_its_groups_by_id_so_that_the_first_rows_differ_in_colour():
+    """With more groups than colours the legend lists groups by id, and its first rows show every colour;
+    with few groups the strongest colours come first."""
+    groups = tuple(tuple(f"P{k}-{i}" for i in range(2)) for k in range(3 * len(PALETTE)))
+    index = {frozenset(g): k % len(PALETTE) for k, g in enumerate(groups)}
+    ids = {frozenset(g): k for k, g in enumerate(groups)}
+    rows = [r for r in legend_rows(groups, index, False, ids) if r.text.startswith("group")]
+    assert len({r.rgb for r in rows[:len(PALETTE)]}) == len(PALETTE)
+    few = groups[:3]
+    rows = legend_rows(few, {frozenset(g): 2 - k for k, g in enumerate(few)}, False)
+    assert [r.rgb for r in rows[:3]] == [tuple(int(v) for v in PALETTE[c]) for c in (0, 1, 2)]

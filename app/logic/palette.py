@@ -90,7 +90,13 @@ def legend_rows(groups: Groups | None, palette_index: dict[frozenset, int], has_
     where `group_ids` knows them, and sizes), alone, the wrong-group mark, the arrows (the body's only
     where the data has body angles) and the edges."""
     rows = []
-    for g in sorted(real_groups(groups), key=lambda g: palette_index.get(frozenset(g), 0)):
+    real = real_groups(groups)
+
+    def order(g) -> tuple[int, int]:  # the strongest colours first; in a crowd (more groups than colours) by group
+        c = palette_index.get(frozenset(g), 0)  # id, whose colours vary from one to the next (not colour 0's first)
+        return (c, 0) if len(real) <= len(PALETTE) else ((group_ids or {}).get(frozenset(g), 1 << 30), c)
+
+    for g in sorted(real, key=order):
         c = palette_index.get(frozenset(g))
         if c is not None:
             known = (group_ids or {}).get(frozenset(g))
