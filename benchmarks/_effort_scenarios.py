@@ -48,7 +48,11 @@ def blind(truth: Dataset) -> Dataset:
 def imported(truth: Dataset) -> Dataset:
     """The data with GCFF's held-out groups as its own labels (per-fold parameters tuned without the frame)."""
     gcff = held_out_layer(truth, "gcff")
-    return dataclasses.replace(truth, frames=[f.with_groups(gcff.annotate(f).groups) for f in truth.frames])
+    def held_out(f):
+        a = gcff.annotate(f)
+        return None if a is None else a.groups
+
+    return dataclasses.replace(truth, frames=[f.with_groups(held_out(f)) for f in truth.frames])
 
 
 class PerfectModel(Annotator):

@@ -3,6 +3,10 @@ without a browser (app/page/base.py's Tab wants a client: this stands in for one
 
 from __future__ import annotations
 
+from typing import cast
+
+import viser
+
 
 class NoCamera:
     """A camera nobody moves (no browser reports one)."""
@@ -20,6 +24,11 @@ class ServerAsClient:
     def __init__(self, server):
         self.server, self.gui, self.scene = server, server.gui, server.scene
         self.camera = NoCamera()
+
+    @classmethod
+    def of(cls, server) -> viser.ClientHandle:
+        """One, typed as the client handle a Tab takes (it has what a Tab uses of one)."""
+        return cast(viser.ClientHandle, cls(server))
 
     def atomic(self):
         return self.server.atomic()

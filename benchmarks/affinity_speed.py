@@ -45,7 +45,7 @@ def timed(fn, frames, repeat=1):
 def timed_together(fns, frames, repeat=1) -> list[float]:
     """Median milliseconds per frame of each function, taking turns frame by frame so that both see the
     same state of the machine (caches, clock, a neighbour's load)."""
-    times = [[] for _ in fns]
+    times: list[list[float]] = [[] for _ in fns]
     for f in frames:
         for fn, out in zip(fns, times):
             start = time.perf_counter()
@@ -66,7 +66,7 @@ def bench(path: str, frames: int, loop: bool) -> None:
     for n in (6, 18, 50, 100, 200, 500, 1000):
         count = frames if n <= 200 else max(3, frames // 4)
         frames_n = generate(SyntheticConfig(people=n, frames=count, seed=1)).frames
-        truths = [f.groups for f in frames_n]
+        truths = [f.truth for f in frames_n]
 
         def groups(f, crowd=True):
             return cluster_groups(f.ids, model.affinity_matrix(f, crowd=crowd), model.method, model.threshold)

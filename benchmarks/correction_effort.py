@@ -111,7 +111,8 @@ class SimulatedAnnotator:
         for p in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm"))):
             p.unlink(missing_ok=True)
         self.scenario, self.mode, self.settings, self.reaction = scenario, mode, settings, reaction
-        self.spread, self.rng, self.reactions = spread, random.Random(seed), []  # the reactions drawn
+        self.reactions: list[float] = []  # the reactions drawn
+        self.spread, self.rng = spread, random.Random(seed)
         self.store = ProjectLabels(path, scenario.shown, user="simulated annotator")
         self.ws = Workspace(scenario.shown, {MODEL: scenario.model}, self.store, carry=not mode.startswith("frame"),
                             transition=scenario.transition.fresh() if scenario.transition else None)
@@ -141,12 +142,13 @@ class SimulatedAnnotator:
         s, true = self.session, self.truth(self.session.index)
         model = self.ws.model_annotation(s.frame)
         if true is not None and model is not None and not self.right():
-            if len(fewest_edits(s.frame.ids, model.groups, true)) < len(fewest_edits(s.frame.ids, s.shown(), true)):
+            shown = s.shown() or ()
+            if len(fewest_edits(s.frame.ids, model.groups, true)) < len(fewest_edits(s.frame.ids, shown, true)):
                 s.take_model()
                 e = self.effort
                 e.edits, e.decisions, e.keys, e.took_model = e.edits + 1, e.decisions + 1, e.keys + 1, e.took_model + 1
         while true is not None and not self.right():
-            edit = fewest_edits(s.frame.ids, s.shown(), true)[0]
+            edit = fewest_edits(s.frame.ids, s.shown() or (), true)[0]
             e = self.effort
             e.edits, e.decisions, e.keys = e.edits + 1, e.decisions + 1, e.keys + 1
             s.select([])
@@ -164,7 +166,7 @@ class SimulatedAnnotator:
                 s.alone()
             else:
                 s.arm_join()
-                s.click(edit.target)
+                s.click(edit.target or edit.people[0])  # a join always names its target
             self.learn()
 
     def offered_fix(self, edit: PlannedEdit, true: Groups) -> bool:
@@ -174,7 +176,7 @@ class SimulatedAnnotator:
         s, person = self.session, edit.people[0]
         ids, shown = s.frame.ids, s.shown()
         wanted = group_of(true)[person]
-        left_after_edit = len(fewest_edits(ids, edit.apply(ids, shown), true))
+        left_after_edit = len(fewest_edits(ids, edit.apply(ids, shown or ()), true))
         for k, fix in enumerate(s.fixes(), 1):
             if frozenset(fix.members) == wanted and len(fewest_edits(ids, fix.groups, true)) <= left_after_edit:
                 s.apply_fix(k)

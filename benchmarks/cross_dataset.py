@@ -99,7 +99,7 @@ def in_domain(target: str) -> dict | None:
     if not path.exists():
         return None
     folds = json.loads(path.read_text())["folds"]
-    out = {}
+    out: dict[str, dict] = {}
     for label, key in (("frame by frame", ""), ("temporal", "sequence ")):
         for T in ("T=1", "T=2/3"):
             values = [f[f"{key}{T} f1"] for f in folds]

@@ -45,7 +45,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         store = ProjectLabels(Path(tmp) / "reviews.sqlite", blind, user="learner speed")
         for b, t in labelled:
-            store.set(b, t.groups)
+            store.set(b, t.truth)
         for _ in range(args.repeats):
             learner = OnlineLearner(blind, store, model, model.annotate)
             start = time.perf_counter()

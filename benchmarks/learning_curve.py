@@ -70,7 +70,7 @@ def one_run(truth: Dataset, blind: Dataset, start_model: DanteAnnotator, own: Da
     store = ProjectLabels(folder / f"n{size}-s{first}.sqlite", blind, user="learning curve")
     for f in corrected:
         if f.labelled:
-            store.set(blind.frames[blind.index_of(f.key)], f.groups, "corrected")
+            store.set(blind.frames[blind.index_of(f.key)], f.truth, "corrected")
     shown = [blind.frames[blind.index_of(f.key)] for f in scored]
     row = {"size": size, "first": first, "evaluated": len(scored),
            "start": f1s(scored, [start_model.annotate(f).groups for f in shown]),

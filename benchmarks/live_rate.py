@@ -14,12 +14,14 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 import viser
 from _server_tab import ServerAsClient
 
+from annotators.dante_model import DanteAnnotator
 from annotators.methods import page_layers
 from app.page.live_page import LiveApp, LiveTab
 from dante import SceneSimulator, SyntheticConfig
@@ -34,8 +36,9 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
     source = SyntheticLive(config, realtime=fps is not None)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     with tempfile.TemporaryDirectory() as tmp:
-        page = LiveApp(server, source.start(), page_layers(None, model_path), (np.zeros(2), np.full(2, side)), tmp)
-        page.tabs[0] = LiveTab(page, ServerAsClient(server))  # draws as a browser tab would, into the shared scene
+        page = LiveApp(server, source.start(), page_layers(None, model_path), (np.zeros(2), np.full(2, side)),
+                       Path(tmp))
+        page.tabs[0] = LiveTab(page, ServerAsClient.of(server))  # draws as a browser tab would, into the shared scene
         try:
             time.sleep(1.0)  # warm-up
             start, drawn = time.perf_counter(), page.frames_drawn
@@ -49,7 +52,9 @@ def run(people: int, seconds: float, fps: float | None, model_path: str | None) 
 def stages(people: int, model_path: str | None, frames: int = 50) -> dict:
     from dante.learn.temporal import CausalSmoother
 
-    model = page_layers(None, model_path)["DANTE"].fallback
+    dante = page_layers(None, model_path)["DANTE"]
+    assert isinstance(dante, DanteAnnotator)
+    model = dante.fallback
     sim = SceneSimulator(SyntheticConfig(people=people, seed=2))
     batch = [sim.step() for _ in range(frames)]
     s = model.sequence_selection

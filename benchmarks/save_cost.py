@@ -39,7 +39,7 @@ def main() -> None:
         ms = []
         for k in range(args.actions):
             f = frames[k % len(frames)]
-            groups = singletons(f.ids) if (k // len(frames)) % 2 == 0 else f.groups
+            groups = singletons(f.ids) if (k // len(frames)) % 2 == 0 else f.truth
             start = time.perf_counter()
             store.set(f, groups, "edit")
             ms.append((time.perf_counter() - start) * 1000)

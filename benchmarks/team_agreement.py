@@ -28,6 +28,7 @@ from annotators.human.team import annotator_layers
 from app.logic.session import Session
 from app.logic.workspace import Workspace
 from dante import load_dataset
+from dante.frames import Groups
 from dante.metrics import evaluate_groups
 from dante.provenance import machine
 
@@ -51,18 +52,18 @@ def main() -> None:
         old.unlink()
     start = time.perf_counter()
     model = dante_annotator(ds)
-    predicted = {}
-    model.annotate_frames(ds, ds.frames, lambda key, a: predicted.__setitem__(key, a.groups))
+    predicted: dict[str, Groups] = {}
+    model.annotate_frames(ds, ds.frames, lambda key, a: predicted.__setitem__(key, a.groups) if a else None)
     truth = ProjectLabels(project, ds, user="truth", mode=INDEPENDENT)
     truth.team.assign("truth", [(0, last_a - 1)])
     truth.team.assign("dante", [(first_b - 1, len(ds) - 1)])
     for f in ds.frames[:last_a]:
         if f.groups is not None:  # an unlabelled frame has no truth to give
-            truth.act(f, f.groups, "accept")
+            truth.act(f, f.truth, "accept")
     dante = ProjectLabels(project, ds, user="dante")
     for k, f in enumerate(ds.frames[first_b - 1:], first_b - 1):
         corrected = (k // BLOCK) % 2 == 0 and f.groups is not None
-        dante.act(f, f.groups if corrected else predicted[f.key], "edit" if corrected else "accept")
+        dante.act(f, f.truth if corrected else predicted[f.key], "edit" if corrected else "accept")
     built = time.perf_counter() - start
     run = subprocess.run([sys.executable, "-m", "app.cli.dante", "agree", "--dataset", args.dataset, "--annotations",
                           str(project), "--json"], capture_output=True, text=True)
@@ -73,7 +74,7 @@ def main() -> None:
     text = subprocess.run([sys.executable, "-m", "app.cli.dante", "agree", "--dataset", args.dataset, "--annotations",
                            str(project)], capture_output=True, text=True).stdout
     judge = ProjectLabels(project, ds, user="carol", label_set="consensus")
-    ws = Workspace(ds, annotator_layers(project, ds), judge)
+    ws = Workspace(ds, dict(annotator_layers(project, ds)), judge)
     s = Session(ws)
     keys = 1 if s.adopt_agreed() else 0
     for k in s.unsettled():
@@ -81,7 +82,7 @@ def main() -> None:
         keys += s.adopt("truth")
     consensus = judge.corrected_dataset(with_carried=True)
     labelled = [k for k, f in enumerate(ds.frames) if f.groups is not None]
-    scored = evaluate_groups([ds.frames[k] for k in labelled], [consensus.frames[k].groups for k in labelled])
+    scored = evaluate_groups([ds.frames[k] for k in labelled], [consensus.frames[k].truth for k in labelled])
     print(f"machine: {machine()}")
     print(f"{args.dataset}: truth reviews frames 1-{last_a}, dante {first_b}-{len(ds)} (DANTE held out, "
           f"corrected on every other block of {BLOCK}); built in {built:.0f} s")

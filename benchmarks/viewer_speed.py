@@ -45,10 +45,10 @@ def switch_times(name: str, frames: int = 60) -> tuple[float, float, int]:
         try:
             store = ProjectLabels(Path(tmp) / "c.sqlite", dataset)
             app = ViewerApp(server, dataset, page_layers(dataset, None), store)
-            tab = ViewerTab(app, ServerAsClient(server))
+            tab = ViewerTab(app, ServerAsClient.of(server))
             app.tabs[0] = tab
-            tab.gui_min_affinity.value = 0.0  # every pair drawn as an edge
-            tab.gui_layer.value = "DANTE"
+            tab.gui_min_affinity.value = 0.0  # type: ignore[misc]  # every pair drawn as an edge
+            tab.gui_layer.value = "DANTE"  # type: ignore[misc]
             count = min(frames, len(dataset))
             for layer in app.ws.layers:
                 for f in dataset.frames[:count + 1]:
@@ -114,9 +114,9 @@ def action_seconds(name: str, repeats: int = 3, layer: str | None = None) -> dic
                                                                                          dataset))
             made = time.perf_counter() - start
             start = time.perf_counter()
-            tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))
+            tab = app.tabs[0] = ViewerTab(app, ServerAsClient.of(server))
             if layer is not None:
-                tab.gui_layer.value = layer
+                tab.gui_layer.value = layer  # type: ignore[misc]
                 tab.on_layer()
             out = {"load": loaded, "page": made, "first frame": time.perf_counter() - start, "step": 0.0,
                    "groups drawn": groups_drawn(tab), "accept": 0.0}

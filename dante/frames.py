@@ -147,6 +147,13 @@ class Frame:
         return self.groups is not None
 
     @property
+    def truth(self) -> Groups:
+        """The groups of a labelled frame (a ValueError for an unlabelled one)."""
+        if self.groups is None:
+            raise ValueError(f"frame {self.key!r} has no labels")
+        return self.groups
+
+    @property
     def has_body(self) -> bool:
         """Whether each person has a body angle beside the head's (angles[:, 1])."""
         return self.angles.shape[1] > 1

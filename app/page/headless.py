@@ -37,7 +37,6 @@ class Viewer:
         self.proc = subprocess.Popen([script("dante-viewer"), *args], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1)
         self.lines: list[str] = []
-        self.url = None
         self.urls: list[str] = []
         ready = threading.Event()
 
@@ -47,16 +46,20 @@ class Viewer:
                 m = re.search(r"at (http://\S+)$", line.strip())
                 if m:
                     self.urls.append(m.group(1))
-                    self.url = self.urls[0]
                     if len(self.urls) == pages:
                         ready.set()
             ready.set()
 
         threading.Thread(target=read, daemon=True).start()
         ready.wait(120)
-        if self.url is None:
+        if not self.urls:
             self.stop()
             raise RuntimeError("dante-viewer did not start:\n" + "".join(self.lines))
+
+    @property
+    def url(self) -> str:
+        """The first page's address."""
+        return self.urls[0]
 
     def stop(self) -> None:
         if self.proc.poll() is None:
