@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+import re
 from functools import cache
+from typing import Any
 
 import numpy as np
 
 from annotators.base import Annotation, Annotator
 from dante import Dataset, Frame, SyntheticConfig, generate
-from dante.frames import canonical_groups
+from dante.frames import Groups, canonical_groups
 
 
 def frame_of(people, key: str = "0", groups=None) -> Frame:
@@ -86,3 +88,31 @@ def burst(store, data, n: int, start: int = 0) -> None:
     for k in range(start, start + n):
         f = data.frames[k % len(data)]
         assert store.set(f, together(f) if (k // len(data)) % 2 == 0 else alone(f))
+
+
+def found(pattern: str, text: str, group: int = 1) -> str:
+    """The group of the first match of `pattern` in `text` (an AssertionError naming both where none)."""
+    m = re.search(pattern, text)
+    assert m is not None, (pattern, text[-500:])
+    return m.group(group)
+
+
+def annotated(annotator: Annotator, frame: Frame) -> Groups:
+    """The groups `annotator` gives `frame` (it must give some)."""
+    a = annotator.annotate(frame)
+    assert a is not None, frame.key
+    return a.groups
+
+
+def subcommand_actions(parser, name: str) -> list[Any]:
+    """The options of the sub-command `name` of an argparse parser (argparse keeps them private)."""
+    return parser._subparsers._group_actions[0].choices[name]._actions
+
+
+def viser_socket(url: str, origin: str | None = None):
+    """A websocket to a viser server at `url` as its page opens one (its subprotocol; `origin` as sent)."""
+    from websockets.sync.client import connect
+    from websockets.typing import Origin, Subprotocol
+
+    return connect(url, origin=Origin(origin) if origin else None, subprotocols=[Subprotocol("viser-v1")],
+                   open_timeout=10)

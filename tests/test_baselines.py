@@ -10,14 +10,14 @@ from annotators.gcff import GCFF, GCFFParams, expansion_move, visibility
 from annotators.heuristic import DSHeuristic
 
 from conftest import needs_data
-from helpers import frame_of, ring, scene
+from helpers import annotated, frame_of, ring, scene
 
 
 def partition(groups):
     return sorted(sorted(g) for g in groups)
 
 
-SCENES = {
+SCENES: dict[str, tuple[list, list[list[str]]]] = {
     "circle of five": (ring(0, 0, 5), [["p0", "p1", "p2", "p3", "p4"]]),
     "vis-a-vis": ([(0, 0, 0), (1.2, 0, 180)], [["p0", "p1"]]),
     "L-shape": ([(0, 0, 0), (0.6, -0.6, 90)], [["p0", "p1"]]),
@@ -68,7 +68,7 @@ def test_baselines_cross_validate_on_cocktail(cocktail, method):
     held_out = HeldOutBaseline(method, result)
     first_test = result["tuned"][0]["test_keys"][0]
     f = cocktail.frames[cocktail.index_of(first_test)]
-    assert held_out.by_key[first_test] is not held_out.fallback and held_out.annotate(f).groups
+    assert held_out.by_key[first_test] is not held_out.fallback and annotated(held_out, f)
 
 
 @pytest.mark.slow  # tunes on a dataset

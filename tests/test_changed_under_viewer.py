@@ -10,7 +10,9 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -49,7 +51,7 @@ def foreign_write(store, *_):
     other.close()
 
 
-FAULTS = {
+FAULTS: dict[str, Callable[[Any, Any, Any], object]] = {
     "old copy over it, journal holding actions": lambda s, d, t: put_old_copy_over(s, d, t, folded=False),
     "old copy over it, journal folded": lambda s, d, t: put_old_copy_over(s, d, t, folded=True),
     "file deleted": lambda s, *_: s.path.unlink(),
@@ -149,7 +151,7 @@ def test_another_process_writing_and_folding_is_not_taken_for_a_change(tmp_path,
     writer = subprocess.Popen([sys.executable, "-c", WRITER.format(repo=str(REPO), path=str(path))],
                               stdout=subprocess.PIPE, text=True)
     try:
-        assert writer.stdout.readline().startswith("writing")
+        assert writer.stdout is not None and writer.stdout.readline().startswith("writing")
         store = ProjectLabels(path, data)
         for k in range(40):
             burst(store, data, 1, start=15 + k % 15 + 30 * (k // 15))
@@ -175,7 +177,7 @@ def test_another_connections_checkpoint_while_the_marks_are_read_is_not_taken_fo
     burst(store, data, 3)
     burst(other, data, 3, start=3)  # frames in the journal that nobody copied into the file yet
     digest = file_marks._digest_held
-    ran = []
+    ran: list[tuple] = []
 
     def checkpoint_first(key):  # between the store's first read of the -shm and its digest of the file
         if not ran:

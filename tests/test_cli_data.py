@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from conftest import needs_data, script
+from helpers import subcommand_actions
 
 
 def run_dante(*args, env=None):
@@ -173,8 +174,7 @@ def test_the_export_formats_come_from_one_registry():
     from app.cli.dante import build_parser
 
     parser = build_parser()
-    export = next(a for a in parser._subparsers._group_actions[0].choices["export"]._actions
-                  if "--format" in a.option_strings)
+    export = next(a for a in subcommand_actions(parser, "export") if "--format" in a.option_strings)
     assert list(export.choices) == list(FORMATS) == list(FORMAT_HELP)
     assert all(FORMAT_HELP[f] in export.help for f in FORMATS)
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()

@@ -215,7 +215,7 @@ def test_a_streamed_export_is_the_whole_text_in_pieces(monkeypatch, tmp_path):
 
     scene = generate(SyntheticConfig(people=5, frames=7, seed=2))
     store = ProjectLabels(tmp_path / "p.sqlite", scene)
-    store.set(scene.frames[3], [tuple(scene.frames[3].ids)], "corrected")
+    store.set(scene.frames[3], (tuple(scene.frames[3].ids),), "corrected")
     whole = export_text(scene, store, "csv")
     monkeypatch.setattr(csv_format, "CSV_CHUNK", 2)
     pieces = list(export_chunks(scene, store, "csv"))

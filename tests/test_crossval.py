@@ -1,5 +1,7 @@
 """The architecture choice of a fold's search, and the cost it weighs."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -58,12 +60,12 @@ def test_rule_best_ignores_the_cost():
 
 def test_multiply_adds_count_every_layer_and_the_context_people():
     """Hand count for the small network with 6 people: dyad twice, context four times, combine, output."""
-    config = DanteConfig(**SMALL)
+    config = DanteConfig(dyad=SMALL["dyad"], context=SMALL["context"], combine=SMALL["combine"])
     dyad = 4 * 16 + 16 * 32
     context = 4 * 32 + 32 * 64
     combine = (32 + 32 + 64) * 64
     assert config.multiply_adds(6) == 2 * dyad + 4 * context + combine + 64
-    nocontext = DanteConfig(**SMALL, use_context=False)
+    nocontext = dataclasses.replace(config, use_context=False)
     assert nocontext.multiply_adds(6) == nocontext.multiply_adds(50) == 2 * dyad + 64 * 64 + 64
 
 

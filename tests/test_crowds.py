@@ -25,8 +25,8 @@ def crowded_tab(cocktail, tmp_path, monkeypatch):
     monkeypatch.setattr(workspace_module, "FRAME_INLINE_PEOPLE", 3)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     app = ViewerApp(server, cocktail, page_layers(cocktail, None), ProjectLabels(tmp_path / "c.sqlite", cocktail))
-    tab = app.tabs[0] = ViewerTab(app, ServerAsClient(server))
-    tab.gui_layer.value = "DANTE"
+    tab = app.tabs[0] = ViewerTab(app, ServerAsClient.of(server))
+    tab.gui_layer.value = "DANTE"  # type: ignore[misc]
     tab.on_layer()
     yield tab
     end = time.monotonic() + 120  # torch still running on a daemon thread at exit aborts the interpreter

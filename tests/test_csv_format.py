@@ -19,7 +19,7 @@ def test_round_trip_keeps_frames_angles_velocity_and_groups(tmp_path):
         assert (a.key, a.time, a.ids, a.groups) == (b.key, b.time, b.ids, b.groups)
         assert np.array_equal(a.positions, b.positions)
         assert np.array_equal(a.angles, b.angles)
-        assert np.array_equal(a.velocity, b.velocity)
+        assert a.velocity is not None and b.velocity is not None and np.array_equal(a.velocity, b.velocity)
 
 
 def test_minimal_columns_and_unlabelled_frames(tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,14 +54,14 @@ def test_salsa_defects_repaired_with_one_warning_each():
     """The 127 left-out and 3 doubly-listed frames load, with one summary warning per defect."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ds = load_dante_folder(data_dir() / "salsa")
+        ds = load_dante_folder(Path(str(data_dir())) / "salsa")
     messages = [str(w.message) for w in caught if issubclass(w.category, DataWarning)]
     assert len(messages) == 3
     assert any("in 127 frame(s) someone" in m for m in messages)
     assert any("in 3 frame(s) someone is listed both alone and in a group" in m for m in messages)
     assert any("2 frame(s)" in m and "unlabelled" in m for m in messages)
     frame = ds.frames[ds.index_of("972.2")]
-    group = next(g for g in frame.groups if "ID_008" in g)
+    group = next(g for g in frame.truth if "ID_008" in g)
     assert len(group) == 7
 
 

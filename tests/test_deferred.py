@@ -34,7 +34,11 @@ def test_a_first_answer_waits_for_the_pages_first_draw():
     """Given a first-draw event, the first background answer is computed only once a page has drawn."""
     drawn, ready = threading.Event(), threading.Event()
     calls = []
-    d = Deferred(lambda key: calls.append(key) or key, inline=False, on_ready=ready.set, first_draw=drawn)
+    def compute(key):
+        calls.append(key)
+        return key
+
+    d = Deferred(compute, inline=False, on_ready=ready.set, first_draw=drawn)
     assert d.get(1) is None and not ready.wait(0.5) and calls == []
     drawn.set()
     assert ready.wait(10) and d.get(1) == 1 and calls == [1]
@@ -42,7 +46,11 @@ def test_a_first_answer_waits_for_the_pages_first_draw():
 
 def test_an_inline_answer_is_computed_at_once_and_kept_per_key():
     calls = []
-    d = Deferred(lambda key: calls.append(key) or key * 2, inline=True)
+    def double(key):
+        calls.append(key)
+        return key * 2
+
+    d = Deferred(double, inline=True)
     assert d.get(3) == 6 and d.get(3) == 6 and d.get(4) == 8 and calls == [3, 4]
 
 

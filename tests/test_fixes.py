@@ -92,7 +92,7 @@ def test_on_cocktail_the_model_offers_a_fix_most_wrong_people_need():
     hits = tried = 0
     for frame in data.frames[:40:4]:
         a = model.annotate(frame)
-        for g in (g for g in frame.groups if len(g) > 1):
+        for g in (g for g in frame.truth if len(g) > 1):
             person = g[0]
             offered = ranked_fixes(frame.ids, None, person, a.affinities, a.groups, positions=frame.positions)
             hits += frozenset(g) in {frozenset(f.members) for f in offered}

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import json
 import subprocess
+from typing import Any, cast
 
 import numpy as np
 import pytest
 from scipy.io import loadmat, savemat
 
-from annotators.baselines import held_out_layer
+from annotators.baselines import HeldOutBaseline, held_out_layer
 from annotators.human.store import ProjectLabels
 from dante import DataWarning, load_dataset
 from dante.data.gcff_format import read_groundtruth
@@ -86,7 +87,9 @@ def test_pixel_units_are_converted_and_gcffs_own_settings_too(tmp_path):
     assert np.allclose(ds.frames[0].positions[1], [1.0, 0.0])
     assert ds.params["gcff"] == {"stride": pytest.approx(0.7), "mdl": pytest.approx(3.0)}
     gcff = held_out_layer(ds, "gcff")
-    assert gcff.fallback.params.stride == pytest.approx(0.7) and gcff.fallback.params.mdl == pytest.approx(3.0)
+    assert isinstance(gcff, HeldOutBaseline)
+    params = cast(Any, gcff.fallback).params  # a GCFF annotator
+    assert params.stride == pytest.approx(0.7) and params.mdl == pytest.approx(3.0)
     with pytest.raises(InputError, match="--px-per-m"):
         load_dataset(str(tmp_path / "seg"), units="px")
 

@@ -10,9 +10,9 @@ import urllib.request
 from urllib.parse import urlsplit
 
 import pytest
-from websockets.sync.client import connect
 
 from browser_support import browser_page, needs_browser, running, wait_for
+from helpers import viser_socket
 
 pytestmark = pytest.mark.slow  # starts the viewer in a subprocess
 SCENE = "synthetic:people=4,frames=3"
@@ -44,25 +44,23 @@ def test_a_websocket_from_another_origin_is_refused(viewer):
     """A page elsewhere (Origin http://evil.example) cannot connect, even with the token."""
     netloc = urlsplit(viewer.url).netloc
     with pytest.raises(Exception, match="403"):
-        connect(f"ws://{netloc}/?token={token_of(viewer)}", origin="http://evil.example", subprotocols=["viser-v1"],
-                open_timeout=10)
+        viser_socket(f"ws://{netloc}/?token={token_of(viewer)}", "http://evil.example")
 
 
 def test_a_websocket_without_an_origin_is_refused(viewer):
     """A program that sends no Origin is refused, even with the token."""
     netloc = urlsplit(viewer.url).netloc
     with pytest.raises(Exception, match="403"):
-        connect(f"ws://{netloc}/?token={token_of(viewer)}", subprotocols=["viser-v1"], open_timeout=10)
+        viser_socket(f"ws://{netloc}/?token={token_of(viewer)}")
 
 
 def test_a_websocket_without_the_token_is_refused_and_with_it_connects(viewer):
     """The viewer's own origin without the token is refused; with it the handshake succeeds."""
     netloc = urlsplit(viewer.url).netloc
     with pytest.raises(Exception, match="403"):
-        connect(f"ws://{netloc}", origin=f"http://{netloc}", subprotocols=["viser-v1"], open_timeout=10)
-    with connect(f"ws://{netloc}/?token={token_of(viewer)}", origin=f"http://{netloc}", subprotocols=["viser-v1"],
-                 open_timeout=10) as ws:
-        assert ws.response.status_code == 101  # switched protocols: the guard let it through
+        viser_socket(f"ws://{netloc}", f"http://{netloc}")
+    with viser_socket(f"ws://{netloc}/?token={token_of(viewer)}", f"http://{netloc}") as ws:
+        assert ws.response is not None and ws.response.status_code == 101  # switched protocols: let through
 
 
 @pytest.mark.browser

@@ -20,7 +20,7 @@ def test_serving_on_every_interface_accepts_the_machines_own_addresses():
     for name in own_names():
         assert guard.refusal(Upgrade(guard, f"http://{name}:8123")) is None, name
     assert guard.refusal(Upgrade(guard, "http://127.0.0.1:8123")) is None
-    assert "another origin" in guard.refusal(Upgrade(guard, "http://evil.example:8123"))
+    assert "another origin" in (guard.refusal(Upgrade(guard, "http://evil.example:8123")) or "")
 
 
 def test_a_named_origin_is_accepted_and_nothing_else_widens():
@@ -33,7 +33,7 @@ def test_a_named_origin_is_accepted_and_nothing_else_widens():
 def test_a_websocket_without_an_origin_is_refused_even_with_the_token():
     """A client that sends no Origin (a local program, not this viewer's page) cannot connect."""
     guard = Guard("127.0.0.1", 8123)
-    assert "without an Origin" in guard.refusal(Upgrade(guard, None))
+    assert "without an Origin" in (guard.refusal(Upgrade(guard, None)) or "")
     assert guard.refusal(Upgrade(guard, "http://127.0.0.1:8123")) is None
 
 

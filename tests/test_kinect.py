@@ -78,7 +78,9 @@ def test_skeletons_give_floor_positions_and_yaws(height, tilt):
     rng = np.random.default_rng(0)
     for x, y, head, body in PEOPLE:
         joints = to_camera_mm(skeleton_world(x, y, head, body), floor) + rng.normal(0, 2.0, (N_JOINTS, 3))
-        px, py, ph, pb = body_to_person(joints, floor)
+        person = body_to_person(joints, floor)
+        assert person is not None
+        px, py, ph, pb = person
         assert math.hypot(px - x, py - y) < 0.02
         assert math.degrees(angle_error(ph, head)) < 2 and math.degrees(angle_error(pb, body)) < 2
 
@@ -89,10 +91,13 @@ def test_low_confidence_joints_fall_back():
     joints = to_camera_mm(skeleton_world(0.5, 2.5, 1.0, 0.6), floor)
     conf = np.full(N_JOINTS, 2)
     conf[[PELVIS, EAR_LEFT, EAR_RIGHT]] = 0
-    x, y, head, body = body_to_person(joints, floor, conf)
+    person = body_to_person(joints, floor, conf)
+    assert person is not None
+    x, y, head, body = person
     assert math.hypot(x - 0.5, y - 2.5) < 0.02 and math.degrees(angle_error(head, 1.0)) < 2
     conf[[EYE_LEFT, EYE_RIGHT]] = 0
-    assert body_to_person(joints, floor, conf)[2] is None
+    person = body_to_person(joints, floor, conf)
+    assert person is not None and person[2] is None
     tracker = SkeletonTracker(floor)
     frame = tracker.frame("0", 0.0, [(7, joints, conf)])
     assert frame.ids == ("body_7",) and math.degrees(angle_error(frame.angles[0, 0], 0.6)) < 2

@@ -12,7 +12,7 @@ from dante.errors import InputError
 from dante.learn.folds import fold_split
 from dante.metrics import evaluate_groups, fold_row, fold_table
 
-from helpers import scene
+from helpers import scene, subcommand_actions
 
 
 class LastFrame(Annotator):
@@ -53,10 +53,10 @@ def test_a_method_added_in_one_place_is_in_the_cli_the_table_and_the_page():
     `dante compare --methods`, the comparison table scores it with its own scores, and the page has it."""
     from app.cli.dante import build_parser
 
-    commands = build_parser()._subparsers._group_actions[0].choices
-    evaluate = next(a for a in commands["evaluate"]._actions if "--method" in a.option_strings)
+    parser = build_parser()
+    evaluate = next(a for a in subcommand_actions(parser, "evaluate") if "--method" in a.option_strings)
     assert "last-frame" in evaluate.choices and "the groups of the frame before" in evaluate.help
-    compare = next(a for a in commands["compare"]._actions if "--methods" in a.option_strings)
+    compare = next(a for a in subcommand_actions(parser, "compare") if "--methods" in a.option_strings)
     assert "last-frame" in compare.default
     data = scene(6, 40, seed=2)
     table = method_table(data, "last-frame")

@@ -24,7 +24,7 @@ def data(tmp_path, monkeypatch):
     (tmp_path / "d.csv").write_text(CSV)
     ds = load_dataset("d.csv")
     store = ProjectLabels("p.sqlite", ds)
-    store.set(ds.frames[0], [tuple(ds.frames[0].ids)])
+    store.set(ds.frames[0], (tuple(ds.frames[0].ids),))
     store.release()
     return tmp_path
 

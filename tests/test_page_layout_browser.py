@@ -11,6 +11,7 @@ import pytest
 from annotators.human.project_file import saved_frames
 
 from browser_support import browser_page, needs_browser, panel_tab, running, settled, wait_for
+from helpers import found
 
 pytestmark = [pytest.mark.browser, needs_browser]
 DENSE = "synthetic:people=18,frames=40,seed=3"  # SALSA's crowd, small enough to load at once
@@ -18,7 +19,7 @@ LAPTOP = (1366, 768)
 
 
 def frame_shown(page) -> int:
-    return int(re.search(r"Frame (\d+) / ", page.locator(".dante-frame-info").inner_text()).group(1))
+    return int(found(r"Frame (\d+) / ", page.locator(".dante-frame-info").inner_text()))
 
 
 def frame_box(page):
@@ -219,7 +220,7 @@ def test_the_timeline_zooms_pans_and_its_readout_and_range_follow(tmp_path):
             page.mouse.move(box["x"] + 0.25 * box["width"], y)
             readout = page.locator(".dante-timeline-readout")
             wait_for(lambda: readout.is_visible())
-            shown = int(re.match(r"Frames? (\d+)", readout.inner_text()).group(1))
+            shown = int(found(r"^Frames? (\d+)", readout.inner_text()))
             assert abs(shown - (first + 0.25 * (last - first))) <= 3, (shown, first, last)
             page.mouse.move(box["x"] + box["width"] - 1, y)  # the readout at the right end stays in the window
             wait_for(lambda: readout.bounding_box()["x"] + readout.bounding_box()["width"] <= LAPTOP[0])

@@ -3,6 +3,8 @@ timeline, the model recalibrated from the reviews, the learning curve."""
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
 import pytest
 import torch
@@ -17,7 +19,7 @@ from dante import Dataset, Frame
 from dante.frames import same_partition
 
 from conftest import needs_data
-from helpers import Fixed
+from helpers import Fixed, annotated
 
 IDS = ("a", "b", "c", "d", "e", "f")
 TRUTH = (("a", "b", "c"), ("d", "e"), ("f",))
@@ -215,7 +217,8 @@ def test_an_automatic_pause_draws_what_enter_saves(tmp_path):
         clock.now += 0.2
         player.advance()
     drawn = s.shown()
-    assert player.paused and s.index == 4 and not same_partition(drawn, ws.model_annotation(frames[4]).groups)
+    model = ws.model_annotation(frames[4])
+    assert player.paused and s.index == 4 and model is not None and not same_partition(drawn, model.groups)
     player.settle()
     assert s.accept(drawn) and same_partition(ws.store.correction(frames[4].key), drawn)
 
@@ -280,7 +283,7 @@ def test_a_candidate_is_adopted_by_the_edits_of_the_reviews_after_it_and_refused
     store.set(frames[30 + PREQUENTIAL - 1], TRUTH)
     assert learner.observe() and learner.history[0].verdict == "adopted"
     assert learner.history[0].edits_candidate < learner.history[0].edits_current
-    assert same_partition(learner.annotator().annotate(frames[45]).groups, TRUTH)
+    assert same_partition(annotated(learner.annotator(), frames[45]), TRUTH)
     assert not refusing.observe() and refusing.history[0].verdict == "refused" and refusing.annotator() is right
     for f in frames[40:40 + PREQUENTIAL]:  # the scene breaks up: the network as it came is right again
         store.set(f, tuple((p,) for p in f.ids))
@@ -357,7 +360,7 @@ def test_a_retrained_network_is_a_candidate_of_a_dante_layer(tmp_path):
     blind = Dataset(scene.name, [f.with_groups(None) for f in scene.frames], sha256=scene.sha256)
     store = ProjectLabels(tmp_path / "c.sqlite", blind)
     for f, t in zip(blind.frames[:24], scene.frames[:24]):
-        store.set(f, t.groups)
+        store.set(f, t.truth)
     model = dante_annotator(blind)
     learner = OnlineLearner(blind, store, model, model.annotate)
     made = learner.fit()
@@ -499,12 +502,14 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     work = PageWork(ds, {MODEL: Unsure(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds), lambda what: None)
     for k in range(0, 2 * EVERY, 2):
         work.ws.act(k, TRUTH, "accept")
-    wait_for(lambda: work.learner.history and not work.learning.locked(), timeout=30)
-    assert work.learner.history[0].verdict == "pending"
+    learner = work.learner
+    assert learner is not None
+    wait_for(lambda: learner.history and not work.learning.locked(), timeout=30)
+    assert learner.history[0].verdict == "pending"
     for k in range(2 * EVERY, 2 * (EVERY + PREQUENTIAL), 2):
         work.ws.act(k, TRUTH, "accept")
-    wait_for(lambda: work.learner.history[0].verdict != "pending" and not work.learning.locked(), timeout=30)
-    assert work.learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)
+    wait_for(lambda: learner.history[0].verdict != "pending" and not work.learning.locked(), timeout=30)
+    assert learner.history[0].verdict == "adopted" and isinstance(work.ws.layers[MODEL], Learnt)
     assert same_partition(work.ws.groups(MODEL, frames[-1]), TRUTH)
 
 
@@ -529,7 +534,7 @@ class ChangesAt:
 def transition_workspace(tmp_path, frames, at: int) -> Workspace:
     ds = Dataset("still", frames, sha256={"still": "x"})
     return Workspace(ds, {"DANTE": Fixed(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds, user="tester"),
-                     transition=ChangesAt(at))
+                     transition=cast(Any, ChangesAt(at)))  # stands in for TransitionSuggestions
 
 
 def test_the_transition_rule_carries_where_it_learnt_to_and_its_chances_become_the_edges(tmp_path):
@@ -547,7 +552,8 @@ def test_the_transition_rule_carries_where_it_learnt_to_and_its_chances_become_t
     assert "transition" in ws.suggester.rules and ws.suggester.rule() == "transition"
     assert ws.suggester.propose("transition", frames[4], TRUTH, frames[5]) == LATER
     edges = ws.edge_annotation("DANTE", frames[9])
-    assert edges is not None and edges.groups == LATER and edges.affinities[0, 1] == 1.0
+    assert edges is not None and edges.groups == LATER
+    assert edges.affinities is not None and edges.affinities[0, 1] == 1.0
 
 
 def test_playback_pauses_where_the_transition_model_sees_a_change_the_suggestion_does_not(tmp_path):
@@ -609,12 +615,12 @@ def test_the_transition_model_learns_a_bias_that_needs_fewer_edits_and_adopts_it
         def __init__(self):
             net = TransitionNet(TransitionConfig(hidden=4))
             with torch.no_grad():
-                for layer in net.mlp:
-                    if hasattr(layer, "weight"):
-                        layer.weight.zero_()
-                        layer.bias.zero_()
-                net.mlp[0].weight[0, 0] = net.mlp[2].weight[0, 0] = 1.0  # "together before" passes through
-                net.mlp[4].weight[0, 0], net.mlp[4].bias[0] = 2.0, -0.5
+                linear = [layer for layer in net.mlp if isinstance(layer, torch.nn.Linear)]
+                for layer in linear:
+                    torch.nn.init.zeros_(layer.weight)
+                    torch.nn.init.zeros_(layer.bias)
+                linear[0].weight[0, 0] = linear[1].weight[0, 0] = 1.0  # "together before" passes through
+                linear[2].weight[0, 0], linear[2].bias[0] = 2.0, -0.5
             self.model = TransitionModel(TransitionConfig(hidden=4), net, bias=2.0)
 
         def trained_on(self, _digest):
@@ -624,7 +630,7 @@ def test_the_transition_model_learns_a_bias_that_needs_fewer_edits_and_adopts_it
             return self.model
 
     frames = frames_of([TRUTH] * (ts.EVERY + ts.PREQUENTIAL + 1))
-    learner = TransitionSuggestions(Dataset("still", frames, sha256={"still": "x"}), Family())
+    learner = TransitionSuggestions(Dataset("still", frames, sha256={"still": "x"}), cast(Any, Family()))
     assert len(learner.annotate(frames[0], TRUTH, frames[1]).groups) == 6  # its own bias leaves everyone alone
     for k in range(1, len(frames)):
         learner.observe(frames[k - 1], TRUTH, frames[k], TRUTH)

@@ -72,7 +72,7 @@ def test_backup_copies_a_project_consistently_while_another_process_writes(tmp_p
     writer = subprocess.Popen([sys.executable, "-c", BURST.format(repo=repo, path=str(path))], stdout=subprocess.PIPE,
                               text=True)
     try:
-        assert writer.stdout.readline().startswith("writing")
+        assert writer.stdout is not None and writer.stdout.readline().startswith("writing")
         report = backup(path, tmp_path / "copy.sqlite")
     finally:
         writer.kill()

@@ -70,7 +70,7 @@ def test_agents_join_every_frame_alone():
     assert (robot.id, robot.x, robot.y) == ("pepper", 1.5, -2.0) and robot.theta == pytest.approx(np.pi / 2)
     frame = SceneSimulator(SyntheticConfig(people=4, seed=0)).step()
     with_robot = add_agents(frame, [robot])
-    assert with_robot.ids[-1] == "pepper" and ("pepper",) in with_robot.groups
+    assert with_robot.ids[-1] == "pepper" and ("pepper",) in with_robot.truth
     assert np.allclose(with_robot.angles[-1], np.pi / 2) and with_robot.n == 5
     with pytest.raises(ValueError, match="x,y,theta_degrees"):
         Agent.parse("1,2")

@@ -23,7 +23,7 @@ def http_folder(tmp_path):
     folder = tmp_path / "served"
     folder.mkdir()
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(folder))
-    handler.log_message = lambda *a: None
+    handler.log_message = lambda *a: None  # type: ignore[attr-defined]  # quiet
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -49,15 +49,19 @@ def test_manifests_pin_an_immutable_commit():
 @needs_data
 def test_data_dir_is_used_and_verified():
     """$DANTE_DATA_DIR/<folder> is found without any download."""
-    assert registry.fetch("cocktail") == data_dir() / "cocktail_party"
-    assert registry.fetch("salsa", progress=False) == data_dir() / "salsa"
+    folder = data_dir()
+    assert folder is not None
+    assert registry.fetch("cocktail") == folder / "cocktail_party"
+    assert registry.fetch("salsa", progress=False) == folder / "salsa"
 
 
 @needs_data
 def test_damaged_file_in_data_dir_is_refused(tmp_path, monkeypatch):
     """A file whose sha256 differs from the manifest is reported with both hashes."""
     copy = tmp_path / "cocktail_party"
-    shutil.copytree(data_dir() / "cocktail_party", copy)
+    folder = data_dir()
+    assert folder is not None
+    shutil.copytree(folder / "cocktail_party", copy)
     with open(copy / "group_names.txt", "a") as f:
         f.write("\n")
     monkeypatch.setenv("DANTE_DATA_DIR", str(tmp_path))

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from annotators.base import Annotator
 from annotators.human.store import ProjectLabels
 from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.logic.render import Renderer, Style, frame_range
@@ -22,13 +23,14 @@ from helpers import Fixed, scene
 
 
 def workspace(tmp_path, ds, model_groups=None):
-    layers = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
+    layers: dict[str, Annotator] = {"DANTE": Fixed(model_groups or ds.frames[0].groups)}
     return Workspace(ds, layers, ProjectLabels(tmp_path / "c.sqlite", ds))
 
 
 def bgr_at(img, floor, xy) -> tuple[int, int, int]:
     x, y = floor.point(xy)
-    return tuple(int(v) for v in img[y, x])
+    b, g, r = (int(v) for v in img[y, x])
+    return b, g, r
 
 
 def test_people_are_drawn_in_their_group_colour_and_alone_in_grey(tmp_path):
@@ -40,7 +42,7 @@ def test_people_are_drawn_in_their_group_colour_and_alone_in_grey(tmp_path):
     img = r.panel(0, LABELS)
     f = ds.frames[0]
     colours = ws.colours(0, f.groups)
-    for g in f.groups:
+    for g in f.truth:
         want = ALONE if len(g) == 1 else PALETTE[colours[frozenset(g)]]
         for pid in g:
             k = f.ids.index(pid)
@@ -61,7 +63,7 @@ def test_the_legend_shows_the_groups_and_the_marks(tmp_path):
     x0, y0 = img.shape[1] - 150 + 14, 60
     assert tuple(int(v) for v in img[y0 - 4, x0 + 6]) == tuple(ALONE[::-1])
     assert tuple(int(v) for v in img[y0 + 18 - 4, x0 + 6 + 5]) == tuple(MISTAKE[::-1])  # on the ring
-    grouped = [p for g in ds.frames[0].groups if len(g) > 1 for p in g]
+    grouped = [p for g in ds.frames[0].truth if len(g) > 1 for p in g]
     ring = r.floor.point(ds.frames[0].positions[ds.frames[0].ids.index(grouped[0])])
     radius = int(round(0.18 * r.floor.scale))
     assert tuple(int(v) for v in img[ring[1], ring[0] + radius + max(3, radius // 2)]) == tuple(MISTAKE[::-1])
@@ -76,14 +78,16 @@ def test_render_writes_a_png_grid_and_a_video_browsers_play(tmp_path):
     png, mp4 = tmp_path / "grid.png", tmp_path / "clip.mp4"
     ProjectLabels(tmp_path / "c.sqlite", generate(SyntheticConfig.parse(name))).claim()  # an empty project
     reports = []
-    cases = ((png, "1:4", []), (mp4, "2:9", []), (tmp_path / "slow.webm", "2:9", ["--fps", "recorded"]))
+    cases: tuple[tuple[Path, str, list[str]], ...] = (
+        (png, "1:4", []), (mp4, "2:9", []), (tmp_path / "slow.webm", "2:9", ["--fps", "recorded"]))
     for out, frames, extra in cases:
         run = subprocess.run([script("dante"), "render", "--dataset", name, "--frames", frames, "--layer", "Labels",
                               "--size", "320x240", "--out", str(out), "--annotations", str(tmp_path / "c.sqlite"),
                               "--json", *extra], capture_output=True, text=True, timeout=120)
         assert run.returncode == 0 and "264" not in run.stderr and "ffmpeg" not in run.stderr.lower(), run.stderr
         reports.append(json.loads(run.stdout))
-    assert cv2.imread(str(png)).shape == (480, 640, 3)  # 2 x 2 panels
+    image = cv2.imread(str(png))
+    assert image is not None and image.shape == (480, 640, 3)  # 2 x 2 panels
     video, slow = Path(reports[1]["out"]), Path(reports[2]["out"])
     assert video == mp4 and reports[1]["fps"] == 5.0 and reports[2]["fps"] == 1.0
     assert not list(tmp_path.glob(".*partial*"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import pytest
 
@@ -24,7 +25,7 @@ class Page:
     def __init__(self, tmp_path):
         self.dataset = load_dataset(SCENE)
         self.store = ProjectLabels(tmp_path / "c.sqlite", self.dataset)
-        self.ws = SimpleNamespace(layers={MODEL: dante_annotator(self.dataset)},
+        self.ws: Any = SimpleNamespace(layers={MODEL: dante_annotator(self.dataset)},
                                   groups=lambda layer, f: self.ws.layers[layer].annotate(f).groups)
         self.drawn: list[bool] = []
         self.replaced: list[str] = []
@@ -36,6 +37,7 @@ class Page:
 
     def redraw(self, what):
         assert what == "retrain"
+        assert self.retrainer is not None
         self.drawn.append(self.retrainer.job.running)
 
 

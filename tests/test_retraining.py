@@ -26,7 +26,7 @@ SCENE = "synthetic:people=8,frames=100,seed=11,max_group=3,alone_fraction=0.1,wa
 
 def corrupt(frame: Frame) -> Frame:
     """The known corruption: the annotator missed every pair, labelling both people alone."""
-    groups = [g for g in frame.groups if len(g) != 2] + [(p,) for g in frame.groups if len(g) == 2 for p in g]
+    groups = [g for g in frame.truth if len(g) != 2] + [(p,) for g in frame.truth if len(g) == 2 for p in g]
     return frame.with_groups(groups)
 
 
@@ -155,7 +155,7 @@ def test_a_retrained_model_records_the_labels_it_trained_on(tmp_path):
 
     outcome = retrain(scene, store, current, current.groups, epochs=1, progress=meanwhile)
     assert store.labels_digest() != before
-    assert outcome.model.meta.annotations["labels_sha256"] == before
+    assert (outcome.model.meta.annotations or {})["labels_sha256"] == before
 
 
 def test_last_layers_leave_the_encoders_as_they_were():
@@ -194,8 +194,8 @@ def test_carried_labels_are_left_out_of_retraining_unless_asked(tmp_path):
     data = dataclasses.replace(scene(6, 40, seed=9), frames=[f.with_groups(None) for f in blind])
     store = ProjectLabels(tmp_path / "c.sqlite", data)
     first = data.frames[0]
-    store.act(first, blind[0].groups, carry=[(f.key, blind[0].groups) for f in data.frames[1:20]])
-    store.act(data.frames[20], blind[20].groups, carry=[(f.key, blind[20].groups) for f in data.frames[21:]])
+    store.act(first, blind[0].truth, carry=[(f.key, blind[0].truth) for f in data.frames[1:20]])
+    store.act(data.frames[20], blind[20].truth, carry=[(f.key, blind[20].truth) for f in data.frames[21:]])
     assert sum(f.labelled for f in store.corrected_dataset().frames) == 2
     assert sum(f.labelled for f in store.corrected_dataset(with_carried=True).frames) == 40
     assert store.carried_count() == 38

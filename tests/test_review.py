@@ -11,6 +11,7 @@ import pytest
 from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.logic.review import LayerScores, must_move, where_each_belongs, wrong_group
 from dante import Dataset, Frame
+from dante.frames import Groups
 
 IDS = ("A", "B", "C", "D")
 TRUTH = (("A", "B", "C"), ("D",))
@@ -63,7 +64,7 @@ def scores_of(layer_groups: dict[str, list], references: list, calls: list):
 def test_layer_scores_are_computed_once_until_the_labels_change():
     """Scores and the per-frame curve are cached by the labels' version; a new version recomputes."""
     calls: list = []
-    references = [TRUTH, TRUTH, None]
+    references: list[Groups | None] = [TRUTH, TRUTH, None]
     scores, version = scores_of({"m": [TRUTH, SHOWN, SHOWN]}, references, calls)
     curve = scores.curve("m")
     assert curve[0] == 1.0 and curve[1] == 0.0 and np.isnan(curve[2])

@@ -101,7 +101,7 @@ def test_the_reviewed_state_survives_a_restart(tmp_path):
     s.accept()
     again = ProjectLabels(tmp_path / "c.sqlite", ws.dataset)
     assert again.reviewed_keys() == [frames[2].key]
-    assert [again.entry(f.key).state if again.entry(f.key) else None for f in frames] == [
+    assert [getattr(again.entry(f.key), "state", None) for f in frames] == [
         None, None, "reviewed", "carried", "carried"]
 
 
@@ -292,7 +292,7 @@ def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path)
         time.sleep(0.01)
         return groups
 
-    ws.suggestion = slow_suggestion
+    ws.suggestion = slow_suggestion  # type: ignore[method-assign]
     tabs = [Session(ws, origin="A"), Session(ws, origin="B")]
     for trial in range(20):
         ws.store.set(f, (tuple(f.ids),))
@@ -309,7 +309,7 @@ def test_two_tabs_editing_one_frame_at_the_same_moment_keep_both_edits(tmp_path)
         for t in threads:
             t.join()
         groups = ws.store.correction(f.key)
-        assert (f.ids[0],) in groups and (f.ids[1],) in groups, (trial, groups)
+        assert groups is not None and (f.ids[0],) in groups and (f.ids[1],) in groups, (trial, groups)
 
 
 def test_the_page_names_groups_with_the_ids_of_the_exports(tmp_path):
@@ -321,7 +321,7 @@ def test_the_page_names_groups_with_the_ids_of_the_exports(tmp_path):
     exported = json.loads(export_text(ds, ws.store, "json"))["frames"]
     for k, f in enumerate(ds.frames):
         ids = ws.group_ids(k, f.groups)
-        assert [ids.get(frozenset(g)) for g in f.groups] == exported[k]["group_ids"]
+        assert [ids.get(frozenset(g)) for g in f.truth] == exported[k]["group_ids"]
 
 
 def test_an_accept_over_another_annotators_unseen_edit_is_refused_naming_them(tmp_path):

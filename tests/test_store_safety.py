@@ -51,8 +51,8 @@ def test_two_stores_on_one_project_both_save_and_see_each_other(tmp_path, data):
     second = ProjectLabels(tmp_path / "c.sqlite", data, user="bob")
     assert first.set(data.frames[0], alone(data.frames[0]))
     assert second.set(data.frames[1], alone(data.frames[1]))  # it caught up with ann's before writing
-    assert second.entry(data.frames[0].key).by == "ann"
-    assert first.poll() == {data.frames[1].key} and first.entry(data.frames[1].key).by == "bob"
+    assert getattr(second.entry(data.frames[0].key), "by", None) == "ann"
+    assert first.poll() == {data.frames[1].key} and getattr(first.entry(data.frames[1].key), "by", None) == "bob"
     assert [(a["number"], a["by"]) for a in history(tmp_path / "c.sqlite")] == [(1, "ann"), (2, "bob")]
 
 
@@ -245,6 +245,7 @@ def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, dat
         acknowledged = -1
         deadline = time.time() + 0.8 + 0.3 * attempt
         while time.time() < deadline:
+            assert proc.stdout is not None
             line = proc.stdout.readline()
             if line.startswith("saved"):
                 acknowledged = int(line.split()[1])
@@ -254,7 +255,7 @@ def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, dat
         back = ProjectLabels(path, data)
         f = data.frames[acknowledged % 30]
         wanted = alone(f) if (acknowledged // 30) % 2 == 0 else together(f)
-        assert back.entry(f.key) is not None and back.entry(f.key).groups == wanted
+        assert getattr(back.entry(f.key), "groups", None) == wanted
         assert back.actions >= acknowledged + 1
         back.release()
         for leftover in tmp_path.glob("c.sqlite*"):

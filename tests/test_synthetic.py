@@ -82,8 +82,9 @@ def test_pair_formations_of_every_kind_occur():
 def test_crowds_of_hundreds_work():
     """Three hundred people generate, most of them in groups (benchmarks/viewer_speed.py times large scenes)."""
     f = generate(SyntheticConfig(people=300, frames=3, seed=0)).frames[-1]
-    grouped = sum(len(g) for g in f.groups if len(g) > 1)
+    grouped = sum(len(g) for g in f.truth if len(g) > 1)
     assert f.n == 300 and grouped > 150
+    assert f.velocity is not None
     still = f.positions[np.linalg.norm(f.velocity, axis=1) < 0.05]
     d = np.linalg.norm(still[:, None] - still[None], axis=-1) + np.eye(len(still)) * 9
     assert len(still) > 100 and d.min() > 0.3

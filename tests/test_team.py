@@ -25,6 +25,7 @@ from app.logic.workspace import Workspace
 from dante import SyntheticConfig, generate
 from dante.agreement import alpha_of, bootstrap_interval, disagreement, frame_counts, interval_note
 from dante.errors import InputError
+from dante.frames import Groups
 
 from conftest import script
 from helpers import scene
@@ -59,7 +60,8 @@ def test_agreement_of_two_annotators_on_three_frames_by_hand():
         assert f.ids == ids
     ab_c, abc = (("P001", "P002"), ("P003",)), (ids,)
     keys = [f.key for f in ds.frames]
-    labels = {"ann": dict(zip(keys, [ab_c, ab_c, abc])), "bob": dict(zip(keys, [ab_c, abc, abc]))}
+    labels: dict[str, dict[str, Groups]] = {"ann": dict(zip(keys, [ab_c, ab_c, abc])),
+                                             "bob": dict(zip(keys, [ab_c, abc, abc]))}
     report = agreement(ds, labels, resamples=200)
     pair = report["pairs"][0]
     assert pair["frames"] == 3 and pair["alpha"] == pytest.approx(1 - 68 / 144)
@@ -73,8 +75,10 @@ def test_the_interval_narrows_with_more_frames():
     def counts(frames):
         return [frame_counts(("a", "b"), [two_people(k % 3 == 0), two_people(k % 5 == 0)]) for k in range(frames)]
     small, large = bootstrap_interval(counts(40)), bootstrap_interval(counts(400))
+    assert small is not None and large is not None
     assert large[1] - large[0] < 0.6 * (small[1] - small[0])
-    assert small[0] <= alpha_of(counts(40)) <= small[1]
+    alpha = alpha_of(counts(40))
+    assert alpha is not None and small[0] <= alpha <= small[1]
 
 
 def test_the_interval_contains_its_estimate_or_there_are_too_few_frames_for_one():
@@ -91,7 +95,7 @@ def test_the_interval_contains_its_estimate_or_there_are_too_few_frames_for_one(
         assert alpha is None or interval is None or interval[0] <= alpha <= interval[1], (n, alpha, interval)
     few = [frame_counts(ids, [(ids,), (ids[:3], ids[3:])]), frame_counts(ids, [(ids,), (ids,)])] * 2 + \
         [frame_counts(ids, [(ids[:3], ids[3:]), (ids[:3], ids[3:])])]
-    assert bootstrap_interval(few) is None and "too few frames (5)" in interval_note(len(few))
+    assert bootstrap_interval(few) is None and "too few frames (5)" in (interval_note(len(few)) or "")
 
 
 def test_disagreement_is_one_minus_the_lowest_f1():
@@ -148,7 +152,7 @@ def test_adjudication_adopts_labels_and_agreed_frames_in_one_action_each(tmp_pat
         bob.set(f, f.groups)
     ann.set(frames[4], frames[4].groups)
     judge = ProjectLabels(path, ds, user="carol", label_set="consensus")
-    ws = Workspace(ds, annotator_layers(path, ds), judge)
+    ws = Workspace(ds, dict(annotator_layers(path, ds)), judge)
     s = Session(ws)
     assert ws.team == ["ann", "bob"] and s.unsettled() == [0]
     assert s.next_disagreement() == 0
@@ -171,7 +175,7 @@ def test_export_of_a_consensus_counts_its_reviewed_frames(tmp_path, capsys):
     path, ann, bob = independent_project(tmp_path, ds)
     judge = ProjectLabels(path, ds, user="carol", label_set="consensus")
     for f in ds.frames[:3]:
-        judge.set(f, f.groups)
+        judge.set(f, f.truth)
     judge.release()
     assert main(["export", "--dataset", NAME, "--annotations", str(path), "--label-set", "consensus",
                  "--out", str(tmp_path / "c.json"), "--format", "json"]) == 0

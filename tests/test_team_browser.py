@@ -15,6 +15,7 @@ from dante import load_dataset
 
 from browser_support import browser, needs_browser, open_page, panel_tab, running, wait_for
 from conftest import script
+from helpers import found
 
 pytestmark = [pytest.mark.browser, needs_browser]
 SCENE = "synthetic:people=12,frames=20,seed=1"
@@ -36,7 +37,7 @@ def test_one_server_serves_each_annotator_their_own_page_and_labels(tmp_path):
     with running("--dataset", SCENE, "--annotations", str(project), "--mode", "independent", "--annotators",
                  "ann,bob", "--assign", "ann=1-12", "--assign", "bob=9-20", pages=2) as viewer:
         assert len(set(viewer.urls)) == 2
-        assert len({re.search(r"token=(\S+)", u).group(1) for u in viewer.urls}) == 2
+        assert len({found(r"token=(\S+)", u) for u in viewer.urls}) == 2
         assert "ann's page" in viewer.output and "bob's page" in viewer.output
         with browser() as context:
             ann, bob = (open_page(context, url) for url in viewer.urls)
@@ -77,7 +78,7 @@ def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_
     f = scene.frames[0]
     ann = ProjectLabels(project, scene, user="ann", mode="independent")
     ann.set(f, tuple((p,) for p in f.ids))
-    ProjectLabels(project, scene, user="bob").set(f, f.groups)
+    ProjectLabels(project, scene, user="bob").set(f, f.truth)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
         wait_for(lambda: "the consensus" in viewer.output)  # the line after the address
         with browser() as context:
@@ -116,8 +117,8 @@ def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_p
     project = tmp_path / "team.sqlite"
     f = scene.frames[0]
     ProjectLabels(project, scene, user=SCRIPTED_NAMES[0], mode="independent").set(f, tuple((p,) for p in f.ids))
-    ProjectLabels(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.groups)
-    ProjectLabels(project, scene, user=SCRIPTED_NAMES[2]).set(f, f.groups)
+    ProjectLabels(project, scene, user=SCRIPTED_NAMES[1]).set(f, f.truth)
+    ProjectLabels(project, scene, user=SCRIPTED_NAMES[2]).set(f, f.truth)
     with running("--dataset", SCENE, "--annotations", str(project), "--adjudicate", "--user", "carol") as viewer:
         wait_for(lambda: "the consensus" in viewer.output)
         with browser() as context:

@@ -95,8 +95,9 @@ def test_carrying_leaves_newcomers_alone():
 def test_corruption_changes_one_person():
     """A corrupted reference differs from the truth by one person's group."""
     ref = DATA.frames[5]
-    bad = corrupt(ref, ref.groups, np.random.default_rng(1))
-    moved = groups_to_labels(ref.ids, bad) != groups_to_labels(ref.ids, ref.groups)
+    bad = corrupt(ref, ref.truth, np.random.default_rng(1))
+    assert bad is not None
+    moved = groups_to_labels(ref.ids, bad) != groups_to_labels(ref.ids, ref.truth)
     assert not same_partition(bad, ref.groups) or moved.sum() <= 1
 
 

@@ -38,6 +38,7 @@ from browser_support import (
     wait_until_idle,
 )
 from conftest import needs_data, script
+from helpers import annotated, found
 
 pytestmark = [pytest.mark.browser, needs_browser]
 SCENE = "synthetic:people=12,frames=20,seed=1"
@@ -107,8 +108,8 @@ def test_page_renders_the_people_of_cocktail(tmp_path):
             swatches = re.findall(r"background:rgb\((\d+), (\d+), (\d+)\);[^>]*></span> group \d+: (\d+) people",
                                   page.content())  # the legend names each group by its id, with its size
             legend = {int(size): tuple(map(int, rgb)) for *rgb, size in swatches}  # group size -> colour
-            assert set(legend) == {len(g) for g in frame.groups}
-            for g in frame.groups:
+            assert set(legend) == {len(g) for g in frame.truth}
+            for g in frame.truth:
                 for pid in g:
                     k = frame.ids.index(pid)
                     away = -np.array([np.cos(frame.angles[k, 0]), np.sin(frame.angles[k, 0])])  # off the arrow
@@ -195,6 +196,7 @@ def test_a_click_offers_fixes_and_a_number_key_applies_the_first(tmp_path, scene
             line = page.locator(".dante-fixes")
             wait_for(lambda: re.search(rf"{frame.ids[k]}: 1 (alone|with [^·]+)", line.inner_text()))
             first = re.search(r": 1 (alone|with ([^·+]+?))\s*(·|$)", line.inner_text())
+            assert first is not None
             named = set() if first.group(1) == "alone" else {p.strip() for p in first.group(2).split(",")}
             page.keyboard.press("1")
             saved = wait_for(lambda: saved_frames(ann).get(frame.key))
@@ -342,14 +344,15 @@ def test_side_by_side_walks_the_frames_where_two_layers_disagree(tmp_path, scene
     """Side by side shows three views; 'Next frame where they disagree' stops where GCFF and DANTE differ."""
     layers = page_layers(scene, None)
     differ = [k for k, f in enumerate(scene.frames)
-              if set(map(frozenset, layers["GCFF"].annotate(f).groups))
-              != set(map(frozenset, layers["DANTE"].annotate(f).groups))]
+              if set(map(frozenset, annotated(layers["GCFF"], f)))
+              != set(map(frozenset, annotated(layers["DANTE"], f)))]
     assert differ, "the scene should hold a frame where the two methods disagree"
     with running("--dataset", SCENE, "--annotations", str(tmp_path / "ann.sqlite")) as viewer:
         with browser_page(viewer.url) as page:
             box = page.locator("canvas").first.bounding_box()
             lo, hi = extent(scene)
-            in_a_row = view_offsets(*np.maximum(hi - lo, 3.0), box["width"] / box["height"])[1][1] == 0
+            width_m, depth_m = (float(v) for v in np.maximum(hi - lo, 3.0))
+            in_a_row = view_offsets(width_m, depth_m, box["width"] / box["height"])[1][1] == 0
             width = 0.68 * box["width"]  # the scene's part of the canvas, left of the control panel
             # each view's part: thirds of a row, or the upper left, upper right and lower left quarters
             parts = ([(k * width / 3, 0, width / 3, box["height"]) for k in range(3)] if in_a_row else
@@ -529,7 +532,7 @@ def test_accept_and_play_on_salsa_draws_every_frame_and_undo_takes_back_its_span
             frames = [k for _, k in shown]
             assert len(frames) > 20 and frames == list(range(1, len(frames) + 1)), frames[-20:]  # every frame, in order
             def reviewed() -> int:
-                return int(re.search(r"(\d+) of 1145 frames reviewed", page.content()).group(1))
+                return int(found(r"(\d+) of 1145 frames reviewed", page.content()))
 
             accepted = wait_for(lambda: len(saved_frames(ann)), timeout=30)  # a busy machine draws fewer frames
             wait_for(lambda: reviewed() == len(saved_frames(ann)), timeout=30)  # the panel counts what was saved

@@ -14,6 +14,7 @@ import pytest
 
 from browser_support import running, wait_for
 from conftest import needs_data, script
+from helpers import found, viser_socket
 
 pytestmark = pytest.mark.slow  # starts the viewer in a subprocess
 
@@ -27,7 +28,7 @@ def test_busy_port_is_reported_and_the_next_free_one_used(tmp_path):
         with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
                      "--port", str(busy)) as viewer:
             assert f"port {busy} is busy; using" in viewer.output
-            port = int(re.search(r":(\d+)/", viewer.url).group(1))
+            port = int(found(r":(\d+)/", viewer.url))
             assert port != busy and viewer.url.startswith("http://127.0.0.1:")
             assert urllib.request.urlopen(viewer.url, timeout=10).status == 200
     finally:
@@ -64,16 +65,14 @@ def test_every_interface_prints_a_reachable_address_and_localhost_does_not_warn(
     the websocket; --host localhost is loopback: no warning, and one address, the one with the token."""
     from urllib.parse import urlsplit
 
-    from websockets.sync.client import connect
 
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "a.sqlite"),
                  "--host", "0.0.0.0") as viewer:
         parts = urlsplit(viewer.url)
         assert parts.hostname != "0.0.0.0" and "warning: serving on 0.0.0.0" in viewer.output
         token = viewer.url.split("token=")[1]
-        with connect(f"ws://127.0.0.1:{parts.port}/?token={token}", origin=f"http://{parts.netloc}",
-                     subprotocols=["viser-v1"], open_timeout=10) as ws:
-            assert ws.response.status_code == 101
+        with viser_socket(f"ws://127.0.0.1:{parts.port}/?token={token}", f"http://{parts.netloc}") as ws:
+            assert ws.response is not None and ws.response.status_code == 101
     with running("--dataset", "synthetic:people=4,frames=3", "--annotations", str(tmp_path / "b.sqlite"),
                  "--host", "localhost") as viewer:
         assert "warning" not in viewer.output

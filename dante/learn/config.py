@@ -49,7 +49,7 @@ BUDGET_OPTIONS = {"scenes": ("--pretrain-scenes", 2), "scene_frames": ("--pretra
                   "patience": ("--pretrain-patience", 1)}  # PretrainConfig's fields: the option, the least value
 
 
-SMALL = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
+SMALL: dict[str, tuple[int, ...]] = {"dyad": (16, 32), "context": (32, 64), "combine": (64,)}
 SEARCHES: dict[str, list[dict]] = {
     "none": [{}],
     # two sizes of network
