@@ -58,7 +58,8 @@ class Tab:
         self.view_mode = VIEWS[0]
         self.view = SceneView(client, self.guarded(self.on_person_click),
                               on_floor_click=self.guarded(self.on_floor_click),
-                              on_person_drop=self.guarded(self.on_person_drop) if self.takes_drops else None)
+                              on_person_drop=self.guarded(self.on_person_drop) if self.takes_drops else None,
+                              peers=self.side_views)
         lo, hi = app.extent()
         self.view.draw_floor(lo, hi)
         self.gui.configure_theme(control_width="large")
@@ -95,6 +96,10 @@ class Tab:
         pass
 
     takes_drops = False  # whether people can be dragged (a drag on a person then never turns the camera)
+
+    def side_views(self) -> Sequence[SceneView]:
+        """The views drawn beside the main one on this tab's canvas (the Compare tab's)."""
+        return ()
 
     def on_person_drop(self, index: int, where: tuple[float, float]) -> None:
         pass

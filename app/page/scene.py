@@ -135,7 +135,8 @@ class SceneView:
     def __init__(self, target, on_person_click: Callable[[int, str | None], None], prefix: str = "/main",
                  offset: tuple[float, float] = (0.0, 0.0), title: str = "",
                  on_floor_click: Callable[[], None] | None = None,
-                 on_person_drop: Callable[[int, tuple[float, float]], None] | None = None):
+                 on_person_drop: Callable[[int, tuple[float, float]], None] | None = None,
+                 peers: Callable[[], Sequence[SceneView]] = tuple):
         self.target = target
         self.offset = offset
         self.scene = target.scene
@@ -143,6 +144,7 @@ class SceneView:
         self.on_person_click = on_person_click
         self.on_floor_click = on_floor_click  # a click that hits nobody (clears the selection)
         self.on_person_drop = on_person_drop  # a person dragged and let go: their index, where on the floor
+        self.peers = peers  # the other views on this canvas (side by side): a click on their people is no floor click
         self.n = -1
         self.n_edges = -1
         self.labels: list = []
@@ -190,10 +192,14 @@ class SceneView:
         """Any plain click on the canvas (viser sends it after a person's own click): the floor's where the
         pointer's ray passes by every body. (A transparent plane under the people used to catch these:
         software GL shaded it over the whole canvas at every render, most of each frame's cost.)"""
-        positions, size = self.drawn
-        world = positions + np.asarray(self.offset)
-        if self.on_floor_click is not None and not ray_meets_body(event.ray_origin, event.ray_direction, world, size):
+        views = [self, *self.peers()]
+        if self.on_floor_click is not None and not any(v.meets(event.ray_origin, event.ray_direction) for v in views):
             self.on_floor_click()
+
+    def meets(self, origin, direction) -> bool:
+        """Whether a ray (world frame) meets one of the bodies this view shows."""
+        positions, size = self.drawn
+        return self.visible and ray_meets_body(origin, direction, positions + np.asarray(self.offset), size)
 
     def _dragged(self, event) -> None:
         """A person let go of after a drag: where the pointer's ray meets the floor plane at the grab point's

@@ -34,7 +34,7 @@ from app.page.overlays import PanelTimeline
 from app.page.relabel_panel import RelabelPanel
 from app.page.retrain_panel import RetrainPanel
 from app.page.review_panel import PlaybackControls, ReviewPanel
-from app.page.scene import fixes_html, legend_html
+from app.page.scene import SceneView, fixes_html, legend_html
 from app.page.team_panel import TeamPanel
 from dante.errors import UserError
 from dante.frames import Dataset
@@ -342,6 +342,10 @@ class ViewerTab(Tab):
             self.notify("Nothing changed", f"Let go of {f.ids[index]} on another person to join their group.")
             return
         self.act(lambda: self.session.drag_join(f.ids[index], f.ids[onto]))
+
+    def side_views(self) -> list[SceneView]:
+        compare = getattr(self, "compare", None)  # made after the main view
+        return compare.views if compare is not None and compare.on else []
 
     def on_floor_click(self) -> None:
         """A click on empty floor clears the selection (as Esc does), in video annotation tools' habit."""
