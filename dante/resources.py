@@ -58,3 +58,11 @@ def user_data_dir() -> Path:
     import platformdirs
 
     return Path(platformdirs.user_data_dir("dante-viewer"))
+
+
+def keyed_user_file(folder: str, key: str, suffix: str) -> Path:
+    """The file in the user data folder's `folder` that belongs to `key` (a project and an annotator, say),
+    named by the key's digest."""
+    import hashlib
+
+    return user_data_dir() / folder / (hashlib.sha256(key.encode()).hexdigest()[:24] + suffix)

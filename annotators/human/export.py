@@ -24,7 +24,7 @@ from dante.provenance import DatasetRef, now
 
 WRITABLE = {f.name: f for f in writable()}
 FORMATS = {name: f.export_name for name, f in WRITABLE.items()}  # each format's file name as the page downloads it
-FORMAT_HELP = {f.name: f.help for f in writable()}
+FORMAT_HELP = {name: f.help for name, f in WRITABLE.items()}
 
 
 def label_state(entry: Entry | None, frame: Frame) -> str | None:

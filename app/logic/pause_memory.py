@@ -11,7 +11,6 @@ costs the page its judgement, nothing else.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -32,10 +31,9 @@ class PauseMemory:
         """The memory of `annotator`'s pauses on the project at `project` (None: none kept)."""
         if project is None:
             return cls(None)
-        from dante.resources import user_data_dir
+        from dante.resources import keyed_user_file
 
-        key = hashlib.sha256(f"{Path(project).resolve()}\0{annotator}".encode()).hexdigest()[:24]
-        return cls(user_data_dir() / "pauses" / f"{key}.json")
+        return cls(keyed_user_file("pauses", f"{Path(project).resolve()}\0{annotator}", ".json"))
 
     def load(self, models: tuple[str, ...]) -> tuple[Verdicts, Waiting]:
         verdicts: Verdicts = {m: [] for m in models}

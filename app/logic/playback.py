@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from annotators.human.suggestions import carried
@@ -150,7 +150,12 @@ class PageClock:
         """Frames drawn per second over the last `last` frames the page drew."""
         with self.lock:
             times = sorted(self.drawn.values())[-last:]
-        return (len(times) - 1) / ((times[-1] - times[0]) / 1000) if len(times) > 2 and times[-1] > times[0] else None
+        return frames_per_second(times)
+
+
+def frames_per_second(times: Sequence[float]) -> float | None:
+    """Frames per second of frames drawn at `times` (the page's clock, ms, in order; None: too few to say)."""
+    return (len(times) - 1) / ((times[-1] - times[0]) / 1000) if len(times) > 2 and times[-1] > times[0] else None
 
 
 @dataclass

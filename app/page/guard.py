@@ -66,13 +66,12 @@ def reachable_host(host: str) -> str:
 def kept_token(key: str) -> str:
     """The launch token of a page that serves `key` (a project and an annotator), kept in the user's data
     folder, readable by the user only, so that a restarted viewer keeps it and open tabs reconnect."""
-    import hashlib
     import os
 
-    from dante.resources import user_data_dir
+    from dante.resources import keyed_user_file
 
-    folder = user_data_dir() / "tokens"
-    path = folder / (hashlib.sha256(key.encode()).hexdigest()[:24] + ".token")
+    path = keyed_user_file("tokens", key, ".token")
+    folder = path.parent
     try:
         token = path.read_text().strip()
         if len(token) >= 16:

@@ -21,6 +21,7 @@ import viser
 
 from annotators.base import Annotation, Annotator
 from app.logic.palette import legend_rows
+from app.logic.playback import frames_per_second
 from app.logic.review import f1_line, wrong_group
 from app.logic.text import plain
 from app.page.base import App, Tab
@@ -199,8 +200,7 @@ class LiveTab(Tab):
 
     def page_rate(self) -> float | None:
         """Frames this tab's page drew per second, by its own reports over its last 30 frames (None: none yet)."""
-        times = list(self.page_drawn)
-        return (len(times) - 1) / ((times[-1] - times[0]) / 1000) if len(times) > 2 and times[-1] > times[0] else None
+        return frames_per_second(list(self.page_drawn))
 
     def draw_status(self) -> None:
         app, f = self.app, self.app.frame

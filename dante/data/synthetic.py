@@ -267,7 +267,8 @@ class SceneSimulator:
         rate = self.config.change_rate * self.dt
         order = self.rng.permutation(self.config.people)
         draws = self.rng.random(self.config.people)
-        for p, draw in zip(order[draws < 3 * rate].tolist(), draws[draws < 3 * rate].tolist()):
+        maybe = draws < 3 * rate  # the rest change nothing whatever their role
+        for p, draw in zip(order[maybe].tolist(), draws[maybe].tolist()):
             if draw >= rate * (3 if self.role[p] == ALONE else 1):
                 continue
             if self.role[p] == MEMBER and self.arrived[p]:
