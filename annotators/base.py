@@ -12,7 +12,7 @@ import numpy as np
 from dante.frames import Dataset, Frame, Groups
 
 if TYPE_CHECKING:  # no torch or SQLite just to name them
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
     from dante.learn.checkpoint import ModelFamily
 
 

@@ -62,9 +62,9 @@ import torch
 from _effort_scenarios import ALL_SCENARIOS, Scenario, scenario
 
 from annotators.human.edits import PlannedEdit, fewest_edits
+from annotators.human.labels import ProjectLabels
 from annotators.human.online import OnlineLearner
-from annotators.human.project_file import history
-from annotators.human.store import ProjectLabels
+from annotators.human.sqlite_file import history
 from annotators.names import MODEL
 from app.logic.playback import DECISION, KEY, PERSON, Player, PlaySettings
 from app.logic.session import Session

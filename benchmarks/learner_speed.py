@@ -20,8 +20,8 @@ from pathlib import Path
 import torch
 
 from annotators.dante_model import dante_annotator
+from annotators.human.labels import ProjectLabels
 from annotators.human.online import OnlineLearner
-from annotators.human.store import ProjectLabels
 from dante import Dataset, load_dataset
 from dante.provenance import machine
 

@@ -34,8 +34,8 @@ from pathlib import Path
 import torch
 
 from annotators.dante_model import DanteAnnotator, dante_annotator
+from annotators.human.labels import ProjectLabels
 from annotators.human.retraining import retrain
-from annotators.human.store import ProjectLabels
 from dante import Dataset, load_dataset
 from dante.errors import InputError
 from dante.metrics import evaluate_groups

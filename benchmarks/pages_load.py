@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.page.headless import (
     READOUT_DRAWN,
     SHOWN,

@@ -18,7 +18,7 @@ import time
 import warnings
 from pathlib import Path
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from dante import load_dataset
 from dante.frames import singletons
 from dante.provenance import machine

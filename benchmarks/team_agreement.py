@@ -22,8 +22,8 @@ import warnings
 from pathlib import Path
 
 from annotators.dante_model import dante_annotator
-from annotators.human.project_file import INDEPENDENT
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import INDEPENDENT
 from annotators.human.team import annotator_layers
 from app.logic.session import Session
 from app.logic.workspace import Workspace
@@ -77,7 +77,7 @@ def main() -> None:
     ws = Workspace(ds, dict(annotator_layers(project, ds)), judge)
     s = Session(ws)
     keys = 1 if s.adopt_agreed() else 0
-    for k in s.unsettled():
+    for k in s.open_disagreements():
         s.go(k)
         keys += s.adopt("truth")
     consensus = judge.corrected_dataset(with_carried=True)

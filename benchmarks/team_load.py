@@ -24,8 +24,8 @@ import time
 import warnings
 from pathlib import Path
 
-from annotators.human.project_file import history
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import history
 from dante import load_dataset
 from dante.frames import singletons
 from dante.provenance import machine

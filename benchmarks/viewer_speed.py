@@ -25,7 +25,7 @@ import numpy as np
 import viser
 from _server_tab import ServerAsClient
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.methods import page_layers
 from app.logic.palette import ALONE, PALETTE
 from app.page.headless import arm, armed

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.page.headless import Viewer, browser_page, close_notifications, extent, panel_tab, script, top_down_pixel
 from dante import load_dataset
 

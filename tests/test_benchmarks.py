@@ -120,3 +120,11 @@ def test_the_many_pages_benchmark_times_every_press_and_finds_nothing_lost():
     out = run("pages_load.py", "--dataset", TINY, "--pages", "2", "--rounds", "2", "--size", "800x500")
     assert "step (N) to drawn: median" in out and "accept (Enter) to drawn: median" in out, out[-2000:]
     assert "frames accepted: 4; in the project after the viewer stopped: 4 (none lost)" in out, out[-2000:]
+
+
+@needs_data
+def test_the_transition_stacking_benchmark_runs_on_one_fold_of_cocktail_party():
+    """One fold: the stacked variant and the transition model alone, each scored at changes and elsewhere."""
+    out = json.loads(run("transition_stacking.py", "cocktail", "--folds", "3", "--json", stdout=True))
+    assert [r["fold"] for r in out["folds"]] == [3] and set(out["mean"]) == {"stacked", "transition"}
+    assert 0 <= out["mean"]["stacked"]["exact_at_change"] <= 1 and out["machine"]

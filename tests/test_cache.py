@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from annotators.cache import AnnotationCache
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.proximity import Proximity
 from app.logic.workspace import Workspace
 

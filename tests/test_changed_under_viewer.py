@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from annotators.human.project_file import journal_of
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import journal_of
 
 from helpers import alone, burst, scene, together
 
@@ -116,7 +116,7 @@ def test_teammates_actions_and_folds_are_not_taken_for_a_change(tmp_path, data):
 WRITER = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from helpers import alone, burst, scene, together
 data = scene(5, 30, seed=3)
 store = ProjectLabels({path!r}, data, user="bob")

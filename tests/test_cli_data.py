@@ -98,8 +98,8 @@ def test_an_internal_error_keeps_its_traceback_and_says_it_is_a_bug():
 
 def test_export_reads_the_viewer_corrections_by_default(tmp_path):
     """Without --annotations, `dante export` uses the corrections the viewer saved for this data."""
-    from annotators.human.project_file import default_annotations_path
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
+    from annotators.human.sqlite_file import default_annotations_path
     from dante import load_dataset
 
     name = "synthetic:people=6,frames=4,seed=3"

@@ -9,8 +9,8 @@ import pytest
 
 from annotators.human.edits import join_group, make_alone, new_group
 from annotators.human.export import export_text
-from annotators.human.project_file import history, saved_frames
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import history, saved_frames
 from dante import DataFormatError, SyntheticConfig, generate, load_csv, load_dante_folder
 
 from conftest import needs_data, script

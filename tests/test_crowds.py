@@ -10,7 +10,7 @@ import pytest
 import viser
 from _server_tab import ServerAsClient
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.methods import page_layers
 
 from conftest import needs_data

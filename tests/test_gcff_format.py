@@ -13,7 +13,7 @@ import pytest
 from scipy.io import loadmat, savemat
 
 from annotators.baselines import HeldOutBaseline, held_out_layer
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from dante import DataWarning, load_dataset
 from dante.data.gcff_format import read_groundtruth
 from dante.errors import DataFormatError, InputError

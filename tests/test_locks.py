@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.logic.session import Session
 from app.logic.workspace import Workspace
 from dante.errors import UserError
@@ -27,7 +27,7 @@ SECONDS = 60.0
 OTHER_WRITER = """
 import sys, time, random
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.logic.session import Session
 from app.logic.workspace import Workspace
 from helpers import scene

@@ -9,7 +9,7 @@ import sqlite3
 
 import pytest
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.cli.dante import main as dante
 from app.cli.viewer import main as viewer
 from dante import load_dataset

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from annotators.human.project_file import saved_frames
+from annotators.human.sqlite_file import saved_frames
 
 from browser_support import browser_page, needs_browser, panel_tab, running, settled, wait_for
 from helpers import found

@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from annotators.base import Annotation
+from annotators.human.labels import ProjectLabels
 from annotators.human.online import Calibration, OnlineLearner
-from annotators.human.store import ProjectLabels
 from app.logic.playback import PageClock, Player, PlaySettings
 from app.logic.session import Session
 from app.logic.workspace import SUGGESTED, Workspace
@@ -489,12 +489,12 @@ def test_the_effort_benchmark_draws_reactions_within_the_spread_and_ends_on_the_
 
 
 def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_path):
-    """PageWork (app/logic/background.py): a fit runs in the background once enough frames are reviewed;
+    """PageWork (app/logic/page_work.py): a fit runs in the background once enough frames are reviewed;
     the reviews after it judge its candidates, and the adopted one becomes the model layer (every other
     frame reviewed: nothing carries into them, so each is judged by the model's groups alone)."""
     from annotators.human.online import EVERY, PREQUENTIAL, Learnt
     from annotators.names import MODEL
-    from app.logic.background import PageWork
+    from app.logic.page_work import PageWork
     from app.page.headless import wait_for
 
     frames = frames_of([None] * (2 * (EVERY + PREQUENTIAL) + 5))

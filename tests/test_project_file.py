@@ -12,8 +12,8 @@ import sys
 
 import pytest
 
-from annotators.human.project_file import backup, history, journal_of
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import backup, history, journal_of
 from dante.errors import InputError, UserError
 
 from conftest import script
@@ -22,7 +22,7 @@ from helpers import alone, burst, scene
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from helpers import alone, burst, scene, together
 data = scene(5, 30, seed=3)
 store = ProjectLabels({path!r}, data)
@@ -45,7 +45,7 @@ def test_a_burst_of_actions_is_folded_into_the_file_once_it_ends(tmp_path, data,
     store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 40)
     assert not store.fold_when_idle()  # the burst has just ended
-    monkeypatch.setattr(ProjectLabels, "FOLD_AFTER", 0.0)
+    monkeypatch.setattr(store.file, "FOLD_AFTER", 0.0)
     assert store.fold_when_idle() and journal_of(store.path).stat().st_size == 0
     (tmp_path / "copy").mkdir()
     shutil.copy(store.path, tmp_path / "copy" / "c.sqlite")
@@ -138,7 +138,7 @@ def read_only_folder(tmp_path):
 
 def test_a_project_on_a_read_only_file_system_is_read_and_refuses_saving_in_one_line(read_only_folder, data):
     """Reports read its label sets and history; a viewer's store says it cannot save there, not 'damaged'."""
-    from annotators.human.project_file import label_sets
+    from annotators.human.sqlite_file import label_sets
 
     src, mnt = read_only_folder
     store = ProjectLabels(src / "c.sqlite", data)

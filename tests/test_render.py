@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from annotators.base import Annotator
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.logic.palette import ALONE, MISTAKE, PALETTE, legend_rows
 from app.logic.render import Renderer, Style, frame_range
 from app.logic.workspace import LABELS, Workspace

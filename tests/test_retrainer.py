@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 
 from annotators.dante_model import dante_annotator
+from annotators.human.labels import ProjectLabels
 from annotators.human.retraining import SCRATCH
-from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.retrainer import SHIPPED, Retrainer
 from app.page.headless import wait_for
@@ -19,7 +19,7 @@ SCENE = "synthetic:people=8,frames=60,seed=11,max_group=3,alone_fraction=0.1,wal
 
 
 class Page:
-    """What a Retrainer needs of the page's work (app/logic/background.py): the layers, the store, the
+    """What a Retrainer needs of the page's work (app/logic/page_work.py): the layers, the store, the
     dataset, and a redraw (each remembering whether a retraining was running when it was drawn)."""
 
     def __init__(self, tmp_path):

@@ -8,8 +8,8 @@ import subprocess
 
 import pytest
 
+from annotators.human.labels import ProjectLabels
 from annotators.human.retraining import REPLAY, SCRATCH, RetrainSplit, Versions, retrain
-from annotators.human.store import ProjectLabels
 from dante import SyntheticConfig, generate
 from dante.errors import InputError
 from dante.frames import Frame

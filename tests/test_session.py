@@ -12,7 +12,7 @@ import pytest
 
 from annotators.base import Annotation
 from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.human.suggestions import MAX_CARRY
 from annotators.human.tracks import track
 from app.logic.session import Session
@@ -336,12 +336,12 @@ def test_an_accept_over_another_annotators_unseen_edit_is_refused_naming_them(tm
     ann = Session(Workspace(data, {}, ProjectLabels(path, data, user="ann"), carry=False), origin="tab a")
     bob = ProjectLabels(path, data, user="bob")
     f = data.frames[0]
-    ann.saw()
+    ann.note_drawn()
     bob.set(f, singletons(f.ids))
     with pytest.raises(UserError, match="changed by bob"):
         ann.accept()
     assert ann.ws.store.correction(f.key) == singletons(f.ids)
-    ann.saw()
+    ann.note_drawn()
     assert ann.accept() is False  # it shows bob's labels now: accepting them changes nothing
 
 
@@ -350,11 +350,11 @@ def test_an_accept_after_this_tabs_own_edit_is_not_refused(tmp_path):
     data = scene(6, 5, seed=2)
     s = Session(Workspace(data, {}, ProjectLabels(tmp_path / "c.sqlite", data, user="ann"), carry=False),
                 origin="tab a")
-    s.saw()
+    s.note_drawn()
     s.select([data.frames[0].ids[0]])
     assert s.alone()
     s.go(1)
-    s.saw()
+    s.note_drawn()
     s.go(0)
     assert s.accept() is False  # reviewed already by the edit; nothing refused
 

@@ -14,8 +14,8 @@ import warnings
 
 import pytest
 
-from annotators.human.project_file import INDEPENDENT, check_local, history, label_sets, saved_frames
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import INDEPENDENT, check_local, history, label_sets, saved_frames
 from dante.errors import DataFormatError, DataWarning, InputError, UserError
 
 from helpers import alone, scene, together
@@ -222,7 +222,7 @@ def test_saving_costs_the_same_late_in_the_history(tmp_path, data):
 BURST = """
 import sys
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from helpers import alone, scene, together
 data = scene(5, 30, seed=3)
 store = ProjectLabels({path!r}, data)
@@ -265,7 +265,7 @@ def test_kill_9_during_a_burst_of_saves_loses_nothing_acknowledged(tmp_path, dat
 EDITOR = """
 import sys, time
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.logic.session import Session
 from app.logic.workspace import Workspace
 from helpers import alone, scene, together

@@ -9,8 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from annotators.human.project_file import INDEPENDENT, history, label_sets
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
+from annotators.human.sqlite_file import INDEPENDENT, history, label_sets
 from annotators.human.team import (
     agreement,
     annotator_layers,
@@ -154,14 +154,14 @@ def test_adjudication_adopts_labels_and_agreed_frames_in_one_action_each(tmp_pat
     judge = ProjectLabels(path, ds, user="carol", label_set="consensus")
     ws = Workspace(ds, dict(annotator_layers(path, ds)), judge)
     s = Session(ws)
-    assert ws.team == ["ann", "bob"] and s.unsettled() == [0]
+    assert ws.team == ["ann", "bob"] and s.open_disagreements() == [0]
     assert s.next_disagreement() == 0
     assert s.adopt("ann") and judge.correction(frames[0].key) == alone
     assert s.adopt_agreed()
     assert [a["kind"] for a in history(path) if a["label_set"] == "consensus"] == [
         "adopt ann", "adopt where the annotators agree"]
     assert [judge.is_reviewed(f.key) for f in frames] == [True] * 5 + [False]
-    assert s.unsettled() == [] and s.next_disagreement() is None  # settled frames are not walked again
+    assert s.open_disagreements() == [] and s.next_disagreement() is None  # settled frames are not walked again
     sets = label_sets(path)
     assert sorted(sets) == ["ann", "bob", "consensus"] and len(sets["consensus"]) == 5
 

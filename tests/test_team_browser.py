@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from annotators.human.project_file import history, saved_frames
+from annotators.human.sqlite_file import history, saved_frames
 from dante import load_dataset
 
 from browser_support import browser, needs_browser, open_page, panel_tab, running, wait_for
@@ -71,7 +71,7 @@ def test_two_viewers_of_one_project_see_each_others_actions(tmp_path):
 def test_adjudication_adopts_an_annotators_labels_and_exports_the_consensus(tmp_path):
     """On frames two annotators labelled differently, the adjudication page's key 1 adopts the first one's
     labels into the consensus, which `dante export --label-set consensus` writes."""
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
 
     scene = load_dataset(SCENE)
     project = tmp_path / "team.sqlite"
@@ -111,7 +111,7 @@ def test_annotator_names_that_are_markup_are_shown_as_text_and_run_nothing(tmp_p
     """Annotators named with HTML (a scripted iframe, an image with a remote address) or a URL are adjudicated
     and coloured by: their names show as written, no element or link is made of them, no request leaves for
     another address."""
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
 
     scene = load_dataset(SCENE)
     project = tmp_path / "team.sqlite"

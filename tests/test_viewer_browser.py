@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from annotators.human.project_file import history, saved_frames
+from annotators.human.sqlite_file import history, saved_frames
 from annotators.methods import page_layers
 from app.logic.palette import ALONE, PALETTE
 from app.page.compare_panel import view_offsets

@@ -142,7 +142,7 @@ def test_a_model_that_cannot_read_the_data_is_refused_before_serving():
 STUCK_CLOSE = """
 import sys, threading
 sys.path.insert(0, {repo!r}); sys.path.insert(0, {repo!r} + "/tests")
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from app.cli import viewer
 from helpers import scene
 data = scene(4, 3)
@@ -162,7 +162,7 @@ def test_a_close_that_hangs_still_ends_the_viewer_with_every_action_saved(tmp_pa
     every acknowledged action is in the project."""
     import sys
 
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
 
     from helpers import scene
 

@@ -8,14 +8,14 @@ from dante.lazy import lazy_exports
 if TYPE_CHECKING:  # the lazy exports as types for mypy; nothing is imported when the package loads
     from annotators.human.edits import fewest_edits, join_group, make_alone, new_group
     from annotators.human.export import export_file, export_text
-    from annotators.human.project_file import default_annotations_path
+    from annotators.human.labels import ProjectLabels
     from annotators.human.retraining import Versions, retrain
-    from annotators.human.store import ProjectLabels
+    from annotators.human.sqlite_file import default_annotations_path
     from annotators.human.suggestions import Suggester
     from annotators.human.tracks import GroupTracks, track
 
 _WHERE = {
-    "ProjectLabels": "store", "default_annotations_path": "project_file",
+    "ProjectLabels": "labels", "default_annotations_path": "sqlite_file",
     "new_group": "edits", "join_group": "edits", "make_alone": "edits", "fewest_edits": "edits",
     "Suggester": "suggestions",
     "track": "tracks", "GroupTracks": "tracks",

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 from dante.errors import InputError
 
 if TYPE_CHECKING:
-    from .store import ProjectLabels
+    from .labels import ProjectLabels
 
 
 class Assignments:

@@ -1,5 +1,5 @@
 """A frame's saved labels in a label set (an Entry) and one user action over them (an Action), as an
-annotation project stores them (annotators/human/store.py)."""
+annotation project stores them (annotators/human/labels.py)."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from annotators.human.entries import Entry
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.human.tracks import track
 from dante.data.csv_format import csv_chunks, relabel_csv
 from dante.data.dante_format import format_group_line

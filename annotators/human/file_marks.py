@@ -12,7 +12,7 @@ each action, holding the write lock, a store compares the files' markers with th
 - between checkpoints (same salts and backfill count in the wal-index) SQLite never writes the .sqlite
   itself, so its bytes must be exactly as before: different bytes are a copy put over it;
 - a checkpoint, or another connection's commit (``PRAGMA data_version``), is legitimate but may hide a
-  change: the store then checks what the file holds against what it knows (annotators/human/store.py).
+  change: the store then checks what the file holds against what it knows (annotators/human/labels.py).
 
 Timestamps play no part: a copy keeps them (``cp -p``) and clocks move.
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from annotators.base import Annotation, Annotator
 from annotators.human.edits import fewest_edits
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from dante.frames import Dataset, Frame, Groups, same_group_matrix
 from dante.learn.clustering import CLUSTERERS, cluster_groups, logit
 

@@ -17,7 +17,7 @@ from dante.frames import Dataset
 from dante.provenance import now
 
 from .entries import Entry, write_first_action
-from .project_file import SCHEMA, SUFFIX, connect, first_meta
+from .sqlite_file import SCHEMA, SUFFIX, connect, first_meta
 
 
 def rescue_path(path: Path) -> Path:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from dante.data.fileio import atomic_write_text, read_text
 from dante.errors import DataFormatError, InputError
 from dante.frames import Dataset, Frame

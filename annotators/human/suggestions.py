@@ -35,7 +35,7 @@ import numpy as np
 
 from annotators.base import Annotation
 from annotators.human.edits import fewest_edits
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from dante.frames import Dataset, Frame, Groups, canonical_groups, same_group_matrix
 from dante.learn.clustering import cluster_groups, logit
 from dante.learn.temporal import sequence_runs

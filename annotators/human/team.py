@@ -19,8 +19,8 @@ from dante.errors import DataFormatError, InputError
 from dante.frames import Dataset, Frame, Groups, canonical_groups
 from dante.metrics import EXACT, LENIENT, score
 
-from .project_file import CONSENSUS, INDEPENDENT, SHARED, history, label_sets, project_meta
-from .store import REVIEWED, ProjectLabels
+from .labels import REVIEWED, ProjectLabels
+from .sqlite_file import CONSENSUS, INDEPENDENT, SHARED, history, label_sets, project_meta
 
 IDLE_SECONDS = 120.0  # a gap between one annotator's actions longer than this counts as this long: a break
 

@@ -63,8 +63,8 @@ def open_labels(args, ds, default=None, user: str | None = None, readonly: bool 
     reader names the set it wants. A report's reads open the file read-only (`readonly`)."""
     from pathlib import Path
 
-    from annotators.human.project_file import INDEPENDENT, label_sets, project_path
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
+    from annotators.human.sqlite_file import INDEPENDENT, label_sets, project_path
 
     path = args.annotations or (default if default is not None and Path(default).exists() else None)
     if path is None:
@@ -140,7 +140,7 @@ def check_output(path: str | None, flag: str = "--out") -> None:
     a folder without write permission."""
     from pathlib import Path
 
-    from annotators.human.project_file import filesystem_type
+    from annotators.human.sqlite_file import filesystem_type
     from dante.data.fileio import is_stream
 
     if path is None:

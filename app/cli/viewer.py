@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 
-from annotators.human.project_file import MODES
+from annotators.human.sqlite_file import MODES
 from app.cli.apart import check_apart
 from app.cli.options import (
     add_annotations_argument,
@@ -180,8 +180,8 @@ def start(args) -> list[tuple]:
 
 def open_stores(args, dataset, name) -> list:
     """One store per annotator of the page(s), the project made and the assignments saved."""
-    from annotators.human.project_file import CONSENSUS, default_annotations_path
-    from annotators.human.store import ProjectLabels
+    from annotators.human.labels import ProjectLabels
+    from annotators.human.sqlite_file import CONSENSUS, default_annotations_path
 
     path = args.annotations or default_annotations_path(dataset, name)
     users = [u.strip() for u in args.annotators.split(",") if u.strip()] if args.annotators else [args.user]

@@ -43,7 +43,7 @@ class Retrainer:
     """The server's one retraining: its job, the loss so far, the outcome waiting for Keep or Discard."""
 
     def __init__(self, work):
-        self.work = work  # app/logic/background.py: the dataset, store, workspace and redraw
+        self.work = work  # app/logic/page_work.py: the dataset, store, workspace and redraw
         self.shipped = work.ws.layers[MODEL]
         self.versions = Versions(work.store.path)
         self.job = RetrainJob()

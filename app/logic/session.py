@@ -42,7 +42,7 @@ class Session:
     # per-frame answers kept until what they depend on changes: (that version, the answer)
     _mistakes: tuple[tuple, list[int]] | None = field(default=None, init=False, repr=False)
     _states: tuple[tuple, list[str]] | None = field(default=None, init=False, repr=False)
-    _doubt: tuple[tuple | None, list[float]] | None = field(default=None, init=False, repr=False)
+    _uncertainty: tuple[tuple | None, list[float]] | None = field(default=None, init=False, repr=False)
     # frame index -> the saved action behind its labels when this tab last drew it (`saw`)
     seen: dict[int, int] = field(default_factory=dict, init=False, repr=False)
     drawn_pending: int | None = field(default=None, init=False, repr=False)  # frame last drawn without its groups
@@ -106,7 +106,7 @@ class Session:
         'unreviewed'."""
         key = self.states_key()
         if self._states is None or self._states[0] != key:
-            wrong, frames = set(self.unsettled() if self.ws.team else self.mistakes()), self.ws.dataset.frames
+            wrong, frames = set(self.open_disagreements() if self.ws.team else self.mistakes()), self.ws.dataset.frames
             out = []
             for k, f in enumerate(frames):
                 entry = self.ws.store.entry(f.key)
@@ -155,18 +155,18 @@ class Session:
         k = bisect.bisect_left(found, self.index)
         return (k + 1 if k < len(found) and found[k] == self.index else 0), len(found)
 
-    def mine(self) -> list[int]:
+    def assigned_frames(self) -> list[int]:
         """The frames assigned to this page's annotator (none assigned: every frame)."""
         store = self.ws.store
         ranges = store.team.ranges().get(store.user)
         return [k for a, b in ranges for k in range(a, b + 1)] if ranges else list(range(len(self)))
 
-    def mine_reviewed(self) -> int:
-        return sum(self.reviewed(k) for k in self.mine())
+    def assigned_reviewed(self) -> int:
+        return sum(self.reviewed(k) for k in self.assigned_frames())
 
     def next_unreviewed(self) -> int | None:
         """The next frame not reviewed, among those assigned to this annotator where there are any."""
-        mine = set(self.mine())
+        mine = set(self.assigned_frames())
         return self.seek_where(lambda k: k in mine and not self.reviewed(k))
 
     def uncertain_order(self) -> list[int]:
@@ -178,7 +178,7 @@ class Session:
                  and (u := ws.uncertainty(frames[k], compute)) is not None]
         return [k for _, k in sorted(known, key=lambda u: (-u[0][0], -u[0][1], u[1]))]
 
-    def doubt(self) -> list[float] | None:
+    def frame_uncertainty(self) -> list[float] | None:
         """Per frame, how unsure the model is, in [0, 1]: the share of other clusterings of its affinities
         that disagree with its groups (equal frames shade equally; a model sure everywhere shades none);
         None until every frame's is known (Workspace.warm_uncertainty runs in the background)."""
@@ -186,10 +186,10 @@ class Session:
         if not ws.uncertainty_ready:
             return None
         key = self._version(ws.model)[2:] if ws.model else None
-        if self._doubt is None or self._doubt[0] != key:
+        if self._uncertainty is None or self._uncertainty[0] != key:
             values = [ws.uncertainty(f)[0] / len(ALTERNATIVES) for f in ws.dataset.frames]  # type: ignore[index]
-            self._doubt = (key, values)
-        return self._doubt[1]
+            self._uncertainty = (key, values)
+        return self._uncertainty[1]
 
     def next_uncertain(self) -> int | None:
         order = [k for k in self.uncertain_order() if k != self.index]
@@ -282,7 +282,7 @@ class Session:
                 return False
             return self._edit(lambda ids, g: join_group(ids, g, [person], onto), "join")
 
-    def saw(self, pending: bool = False) -> None:
+    def note_drawn(self, pending: bool = False) -> None:
         """The page drew the current frame: what it showed rests on the frame's labels as saved now
         (`pending`: drawn without its groups, which a model is still computing)."""
         self.seen[self.index] = self.ws.store.action_of(self.frame.key)
@@ -362,7 +362,7 @@ class Session:
 
     # -- adjudication: a consensus from the annotators' labels ----------------------------------------
 
-    def unsettled(self) -> list[int]:
+    def open_disagreements(self) -> list[int]:
         """Frames where the annotators differ and the consensus has no reviewed label yet."""
         frames = self.ws.dataset.frames
         return [k for k, f in enumerate(frames)

@@ -15,7 +15,7 @@ import numpy as np
 
 from annotators.base import Annotation, Annotator
 from annotators.cache import AnnotationCache
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.human.suggestions import TRANSITION, Suggester
 from annotators.human.team import AnnotatorLayer
 from annotators.human.tracks import GroupTracks, layer_colours, match, track

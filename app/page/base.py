@@ -19,7 +19,7 @@ import numpy as np
 import viser
 
 from annotators.base import Annotation, Annotator
-from annotators.human.store import ProjectLabels
+from annotators.human.labels import ProjectLabels
 from annotators.names import MODEL
 from app.logic.palette import group_colours
 from app.logic.text import plain

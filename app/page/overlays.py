@@ -118,10 +118,11 @@ document.addEventListener('mousemove', function (e) {
   var data = t.data, box = t.box, bins = data.dataset.states.length, n = +data.dataset.frames;
   var k = Math.min(bins - 1, Math.floor((e.clientX - box.left) / box.width * bins)), base = +data.dataset.first;
   var first = base + Math.floor(k * n / bins), last = Math.max(base + Math.floor((k + 1) * n / bins) - 1, first);
-  var doubt = data.dataset.doubt.charAt(k);
+  var uncertainty = data.dataset.uncertainty.charAt(k);
   tip.textContent = (first === last ? 'Frame ' + first : 'Frames ' + first + '\u2013' + last) + ' \u00b7 '
     + says[data.dataset.states.charAt(k)]
-    + (doubt && doubt !== '-' ? ' \u00b7 model certainty ' + Math.round(100 - 100 * (+doubt) / 9) + '%' : '');
+    + (uncertainty && uncertainty !== '-'
+       ? ' \u00b7 model certainty ' + Math.round(100 - 100 * (+uncertainty) / 9) + '%' : '');
   tip.style.display = 'block';  // inside the window, whatever the pointer's side
   var left = Math.min(e.clientX + 12, window.innerWidth - tip.offsetWidth - 4);
   tip.style.left = Math.max(4, left) + 'px'; tip.style.top = Math.max(4, box.top - 26) + 'px'; });
@@ -205,25 +206,26 @@ class ScaleBar:
             self.drawn = self.gui_scale_bar.content = content
 
 
-def binned(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[str, float | None]]:
+def binned(states: Sequence[str], uncertainty: Sequence[float] | None, bins: int) -> list[tuple[str, float | None]]:
     """Per bin of frames: its most urgent state (disagrees, unreviewed, carried, reviewed) and the model's
-    largest doubt there (None until known)."""
+    largest uncertainty there (None until known)."""
     rank = {"disagrees": 3, "unreviewed": 2, "carried": 1, "reviewed": 0}
     n, out = len(states), []
     for b in range(bins):
         lo = b * n // bins
         hi = max((b + 1) * n // bins, lo + 1)
-        out.append((max(states[lo:hi], key=rank.__getitem__), max(doubt[lo:hi]) if doubt is not None else None))
+        most = max(uncertainty[lo:hi]) if uncertainty is not None else None
+        out.append((max(states[lo:hi], key=rank.__getitem__), most))
     return out
 
 
-def strip_colours(states: Sequence[str], doubt: Sequence[float] | None, bins: int) -> list[tuple[int, int, int]]:
+def strip_colours(states: Sequence[str], uncertainty: Sequence[float] | None, bins: int) -> list[tuple[int, int, int]]:
     """One colour per bin of frames: its state's, unreviewed darker where the model is less sure."""
     out = []
-    for state, most_doubt in binned(states, doubt, bins):
+    for state, most_uncertain in binned(states, uncertainty, bins):
         colour = np.array(STRIP[state], float)
-        if state == "unreviewed" and most_doubt is not None:
-            colour *= 1.0 - 0.45 * most_doubt
+        if state == "unreviewed" and most_uncertain is not None:
+            colour *= 1.0 - 0.45 * most_uncertain
         out.append((int(colour[0]), int(colour[1]), int(colour[2])))
     return out
 
@@ -252,22 +254,22 @@ class PanelTimeline:
         self.drawn = ""
         self.inputs: tuple = ()
 
-    def draw(self, states: Sequence[str], doubt: Sequence[float] | None = None,
+    def draw(self, states: Sequence[str], uncertainty: Sequence[float] | None = None,
              picked: tuple[int, int] | None = None, span: tuple[int, int] | None = None) -> None:
         """Paint frames span[0]..span[1] (0-based, inclusive; default all) of `states`, with the picked
         range (clipped to the span) as a band above them."""
         if not states:
             return
         first, last = span if span is not None else (0, len(states) - 1)
-        inputs = (id(states), id(doubt), picked, first, last)  # the answers are kept until they change
+        inputs = (id(states), id(uncertainty), picked, first, last)  # the answers are kept until they change
         if inputs == self.inputs:
             return
         self.inputs = inputs
         states = list(states[first:last + 1])
-        doubt = list(doubt[first:last + 1]) if doubt is not None else None
+        uncertainty = list(uncertainty[first:last + 1]) if uncertainty is not None else None
         n = len(states)
         bins = min(n, self.MOST_BINS)
-        layers = [gradient(strip_colours(states, doubt, bins))]
+        layers = [gradient(strip_colours(states, uncertainty, bins))]
         if picked is not None and picked[1] >= first and picked[0] <= last:
             a = 100 * (max(picked[0], first) - first) / n
             b = 100 * (min(picked[1], last) + 1 - first) / n
@@ -284,11 +286,11 @@ class PanelTimeline:
                f"{slider} .mantine-Slider-markLabel{{margin-top:8px}}"
                f"{slider} .mantine-Slider-thumb{{height:20px !important;width:4px !important;"
                f"background:rgb{STRIP['current']} !important;border:1px solid white}}")
-        per_bin = binned(states, doubt, bins)  # what the readout says, a letter and a digit per bin
+        per_bin = binned(states, uncertainty, bins)  # what the readout says, a letter and a digit per bin
         letters = "".join(STATE_LETTERS[state] for state, _ in per_bin)
-        doubts = "".join("-" if d is None else str(round(9 * d)) for _, d in per_bin)
+        uncertainties = "".join("-" if d is None else str(round(9 * d)) for _, d in per_bin)
         content = (f'<style data-dante-timeline="{n}">{css}</style><div class="dante-timeline-data" hidden '
                    f'data-slider="{self.slider._impl.uuid}" data-first="{first + 1}" data-frames="{n}" '
-                   f'data-states="{letters}" data-doubt="{doubts}"></div>')
+                   f'data-states="{letters}" data-uncertainty="{uncertainties}"></div>')
         if content != self.drawn:
             self.drawn = self.gui_style.content = content

@@ -9,7 +9,7 @@ import time
 
 import viser
 
-from annotators.human.project_file import CONSENSUS, INDEPENDENT
+from annotators.human.sqlite_file import CONSENSUS, INDEPENDENT
 from annotators.human.team import agreement, progress
 from annotators.names import MODEL
 from app.logic.text import plain
@@ -88,8 +88,8 @@ class TeamPanel:
         else:
             how = "shared project: everyone edits one label set"
         mine = store.team.ranges().get(store.user)
-        assigned = (f" · your frames: {ranges_text(mine)}, {self.session.mine_reviewed()} of "
-                    f"{len(self.session.mine())} reviewed" if mine else "")
+        assigned = (f" · your frames: {ranges_text(mine)}, {self.session.assigned_reviewed()} of "
+                    f"{len(self.session.assigned_frames())} reviewed" if mine else "")
         return f"**{plain(store.user)}** · {how}{assigned}"
 
     def progress_text(self) -> str:
@@ -115,7 +115,7 @@ class TeamPanel:
                 return {f.key: a.groups for f in chosen if (a := ws.annotation(MODEL, f)) is not None}
         report = agreement(app.dataset, labels, model, PAGE_RESAMPLES)
         lines = [f"**Agreement** ({sum(v > 0 for v in report['disagreement'].values())} frames differ, "
-                 f"{len(self.session.unsettled())} not yet settled)"]
+                 f"{len(self.session.open_disagreements())} not yet settled)"]
         for r in report["pairs"]:
             if not r["frames"]:
                 lines.append(f"- {plain(r['a'])} / {plain(r['b'])}: no frame reviewed by both")

@@ -17,9 +17,9 @@ import viser
 from viser._messages import GuiSliderMark
 
 from annotators.base import Annotator
-from annotators.human.store import ProjectLabels
-from app.logic.background import PageWork
+from annotators.human.labels import ProjectLabels
 from app.logic.deferred import Deferred, Worker
+from app.logic.page_work import PageWork
 from app.logic.palette import BODY_RADIUS, legend_rows
 from app.logic.review import must_move, where_each_belongs, wrong_group
 from app.logic.session import Session
@@ -393,7 +393,7 @@ class ViewerTab(Tab):
     def draw(self) -> None:
         with self.lock:
             s, f = self.session, self.session.frame
-            s.saw(s.pending())  # before what is shown is read: a change saved after it counts as unseen
+            s.note_drawn(s.pending())  # before what is shown is read: a change saved after it counts as unseen
             shown, reference = s.shown(), s.reference()
             movers = set() if s.layer == LABELS else must_move(f.ids, shown, reference)
             self.where = where_each_belongs(f.ids, movers, reference)
@@ -443,6 +443,6 @@ class ViewerTab(Tab):
             self.relabel.draw()
             self.team.draw()
             if known is not None:
-                self.timeline.draw(known[0], s.doubt(), self.play.range, (self.span.first, self.span.last))
+                self.timeline.draw(known[0], s.frame_uncertainty(), self.play.range, (self.span.first, self.span.last))
             if self.retrain_panel is not None:
                 self.retrain_panel.draw()

@@ -315,7 +315,12 @@ def _tensors(steps: Sequence[Step]) -> tuple[torch.Tensor, torch.Tensor]:
 def exact_shares(model: TransitionModel, steps: Sequence[Step], biases: Sequence[float]) -> dict[float, float]:
     """bias -> share of steps whose groups the model gets exactly right with it (the chances are the
     same for every bias: computed once per step)."""
-    chances = [model.chances(f, r, g, gap) for f, r, g, gap in steps]
+    return exact_shares_of(model, steps, [model.chances(f, r, g, gap) for f, r, g, gap in steps], biases)
+
+
+def exact_shares_of(model: TransitionModel, steps: Sequence[Step], chances: Sequence[np.ndarray],
+                    biases: Sequence[float]) -> dict[float, float]:
+    """bias -> share of steps exactly right when each step's pairs have the given `chances`."""
     return {b: float(np.mean([same_partition(model.decoded(f, g, c, b), f.groups)
                               for (f, _, g, _), c in zip(steps, chances)])) for b in biases}
 

@@ -26,7 +26,7 @@ def _agree(p):
     add_json_argument(p)
 
     def run(args):
-        from annotators.human.store import ProjectLabels
+        from annotators.human.labels import ProjectLabels
         from annotators.human.team import agreement, progress, read_label_file, reviewed_labels
 
         if bool(args.annotations) == bool(args.labels):

@@ -30,7 +30,7 @@ def _export(p):
     def run(args):
         check_output(args.out)
         from annotators.human.export import export_file
-        from annotators.human.project_file import default_annotations_path
+        from annotators.human.sqlite_file import default_annotations_path
 
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
@@ -58,7 +58,7 @@ def _backup(p):
     add_json_argument(p)
 
     def run(args):
-        from annotators.human.project_file import backup
+        from annotators.human.sqlite_file import backup
 
         report = backup(args.project, args.out)
         emit(args, report, f"{report['actions']} actions of {report['project']} copied to {report['copy']} "

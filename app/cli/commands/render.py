@@ -54,7 +54,7 @@ def _render(p):
         out = Path(args.out)
         if out.suffix.lower() not in (".png", ".mp4", ".webm"):
             raise InputError(f"--out: expected a .png, .mp4 or .webm file, found {out.name!r}")
-        from annotators.human.project_file import default_annotations_path
+        from annotators.human.sqlite_file import default_annotations_path
         from annotators.methods import page_layers
         from app.logic.render import Renderer, Style, frame_range
         from app.logic.workspace import Workspace

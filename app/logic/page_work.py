@@ -19,8 +19,8 @@ import numpy as np
 
 from annotators.base import Annotator
 from annotators.cache import AnnotationCache
+from annotators.human.labels import ProjectLabels
 from annotators.human.online import EVERY, PREQUENTIAL, Learnt, OnlineLearner
-from annotators.human.store import ProjectLabels
 from annotators.names import MODEL
 from app.logic.deferred import FIRST_DRAW_WAIT, Deferred
 from app.logic.retrainer import Retrainer

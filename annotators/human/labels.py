@@ -26,7 +26,6 @@ import dataclasses
 import hashlib
 import json
 import sqlite3
-import time
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
@@ -37,14 +36,14 @@ from dante.provenance import now
 from .assignments import Assignments
 from .entries import CARRIED, REVIEWED, Action, Entry, dumps_entry, dumps_groups, parse_entry
 from .file_marks import VERIFY, FileMarks, Watched
-from .project import ProjectFile
-from .project_file import SHARED, damaged
-from .rescue import abandon, write_rescue
+from .project_file import ProjectFile, read_as_project
+from .rescue import write_rescue
+from .sqlite_file import SHARED, damaged
+from .undo_history import restored_history
 
 __all__ = ["CARRIED", "REVIEWED", "Action", "ProjectLabels", "Entry"]
 
 RESTORED = "restored"  # the undo history a restart found (a tab takes it back once its own is empty)
-RESTORED_DEPTH = 200  # actions of it kept: a long history would cost the start for steps nobody takes back
 
 
 def new_ledger():
@@ -52,9 +51,10 @@ def new_ledger():
     return hashlib.blake2b(digest_size=16)
 
 
-class ProjectLabels(ProjectFile):
+class ProjectLabels:
     """One label set of an annotation project, as one viewer edits it (thread-safe): its labels, the
-    actions that save them, catching up with other writers, and per-tab undo."""
+    actions that save them, catching up with other writers, and per-tab undo. The project's file is
+    `file` (a ProjectFile: opening, checks, mode, folding, closing), which it writes through."""
 
     def __init__(self, path: str | Path | None, dataset: Dataset, user: str | None = None, retarget: bool = False,
                  mode: str | None = None, label_set: str | None = None, readonly: bool = False):
@@ -71,10 +71,56 @@ class ProjectLabels(ProjectFile):
         self._ledger = new_ledger()  # every action row this store has seen, in order
         self._marks: FileMarks | None = None  # the files as this store last held them for writing
         self.rescued_from: Path | None = None  # the project this store stopped saving to (see _rescue)
+        self.lost: str | None = None  # why nothing more is saved there (it changed under this store)
         self.notice = ""  # why, and where its actions go now (shown by the page)
-        super().__init__(path, dataset, user, retarget, mode, label_set, readonly)
+        self.file = ProjectFile(path, dataset, user, retarget, mode, label_set, readonly)
+        self.dataset, self.user, self.readonly, self.lock = dataset, self.file.user, readonly, self.file.lock
+        with read_as_project(self.path):
+            self._load()
         self._opened_at = self.actions  # the last run's history ends here (restored at the first undo or redo)
         self._restored = False
+
+    # -- the file, as its ProjectFile holds it ---------------------------------------------------------
+
+    @property
+    def path(self) -> Path:
+        return self.file.path
+
+    @property
+    def conn(self) -> sqlite3.Connection:
+        return self.file.conn
+
+    @property
+    def files(self) -> Watched | None:
+        return self.file.files
+
+    @property
+    def in_memory(self) -> bool:
+        return self.file.in_memory
+
+    @property
+    def imported(self) -> Path | None:
+        return self.file.imported
+
+    @property
+    def mode(self) -> str:
+        return self.file.mode
+
+    @property
+    def label_set(self) -> str:
+        return self.file.label_set
+
+    def claim(self) -> None:
+        self.file.claim()
+
+    def release(self, wait: float = 2.0) -> None:
+        self.file.release(wait)
+
+    def fold_when_idle(self) -> bool:
+        return self.file.fold_when_idle()
+
+    def fold_now(self) -> bool:
+        return self.file.fold_now()
 
     def _load(self) -> None:
         self._catch_up()
@@ -120,42 +166,15 @@ class ProjectLabels(ProjectFile):
         return keys
 
     def _restore_undo(self) -> None:
-        """This annotator's undo and redo history of this label set up to when the store opened (taken back
-        by a tab whose own history is empty); read once, at the first undo or redo. Each undo and redo
-        names the action it took back or redid (`reverts`), so tabs that interleaved their actions and
-        undos leave exactly the actions not taken back, in order."""
+        """This annotator's history up to when the store opened, read once, at the first undo or redo."""
         self._restored = True
-        stack: list[int] = []
-        redo: list[int] = []
-        for number, kind, reverts in self.conn.execute(
-                "SELECT number, kind, reverts FROM actions WHERE label_set = ? AND by = ? AND number <= ? "
-                "ORDER BY number", (self.label_set, self.user, self._opened_at)):
-            if kind == "undo" and reverts in stack:
-                stack.remove(reverts)
-                redo.append(reverts)
-            elif kind == "redo" and reverts in redo:
-                redo.remove(reverts)
-                stack.append(reverts)
-            elif kind not in ("undo", "redo", "import"):
-                stack.append(number)
-                redo.clear()
-        self.undo_stacks[RESTORED] = [self._saved_action(n) for n in stack[-RESTORED_DEPTH:]]
-        self.redo_stacks[RESTORED] = [self._saved_action(n) for n in redo[-RESTORED_DEPTH:]]
-
-    def _saved_action(self, number: int) -> Action:
-        kind, key = self.conn.execute("SELECT kind, frame FROM actions WHERE number = ?", (number,)).fetchone()
-        before: dict[str, Entry | None] = {}
-        after: dict[str, Entry | None] = {}
-        for frame, was, now_ in self.conn.execute("SELECT frame, before, after FROM changes WHERE action = ?",
-                                                  (number,)):
-            before[frame] = None if was is None else parse_entry(self.dataset, frame, json.loads(was), self.path)
-            after[frame] = None if now_ is None else parse_entry(self.dataset, frame, json.loads(now_), self.path)
-        return Action(number, kind, key, before, after)
+        undo, redo = restored_history(self.conn, self.dataset, self.path, self.label_set, self.user, self._opened_at)
+        self.undo_stacks[RESTORED], self.redo_stacks[RESTORED] = undo, redo
 
     def poll(self) -> set[str]:
         """The frames other writers changed since the last poll (their actions applied here)."""
         with self.lock:
-            if self._depth == 0 and not self._pending_create:
+            if not self.file.held and not self.file.pending_create:
                 try:
                     self._catch_up()
                 except sqlite3.Error:
@@ -244,21 +263,13 @@ class ProjectLabels(ProjectFile):
         """Hold the project for writing: other writers wait, and what they committed is applied first,
         so an edit computed inside starts from the labels as they are now. The actions inside commit as
         they are made."""
-        with self.lock:
-            if self._depth == 0:
-                self._begin()
-            self._depth += 1
-            try:
-                yield
-            finally:
-                self._depth -= 1
-                if self._depth == 0 and self._in_transaction():
-                    self.conn.rollback()
+        with self.file.holding(self._begin):
+            yield
 
     def _begin(self) -> None:
         if self.in_memory:
             raise UserError("these labels have no project to save to; pass --annotations FILE")
-        if self._pending_create:
+        if self.file.pending_create:
             self.claim()
         if self.lost is None and self.files is not None and (gone := self.files.problem()) is not None:
             self._rescue(gone)
@@ -270,9 +281,9 @@ class ProjectLabels(ProjectFile):
                 self.conn.execute("BEGIN IMMEDIATE")
             self._catch_up()
         except sqlite3.Error as e:
-            if self._in_transaction():
+            if self.file.in_transaction():
                 self.conn.rollback()
-            raise self._failure(e, "this action was not saved") from None
+            raise self.file.failure(e, "this action was not saved") from None
 
     # -- a file changed under this store ------------------------------------------------------------
 
@@ -314,14 +325,11 @@ class ProjectLabels(ProjectFile):
         action from now on, go to a new project beside it (annotators/human/rescue.py)."""
         self.entries = {k: dataclasses.replace(e, action=1) for k, e in self.entries.items()}
         out, conn = write_rescue(self.path, self.dataset, self.mode, self.label_set, self.user, self.entries, why)
-        abandon(self.conn)
-        if self.files is not None:
-            self.files.release()
         self.rescued_from, self.lost = self.path, why
         self.notice = (f"{self.path}: {why}. Nothing more is saved to it: the {len(self.entries)} frame(s) this "
                        f"viewer had labelled, and every action from now on, are saved in {out}")
-        self.path, self.conn, self.actions, self._restored = out, conn, 1 if self.entries else 0, True
-        self.files = Watched.of(out)
+        self.file.move_to(out, conn)
+        self.actions, self._restored = 1 if self.entries else 0, True
         self._ledger = new_ledger()
         self._chain(conn.execute(f"SELECT {self.ACTION_COLUMNS} FROM actions ORDER BY number"))
         self._marks = None  # taken at the next action, holding the rescue's write lock
@@ -329,7 +337,7 @@ class ProjectLabels(ProjectFile):
 
     def _commit(self, kind: str, key: str, after: dict[str, Entry | None], reverts: int | None = None) -> Action:
         """Save one action (inside `writing`); the entries change here only once it is committed."""
-        if not self._in_transaction():
+        if not self.file.in_transaction():
             self._begin()
         number = self.actions + 1
         after = {k: None if e is None else dataclasses.replace(e, action=number) for k, e in after.items()}
@@ -350,10 +358,10 @@ class ProjectLabels(ProjectFile):
                         self.label_set, k, dumps_groups(e.groups), e.state, e.by, e.at, number))
             self.conn.commit()
         except sqlite3.Error as error:
-            if self._in_transaction():
+            if self.file.in_transaction():
                 self.conn.rollback()
-            raise self._failure(error, "this action was not saved") from None
-        self._unfolded = self._unfolded or time.monotonic()
+            raise self.file.failure(error, "this action was not saved") from None
+        self.file.committed()
         self._chain([row])
         for k, e in after.items():
             if e is None:
