@@ -59,7 +59,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
-from _effort_scenarios import ALL_SCENARIOS, Scenario, scenario
 
 from annotators.human.edits import PlannedEdit, fewest_edits
 from annotators.human.labels import ProjectLabels
@@ -72,6 +71,8 @@ from app.logic.workspace import SUGGESTED, Workspace
 from dante import Dataset
 from dante.frames import Groups, group_of, same_partition
 from dante.provenance import machine
+
+from _effort_scenarios import ALL_SCENARIOS, Scenario, scenario
 
 MODES = ("frame", "assisted", "play", "online", "frame-online")
 

@@ -24,7 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from annotators.human.labels import ProjectLabels
-from app.page.headless import (
+from dante import load_dataset
+from dante.provenance import machine
+
+from _page_driver import (
     READOUT_DRAWN,
     SHOWN,
     Viewer,
@@ -36,8 +39,6 @@ from app.page.headless import (
     reviewed_at,
     wait_until_idle,
 )
-from dante import load_dataset
-from dante.provenance import machine
 
 
 def press_everywhere(pages, key: str, expect) -> list[float]:

@@ -17,9 +17,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from app.page.headless import COUNT_FRAMES, Viewer, browser_page, drawn_rate, wait_until_idle
 from dante import load_dataset
 from dante.provenance import machine
+
+from _page_driver import COUNT_FRAMES, Viewer, browser_page, drawn_rate, wait_until_idle
 
 HERE = Path(__file__).resolve().parent
 

@@ -28,10 +28,11 @@ from _server_tab import ServerAsClient
 from annotators.human.labels import ProjectLabels
 from annotators.methods import page_layers
 from app.logic.palette import ALONE, PALETTE
-from app.page.headless import arm, armed
 from app.page.viewer_page import ViewerApp, ViewerTab
 from dante import load_dataset
 from dante.provenance import machine
+
+from _page_driver import arm, armed
 
 HERE = Path(__file__).resolve().parent
 
@@ -143,7 +144,7 @@ def groups_drawn(tab, limit: float = 120.0) -> float:
 
 
 def first_frame_seconds(name: str) -> float:
-    from app.page.headless import Viewer, browser, coloured_pixels
+    from _page_driver import Viewer, browser, coloured_pixels
 
     with tempfile.TemporaryDirectory() as tmp, browser() as context:
         start = time.perf_counter()
@@ -182,7 +183,7 @@ def timed_in_page(page, act, wait: str, arg) -> float:
 def browser_step_seconds(name: str, repeats: int = 3) -> dict[str, list[float]]:
     """In a browser at 1366x768 on `name` (a long recording): seconds from N to the next frame drawn, from a
     wheel step over the timeline to its new span shown, and from a click on the timeline to that frame drawn."""
-    from app.page.headless import (
+    from _page_driver import (
         READOUT_DRAWN,
         SHOWN,
         Viewer,

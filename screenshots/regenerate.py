@@ -13,13 +13,25 @@ accepted: corrections carried forward, the timeline painted on the Frame slider)
 from __future__ import annotations
 
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from annotators.human.labels import ProjectLabels
-from app.page.headless import Viewer, browser_page, close_notifications, extent, panel_tab, script, top_down_pixel
-from dante import load_dataset
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))  # the page driver, beside the benchmarks
+
+from annotators.human.labels import ProjectLabels  # noqa: E402
+from dante import load_dataset  # noqa: E402
+
+from _page_driver import (  # noqa: E402
+    Viewer,
+    browser_page,
+    close_notifications,
+    extent,
+    panel_tab,
+    script,
+    top_down_pixel,
+)
 
 HERE = Path(__file__).resolve().parent
 

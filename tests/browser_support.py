@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from app.page.headless import (  # noqa: F401  # re-exported for the tests
+from _page_driver import (  # noqa: F401  # re-exported for the tests
     CHROMIUM,
     COUNT_FRAMES,
     FIRST_FRAME_SHOWN,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from app.page.headless import script  # noqa: F401  # the tests import it from here
+from _page_driver import script  # noqa: F401  # the tests import it from here
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "datasets"

@@ -43,6 +43,12 @@ def test_a_layer_imports_nothing_above_it(package, forbidden):
     assert offenders(package, forbidden) == []
 
 
+@pytest.mark.parametrize("package", ["app", "annotators", "dante"])
+def test_the_installed_packages_hold_no_test_support(package):
+    """Driving a browser (playwright) and the page driver live beside the benchmarks, not in what installs."""
+    assert offenders(package, ("playwright", "_page_driver", "pytest")) == []
+
+
 def test_relative_imports_stay_inside_their_package():
     """app/ names its modules in full (app.logic.session), so a file's layer is read from its imports."""
     relative = [str(path.relative_to(ROOT)) for path in (ROOT / "app").rglob("*.py")

@@ -495,7 +495,8 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     from annotators.human.online import EVERY, PREQUENTIAL, Learnt
     from annotators.names import MODEL
     from app.logic.page_work import PageWork
-    from app.page.headless import wait_for
+
+    from _page_driver import wait_for
 
     frames = frames_of([None] * (2 * (EVERY + PREQUENTIAL) + 5))
     ds = Dataset("still", frames, sha256={"still": "x"})

@@ -12,8 +12,9 @@ from annotators.human.labels import ProjectLabels
 from annotators.human.retraining import SCRATCH
 from annotators.names import MODEL
 from app.logic.retrainer import SHIPPED, Retrainer
-from app.page.headless import wait_for
 from dante import load_dataset
+
+from _page_driver import wait_for
 
 SCENE = "synthetic:people=8,frames=60,seed=11,max_group=3,alone_fraction=0.1,walker_fraction=0"
 
