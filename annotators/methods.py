@@ -35,6 +35,7 @@ class Method:
     scores: Callable[[Dataset, str | None, Log], dict] | None = None
     tuning: Tuning | None = None
     help: str = field(default="", compare=False)  # one line for the command line's help
+    side_by_side: bool = False  # the page's Side by side view shows its layer first, beside the model's
 
 
 REGISTRY: dict[str, Method] = {}
@@ -66,6 +67,16 @@ def tuned() -> list[Method]:
 def title(name: str) -> str:
     """A method's title by its name."""
     return method(name).title
+
+
+def layer_titles() -> list[str]:
+    """The titles of the methods that can be a page layer, in the order registered."""
+    return [m.title for m in REGISTRY.values() if m.layer is not None]
+
+
+def side_by_side_title() -> str | None:
+    """The layer the page's Side by side view shows first beside the model's (None: no method asks)."""
+    return next((m.title for m in REGISTRY.values() if m.side_by_side and m.layer is not None), None)
 
 
 def page_layers(dataset: Dataset | None, model_path: str | None = None) -> dict[str, Annotator]:
@@ -147,7 +158,7 @@ register(Method("transition", "Transition", None, _transition_scores,
 register(Method("ground-truth", GROUND_TRUTH, _ground_truth_layer))
 register(Method("gcff", GCFF.name, _baseline_layer("gcff"), _baseline_scores("gcff"),
                 TUNINGS["gcff"],
-                help="graph cuts for F-formations, tuned per fold"))
+                help="graph cuts for F-formations, tuned per fold", side_by_side=True))
 register(Method("ds-heuristic", DSHeuristic.name, _baseline_layer("ds-heuristic"), _baseline_scores("ds-heuristic"),
                 TUNINGS["ds-heuristic"],
                 help="dominant sets on a hand-made affinity, tuned per fold"))

@@ -7,7 +7,15 @@ import pytest
 
 from annotators.base import Annotation, Annotator
 from annotators.comparison import method_table
-from annotators.methods import REGISTRY, Method, method, page_layers, register
+from annotators.methods import (
+    REGISTRY,
+    Method,
+    layer_titles,
+    method,
+    page_layers,
+    register,
+    side_by_side_title,
+)
 from dante.errors import InputError
 from dante.learn.folds import fold_split
 from dante.metrics import evaluate_groups, fold_row, fold_table
@@ -62,6 +70,19 @@ def test_a_method_added_in_one_place_is_in_the_cli_the_table_and_the_page():
     table = method_table(data, "last-frame")
     assert len(table["folds"]) == 5 and 0 <= table["overall"]["T=1 f1"] <= 1
     assert isinstance(page_layers(data)[LastFrame.name], LastFrame)
+    render = next(a for a in subcommand_actions(build_parser(), "render") if "--layer" in a.option_strings)
+    assert LastFrame.name in render.help  # `dante render --layer` names it too
+
+
+def test_the_side_by_side_view_shows_the_method_that_asks_for_it_beside_the_model():
+    """GCFF asks to be shown first beside the model; a method registered after it asking too does not
+    take its place."""
+    assert side_by_side_title() == "GCFF"
+    register(Method("last-frame", LastFrame.name, lambda ds, _model: LastFrame(ds), side_by_side=True))
+    try:
+        assert side_by_side_title() == "GCFF" and LastFrame.name in layer_titles()
+    finally:
+        REGISTRY.pop("last-frame")
 
 
 def test_an_unknown_method_is_an_error_naming_the_known_ones():

@@ -175,3 +175,13 @@ def test_a_project_whose_labels_differ_from_its_actions_is_refused_in_one_line(t
         ProjectLabels(tmp_path / "c.sqlite", data)
     assert str(store.path) in str(raised.value) and "\n" not in str(raised.value)
     assert store.path.read_bytes() == before
+
+
+def test_a_label_set_holds_its_project_file_and_is_not_one(tmp_path, data):
+    """ProjectLabels (the labels and actions) writes through the ProjectFile it holds (the open file)."""
+    from annotators.human.project_file import ProjectFile
+
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
+    burst(store, data, 3)
+    assert not isinstance(store, ProjectFile) and isinstance(store.file, ProjectFile)
+    assert store.path == store.file.path and history(store.path)[-1]["number"] == store.actions == 3

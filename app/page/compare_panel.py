@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from annotators.methods import title
+from annotators.methods import side_by_side_title
 from annotators.names import MODEL
 from app.logic.review import wrong_group
 from app.logic.workspace import LABELS
@@ -38,7 +38,8 @@ class ComparePanel:
                                             hint="the same frame in three views: the one above, then two more "
                                                  "(in a row, or the third below where that draws them larger)")
         self.gui_compare.on_update(guarded(lambda _: self.set(bool(self.gui_compare.value))))
-        middle = title("gcff") if title("gcff") in names else names[0]
+        beside = side_by_side_title()
+        middle = beside if beside in names else names[0]
         self.gui_compare_a = gui.add_dropdown("Middle", names, initial_value=middle)
         self.gui_compare_a.on_update(guarded(lambda _: tab.draw()))
         self.gui_compare_b = gui.add_dropdown("Right", names, initial_value=MODEL if MODEL in names else names[-1])

@@ -33,11 +33,15 @@ def video_rate(text: str) -> float | None:
 
 @command("render", "draw the viewer's top-down picture of frames to a PNG (one frame or a grid) or an MP4")
 def _render(p):
+    from annotators.methods import layer_titles
+    from app.logic.workspace import LABELS, SUGGESTED
+
     add_dataset_argument(p, flag=True)
     p.add_argument("--frames", required=True, help="frame numbers as the page shows them: N, A:B or N,M,...")
-    p.add_argument("--layer", default=MODEL, help=f"the layer to draw (default {MODEL}; also Labels, Suggested, "
-                                                   "Ground truth, GCFF, DS heuristic, Proximity)")
-    p.add_argument("--compare", help="comma-separated layers drawn side by side, e.g. Labels,GCFF,DANTE")
+    layers = [SUGGESTED, LABELS] + layer_titles()
+    p.add_argument("--layer", default=MODEL, help=f"the layer to draw (default {MODEL}; one of {', '.join(layers)}; "
+                                                   "a layer the data lacks is refused)")
+    p.add_argument("--compare", help="comma-separated layers (as --layer) drawn side by side, e.g. Labels,GCFF,DANTE")
     p.add_argument("--out", required=True,
                    help="FILE.png (a frame, or a grid of frames), FILE.mp4 (H.264) or FILE.webm (VP9)")
     p.add_argument("--fps", default=str(VIDEO_FPS),
