@@ -38,6 +38,7 @@ def test_every_benchmark_has_a_tiny_case_here():
     ("live_rate.py", ("--people", "4", "--seconds", "1")),
     ("results_table.py", ("results/cocktail-s0",)),
     ("save_cost.py", ("--dataset", TINY, "--actions", "40")),
+    ("poll_rate.py", ("--dataset", TINY, "--seconds", "2")),
     ("synthetic_speed.py", ("--people", "6", "--frames", "10", "--against", "HEAD")),
     ("team_load.py", ("--dataset", TINY, "--annotators", "2", "--actions", "10")),
     ("viewer_speed.py", ("--switch", TINY, "--frames", "4", "--warm", "none", "--launch", "none")),

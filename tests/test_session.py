@@ -407,3 +407,34 @@ def test_a_crowd_within_the_limit_is_annotated_when_shown(tmp_path):
     ws = workspace(tmp_path, still_scene(3))
     s = Session(ws)
     assert not s.pending() and same_partition(s.shown(), TRUTH)
+
+
+def test_a_poll_that_finds_another_viewers_actions_does_not_wait_for_learning_from_them(tmp_path, monkeypatch):
+    """The project's poll hands another writer's frames to the learning thread and returns: scoring the
+    suggestion rules on them (seconds on a large frame) never holds up the next poll."""
+    import threading
+
+    from _page_driver import wait_for
+
+    data = scene(6, 20, seed=4)
+    store = ProjectLabels(tmp_path / "c.sqlite", data)
+    store.claim()
+    ws = Workspace(data, {}, store)
+    release, learnt = threading.Event(), []
+
+    def slow_learn(k: int) -> None:
+        learnt.append(k)
+        release.wait(60)
+
+    monkeypatch.setattr(ws.suggester, "learn", slow_learn)
+    other = ProjectLabels(tmp_path / "c.sqlite", data, user="other")
+    frame = data.frames[3]
+    assert other.act(frame, tuple((p,) for p in frame.ids))
+    poll = threading.Thread(target=ws.poll, daemon=True)
+    poll.start()
+    poll.join(20)
+    try:
+        assert not poll.is_alive() and ws.store.entry(frame.key) is not None  # applied, not waiting on learning
+        wait_for(lambda: learnt == [3], 20)  # ... which goes on beside it
+    finally:
+        release.set()

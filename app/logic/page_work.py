@@ -77,8 +77,11 @@ class PageWork:
 
     def _watch_project(self) -> None:
         """Other viewers' actions on the project reach every tab within POLL_SECONDS."""
+        due = time.monotonic()
         while True:
-            time.sleep(POLL_SECONDS)
+            due += POLL_SECONDS  # from one poll's start to the next: a slow poll does not push the rest back
+            time.sleep(max(0.0, due - time.monotonic()))
+            due = max(due, time.monotonic() - POLL_SECONDS)  # after a stall, on from now, not a burst to catch up
             try:
                 self.ws.poll()
                 self.store.fold_when_idle()  # a burst of actions ended: the .sqlite alone holds them

@@ -298,16 +298,16 @@ class Workspace:
             self.relearn(set(self.store.replayed))
         return key
 
-    def relearn(self, keys: set[str]) -> None:
+    def relearn(self, keys: set[str], background: bool = False) -> None:
         """Labels of these frames changed (an undo, another writer): suggestions follow, pages redraw."""
-        self.learn_from(sorted(self.dataset.index_of(key) for key in keys))
+        self.learn_from(sorted(self.dataset.index_of(key) for key in keys), background)
         self.changed(keys)
 
-    def learn_from(self, indices: Sequence[int]) -> None:
-        """The suggester scores its rules on these frames' new labels: at once on small data, else on the
-        learning thread (on a crowd of thousands one frame's scoring takes seconds, which no key press
-        should wait for; the next suggestions use what it has learnt by then)."""
-        if self.inline:
+    def learn_from(self, indices: Sequence[int], background: bool = False) -> None:
+        """The suggester scores its rules on these frames' new labels: at once on small data, else (or
+        with `background`) on the learning thread (on a crowd of thousands one frame's scoring takes
+        seconds, which no key press should wait for; the next suggestions use what it has learnt by then)."""
+        if self.inline and not background:
             self._learn_batch([list(indices)])
         else:
             self._learner.put(list(indices))
@@ -321,8 +321,8 @@ class Workspace:
         """Apply what other writers of the project saved since the last poll (app/page/viewer_page.py polls), the
         annotators' whom this page adjudicates included."""
         keys = self.store.poll()
-        if keys:
-            self.relearn(keys)
+        if keys:  # learnt on the learning thread: the next poll is not held up by scoring their frames
+            self.relearn(keys, background=True)
         theirs = set().union(*(self.team_store(name).poll() for name in self.team))
         if theirs:
             self.changed(theirs)
