@@ -35,6 +35,7 @@ def test_every_benchmark_has_a_tiny_case_here():
 
 @pytest.mark.parametrize("script, args", [
     ("affinity_speed.py", ("--frames", "2", "--no-loop")),
+    ("bit_flips.py", ("--flips", "5")),
     ("live_rate.py", ("--people", "4", "--seconds", "1")),
     ("results_table.py", ("results/cocktail-s0",)),
     ("save_cost.py", ("--dataset", TINY, "--actions", "40")),

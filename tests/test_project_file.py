@@ -96,10 +96,12 @@ def test_dante_backup_prints_what_it_copied(tmp_path, data):
 
 
 def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_path, data):
-    """A hundred and fifty single-bit flips of a closed project: each opens with labels, or is refused with a
-    UserError (damaged, or not a project); no other exception escapes."""
+    """A hundred and fifty single-bit flips of a closed project: each opens with exactly its labels, or is
+    refused with a UserError (damaged, or not a project); no other exception escapes
+    (benchmarks/bit_flips.py runs a thousand)."""
     store = ProjectLabels(tmp_path / "c.sqlite", data)
     burst(store, data, 30)
+    labels = {k: (e.groups, e.state) for k, e in store.entries.items()}
     store.release()
     clean = store.path.read_bytes()
     rng = random.Random(0)
@@ -111,7 +113,9 @@ def test_flipped_bits_in_a_closed_project_load_or_are_refused_in_one_line(tmp_pa
         path = tmp_path / f"flip{k}.sqlite"
         path.write_bytes(bytes(damaged))
         try:
-            ProjectLabels(path, data).release()
+            opened = ProjectLabels(path, data)
+            opened.release()
+            assert {k: (e.groups, e.state) for k, e in opened.entries.items()} == labels, position
             outcomes["opened"] += 1
         except UserError as e:
             assert "\n" not in str(e) and str(path) in str(e), e

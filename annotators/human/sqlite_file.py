@@ -211,7 +211,7 @@ def open_project(path: Path, readonly: bool = False) -> sqlite3.Connection:
                             "no action could be saved: copy it to a writable place, or pass --annotations with "
                             "another file") from None
         raise damaged(path, e) from None
-    except sqlite3.DatabaseError as e:
+    except (sqlite3.DatabaseError, UnicodeDecodeError) as e:  # SQLite's message may quote damaged bytes
         raise damaged(path, e) from None
 
 
@@ -299,7 +299,7 @@ def read_project(path: str | Path) -> sqlite3.Connection:
     conn = open_project(path, readonly=True)
     try:
         check_is_project(path, conn, new_allowed=False)
-    except (UserError, sqlite3.DatabaseError) as e:
+    except (UserError, sqlite3.DatabaseError, UnicodeDecodeError) as e:
         conn.close()
         raise e if isinstance(e, UserError) else damaged(path, e) from None
     return conn
