@@ -514,6 +514,24 @@ def test_the_pages_actions_judge_the_learners_candidates_and_swap_the_layer(tmp_
     assert same_partition(work.ws.groups(MODEL, frames[-1]), TRUTH)
 
 
+def test_the_background_line_names_each_job_left_and_goes_once_the_warm_up_ends(tmp_path):
+    """Before the warm-up every layer waits its turn, the model's first, and its uncertainty is to come;
+    once every frame is annotated the line is empty (the panel hides it)."""
+    from annotators.names import MODEL
+    from app.logic.page_work import PageWork
+
+    frames = frames_of([None] * 12)
+    ds = Dataset("still", frames, sha256={"still": "x"})
+    redraws: list[str] = []
+    work = PageWork(ds, {"Other": Fixed(TRUTH), MODEL: Unsure(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds),
+                    redraws.append)
+    assert work.background_status() == ("DANTE waiting · Other waiting · the model's certainty 0 of 12 frames")
+    work.ws.progress[MODEL] = (5, 12)
+    assert work.background_status().startswith("DANTE 5 of 12 frames · Other waiting")
+    work._warm_up()
+    assert work.background_status() == "" and redraws[-1] == "scores"
+
+
 class ChangesAt:
     """A transition model that predicts LATER from frame `at` on and carries elsewhere (chances: its groups)."""
 

@@ -162,6 +162,21 @@ class PageWork:
             traceback.print_exc(file=sys.stderr)
         finally:
             done.set()
+            self.redraw("scores")  # the background line goes
+
+    def background_status(self) -> str:
+        """What the warm-up still has to do, one part per job ("" once nothing is left): each layer not yet
+        known on every frame (how far it is, or waiting its turn) and the model's uncertainty."""
+        total = len(self.dataset)
+        parts = []
+        for name in sorted(self.ws.layers, key=lambda name: name != self.ws.model):
+            if name in self.warmed or self.ws.layers[name].live:
+                continue
+            done = self.ws.progress.get(name, (None, total))[0]
+            parts.append(f"{name} waiting" if done is None else f"{name} {done:,} of {total:,} frames")
+        if self.ws.model in self.ws.layers and not self.ws.uncertainty_ready:
+            parts.append(f"the model's certainty {self.ws.uncertainty_known():,} of {total:,} frames")
+        return " · ".join(parts)
 
     def trained_on(self, layer: str, frame) -> bool:
         return layer in self.ws.layers and self.ws.layers[layer].trained_on(frame)

@@ -252,6 +252,10 @@ class Workspace:
             cache[frame.key] = known
         return known
 
+    def uncertainty_known(self) -> int:
+        """How many frames' uncertainty is known."""
+        return len(self._uncertainty)
+
     def warm_uncertainty(self) -> None:
         """Every frame's uncertainty, in the background (a model version swapped meanwhile starts it over)."""
         model = self.layers.get(self.model) if self.model else None

@@ -49,6 +49,7 @@ class ReviewPanel:
         with gui.add_folder("Keys", expand_by_default=False):
             gui.add_markdown(KEYS_HELP)
         self.gui_review = gui.add_markdown("")
+        self.gui_background = gui.add_markdown("", visible=False)
         self.gui_scores = gui.add_markdown("")
         with gui.add_folder("Plots"):
             self.gui_f1 = gui.add_uplot(
@@ -111,6 +112,10 @@ class ReviewPanel:
         self.gui_learning.content = app.work.learning_status()
 
     def draw_scores(self) -> None:
+        working = self.tab.app.work.background_status()
+        self.gui_background.visible = bool(working)
+        if working:
+            self.gui_background.content = f"Working in the background (the page answers meanwhile): {plain(working)}"
         s = self.session
         if s.layer == LABELS:
             self.gui_scores.content = "Showing the labels themselves; pick another layer to score it against them."
