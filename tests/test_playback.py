@@ -525,9 +525,9 @@ def test_the_background_line_names_each_job_left_and_goes_once_the_warm_up_ends(
     redraws: list[str] = []
     work = PageWork(ds, {"Other": Fixed(TRUTH), MODEL: Unsure(TRUTH)}, ProjectLabels(tmp_path / "c.sqlite", ds),
                     redraws.append)
-    assert work.background_status() == ("DANTE waiting · Other waiting · the model's certainty 0 of 12 frames")
-    work.ws.progress[MODEL] = (5, 12)
-    assert work.background_status().startswith("DANTE 5 of 12 frames · Other waiting")
+    assert work.background_status() == "DANTE waiting · Other waiting · the model's certainty 0% of 12 frames"
+    work.ws.progress[MODEL] = (6, 12)
+    assert work.background_status().startswith("DANTE 50% of 12 frames · Other waiting")
     work._warm_up()
     assert work.background_status() == "" and redraws[-1] == "scores"
 

@@ -173,10 +173,10 @@ class PageWork:
             if name in self.warmed or self.ws.layers[name].live:
                 continue
             done = self.ws.progress.get(name, (None, total))[0]
-            parts.append(f"{name} waiting" if done is None else f"{name} {done:,} of {total:,} frames")
+            parts.append(f"{name} waiting" if done is None else f"{name} {_percent(done, total)} of {total:,} frames")
         if self.ws.model in self.ws.layers and not self.ws.uncertainty_ready:
-            parts.append(f"the model's certainty {self.ws.uncertainty_known():,} of {total:,} frames")
-        return " · ".join(parts)
+            parts.append(f"the model's certainty {_percent(self.ws.uncertainty_known(), total)} of {total:,} frames")
+        return " · ".join(parts)  # whole percents: the panel's line changes at most a hundred times a job
 
     def trained_on(self, layer: str, frame) -> bool:
         return layer in self.ws.layers and self.ws.layers[layer].trained_on(frame)
@@ -211,3 +211,7 @@ class PageWork:
             return f"All frames: computing… {done} of {total} frames"
         known = self._scores_of(layer)
         return known[0] if known is not None else f"All {len(self.dataset)} frames: scoring…"
+
+
+def _percent(done: int, total: int) -> str:
+    return f"{100 * done // max(total, 1)}%"
