@@ -137,3 +137,18 @@ def test_a_port_out_of_range_is_one_line(capsys):
         viewer(["--dataset", "synthetic", "--port", "70000"])
     assert stop.value.code == 2
     assert "expected a port number from 0 (any free one) to 65535" in capsys.readouterr().err
+
+
+def test_a_group_export_of_unlabelled_data_is_refused(data, capsys):
+    """--format dante of data with no groups and no reviewed frame writes nothing and says so."""
+    assert dante(["export", "--dataset", "d.csv", "--format", "dante", "--out", "x.txt"]) == 2
+    assert "nothing to write" in capsys.readouterr().err
+    assert not (data / "x.txt").exists()
+
+
+def test_a_group_export_counts_the_frames_it_holds(data, capsys):
+    """The line names the frames the group file holds (the labelled ones), not all the data's."""
+    assert dante(["export", "--dataset", "d.csv", "--annotations", "p.sqlite", "--format", "dante",
+                  "--out", "x.txt"]) == 0
+    assert capsys.readouterr().out.startswith("1 frames with groups of 2 ")
+    assert len((data / "x.txt").read_text().splitlines()) == 1

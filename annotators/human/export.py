@@ -45,6 +45,15 @@ def users_csv(dataset: Dataset) -> str | None:
     return read_text(path)
 
 
+def written_frames(dataset: Dataset, store: ProjectLabels, fmt: str) -> int:
+    """How many frames an export in `fmt` holds: every frame, but only the labelled ones in the DANTE
+    group_names.txt layout (a line per labelled frame)."""
+    if fmt != "dante":
+        return len(dataset.frames)
+    with store.lock:
+        return sum(store.reference(f) is not None for f in dataset.frames)
+
+
 def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[tuple[str, int]]:
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON, piece by piece, each
     with the count of frames written so far: a long recording is written without its whole text (or a

@@ -13,6 +13,7 @@ from app.cli.options import (
     dataset_from,
     open_labels,
 )
+from dante.errors import InputError
 
 
 @command("export", "write the corrected annotations of every frame in one of the export formats (--format)")
@@ -29,13 +30,18 @@ def _export(p):
 
     def run(args):
         check_output(args.out)
-        from annotators.human.export import export_file
+        from annotators.human.export import export_file, written_frames
         from annotators.human.sqlite_file import default_annotations_path
 
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
         if not store.in_memory:
             refuse_overwrite(outputs_of(args), dict.fromkeys(project_files(str(store.path)), "the project read"))
+        written = written_frames(ds, store, args.format)
+        if written == 0:
+            raise InputError(f"--out {args.out}: no frame of {args.dataset} has groups (no labels of its own and "
+                             f"none reviewed), and --format {args.format} holds labelled frames only: nothing "
+                             "to write; review frames first, or export --format csv or json (every frame)")
         from tqdm import tqdm
 
         with tqdm(total=len(ds), desc="frames exported", unit="frame", file=sys.stderr, disable=None,
@@ -43,10 +49,12 @@ def _export(p):
             export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n))
         edited, reviewed = store.edited_keys(), store.reviewed_keys()
         where = "" if store.in_memory else f" of {store.describe()}"
-        emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "corrected_frames": len(edited),
+        held = f"{written} frames with groups of {len(ds)}" if written < len(ds) else f"{len(ds)} frames"
+        emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "frames_written": written,
+                    "corrected_frames": len(edited),
                     "reviewed_frames": len(reviewed), "annotations": None if store.in_memory else str(store.path),
                     "label_set": None if store.in_memory else store.label_set},
-             f"{len(ds)} frames ({len(reviewed)} reviewed{where}, {len(edited)} of them changed from the data's "
+             f"{held} ({len(reviewed)} reviewed{where}, {len(edited)} of them changed from the data's "
              f"own labels) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
 
