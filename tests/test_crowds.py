@@ -19,10 +19,10 @@ from conftest import needs_data
 @pytest.fixture
 def crowded_tab(cocktail, tmp_path, monkeypatch):
     """A viewer tab on Cocktail Party colouring by DANTE, where frames beyond 3 people count as crowds."""
-    import app.logic.workspace as workspace_module
+    import app.logic.layer_cache as layer_cache_module
     from app.page.viewer_page import ViewerApp, ViewerTab
 
-    monkeypatch.setattr(workspace_module, "FRAME_INLINE_PEOPLE", 3)
+    monkeypatch.setattr(layer_cache_module, "FRAME_INLINE_PEOPLE", 3)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     app = ViewerApp(server, cocktail, page_layers(cocktail, None), ProjectLabels(tmp_path / "c.sqlite", cocktail))
     tab = app.tabs[0] = ViewerTab(app, ServerAsClient.of(server))

@@ -362,9 +362,9 @@ def test_an_accept_after_this_tabs_own_edit_is_not_refused(tmp_path):
 def test_a_crowd_too_large_for_a_handler_is_shown_before_the_model_annotates_it(tmp_path, monkeypatch):
     """Beyond FRAME_INLINE_PEOPLE a frame's model groups are not computed by showing it: the frame is
     pending, and known once the model has annotated it."""
-    import app.logic.workspace as workspace_module
+    import app.logic.layer_cache as layer_cache_module
 
-    monkeypatch.setattr(workspace_module, "FRAME_INLINE_PEOPLE", 5)  # the still scene's 6 people count as a crowd
+    monkeypatch.setattr(layer_cache_module, "FRAME_INLINE_PEOPLE", 5)  # the still scene's 6 people count as a crowd
     ws = workspace(tmp_path, still_scene(3))
     s = Session(ws)
     assert s.shown() is None and s.pending() and not ws.known(SUGGESTED, s.frame)
@@ -374,10 +374,10 @@ def test_a_crowd_too_large_for_a_handler_is_shown_before_the_model_annotates_it(
 
 def test_accept_is_refused_while_a_crowds_groups_are_being_computed(tmp_path, monkeypatch):
     """An accept on a frame drawn without its groups saves nothing and says why; once drawn it saves them."""
-    import app.logic.workspace as workspace_module
+    import app.logic.layer_cache as layer_cache_module
     from dante.errors import UserError
 
-    monkeypatch.setattr(workspace_module, "FRAME_INLINE_PEOPLE", 5)
+    monkeypatch.setattr(layer_cache_module, "FRAME_INLINE_PEOPLE", 5)
     ws = workspace(tmp_path, still_scene(3))
     s = Session(ws)
     with pytest.raises(UserError, match="still being computed"):
@@ -389,10 +389,10 @@ def test_accept_is_refused_while_a_crowds_groups_are_being_computed(tmp_path, mo
 
 def test_taking_the_models_groups_is_refused_while_a_crowds_are_being_computed(tmp_path, monkeypatch):
     """D on a crowd the model has not annotated yet saves nothing and says why (the page has not shown them)."""
-    import app.logic.workspace as workspace_module
+    import app.logic.layer_cache as layer_cache_module
     from dante.errors import UserError
 
-    monkeypatch.setattr(workspace_module, "FRAME_INLINE_PEOPLE", 5)
+    monkeypatch.setattr(layer_cache_module, "FRAME_INLINE_PEOPLE", 5)
     ws = workspace(tmp_path, still_scene(3))
     s = Session(ws, layer=LABELS)
     with pytest.raises(UserError, match="still being computed"):
