@@ -29,7 +29,7 @@ from dante.learn.checkpoint import DanteModel, ModelFamily
 from dante.learn.folds import fold_split
 from dante.learn.transition import BIASES, Step, TransitionModel, carried, exact_shares_of, review_steps
 from dante.learn.transition_cv import exact_rates, scored_indices
-from dante.provenance import machine
+from dante.provenance import cpu_capability, machine
 
 Inputs = tuple[np.ndarray, np.ndarray, np.ndarray]  # (N, N) transition chances, DANTE affinity, together before
 
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     folder = args.transition_model or f"models/{args.name}-transition"
     rows = [one_fold(frames, k, TransitionModel.load(f"{folder}/fold{k}.pt"), dante.models[f"fold{k}"])
             for k in (int(v) for v in args.folds.split(","))]
-    report = {"dataset": args.name, "machine": machine(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+    report = {"dataset": args.name, "machine": machine(), "cpu_capability": cpu_capability(),
               "folds": rows, "mean": {variant: {k: statistics.fmean(r[variant][k] for r in rows)
                                                 for k in ("exact_at_change", "exact_elsewhere")}
                                       for variant in ("stacked", "transition")}}

@@ -45,6 +45,13 @@ def machine() -> str:
     return text
 
 
+def cpu_capability() -> str:
+    """The CPU kernels torch runs here (e.g. AVX512): the same training gives other weights on another."""
+    import torch
+
+    return torch.backends.cpu.get_cpu_capability()
+
+
 def plain(value):
     """`value` with numpy scalars and arrays, tuples, Paths and records turned into plain JSON values."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):

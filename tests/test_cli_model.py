@@ -44,6 +44,14 @@ def test_train_writes_five_folds_all_and_results(trained):
     assert len(results["folds"]) == 5 and 0 <= results["overall"]["T=1 f1"] <= 1
 
 
+def test_results_name_the_machine_and_its_cpu_kernels(trained):
+    """results.json records the machine and torch's CPU capability (other kernels give other weights)."""
+    import torch
+
+    results = json.loads((trained / "results.json").read_text())
+    assert results["cpu_capability"] == torch.backends.cpu.get_cpu_capability() and "cores" in results["machine"]
+
+
 def test_results_record_every_choice_with_its_evidence(trained):
     """Each fold of results.json names its network, members, refit and selections, with their scores."""
     fold = json.loads((trained / "results.json").read_text())["folds"][0]

@@ -53,7 +53,7 @@ from dante.learn.selection import (
 from dante.learn.temporal import NONE, OPTIONS
 from dante.learn.training import PairSet, TrainResult, affinities, train_model
 from dante.metrics import evaluate_groups, macro_f1
-from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, machine, now
+from dante.provenance import DatasetRef, FrameSplit, ModelMeta, TrainingRecord, cpu_capability, machine, now
 
 
 def temporal_options(cv: CVConfig) -> tuple:
@@ -429,7 +429,8 @@ def cross_validate(dataset: Dataset, base: DanteConfig, cv: CVConfig, out: Path 
                                                 cluster.progress("all: ")))], lambda *_: None, progress)["all"]
     training_seconds = sum(m.meta.training.seconds for m in (*fold_models, final))
     results = {"dataset": meta.to_dict(), "variant": "DANTE" if base.use_context else "DANTE-NoContext",
-               "command": command, "machine": machine(), "created": now(), "seed": cv.seed,
+               "command": command, "machine": machine(), "cpu_capability": cpu_capability(), "created": now(),
+               "seed": cv.seed,
                "protocol": "nested: every choice on validation (dante/crossval.py)",
                "seconds": training_seconds, "wall_seconds": time.perf_counter() - start,
                "resumed_folds": resumed, **summarise(fold_models)}

@@ -33,7 +33,7 @@ from dante.learn.transition import (
     train_transition,
 )
 from dante.metrics import evaluate_groups, fold_row
-from dante.provenance import machine, now, plain
+from dante.provenance import cpu_capability, machine, now, plain
 
 FOLDS = 5
 
@@ -139,7 +139,7 @@ def cross_validate_transition(ds: Dataset, config: TransitionConfig, out: Path,
     final.save(out / "all.pt")
     results = {"dataset": ds.name, "digest": ds.digest(), "model": "transition", "config": plain(config),
                "folds": rows, "overall": summary(rows), "seconds": time.perf_counter() - start,
-               "machine": machine(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+               "machine": machine(), "cpu_capability": cpu_capability(),
                "torch": torch.__version__, "command": command, "trained": now()}
     atomic_write_text(out / "results.json", json.dumps(plain(results), indent=2) + "\n")
     return results
