@@ -1,7 +1,5 @@
 """Predictions stream in chunks (dante/learn/predict.py) and give what the whole sequence gives."""
 
-import subprocess
-
 import numpy as np
 
 from dante.data.loading import load_dataset
@@ -9,7 +7,8 @@ from dante.learn import predict
 from dante.learn.checkpoint import ModelFamily
 from dante.resources import shipped_models
 
-from conftest import needs_data, script
+from app.cli.dante import main as dante
+from conftest import needs_data
 
 
 @needs_data
@@ -31,18 +30,18 @@ def test_chunked_temporal_groups_equal_the_whole_sequences(monkeypatch):
 def test_predict_writes_npz_affinities_one_frame_after_another(tmp_path):
     """`dante predict --affinities X.npz`: three arrays per frame that numpy reads, the groups file beside it."""
     out, aff = tmp_path / "groups.txt", tmp_path / "aff.npz"
-    subprocess.run([script("dante"), "predict", "synthetic:people=5,frames=12,seed=3", "--out", str(out),
-                    "--affinities", str(aff), "--json"], check=True, capture_output=True, text=True, timeout=300)
+    assert dante(["predict", "synthetic:people=5,frames=12,seed=3", "--out", str(out), "--affinities", str(aff),
+                  "--json"]) == 0
     arrays = np.load(aff)
     assert len(arrays.files) == 36 and len(out.read_text().splitlines()) == 12
     assert str(arrays["f0_key"]) == out.read_text().split()[0]
     assert arrays["f11_affinity"].shape == (5, 5) and list(arrays["f11_ids"]) == [f"P00{k}" for k in range(1, 6)]
 
 
-def test_a_failed_prediction_leaves_no_file(tmp_path):
+def test_a_failed_prediction_leaves_no_file(tmp_path, capsys):
     """A model that cannot read the data stops before a line is written: neither output exists."""
     out, aff = tmp_path / "groups.txt", tmp_path / "aff.json"
-    done = subprocess.run([script("dante"), "predict", "cocktail", "--model", str(shipped_models("salsa")),
-                           "--out", str(out), "--affinities", str(aff)], capture_output=True, text=True, timeout=300)
-    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert dante(["predict", "cocktail", "--model", str(shipped_models("salsa")), "--out", str(out),
+                  "--affinities", str(aff)]) != 0
+    assert "Traceback" not in capsys.readouterr().err
     assert not out.exists() and not aff.exists() and not list(tmp_path.iterdir())
