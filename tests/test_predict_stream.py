@@ -2,12 +2,12 @@
 
 import numpy as np
 
+from app.cli.dante import main as dante
 from dante.data.loading import load_dataset
 from dante.learn import predict
 from dante.learn.checkpoint import ModelFamily
 from dante.resources import shipped_models
 
-from app.cli.dante import main as dante
 from conftest import needs_data
 
 
