@@ -150,5 +150,5 @@ def test_a_group_export_counts_the_frames_it_holds(data, capsys):
     """The line names the frames the group file holds (the labelled ones), not all the data's."""
     assert dante(["export", "--dataset", "d.csv", "--annotations", "p.sqlite", "--format", "dante",
                   "--out", "x.txt"]) == 0
-    assert capsys.readouterr().out.startswith("1 frames with groups of 2 ")
+    assert capsys.readouterr().out.startswith("1 frame with groups of 2 ")
     assert len((data / "x.txt").read_text().splitlines()) == 1

@@ -49,7 +49,8 @@ def _export(p):
             export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n))
         edited, reviewed = store.edited_keys(), store.reviewed_keys()
         where = "" if store.in_memory else f" of {store.describe()}"
-        held = f"{written} frames with groups of {len(ds)}" if written < len(ds) else f"{len(ds)} frames"
+        held = (f"{written} frame{'s' * (written != 1)} with groups of {len(ds)}" if written < len(ds)
+                else f"{len(ds)} frames")
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "frames_written": written,
                     "corrected_frames": len(edited),
                     "reviewed_frames": len(reviewed), "annotations": None if store.in_memory else str(store.path),
