@@ -45,26 +45,22 @@ def users_csv(dataset: Dataset) -> str | None:
     return read_text(path)
 
 
-def written_frames(dataset: Dataset, store: ProjectLabels, fmt: str) -> int:
-    """How many frames an export in `fmt` holds: every frame, but only the labelled ones in the DANTE
-    group_names.txt layout (a line per labelled frame)."""
-    if fmt != "dante":
-        return len(dataset.frames)
+def read_labels(dataset: Dataset, store: ProjectLabels) -> Read:
+    """Every frame's labels as one moment holds them, even while others edit (read all at once)."""
+    frames = dataset.frames
     with store.lock:
-        return sum(store.reference(f) is not None for f in dataset.frames)
+        return Read([store.reference(f) for f in frames], [store.entry(f.key) for f in frames],
+                    set(store.edited_keys()), len(store.reviewed_keys()))
 
 
-def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str) -> Iterator[tuple[str, int]]:
+def export_chunks(dataset: Dataset, store: ProjectLabels, fmt: str, read: Read | None = None
+                  ) -> Iterator[tuple[str, int]]:
     """The annotations as text in the DANTE group_names.txt layout, CSV or JSON, piece by piece, each
     with the count of frames written so far: a long recording is written without its whole text (or a
-    corrected copy of its frames) in memory. The labels are read at the start, all at once."""
+    corrected copy of its frames) in memory. The labels are `read` (default: read now, all at once)."""
     if fmt not in TEXT_WRITERS:
         raise InputError(f"expected a text format among {', '.join(TEXT_WRITERS)}, found {fmt!r}")
-    frames = dataset.frames
-    with store.lock:  # one moment's labels, even while others edit
-        read = Read([store.reference(f) for f in frames], [store.entry(f.key) for f in frames],
-                    set(store.edited_keys()), len(store.reviewed_keys()))
-    yield from TEXT_WRITERS[fmt](dataset, store, read)
+    yield from TEXT_WRITERS[fmt](dataset, store, read if read is not None else read_labels(dataset, store))
 
 
 @dataclass
@@ -75,6 +71,11 @@ class Read:
     entries: list
     edited: set[str]
     reviewed: int
+
+    def frames_held(self, fmt: str) -> int:
+        """How many frames an export in `fmt` of these labels holds: every frame, but only the labelled
+        ones in the DANTE group_names.txt layout (a line per labelled frame)."""
+        return sum(groups is not None for groups in self.labels) if fmt == "dante" else len(self.labels)
 
 
 def _dante_chunks(dataset: Dataset, _store: ProjectLabels, read: Read) -> Iterator[tuple[str, int]]:
@@ -149,15 +150,15 @@ def export_bytes(dataset: Dataset, store: ProjectLabels, fmt: str) -> bytes:
 
 
 def export_file(path: str | Path, dataset: Dataset, store: ProjectLabels, fmt: str,
-                progress: Callable[[int], None] = lambda done: None) -> None:
+                progress: Callable[[int], None] = lambda done: None, read: Read | None = None) -> None:
     """The annotations written to `path` as they are made (atomically: whole or not at all); `progress`
-    hears the count of frames written."""
+    hears the count of frames written; a text format writes the labels `read` (default: read now)."""
     if several_files(fmt):  # GCFF's segment: groundtruth.mat at `path`, its other files beside it
         for name, data in gcff_segment(store).items():
             atomic_write_bytes(path if name == GROUNDTRUTH_MAT else Path(path).with_name(name), data)
         progress(len(dataset.frames))
         return
     with atomic_file(path) as f:
-        for piece, done in export_chunks(dataset, store, fmt):
+        for piece, done in export_chunks(dataset, store, fmt, read):
             f.write(piece.encode("utf-8"))
             progress(done)

@@ -30,14 +30,15 @@ def _export(p):
 
     def run(args):
         check_output(args.out)
-        from annotators.human.export import export_file, written_frames
+        from annotators.human.export import export_file, read_labels
         from annotators.human.sqlite_file import default_annotations_path
 
         ds = dataset_from(args)
         store = open_labels(args, ds, default_annotations_path(ds, args.dataset))  # the viewer's, as render reads
         if not store.in_memory:
             refuse_overwrite(outputs_of(args), dict.fromkeys(project_files(str(store.path)), "the project read"))
-        written = written_frames(ds, store, args.format)
+        read = read_labels(ds, store)  # one moment's labels: what the line counts is what the file holds
+        written = read.frames_held(args.format)
         if written == 0:
             raise InputError(f"--out {args.out}: no frame of {args.dataset} has groups (no labels of its own and "
                              f"none reviewed), and --format {args.format} holds labelled frames only: nothing "
@@ -46,16 +47,16 @@ def _export(p):
 
         with tqdm(total=len(ds), desc="frames exported", unit="frame", file=sys.stderr, disable=None,
                   leave=False) as bar:
-            export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n))
-        edited, reviewed = store.edited_keys(), store.reviewed_keys()
+            export_file(args.out, ds, store, args.format, progress=lambda done: bar.update(done - bar.n),
+                        read=read)
         where = "" if store.in_memory else f" of {store.describe()}"
         held = (f"{written} frame{'s' * (written != 1)} with groups of {len(ds)}" if written < len(ds)
                 else f"{len(ds)} frames")
         emit(args, {"out": args.out, "format": args.format, "frames": len(ds), "frames_written": written,
-                    "corrected_frames": len(edited),
-                    "reviewed_frames": len(reviewed), "annotations": None if store.in_memory else str(store.path),
+                    "corrected_frames": len(read.edited),
+                    "reviewed_frames": read.reviewed, "annotations": None if store.in_memory else str(store.path),
                     "label_set": None if store.in_memory else store.label_set},
-             f"{held} ({len(reviewed)} reviewed{where}, {len(edited)} of them changed from the data's "
+             f"{held} ({read.reviewed} reviewed{where}, {len(read.edited)} of them changed from the data's "
              f"own labels) written to {args.out} as {args.format}")
     p.set_defaults(func=run)
 
